@@ -1,0 +1,3 @@
+//! Signal processing shared by bench recordings and simulated ones.
+
+pub mod resample;

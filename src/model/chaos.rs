@@ -1,0 +1,502 @@
+//! Nonlinear-dynamics descriptors of a run: Poincaré section strobed at the forcing period,
+//! periodicity (period-n up to 64, else aperiodic), time fractions separated and on the back
+//! flank, the largest Lyapunov exponent, and RMS/peak levels; plus parameter sweeps
+//! (bifurcation diagrams) run in parallel.
+
+use nalgebra::Vector2;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::error::Result;
+use crate::model::integrate::{self, ForcedSystem};
+use crate::model::mesh::{Contact, Mesh};
+use crate::model::params::{GearModel, OperatingPoint, TorqueSchedule};
+use crate::model::simulate::{self, ReducedSystem};
+
+/// Longest period the regime classifier looks for, forcing periods.
+pub const MAX_PERIOD: usize = 64;
+/// Two Poincaré points are the same when their distance, relative to the attractor's extent in
+/// x and ẋ, is below this.
+pub const POINT_TOLERANCE: f64 = 1e-4;
+
+/// Steady-state regime of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum Regime {
+    /// Repeats every n forcing periods (n = 1 is the ellipse of the paper's Fig. 4).
+    Periodic {
+        /// Period, in forcing periods.
+        n: usize,
+    },
+    /// No period ≤ the longest testable one, largest Lyapunov exponent ≈ 0 or not computed.
+    QuasiPeriodic {
+        /// Longest period tested.
+        tested_up_to: usize,
+    },
+    /// No period found and a positive largest Lyapunov exponent.
+    Chaotic {
+        /// Longest period tested.
+        tested_up_to: usize,
+    },
+    /// Too few post-transient forcing periods to say.
+    Undetermined {
+        /// Poincaré points available.
+        points: usize,
+    },
+}
+
+impl Regime {
+    /// Short label for tables: `period-1`, `quasi-periodic`, `chaotic`, `undetermined`.
+    pub fn label(&self) -> String {
+        match self {
+            Regime::Periodic { n } => format!("period-{n}"),
+            Regime::QuasiPeriodic { .. } => "quasi-periodic".into(),
+            Regime::Chaotic { .. } => "chaotic".into(),
+            Regime::Undetermined { .. } => "undetermined".into(),
+        }
+    }
+}
+
+/// What a run's steady state looks like, in SI units.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Descriptors {
+    /// Steady-state regime.
+    pub regime: Regime,
+    /// Distinct Poincaré points (capped at MAX_PERIOD + 1).
+    pub distinct_points: usize,
+    /// Forcing period the section is strobed at, s.
+    pub forcing_period_s: f64,
+    /// Time analysed after the transient, s.
+    pub analysed_s: f64,
+    /// Fraction of time with the teeth separated (|x| ≤ b/2).
+    pub separated_fraction: f64,
+    /// Fraction of time on the back flank (x < −b/2).
+    pub back_flank_fraction: f64,
+    /// Largest Lyapunov exponent, 1/s (None when not computed).
+    pub lyapunov_per_s: Option<f64>,
+    /// Mean of x, m.
+    pub x_mean_m: f64,
+    /// Standard deviation of x, m.
+    pub x_std_m: f64,
+    /// Peak-to-peak of x, m.
+    pub x_peak_to_peak_m: f64,
+    /// RMS of ẋ, m/s.
+    pub xdot_rms_m_s: f64,
+    /// Peak |ẋ|, m/s.
+    pub xdot_peak_m_s: f64,
+    /// RMS of F/Fm (Fm = mean mesh force at the mean input torque).
+    pub force_ratio_rms: f64,
+    /// Peak |F/Fm|.
+    pub force_ratio_peak: f64,
+    /// Mean mesh force Fm used for the ratios, N.
+    pub mean_mesh_force_n: f64,
+    /// Poincaré section points (x m, ẋ m/s), post-transient.
+    pub poincare: Vec<[f64; 2]>,
+}
+
+/// Options of the descriptor analysis.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct AnalysisOptions {
+    /// Time skipped before analysis, s (default: half the run).
+    pub transient_s: f64,
+    /// Compute the largest Lyapunov exponent (doubles the cost of a run).
+    pub lyapunov: bool,
+}
+
+/// Streaming accumulator fed every step after the transient.
+#[derive(Debug, Clone)]
+struct Accumulator {
+    transient_s: f64,
+    period_s: f64,
+    half_b: f64,
+    next_strobe: u64,
+    prev: Option<(f64, f64, f64, f64)>, // t, x, ẋ, ẍ
+    n: u64,
+    sep: u64,
+    back: u64,
+    sum_x: f64,
+    sum_x2: f64,
+    x_min: f64,
+    x_max: f64,
+    sum_v2: f64,
+    v_peak: f64,
+    sum_f2: f64,
+    f_peak: f64,
+    fm: f64,
+    t_first: f64,
+    t_last: f64,
+    points: Vec<[f64; 2]>,
+}
+
+impl Accumulator {
+    fn new(transient_s: f64, period_s: f64, half_b: f64, fm: f64) -> Self {
+        Accumulator {
+            transient_s,
+            period_s,
+            half_b,
+            next_strobe: (transient_s / period_s).ceil() as u64,
+            prev: None,
+            n: 0,
+            sep: 0,
+            back: 0,
+            sum_x: 0.0,
+            sum_x2: 0.0,
+            x_min: f64::INFINITY,
+            x_max: f64::NEG_INFINITY,
+            sum_v2: 0.0,
+            v_peak: 0.0,
+            sum_f2: 0.0,
+            f_peak: 0.0,
+            fm,
+            t_first: f64::NAN,
+            t_last: f64::NAN,
+            points: Vec::new(),
+        }
+    }
+
+    fn push(&mut self, t: f64, x: f64, v: f64, a: f64, force: f64) {
+        if t + 1e-12 < self.transient_s {
+            self.prev = Some((t, x, v, a));
+            return;
+        }
+        if self.n == 0 {
+            self.t_first = t;
+        }
+        self.t_last = t;
+        self.n += 1;
+        if x.abs() <= self.half_b {
+            self.sep += 1;
+        } else if x < -self.half_b {
+            self.back += 1;
+        }
+        self.sum_x += x;
+        self.sum_x2 += x * x;
+        self.x_min = self.x_min.min(x);
+        self.x_max = self.x_max.max(x);
+        self.sum_v2 += v * v;
+        self.v_peak = self.v_peak.max(v.abs());
+        let r = if self.fm != 0.0 { force / self.fm } else { 0.0 };
+        self.sum_f2 += r * r;
+        self.f_peak = self.f_peak.max(r.abs());
+        // Strobe: cubic Hermite between the previous and this step (x with ẋ, ẋ with ẍ).
+        if let Some((t0, x0, v0, a0)) = self.prev {
+            loop {
+                let ts = self.next_strobe as f64 * self.period_s;
+                if ts > t + 1e-12 {
+                    break;
+                }
+                if ts + 1e-12 >= t0 {
+                    let h = t - t0;
+                    let s = if h > 0.0 { ((ts - t0) / h).clamp(0.0, 1.0) } else { 1.0 };
+                    self.points.push([hermite(s, h, x0, v0, x, v), hermite(s, h, v0, a0, v, a)]);
+                }
+                self.next_strobe += 1;
+            }
+        }
+        self.prev = Some((t, x, v, a));
+    }
+
+    fn finish(self, lyapunov_per_s: Option<f64>) -> Descriptors {
+        let n = self.n.max(1) as f64;
+        let mean = self.sum_x / n;
+        let var = (self.sum_x2 / n - mean * mean).max(0.0);
+        let (regime_p, distinct) = classify(&self.points, self.x_max - self.x_min, self.v_peak);
+        let regime = match regime_p {
+            Regime::QuasiPeriodic { tested_up_to } if lyapunov_per_s.is_some_and(|l| l > chaos_threshold_per_s(self.period_s)) => {
+                Regime::Chaotic { tested_up_to }
+            }
+            r => r,
+        };
+        Descriptors {
+            regime,
+            distinct_points: distinct,
+            forcing_period_s: self.period_s,
+            analysed_s: if self.n > 0 { self.t_last - self.t_first } else { 0.0 },
+            separated_fraction: self.sep as f64 / n,
+            back_flank_fraction: self.back as f64 / n,
+            lyapunov_per_s,
+            x_mean_m: mean,
+            x_std_m: var.sqrt(),
+            x_peak_to_peak_m: if self.n > 0 { self.x_max - self.x_min } else { 0.0 },
+            xdot_rms_m_s: (self.sum_v2 / n).sqrt(),
+            xdot_peak_m_s: self.v_peak,
+            force_ratio_rms: (self.sum_f2 / n).sqrt(),
+            force_ratio_peak: self.f_peak,
+            mean_mesh_force_n: self.fm,
+            poincare: self.points,
+        }
+    }
+}
+
+/// A positive exponent counts as chaos above 2 % of the forcing frequency: numerical noise on a
+/// quasi-periodic orbit stays far below that, while the chaotic windows of this model show
+/// exponents of tens to hundreds per second.
+pub fn chaos_threshold_per_s(forcing_period_s: f64) -> f64 {
+    0.02 / forcing_period_s
+}
+
+/// Cubic Hermite interpolation at fraction s of an interval of length h.
+#[inline]
+fn hermite(s: f64, h: f64, y0: f64, d0: f64, y1: f64, d1: f64) -> f64 {
+    let s2 = s * s;
+    let s3 = s2 * s;
+    (2.0 * s3 - 3.0 * s2 + 1.0) * y0 + (s3 - 2.0 * s2 + s) * h * d0 + (-2.0 * s3 + 3.0 * s2) * y1 + (s3 - s2) * h * d1
+}
+
+/// Regime from Poincaré points (without the Lyapunov refinement) and the distinct-point count.
+pub fn classify(points: &[[f64; 2]], x_extent_m: f64, v_extent_m_s: f64) -> (Regime, usize) {
+    let sx = if x_extent_m > 0.0 { x_extent_m } else { 1.0 };
+    let sv = if v_extent_m_s > 0.0 { v_extent_m_s } else { 1.0 };
+    let dist = |a: &[f64; 2], b: &[f64; 2]| (((a[0] - b[0]) / sx).powi(2) + ((a[1] - b[1]) / sv).powi(2)).sqrt();
+    // Distinct points, greedy clustering, capped.
+    let mut reps: Vec<[f64; 2]> = Vec::new();
+    for p in points {
+        if !reps.iter().any(|r| dist(r, p) < POINT_TOLERANCE) {
+            reps.push(*p);
+            if reps.len() > MAX_PERIOD {
+                break;
+            }
+        }
+    }
+    let distinct = reps.len();
+    if points.len() < 4 {
+        return (Regime::Undetermined { points: points.len() }, distinct);
+    }
+    // Smallest n with P_k ≈ P_{k+n} over the whole section; needs two full periods of points.
+    let tested_up_to = MAX_PERIOD.min((points.len() - 1) / 2);
+    for n in 1..=tested_up_to {
+        if (0..points.len() - n).all(|k| dist(&points[k], &points[k + n]) < POINT_TOLERANCE) {
+            return (Regime::Periodic { n }, distinct);
+        }
+    }
+    if tested_up_to < 4 {
+        return (Regime::Undetermined { points: points.len() }, distinct);
+    }
+    (Regime::QuasiPeriodic { tested_up_to }, distinct)
+}
+
+/// Largest Lyapunov exponent of the reduced model (Benettin two-trajectory renormalization), 1/s.
+///
+/// A reference and a perturbed trajectory are integrated side by side; every forcing period the
+/// separation is measured in (x/x_s, ẋ/v_s) units and rescaled back to d0 along its current
+/// direction. Only trajectories are differenced, never a Jacobian, so the estimate stays valid
+/// across the dead zone's kinks.
+///
+/// # Errors
+/// [`crate::Error::Diverged`] when either trajectory diverges.
+pub fn largest_lyapunov_per_s(model: &GearModel, op: &OperatingPoint, transient_s: f64, duration_s: f64) -> Result<f64> {
+    let sys = ReducedSystem::new(model, op);
+    let period = sys.mesh.forcing_period_s();
+    let h = model.step_s;
+    // Settle on the attractor first.
+    let mut y = simulate::equilibrium_reduced(model, &sys);
+    let n_tr = simulate::steps_for(transient_s, h);
+    let mut ok = true;
+    y = integrate::integrate(model.integrator, &sys, 0.0, y, h, n_tr, |_, _, y: &Vector2<f64>, _| {
+        ok = y[0].is_finite() && y[1].is_finite();
+        ok
+    });
+    if !ok {
+        return Err(crate::error::Error::Diverged {
+            t_s: transient_s,
+            detail: "reduced model state non-finite during the Lyapunov transient".into(),
+        });
+    }
+    let x_s = (model.backlash_m + model.error.amplitudes_m.iter().sum::<f64>()).max(1e-9);
+    let v_s = x_s * 2.0 * std::f64::consts::PI * model.mesh_natural_hz();
+    let d0 = 1e-8;
+    let norm = |d: &Vector2<f64>| ((d[0] / x_s).powi(2) + (d[1] / v_s).powi(2)).sqrt();
+    let mut yp = y + Vector2::new(d0 * x_s / std::f64::consts::SQRT_2, d0 * v_s / std::f64::consts::SQRT_2);
+    let steps_per = ((period / h).round() as usize).max(1);
+    let renorm_dt = steps_per as f64 * h;
+    let n_renorm = ((duration_s - transient_s) / renorm_dt).floor().max(1.0) as usize;
+    let mut sum_log = 0.0;
+    let mut t = n_tr as f64 * h;
+    for _ in 0..n_renorm {
+        // Two trajectories, same forcing: evaluate the excitation once per stage time.
+        for _ in 0..steps_per {
+            let e0 = sys.excitation(t);
+            let eh = sys.excitation(t + 0.5 * h);
+            let e1 = sys.excitation(t + h);
+            y = integrate::step(model.integrator, &sys, &y, h, [&e0, &eh, &e1]);
+            yp = integrate::step(model.integrator, &sys, &yp, h, [&e0, &eh, &e1]);
+            t += h;
+        }
+        let d = yp - y;
+        let dn = norm(&d);
+        if !(dn.is_finite() && dn > 0.0) {
+            return Err(crate::error::Error::Diverged {
+                t_s: t,
+                detail: format!("Lyapunov separation became {dn}"),
+            });
+        }
+        sum_log += (dn / d0).ln();
+        yp = y + d * (d0 / dn);
+    }
+    Ok(sum_log / (n_renorm as f64 * renorm_dt))
+}
+
+/// Mean mesh force Tp/λp-equivalent of the schedule's drive level, N (for the F/Fm ratios).
+fn reference_mesh_force(model: &GearModel, mesh: &Mesh, op: &OperatingPoint) -> f64 {
+    let tp = match &op.torque {
+        TorqueSchedule::Constant(t) => *t,
+        TorqueSchedule::Cycle { phases, .. } => phases.first().map_or(0.0, |p| p.torque_nm),
+    };
+    let exc = crate::model::mesh::Excitation {
+        tp_nm: tp,
+        tg_nm: mesh.excitation(0.0).tg_nm * if op.torque.torque_nm(0.0) != 0.0 { tp / op.torque.torque_nm(0.0) } else { 0.0 },
+        ..Default::default()
+    };
+    let f = simulate::mean_mesh_force_n(model, &exc);
+    if f != 0.0 { f } else { tp / model.lambda_p_m }
+}
+
+/// Runs the 4-state model and computes the descriptors of its steady state.
+///
+/// # Errors
+/// As [`simulate::run_with`].
+pub fn analyse(model: &GearModel, op: &OperatingPoint, duration_s: f64, opts: &AnalysisOptions) -> Result<Descriptors> {
+    let mesh = Mesh::new(model, op);
+    let fm = reference_mesh_force(model, &mesh, op);
+    let mut acc = Accumulator::new(opts.transient_s, mesh.forcing_period_s(), mesh.half_backlash_m, fm);
+    simulate::run_with(model, op, duration_s, |sys, t, y, exc| {
+        let s = sys.sample(t, y, exc);
+        acc.push(t, s.x_m, s.xdot_m_s, s.xddot_m_s2, s.force_n);
+    })?;
+    let lyap = if opts.lyapunov {
+        Some(largest_lyapunov_per_s(model, op, opts.transient_s, duration_s)?)
+    } else {
+        None
+    };
+    Ok(acc.finish(lyap))
+}
+
+/// Descriptors of an already recorded full-rate trajectory (no Lyapunov exponent).
+pub fn descriptors_of(traj: &simulate::Trajectory, mesh: &Mesh, fm_n: f64, transient_s: f64) -> Descriptors {
+    let mut acc = Accumulator::new(transient_s, mesh.forcing_period_s(), mesh.half_backlash_m, fm_n);
+    for i in 0..traj.len() {
+        acc.push(traj.t_s[i], traj.x_m[i], traj.xdot_m_s[i], traj.xddot_m_s2[i], traj.force_n[i]);
+    }
+    acc.finish(None)
+}
+
+/// Mean mesh force used for F/Fm ratios at this operating point, N.
+pub fn mesh_force_reference_n(model: &GearModel, op: &OperatingPoint) -> f64 {
+    reference_mesh_force(model, &Mesh::new(model, op), op)
+}
+
+/// Fraction of samples in each contact state (drive, separated, back).
+pub fn contact_fractions(contact: &[Contact]) -> [f64; 3] {
+    let n = contact.len().max(1) as f64;
+    let mut c = [0usize; 3];
+    for s in contact {
+        match s {
+            Contact::Drive => c[0] += 1,
+            Contact::Separated => c[1] += 1,
+            Contact::Back => c[2] += 1,
+        }
+    }
+    [c[0] as f64 / n, c[1] as f64 / n, c[2] as f64 / n]
+}
+
+/// The parameter a sweep varies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SweepParam {
+    /// Total backlash, mm.
+    BacklashMm,
+    /// Pinion speed, rpm.
+    SpeedRpm,
+    /// Input torque, N·m.
+    TorqueNm,
+}
+
+impl SweepParam {
+    /// Flag-style name with unit, e.g. `backlash-mm`.
+    pub fn name(self) -> &'static str {
+        match self {
+            SweepParam::BacklashMm => "backlash-mm",
+            SweepParam::SpeedRpm => "speed-rpm",
+            SweepParam::TorqueNm => "torque-nm",
+        }
+    }
+
+    /// Axis label with unit.
+    pub fn axis_label(self) -> &'static str {
+        match self {
+            SweepParam::BacklashMm => "backlash b (mm)",
+            SweepParam::SpeedRpm => "pinion speed (rpm)",
+            SweepParam::TorqueNm => "input torque Tp (N·m)",
+        }
+    }
+}
+
+/// One point of a sweep.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SweepPoint {
+    /// Parameter value, in the parameter's unit.
+    pub value: f64,
+    /// Descriptors at this value (or the error message when the run failed).
+    pub result: std::result::Result<Descriptors, String>,
+}
+
+/// Runs the model at every parameter value in parallel (rayon), calling `progress` after each.
+///
+/// A failed point (diverged run) is recorded with its message; the sweep goes on.
+pub fn sweep(
+    model: &GearModel,
+    op: &OperatingPoint,
+    param: SweepParam,
+    values: &[f64],
+    duration_s: f64,
+    opts: &AnalysisOptions,
+    progress: &(dyn Fn() + Sync),
+) -> Vec<SweepPoint> {
+    values
+        .par_iter()
+        .map(|&v| {
+            let run = || -> Result<Descriptors> {
+                let (m, o) = match param {
+                    SweepParam::BacklashMm => (model.with_backlash_m(v * 1e-3)?, op.clone()),
+                    SweepParam::SpeedRpm => (model.clone(), OperatingPoint::new(v, op.torque.clone())?),
+                    SweepParam::TorqueNm => (model.clone(), OperatingPoint::constant(op.speed_rpm, v)?),
+                };
+                analyse(&m, &o, duration_s, opts)
+            };
+            let result = run().map_err(|e| e.to_string());
+            progress();
+            SweepPoint { value: v, result }
+        })
+        .collect()
+}
+
+/// `steps` values from `from` to `to`, evenly spaced or log-spaced.
+///
+/// # Errors
+/// [`crate::Error::InvalidArgument`] for fewer than 1 step, a non-finite bound, or a log range
+/// that includes zero or negatives.
+pub fn sweep_values(from: f64, to: f64, steps: usize, log: bool) -> Result<Vec<f64>> {
+    if steps == 0 || steps > 100_000 {
+        return Err(crate::error::Error::InvalidArgument {
+            name: "steps".into(),
+            value: steps.to_string(),
+            allowed: "1 ≤ steps ≤ 100000".into(),
+        });
+    }
+    if !(from.is_finite() && to.is_finite()) || (log && (from <= 0.0 || to <= 0.0)) {
+        return Err(crate::error::Error::InvalidArgument {
+            name: "from/to".into(),
+            value: format!("{from} .. {to}"),
+            allowed: if log { "finite values > 0 with --log".into() } else { "finite values".into() },
+        });
+    }
+    if steps == 1 {
+        return Ok(vec![from]);
+    }
+    Ok((0..steps)
+        .map(|i| {
+            let u = i as f64 / (steps - 1) as f64;
+            if log { (from.ln() + u * (to.ln() - from.ln())).exp() } else { from + u * (to - from) }
+        })
+        .collect())
+}

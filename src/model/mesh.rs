@@ -1,0 +1,255 @@
+//! The mesh: time-varying stiffness k_m(t), composite error e(t) with ė(t) and ë(t), the backlash
+//! dead zone f(x), damping, and the input/load torques — everything Eq. 4 evaluates per instant.
+
+use std::f64::consts::PI;
+
+use serde::Serialize;
+
+use crate::model::params::{DampingMode, GearModel, LoadMode, OperatingPoint, StiffnessForm, TorqueSchedule};
+
+/// The forcing of Eq. 4 at one instant.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Excitation {
+    /// Composite error e(t), m.
+    pub e_m: f64,
+    /// ė(t), m/s.
+    pub edot_m_s: f64,
+    /// ë(t), m/s².
+    pub eddot_m_s2: f64,
+    /// Mesh stiffness k_m(t), N/m.
+    pub k_n_per_m: f64,
+    /// Input torque Tp(t), N·m.
+    pub tp_nm: f64,
+    /// Load torque Tg(t), N·m.
+    pub tg_nm: f64,
+}
+
+/// Which flank carries the load.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Contact {
+    /// x > b/2: drive flank in contact.
+    Drive,
+    /// |x| ≤ b/2: teeth separated inside the backlash.
+    Separated,
+    /// x < −b/2: back (coast) flank in contact.
+    Back,
+}
+
+impl Contact {
+    /// Integer code for CSV output: 1 drive, 0 separated, −1 back flank.
+    pub fn code(self) -> i8 {
+        match self {
+            Contact::Drive => 1,
+            Contact::Separated => 0,
+            Contact::Back => -1,
+        }
+    }
+}
+
+/// Evaluates the mesh terms of one model at one operating point; built once per run.
+#[derive(Debug, Clone)]
+pub struct Mesh {
+    /// Mesh angular frequency ωm = Z1 Ωp, rad/s.
+    pub omega_mesh_rad_s: f64,
+    /// Pinion angular speed Ωp, rad/s.
+    pub omega_pinion_rad_s: f64,
+    /// Half the total backlash b/2, m.
+    pub half_backlash_m: f64,
+    /// Mean stiffness k0, N/m.
+    pub k0_n_per_m: f64,
+    /// Damping coefficient c_m, N·s/m.
+    pub c_n_s_per_m: f64,
+    harm_cos: Vec<f64>,
+    harm_sin: Vec<f64>,
+    form: StiffnessForm,
+    pairs_low: f64,
+    frac_high: f64,
+    ramp: f64,
+    k_pair: f64,
+    sine_alpha: f64,
+    gamma: f64,
+    beta: f64,
+    runout: [(f64, f64); 2],
+    shaft_on: bool,
+    schedule: TorqueSchedule,
+    load_ratio: Option<f64>,
+    load_fixed_nm: f64,
+    contact_only: bool,
+    smoothing_m: f64,
+}
+
+impl Mesh {
+    /// Precomputes the mesh terms of `model` at `op`.
+    pub fn new(model: &GearModel, op: &OperatingPoint) -> Mesh {
+        let wp = op.pinion_rad_s();
+        let wm = f64::from(model.z_pinion) * wp;
+        let p = &model.error;
+        let harm_cos = p.amplitudes_m.iter().zip(&p.phases_rad).map(|(a, ph)| a * ph.cos()).collect();
+        let harm_sin = p.amplitudes_m.iter().zip(&p.phases_rad).map(|(a, ph)| a * ph.sin()).collect();
+        let s = &model.stiffness;
+        let st = &model.shaft_terms;
+        Mesh {
+            omega_mesh_rad_s: wm,
+            omega_pinion_rad_s: wp,
+            half_backlash_m: 0.5 * model.backlash_m,
+            k0_n_per_m: s.k0_n_per_m,
+            c_n_s_per_m: model.damping_n_s_per_m(),
+            harm_cos,
+            harm_sin,
+            form: s.form,
+            pairs_low: s.contact_ratio.floor(),
+            frac_high: s.contact_ratio.fract(),
+            ramp: s.ramp_fraction,
+            k_pair: s.k0_n_per_m / s.contact_ratio,
+            sine_alpha: s.sine_alpha,
+            gamma: st.stiffness_mod_gamma,
+            beta: st.torque_ripple_beta,
+            runout: [
+                (st.runout_m[0] * st.runout_phase_rad[0].cos(), st.runout_m[0] * st.runout_phase_rad[0].sin()),
+                (st.runout_m[1] * st.runout_phase_rad[1].cos(), st.runout_m[1] * st.runout_phase_rad[1].sin()),
+            ],
+            shaft_on: st.any(),
+            schedule: op.torque.clone(),
+            load_ratio: match model.load {
+                LoadMode::Balanced => Some(model.lambda_g_m / model.lambda_p_m),
+                LoadMode::Fixed => None,
+            },
+            load_fixed_nm: model.load_torque_nm,
+            contact_only: model.damping.mode == DampingMode::ContactOnly,
+            smoothing_m: model.damping.contact_smoothing_m,
+        }
+    }
+
+    /// Mesh period 2π/ωm, s.
+    pub fn mesh_period_s(&self) -> f64 {
+        2.0 * PI / self.omega_mesh_rad_s
+    }
+
+    /// The forcing period: a pinion revolution when shaft-order terms are on, else a mesh period, s.
+    pub fn forcing_period_s(&self) -> f64 {
+        if self.shaft_on {
+            2.0 * PI / self.omega_pinion_rad_s
+        } else {
+            self.mesh_period_s()
+        }
+    }
+
+    /// Relative trapezoid pulse in [0, 1]: 1 while ⌈ε⌉ pairs carry the load.
+    #[inline]
+    fn pulse(&self, u: f64) -> f64 {
+        // u in [0, 1): ⌈ε⌉ pairs on [0, frac), ⌊ε⌋ on [frac, 1); ramps of width `ramp` centred on
+        // both switches, so the mean of the pulse stays exactly `frac`.
+        let h = 0.5 * self.ramp;
+        let f = self.frac_high;
+        if u < h {
+            0.5 + 0.5 * u / h
+        } else if u < f - h {
+            1.0
+        } else if u < f + h {
+            0.5 - 0.5 * (u - f) / h
+        } else if u < 1.0 - h {
+            0.0
+        } else {
+            0.5 * (u - (1.0 - h)) / h
+        }
+    }
+
+    /// The full excitation at time t.
+    #[inline]
+    pub fn excitation(&self, t_s: f64) -> Excitation {
+        let wm = self.omega_mesh_rad_s;
+        let (s1, c1) = (wm * t_s).sin_cos();
+        let (mut e, mut ed, mut edd) = (0.0, 0.0, 0.0);
+        let (mut cn, mut sn) = (c1, s1);
+        for (n, (&a, &b)) in self.harm_cos.iter().zip(&self.harm_sin).enumerate() {
+            let nw = (n as f64 + 1.0) * wm;
+            // a_n cos(nθ + φ) = A cos nθ − B sin nθ with A = a cos φ, B = a sin φ.
+            let v = a * cn - b * sn;
+            e += v;
+            ed -= nw * (a * sn + b * cn);
+            edd -= nw * nw * v;
+            let c_next = cn * c1 - sn * s1;
+            sn = sn * c1 + cn * s1;
+            cn = c_next;
+        }
+        let mut k = match self.form {
+            StiffnessForm::Rectangular => {
+                let u = (t_s * wm / (2.0 * PI)).rem_euclid(1.0);
+                self.k_pair * (self.pairs_low + self.pulse(u))
+            }
+            StiffnessForm::Sine => self.k0_n_per_m * (1.0 + self.sine_alpha * c1),
+        };
+        let base = self.schedule.torque_nm(t_s);
+        let mut tp = base;
+        if self.shaft_on {
+            let wp = self.omega_pinion_rad_s;
+            let (sp, cp) = (wp * t_s).sin_cos();
+            let (sp2, cp2) = (2.0 * sp * cp, cp * cp - sp * sp);
+            for (h, (c, s), (a, b)) in [(1.0, (cp, sp), self.runout[0]), (2.0, (cp2, sp2), self.runout[1])] {
+                let hw = h * wp;
+                let v = a * c - b * s;
+                e += v;
+                ed -= hw * (a * s + b * c);
+                edd -= hw * hw * v;
+            }
+            k *= 1.0 + self.gamma * cp;
+            tp *= 1.0 + self.beta * sp2;
+        }
+        let tg = match self.load_ratio {
+            Some(r) => base * r,
+            None => self.load_fixed_nm,
+        };
+        Excitation {
+            e_m: e,
+            edot_m_s: ed,
+            eddot_m_s2: edd,
+            k_n_per_m: k,
+            tp_nm: tp,
+            tg_nm: tg,
+        }
+    }
+
+    /// Backlash dead zone f(x): x − b/2 above b/2, 0 inside, x + b/2 below −b/2, m.
+    #[inline]
+    pub fn dead_zone(&self, x_m: f64) -> f64 {
+        let h = self.half_backlash_m;
+        if x_m > h {
+            x_m - h
+        } else if x_m < -h {
+            x_m + h
+        } else {
+            0.0
+        }
+    }
+
+    /// Damping coefficient acting at x: c_m always, or c_m times a smoothed contact indicator.
+    #[inline]
+    pub fn damping_at(&self, x_m: f64) -> f64 {
+        if self.contact_only {
+            let h = self.half_backlash_m;
+            let d = self.smoothing_m;
+            self.c_n_s_per_m * (0.5 * (1.0 + ((x_m - h) / d).tanh()) + 0.5 * (1.0 - ((x_m + h) / d).tanh()))
+        } else {
+            self.c_n_s_per_m
+        }
+    }
+
+    /// Mesh force F = k_m f(x) + c ẋ, N.
+    #[inline]
+    pub fn force_n(&self, x_m: f64, xdot_m_s: f64, exc: &Excitation) -> f64 {
+        exc.k_n_per_m * self.dead_zone(x_m) + self.damping_at(x_m) * xdot_m_s
+    }
+
+    /// Which flank is in contact at x.
+    #[inline]
+    pub fn contact(&self, x_m: f64) -> Contact {
+        if x_m > self.half_backlash_m {
+            Contact::Drive
+        } else if x_m < -self.half_backlash_m {
+            Contact::Back
+        } else {
+            Contact::Separated
+        }
+    }
+}

@@ -1,0 +1,13 @@
+//! The nonlinear hypoid-gear vibration model of the paper (Eq. 1–4): parameters, mesh terms,
+//! integrators, runs and nonlinear-dynamics descriptors.
+
+pub mod chaos;
+pub mod integrate;
+pub mod mesh;
+pub mod params;
+pub mod simulate;
+
+pub use chaos::{AnalysisOptions, Descriptors, Regime, SweepParam};
+pub use mesh::{Contact, Excitation, Mesh};
+pub use params::{CycleKind, GearModel, Integrator, OperatingPoint, PhaseKind, TorqueSchedule};
+pub use simulate::{Sample, Trajectory, simulate};
