@@ -103,6 +103,287 @@ pub enum Error {
         /// The serializer's message.
         detail: String,
     },
+
+    // ---- ingest: recordings and channel maps ----
+
+    /// A WAV file is structurally malformed (detail says how).
+    #[error("{}: malformed WAV file: {detail}", path.display())]
+    WavFormat {
+        /// The WAV file.
+        path: PathBuf,
+        /// What is wrong.
+        detail: String,
+    },
+
+    /// A WAV file ends before its header (RIFF, fmt or data chunk header) is complete.
+    #[error(
+        "{}: WAV header truncated: the file is {file_bytes} bytes long and ends inside the {missing}",
+        path.display()
+    )]
+    WavHeaderTruncated {
+        /// The WAV file.
+        path: PathBuf,
+        /// File length in bytes.
+        file_bytes: u64,
+        /// The header part that is cut off, e.g. `fmt chunk`.
+        missing: String,
+    },
+
+    /// The WAV sample format is not one of 16/24/32-bit integer PCM or 32-bit float.
+    #[error(
+        "{}: unsupported WAV sample format {bits}-bit {format}; supported: 16-, 24-, 32-bit integer PCM and 32-bit IEEE float",
+        path.display()
+    )]
+    UnsupportedSampleFormat {
+        /// The WAV file.
+        path: PathBuf,
+        /// Bits per sample found in the header.
+        bits: u16,
+        /// Sample encoding found in the header (e.g. `integer PCM`, `IEEE float`).
+        format: String,
+    },
+
+    /// The file holds fewer sample frames than its header promises.
+    #[error(
+        "{}: truncated: header promises {expected_frames} frames but the file holds {actual_frames}",
+        path.display()
+    )]
+    Truncated {
+        /// The recording file.
+        path: PathBuf,
+        /// Frames (samples per channel) announced by the header.
+        expected_frames: u64,
+        /// Complete frames actually present.
+        actual_frames: u64,
+    },
+
+    /// The file declares zero channels.
+    #[error("{}: the file declares 0 channels, expected at least 1", path.display())]
+    ZeroChannels {
+        /// The recording file.
+        path: PathBuf,
+    },
+
+    /// The file declares a sample rate of 0 Hz.
+    #[error("{}: the file declares a sample rate of 0 Hz, expected > 0", path.display())]
+    ZeroSampleRate {
+        /// The recording file.
+        path: PathBuf,
+    },
+
+    /// A sample is NaN or infinite.
+    #[error(
+        "{}: channel `{channel}` sample {index} is {value}, expected a finite number",
+        path.display()
+    )]
+    NonFiniteSample {
+        /// The recording file.
+        path: PathBuf,
+        /// Channel name (or `time_s`).
+        channel: String,
+        /// Zero-based frame index within the channel.
+        index: u64,
+        /// The offending value.
+        value: f64,
+    },
+
+    /// The CSV reader failed on a line (bad UTF-8, quoting, empty file, …).
+    #[error("{}: line {line}: {detail}", path.display())]
+    CsvFormat {
+        /// The CSV file.
+        path: PathBuf,
+        /// One-based line number.
+        line: u64,
+        /// What is wrong.
+        detail: String,
+    },
+
+    /// A CSV row has a different number of fields than the header.
+    #[error(
+        "{}: line {line} has {actual_fields} fields, expected {expected_fields} as in the header",
+        path.display()
+    )]
+    CsvRagged {
+        /// The CSV file.
+        path: PathBuf,
+        /// One-based line number.
+        line: u64,
+        /// Field count of the header.
+        expected_fields: usize,
+        /// Field count of this row.
+        actual_fields: usize,
+    },
+
+    /// A CSV cell is not a number.
+    #[error(
+        "{}: line {line}, column `{column}`: `{value}` is not a number",
+        path.display()
+    )]
+    CsvNonNumeric {
+        /// The CSV file.
+        path: PathBuf,
+        /// One-based line number.
+        line: u64,
+        /// Header name of the column.
+        column: String,
+        /// The cell text.
+        value: String,
+    },
+
+    /// The `time_s` column does not advance by a constant step.
+    #[error(
+        "{}: line {line}: time step is {} s, expected {} s (uniform sampling within 1e-6 relative)",
+        path.display(), sig12(*actual_dt_s), sig12(*expected_dt_s)
+    )]
+    NonUniformTime {
+        /// The CSV file.
+        path: PathBuf,
+        /// One-based line number of the row that ends the bad step.
+        line: u64,
+        /// The file's sampling step (median of the first steps), in s.
+        expected_dt_s: f64,
+        /// The step found at this line, in s.
+        actual_dt_s: f64,
+    },
+
+    /// A channel map (sidecar or `--channels`) is invalid, or a map is needed and none was found.
+    #[error("{}: channel map key `{key}`: {detail}", path.display())]
+    ChannelMap {
+        /// The map file (or the recording, when no map was found).
+        path: PathBuf,
+        /// The offending key, e.g. `channel[2].kind`.
+        key: String,
+        /// What is wrong, with the expected and actual value.
+        detail: String,
+    },
+
+    /// The channel map names a channel that the CSV header lacks.
+    #[error(
+        "{}: the channel map names channel `{channel}`, which the file lacks; available: {available}",
+        path.display()
+    )]
+    MapChannelMissing {
+        /// The recording file.
+        path: PathBuf,
+        /// The channel named by the map.
+        channel: String,
+        /// The file's channel names, comma separated.
+        available: String,
+    },
+
+    /// The channel map and the file disagree on the number of channels.
+    #[error(
+        "{}: the channel map lists {expected} channels but the file has {actual}",
+        path.display()
+    )]
+    ChannelCountMismatch {
+        /// The recording file.
+        path: PathBuf,
+        /// Channels in the map.
+        expected: usize,
+        /// Channels in the file.
+        actual: usize,
+    },
+
+    /// Two channels share one name (in a map or a CSV header).
+    #[error("{}: channel name `{name}` appears more than once", path.display())]
+    DuplicateChannel {
+        /// The map or recording file.
+        path: PathBuf,
+        /// The repeated name.
+        name: String,
+    },
+
+    /// The file is larger than the format allows.
+    #[error(
+        "{}: file is {bytes} bytes, larger than the {limit_bytes}-byte limit of the format",
+        path.display()
+    )]
+    FileTooLarge {
+        /// The recording file.
+        path: PathBuf,
+        /// File length in bytes.
+        bytes: u64,
+        /// The limit in bytes.
+        limit_bytes: u64,
+    },
+
+    /// A CSV without a `time_s` column was given no sample rate.
+    #[error(
+        "{}: no `time_s` column and no sample rate: pass --rate <Hz> or set `sample_rate_hz` in the channel map",
+        path.display()
+    )]
+    MissingSampleRate {
+        /// The CSV file.
+        path: PathBuf,
+    },
+
+    /// Two sources of the sample rate disagree (file header or time column versus map or option).
+    #[error(
+        "{}: sample rate {actual_hz} Hz in the file, but {expected_hz} Hz was given (map or --rate)",
+        path.display()
+    )]
+    SampleRateMismatch {
+        /// The recording file.
+        path: PathBuf,
+        /// Rate given by the map or the option, in Hz.
+        expected_hz: f64,
+        /// Rate found in the file, in Hz.
+        actual_hz: f64,
+    },
+
+    // ---- dsp ----
+
+    /// An input sample is NaN or infinite.
+    #[error("{what} has a non-finite sample at index {index}: {value}")]
+    NonFinite {
+        /// What held the sample, e.g. `signal for stats`.
+        what: String,
+        /// Index of the first non-finite sample.
+        index: usize,
+        /// The offending value (NaN, inf or -inf).
+        value: f64,
+    },
+
+    /// A wavelet name that this crate does not implement.
+    #[error("unsupported wavelet {name:?}: allowed {allowed}")]
+    UnsupportedWavelet {
+        /// The name given.
+        name: String,
+        /// The supported names.
+        allowed: String,
+    },
+
+    /// A decomposition level deeper than the signal length allows (PyWavelets' `dwt_max_level`).
+    #[error("wavelet level {level} is too deep: at most {max_level} for a signal of {len} samples")]
+    LevelTooDeep {
+        /// Level requested.
+        level: usize,
+        /// Deepest level allowed for this signal and wavelet.
+        max_level: usize,
+        /// Signal length in samples.
+        len: usize,
+    },
+
+    /// A quantity normalised by a total whose value is zero (e.g. energy fractions of an all-zero signal).
+    #[error("{what}: total is zero, fractions are undefined")]
+    ZeroTotal {
+        /// What was being normalised.
+        what: String,
+    },
+
+    /// No spectral bin lies within the requested frequency range.
+    #[error("no bin within {tol_hz} Hz of {center_hz} Hz (bins span {min_hz}..={max_hz} Hz)")]
+    NoBinInRange {
+        /// Requested centre frequency in Hz.
+        center_hz: f64,
+        /// Requested half-width in Hz.
+        tol_hz: f64,
+        /// Lowest bin frequency in Hz.
+        min_hz: f64,
+        /// Highest bin frequency in Hz.
+        max_hz: f64,
+    },
 }
 
 /// Result with the crate's [`Error`].
@@ -116,4 +397,9 @@ impl Error {
             source,
         }
     }
+}
+
+/// `x` rounded to 12 significant digits, so that messages show `0.0004`, not `0.00039999999999999996`.
+fn sig12(x: f64) -> f64 {
+    format!("{x:.11e}").parse().unwrap_or(x)
 }

@@ -16,6 +16,7 @@
 
 pub mod dsp;
 pub mod error;
+pub mod ingest;
 pub mod model;
 
 pub use error::{Error, Result};

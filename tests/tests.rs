@@ -1,4 +1,6 @@
 //! Integration tests, compiled as one binary.
 
 mod common;
+mod dsp;
+mod ingest;
 mod model;

@@ -1,3 +1,23 @@
-//! Signal processing shared by bench recordings and simulated ones.
+//! Signal processing shared by bench recordings and simulated signals: windows, spectra, Welch PSD,
+//! statistics, envelope analysis and wavelet packets.
 
+pub mod envelope;
 pub mod resample;
+pub mod spectrum;
+pub mod stats;
+mod validate;
+pub mod wavelet;
+pub mod wavelet_filters;
+pub mod window;
+
+pub use envelope::{Band, Hilbert, analytic_signal, bandpass_fft, envelope, envelope_spectrum};
+pub use spectrum::{
+    Detrend, Psd, Spectrum, SpectrumAnalyzer, SpectrumOptions, WelchOptions, amplitude_at,
+    amplitude_spectrum, peak_near, welch_psd,
+};
+pub use stats::{Stats, kurtosis, rms, skewness};
+pub use wavelet::{
+    Dwt, Mode, Node, Order, Wavelet, WaveletPacket, band_edges_hz, dwt, dwt_coeff_len,
+    dwt_max_level, frequency_paths, natural_paths,
+};
+pub use window::Window;

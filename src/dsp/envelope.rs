@@ -1,0 +1,250 @@
+//! Analytic signal, Hilbert envelope, FFT band-pass and envelope spectrum (demodulation analysis).
+//!
+//! - The analytic signal is `scipy.signal.hilbert(x)`: X = FFT(x), keep DC (and Nyquist for even N)
+//!   once, double the positive frequencies, zero the negative ones, inverse FFT. The whole record is
+//!   treated as one period (circular), as in scipy.
+//! - [`bandpass_fft`] is a **zero-phase brick-wall** filter in the frequency domain: bins with
+//!   `low_hz <= f <= high_hz` kept unchanged, all others set to zero. It is circular too (no edge
+//!   transient, but ringing of sharp events across the record); a sine on a bin inside the band
+//!   passes exactly.
+//! - [`envelope_spectrum`] = amplitude spectrum of the envelope of the band-passed signal.
+
+use std::sync::Arc;
+
+use realfft::{RealFftPlanner, RealToComplex};
+use rustfft::num_complex::Complex64;
+use rustfft::{Fft, FftPlanner};
+use serde::{Deserialize, Serialize};
+
+use super::spectrum::{Spectrum, SpectrumOptions, amplitude_spectrum};
+use super::validate;
+use crate::error::{Error, Result};
+
+/// A frequency band [low_hz, high_hz] in Hz, both edges included.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Band {
+    /// Lower edge in Hz (>= 0).
+    pub low_hz: f64,
+    /// Upper edge in Hz (> low_hz, <= fs/2).
+    pub high_hz: f64,
+}
+
+impl Band {
+    /// Error unless 0 <= low_hz < high_hz <= fs/2 (Hz).
+    fn check(self, sample_rate_hz: f64) -> Result<()> {
+        let nyquist = sample_rate_hz / 2.0;
+        if !(self.low_hz.is_finite() && self.low_hz >= 0.0 && self.low_hz < nyquist) {
+            return Err(Error::InvalidArgument {
+                name: "band.low_hz".to_string(),
+                value: self.low_hz.to_string(),
+                allowed: format!("0 <= low_hz < {nyquist} Hz (fs/2)"),
+            });
+        }
+        if !(self.high_hz.is_finite() && self.high_hz > self.low_hz && self.high_hz <= nyquist) {
+            return Err(Error::InvalidArgument {
+                name: "band.high_hz".to_string(),
+                value: self.high_hz.to_string(),
+                allowed: format!("{} < high_hz <= {nyquist} Hz", self.low_hz),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Planned FFTs for the analytic signal of blocks of one length: reuse it block after block.
+pub struct Hilbert {
+    r2c: Arc<dyn RealToComplex<f64>>,
+    inverse: Arc<dyn Fft<f64>>,
+    input: Vec<f64>,
+    half: Vec<Complex64>,
+    r2c_scratch: Vec<Complex64>,
+    full: Vec<Complex64>,
+    c2c_scratch: Vec<Complex64>,
+}
+
+impl std::fmt::Debug for Hilbert {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Hilbert")
+            .field("len", &self.input.len())
+            .finish()
+    }
+}
+
+impl Hilbert {
+    /// Plan the analytic signal of `len`-sample blocks.
+    ///
+    /// # Errors
+    /// [`Error::TooShort`] for `len == 0`.
+    pub fn new(len: usize) -> Result<Self> {
+        if len == 0 {
+            return Err(Error::TooShort {
+                what: "block for Hilbert".to_string(),
+                needed: 1,
+                got: 0,
+            });
+        }
+        let r2c = RealFftPlanner::<f64>::new().plan_fft_forward(len);
+        let inverse = FftPlanner::<f64>::new().plan_fft_inverse(len);
+        Ok(Self {
+            input: r2c.make_input_vec(),
+            half: r2c.make_output_vec(),
+            r2c_scratch: r2c.make_scratch_vec(),
+            full: vec![Complex64::new(0.0, 0.0); len],
+            c2c_scratch: vec![Complex64::new(0.0, 0.0); inverse.get_inplace_scratch_len()],
+            r2c,
+            inverse,
+        })
+    }
+
+    /// Block length in samples.
+    pub fn len(&self) -> usize {
+        self.input.len()
+    }
+
+    /// Always false: a planned block holds at least one sample.
+    pub fn is_empty(&self) -> bool {
+        self.input.is_empty()
+    }
+
+    /// Analytic signal x + i·H{x} of one block (x's unit), as `scipy.signal.hilbert`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] when `x.len()` differs from the planned length; [`Error::NonFinite`].
+    pub fn analytic(&mut self, x: &[f64]) -> Result<Vec<Complex64>> {
+        self.run(x)?;
+        Ok(self.full.clone())
+    }
+
+    /// Envelope |x + i·H{x}| of one block (x's unit), written into `out` (same length as `x`).
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] on a length mismatch; [`Error::NonFinite`].
+    pub fn envelope_into(&mut self, x: &[f64], out: &mut [f64]) -> Result<()> {
+        if out.len() != self.len() {
+            return Err(Error::InvalidArgument {
+                name: "envelope buffer length".to_string(),
+                value: out.len().to_string(),
+                allowed: format!("{} samples (the planned length)", self.len()),
+            });
+        }
+        self.run(x)?;
+        for (o, z) in out.iter_mut().zip(&self.full) {
+            *o = z.norm();
+        }
+        Ok(())
+    }
+
+    /// Fill `self.full` with the analytic signal of `x`.
+    fn run(&mut self, x: &[f64]) -> Result<()> {
+        let n = self.len();
+        if x.len() != n {
+            return Err(Error::InvalidArgument {
+                name: "block length".to_string(),
+                value: x.len().to_string(),
+                allowed: format!("{n} samples (the planned length)"),
+            });
+        }
+        validate::finite(x, "signal for Hilbert")?;
+        self.input.copy_from_slice(x);
+        self.r2c
+            .process_with_scratch(&mut self.input, &mut self.half, &mut self.r2c_scratch)
+            .map_err(|e| fft_failure(&e))?;
+        // scipy.signal.hilbert's h: 1 at DC (and at N/2 for even N), 2 for 0 < k < N/2, 0 above.
+        let scale = 1.0 / n as f64;
+        self.full.fill(Complex64::new(0.0, 0.0));
+        for (k, (dst, &c)) in self.full.iter_mut().zip(&self.half).enumerate() {
+            let h = if k == 0 || (n % 2 == 0 && k == n / 2) {
+                1.0
+            } else {
+                2.0
+            };
+            *dst = c * (h * scale);
+        }
+        self.inverse
+            .process_with_scratch(&mut self.full, &mut self.c2c_scratch);
+        Ok(())
+    }
+}
+
+fn fft_failure(e: &dyn std::fmt::Display) -> Error {
+    Error::InvalidArgument {
+        name: "fft buffers".to_string(),
+        value: e.to_string(),
+        allowed: "buffers of the planned length".to_string(),
+    }
+}
+
+/// Analytic signal of `x` (x's unit), `scipy.signal.hilbert(x)`.
+///
+/// # Errors
+/// [`Error::TooShort`] for an empty `x`; [`Error::NonFinite`].
+pub fn analytic_signal(x: &[f64]) -> Result<Vec<Complex64>> {
+    validate::min_len(x, 1, "signal for analytic_signal")?;
+    Hilbert::new(x.len())?.analytic(x)
+}
+
+/// Hilbert envelope |analytic signal| of `x` (x's unit), `np.abs(scipy.signal.hilbert(x))`.
+///
+/// # Errors
+/// [`Error::TooShort`] for an empty `x`; [`Error::NonFinite`].
+pub fn envelope(x: &[f64]) -> Result<Vec<f64>> {
+    validate::min_len(x, 1, "signal for envelope")?;
+    let mut out = vec![0.0; x.len()];
+    Hilbert::new(x.len())?.envelope_into(x, &mut out)?;
+    Ok(out)
+}
+
+/// Zero-phase brick-wall band-pass of `x` sampled at `sample_rate_hz` (Hz) keeping `band` (x's unit).
+///
+/// # Errors
+/// [`Error::TooShort`] for an empty `x`; [`Error::NonFinite`]; [`Error::InvalidArgument`] for a bad
+/// rate or a band outside 0 <= low < high <= fs/2.
+pub fn bandpass_fft(x: &[f64], sample_rate_hz: f64, band: Band) -> Result<Vec<f64>> {
+    validate::min_len(x, 1, "signal for bandpass_fft")?;
+    validate::sample_rate(sample_rate_hz)?;
+    band.check(sample_rate_hz)?;
+    validate::finite(x, "signal for bandpass_fft")?;
+    let n = x.len();
+    let mut planner = RealFftPlanner::<f64>::new();
+    let r2c = planner.plan_fft_forward(n);
+    let c2r = planner.plan_fft_inverse(n);
+    let mut input = x.to_vec();
+    let mut spec = r2c.make_output_vec();
+    r2c.process(&mut input, &mut spec)
+        .map_err(|e| fft_failure(&e))?;
+    let df = sample_rate_hz / n as f64;
+    let scale = 1.0 / n as f64;
+    for (k, c) in spec.iter_mut().enumerate() {
+        let f = k as f64 * df;
+        *c = if f >= band.low_hz && f <= band.high_hz {
+            *c * scale
+        } else {
+            Complex64::new(0.0, 0.0)
+        };
+    }
+    // DC and (even N) Nyquist bins of a real signal are real; clear any round-off imaginary part.
+    spec[0].im = 0.0;
+    if n % 2 == 0 {
+        spec[n / 2].im = 0.0;
+    }
+    let mut out = c2r.make_output_vec();
+    c2r.process(&mut spec, &mut out)
+        .map_err(|e| fft_failure(&e))?;
+    Ok(out)
+}
+
+/// Envelope spectrum of `x` (Hz, x's unit): band-pass to `band`, Hilbert envelope, then the
+/// amplitude spectrum of the envelope with `options` (use `Detrend::Mean` to drop the envelope's DC).
+///
+/// # Errors
+/// As [`bandpass_fft`] and [`amplitude_spectrum`].
+pub fn envelope_spectrum(
+    x: &[f64],
+    sample_rate_hz: f64,
+    band: Band,
+    options: SpectrumOptions,
+) -> Result<Spectrum> {
+    let filtered = bandpass_fft(x, sample_rate_hz, band)?;
+    let env = envelope(&filtered)?;
+    amplitude_spectrum(&env, sample_rate_hz, options)
+}

@@ -1,0 +1,124 @@
+//! Time-domain statistics of a signal: mean, RMS, peak, peak-to-peak, crest factor, skewness, kurtosis.
+//!
+//! Moments are **population** moments (divide by N), computed in two passes (mean first, with a
+//! compensation step, then scaled central sums), so a large offset does not swamp the variance.
+//! - skewness = m3 / m2^1.5 = `scipy.stats.skew(x, bias=True)`;
+//! - kurtosis = m4 / m2² (**Pearson**, normal = 3) = `scipy.stats.kurtosis(x, fisher=False, bias=True)`
+//!   = MATLAB `kurtosis(x)`.
+//!
+//! Undefined values are `None`, never NaN: skewness and kurtosis are `None` when the variance is zero
+//! (scipy's test: m2 ≤ (1e-15·|mean|)², which a constant signal meets even after round-off), and
+//! the crest factor is `None` when the RMS is zero (an all-zero signal).
+
+use serde::{Deserialize, Serialize};
+
+use super::validate;
+use crate::error::Result;
+
+/// scipy's `np.finfo(float64).resolution`, below which (relative to the mean) the variance counts as zero.
+const ZERO_VARIANCE_RESOLUTION: f64 = 1e-15;
+
+/// Summary statistics of one signal; all values in the signal's unit unless said otherwise.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Stats {
+    /// Arithmetic mean (signal unit).
+    pub mean: f64,
+    /// Root mean square including the mean (signal unit).
+    pub rms: f64,
+    /// Largest absolute value, max |x| (signal unit).
+    pub peak: f64,
+    /// max(x) − min(x) (signal unit).
+    pub peak_to_peak: f64,
+    /// peak / rms (dimensionless); `None` when rms = 0.
+    pub crest_factor: Option<f64>,
+    /// Population skewness m3/m2^1.5 (dimensionless); `None` for zero variance.
+    pub skewness: Option<f64>,
+    /// Pearson kurtosis m4/m2² (dimensionless, normal = 3); `None` for zero variance.
+    pub kurtosis: Option<f64>,
+}
+
+impl Stats {
+    /// Statistics of `x` (any unit).
+    ///
+    /// # Errors
+    /// [`crate::error::Error::TooShort`] for an empty `x`; [`crate::error::Error::NonFinite`].
+    pub fn of(x: &[f64]) -> Result<Stats> {
+        validate::min_len(x, 1, "signal for stats")?;
+        validate::finite(x, "signal for stats")?;
+        let n = x.len() as f64;
+
+        // Pass 1: mean, refined by the mean residual (compensates the summation round-off).
+        let rough = x.iter().sum::<f64>() / n;
+        let mean = rough + x.iter().map(|v| v - rough).sum::<f64>() / n;
+
+        // Pass 2: extremes. Pass 3: central moments and mean square, scaled by the largest
+        // deviation / peak so that neither overflows for large finite inputs.
+        let (mut lo, mut hi, mut peak) = (f64::INFINITY, f64::NEG_INFINITY, 0.0_f64);
+        for &v in x {
+            lo = lo.min(v);
+            hi = hi.max(v);
+            peak = peak.max(v.abs());
+        }
+        let spread = (hi - mean).max(mean - lo);
+        let (mut m2, mut m3, mut m4, mut ms) = (0.0, 0.0, 0.0, 0.0);
+        for &v in x {
+            if spread > 0.0 {
+                let d = (v - mean) / spread;
+                let d2 = d * d;
+                m2 += d2;
+                m3 += d2 * d;
+                m4 += d2 * d2;
+            }
+            if peak > 0.0 {
+                let r = v / peak;
+                ms += r * r;
+            }
+        }
+        let (m2, m3, m4) = (m2 / n, m3 / n, m4 / n);
+        let rms = peak * (ms / n).sqrt();
+        // scipy's zero-variance test m2 <= (resolution * mean)^2, in the scaled units.
+        let zero_variance =
+            spread == 0.0 || m2 <= (ZERO_VARIANCE_RESOLUTION * mean.abs() / spread).powi(2);
+        let (skewness, kurtosis) = if zero_variance {
+            (None, None)
+        } else {
+            (Some(m3 / m2.powf(1.5)), Some(m4 / (m2 * m2)))
+        };
+        let crest_factor = if rms > 0.0 { Some(peak / rms) } else { None };
+        Ok(Stats {
+            mean,
+            rms,
+            peak,
+            peak_to_peak: hi - lo,
+            crest_factor,
+            skewness,
+            kurtosis,
+        })
+    }
+}
+
+/// Pearson kurtosis of `x` (dimensionless, normal = 3); `Ok(None)` for zero variance.
+///
+/// # Errors
+/// As [`Stats::of`].
+pub fn kurtosis(x: &[f64]) -> Result<Option<f64>> {
+    Ok(Stats::of(x)?.kurtosis)
+}
+
+/// Population skewness of `x` (dimensionless); `Ok(None)` for zero variance.
+///
+/// # Errors
+/// As [`Stats::of`].
+pub fn skewness(x: &[f64]) -> Result<Option<f64>> {
+    Ok(Stats::of(x)?.skewness)
+}
+
+/// Root mean square of `x` (x's unit).
+///
+/// # Errors
+/// As [`Stats::of`].
+pub fn rms(x: &[f64]) -> Result<f64> {
+    validate::min_len(x, 1, "signal for rms")?;
+    validate::finite(x, "signal for rms")?;
+    Ok((x.iter().map(|v| v * v).sum::<f64>() / x.len() as f64).sqrt())
+}

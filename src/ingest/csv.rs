@@ -1,0 +1,435 @@
+//! CSV files (`.csv`, `.csv.gz`): block-wise reading and [`write_csv`].
+//!
+//! The first line is a header of channel names; the delimiter (`,`, `;` or tab) is the one that
+//! occurs most in it. With `;` or tab, decimal commas (`1,5`) are accepted. An optional `time_s`
+//! column (any position) gives the rate: `1 / median(dt)` over the first 1024 steps, and every
+//! step must agree with that median within 1e-6 relative plus the print resolution of the two
+//! time cells. Without `time_s`, the rate comes from `--rate` or the map's `sample_rate_hz`.
+//! Stored values are raw units: `physical = raw / sensitivity` (`full_scale` does not apply).
+
+use super::{ChannelSpec, Recording};
+use crate::error::{Error, Result};
+use std::collections::{HashSet, VecDeque};
+use std::fs::File;
+use std::io::{BufRead, BufReader, BufWriter, Cursor, Read, Write};
+use std::path::{Path, PathBuf};
+
+/// Name of the optional time column, in s.
+pub const TIME_COLUMN: &str = "time_s";
+
+/// Time steps used to measure the median step.
+const RATE_PROBE_STEPS: usize = 1024;
+
+/// Relative tolerance of each time step against the median step.
+const DT_REL_TOL: f64 = 1e-6;
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
+    move |source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// Resolution (one unit in the last printed digit) of a decimal number's text.
+fn print_resolution(text: &str) -> f64 {
+    let (mantissa, exp) = match text.find(['e', 'E']) {
+        Some(i) => (&text[..i], text[i + 1..].parse::<i32>().unwrap_or(0)),
+        None => (text, 0),
+    };
+    let decimals = mantissa
+        .find(['.', ','])
+        .map_or(0, |i| mantissa.len() - i - 1) as i32;
+    10f64.powi(exp - decimals)
+}
+
+/// One parsed data row.
+struct Row {
+    line: u64,
+    values: Vec<f64>,
+    time: Option<(f64, f64)>,
+}
+
+/// An open CSV file delivering physical samples block by block.
+pub(crate) struct CsvSource {
+    path: PathBuf,
+    reader: ::csv::Reader<Box<dyn Read>>,
+    record: ::csv::ByteRecord,
+    header: Vec<String>,
+    names: Vec<String>,
+    time_col: Option<usize>,
+    /// For each output channel, its field index.
+    columns: Vec<usize>,
+    gains: Vec<f64>,
+    decimal_comma: bool,
+    pending: VecDeque<Row>,
+    dt_ref: Option<f64>,
+    prev_time: Option<(f64, f64)>,
+    frame: u64,
+}
+
+impl CsvSource {
+    /// Opens the file, detects the delimiter and reads the header.
+    pub(crate) fn open(path: &Path, gz: bool) -> Result<Self> {
+        let file = File::open(path).map_err(io_err(path))?;
+        let raw: Box<dyn Read> = if gz {
+            Box::new(flate2::read::MultiGzDecoder::new(BufReader::new(file)))
+        } else {
+            Box::new(file)
+        };
+        let mut buffered = BufReader::with_capacity(1 << 16, raw);
+        let mut first = Vec::new();
+        buffered
+            .read_until(b'\n', &mut first)
+            .map_err(io_err(path))?;
+        if first.starts_with(&[0xEF, 0xBB, 0xBF]) {
+            first.drain(..3);
+        }
+        if first.iter().all(u8::is_ascii_whitespace) {
+            return Err(Error::CsvFormat {
+                path: path.to_path_buf(),
+                line: 1,
+                detail: "empty header line, expected channel names".to_string(),
+            });
+        }
+        let delimiter = detect_delimiter(&first);
+        let chained: Box<dyn Read> = Box::new(Cursor::new(first).chain(buffered));
+        let mut reader = ::csv::ReaderBuilder::new()
+            .delimiter(delimiter)
+            .has_headers(true)
+            .flexible(true)
+            .trim(::csv::Trim::All)
+            .from_reader(chained);
+        let header_rec = reader.byte_headers().map_err(|e| csv_err(path, e))?.clone();
+        let mut header = Vec::with_capacity(header_rec.len());
+        for (i, field) in header_rec.iter().enumerate() {
+            let name = std::str::from_utf8(field)
+                .map_err(|_| Error::CsvFormat {
+                    path: path.to_path_buf(),
+                    line: 1,
+                    detail: format!("header column {} is not UTF-8", i + 1),
+                })?
+                .trim()
+                .to_string();
+            if name.is_empty() {
+                return Err(Error::CsvFormat {
+                    path: path.to_path_buf(),
+                    line: 1,
+                    detail: format!("header column {} has an empty name", i + 1),
+                });
+            }
+            header.push(name);
+        }
+        let mut seen = HashSet::new();
+        for name in &header {
+            if !seen.insert(name.as_str()) {
+                return Err(Error::DuplicateChannel {
+                    path: path.to_path_buf(),
+                    name: name.clone(),
+                });
+            }
+        }
+        let time_col = header.iter().position(|h| h == TIME_COLUMN);
+        let names: Vec<String> = header
+            .iter()
+            .filter(|h| h.as_str() != TIME_COLUMN)
+            .cloned()
+            .collect();
+        if names.is_empty() {
+            return Err(Error::ZeroChannels {
+                path: path.to_path_buf(),
+            });
+        }
+        let columns = (0..header.len()).filter(|&i| Some(i) != time_col).collect();
+        let gains = vec![1.0; names.len()];
+        Ok(CsvSource {
+            path: path.to_path_buf(),
+            reader,
+            record: ::csv::ByteRecord::new(),
+            header,
+            names,
+            time_col,
+            columns,
+            gains,
+            decimal_comma: delimiter != b',',
+            pending: VecDeque::new(),
+            dt_ref: None,
+            prev_time: None,
+            frame: 0,
+        })
+    }
+
+    /// Channel names of the header, without `time_s`.
+    pub(crate) fn channel_names(&self) -> &[String] {
+        &self.names
+    }
+
+    /// Matches map channels to header columns by name; sets `physical = raw / sensitivity`.
+    pub(crate) fn set_specs(&mut self, specs: &[ChannelSpec]) -> Result<()> {
+        let mut columns = Vec::with_capacity(specs.len());
+        for s in specs {
+            let col = self
+                .header
+                .iter()
+                .position(|h| *h == s.name && h != TIME_COLUMN)
+                .ok_or_else(|| Error::MapChannelMissing {
+                    path: self.path.clone(),
+                    channel: s.name.clone(),
+                    available: self.names.join(", "),
+                })?;
+            columns.push(col);
+        }
+        if specs.len() != self.names.len() {
+            return Err(Error::ChannelCountMismatch {
+                path: self.path.clone(),
+                expected: specs.len(),
+                actual: self.names.len(),
+            });
+        }
+        self.columns = columns;
+        self.names = specs.iter().map(|s| s.name.clone()).collect();
+        self.gains = specs.iter().map(|s| 1.0 / s.sensitivity).collect();
+        Ok(())
+    }
+
+    /// With a `time_s` column: reads ahead up to 1024 steps and returns `(rate_hz, relative
+    /// uncertainty)` from the median step; `None` without the column or with fewer than 2 rows.
+    pub(crate) fn measure_rate(&mut self) -> Result<Option<(f64, f64)>> {
+        if self.time_col.is_none() {
+            return Ok(None);
+        }
+        while self.pending.len() <= RATE_PROBE_STEPS {
+            match self.parse_next()? {
+                Some(row) => self.pending.push_back(row),
+                None => break,
+            }
+        }
+        let times: Vec<(f64, f64)> = self.pending.iter().filter_map(|r| r.time).collect();
+        if times.len() < 2 {
+            return Ok(None);
+        }
+        let mut dts: Vec<f64> = times.windows(2).map(|w| w[1].0 - w[0].0).collect();
+        dts.sort_by(f64::total_cmp);
+        let median = dts[dts.len() / 2];
+        let res = times.iter().map(|t| t.1).fold(0.0, f64::max);
+        if median.is_nan() || median <= 0.0 {
+            // Report the first step that is not positive.
+            let line = self
+                .pending
+                .iter()
+                .zip(self.pending.iter().skip(1))
+                .find(|(a, b)| b.time.map_or(0.0, |t| t.0) <= a.time.map_or(0.0, |t| t.0))
+                .map_or(0, |(_, b)| b.line);
+            let positive: Vec<f64> = dts.iter().copied().filter(|d| *d > 0.0).collect();
+            return Err(Error::NonUniformTime {
+                path: self.path.clone(),
+                line,
+                expected_dt_s: positive.get(positive.len() / 2).copied().unwrap_or(0.0),
+                actual_dt_s: median,
+            });
+        }
+        self.dt_ref = Some(median);
+        for i in 0..self.pending.len() {
+            let (line, time) = (self.pending[i].line, self.pending[i].time);
+            self.check_time(line, time)?;
+        }
+        Ok(Some((1.0 / median, 2.0 * res / median)))
+    }
+
+    /// Checks one time value against the previous one and the median step.
+    fn check_time(&mut self, line: u64, time: Option<(f64, f64)>) -> Result<()> {
+        let (Some(dt_ref), Some((t, res))) = (self.dt_ref, time) else {
+            return Ok(());
+        };
+        if let Some((t0, res0)) = self.prev_time {
+            let dt = t - t0;
+            let tol = DT_REL_TOL * dt_ref + res + res0 + 4.0 * f64::EPSILON * t.abs().max(t0.abs());
+            if (dt - dt_ref).abs() > tol || dt.is_nan() {
+                return Err(Error::NonUniformTime {
+                    path: self.path.clone(),
+                    line,
+                    expected_dt_s: dt_ref,
+                    actual_dt_s: dt,
+                });
+            }
+        }
+        self.prev_time = Some((t, res));
+        Ok(())
+    }
+
+    fn parse_cell(&self, line: u64, col: usize, index: u64, name: &str) -> Result<(f64, f64)> {
+        let bytes = self.record.get(col).unwrap_or(&[]);
+        let non_numeric = || Error::CsvNonNumeric {
+            path: self.path.clone(),
+            line,
+            column: self.header.get(col).cloned().unwrap_or_default(),
+            value: String::from_utf8_lossy(bytes).into_owned(),
+        };
+        let text = std::str::from_utf8(bytes)
+            .map_err(|_| non_numeric())?
+            .trim();
+        let value = match text.parse::<f64>() {
+            Ok(v) => v,
+            Err(_) if self.decimal_comma && text.contains(',') => text
+                .replace(',', ".")
+                .parse::<f64>()
+                .map_err(|_| non_numeric())?,
+            Err(_) => return Err(non_numeric()),
+        };
+        if !value.is_finite() {
+            return Err(Error::NonFiniteSample {
+                path: self.path.clone(),
+                channel: name.to_string(),
+                index,
+                value,
+            });
+        }
+        Ok((value, print_resolution(text)))
+    }
+
+    /// Reads and parses the next data row from the file (not the read-ahead buffer).
+    fn parse_next(&mut self) -> Result<Option<Row>> {
+        let more = self
+            .reader
+            .read_byte_record(&mut self.record)
+            .map_err(|e| csv_err(&self.path, e))?;
+        if !more {
+            return Ok(None);
+        }
+        let line = self.record.position().map_or(0, |p| p.line());
+        if self.record.len() != self.header.len() {
+            return Err(Error::CsvRagged {
+                path: self.path.clone(),
+                line,
+                expected_fields: self.header.len(),
+                actual_fields: self.record.len(),
+            });
+        }
+        let index = self.frame + self.pending.len() as u64;
+        let mut values = Vec::with_capacity(self.columns.len());
+        for (k, &col) in self.columns.iter().enumerate() {
+            let (v, _) = self.parse_cell(line, col, index, &self.names[k])?;
+            values.push(v * self.gains[k]);
+        }
+        let time = match self.time_col {
+            Some(col) => Some(self.parse_cell(line, col, index, TIME_COLUMN)?),
+            None => None,
+        };
+        Ok(Some(Row { line, values, time }))
+    }
+
+    /// Appends up to `max_frames` frames to `out`; returns the frames appended.
+    pub(crate) fn read_into(&mut self, out: &mut [Vec<f64>], max_frames: usize) -> Result<usize> {
+        let mut n = 0;
+        while n < max_frames {
+            let row = match self.pending.pop_front() {
+                Some(row) => row,
+                None => match self.parse_next()? {
+                    Some(row) => {
+                        self.check_time(row.line, row.time)?;
+                        row
+                    }
+                    None => break,
+                },
+            };
+            for (o, v) in out.iter_mut().zip(row.values) {
+                o.push(v);
+            }
+            self.frame += 1;
+            n += 1;
+        }
+        Ok(n)
+    }
+}
+
+fn csv_err(path: &Path, e: ::csv::Error) -> Error {
+    let line = e.position().map_or(0, |p| p.line());
+    if e.is_io_error() {
+        if let ::csv::ErrorKind::Io(source) = e.into_kind() {
+            return Error::Io {
+                path: path.to_path_buf(),
+                source,
+            };
+        }
+        return Error::CsvFormat {
+            path: path.to_path_buf(),
+            line,
+            detail: "I/O error".to_string(),
+        };
+    }
+    Error::CsvFormat {
+        path: path.to_path_buf(),
+        line,
+        detail: e.to_string(),
+    }
+}
+
+/// The delimiter among `,` `;` tab occurring most in the header line (outside quotes); `,` if none.
+fn detect_delimiter(line: &[u8]) -> u8 {
+    let mut counts = [0usize; 3];
+    let mut quoted = false;
+    for &b in line {
+        match b {
+            b'"' => quoted = !quoted,
+            b',' if !quoted => counts[0] += 1,
+            b';' if !quoted => counts[1] += 1,
+            b'\t' if !quoted => counts[2] += 1,
+            _ => {}
+        }
+    }
+    let best = (0..3).max_by_key(|&i| (counts[i], 3 - i)).unwrap_or(0);
+    if counts[best] == 0 {
+        b','
+    } else {
+        [b',', b';', b'\t'][best]
+    }
+}
+
+/// Writes `rec` as CSV at `path` (gzip-compressed if it ends in `.gz`).
+///
+/// Header: channel names, preceded by `time_s` when `with_time` (time of frame i is i / rate, s).
+/// Values are raw units, `physical × sensitivity`, printed with the shortest exact digits.
+///
+/// # Errors
+/// [`Error::ZeroChannels`], [`Error::InvalidArgument`] for unequal lengths or a bad rate,
+/// [`Error::Io`] when writing fails.
+pub fn write_csv(path: &Path, rec: &Recording, with_time: bool) -> Result<()> {
+    rec.check_writable(path)?;
+    let file = File::create(path).map_err(io_err(path))?;
+    let gz = path
+        .file_name()
+        .is_some_and(|n| n.to_string_lossy().to_ascii_lowercase().ends_with(".gz"));
+    if gz {
+        let enc =
+            flate2::write::GzEncoder::new(BufWriter::new(file), flate2::Compression::default());
+        let enc = write_rows(path, enc, rec, with_time)?;
+        let mut inner = enc.finish().map_err(io_err(path))?;
+        inner.flush().map_err(io_err(path))
+    } else {
+        let mut inner = write_rows(path, BufWriter::new(file), rec, with_time)?;
+        inner.flush().map_err(io_err(path))
+    }
+}
+
+fn write_rows<W: Write>(path: &Path, sink: W, rec: &Recording, with_time: bool) -> Result<W> {
+    let mut w = ::csv::WriterBuilder::new().from_writer(sink);
+    let write_err = |e: ::csv::Error| csv_err(path, e);
+    let mut head: Vec<&str> = Vec::with_capacity(rec.channels.len() + 1);
+    if with_time {
+        head.push(TIME_COLUMN);
+    }
+    head.extend(rec.channels.iter().map(|c| c.spec.name.as_str()));
+    w.write_record(&head).map_err(write_err)?;
+    let mut fields: Vec<String> = Vec::with_capacity(head.len());
+    for f in 0..rec.frames() {
+        fields.clear();
+        if with_time {
+            fields.push(format!("{}", f as f64 / rec.sample_rate_hz));
+        }
+        for c in &rec.channels {
+            fields.push(format!("{}", c.samples[f] * c.spec.sensitivity));
+        }
+        w.write_record(&fields).map_err(write_err)?;
+    }
+    w.into_inner()
+        .map_err(|e| io_err(path)(std::io::Error::other(e.to_string())))
+}

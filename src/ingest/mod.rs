@@ -1,0 +1,193 @@
+//! Reading bench recordings: WAV or CSV files plus a channel map, into a [`Recording`] whose
+//! samples are in physical SI units.
+//!
+//! A raw value (what the DAQ stored: volts, picocoulombs, …) becomes a physical value by
+//! `physical = raw / sensitivity`; for WAV the raw value is `normalized × full_scale`, where the
+//! normalized sample is the integer code over 2^(bits−1) (or the float sample itself).
+//! See [`channel_map`] for the sidecar TOML format and how a map is found.
+
+pub mod channel_map;
+pub mod csv;
+pub mod recording;
+pub mod wav;
+
+pub use self::csv::write_csv;
+pub use recording::{ReadOptions, RecordingInfo, RecordingReader, read_recording};
+pub use wav::{WavSampleFormat, write_wav};
+
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// What a channel measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ChannelKind {
+    /// Accelerometer, physical unit m/s².
+    Acceleration,
+    /// Torque sensor, physical unit N·m.
+    Torque,
+    /// Microphone, physical unit Pa.
+    Sound,
+    /// Tachometer (pulse train), physical unit V.
+    Tacho,
+}
+
+impl ChannelKind {
+    /// Every kind, in the order the sidecar documentation lists them.
+    pub const ALL: [ChannelKind; 4] = [
+        ChannelKind::Acceleration,
+        ChannelKind::Torque,
+        ChannelKind::Sound,
+        ChannelKind::Tacho,
+    ];
+
+    /// The lowercase name used in sidecar files (`acceleration`, `torque`, `sound`, `tacho`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ChannelKind::Acceleration => "acceleration",
+            ChannelKind::Torque => "torque",
+            ChannelKind::Sound => "sound",
+            ChannelKind::Tacho => "tacho",
+        }
+    }
+
+    /// The physical unit a map uses when it gives none: `m/s^2`, `N*m`, `Pa`, `V`.
+    pub fn default_unit(self) -> &'static str {
+        match self {
+            ChannelKind::Acceleration => "m/s^2",
+            ChannelKind::Torque => "N*m",
+            ChannelKind::Sound => "Pa",
+            ChannelKind::Tacho => "V",
+        }
+    }
+
+    /// Parses the lowercase sidecar name; `None` for anything else.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.as_str() == name)
+    }
+}
+
+impl std::fmt::Display for ChannelKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// Which shaft a tachometer (or a shaft-mounted sensor) sees.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Shaft {
+    /// Pinion (input) shaft; orders are relative to it.
+    Pinion,
+    /// Gear (output, ring-gear) shaft.
+    Gear,
+}
+
+impl Shaft {
+    /// The lowercase name used in sidecar files (`pinion`, `gear`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Shaft::Pinion => "pinion",
+            Shaft::Gear => "gear",
+        }
+    }
+}
+
+/// Description of one channel: name, what it measures and how raw values map to physical units.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ChannelSpec {
+    /// Unique channel name, e.g. `acc_pinion`.
+    pub name: String,
+    /// What the channel measures.
+    pub kind: ChannelKind,
+    /// Physical unit of the samples after scaling, e.g. `m/s^2`.
+    pub unit: String,
+    /// Raw units per physical unit (e.g. 10 pC/(m/s²) for a BZ1113, 0.0125 V/Pa for a B&K 4197); default 1.
+    pub sensitivity: f64,
+    /// Raw units at digital full scale (WAV only: normalized sample 1.0 ↔ `full_scale` raw units); default 1.
+    pub full_scale: f64,
+    /// Mounting position (free text, e.g. `pinion bearing, vertical`).
+    pub position: Option<String>,
+    /// Tachometer pulses per shaft revolution (required for tacho channels).
+    pub pulses_per_rev: Option<u32>,
+    /// Shaft seen by a tachometer.
+    pub shaft: Option<Shaft>,
+}
+
+impl ChannelSpec {
+    /// A channel with unit sensitivity and full scale, no position, no tacho data.
+    pub fn new(name: impl Into<String>, kind: ChannelKind, unit: impl Into<String>) -> Self {
+        ChannelSpec {
+            name: name.into(),
+            kind,
+            unit: unit.into(),
+            sensitivity: 1.0,
+            full_scale: 1.0,
+            position: None,
+            pulses_per_rev: None,
+            shaft: None,
+        }
+    }
+}
+
+/// A channel map: the sidecar `<stem>.toml` or `--channels map.toml` (format in [`channel_map`]).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ChannelMap {
+    /// Channels in file order (WAV) or matched by header name (CSV).
+    pub channels: Vec<ChannelSpec>,
+    /// Sample rate in Hz, for CSV files without a `time_s` column; checked against the file otherwise.
+    pub sample_rate_hz: Option<f64>,
+    /// Recording start time, RFC 3339 (e.g. `2024-05-01T08:30:00Z`).
+    pub start_time: Option<String>,
+    /// Serial number of the axle under test.
+    pub axle_serial: Option<String>,
+}
+
+/// Where a recording's channel layout came from.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub enum LayoutSource {
+    /// The sidecar `<stem>.toml` beside the recording.
+    Sidecar(PathBuf),
+    /// A map given explicitly (`--channels`).
+    Explicit(PathBuf),
+    /// No map: the paper's 11-channel bench layout was assumed (the caller should say so).
+    AssumedPaperBench,
+    /// No map: CSV header names were used, kinds guessed from name prefixes, sensitivity 1 (assumed).
+    HeaderNames,
+}
+
+impl LayoutSource {
+    /// True when the layout was guessed rather than read from a map.
+    pub fn is_assumed(&self) -> bool {
+        matches!(
+            self,
+            LayoutSource::AssumedPaperBench | LayoutSource::HeaderNames
+        )
+    }
+}
+
+/// One channel of a recording: its description and its samples in physical units.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Channel {
+    /// Channel description.
+    pub spec: ChannelSpec,
+    /// Samples in the physical unit `spec.unit`, one per frame.
+    pub samples: Vec<f64>,
+}
+
+/// A multi-channel recording with uniform sampling, in physical units.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Recording {
+    /// File the recording was read from (empty for synthesized recordings).
+    pub source: PathBuf,
+    /// Sample rate in Hz.
+    pub sample_rate_hz: f64,
+    /// Recording start time, RFC 3339, if known.
+    pub start_time: Option<String>,
+    /// Serial number of the axle under test, if known.
+    pub axle_serial: Option<String>,
+    /// Where the channel layout came from.
+    pub layout: LayoutSource,
+    /// Channels, all with the same number of samples.
+    pub channels: Vec<Channel>,
+}

@@ -1,0 +1,340 @@
+//! Opening a recording of any supported format: the block-wise [`RecordingReader`], the
+//! whole-file [`read_recording`], and the [`Recording`] accessors.
+
+use super::channel_map::resolve;
+use super::csv::CsvSource;
+use super::wav::WavSource;
+use super::{Channel, ChannelKind, ChannelMap, ChannelSpec, LayoutSource, Recording};
+use crate::error::{Error, Result};
+use std::path::{Path, PathBuf};
+
+/// Frames per block used by [`read_recording`].
+const READ_BLOCK_FRAMES: usize = 65_536;
+
+/// Relative tolerance for two statements of one sample rate to agree.
+const RATE_REL_TOL: f64 = 1e-6;
+
+/// How to read a recording; `Default` means: find the map beside the file, rate from the file.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ReadOptions {
+    /// Channel map to use instead of the sidecar (`--channels`).
+    pub channel_map: Option<PathBuf>,
+    /// Sample rate in Hz for CSV files without a `time_s` column (`--rate`); checked against the
+    /// file's own rate otherwise.
+    pub rate_hz: Option<f64>,
+}
+
+/// What is known about a recording once it is opened, before its samples are read.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordingInfo {
+    /// File being read.
+    pub source: PathBuf,
+    /// Sample rate in Hz.
+    pub sample_rate_hz: f64,
+    /// Channel descriptions, in the order blocks deliver them.
+    pub channels: Vec<ChannelSpec>,
+    /// Frames (samples per channel) in the file, when the format says so (WAV); `None` for CSV.
+    pub total_frames: Option<u64>,
+    /// Where the channel layout came from.
+    pub layout: LayoutSource,
+    /// Recording start time, RFC 3339, from the map.
+    pub start_time: Option<String>,
+    /// Axle serial number, from the map.
+    pub axle_serial: Option<String>,
+}
+
+enum Source {
+    Wav(WavSource),
+    Csv(CsvSource),
+}
+
+/// Block-wise reader of a recording: samples come out in physical units, one `Vec` per channel.
+pub struct RecordingReader {
+    info: RecordingInfo,
+    source: Source,
+    frames_read: u64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Format {
+    Wav,
+    Csv { gz: bool },
+}
+
+fn format_of(path: &Path) -> Result<Format> {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
+    if name.ends_with(".wav") {
+        Ok(Format::Wav)
+    } else if name.ends_with(".csv") {
+        Ok(Format::Csv { gz: false })
+    } else if name.ends_with(".csv.gz") {
+        Ok(Format::Csv { gz: true })
+    } else {
+        Err(Error::InvalidArgument {
+            name: "recording file extension".to_string(),
+            value: path.display().to_string(),
+            allowed: ".wav, .csv, .csv.gz".to_string(),
+        })
+    }
+}
+
+/// Rate given by the caller or the map, after checking it.
+fn given_rate(opts: &ReadOptions, map: &ChannelMap) -> Result<Option<f64>> {
+    if let Some(r) = opts.rate_hz {
+        if !(r.is_finite() && r > 0.0) {
+            return Err(Error::InvalidArgument {
+                name: "rate_hz".to_string(),
+                value: r.to_string(),
+                allowed: "a finite sample rate > 0 Hz".to_string(),
+            });
+        }
+        return Ok(Some(r));
+    }
+    Ok(map.sample_rate_hz)
+}
+
+/// Checks every given rate against the file's own (`own_hz` known to within `own_rel_tol`).
+fn check_rate(
+    path: &Path,
+    own_hz: f64,
+    own_rel_tol: f64,
+    opts: &ReadOptions,
+    map: &ChannelMap,
+) -> Result<()> {
+    for given in [opts.rate_hz, map.sample_rate_hz].into_iter().flatten() {
+        if (given - own_hz).abs() > (own_rel_tol + RATE_REL_TOL) * own_hz {
+            return Err(Error::SampleRateMismatch {
+                path: path.to_path_buf(),
+                expected_hz: given,
+                actual_hz: own_hz,
+            });
+        }
+    }
+    Ok(())
+}
+
+impl RecordingReader {
+    /// Opens `path` (`.wav`, `.csv`, `.csv.gz`), finds its channel map and sample rate, and reads
+    /// the header (for a CSV with `time_s`, also the first 1024 rows to measure the time step).
+    ///
+    /// # Errors
+    /// Any [`Error`] variant about the file, its map or its rate; see the format modules.
+    pub fn open(path: &Path, opts: &ReadOptions) -> Result<Self> {
+        let explicit = opts.channel_map.as_deref();
+        match format_of(path)? {
+            Format::Wav => {
+                let mut wav = WavSource::open(path)?;
+                let (map, layout) = resolve(path, explicit, wav.channel_count(), None)?;
+                if map.channels.len() != wav.channel_count() {
+                    return Err(Error::ChannelCountMismatch {
+                        path: path.to_path_buf(),
+                        expected: map.channels.len(),
+                        actual: wav.channel_count(),
+                    });
+                }
+                given_rate(opts, &map)?;
+                let own = f64::from(wav.sample_rate_hz());
+                check_rate(path, own, 0.0, opts, &map)?;
+                wav.set_specs(&map.channels);
+                let total_frames = Some(wav.total_frames());
+                Ok(RecordingReader {
+                    info: RecordingInfo {
+                        source: path.to_path_buf(),
+                        sample_rate_hz: own,
+                        channels: map.channels,
+                        total_frames,
+                        layout,
+                        start_time: map.start_time,
+                        axle_serial: map.axle_serial,
+                    },
+                    source: Source::Wav(wav),
+                    frames_read: 0,
+                })
+            }
+            Format::Csv { gz } => {
+                let mut csv = CsvSource::open(path, gz)?;
+                let names = csv.channel_names().to_vec();
+                let (map, layout) = resolve(path, explicit, names.len(), Some(&names))?;
+                csv.set_specs(&map.channels)?;
+                let given = given_rate(opts, &map)?;
+                let rate = match csv.measure_rate()? {
+                    Some((own, rel_tol)) => {
+                        check_rate(path, own, rel_tol, opts, &map)?;
+                        // A given rate that agrees is exact where the printed times are not.
+                        given.unwrap_or(own)
+                    }
+                    None => given.ok_or_else(|| Error::MissingSampleRate {
+                        path: path.to_path_buf(),
+                    })?,
+                };
+                Ok(RecordingReader {
+                    info: RecordingInfo {
+                        source: path.to_path_buf(),
+                        sample_rate_hz: rate,
+                        channels: map.channels,
+                        total_frames: None,
+                        layout,
+                        start_time: map.start_time,
+                        axle_serial: map.axle_serial,
+                    },
+                    source: Source::Csv(csv),
+                    frames_read: 0,
+                })
+            }
+        }
+    }
+
+    /// Rate, channel descriptions, frame count (if known) and layout source.
+    pub fn info(&self) -> &RecordingInfo {
+        &self.info
+    }
+
+    /// Frames delivered so far.
+    pub fn frames_read(&self) -> u64 {
+        self.frames_read
+    }
+
+    /// Reads up to `max_frames` frames; `Ok(None)` at the end of the file.
+    ///
+    /// Returns one `Vec` per channel (in [`RecordingInfo::channels`] order), physical units.
+    ///
+    /// # Errors
+    /// Errors of the format (truncation, non-finite or non-numeric samples, ragged rows, …).
+    pub fn next_block(&mut self, max_frames: usize) -> Result<Option<Vec<Vec<f64>>>> {
+        let cap = match self.info.total_frames {
+            Some(total) => {
+                max_frames.min(usize::try_from(total - self.frames_read).unwrap_or(max_frames))
+            }
+            None => max_frames.min(READ_BLOCK_FRAMES),
+        };
+        let mut out = vec![Vec::with_capacity(cap); self.info.channels.len()];
+        let n = self.next_block_into(&mut out, max_frames)?;
+        Ok(if n == 0 { None } else { Some(out) })
+    }
+
+    /// Appends up to `max_frames` frames to `out` (one `Vec` per channel); returns the number of
+    /// frames appended, 0 at the end of the file. The allocation-free twin of [`Self::next_block`].
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] if `out.len()` differs from the channel count; else as `next_block`.
+    pub fn next_block_into(&mut self, out: &mut [Vec<f64>], max_frames: usize) -> Result<usize> {
+        if out.len() != self.info.channels.len() {
+            return Err(Error::InvalidArgument {
+                name: "out (channel buffers)".to_string(),
+                value: out.len().to_string(),
+                allowed: format!("{} buffers, one per channel", self.info.channels.len()),
+            });
+        }
+        let n = match &mut self.source {
+            Source::Wav(w) => w.read_into(out, max_frames)?,
+            Source::Csv(c) => c.read_into(out, max_frames)?,
+        };
+        self.frames_read += n as u64;
+        Ok(n)
+    }
+}
+
+/// Reads a whole recording (`.wav`, `.csv`, `.csv.gz`) into physical units.
+///
+/// The channel map is `opts.channel_map`, else the sidecar `<stem>.toml`, else an assumed layout
+/// (see [`super::channel_map`]); [`Recording::layout`] says which.
+///
+/// # Errors
+/// As [`RecordingReader::open`] and [`RecordingReader::next_block`].
+pub fn read_recording(path: &Path, opts: &ReadOptions) -> Result<Recording> {
+    let mut reader = RecordingReader::open(path, opts)?;
+    let reserve = reader
+        .info
+        .total_frames
+        .and_then(|t| usize::try_from(t).ok())
+        .unwrap_or(0);
+    let mut data: Vec<Vec<f64>> = (0..reader.info.channels.len())
+        .map(|_| Vec::with_capacity(reserve))
+        .collect();
+    while reader.next_block_into(&mut data, READ_BLOCK_FRAMES)? > 0 {}
+    let info = reader.info;
+    Ok(Recording {
+        source: info.source,
+        sample_rate_hz: info.sample_rate_hz,
+        start_time: info.start_time,
+        axle_serial: info.axle_serial,
+        layout: info.layout,
+        channels: info
+            .channels
+            .into_iter()
+            .zip(data)
+            .map(|(spec, samples)| Channel { spec, samples })
+            .collect(),
+    })
+}
+
+impl Recording {
+    /// Number of frames (samples per channel).
+    pub fn frames(&self) -> usize {
+        self.channels.first().map_or(0, |c| c.samples.len())
+    }
+
+    /// Duration in s (frames / sample rate).
+    pub fn duration_s(&self) -> f64 {
+        if self.sample_rate_hz > 0.0 {
+            self.frames() as f64 / self.sample_rate_hz
+        } else {
+            0.0
+        }
+    }
+
+    /// The channel called `name`.
+    pub fn channel(&self, name: &str) -> Option<&Channel> {
+        self.channels.iter().find(|c| c.spec.name == name)
+    }
+
+    /// The first channel of `kind` in file order.
+    pub fn first_of_kind(&self, kind: ChannelKind) -> Option<&Channel> {
+        self.channels.iter().find(|c| c.spec.kind == kind)
+    }
+
+    /// All channels of `kind`, in file order.
+    pub fn channels_of_kind(&self, kind: ChannelKind) -> impl Iterator<Item = &Channel> {
+        self.channels.iter().filter(move |c| c.spec.kind == kind)
+    }
+
+    /// The channel map that describes this recording (e.g. to write as a sidecar), with its rate in Hz.
+    pub fn channel_map(&self) -> ChannelMap {
+        ChannelMap {
+            channels: self.channels.iter().map(|c| c.spec.clone()).collect(),
+            sample_rate_hz: Some(self.sample_rate_hz),
+            start_time: self.start_time.clone(),
+            axle_serial: self.axle_serial.clone(),
+        }
+    }
+
+    /// Checks that the recording can be written: ≥ 1 channel, equal lengths, rate finite > 0.
+    pub(crate) fn check_writable(&self, path: &Path) -> Result<()> {
+        if self.channels.is_empty() {
+            return Err(Error::ZeroChannels {
+                path: path.to_path_buf(),
+            });
+        }
+        if !(self.sample_rate_hz.is_finite() && self.sample_rate_hz > 0.0) {
+            return Err(Error::InvalidArgument {
+                name: "sample_rate_hz".to_string(),
+                value: self.sample_rate_hz.to_string(),
+                allowed: "a finite rate > 0 Hz".to_string(),
+            });
+        }
+        let frames = self.frames();
+        for c in &self.channels {
+            if c.samples.len() != frames {
+                return Err(Error::InvalidArgument {
+                    name: format!("length of channel `{}`", c.spec.name),
+                    value: c.samples.len().to_string(),
+                    allowed: format!("{frames} samples, as the first channel"),
+                });
+            }
+        }
+        Ok(())
+    }
+}

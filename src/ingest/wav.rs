@@ -1,0 +1,501 @@
+//! WAV files: block-wise reading (hound) of 16/24/32-bit integer PCM and 32-bit float, any
+//! channel count and rate, and [`write_wav`].
+//!
+//! Scaling: an integer code `c` of a `b`-bit file is the normalized value `c / 2^(b−1)`; a float
+//! sample is its own normalized value. `raw = normalized × full_scale`, `physical = raw / sensitivity`.
+//!
+//! Before hound sees the file, its header is walked here so that every bad file gets a typed
+//! error: truncated header, zero channels, zero rate, an unsupported format, a data chunk longer
+//! than the file, a file over 4 GiB.
+
+use super::{ChannelSpec, Recording};
+use crate::error::{Error, Result};
+use std::fs::File;
+use std::io::{BufReader, Read, Seek, SeekFrom};
+use std::path::{Path, PathBuf};
+
+/// Largest WAV file: RIFF sizes are 32-bit, so 4 GiB.
+const WAV_LIMIT_BYTES: u64 = 1 << 32;
+
+/// Sample encoding written by [`write_wav`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WavSampleFormat {
+    /// 16-bit integer PCM (normalized values clipped to [−1, 1 − 2⁻¹⁵]).
+    Pcm16,
+    /// 24-bit integer PCM.
+    Pcm24,
+    /// 32-bit integer PCM.
+    Pcm32,
+    /// 32-bit IEEE float (no clipping).
+    Float32,
+}
+
+impl WavSampleFormat {
+    fn bits(self) -> u16 {
+        match self {
+            WavSampleFormat::Pcm16 => 16,
+            WavSampleFormat::Pcm24 => 24,
+            WavSampleFormat::Pcm32 => 32,
+            WavSampleFormat::Float32 => 32,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Encoding {
+    Int { bits: u16 },
+    Float,
+}
+
+/// What the header walk found.
+#[derive(Debug, Clone, Copy)]
+struct Header {
+    channels: u16,
+    sample_rate: u32,
+    encoding: Encoding,
+}
+
+fn wav_err(path: &Path, detail: impl Into<String>) -> Error {
+    Error::WavFormat {
+        path: path.to_path_buf(),
+        detail: detail.into(),
+    }
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
+    move |source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// Reads exactly `buf.len()` bytes, or reports the header part `what` as truncated.
+fn read_part(
+    r: &mut impl Read,
+    buf: &mut [u8],
+    path: &Path,
+    file_bytes: u64,
+    what: &str,
+) -> Result<()> {
+    r.read_exact(buf).map_err(|e| {
+        if e.kind() == std::io::ErrorKind::UnexpectedEof {
+            Error::WavHeaderTruncated {
+                path: path.to_path_buf(),
+                file_bytes,
+                missing: what.to_string(),
+            }
+        } else {
+            Error::Io {
+                path: path.to_path_buf(),
+                source: e,
+            }
+        }
+    })
+}
+
+fn u16_at(b: &[u8], i: usize) -> u16 {
+    u16::from_le_bytes([b[i], b[i + 1]])
+}
+
+fn u32_at(b: &[u8], i: usize) -> u32 {
+    u32::from_le_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]])
+}
+
+/// Walks RIFF → fmt → data the way hound does and checks what hound would not report clearly.
+fn probe(path: &Path) -> Result<Header> {
+    let file = File::open(path).map_err(io_err(path))?;
+    let file_bytes = file.metadata().map_err(io_err(path))?.len();
+    if file_bytes > WAV_LIMIT_BYTES {
+        return Err(Error::FileTooLarge {
+            path: path.to_path_buf(),
+            bytes: file_bytes,
+            limit_bytes: WAV_LIMIT_BYTES,
+        });
+    }
+    let mut r = BufReader::new(file);
+    let mut riff = [0u8; 12];
+    read_part(
+        &mut r,
+        &mut riff,
+        path,
+        file_bytes,
+        "RIFF header (12 bytes)",
+    )?;
+    if &riff[0..4] != b"RIFF" || &riff[8..12] != b"WAVE" {
+        return Err(wav_err(
+            path,
+            format!(
+                "expected `RIFF....WAVE` at the start, found {:?}",
+                String::from_utf8_lossy(&riff)
+            ),
+        ));
+    }
+    let mut pos: u64 = 12;
+    let mut fmt: Option<(Header, u16)> = None;
+    loop {
+        let mut ch = [0u8; 8];
+        read_part(
+            &mut r,
+            &mut ch,
+            path,
+            file_bytes,
+            "chunk header before the data chunk",
+        )?;
+        pos += 8;
+        let len = u32_at(&ch, 4);
+        match &ch[0..4] {
+            b"fmt " => {
+                if len < 16 {
+                    return Err(wav_err(
+                        path,
+                        format!("fmt chunk is {len} bytes, expected >= 16"),
+                    ));
+                }
+                let take = len.min(40) as usize;
+                let mut body = vec![0u8; take];
+                read_part(&mut r, &mut body, path, file_bytes, "fmt chunk")?;
+                if len as usize > take {
+                    r.seek(SeekFrom::Current(i64::from(len) - take as i64))
+                        .map_err(io_err(path))?;
+                }
+                pos += u64::from(len);
+                let tag = u16_at(&body, 0);
+                let channels = u16_at(&body, 2);
+                let sample_rate = u32_at(&body, 4);
+                let block_align = u16_at(&body, 12);
+                let mut bits = u16_at(&body, 14);
+                if channels == 0 {
+                    return Err(Error::ZeroChannels {
+                        path: path.to_path_buf(),
+                    });
+                }
+                if sample_rate == 0 {
+                    return Err(Error::ZeroSampleRate {
+                        path: path.to_path_buf(),
+                    });
+                }
+                let mut code = tag;
+                if tag == 0xFFFE {
+                    if body.len() < 40 {
+                        return Err(wav_err(
+                            path,
+                            format!("WAVE_FORMAT_EXTENSIBLE fmt chunk is {len} bytes, expected 40"),
+                        ));
+                    }
+                    let valid = u16_at(&body, 18);
+                    if valid > 0 {
+                        bits = valid;
+                    }
+                    code = u16_at(&body, 24);
+                }
+                let container = block_align / channels;
+                let encoding = match (code, bits) {
+                    (1, 16 | 24 | 32) => Encoding::Int { bits },
+                    (3, 32) => Encoding::Float,
+                    (1, _) => {
+                        return Err(Error::UnsupportedSampleFormat {
+                            path: path.to_path_buf(),
+                            bits,
+                            format: "integer PCM".to_string(),
+                        });
+                    }
+                    (3, _) => {
+                        return Err(Error::UnsupportedSampleFormat {
+                            path: path.to_path_buf(),
+                            bits,
+                            format: "IEEE float".to_string(),
+                        });
+                    }
+                    (c, _) => {
+                        return Err(Error::UnsupportedSampleFormat {
+                            path: path.to_path_buf(),
+                            bits,
+                            format: format!("format tag 0x{c:04x}"),
+                        });
+                    }
+                };
+                let container_ok = matches!(
+                    (encoding, container),
+                    (Encoding::Int { bits: 16 }, 2)
+                        | (Encoding::Int { bits: 24 }, 3 | 4)
+                        | (Encoding::Int { bits: 32 }, 4)
+                        | (Encoding::Float, 4)
+                );
+                if !container_ok {
+                    return Err(wav_err(
+                        path,
+                        format!(
+                            "block align {block_align} for {channels} channels gives {container}-byte samples, \
+                             which cannot hold {bits}-bit samples"
+                        ),
+                    ));
+                }
+                fmt = Some((
+                    Header {
+                        channels,
+                        sample_rate,
+                        encoding,
+                    },
+                    block_align,
+                ));
+            }
+            b"data" => {
+                let Some((header, block_align)) = fmt else {
+                    return Err(wav_err(path, "data chunk before the fmt chunk"));
+                };
+                let available = file_bytes.saturating_sub(pos);
+                let block = u64::from(block_align);
+                if u64::from(len) > available {
+                    return Err(Error::Truncated {
+                        path: path.to_path_buf(),
+                        expected_frames: u64::from(len) / block,
+                        actual_frames: available / block,
+                    });
+                }
+                return Ok(header);
+            }
+            _ => {
+                // Unknown chunk (LIST, fact, …): skip it, as hound does.
+                let end = pos + u64::from(len);
+                if end > file_bytes {
+                    return Err(Error::WavHeaderTruncated {
+                        path: path.to_path_buf(),
+                        file_bytes,
+                        missing: format!(
+                            "`{}` chunk of {len} bytes before the data chunk",
+                            String::from_utf8_lossy(&ch[0..4])
+                        ),
+                    });
+                }
+                r.seek(SeekFrom::Start(end)).map_err(io_err(path))?;
+                pos = end;
+            }
+        }
+    }
+}
+
+/// True when hound hit the end of the file inside the data chunk (hound reports this as
+/// `UnexpectedEof` or as `Other("Failed to read enough bytes.")`, never with an OS error code).
+fn is_end_of_data(e: &std::io::Error) -> bool {
+    e.raw_os_error().is_none()
+        && matches!(
+            e.kind(),
+            std::io::ErrorKind::UnexpectedEof | std::io::ErrorKind::Other
+        )
+}
+
+fn hound_err(path: &Path, e: hound::Error) -> Error {
+    match e {
+        hound::Error::IoError(source) => Error::Io {
+            path: path.to_path_buf(),
+            source,
+        },
+        other => wav_err(path, other.to_string()),
+    }
+}
+
+/// An open WAV file delivering physical samples block by block.
+pub(crate) struct WavSource {
+    path: PathBuf,
+    reader: hound::WavReader<BufReader<File>>,
+    header: Header,
+    names: Vec<String>,
+    gains: Vec<f64>,
+    total_frames: u64,
+    frames_read: u64,
+}
+
+impl WavSource {
+    /// Probes the header and opens the file with hound; gains are 1 until [`Self::set_specs`].
+    pub(crate) fn open(path: &Path) -> Result<Self> {
+        let header = probe(path)?;
+        let reader = hound::WavReader::open(path).map_err(|e| hound_err(path, e))?;
+        let spec = reader.spec();
+        if spec.channels != header.channels || spec.sample_rate != header.sample_rate {
+            return Err(wav_err(
+                path,
+                format!(
+                    "header read twice gives {} vs {} channels, {} vs {} Hz",
+                    header.channels, spec.channels, header.sample_rate, spec.sample_rate
+                ),
+            ));
+        }
+        let n = usize::from(header.channels);
+        Ok(WavSource {
+            path: path.to_path_buf(),
+            total_frames: u64::from(reader.duration()),
+            reader,
+            header,
+            names: (0..n).map(|i| format!("channel {i}")).collect(),
+            gains: vec![1.0; n],
+            frames_read: 0,
+        })
+    }
+
+    pub(crate) fn channel_count(&self) -> usize {
+        usize::from(self.header.channels)
+    }
+
+    pub(crate) fn sample_rate_hz(&self) -> u32 {
+        self.header.sample_rate
+    }
+
+    pub(crate) fn total_frames(&self) -> u64 {
+        self.total_frames
+    }
+
+    /// Sets the per-channel scaling `physical = code / 2^(b−1) × full_scale / sensitivity`.
+    pub(crate) fn set_specs(&mut self, specs: &[ChannelSpec]) {
+        let norm = match self.header.encoding {
+            Encoding::Int { bits } => 1.0 / f64::from(1u32 << (bits - 1)),
+            Encoding::Float => 1.0,
+        };
+        self.names = specs.iter().map(|s| s.name.clone()).collect();
+        self.gains = specs
+            .iter()
+            .map(|s| norm * s.full_scale / s.sensitivity)
+            .collect();
+    }
+
+    fn truncated(&self, frames: u64) -> Error {
+        Error::Truncated {
+            path: self.path.clone(),
+            expected_frames: self.total_frames,
+            actual_frames: frames,
+        }
+    }
+
+    /// Appends up to `max_frames` frames to `out`; returns the frames appended.
+    pub(crate) fn read_into(&mut self, out: &mut [Vec<f64>], max_frames: usize) -> Result<usize> {
+        let left = self.total_frames - self.frames_read;
+        let n = usize::try_from(left).map_or(max_frames, |l| l.min(max_frames));
+        let ch = out.len().min(self.gains.len());
+        for (o, _) in out.iter_mut().zip(0..ch) {
+            o.reserve(n);
+        }
+        let start = self.frames_read;
+        match self.header.encoding {
+            Encoding::Int { .. } => {
+                let mut it = self.reader.samples::<i32>();
+                for f in 0..n {
+                    for (c, o) in out.iter_mut().enumerate().take(ch) {
+                        match it.next() {
+                            Some(Ok(code)) => o.push(f64::from(code) * self.gains[c]),
+                            Some(Err(hound::Error::IoError(e))) if is_end_of_data(&e) => {
+                                return Err(self.truncated(start + f as u64));
+                            }
+                            Some(Err(e)) => return Err(hound_err(&self.path, e)),
+                            None => return Err(self.truncated(start + f as u64)),
+                        }
+                    }
+                }
+            }
+            Encoding::Float => {
+                let mut it = self.reader.samples::<f32>();
+                for f in 0..n {
+                    for (c, o) in out.iter_mut().enumerate().take(ch) {
+                        match it.next() {
+                            Some(Ok(x)) if x.is_finite() => o.push(f64::from(x) * self.gains[c]),
+                            Some(Ok(x)) => {
+                                return Err(Error::NonFiniteSample {
+                                    path: self.path.clone(),
+                                    channel: self.names[c].clone(),
+                                    index: start + f as u64,
+                                    value: f64::from(x),
+                                });
+                            }
+                            Some(Err(hound::Error::IoError(e))) if is_end_of_data(&e) => {
+                                return Err(self.truncated(start + f as u64));
+                            }
+                            Some(Err(e)) => return Err(hound_err(&self.path, e)),
+                            None => return Err(self.truncated(start + f as u64)),
+                        }
+                    }
+                }
+            }
+        }
+        self.frames_read += n as u64;
+        Ok(n)
+    }
+}
+
+/// Writes `rec` as a WAV file at `path`.
+///
+/// Integer PCM stores `round(physical × sensitivity / full_scale × 2^(b−1))`, clipped to the
+/// code range; `Float32` stores `physical × sensitivity / full_scale`. The sample rate must be an
+/// integer number of Hz. Write the map with [`Recording::channel_map`] to keep the scaling.
+///
+/// # Errors
+/// [`Error::InvalidArgument`] for a non-integer rate, unequal channel lengths or more than
+/// 65535 channels; [`Error::ZeroChannels`]; [`Error::NonFiniteSample`]; [`Error::FileTooLarge`]
+/// past 4 GiB; [`Error::Io`] / [`Error::WavFormat`] from writing.
+pub fn write_wav(path: &Path, rec: &Recording, format: WavSampleFormat) -> Result<()> {
+    rec.check_writable(path)?;
+    let rate = rec.sample_rate_hz;
+    if rate.fract() != 0.0 || rate > f64::from(u32::MAX) {
+        return Err(Error::InvalidArgument {
+            name: "sample_rate_hz (WAV)".to_string(),
+            value: rate.to_string(),
+            allowed: "an integer number of Hz from 1 to 4294967295".to_string(),
+        });
+    }
+    let channels = u16::try_from(rec.channels.len()).map_err(|_| Error::InvalidArgument {
+        name: "channel count (WAV)".to_string(),
+        value: rec.channels.len().to_string(),
+        allowed: "1 to 65535".to_string(),
+    })?;
+    let bits = format.bits();
+    let frames = rec.frames() as u64;
+    let bytes = frames * u64::from(channels) * u64::from(bits / 8) + 80;
+    if bytes > WAV_LIMIT_BYTES - 1 {
+        return Err(Error::FileTooLarge {
+            path: path.to_path_buf(),
+            bytes,
+            limit_bytes: WAV_LIMIT_BYTES,
+        });
+    }
+    for c in &rec.channels {
+        if let Some((i, &x)) = c.samples.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+            return Err(Error::NonFiniteSample {
+                path: path.to_path_buf(),
+                channel: c.spec.name.clone(),
+                index: i as u64,
+                value: x,
+            });
+        }
+    }
+    let spec = hound::WavSpec {
+        channels,
+        sample_rate: rate as u32,
+        bits_per_sample: bits,
+        sample_format: match format {
+            WavSampleFormat::Float32 => hound::SampleFormat::Float,
+            _ => hound::SampleFormat::Int,
+        },
+    };
+    let mut w = hound::WavWriter::create(path, spec).map_err(|e| hound_err(path, e))?;
+    let scale = |s: &ChannelSpec| s.sensitivity / s.full_scale;
+    match format {
+        WavSampleFormat::Float32 => {
+            let gains: Vec<f64> = rec.channels.iter().map(|c| scale(&c.spec)).collect();
+            for f in 0..rec.frames() {
+                for (c, g) in rec.channels.iter().zip(&gains) {
+                    w.write_sample((c.samples[f] * g) as f32)
+                        .map_err(|e| hound_err(path, e))?;
+                }
+            }
+        }
+        _ => {
+            let full = f64::from(1u32 << (bits - 1));
+            let (lo, hi) = (-full, full - 1.0);
+            let gains: Vec<f64> = rec.channels.iter().map(|c| scale(&c.spec) * full).collect();
+            for f in 0..rec.frames() {
+                for (c, g) in rec.channels.iter().zip(&gains) {
+                    let code = (c.samples[f] * g).round().clamp(lo, hi) as i32;
+                    w.write_sample(code).map_err(|e| hound_err(path, e))?;
+                }
+            }
+        }
+    }
+    w.finalize().map_err(|e| hound_err(path, e))
+}
