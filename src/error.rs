@@ -384,6 +384,82 @@ pub enum Error {
         /// Highest bin frequency in Hz.
         max_hz: f64,
     },
+
+    // ---- dsp: tacho, order tracking, TSA ----
+
+    /// The tacho channel never crosses its Schmitt-trigger thresholds (signal range `min`..`max`).
+    #[error(
+        "no tacho pulses on channel `{channel}`: thresholds low {threshold_low} / high {threshold_high} \
+         are never crossed (signal range {min} .. {max})"
+    )]
+    NoTachoPulses {
+        /// Channel name.
+        channel: String,
+        /// Lower (re-arm) threshold, in the channel's units.
+        threshold_low: f64,
+        /// Upper (trigger) threshold, in the channel's units.
+        threshold_high: f64,
+        /// Minimum sample of the channel.
+        min: f64,
+        /// Maximum sample of the channel.
+        max: f64,
+    },
+
+    /// Fewer complete shaft revolutions than needed.
+    #[error("too few shaft revolutions: needed at least {needed}, got {got}")]
+    TooFewRevolutions {
+        /// Minimum number of complete revolutions.
+        needed: usize,
+        /// Number of complete revolutions found.
+        got: usize,
+    },
+
+    /// The shaft speed is too high for the sample rate (`reason` says which limit).
+    #[error(
+        "speed {speed_rpm} rpm is too high for sample rate {sample_rate_hz} Hz (max {max_rpm} rpm): {reason}"
+    )]
+    SpeedTooHigh {
+        /// The speed that is too high, in rpm.
+        speed_rpm: f64,
+        /// The highest speed that would work, in rpm.
+        max_rpm: f64,
+        /// Sample rate, in Hz.
+        sample_rate_hz: f64,
+        /// Which limit is exceeded.
+        reason: String,
+    },
+
+    /// The angle grid is too coarse for the slowest revolution: resampling would alias.
+    #[error(
+        "angular resampling would alias: {samples_per_rev} samples/rev at the slowest speed \
+         {min_speed_rpm} rpm is {angular_rate_hz} samples/s, below the sample rate {sample_rate_hz} Hz; \
+         use at least {needed_samples_per_rev} samples/rev"
+    )]
+    AngularAliasing {
+        /// Samples per revolution requested.
+        samples_per_rev: usize,
+        /// Smallest samples per revolution that does not alias.
+        needed_samples_per_rev: usize,
+        /// Slowest shaft speed in the record, in rpm.
+        min_speed_rpm: f64,
+        /// Angular sample rate at the slowest speed, in samples/s.
+        angular_rate_hz: f64,
+        /// Time-domain sample rate, in Hz.
+        sample_rate_hz: f64,
+    },
+
+    /// No spectral peak inside a search band (the maximum sits on the band edge or the band is silent).
+    #[error("no spectral peak for {what} inside {low_hz} .. {high_hz} Hz: {reason}")]
+    NoSpectralPeak {
+        /// What was searched for (e.g. "mesh order 9").
+        what: String,
+        /// Lower band edge, in Hz.
+        low_hz: f64,
+        /// Upper band edge, in Hz.
+        high_hz: f64,
+        /// Why the band has no usable peak.
+        reason: String,
+    },
 }
 
 /// Result with the crate's [`Error`].

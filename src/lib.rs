@@ -18,5 +18,6 @@ pub mod dsp;
 pub mod error;
 pub mod ingest;
 pub mod model;
+pub mod report;
 
 pub use error::{Error, Result};

@@ -4,3 +4,4 @@ mod common;
 mod dsp;
 mod ingest;
 mod model;
+mod order;

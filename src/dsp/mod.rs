@@ -2,9 +2,12 @@
 //! statistics, envelope analysis and wavelet packets.
 
 pub mod envelope;
+pub mod order;
 pub mod resample;
 pub mod spectrum;
 pub mod stats;
+pub mod tacho;
+pub mod tsa;
 mod validate;
 pub mod wavelet;
 pub mod wavelet_filters;

@@ -1,0 +1,4 @@
+//! Outputs: plots (SVG + PNG with an embedded font), JSON and CSV writers.
+
+pub mod plot;
+pub mod write;

@@ -1,0 +1,400 @@
+//! Plots as SVG and PNG that render the same on any machine: text is drawn with DejaVu Sans,
+//! embedded in the binary (assets/, free licence), never looked up in the system's fonts.
+//!
+//! One description type per kind of figure ([`LinePlot`], [`ScatterPlot`], [`Trajectory3d`]);
+//! `write` draws it twice, `<stem>.svg` and `<stem>.png`.
+
+use std::path::{Path, PathBuf};
+use std::sync::Once;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::FontStyle;
+
+use crate::error::{Error, Result};
+
+static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
+static REGISTER: Once = Once::new();
+
+/// Font family name the plots use (registered from the embedded DejaVu Sans).
+pub const FAMILY: &str = "sans-serif";
+
+fn ensure_font() {
+    REGISTER.call_once(|| {
+        // The embedded font is a fixed, valid TTF: failure here is a build defect, not input.
+        let _ok = plotters::style::register_font(FAMILY, FontStyle::Normal, FONT).is_ok();
+        let _ok = plotters::style::register_font(FAMILY, FontStyle::Bold, FONT).is_ok();
+    });
+}
+
+/// Figure size in pixels (PNG) and user units (SVG).
+pub const SIZE: (u32, u32) = (1000, 620);
+
+/// The series palette (colour-blind-safe Okabe–Ito).
+pub const PALETTE: [RGBColor; 7] = [
+    RGBColor(0, 114, 178),
+    RGBColor(213, 94, 0),
+    RGBColor(0, 158, 115),
+    RGBColor(204, 121, 167),
+    RGBColor(230, 159, 0),
+    RGBColor(86, 180, 233),
+    RGBColor(0, 0, 0),
+];
+
+/// One line of a [`LinePlot`].
+#[derive(Debug, Clone)]
+pub struct Series {
+    /// Legend text.
+    pub name: String,
+    /// Points (x, y) in axis units.
+    pub points: Vec<(f64, f64)>,
+}
+
+/// A vertical marker line with a label (e.g. a mesh harmonic).
+#[derive(Debug, Clone)]
+pub struct Marker {
+    /// Position on the x axis.
+    pub x: f64,
+    /// Label drawn beside the line.
+    pub label: String,
+}
+
+/// An x–y line plot.
+#[derive(Debug, Clone, Default)]
+pub struct LinePlot {
+    /// Title (the case: speed, torque, backlash).
+    pub title: String,
+    /// x-axis label with unit.
+    pub x_label: String,
+    /// y-axis label with unit.
+    pub y_label: String,
+    /// Lines.
+    pub series: Vec<Series>,
+    /// Vertical markers.
+    pub markers: Vec<Marker>,
+    /// Logarithmic y axis (values ≤ 0 are dropped).
+    pub log_y: bool,
+    /// Logarithmic x axis.
+    pub log_x: bool,
+}
+
+/// A scatter plot of points (Poincaré sections, bifurcation diagrams).
+#[derive(Debug, Clone, Default)]
+pub struct ScatterPlot {
+    /// Title.
+    pub title: String,
+    /// x-axis label with unit.
+    pub x_label: String,
+    /// y-axis label with unit.
+    pub y_label: String,
+    /// Point groups, each with a legend name.
+    pub groups: Vec<Series>,
+    /// Logarithmic x axis.
+    pub log_x: bool,
+    /// Point radius, px.
+    pub radius: u32,
+}
+
+/// A 3-D line (x, ẋ, t), as the paper's "3-D trajectory" figures.
+#[derive(Debug, Clone, Default)]
+pub struct Trajectory3d {
+    /// Title.
+    pub title: String,
+    /// Axis labels (x, y, z) with units.
+    pub labels: [String; 3],
+    /// Points.
+    pub points: Vec<(f64, f64, f64)>,
+}
+
+fn plot_err(path: &Path, e: impl std::fmt::Display) -> Error {
+    Error::Plot {
+        path: path.to_path_buf(),
+        detail: e.to_string(),
+    }
+}
+
+fn finite_range(values: impl Iterator<Item = f64>, log: bool) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values {
+        if v.is_finite() && (!log || v > 0.0) {
+            lo = lo.min(v);
+            hi = hi.max(v);
+        }
+    }
+    if !lo.is_finite() {
+        return if log { (0.1, 1.0) } else { (0.0, 1.0) };
+    }
+    if hi <= lo {
+        let d = if lo == 0.0 { 1.0 } else { lo.abs() * 0.1 };
+        return (lo - d, hi + d);
+    }
+    if log {
+        (lo / 1.5, hi * 1.5)
+    } else {
+        let pad = 0.04 * (hi - lo);
+        (lo - pad, hi + pad)
+    }
+}
+
+fn write_both(stem: &Path, draw: &dyn Fn(DrawingArea<SVGBackend, Shift>) -> Result<()>, draw_png: &dyn Fn(DrawingArea<BitMapBackend, Shift>) -> Result<()>) -> Result<Vec<PathBuf>> {
+    ensure_font();
+    if let Some(dir) = stem.parent() {
+        if !dir.as_os_str().is_empty() {
+            std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        }
+    }
+    let svg = stem.with_extension("svg");
+    let png = stem.with_extension("png");
+    {
+        let root = SVGBackend::new(&svg, SIZE).into_drawing_area();
+        draw(root)?;
+    }
+    {
+        let root = BitMapBackend::new(&png, SIZE).into_drawing_area();
+        draw_png(root)?;
+    }
+    Ok(vec![svg, png])
+}
+
+/// Short numeric labels: 3 significant digits, engineering-friendly.
+fn fmt_tick(v: f64) -> String {
+    if v == 0.0 {
+        return "0".into();
+    }
+    let a = v.abs();
+    if !(1e-3..1e5).contains(&a) {
+        format!("{v:.2e}")
+    } else if a >= 100.0 {
+        format!("{v:.0}")
+    } else if a >= 1.0 {
+        format!("{v:.2}").trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        format!("{v:.4}").trim_end_matches('0').trim_end_matches('.').to_string()
+    }
+}
+
+fn tx(v: f64, log: bool) -> f64 {
+    if log { v.log10() } else { v }
+}
+
+fn tick(v: f64, log: bool) -> String {
+    if log { fmt_tick(10f64.powf(v)) } else { fmt_tick(v) }
+}
+
+fn draw_line<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, p: &LinePlot, path: &Path) -> Result<()> {
+    let ((x0, x1), (y0, y1)) = p.ranges();
+    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(&p.title, (FAMILY, 24))
+        .margin(16)
+        .x_label_area_size(48)
+        .y_label_area_size(84)
+        .build_cartesian_2d(tx(x0, p.log_x)..tx(x1, p.log_x), tx(y0, p.log_y)..tx(y1, p.log_y))
+        .map_err(|e| plot_err(path, e))?;
+    let (lx, ly) = (p.log_x, p.log_y);
+    chart
+        .configure_mesh()
+        .x_desc(p.x_label.as_str())
+        .y_desc(p.y_label.as_str())
+        .label_style((FAMILY, 15))
+        .axis_desc_style((FAMILY, 17))
+        .x_label_formatter(&|v| tick(*v, lx))
+        .y_label_formatter(&|v| tick(*v, ly))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(|e| plot_err(path, e))?;
+    let (ty0, ty1) = (tx(y0, ly), tx(y1, ly));
+    for m in &p.markers {
+        let x = tx(m.x, lx);
+        let grey = RGBColor(150, 150, 150);
+        chart
+            .draw_series(LineSeries::new(vec![(x, ty0), (x, ty1)], grey.stroke_width(1)))
+            .map_err(|e| plot_err(path, e))?;
+        chart
+            .draw_series(std::iter::once(Text::new(
+                m.label.clone(),
+                (x, ty1),
+                (FAMILY, 13).into_font().color(&RGBColor(80, 80, 80)),
+            )))
+            .map_err(|e| plot_err(path, e))?;
+    }
+    for (i, s) in p.series.iter().enumerate() {
+        let color = PALETTE[i % PALETTE.len()];
+        let pts: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .filter(|(x, y)| x.is_finite() && y.is_finite() && (!ly || *y > 0.0) && (!lx || *x > 0.0))
+            .map(|&(x, y)| (tx(x, lx), tx(y, ly)))
+            .collect();
+        let series = chart
+            .draw_series(LineSeries::new(pts, color.stroke_width(2)))
+            .map_err(|e| plot_err(path, e))?;
+        if !s.name.is_empty() {
+            series
+                .label(s.name.clone())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3)));
+        }
+    }
+    if p.series.iter().any(|s| !s.name.is_empty()) {
+        chart
+            .configure_series_labels()
+            .label_font((FAMILY, 15))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(|e| plot_err(path, e))?;
+    }
+    root.present().map_err(|e| plot_err(path, e))?;
+    Ok(())
+}
+
+fn draw_scatter<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, p: &ScatterPlot, path: &Path) -> Result<()> {
+    let lx = p.log_x;
+    let xr = finite_range(p.groups.iter().flat_map(|g| g.points.iter().map(|q| q.0)), lx);
+    let yr = finite_range(p.groups.iter().flat_map(|g| g.points.iter().map(|q| q.1)), false);
+    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(&p.title, (FAMILY, 24))
+        .margin(16)
+        .x_label_area_size(48)
+        .y_label_area_size(96)
+        .build_cartesian_2d(tx(xr.0, lx)..tx(xr.1, lx), yr.0..yr.1)
+        .map_err(|e| plot_err(path, e))?;
+    chart
+        .configure_mesh()
+        .x_desc(p.x_label.as_str())
+        .y_desc(p.y_label.as_str())
+        .label_style((FAMILY, 15))
+        .axis_desc_style((FAMILY, 17))
+        .x_label_formatter(&|v| tick(*v, lx))
+        .y_label_formatter(&|v| fmt_tick(*v))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(|e| plot_err(path, e))?;
+    let r = p.radius.max(1);
+    for (i, g) in p.groups.iter().enumerate() {
+        let color = PALETTE[i % PALETTE.len()];
+        let pts: Vec<(f64, f64)> = g
+            .points
+            .iter()
+            .filter(|(x, y)| x.is_finite() && y.is_finite() && (!lx || *x > 0.0))
+            .map(|&(x, y)| (tx(x, lx), y))
+            .collect();
+        let series = chart
+            .draw_series(pts.into_iter().map(|q| Circle::new(q, r, color.filled())))
+            .map_err(|e| plot_err(path, e))?;
+        if !g.name.is_empty() {
+            series.label(g.name.clone()).legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
+        }
+    }
+    if p.groups.iter().any(|g| !g.name.is_empty()) {
+        chart
+            .configure_series_labels()
+            .label_font((FAMILY, 15))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(|e| plot_err(path, e))?;
+    }
+    root.present().map_err(|e| plot_err(path, e))?;
+    Ok(())
+}
+
+fn draw_3d<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, p: &Trajectory3d, path: &Path) -> Result<()> {
+    let xr = finite_range(p.points.iter().map(|q| q.0), false);
+    let yr = finite_range(p.points.iter().map(|q| q.1), false);
+    let zr = finite_range(p.points.iter().map(|q| q.2), false);
+    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+    // Axes are normalized to [0, 1] so the projection shows all three spans equally; tick labels
+    // map back to physical units.
+    let nx = |v: f64| (v - xr.0) / (xr.1 - xr.0);
+    let ny = |v: f64| (v - yr.0) / (yr.1 - yr.0);
+    let nz = |v: f64| (v - zr.0) / (zr.1 - zr.0);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(&p.title, (FAMILY, 24))
+        .margin(20)
+        .build_cartesian_3d(0.0..1.0, 0.0..1.0, 0.0..1.0)
+        .map_err(|e| plot_err(path, e))?;
+    chart.with_projection(|mut pb| {
+        pb.yaw = 0.6;
+        pb.pitch = 0.35;
+        pb.scale = 0.85;
+        pb.into_matrix()
+    });
+    let (xa, ya, za) = (xr, yr, zr);
+    chart
+        .configure_axes()
+        .label_style((FAMILY, 13))
+        .x_formatter(&|v| fmt_tick(xa.0 + v * (xa.1 - xa.0)))
+        .y_formatter(&|v| fmt_tick(ya.0 + v * (ya.1 - ya.0)))
+        .z_formatter(&|v| fmt_tick(za.0 + v * (za.1 - za.0)))
+        .light_grid_style(RGBColor(230, 230, 230))
+        .max_light_lines(3)
+        .draw()
+        .map_err(|e| plot_err(path, e))?;
+    let pts: Vec<(f64, f64, f64)> = p.points.iter().filter(|q| q.0.is_finite() && q.1.is_finite() && q.2.is_finite()).map(|q| (nx(q.0), ny(q.1), nz(q.2))).collect();
+    chart
+        .draw_series(LineSeries::new(pts, PALETTE[0].stroke_width(1)))
+        .map_err(|e| plot_err(path, e))?;
+    // Axis names as a legend line under the title (plotters' 3-D axes carry no descriptions).
+    let style = (FAMILY, 16).into_font().color(&RGBColor(40, 40, 40));
+    root.draw(&Text::new(
+        format!("axes: x = {}, y = {}, z = {}", p.labels[0], p.labels[1], p.labels[2]),
+        (20, SIZE.1 as i32 - 28),
+        style,
+    ))
+    .map_err(|e| plot_err(path, e))?;
+    root.present().map_err(|e| plot_err(path, e))?;
+    Ok(())
+}
+
+impl LinePlot {
+    fn ranges(&self) -> ((f64, f64), (f64, f64)) {
+        let xs = self.series.iter().flat_map(|s| s.points.iter().map(|p| p.0)).chain(self.markers.iter().map(|m| m.x));
+        let xr = finite_range(xs, self.log_x);
+        let ys = self.series.iter().flat_map(|s| s.points.iter().map(|p| p.1));
+        let (ylo, yhi) = finite_range(ys, self.log_y);
+        // Head-room for marker labels.
+        let yhi = if self.markers.is_empty() {
+            yhi
+        } else if self.log_y {
+            yhi * 3.0
+        } else {
+            yhi + 0.08 * (yhi - ylo)
+        };
+        (xr, (ylo, yhi))
+    }
+
+    /// Draws `<stem>.svg` and `<stem>.png`; returns their paths.
+    ///
+    /// # Errors
+    /// [`Error::Io`] when the folder cannot be made, [`Error::Plot`] when drawing fails.
+    pub fn write(&self, stem: &Path) -> Result<Vec<PathBuf>> {
+        let (svg, png) = (stem.with_extension("svg"), stem.with_extension("png"));
+        write_both(stem, &|root| draw_line(root, self, &svg), &|root| draw_line(root, self, &png))
+    }
+}
+
+impl ScatterPlot {
+    /// Draws `<stem>.svg` and `<stem>.png`; returns their paths.
+    ///
+    /// # Errors
+    /// As [`LinePlot::write`].
+    pub fn write(&self, stem: &Path) -> Result<Vec<PathBuf>> {
+        let (svg, png) = (stem.with_extension("svg"), stem.with_extension("png"));
+        write_both(stem, &|root| draw_scatter(root, self, &svg), &|root| draw_scatter(root, self, &png))
+    }
+}
+
+impl Trajectory3d {
+    /// Draws `<stem>.svg` and `<stem>.png`; returns their paths.
+    ///
+    /// # Errors
+    /// As [`LinePlot::write`].
+    pub fn write(&self, stem: &Path) -> Result<Vec<PathBuf>> {
+        let (svg, png) = (stem.with_extension("svg"), stem.with_extension("png"));
+        write_both(stem, &|root| draw_3d(root, self, &svg), &|root| draw_3d(root, self, &png))
+    }
+}
