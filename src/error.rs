@@ -105,7 +105,6 @@ pub enum Error {
     },
 
     // ---- ingest: recordings and channel maps ----
-
     /// A WAV file is structurally malformed (detail says how).
     #[error("{}: malformed WAV file: {detail}", path.display())]
     WavFormat {
@@ -333,7 +332,6 @@ pub enum Error {
     },
 
     // ---- dsp ----
-
     /// An input sample is NaN or infinite.
     #[error("{what} has a non-finite sample at index {index}: {value}")]
     NonFinite {
@@ -386,7 +384,6 @@ pub enum Error {
     },
 
     // ---- dsp: tacho, order tracking, TSA ----
-
     /// The tacho channel never crosses its Schmitt-trigger thresholds (signal range `min`..`max`).
     #[error(
         "no tacho pulses on channel `{channel}`: thresholds low {threshold_low} / high {threshold_high} \

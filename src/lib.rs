@@ -14,10 +14,12 @@
 //! - The model's x is the dynamic transmission error λp θp − λg θg − e(t); b is the **total**
 //!   backlash (dead zone ±b/2).
 
+pub mod cli;
 pub mod dsp;
 pub mod error;
 pub mod ingest;
 pub mod model;
+pub mod paper;
 pub mod report;
 
 pub use error::{Error, Result};

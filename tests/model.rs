@@ -30,7 +30,12 @@ fn check_reference(file: &str, speed_rpm: f64, torque_nm: f64, backlash_mm: f64)
     let traj = simulate::simulate(&model, &op, duration, 1).unwrap();
     assert_eq!(traj.len(), rows.len(), "one row per 5 µs step");
     let p2p = |col: &dyn Fn(&[f64; 6]) -> f64| {
-        let (lo, hi) = rows.iter().map(col).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+        let (lo, hi) = rows
+            .iter()
+            .map(col)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(v), b.max(v))
+            });
         hi - lo
     };
     let x_pp = p2p(&|r| r[1]);
@@ -56,7 +61,11 @@ fn check_reference(file: &str, speed_rpm: f64, torque_nm: f64, backlash_mm: f64)
     // Same RK4: round-off only (README: ≲ 1e-9 of peak-to-peak over 20 mesh periods).
     assert!(ex / x_pp < 1e-9, "x vs RK4 reference: {}", ex / x_pp);
     assert!(ev / v_pp < 1e-8, "xdot vs RK4 reference: {}", ev / v_pp);
-    assert!(ef / f_pp < 1e-8, "force vs RK4 reference (printed to 10 digits): {}", ef / f_pp);
+    assert!(
+        ef / f_pp < 1e-8,
+        "force vs RK4 reference (printed to 10 digits): {}",
+        ef / f_pp
+    );
     // Tight DOP853: RK4 truncation error, about 2.4e-7 of p2p (README); allow 4x.
     assert!(edx / x_pp < 1e-6, "x vs DOP853 reference: {}", edx / x_pp);
 }
@@ -75,8 +84,16 @@ fn eq4_reproduces_independent_rk4_with_back_flank_impacts() {
 fn bundled_model_has_design_radii_and_mass() {
     let m: GearModel = common::paper_model();
     // DESIGN §6: λp = 13.029 mm, λg = 62.248 mm, ratio 4.7778, me = 1.540 kg, fn = 1814 Hz.
-    assert!((m.lambda_p_m * 1e3 - 13.029).abs() < 0.0015, "λp = {}", m.lambda_p_m);
-    assert!((m.lambda_g_m * 1e3 - 62.248).abs() < 0.0015, "λg = {}", m.lambda_g_m);
+    assert!(
+        (m.lambda_p_m * 1e3 - 13.029).abs() < 0.0015,
+        "λp = {}",
+        m.lambda_p_m
+    );
+    assert!(
+        (m.lambda_g_m * 1e3 - 62.248).abs() < 0.0015,
+        "λg = {}",
+        m.lambda_g_m
+    );
     assert!((m.lambda_g_m / m.lambda_p_m - 43.0 / 9.0).abs() < 1e-12);
     assert!((m.equivalent_mass_kg() - 1.540).abs() < 0.0005);
     assert!((m.mesh_natural_hz() - 1814.0).abs() < 0.5);

@@ -59,7 +59,11 @@ impl AntiAliasFir {
         let mut taps: Vec<f64> = (0..n)
             .map(|i| {
                 let k = i as f64 - m;
-                let sinc = if k == 0.0 { 2.0 * cutoff } else { (2.0 * PI * cutoff * k).sin() / (PI * k) };
+                let sinc = if k == 0.0 {
+                    2.0 * cutoff
+                } else {
+                    (2.0 * PI * cutoff * k).sin() / (PI * k)
+                };
                 let r = k / m;
                 sinc * bessel_i0(beta * (1.0 - r * r).max(0.0).sqrt()) / i0b
             })

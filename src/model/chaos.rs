@@ -187,8 +187,13 @@ impl Accumulator {
                 }
                 if ts + 1e-12 >= t0 {
                     let h = t - t0;
-                    let s = if h > 0.0 { ((ts - t0) / h).clamp(0.0, 1.0) } else { 1.0 };
-                    self.points.push([hermite(s, h, x0, v0, x, v), hermite(s, h, v0, a0, v, a)]);
+                    let s = if h > 0.0 {
+                        ((ts - t0) / h).clamp(0.0, 1.0)
+                    } else {
+                        1.0
+                    };
+                    self.points
+                        .push([hermite(s, h, x0, v0, x, v), hermite(s, h, v0, a0, v, a)]);
                 }
                 self.next_strobe += 1;
             }
@@ -202,7 +207,9 @@ impl Accumulator {
         let var = (self.sum_x2 / n - mean * mean).max(0.0);
         let (regime_p, distinct) = classify(&self.points, self.x_max - self.x_min, self.v_peak);
         let regime = match regime_p {
-            Regime::QuasiPeriodic { tested_up_to } if lyapunov_per_s.is_some_and(|l| l > chaos_threshold_per_s(self.period_s)) => {
+            Regime::QuasiPeriodic { tested_up_to }
+                if lyapunov_per_s.is_some_and(|l| l > chaos_threshold_per_s(self.period_s)) =>
+            {
                 Regime::Chaotic { tested_up_to }
             }
             r => r,
@@ -211,13 +218,21 @@ impl Accumulator {
             regime,
             distinct_points: distinct,
             forcing_period_s: self.period_s,
-            analysed_s: if self.n > 0 { self.t_last - self.t_first } else { 0.0 },
+            analysed_s: if self.n > 0 {
+                self.t_last - self.t_first
+            } else {
+                0.0
+            },
             separated_fraction: self.sep as f64 / n,
             back_flank_fraction: self.back as f64 / n,
             lyapunov_per_s,
             x_mean_m: mean,
             x_std_m: var.sqrt(),
-            x_peak_to_peak_m: if self.n > 0 { self.x_max - self.x_min } else { 0.0 },
+            x_peak_to_peak_m: if self.n > 0 {
+                self.x_max - self.x_min
+            } else {
+                0.0
+            },
             xdot_rms_m_s: (self.sum_v2 / n).sqrt(),
             xdot_peak_m_s: self.v_peak,
             force_ratio_rms: (self.sum_f2 / n).sqrt(),
@@ -235,19 +250,40 @@ pub fn chaos_threshold_per_s(forcing_period_s: f64) -> f64 {
     0.02 / forcing_period_s
 }
 
+/// The descriptors with a largest Lyapunov exponent added; an aperiodic regime becomes chaotic
+/// when the exponent is above [`chaos_threshold_per_s`].
+pub fn with_lyapunov(mut d: Descriptors, lyapunov_per_s: f64) -> Descriptors {
+    d.lyapunov_per_s = Some(lyapunov_per_s);
+    if let Regime::QuasiPeriodic { tested_up_to } = d.regime {
+        if lyapunov_per_s > chaos_threshold_per_s(d.forcing_period_s) {
+            d.regime = Regime::Chaotic { tested_up_to };
+        }
+    }
+    d
+}
+
 /// Cubic Hermite interpolation at fraction s of an interval of length h.
 #[inline]
 fn hermite(s: f64, h: f64, y0: f64, d0: f64, y1: f64, d1: f64) -> f64 {
     let s2 = s * s;
     let s3 = s2 * s;
-    (2.0 * s3 - 3.0 * s2 + 1.0) * y0 + (s3 - 2.0 * s2 + s) * h * d0 + (-2.0 * s3 + 3.0 * s2) * y1 + (s3 - s2) * h * d1
+    (2.0 * s3 - 3.0 * s2 + 1.0) * y0
+        + (s3 - 2.0 * s2 + s) * h * d0
+        + (-2.0 * s3 + 3.0 * s2) * y1
+        + (s3 - s2) * h * d1
 }
 
 /// Regime from Poincaré points (without the Lyapunov refinement) and the distinct-point count.
 pub fn classify(points: &[[f64; 2]], x_extent_m: f64, v_extent_m_s: f64) -> (Regime, usize) {
     let sx = if x_extent_m > 0.0 { x_extent_m } else { 1.0 };
-    let sv = if v_extent_m_s > 0.0 { v_extent_m_s } else { 1.0 };
-    let dist = |a: &[f64; 2], b: &[f64; 2]| (((a[0] - b[0]) / sx).powi(2) + ((a[1] - b[1]) / sv).powi(2)).sqrt();
+    let sv = if v_extent_m_s > 0.0 {
+        v_extent_m_s
+    } else {
+        1.0
+    };
+    let dist = |a: &[f64; 2], b: &[f64; 2]| {
+        (((a[0] - b[0]) / sx).powi(2) + ((a[1] - b[1]) / sv).powi(2)).sqrt()
+    };
     // Distinct points, greedy clustering, capped.
     let mut reps: Vec<[f64; 2]> = Vec::new();
     for p in points {
@@ -260,7 +296,12 @@ pub fn classify(points: &[[f64; 2]], x_extent_m: f64, v_extent_m_s: f64) -> (Reg
     }
     let distinct = reps.len();
     if points.len() < 4 {
-        return (Regime::Undetermined { points: points.len() }, distinct);
+        return (
+            Regime::Undetermined {
+                points: points.len(),
+            },
+            distinct,
+        );
     }
     // Smallest n with P_k ≈ P_{k+n} over the whole section; needs two full periods of points.
     let tested_up_to = MAX_PERIOD.min((points.len() - 1) / 2);
@@ -270,7 +311,12 @@ pub fn classify(points: &[[f64; 2]], x_extent_m: f64, v_extent_m_s: f64) -> (Reg
         }
     }
     if tested_up_to < 4 {
-        return (Regime::Undetermined { points: points.len() }, distinct);
+        return (
+            Regime::Undetermined {
+                points: points.len(),
+            },
+            distinct,
+        );
     }
     (Regime::QuasiPeriodic { tested_up_to }, distinct)
 }
@@ -284,7 +330,12 @@ pub fn classify(points: &[[f64; 2]], x_extent_m: f64, v_extent_m_s: f64) -> (Reg
 ///
 /// # Errors
 /// [`crate::Error::Diverged`] when either trajectory diverges.
-pub fn largest_lyapunov_per_s(model: &GearModel, op: &OperatingPoint, transient_s: f64, duration_s: f64) -> Result<f64> {
+pub fn largest_lyapunov_per_s(
+    model: &GearModel,
+    op: &OperatingPoint,
+    transient_s: f64,
+    duration_s: f64,
+) -> Result<f64> {
     let sys = ReducedSystem::new(model, op);
     let period = sys.mesh.forcing_period_s();
     let h = model.step_s;
@@ -292,10 +343,18 @@ pub fn largest_lyapunov_per_s(model: &GearModel, op: &OperatingPoint, transient_
     let mut y = simulate::equilibrium_reduced(model, &sys);
     let n_tr = simulate::steps_for(transient_s, h);
     let mut ok = true;
-    y = integrate::integrate(model.integrator, &sys, 0.0, y, h, n_tr, |_, _, y: &Vector2<f64>, _| {
-        ok = y[0].is_finite() && y[1].is_finite();
-        ok
-    });
+    y = integrate::integrate(
+        model.integrator,
+        &sys,
+        0.0,
+        y,
+        h,
+        n_tr,
+        |_, _, y: &Vector2<f64>, _| {
+            ok = y[0].is_finite() && y[1].is_finite();
+            ok
+        },
+    );
     if !ok {
         return Err(crate::error::Error::Diverged {
             t_s: transient_s,
@@ -306,7 +365,10 @@ pub fn largest_lyapunov_per_s(model: &GearModel, op: &OperatingPoint, transient_
     let v_s = x_s * 2.0 * std::f64::consts::PI * model.mesh_natural_hz();
     let d0 = 1e-8;
     let norm = |d: &Vector2<f64>| ((d[0] / x_s).powi(2) + (d[1] / v_s).powi(2)).sqrt();
-    let mut yp = y + Vector2::new(d0 * x_s / std::f64::consts::SQRT_2, d0 * v_s / std::f64::consts::SQRT_2);
+    let mut yp = y + Vector2::new(
+        d0 * x_s / std::f64::consts::SQRT_2,
+        d0 * v_s / std::f64::consts::SQRT_2,
+    );
     let steps_per = ((period / h).round() as usize).max(1);
     let renorm_dt = steps_per as f64 * h;
     let n_renorm = ((duration_s - transient_s) / renorm_dt).floor().max(1.0) as usize;
@@ -344,7 +406,12 @@ fn reference_mesh_force(model: &GearModel, mesh: &Mesh, op: &OperatingPoint) -> 
     };
     let exc = crate::model::mesh::Excitation {
         tp_nm: tp,
-        tg_nm: mesh.excitation(0.0).tg_nm * if op.torque.torque_nm(0.0) != 0.0 { tp / op.torque.torque_nm(0.0) } else { 0.0 },
+        tg_nm: mesh.excitation(0.0).tg_nm
+            * if op.torque.torque_nm(0.0) != 0.0 {
+                tp / op.torque.torque_nm(0.0)
+            } else {
+                0.0
+            },
         ..Default::default()
     };
     let f = simulate::mean_mesh_force_n(model, &exc);
@@ -355,16 +422,31 @@ fn reference_mesh_force(model: &GearModel, mesh: &Mesh, op: &OperatingPoint) -> 
 ///
 /// # Errors
 /// As [`simulate::run_with`].
-pub fn analyse(model: &GearModel, op: &OperatingPoint, duration_s: f64, opts: &AnalysisOptions) -> Result<Descriptors> {
+pub fn analyse(
+    model: &GearModel,
+    op: &OperatingPoint,
+    duration_s: f64,
+    opts: &AnalysisOptions,
+) -> Result<Descriptors> {
     let mesh = Mesh::new(model, op);
     let fm = reference_mesh_force(model, &mesh, op);
-    let mut acc = Accumulator::new(opts.transient_s, mesh.forcing_period_s(), mesh.half_backlash_m, fm);
+    let mut acc = Accumulator::new(
+        opts.transient_s,
+        mesh.forcing_period_s(),
+        mesh.half_backlash_m,
+        fm,
+    );
     simulate::run_with(model, op, duration_s, |sys, t, y, exc| {
         let s = sys.sample(t, y, exc);
         acc.push(t, s.x_m, s.xdot_m_s, s.xddot_m_s2, s.force_n);
     })?;
     let lyap = if opts.lyapunov {
-        Some(largest_lyapunov_per_s(model, op, opts.transient_s, duration_s)?)
+        Some(largest_lyapunov_per_s(
+            model,
+            op,
+            opts.transient_s,
+            duration_s,
+        )?)
     } else {
         None
     };
@@ -372,10 +454,26 @@ pub fn analyse(model: &GearModel, op: &OperatingPoint, duration_s: f64, opts: &A
 }
 
 /// Descriptors of an already recorded full-rate trajectory (no Lyapunov exponent).
-pub fn descriptors_of(traj: &simulate::Trajectory, mesh: &Mesh, fm_n: f64, transient_s: f64) -> Descriptors {
-    let mut acc = Accumulator::new(transient_s, mesh.forcing_period_s(), mesh.half_backlash_m, fm_n);
+pub fn descriptors_of(
+    traj: &simulate::Trajectory,
+    mesh: &Mesh,
+    fm_n: f64,
+    transient_s: f64,
+) -> Descriptors {
+    let mut acc = Accumulator::new(
+        transient_s,
+        mesh.forcing_period_s(),
+        mesh.half_backlash_m,
+        fm_n,
+    );
     for i in 0..traj.len() {
-        acc.push(traj.t_s[i], traj.x_m[i], traj.xdot_m_s[i], traj.xddot_m_s2[i], traj.force_n[i]);
+        acc.push(
+            traj.t_s[i],
+            traj.x_m[i],
+            traj.xdot_m_s[i],
+            traj.xddot_m_s2[i],
+            traj.force_n[i],
+        );
     }
     acc.finish(None)
 }
@@ -458,8 +556,12 @@ pub fn sweep(
             let run = || -> Result<Descriptors> {
                 let (m, o) = match param {
                     SweepParam::BacklashMm => (model.with_backlash_m(v * 1e-3)?, op.clone()),
-                    SweepParam::SpeedRpm => (model.clone(), OperatingPoint::new(v, op.torque.clone())?),
-                    SweepParam::TorqueNm => (model.clone(), OperatingPoint::constant(op.speed_rpm, v)?),
+                    SweepParam::SpeedRpm => {
+                        (model.clone(), OperatingPoint::new(v, op.torque.clone())?)
+                    }
+                    SweepParam::TorqueNm => {
+                        (model.clone(), OperatingPoint::constant(op.speed_rpm, v)?)
+                    }
                 };
                 analyse(&m, &o, duration_s, opts)
             };
@@ -487,7 +589,11 @@ pub fn sweep_values(from: f64, to: f64, steps: usize, log: bool) -> Result<Vec<f
         return Err(crate::error::Error::InvalidArgument {
             name: "from/to".into(),
             value: format!("{from} .. {to}"),
-            allowed: if log { "finite values > 0 with --log".into() } else { "finite values".into() },
+            allowed: if log {
+                "finite values > 0 with --log".into()
+            } else {
+                "finite values".into()
+            },
         });
     }
     if steps == 1 {
@@ -496,7 +602,11 @@ pub fn sweep_values(from: f64, to: f64, steps: usize, log: bool) -> Result<Vec<f
     Ok((0..steps)
         .map(|i| {
             let u = i as f64 / (steps - 1) as f64;
-            if log { (from.ln() + u * (to.ln() - from.ln())).exp() } else { from + u * (to - from) }
+            if log {
+                (from.ln() + u * (to.ln() - from.ln())).exp()
+            } else {
+                from + u * (to - from)
+            }
         })
         .collect())
 }

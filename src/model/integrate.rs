@@ -116,7 +116,10 @@ fn rk4_amplification(re: f64, im: f64) -> f64 {
 /// a damped oscillator of natural angular frequency `omega_n_rad_s` and damping ratio `zeta`, s.
 pub fn rk4_max_stable_step(omega_n_rad_s: f64, zeta: f64) -> f64 {
     let zeta = zeta.clamp(0.0, 1.0);
-    let (lr, li) = (-zeta * omega_n_rad_s, (1.0 - zeta * zeta).sqrt() * omega_n_rad_s);
+    let (lr, li) = (
+        -zeta * omega_n_rad_s,
+        (1.0 - zeta * zeta).sqrt() * omega_n_rad_s,
+    );
     let unstable = |h: f64| rk4_amplification(lr * h, li * h) > 1.0 + 1e-12;
     // Scan for the first unstable step, then bisect: the stable set along the ray is [0, h*].
     let h_scan = 4.0 / omega_n_rad_s;

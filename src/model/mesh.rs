@@ -5,7 +5,9 @@ use std::f64::consts::PI;
 
 use serde::Serialize;
 
-use crate::model::params::{DampingMode, GearModel, LoadMode, OperatingPoint, StiffnessForm, TorqueSchedule};
+use crate::model::params::{
+    DampingMode, GearModel, LoadMode, OperatingPoint, StiffnessForm, TorqueSchedule,
+};
 
 /// The forcing of Eq. 4 at one instant.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -85,8 +87,18 @@ impl Mesh {
         let wp = op.pinion_rad_s();
         let wm = f64::from(model.z_pinion) * wp;
         let p = &model.error;
-        let harm_cos = p.amplitudes_m.iter().zip(&p.phases_rad).map(|(a, ph)| a * ph.cos()).collect();
-        let harm_sin = p.amplitudes_m.iter().zip(&p.phases_rad).map(|(a, ph)| a * ph.sin()).collect();
+        let harm_cos = p
+            .amplitudes_m
+            .iter()
+            .zip(&p.phases_rad)
+            .map(|(a, ph)| a * ph.cos())
+            .collect();
+        let harm_sin = p
+            .amplitudes_m
+            .iter()
+            .zip(&p.phases_rad)
+            .map(|(a, ph)| a * ph.sin())
+            .collect();
         let s = &model.stiffness;
         let st = &model.shaft_terms;
         Mesh {
@@ -106,8 +118,14 @@ impl Mesh {
             gamma: st.stiffness_mod_gamma,
             beta: st.torque_ripple_beta,
             runout: [
-                (st.runout_m[0] * st.runout_phase_rad[0].cos(), st.runout_m[0] * st.runout_phase_rad[0].sin()),
-                (st.runout_m[1] * st.runout_phase_rad[1].cos(), st.runout_m[1] * st.runout_phase_rad[1].sin()),
+                (
+                    st.runout_m[0] * st.runout_phase_rad[0].cos(),
+                    st.runout_m[0] * st.runout_phase_rad[0].sin(),
+                ),
+                (
+                    st.runout_m[1] * st.runout_phase_rad[1].cos(),
+                    st.runout_m[1] * st.runout_phase_rad[1].sin(),
+                ),
             ],
             shaft_on: st.any(),
             schedule: op.torque.clone(),
@@ -186,7 +204,10 @@ impl Mesh {
             let wp = self.omega_pinion_rad_s;
             let (sp, cp) = (wp * t_s).sin_cos();
             let (sp2, cp2) = (2.0 * sp * cp, cp * cp - sp * sp);
-            for (h, (c, s), (a, b)) in [(1.0, (cp, sp), self.runout[0]), (2.0, (cp2, sp2), self.runout[1])] {
+            for (h, (c, s), (a, b)) in [
+                (1.0, (cp, sp), self.runout[0]),
+                (2.0, (cp2, sp2), self.runout[1]),
+            ] {
                 let hw = h * wp;
                 let v = a * c - b * s;
                 e += v;
@@ -229,7 +250,8 @@ impl Mesh {
         if self.contact_only {
             let h = self.half_backlash_m;
             let d = self.smoothing_m;
-            self.c_n_s_per_m * (0.5 * (1.0 + ((x_m - h) / d).tanh()) + 0.5 * (1.0 - ((x_m + h) / d).tanh()))
+            self.c_n_s_per_m
+                * (0.5 * (1.0 + ((x_m - h) / d).tanh()) + 0.5 * (1.0 - ((x_m + h) / d).tanh()))
         } else {
             self.c_n_s_per_m
         }

@@ -219,7 +219,9 @@ impl Stiffness {
     /// Largest value k_m(t) reaches before shaft modulation, N/m.
     pub fn peak_n_per_m(&self) -> f64 {
         match self.form {
-            StiffnessForm::Rectangular => self.k0_n_per_m * self.contact_ratio.ceil() / self.contact_ratio,
+            StiffnessForm::Rectangular => {
+                self.k0_n_per_m * self.contact_ratio.ceil() / self.contact_ratio
+            }
             StiffnessForm::Sine => self.k0_n_per_m * (1.0 + self.sine_alpha),
         }
     }
@@ -377,12 +379,54 @@ impl GearModel {
 
     fn from_file(f: ModelFile, path: &Path) -> Result<GearModel> {
         let g = &f.geometry;
-        let zp = check(path, "geometry.z_pinion", f64::from(g.z_pinion), 3.0, 200.0, "teeth")? as u32;
-        let zg = check(path, "geometry.z_gear", f64::from(g.z_gear), 3.0, 400.0, "teeth")? as u32;
-        let r1 = check_open_low(path, "geometry.pitch_radius_pinion_mm", g.pitch_radius_pinion_mm, 0.0, 1000.0, "mm")? * 1e-3;
-        let r2 = check_open_low(path, "geometry.pitch_radius_gear_mm", g.pitch_radius_gear_mm, 0.0, 2000.0, "mm")? * 1e-3;
-        let offset = check(path, "geometry.offset_mm", g.offset_mm, 0.0, 0.9 * r2 * 1e3, "mm (below 0.9 × r2)")? * 1e-3;
-        check(path, "geometry.shaft_angle_deg", g.shaft_angle_deg, 1.0, 179.0, "deg")?;
+        let zp = check(
+            path,
+            "geometry.z_pinion",
+            f64::from(g.z_pinion),
+            3.0,
+            200.0,
+            "teeth",
+        )? as u32;
+        let zg = check(
+            path,
+            "geometry.z_gear",
+            f64::from(g.z_gear),
+            3.0,
+            400.0,
+            "teeth",
+        )? as u32;
+        let r1 = check_open_low(
+            path,
+            "geometry.pitch_radius_pinion_mm",
+            g.pitch_radius_pinion_mm,
+            0.0,
+            1000.0,
+            "mm",
+        )? * 1e-3;
+        let r2 = check_open_low(
+            path,
+            "geometry.pitch_radius_gear_mm",
+            g.pitch_radius_gear_mm,
+            0.0,
+            2000.0,
+            "mm",
+        )? * 1e-3;
+        let offset = check(
+            path,
+            "geometry.offset_mm",
+            g.offset_mm,
+            0.0,
+            0.9 * r2 * 1e3,
+            "mm (below 0.9 × r2)",
+        )? * 1e-3;
+        check(
+            path,
+            "geometry.shaft_angle_deg",
+            g.shaft_angle_deg,
+            1.0,
+            179.0,
+            "deg",
+        )?;
         for (key, v) in [
             ("geometry.module_mm", g.module_mm),
             ("geometry.face_width_pinion_mm", g.face_width_pinion_mm),
@@ -392,7 +436,15 @@ impl GearModel {
                 check_open_low(path, key, v, 0.0, 1000.0, "mm")?;
             }
         }
-        let alpha_n = check(path, "geometry.normal_pressure_angle_deg", g.normal_pressure_angle_deg, 5.0, 45.0, "deg")?.to_radians();
+        let alpha_n = check(
+            path,
+            "geometry.normal_pressure_angle_deg",
+            g.normal_pressure_angle_deg,
+            5.0,
+            45.0,
+            "deg",
+        )?
+        .to_radians();
         let ratio = f64::from(zg) / f64::from(zp);
         let (lambda_p, lambda_g, beta1, beta2) = match g.radii {
             RadiiMode::Pitch => (r1, r2, None, None),
@@ -443,11 +495,30 @@ impl GearModel {
                         ),
                     });
                 }
-                (r1 * b1.cos() * alpha_n.cos(), r2 * b2.cos() * alpha_n.cos(), Some(b1), Some(b2))
+                (
+                    r1 * b1.cos() * alpha_n.cos(),
+                    r2 * b2.cos() * alpha_n.cos(),
+                    Some(b1),
+                    Some(b2),
+                )
             }
         };
-        let jp = check(path, "inertia.j_pinion_kg_m2", f.inertia.j_pinion_kg_m2, 1e-7, 100.0, "kg·m²")?;
-        let jg = check(path, "inertia.j_gear_kg_m2", f.inertia.j_gear_kg_m2, 1e-7, 100.0, "kg·m²")?;
+        let jp = check(
+            path,
+            "inertia.j_pinion_kg_m2",
+            f.inertia.j_pinion_kg_m2,
+            1e-7,
+            100.0,
+            "kg·m²",
+        )?;
+        let jg = check(
+            path,
+            "inertia.j_gear_kg_m2",
+            f.inertia.j_gear_kg_m2,
+            1e-7,
+            100.0,
+            "kg·m²",
+        )?;
 
         let m = &f.mesh;
         let k0 = check(path, "mesh.k0_n_per_m", m.k0_n_per_m, 1e6, 1e11, "N/m")?;
@@ -460,19 +531,35 @@ impl GearModel {
                 allowed: "a non-integer ratio for the rectangular form (an integer gives constant stiffness: use stiffness_form = \"sine\" with sine_alpha = 0)".into(),
             });
         }
-        let ramp = check_open_low(path, "mesh.ramp_fraction", m.ramp_fraction, 0.0, 0.25, "of the mesh period")?;
+        let ramp = check_open_low(
+            path,
+            "mesh.ramp_fraction",
+            m.ramp_fraction,
+            0.0,
+            0.25,
+            "of the mesh period",
+        )?;
         let ramp_max = (eps_c.fract()).min(1.0 - eps_c.fract());
         if m.stiffness_form == StiffnessForm::Rectangular && ramp > ramp_max {
             return Err(Error::ModelParam {
                 path: path.to_path_buf(),
                 key: "mesh.ramp_fraction".into(),
                 value: format!("{ramp}"),
-                allowed: format!("≤ {ramp_max:.3} (the shorter of the ⌈ε⌉- and ⌊ε⌋-pair intervals)"),
+                allowed: format!(
+                    "≤ {ramp_max:.3} (the shorter of the ⌈ε⌉- and ⌊ε⌋-pair intervals)"
+                ),
             });
         }
         let alpha = check(path, "mesh.sine_alpha", m.sine_alpha, 0.0, 0.9, "")?;
         let zeta = check(path, "damping.zeta", f.damping.zeta, 0.0, 1.0, "")?;
-        let smooth = check_open_low(path, "damping.contact_smoothing_um", f.damping.contact_smoothing_um, 0.0, 100.0, "µm")? * 1e-6;
+        let smooth = check_open_low(
+            path,
+            "damping.contact_smoothing_um",
+            f.damping.contact_smoothing_um,
+            0.0,
+            100.0,
+            "µm",
+        )? * 1e-6;
 
         let mut profiles = BTreeMap::new();
         for (name, p) in &f.error.profiles {
@@ -481,16 +568,36 @@ impl GearModel {
                 return Err(Error::ModelParam {
                     path: path.to_path_buf(),
                     key: format!("{key}.phases_rad"),
-                    value: format!("{} phases for {} amplitudes", p.phases_rad.len(), p.amplitudes_um.len()),
+                    value: format!(
+                        "{} phases for {} amplitudes",
+                        p.phases_rad.len(),
+                        p.amplitudes_um.len()
+                    ),
                     allowed: "one phase per amplitude, at most 32 harmonics".into(),
                 });
             }
             let mut amps = Vec::with_capacity(p.amplitudes_um.len());
             for (i, &a) in p.amplitudes_um.iter().enumerate() {
-                amps.push(check(path, &format!("{key}.amplitudes_um[{i}]"), a, 0.0, 1000.0, "µm")? * 1e-6);
+                amps.push(
+                    check(
+                        path,
+                        &format!("{key}.amplitudes_um[{i}]"),
+                        a,
+                        0.0,
+                        1000.0,
+                        "µm",
+                    )? * 1e-6,
+                );
             }
             for (i, &ph) in p.phases_rad.iter().enumerate() {
-                check(path, &format!("{key}.phases_rad[{i}]"), ph, -100.0, 100.0, "rad")?;
+                check(
+                    path,
+                    &format!("{key}.phases_rad[{i}]"),
+                    ph,
+                    -100.0,
+                    100.0,
+                    "rad",
+                )?;
             }
             profiles.insert(
                 name.clone(),
@@ -501,14 +608,27 @@ impl GearModel {
                 },
             );
         }
-        let error = profiles.get(&f.error.profile).cloned().ok_or_else(|| Error::ModelParam {
-            path: path.to_path_buf(),
-            key: "error.profile".into(),
-            value: f.error.profile.clone(),
-            allowed: format!("one of the profiles defined: {}", profiles.keys().cloned().collect::<Vec<_>>().join(", ")),
-        })?;
+        let error = profiles
+            .get(&f.error.profile)
+            .cloned()
+            .ok_or_else(|| Error::ModelParam {
+                path: path.to_path_buf(),
+                key: "error.profile".into(),
+                value: f.error.profile.clone(),
+                allowed: format!(
+                    "one of the profiles defined: {}",
+                    profiles.keys().cloned().collect::<Vec<_>>().join(", ")
+                ),
+            })?;
 
-        let backlash = check(path, "backlash.backlash_mm", f.backlash.backlash_mm, 0.0, 10.0, "mm")? * 1e-3;
+        let backlash = check(
+            path,
+            "backlash.backlash_mm",
+            f.backlash.backlash_mm,
+            0.0,
+            10.0,
+            "mm",
+        )? * 1e-3;
         let load_torque = match (f.load.mode, f.load.load_torque_nm) {
             (LoadMode::Fixed, None) => {
                 return Err(Error::ModelParam {
@@ -523,18 +643,67 @@ impl GearModel {
         };
         let s = &f.shaft_terms;
         let shaft_terms = ShaftTerms {
-            torque_ripple_beta: check(path, "shaft_terms.torque_ripple_beta", s.torque_ripple_beta, 0.0, 5.0, "")?,
+            torque_ripple_beta: check(
+                path,
+                "shaft_terms.torque_ripple_beta",
+                s.torque_ripple_beta,
+                0.0,
+                5.0,
+                "",
+            )?,
             runout_m: [
-                check(path, "shaft_terms.runout_um[0]", s.runout_um[0], 0.0, 1000.0, "µm")? * 1e-6,
-                check(path, "shaft_terms.runout_um[1]", s.runout_um[1], 0.0, 1000.0, "µm")? * 1e-6,
+                check(
+                    path,
+                    "shaft_terms.runout_um[0]",
+                    s.runout_um[0],
+                    0.0,
+                    1000.0,
+                    "µm",
+                )? * 1e-6,
+                check(
+                    path,
+                    "shaft_terms.runout_um[1]",
+                    s.runout_um[1],
+                    0.0,
+                    1000.0,
+                    "µm",
+                )? * 1e-6,
             ],
             runout_phase_rad: [
-                check(path, "shaft_terms.runout_phase_rad[0]", s.runout_phase_rad[0], -100.0, 100.0, "rad")?,
-                check(path, "shaft_terms.runout_phase_rad[1]", s.runout_phase_rad[1], -100.0, 100.0, "rad")?,
+                check(
+                    path,
+                    "shaft_terms.runout_phase_rad[0]",
+                    s.runout_phase_rad[0],
+                    -100.0,
+                    100.0,
+                    "rad",
+                )?,
+                check(
+                    path,
+                    "shaft_terms.runout_phase_rad[1]",
+                    s.runout_phase_rad[1],
+                    -100.0,
+                    100.0,
+                    "rad",
+                )?,
             ],
-            stiffness_mod_gamma: check(path, "shaft_terms.stiffness_mod_gamma", s.stiffness_mod_gamma, 0.0, 0.5, "")?,
+            stiffness_mod_gamma: check(
+                path,
+                "shaft_terms.stiffness_mod_gamma",
+                s.stiffness_mod_gamma,
+                0.0,
+                0.5,
+                "",
+            )?,
         };
-        let step_s = check_open_low(path, "integrator.step_us", f.integrator.step_us, 0.0, 10_000.0, "µs")? * 1e-6;
+        let step_s = check_open_low(
+            path,
+            "integrator.step_us",
+            f.integrator.step_us,
+            0.0,
+            10_000.0,
+            "µs",
+        )? * 1e-6;
 
         let model = GearModel {
             name: f.name,
@@ -600,7 +769,10 @@ impl GearModel {
     pub fn max_stable_step_s(&self) -> f64 {
         let wn = 2.0 * PI * self.peak_natural_hz();
         // Damping ratio at peak stiffness: c / (2 √(k me)).
-        let zeta = self.damping.zeta * (self.stiffness.k0_n_per_m / (self.stiffness.peak_n_per_m() * (1.0 + self.shaft_terms.stiffness_mod_gamma))).sqrt();
+        let zeta = self.damping.zeta
+            * (self.stiffness.k0_n_per_m
+                / (self.stiffness.peak_n_per_m() * (1.0 + self.shaft_terms.stiffness_mod_gamma)))
+                .sqrt();
         crate::model::integrate::rk4_max_stable_step(wn, zeta.min(1.0))
     }
 
@@ -627,7 +799,10 @@ impl GearModel {
     /// [`Error::InvalidArgument`] outside 0–10 mm.
     pub fn with_backlash_m(&self, backlash_m: f64) -> Result<GearModel> {
         arg_range("backlash_mm", backlash_m * 1e3, 0.0, 10.0, "mm")?;
-        Ok(GearModel { backlash_m, ..self.clone() })
+        Ok(GearModel {
+            backlash_m,
+            ..self.clone()
+        })
     }
 
     /// The same model with another error profile from the file.
@@ -635,12 +810,26 @@ impl GearModel {
     /// # Errors
     /// [`Error::InvalidArgument`] naming the defined profiles.
     pub fn with_error_profile(&self, name: &str) -> Result<GearModel> {
-        let error = self.error_profiles.get(name).cloned().ok_or_else(|| Error::InvalidArgument {
-            name: "error-profile".into(),
-            value: name.into(),
-            allowed: format!("one of {}", self.error_profiles.keys().cloned().collect::<Vec<_>>().join(", ")),
-        })?;
-        Ok(GearModel { error, ..self.clone() })
+        let error =
+            self.error_profiles
+                .get(name)
+                .cloned()
+                .ok_or_else(|| Error::InvalidArgument {
+                    name: "error-profile".into(),
+                    value: name.into(),
+                    allowed: format!(
+                        "one of {}",
+                        self.error_profiles
+                            .keys()
+                            .cloned()
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                })?;
+        Ok(GearModel {
+            error,
+            ..self.clone()
+        })
     }
 
     /// The same model with another integration step and method.
@@ -648,7 +837,11 @@ impl GearModel {
     /// # Errors
     /// [`Error::UnstableStep`] when the step is not stable.
     pub fn with_integrator(&self, integrator: Integrator, step_s: f64) -> Result<GearModel> {
-        let m = GearModel { integrator, step_s, ..self.clone() };
+        let m = GearModel {
+            integrator,
+            step_s,
+            ..self.clone()
+        };
         m.check_step()?;
         Ok(m)
     }
@@ -736,9 +929,21 @@ pub const CYCLE_TRANSITION_S: f64 = 0.1;
 impl TorqueSchedule {
     /// The schedule of a named cycle over `duration_s` at drive torque `torque_nm`.
     pub fn named(kind: CycleKind, torque_nm: f64, duration_s: f64) -> TorqueSchedule {
-        let drive = TorquePhase { kind: PhaseKind::Drive, duration_s: 0.0, torque_nm };
-        let coast = TorquePhase { kind: PhaseKind::Coast, duration_s: 0.0, torque_nm: torque_nm * COAST_TORQUE_FRACTION };
-        let float = TorquePhase { kind: PhaseKind::Float, duration_s: 0.0, torque_nm: torque_nm * FLOAT_TORQUE_FRACTION };
+        let drive = TorquePhase {
+            kind: PhaseKind::Drive,
+            duration_s: 0.0,
+            torque_nm,
+        };
+        let coast = TorquePhase {
+            kind: PhaseKind::Coast,
+            duration_s: 0.0,
+            torque_nm: torque_nm * COAST_TORQUE_FRACTION,
+        };
+        let float = TorquePhase {
+            kind: PhaseKind::Float,
+            duration_s: 0.0,
+            torque_nm: torque_nm * FLOAT_TORQUE_FRACTION,
+        };
         let phases: Vec<TorquePhase> = match kind {
             CycleKind::Constant => return TorqueSchedule::Constant(torque_nm),
             CycleKind::DriveCoastFloat => vec![drive, coast, float],
@@ -747,7 +952,13 @@ impl TorqueSchedule {
         };
         let each = duration_s / phases.len() as f64;
         TorqueSchedule::Cycle {
-            phases: phases.into_iter().map(|p| TorquePhase { duration_s: each, ..p }).collect(),
+            phases: phases
+                .into_iter()
+                .map(|p| TorquePhase {
+                    duration_s: each,
+                    ..p
+                })
+                .collect(),
             transition_s: CYCLE_TRANSITION_S.min(each / 4.0),
         }
     }
@@ -757,7 +968,10 @@ impl TorqueSchedule {
     pub fn torque_nm(&self, t_s: f64) -> f64 {
         match self {
             TorqueSchedule::Constant(tq) => *tq,
-            TorqueSchedule::Cycle { phases, transition_s } => {
+            TorqueSchedule::Cycle {
+                phases,
+                transition_s,
+            } => {
                 let Some((i, start, _)) = locate_phase(phases, t_s) else {
                     return 0.0;
                 };
@@ -796,7 +1010,9 @@ impl TorqueSchedule {
     pub fn peak_abs_nm(&self) -> f64 {
         match self {
             TorqueSchedule::Constant(tq) => tq.abs(),
-            TorqueSchedule::Cycle { phases, .. } => phases.iter().map(|p| p.torque_nm.abs()).fold(0.0, f64::max),
+            TorqueSchedule::Cycle { phases, .. } => {
+                phases.iter().map(|p| p.torque_nm.abs()).fold(0.0, f64::max)
+            }
         }
     }
 }
@@ -815,7 +1031,11 @@ fn locate_phase(phases: &[TorquePhase], t_s: f64) -> Option<(usize, f64, f64)> {
         }
         start += p.duration_s;
     }
-    Some((phases.len() - 1, start - phases[phases.len() - 1].duration_s, period))
+    Some((
+        phases.len() - 1,
+        start - phases[phases.len() - 1].duration_s,
+        period,
+    ))
 }
 
 fn kind_of_torque(tq: f64) -> PhaseKind {

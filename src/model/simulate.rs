@@ -151,7 +151,9 @@ pub struct Sample {
 
 /// Mean mesh force Fm_eff = me (λp Tp/Jp + λg Tg/Jg) at time t, N.
 pub fn mean_mesh_force_n(model: &GearModel, exc: &Excitation) -> f64 {
-    model.equivalent_mass_kg() * (model.lambda_p_m * exc.tp_nm / model.j_p_kg_m2 + model.lambda_g_m * exc.tg_nm / model.j_g_kg_m2)
+    model.equivalent_mass_kg()
+        * (model.lambda_p_m * exc.tp_nm / model.j_p_kg_m2
+            + model.lambda_g_m * exc.tg_nm / model.j_g_kg_m2)
 }
 
 /// Static equilibrium at t = 0: x0 = ±b/2 + Fm/k0 on the loaded flank, ẋ0 = 0, θg = 0,
@@ -191,7 +193,8 @@ pub fn equilibrium_reduced(model: &GearModel, sys: &ReducedSystem) -> Vector2<f6
 fn divergence_limit_m(model: &GearModel, op: &OperatingPoint) -> f64 {
     let fm = op.torque.peak_abs_nm() / model.lambda_p_m;
     let k_min = model.stiffness.k0_n_per_m * 0.1;
-    let e: f64 = model.error.amplitudes_m.iter().sum::<f64>() + model.shaft_terms.runout_m.iter().sum::<f64>();
+    let e: f64 = model.error.amplitudes_m.iter().sum::<f64>()
+        + model.shaft_terms.runout_m.iter().sum::<f64>();
     100.0 * (model.backlash_m + fm / k_min + e) + 1e-3
 }
 
@@ -217,18 +220,28 @@ pub fn run_with(
     let y0 = equilibrium_state(model, op, &sys);
     let limit = divergence_limit_m(model, op);
     let mut failure: Option<Error> = None;
-    integrate::integrate(model.integrator, &sys, 0.0, y0, model.step_s, steps_for(duration_s, model.step_s), |_, t, y, exc| {
-        let (x, xd) = sys.relative(y, exc);
-        if !(x.is_finite() && xd.is_finite() && y[1].is_finite() && y[3].is_finite()) || x.abs() > limit {
-            failure = Some(Error::Diverged {
-                t_s: t,
-                detail: format!("x = {x:e} m, ẋ = {xd:e} m/s (bound |x| ≤ {limit:e} m)"),
-            });
-            return false;
-        }
-        observe(&sys, t, y, exc);
-        true
-    });
+    integrate::integrate(
+        model.integrator,
+        &sys,
+        0.0,
+        y0,
+        model.step_s,
+        steps_for(duration_s, model.step_s),
+        |_, t, y, exc| {
+            let (x, xd) = sys.relative(y, exc);
+            if !(x.is_finite() && xd.is_finite() && y[1].is_finite() && y[3].is_finite())
+                || x.abs() > limit
+            {
+                failure = Some(Error::Diverged {
+                    t_s: t,
+                    detail: format!("x = {x:e} m, ẋ = {xd:e} m/s (bound |x| ≤ {limit:e} m)"),
+                });
+                return false;
+            }
+            observe(&sys, t, y, exc);
+            true
+        },
+    );
     match failure {
         Some(e) => Err(e),
         None => Ok(()),
@@ -250,17 +263,28 @@ pub fn run_reduced_with(
     let y0 = equilibrium_reduced(model, &sys);
     let limit = divergence_limit_m(model, op);
     let mut failure: Option<Error> = None;
-    integrate::integrate(model.integrator, &sys, 0.0, y0, model.step_s, steps_for(duration_s, model.step_s), |_, t, y: &SVector<f64, 2>, exc| {
-        if !(y[0].is_finite() && y[1].is_finite()) || y[0].abs() > limit {
-            failure = Some(Error::Diverged {
-                t_s: t,
-                detail: format!("x = {:e} m, ẋ = {:e} m/s (bound |x| ≤ {limit:e} m)", y[0], y[1]),
-            });
-            return false;
-        }
-        observe(t, y, exc);
-        true
-    });
+    integrate::integrate(
+        model.integrator,
+        &sys,
+        0.0,
+        y0,
+        model.step_s,
+        steps_for(duration_s, model.step_s),
+        |_, t, y: &SVector<f64, 2>, exc| {
+            if !(y[0].is_finite() && y[1].is_finite()) || y[0].abs() > limit {
+                failure = Some(Error::Diverged {
+                    t_s: t,
+                    detail: format!(
+                        "x = {:e} m, ẋ = {:e} m/s (bound |x| ≤ {limit:e} m)",
+                        y[0], y[1]
+                    ),
+                });
+                return false;
+            }
+            observe(t, y, exc);
+            true
+        },
+    );
     match failure {
         Some(e) => Err(e),
         None => Ok(()),
@@ -351,7 +375,12 @@ impl Trajectory {
 ///
 /// # Errors
 /// As [`run_with`].
-pub fn simulate(model: &GearModel, op: &OperatingPoint, duration_s: f64, decimate: usize) -> Result<Trajectory> {
+pub fn simulate(
+    model: &GearModel,
+    op: &OperatingPoint,
+    duration_s: f64,
+    decimate: usize,
+) -> Result<Trajectory> {
     let mut traj = Trajectory {
         sample_rate_hz: 1.0 / model.step_s,
         ..Trajectory::default()
@@ -372,6 +401,8 @@ pub fn simulate(model: &GearModel, op: &OperatingPoint, duration_s: f64, decimat
         v.reserve_exact(n);
     }
     traj.contact.reserve_exact(n);
-    run_with(model, op, duration_s, |sys, t, y, exc| traj.push(&sys.sample(t, y, exc)))?;
+    run_with(model, op, duration_s, |sys, t, y, exc| {
+        traj.push(&sys.sample(t, y, exc))
+    })?;
     Ok(traj.decimated(decimate))
 }

@@ -136,7 +136,11 @@ fn finite_range(values: impl Iterator<Item = f64>, log: bool) -> (f64, f64) {
     }
 }
 
-fn write_both(stem: &Path, draw: &dyn Fn(DrawingArea<SVGBackend, Shift>) -> Result<()>, draw_png: &dyn Fn(DrawingArea<BitMapBackend, Shift>) -> Result<()>) -> Result<Vec<PathBuf>> {
+fn write_both(
+    stem: &Path,
+    draw: &dyn Fn(DrawingArea<SVGBackend, Shift>) -> Result<()>,
+    draw_png: &dyn Fn(DrawingArea<BitMapBackend, Shift>) -> Result<()>,
+) -> Result<Vec<PathBuf>> {
     ensure_font();
     if let Some(dir) = stem.parent() {
         if !dir.as_os_str().is_empty() {
@@ -167,9 +171,15 @@ fn fmt_tick(v: f64) -> String {
     } else if a >= 100.0 {
         format!("{v:.0}")
     } else if a >= 1.0 {
-        format!("{v:.2}").trim_end_matches('0').trim_end_matches('.').to_string()
+        format!("{v:.2}")
+            .trim_end_matches('0')
+            .trim_end_matches('.')
+            .to_string()
     } else {
-        format!("{v:.4}").trim_end_matches('0').trim_end_matches('.').to_string()
+        format!("{v:.4}")
+            .trim_end_matches('0')
+            .trim_end_matches('.')
+            .to_string()
     }
 }
 
@@ -178,10 +188,18 @@ fn tx(v: f64, log: bool) -> f64 {
 }
 
 fn tick(v: f64, log: bool) -> String {
-    if log { fmt_tick(10f64.powf(v)) } else { fmt_tick(v) }
+    if log {
+        fmt_tick(10f64.powf(v))
+    } else {
+        fmt_tick(v)
+    }
 }
 
-fn draw_line<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, p: &LinePlot, path: &Path) -> Result<()> {
+fn draw_line<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    p: &LinePlot,
+    path: &Path,
+) -> Result<()> {
     let ((x0, x1), (y0, y1)) = p.ranges();
     root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
     let mut chart = ChartBuilder::on(&root)
@@ -189,7 +207,10 @@ fn draw_line<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, p: &LinePlot, pat
         .margin(16)
         .x_label_area_size(48)
         .y_label_area_size(84)
-        .build_cartesian_2d(tx(x0, p.log_x)..tx(x1, p.log_x), tx(y0, p.log_y)..tx(y1, p.log_y))
+        .build_cartesian_2d(
+            tx(x0, p.log_x)..tx(x1, p.log_x),
+            tx(y0, p.log_y)..tx(y1, p.log_y),
+        )
         .map_err(|e| plot_err(path, e))?;
     let (lx, ly) = (p.log_x, p.log_y);
     chart
@@ -208,7 +229,10 @@ fn draw_line<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, p: &LinePlot, pat
         let x = tx(m.x, lx);
         let grey = RGBColor(150, 150, 150);
         chart
-            .draw_series(LineSeries::new(vec![(x, ty0), (x, ty1)], grey.stroke_width(1)))
+            .draw_series(LineSeries::new(
+                vec![(x, ty0), (x, ty1)],
+                grey.stroke_width(1),
+            ))
             .map_err(|e| plot_err(path, e))?;
         chart
             .draw_series(std::iter::once(Text::new(
@@ -223,16 +247,18 @@ fn draw_line<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, p: &LinePlot, pat
         let pts: Vec<(f64, f64)> = s
             .points
             .iter()
-            .filter(|(x, y)| x.is_finite() && y.is_finite() && (!ly || *y > 0.0) && (!lx || *x > 0.0))
+            .filter(|(x, y)| {
+                x.is_finite() && y.is_finite() && (!ly || *y > 0.0) && (!lx || *x > 0.0)
+            })
             .map(|&(x, y)| (tx(x, lx), tx(y, ly)))
             .collect();
         let series = chart
             .draw_series(LineSeries::new(pts, color.stroke_width(2)))
             .map_err(|e| plot_err(path, e))?;
         if !s.name.is_empty() {
-            series
-                .label(s.name.clone())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3)));
+            series.label(s.name.clone()).legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
+            });
         }
     }
     if p.series.iter().any(|s| !s.name.is_empty()) {
@@ -249,10 +275,20 @@ fn draw_line<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, p: &LinePlot, pat
     Ok(())
 }
 
-fn draw_scatter<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, p: &ScatterPlot, path: &Path) -> Result<()> {
+fn draw_scatter<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    p: &ScatterPlot,
+    path: &Path,
+) -> Result<()> {
     let lx = p.log_x;
-    let xr = finite_range(p.groups.iter().flat_map(|g| g.points.iter().map(|q| q.0)), lx);
-    let yr = finite_range(p.groups.iter().flat_map(|g| g.points.iter().map(|q| q.1)), false);
+    let xr = finite_range(
+        p.groups.iter().flat_map(|g| g.points.iter().map(|q| q.0)),
+        lx,
+    );
+    let yr = finite_range(
+        p.groups.iter().flat_map(|g| g.points.iter().map(|q| q.1)),
+        false,
+    );
     root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
     let mut chart = ChartBuilder::on(&root)
         .caption(&p.title, (FAMILY, 24))
@@ -285,7 +321,9 @@ fn draw_scatter<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, p: &ScatterPlo
             .draw_series(pts.into_iter().map(|q| Circle::new(q, r, color.filled())))
             .map_err(|e| plot_err(path, e))?;
         if !g.name.is_empty() {
-            series.label(g.name.clone()).legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
+            series
+                .label(g.name.clone())
+                .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
         }
     }
     if p.groups.iter().any(|g| !g.name.is_empty()) {
@@ -302,7 +340,11 @@ fn draw_scatter<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, p: &ScatterPlo
     Ok(())
 }
 
-fn draw_3d<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, p: &Trajectory3d, path: &Path) -> Result<()> {
+fn draw_3d<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    p: &Trajectory3d,
+    path: &Path,
+) -> Result<()> {
     let xr = finite_range(p.points.iter().map(|q| q.0), false);
     let yr = finite_range(p.points.iter().map(|q| q.1), false);
     let zr = finite_range(p.points.iter().map(|q| q.2), false);
@@ -334,14 +376,22 @@ fn draw_3d<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, p: &Trajectory3d, p
         .max_light_lines(3)
         .draw()
         .map_err(|e| plot_err(path, e))?;
-    let pts: Vec<(f64, f64, f64)> = p.points.iter().filter(|q| q.0.is_finite() && q.1.is_finite() && q.2.is_finite()).map(|q| (nx(q.0), ny(q.1), nz(q.2))).collect();
+    let pts: Vec<(f64, f64, f64)> = p
+        .points
+        .iter()
+        .filter(|q| q.0.is_finite() && q.1.is_finite() && q.2.is_finite())
+        .map(|q| (nx(q.0), ny(q.1), nz(q.2)))
+        .collect();
     chart
         .draw_series(LineSeries::new(pts, PALETTE[0].stroke_width(1)))
         .map_err(|e| plot_err(path, e))?;
     // Axis names as a legend line under the title (plotters' 3-D axes carry no descriptions).
     let style = (FAMILY, 16).into_font().color(&RGBColor(40, 40, 40));
     root.draw(&Text::new(
-        format!("axes: x = {}, y = {}, z = {}", p.labels[0], p.labels[1], p.labels[2]),
+        format!(
+            "axes: x = {}, y = {}, z = {}",
+            p.labels[0], p.labels[1], p.labels[2]
+        ),
         (20, SIZE.1 as i32 - 28),
         style,
     ))
@@ -352,9 +402,16 @@ fn draw_3d<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, p: &Trajectory3d, p
 
 impl LinePlot {
     fn ranges(&self) -> ((f64, f64), (f64, f64)) {
-        let xs = self.series.iter().flat_map(|s| s.points.iter().map(|p| p.0)).chain(self.markers.iter().map(|m| m.x));
+        let xs = self
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.0))
+            .chain(self.markers.iter().map(|m| m.x));
         let xr = finite_range(xs, self.log_x);
-        let ys = self.series.iter().flat_map(|s| s.points.iter().map(|p| p.1));
+        let ys = self
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.1));
         let (ylo, yhi) = finite_range(ys, self.log_y);
         // Head-room for marker labels.
         let yhi = if self.markers.is_empty() {
@@ -373,7 +430,9 @@ impl LinePlot {
     /// [`Error::Io`] when the folder cannot be made, [`Error::Plot`] when drawing fails.
     pub fn write(&self, stem: &Path) -> Result<Vec<PathBuf>> {
         let (svg, png) = (stem.with_extension("svg"), stem.with_extension("png"));
-        write_both(stem, &|root| draw_line(root, self, &svg), &|root| draw_line(root, self, &png))
+        write_both(stem, &|root| draw_line(root, self, &svg), &|root| {
+            draw_line(root, self, &png)
+        })
     }
 }
 
@@ -384,7 +443,9 @@ impl ScatterPlot {
     /// As [`LinePlot::write`].
     pub fn write(&self, stem: &Path) -> Result<Vec<PathBuf>> {
         let (svg, png) = (stem.with_extension("svg"), stem.with_extension("png"));
-        write_both(stem, &|root| draw_scatter(root, self, &svg), &|root| draw_scatter(root, self, &png))
+        write_both(stem, &|root| draw_scatter(root, self, &svg), &|root| {
+            draw_scatter(root, self, &png)
+        })
     }
 }
 
@@ -395,6 +456,8 @@ impl Trajectory3d {
     /// As [`LinePlot::write`].
     pub fn write(&self, stem: &Path) -> Result<Vec<PathBuf>> {
         let (svg, png) = (stem.with_extension("svg"), stem.with_extension("png"));
-        write_both(stem, &|root| draw_3d(root, self, &svg), &|root| draw_3d(root, self, &png))
+        write_both(stem, &|root| draw_3d(root, self, &svg), &|root| {
+            draw_3d(root, self, &png)
+        })
     }
 }

@@ -27,7 +27,9 @@ pub fn json(path: &Path, value: &impl Serialize, what: &str) -> Result<()> {
 /// [`Error::Io`] naming the folder.
 pub fn ensure_parent(path: &Path) -> Result<()> {
     match path.parent() {
-        Some(dir) if !dir.as_os_str().is_empty() => std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e)),
+        Some(dir) if !dir.as_os_str().is_empty() => {
+            std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))
+        }
         _ => Ok(()),
     }
 }

@@ -1,0 +1,163 @@
+//! Command line: clap arguments → typed configurations → library calls. The only place that
+//! prints to the terminal or uses `anyhow`.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+use crate::model::params::{DampingMode, GearModel, Integrator, StiffnessForm};
+
+mod paper;
+mod simulate;
+mod sweep;
+
+/// The bundled model, used when `--model` is not given and models/hypoid-9x43.toml is not in the
+/// working directory (so the binary works from any folder).
+const BUNDLED_MODEL: &str = include_str!("../../models/hypoid-9x43.toml");
+/// Where the bundled model lives in a checkout.
+pub const DEFAULT_MODEL_PATH: &str = "models/hypoid-9x43.toml";
+
+/// axlediag — drive-axle hypoid gear vibration: model, bench recordings, diagnosis.
+#[derive(Debug, Parser)]
+#[command(name = "axlediag", version, about, long_about = None)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run the gear model at one operating point: time histories, descriptors, plots.
+    Simulate(simulate::SimulateArgs),
+    /// Sweep backlash, speed or torque: bifurcation diagram and regime table.
+    Sweep(sweep::SweepArgs),
+    /// Regenerate the paper's simulated cases (Fig. 4–15) and check its claims.
+    Paper(paper::PaperArgs),
+}
+
+/// Runs the parsed command line.
+///
+/// # Errors
+/// Any library error, with context naming the command.
+pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+    match cli.command {
+        Command::Simulate(a) => simulate::run(&a),
+        Command::Sweep(a) => sweep::run(&a),
+        Command::Paper(a) => paper::run(&a),
+    }
+}
+
+/// Damping mode flag.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum DampingFlag {
+    /// At all times (the paper's Eq. 4).
+    Always,
+    /// Only while the teeth touch (smoothed).
+    ContactOnly,
+}
+
+/// Stiffness form flag.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum StiffnessFlag {
+    /// 2 ↔ 3 pairs, trapezoid ramps.
+    Rectangular,
+    /// k0 (1 + α cos ωm t).
+    Sine,
+}
+
+/// Integrator flag.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum IntegratorFlag {
+    /// Classical RK4.
+    Rk4,
+    /// Runge–Kutta–Gill.
+    Gill,
+}
+
+/// Flags shared by every command that runs the model.
+#[derive(Debug, Clone, Args)]
+pub struct ModelArgs {
+    /// Gear model file (TOML). Default: models/hypoid-9x43.toml, or the copy built into the binary.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Total backlash b, mm (overrides the model file).
+    #[arg(long)]
+    pub backlash_mm: Option<f64>,
+    /// Composite error profile defined in the model file (e.g. worn, healthy).
+    #[arg(long)]
+    pub error_profile: Option<String>,
+    /// When the mesh damping acts.
+    #[arg(long, value_enum)]
+    pub damping: Option<DampingFlag>,
+    /// Mesh stiffness form.
+    #[arg(long, value_enum)]
+    pub stiffness: Option<StiffnessFlag>,
+    /// Integration method.
+    #[arg(long, value_enum)]
+    pub integrator: Option<IntegratorFlag>,
+    /// Fixed integration step, µs (default from the model file, 5 µs).
+    #[arg(long)]
+    pub step_us: Option<f64>,
+}
+
+impl ModelArgs {
+    /// Loads the model and applies the overrides.
+    ///
+    /// # Errors
+    /// Model file errors and out-of-range overrides, naming the value and the range.
+    pub fn load(&self) -> crate::Result<GearModel> {
+        let mut model = match &self.model {
+            Some(p) => GearModel::load(p)?,
+            None if Path::new(DEFAULT_MODEL_PATH).exists() => {
+                GearModel::load(Path::new(DEFAULT_MODEL_PATH))?
+            }
+            None => {
+                GearModel::from_toml_str(BUNDLED_MODEL, Path::new("<built-in hypoid-9x43.toml>"))?
+            }
+        };
+        if let Some(b) = self.backlash_mm {
+            model = model.with_backlash_m(b * 1e-3)?;
+        }
+        if let Some(p) = &self.error_profile {
+            model = model.with_error_profile(p)?;
+        }
+        if let Some(d) = self.damping {
+            model.damping.mode = match d {
+                DampingFlag::Always => DampingMode::Always,
+                DampingFlag::ContactOnly => DampingMode::ContactOnly,
+            };
+        }
+        if let Some(s) = self.stiffness {
+            model.stiffness.form = match s {
+                StiffnessFlag::Rectangular => StiffnessForm::Rectangular,
+                StiffnessFlag::Sine => StiffnessForm::Sine,
+            };
+        }
+        let method = match self.integrator {
+            Some(IntegratorFlag::Rk4) => Integrator::Rk4,
+            Some(IntegratorFlag::Gill) => Integrator::Gill,
+            None => model.integrator,
+        };
+        let step_s = match self.step_us {
+            Some(us) => {
+                crate::model::params::arg_range("step-us", us, 1e-3, 10_000.0, "µs")?;
+                us * 1e-6
+            }
+            None => model.step_s,
+        };
+        model.with_integrator(method, step_s)
+    }
+}
+
+/// Warns on the terminal about model choices that break the mean force balance.
+pub fn warn_about(model: &GearModel) {
+    if model.load == crate::model::params::LoadMode::Fixed {
+        eprintln!(
+            "warning: load.mode = \"fixed\" (Tg = {} N·m) does not balance the input torque: the pair accelerates (DESIGN §6)",
+            model.load_torque_nm
+        );
+    }
+}

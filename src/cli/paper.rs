@@ -1,0 +1,81 @@
+//! `axlediag paper`: regenerate the paper's cases and its claims page.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Args;
+
+use crate::cli::ModelArgs;
+use crate::paper::{self, PaperOptions};
+
+/// Flags of `paper`.
+#[derive(Debug, Args)]
+pub struct PaperArgs {
+    /// Model and overrides (backlash is set per case).
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Simulated time per case, s.
+    #[arg(long, default_value_t = 1.0)]
+    pub duration_s: f64,
+    /// Transient skipped per case, s (default: half the run).
+    #[arg(long)]
+    pub transient_s: Option<f64>,
+    /// Skip the figures (table and claims only).
+    #[arg(long)]
+    pub no_plots: bool,
+    /// Output folder.
+    #[arg(long, default_value = "paper")]
+    pub out: PathBuf,
+}
+
+/// Runs `paper`.
+///
+/// # Errors
+/// Bad flags, model errors, output errors.
+pub fn run(a: &PaperArgs) -> anyhow::Result<ExitCode> {
+    let model = a.model.load()?;
+    crate::model::params::arg_range("duration-s", a.duration_s, 0.01, 100.0, "s")?;
+    let transient_s = a.transient_s.unwrap_or(0.5 * a.duration_s);
+    crate::model::params::arg_range(
+        "transient-s",
+        transient_s,
+        0.0,
+        a.duration_s,
+        "s (below --duration-s)",
+    )?;
+    let opts = PaperOptions {
+        duration_s: a.duration_s,
+        transient_s,
+        figures: !a.no_plots,
+    };
+    let run = paper::run(&model, &opts, &a.out)?;
+    println!(
+        "{:<22} {:>6} {:>6} {:>5} {:<13} {:<16} {:>9} {:>9} {:>10}",
+        "case", "rpm", "N·m", "b mm", "damping", "regime", "separated", "ẋ RMS", "λ1 1/s"
+    );
+    for r in &run.results {
+        let d = &r.descriptors;
+        println!(
+            "{:<22} {:>6} {:>6} {:>5} {:<13} {:<16} {:>8.1}% {:>9.4} {:>10}",
+            r.case.id,
+            r.case.speed_rpm,
+            r.case.torque_nm,
+            r.case.backlash_mm,
+            format!("{:?}", r.case.damping),
+            d.regime.label(),
+            100.0 * d.separated_fraction,
+            d.xdot_rms_m_s,
+            d.lyapunov_per_s.map_or("–".into(), |l| format!("{l:.1}"))
+        );
+    }
+    println!();
+    for c in &run.claims {
+        println!("[{:?}] {}", c.verdict, c.claim);
+    }
+    println!(
+        "\nwrote {}/paper.md, cases.csv, paper.json and {} plot files",
+        a.out.display(),
+        run.results.iter().map(|r| r.files.len()).sum::<usize>()
+    );
+    Ok(ExitCode::SUCCESS)
+}

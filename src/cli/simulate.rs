@@ -1,0 +1,295 @@
+//! `axlediag simulate`: one model run → time-history CSV, JSON summary, plots.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use clap::{Args, ValueEnum};
+use serde::Serialize;
+
+use crate::cli::ModelArgs;
+use crate::model::chaos::{self, Descriptors};
+use crate::model::params::{CycleKind, GearModel, OperatingPoint, TorqueSchedule};
+use crate::model::simulate;
+use crate::report::figures::{self, Case};
+use crate::report::write::{self, CsvTable};
+
+/// Test cycle flag.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum CycleFlag {
+    /// Constant torque.
+    Constant,
+    /// Drive, coast (−0.4 Tp), float (0 N·m), a third each.
+    DriveCoastFloat,
+    /// Drive then float.
+    DriveFloat,
+    /// Drive then coast.
+    DriveCoast,
+}
+
+impl CycleFlag {
+    /// The library's cycle kind.
+    pub fn kind(self) -> CycleKind {
+        match self {
+            CycleFlag::Constant => CycleKind::Constant,
+            CycleFlag::DriveCoastFloat => CycleKind::DriveCoastFloat,
+            CycleFlag::DriveFloat => CycleKind::DriveFloat,
+            CycleFlag::DriveCoast => CycleKind::DriveCoast,
+        }
+    }
+}
+
+/// Flags of `simulate`.
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// Model and overrides.
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Pinion speed, rpm.
+    #[arg(long, default_value_t = 1311.0)]
+    pub speed_rpm: f64,
+    /// Input (pinion) torque, N·m; the drive level of a cycle.
+    #[arg(long, default_value_t = 284.0)]
+    pub torque_nm: f64,
+    /// Torque schedule.
+    #[arg(long, value_enum, default_value_t = CycleFlag::Constant)]
+    pub cycle: CycleFlag,
+    /// Simulated time, s.
+    #[arg(long, default_value_t = 1.0)]
+    pub duration_s: f64,
+    /// Time skipped before descriptors and plots, s (default: half the run).
+    #[arg(long)]
+    pub transient_s: Option<f64>,
+    /// Rate of the time-history CSV, Hz, reached by anti-aliased decimation of the integration
+    /// rate; 0 writes every integration step.
+    #[arg(long, default_value_t = 20_000.0)]
+    pub sample_rate_hz: f64,
+    /// Skip the largest Lyapunov exponent (halves the run time).
+    #[arg(long)]
+    pub no_lyapunov: bool,
+    /// Output folder.
+    #[arg(long, default_value = "runs/simulate")]
+    pub out: PathBuf,
+}
+
+/// The JSON summary of a run.
+#[derive(Debug, Serialize)]
+pub struct RunSummary<'a> {
+    /// Tool version.
+    pub axlediag_version: &'static str,
+    /// The model as used (SI).
+    pub model: &'a GearModel,
+    /// Operating point.
+    pub operating_point: &'a OperatingPoint,
+    /// Simulated time, s.
+    pub duration_s: f64,
+    /// Transient skipped, s.
+    pub transient_s: f64,
+    /// Mesh frequency Z1·n/60, Hz.
+    pub mesh_hz: f64,
+    /// Equivalent mass me, kg.
+    pub equivalent_mass_kg: f64,
+    /// Mesh natural frequency at k0, Hz.
+    pub mesh_natural_hz: f64,
+    /// Largest stable RK4 step, µs.
+    pub max_stable_step_us: f64,
+    /// Descriptors of the steady state.
+    pub descriptors: &'a Descriptors,
+}
+
+/// A model run with its figures, shared by `simulate` and `paper`.
+pub struct CaseRun {
+    /// Full-rate trajectory.
+    pub traj: simulate::Trajectory,
+    /// Descriptors of the steady state.
+    pub desc: Descriptors,
+    /// Titles and kinematics for plots.
+    pub case: Case,
+}
+
+/// Runs one case: trajectory, descriptors (+ Lyapunov), in the library.
+///
+/// # Errors
+/// Any model error.
+pub fn run_case(
+    model: &GearModel,
+    op: &OperatingPoint,
+    duration_s: f64,
+    transient_s: f64,
+    lyapunov: bool,
+) -> crate::Result<CaseRun> {
+    let traj = simulate::simulate(model, op, duration_s, 1)?;
+    let mesh = crate::model::Mesh::new(model, op);
+    let fm = chaos::mesh_force_reference_n(model, op);
+    let mut desc = chaos::descriptors_of(&traj, &mesh, fm, transient_s);
+    if lyapunov {
+        let l = chaos::largest_lyapunov_per_s(model, op, transient_s, duration_s)?;
+        desc = chaos::with_lyapunov(desc, l);
+    }
+    let case = Case {
+        title: case_title(model, op),
+        mesh_hz: f64::from(model.z_pinion) * op.pinion_hz(),
+        transient_s,
+    };
+    Ok(CaseRun { traj, desc, case })
+}
+
+/// `n = 1311 rpm, Tp = 284 N·m, b = 0.1 mm`.
+pub fn case_title(model: &GearModel, op: &OperatingPoint) -> String {
+    let tq = match &op.torque {
+        TorqueSchedule::Constant(t) => format!("Tp = {} N·m", trim(*t)),
+        TorqueSchedule::Cycle { phases, .. } => format!(
+            "Tp = {} N·m cycle",
+            trim(phases.first().map_or(0.0, |p| p.torque_nm))
+        ),
+    };
+    format!(
+        "n = {} rpm, {tq}, b = {} mm",
+        trim(op.speed_rpm),
+        trim(model.backlash_m * 1e3)
+    )
+}
+
+fn trim(v: f64) -> String {
+    let s = format!("{v:.4}");
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
+/// Writes the time-history CSV with unit-carrying column names.
+///
+/// # Errors
+/// [`crate::Error::Io`] naming the file.
+pub fn write_timeseries(path: &std::path::Path, traj: &simulate::Trajectory) -> crate::Result<()> {
+    let mut t = CsvTable::create(
+        path,
+        &[
+            "t_s",
+            "theta_p_rad",
+            "thetadot_p_rad_s",
+            "theta_g_rad",
+            "thetadot_g_rad_s",
+            "x_m",
+            "xdot_m_s",
+            "xddot_m_s2",
+            "force_n",
+            "contact",
+            "torque_in_nm",
+        ],
+    )?;
+    for i in 0..traj.len() {
+        t.row(&[
+            format!("{:.9e}", traj.t_s[i]),
+            format!("{:.12e}", traj.theta_p_rad[i]),
+            format!("{:.9e}", traj.thetadot_p_rad_s[i]),
+            format!("{:.12e}", traj.theta_g_rad[i]),
+            format!("{:.9e}", traj.thetadot_g_rad_s[i]),
+            format!("{:.9e}", traj.x_m[i]),
+            format!("{:.9e}", traj.xdot_m_s[i]),
+            format!("{:.9e}", traj.xddot_m_s2[i]),
+            format!("{:.9e}", traj.force_n[i]),
+            traj.contact[i].code().to_string(),
+            format!("{:.6e}", traj.torque_in_nm[i]),
+        ])?;
+    }
+    t.finish()
+}
+
+/// Runs `simulate`.
+///
+/// # Errors
+/// Bad flags, model errors, output errors.
+pub fn run(a: &SimulateArgs) -> anyhow::Result<ExitCode> {
+    let model = a.model.load()?;
+    crate::cli::warn_about(&model);
+    let op = OperatingPoint::new(
+        a.speed_rpm,
+        TorqueSchedule::named(a.cycle.kind(), a.torque_nm, a.duration_s),
+    )?;
+    let transient_s = a.transient_s.unwrap_or(0.5 * a.duration_s);
+    crate::model::params::arg_range(
+        "transient-s",
+        transient_s,
+        0.0,
+        a.duration_s,
+        "s (below --duration-s)",
+    )?;
+    let factor = decimation_factor(a.sample_rate_hz, model.step_s)?;
+    let run = run_case(&model, &op, a.duration_s, transient_s, !a.no_lyapunov)?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let csv = a.out.join("timeseries.csv");
+    write_timeseries(&csv, &run.traj.decimated(factor))?;
+    let summary = RunSummary {
+        axlediag_version: env!("CARGO_PKG_VERSION"),
+        model: &model,
+        operating_point: &op,
+        duration_s: a.duration_s,
+        transient_s,
+        mesh_hz: run.case.mesh_hz,
+        equivalent_mass_kg: model.equivalent_mass_kg(),
+        mesh_natural_hz: model.mesh_natural_hz(),
+        max_stable_step_us: model.max_stable_step_s() * 1e6,
+        descriptors: &run.desc,
+    };
+    write::json(&a.out.join("summary.json"), &summary, "run summary")?;
+    let files = figures::run_figures(&run.traj, &run.desc, &run.case, &a.out, "")?;
+    print_descriptors(&run.case.title, &run.desc);
+    println!(
+        "wrote {} ({} rows at {} Hz), summary.json and {} plot files to {}",
+        csv.display(),
+        run.traj.len().div_ceil(factor),
+        1.0 / model.step_s / factor as f64,
+        files.len(),
+        a.out.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Decimation factor that reaches `rate_hz` from the integration rate (0 → 1).
+///
+/// # Errors
+/// [`crate::Error::InvalidArgument`] when the rate is not an integer divisor of 1/step.
+pub fn decimation_factor(rate_hz: f64, step_s: f64) -> crate::Result<usize> {
+    if rate_hz == 0.0 {
+        return Ok(1);
+    }
+    let full = 1.0 / step_s;
+    let f = (full / rate_hz).round();
+    if !(rate_hz.is_finite()
+        && rate_hz > 0.0
+        && f >= 1.0
+        && (full / f - rate_hz).abs() <= 1e-6 * rate_hz)
+    {
+        return Err(crate::Error::InvalidArgument {
+            name: "sample-rate-hz".into(),
+            value: format!("{rate_hz}"),
+            allowed: format!(
+                "0 (every step) or {full} Hz divided by an integer (e.g. 20000, 40000)"
+            ),
+        });
+    }
+    Ok(f as usize)
+}
+
+/// Prints the descriptors as a short human summary.
+pub fn print_descriptors(title: &str, d: &Descriptors) {
+    println!("{title}");
+    println!(
+        "  regime {:<16} Poincaré points {} (distinct {}), separated {:.1} %, back flank {:.1} %",
+        d.regime.label(),
+        d.poincare.len(),
+        d.distinct_points,
+        100.0 * d.separated_fraction,
+        100.0 * d.back_flank_fraction
+    );
+    println!(
+        "  ẋ RMS {:.4} m/s, peak {:.4} m/s; x mean {:.2} µm, std {:.3} µm; F/Fm RMS {:.3}, peak {:.3}; λ1 {}",
+        d.xdot_rms_m_s,
+        d.xdot_peak_m_s,
+        d.x_mean_m * 1e6,
+        d.x_std_m * 1e6,
+        d.force_ratio_rms,
+        d.force_ratio_peak,
+        d.lyapunov_per_s
+            .map_or("not computed".into(), |l| format!("{l:.1} 1/s"))
+    );
+}
