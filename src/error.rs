@@ -51,9 +51,10 @@ pub enum Error {
 
     /// The requested fixed integration step is outside RK4's stability region for this model.
     #[error(
-        "integration step {step_us} µs is unstable for RK4 at the mesh natural frequency \
+        "integration step {} µs is unstable for RK4 at the mesh natural frequency \
          {natural_hz:.0} Hz (stiffest point): expected a step ≤ {max_stable_us:.1} µs \
-         (default 5 µs)"
+         (default 5 µs)",
+        sig12(*step_us)
     )]
     UnstableStep {
         /// The requested step, µs.

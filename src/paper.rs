@@ -239,6 +239,11 @@ pub fn run_case(
             desc,
             chaos::largest_lyapunov_per_s(&model, &op, transient_s, opts.duration_s)?,
         );
+    } else {
+        // A strobe across a torque reversal mixes two regimes: there is no steady state to name.
+        desc.regime = Regime::Undetermined {
+            points: desc.poincare.len(),
+        };
     }
     let mesh_hz = f64::from(model.z_pinion) * op.pinion_hz();
     let mut files = Vec::new();
@@ -333,10 +338,6 @@ fn rel_diff(a: f64, b: f64) -> f64 {
 /// Two responses count as the same when their ẋ RMS and peak differ by less than this.
 pub const SAME_RESPONSE: f64 = 1e-6;
 
-fn regime_periodic(d: &Descriptors) -> bool {
-    matches!(d.regime, Regime::Periodic { .. })
-}
-
 /// Holds each claim against the case results.
 ///
 /// # Errors
@@ -398,39 +399,52 @@ pub fn claims(rs: &[CaseResult]) -> Result<Vec<Claim>> {
         ),
     });
 
-    // 3. Severe wear: bifurcation and chaos.
+    // 3. Severe wear: bifurcation (a response that repeats only over several forcing periods,
+    // or not at all) and chaos (positive largest Lyapunov exponent).
+    let period1 = |d: &Descriptors| matches!(d.regime, Regime::Periodic { n: 1 });
     let chaotic = |d: &Descriptors| matches!(d.regime, Regime::Chaotic { .. });
-    let any_paper_chaos = [f8, f10, f14].iter().any(|d| chaotic(d));
-    let any_co_chaos = [s3, s4, s5]
-        .iter()
-        .any(|d| chaotic(d) || !regime_periodic(d));
     out.push(Claim {
         source: "§5, Fig. 8–11, conclusion 2".into(),
-        claim: "Severe wear (b = 1.0 mm): beats, multiple horn-type phase traces, bifurcation and chaos.".into(),
-        verdict: if any_paper_chaos {
+        claim: "Severe wear (b = 1.0 mm) brings bifurcation: the phase trace oscillates among multiple horn-type curves.".into(),
+        verdict: if !period1(f8) {
             Verdict::Holds
-        } else if any_co_chaos {
+        } else if !period1(f10) || !period1(f14) {
             Verdict::HoldsOnlyWhen
         } else {
             Verdict::DoesNotHold
         },
         evidence: format!(
-            "paper damping: 1311 rpm b = 1.0 → {} (λ1 {}), 2304 rpm / 76.5 N·m b = 1.0 → {} (λ1 {}, separated {:.1} %), 3686 rpm / 96 N·m b = 0.6 → {} (λ1 {}, separated {:.1} %). \
-             Contact-only damping: 2304 rpm b = 0.1 → {} (λ1 {}), b = 1.0 → {} (λ1 {}), 3686 rpm b = 0.6 → {} (λ1 {}).",
+            "1311 rpm / 284 N·m b = 1.0 → {} (the teeth never separate); light load at higher speed: 2304 rpm / 76.5 N·m b = 1.0 → {} (separated {:.1} %), 3686 rpm / 96 N·m b = 0.6 → {} (separated {:.1} %)",
             f8.regime.label(),
-            lyap(f8),
             f10.regime.label(),
-            lyap(f10),
             100.0 * f10.separated_fraction,
             f14.regime.label(),
+            100.0 * f14.separated_fraction
+        ),
+    });
+    out.push(Claim {
+        source: "§5, conclusion 2".into(),
+        claim: "Severe wear makes the vibration chaotic.".into(),
+        verdict: if [f8, f10, f14].iter().any(|d| chaotic(d)) {
+            Verdict::Holds
+        } else if [s3, s4, s5].iter().any(|d| chaotic(d)) {
+            Verdict::HoldsOnlyWhen
+        } else {
+            Verdict::DoesNotHold
+        },
+        evidence: format!(
+            "largest Lyapunov exponents, paper damping: 1311 rpm b = 1.0 → {}, 2304 rpm / 76.5 N·m b = 1.0 → {}, 3686 rpm b = 0.6 → {}; contact-only damping: 2304 rpm b = 0.1 → {} ({}), b = 1.0 → {} ({}), 3686 rpm b = 0.6 → {} ({}). \
+             Chaos needs λ1 > {:.0}/s here (2 % of the forcing frequency).",
+            lyap(f8),
+            lyap(f10),
             lyap(f14),
-            100.0 * f14.separated_fraction,
-            s3.regime.label(),
             lyap(s3),
-            s4.regime.label(),
+            s3.regime.label(),
             lyap(s4),
+            s4.regime.label(),
+            lyap(s5),
             s5.regime.label(),
-            lyap(s5)
+            chaos::chaos_threshold_per_s(f10.forcing_period_s)
         ),
     });
 

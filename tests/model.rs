@@ -100,3 +100,445 @@ fn bundled_model_has_design_radii_and_mass() {
     assert!((m.spiral_pinion_rad.unwrap().to_degrees() - 48.25).abs() < 0.005);
     assert!((m.spiral_gear_rad.unwrap().to_degrees() - 23.77).abs() < 0.01);
 }
+
+mod closed_forms {
+    use axlediag::model::integrate::{self, ForcedSystem};
+    use axlediag::model::params::Integrator;
+    use nalgebra::Vector2;
+
+    /// ẍ + ω² x = 0.
+    struct Oscillator {
+        omega: f64,
+    }
+
+    impl ForcedSystem<2> for Oscillator {
+        type Exc = ();
+        fn excitation(&self, _t: f64) {}
+        fn rhs(&self, y: &Vector2<f64>, _e: &()) -> Vector2<f64> {
+            Vector2::new(y[1], -self.omega * self.omega * y[0])
+        }
+    }
+
+    fn error_at_1s(method: Integrator, h: f64) -> f64 {
+        let sys = Oscillator {
+            omega: 2.0 * std::f64::consts::PI * 5.0,
+        };
+        let n = (1.0 / h).round() as usize;
+        let y = integrate::integrate(
+            method,
+            &sys,
+            0.0,
+            Vector2::new(1.0, 0.0),
+            h,
+            n,
+            |_, _, _, _| true,
+        );
+        let t = n as f64 * h;
+        ((y[0] - (sys.omega * t).cos()).powi(2)
+            + (y[1] / sys.omega + (sys.omega * t).sin()).powi(2))
+        .sqrt()
+    }
+
+    #[test]
+    fn rk4_error_falls_16x_when_step_halves() {
+        let (e1, e2) = (
+            error_at_1s(Integrator::Rk4, 2e-3),
+            error_at_1s(Integrator::Rk4, 1e-3),
+        );
+        let ratio = e1 / e2;
+        eprintln!("RK4 error {e1:.3e} → {e2:.3e}, ratio {ratio:.2}");
+        assert!((14.0..18.0).contains(&ratio), "ratio {ratio}");
+    }
+
+    #[test]
+    fn gill_error_falls_16x_when_step_halves() {
+        let (e1, e2) = (
+            error_at_1s(Integrator::Gill, 2e-3),
+            error_at_1s(Integrator::Gill, 1e-3),
+        );
+        let ratio = e1 / e2;
+        assert!((14.0..18.0).contains(&ratio), "ratio {ratio}");
+        // Same order, same stability polynomial on a linear problem: errors agree closely.
+        let r = error_at_1s(Integrator::Rk4, 1e-3);
+        assert!((e2 / r - 1.0).abs() < 0.05, "gill {e2:e} vs rk4 {r:e}");
+    }
+
+    #[test]
+    fn rk4_stability_limit_is_2_sqrt2_over_omega_undamped() {
+        let w = 1234.5;
+        let h = integrate::rk4_max_stable_step(w, 0.0);
+        assert!((h * w - 8f64.sqrt()).abs() < 1e-9, "h ω = {}", h * w);
+        // Damping widens it (the region bulges left of the imaginary axis).
+        assert!(integrate::rk4_max_stable_step(w, 0.05) > h);
+    }
+}
+
+mod physics {
+    use axlediag::model::integrate;
+    use axlediag::model::params::{GearModel, StiffnessForm};
+    use axlediag::model::simulate::{self, PairSystem};
+    use axlediag::model::{OperatingPoint, chaos};
+    use nalgebra::Vector4;
+    use std::f64::consts::PI;
+
+    use crate::common;
+
+    /// The bundled model with constant stiffness and one error harmonic.
+    fn linear_model(backlash_mm: f64, zeta: f64, error_um: f64) -> GearModel {
+        let mut m = common::paper_model()
+            .with_backlash_m(backlash_mm * 1e-3)
+            .unwrap();
+        m.stiffness.form = StiffnessForm::Sine;
+        m.stiffness.sine_alpha = 0.0;
+        m.damping.zeta = zeta;
+        m.error.amplitudes_m = vec![error_um * 1e-6];
+        m.error.phases_rad = vec![0.0];
+        m
+    }
+
+    #[test]
+    fn linear_forced_response_matches_closed_form_amplitude_and_phase() {
+        // b = 0, constant k0: me ẍ + c ẋ + k0 x = Fm − me ë with e = a cos ωt.
+        let m = linear_model(0.0, 0.05, 10.0);
+        let op = OperatingPoint::constant(1311.0, 284.0).unwrap();
+        let traj = simulate::simulate(&m, &op, 0.3, 1).unwrap();
+        let w = 9.0 * op.pinion_rad_s();
+        let (me, k, c, a) = (
+            m.equivalent_mass_kg(),
+            m.stiffness.k0_n_per_m,
+            m.damping_n_s_per_m(),
+            10e-6,
+        );
+        let den = ((k - me * w * w).powi(2) + (c * w).powi(2)).sqrt();
+        let amp = me * w * w * a / den;
+        let phase = -(c * w).atan2(k - me * w * w);
+        // Least-squares fit x ≈ c0 + A cos ωt + B sin ωt over the last 40 forcing periods.
+        let period = 2.0 * PI / w;
+        let t0 = 0.3 - 40.0 * period;
+        let mut ata = nalgebra::Matrix3::<f64>::zeros();
+        let mut atb = nalgebra::Vector3::<f64>::zeros();
+        for i in 0..traj.len() {
+            let t = traj.t_s[i];
+            if t >= t0 {
+                let r = nalgebra::Vector3::new(1.0, (w * t).cos(), (w * t).sin());
+                ata += r * r.transpose();
+                atb += r * traj.x_m[i];
+            }
+        }
+        let sol = ata.lu().solve(&atb).unwrap();
+        let (s0, ac, as_) = (sol[0], sol[1], sol[2]);
+        let got_amp = (ac * ac + as_ * as_).sqrt();
+        let got_phase = (-as_).atan2(ac);
+        let fm = 284.0 / m.lambda_p_m;
+        eprintln!("amplitude {got_amp:.6e} vs {amp:.6e}, phase {got_phase:.6} vs {phase:.6}");
+        // RK4 at 5 µs resolves the forced line to far better than these tolerances.
+        assert!(
+            (got_amp / amp - 1.0).abs() < 1e-6,
+            "amplitude {got_amp} vs {amp}"
+        );
+        assert!(
+            (got_phase - phase).abs() < 1e-6,
+            "phase {got_phase} vs {phase}"
+        );
+        assert!((s0 / (fm / k) - 1.0).abs() < 1e-9, "static deflection");
+    }
+
+    #[test]
+    fn undamped_unforced_pair_conserves_energy_across_the_dead_zone() {
+        let m = linear_model(0.1, 0.0, 0.0);
+        let op = OperatingPoint::constant(1311.0, 0.0).unwrap();
+        let sys = PairSystem::new(&m, &op);
+        // Start 0.15 mm into the drive flank: the teeth fly across the 0.1 mm gap and back.
+        let x0 = 0.05e-3 + 0.15e-3;
+        let y0 = Vector4::new(
+            x0 / m.lambda_p_m,
+            100.0,
+            0.0,
+            100.0 * m.lambda_p_m / m.lambda_g_m,
+        );
+        let energy = |y: &Vector4<f64>| {
+            let x = m.lambda_p_m * y[0] - m.lambda_g_m * y[2];
+            let f = sys.mesh.dead_zone(x);
+            0.5 * m.j_p_kg_m2 * y[1] * y[1]
+                + 0.5 * m.j_g_kg_m2 * y[3] * y[3]
+                + 0.5 * m.stiffness.k0_n_per_m * f * f
+        };
+        let e0 = energy(&y0);
+        let mut worst: f64 = 0.0;
+        let mut back = false;
+        integrate::integrate(m.integrator, &sys, 0.0, y0, 1e-6, 200_000, |_, _, y, _| {
+            worst = worst.max((energy(y) / e0 - 1.0).abs());
+            back |= m.lambda_p_m * y[0] - m.lambda_g_m * y[2] < -0.05e-3;
+            true
+        });
+        eprintln!("energy drift over 0.2 s: {worst:.2e}");
+        assert!(back, "the motion must reach the back flank");
+        // RK4 drops to order ~1.5 across the kinks; 1 µs steps keep the drift near 1e-5.
+        assert!(worst < 2e-5, "energy drift {worst}");
+    }
+
+    #[test]
+    fn four_state_and_reduced_forms_agree_on_x() {
+        // An impacting case: separation and back-flank hits.
+        let m = common::paper_model().with_backlash_m(0.01e-3).unwrap();
+        let op = OperatingPoint::constant(2304.0, 76.5).unwrap();
+        let traj = simulate::simulate(&m, &op, 0.2, 1).unwrap();
+        let mut xs = Vec::new();
+        simulate::run_reduced_with(&m, &op, 0.2, |_, y, _| xs.push(y[0])).unwrap();
+        let pp = traj.x_m.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b))
+            - traj.x_m.iter().fold(f64::INFINITY, |a, &b| a.min(b));
+        let worst = traj
+            .x_m
+            .iter()
+            .zip(&xs)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        eprintln!("4-state vs reduced: {:.2e} of p2p", worst / pp);
+        assert_eq!(xs.len(), traj.len());
+        // The 4-state form carries x as a difference of two large angles (round-off ~1e-16 × λθ
+        // ≈ 1e-16 m per step), and the impacts amplify it: 1.5e-6 of p2p seen over 0.2 s.
+        assert!(worst / pp < 1e-5, "{}", worst / pp);
+    }
+
+    fn spectrum_peak_hz(traj: &simulate::Trajectory, from_s: f64) -> f64 {
+        use axlediag::dsp::spectrum::{SpectrumOptions, amplitude_spectrum};
+        let i0 = traj.t_s.iter().position(|&t| t >= from_s).unwrap();
+        let s = amplitude_spectrum(
+            &traj.xdot_m_s[i0..],
+            traj.sample_rate_hz,
+            SpectrumOptions::default(),
+        )
+        .unwrap();
+        let (i, _) = s
+            .amplitude
+            .iter()
+            .enumerate()
+            .skip(1)
+            .fold(
+                (0, 0.0),
+                |(bi, ba), (i, &a)| if a > ba { (i, a) } else { (bi, ba) },
+            );
+        s.freq_hz[i]
+    }
+
+    #[test]
+    fn dominant_line_of_xdot_sits_at_teeth_times_shaft_hz() {
+        // The reference configuration (sine stiffness, e_n = 24/n µm, n ≤ 4) at 1311 rpm.
+        let m = common::reference_model(0.1);
+        let op = OperatingPoint::constant(1311.0, 284.0).unwrap();
+        let traj = simulate::simulate(&m, &op, 1.0, 1).unwrap();
+        let f = spectrum_peak_hz(&traj, 0.5);
+        let fm = 9.0 * 1311.0 / 60.0;
+        assert!(
+            (f - fm).abs() <= 2.0,
+            "dominant {f} Hz vs Z1 n/60 = {fm} Hz (resolution 2 Hz)"
+        );
+    }
+
+    #[test]
+    fn every_line_of_the_bundled_model_sits_on_a_mesh_harmonic() {
+        let m = common::paper_model();
+        let op = OperatingPoint::constant(1311.0, 284.0).unwrap();
+        let traj = simulate::simulate(&m, &op, 1.0, 1).unwrap();
+        let f = spectrum_peak_hz(&traj, 0.5);
+        let fm = 9.0 * 1311.0 / 60.0;
+        let h = (f / fm).round();
+        assert!(
+            h >= 1.0 && (f - h * fm).abs() <= 2.0,
+            "dominant {f} Hz is not a multiple of {fm} Hz"
+        );
+    }
+
+    #[test]
+    fn at_1311_rpm_284_nm_the_regime_is_period_1_and_backlash_changes_nothing() {
+        let op = OperatingPoint::constant(1311.0, 284.0).unwrap();
+        let mut runs = Vec::new();
+        for b in [0.01, 0.1, 1.0] {
+            let m = common::paper_model().with_backlash_m(b * 1e-3).unwrap();
+            let d = chaos::analyse(
+                &m,
+                &op,
+                1.0,
+                &chaos::AnalysisOptions {
+                    transient_s: 0.5,
+                    lyapunov: false,
+                },
+            )
+            .unwrap();
+            assert_eq!(d.regime, chaos::Regime::Periodic { n: 1 }, "b = {b} mm");
+            assert_eq!(
+                d.separated_fraction, 0.0,
+                "b = {b} mm: the teeth never separate"
+            );
+            let traj = simulate::simulate(&m, &op, 0.2, 1).unwrap();
+            runs.push((b, traj));
+        }
+        let (b0, ref t0) = runs[0];
+        for (b, t) in &runs[1..] {
+            // x − b/2 is the same signal: the equation does not contain b while in contact.
+            let worst = t0
+                .x_m
+                .iter()
+                .zip(&t.x_m)
+                .map(|(x0, x1)| ((x1 - b * 0.5e-3) - (x0 - b0 * 0.5e-3)).abs())
+                .fold(0.0, f64::max);
+            let worst_v = t0
+                .xdot_m_s
+                .iter()
+                .zip(&t.xdot_m_s)
+                .map(|(a, c)| (a - c).abs())
+                .fold(0.0, f64::max);
+            assert!(
+                worst < 1e-12 && worst_v < 1e-9,
+                "b = {b}: Δ(x − b/2) = {worst:e} m, Δẋ = {worst_v:e} m/s"
+            );
+        }
+    }
+
+    #[test]
+    fn with_torque_reversal_at_2304_rpm_backlash_changes_the_response() {
+        use axlediag::model::params::{CycleKind, TorqueSchedule};
+        let op = OperatingPoint::new(
+            2304.0,
+            TorqueSchedule::named(CycleKind::DriveCoast, 76.5, 0.6),
+        )
+        .unwrap();
+        let peak = |b: f64| {
+            let m = common::paper_model().with_backlash_m(b * 1e-3).unwrap();
+            let t = simulate::simulate(&m, &op, 0.6, 1).unwrap();
+            // The reversal ramp is centred on 0.3 s; look at 0.2–0.5 s.
+            let back = t
+                .contact
+                .iter()
+                .zip(&t.t_s)
+                .filter(|(c, s)| **s > 0.45 && **c == axlediag::model::Contact::Back)
+                .count();
+            let pk = t
+                .xdot_m_s
+                .iter()
+                .zip(&t.t_s)
+                .filter(|(_, s)| **s > 0.2 && **s < 0.5)
+                .map(|(v, _)| v.abs())
+                .fold(0.0, f64::max);
+            (pk, back)
+        };
+        let (p_small, back_small) = peak(0.01);
+        let (p_large, back_large) = peak(1.0);
+        eprintln!(
+            "peak ẋ across the reversal: b = 0.01 mm {p_small:.4} m/s, b = 1.0 mm {p_large:.4} m/s"
+        );
+        assert!(
+            back_small > 0 && back_large > 0,
+            "coast phase rides the back flank"
+        );
+        assert!(
+            (p_large / p_small - 1.0).abs() > 0.05,
+            "backlash must matter across a reversal"
+        );
+    }
+}
+
+mod validation {
+    use std::path::Path;
+
+    use axlediag::Error;
+    use axlediag::model::GearModel;
+    use axlediag::model::params::{CycleKind, TorqueSchedule};
+
+    fn bundled_text() -> String {
+        std::fs::read_to_string(crate::common::root().join("models/hypoid-9x43.toml")).unwrap()
+    }
+
+    #[test]
+    fn negative_inertia_is_rejected_with_key_value_and_range() {
+        let text = bundled_text().replace("j_pinion_kg_m2 = 0.0005", "j_pinion_kg_m2 = -0.0005");
+        let e = GearModel::from_toml_str(&text, Path::new("bad.toml")).unwrap_err();
+        assert!(
+            matches!(e, Error::ModelParam { ref key, .. } if key == "inertia.j_pinion_kg_m2"),
+            "{e}"
+        );
+        let msg = e.to_string();
+        assert!(
+            msg.contains("bad.toml") && msg.contains("-0.0005") && msg.contains("kg·m²"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn zero_stiffness_is_rejected() {
+        let text = bundled_text().replace("k0_n_per_m = 2.0e8", "k0_n_per_m = 0.0");
+        let e = GearModel::from_toml_str(&text, Path::new("bad.toml")).unwrap_err();
+        assert!(
+            matches!(e, Error::ModelParam { ref key, .. } if key == "mesh.k0_n_per_m"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn unknown_key_is_a_syntax_error_naming_it() {
+        let text = bundled_text().replace("zeta = 0.05", "zeta = 0.05\nzetta = 0.1");
+        let e = GearModel::from_toml_str(&text, Path::new("bad.toml")).unwrap_err();
+        assert!(
+            matches!(e, Error::ModelSyntax { .. }) && e.to_string().contains("zetta"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn rk4_unstable_step_is_rejected_with_the_stable_limit() {
+        let text = bundled_text().replace("step_us = 5.0", "step_us = 300.0");
+        let e = GearModel::from_toml_str(&text, Path::new("bad.toml")).unwrap_err();
+        match e {
+            Error::UnstableStep {
+                step_us,
+                max_stable_us,
+                ..
+            } => {
+                assert_eq!(step_us, 300.0);
+                // 2√2 / ω at peak stiffness 1.25 k0: ≈ 198 µs with ζ = 0.05.
+                assert!((150.0..250.0).contains(&max_stable_us), "{max_stable_us}");
+            }
+            other => panic!("expected UnstableStep, got {other}"),
+        }
+    }
+
+    #[test]
+    fn drive_coast_float_cycle_has_its_levels_and_smooth_ramps() {
+        let s = TorqueSchedule::named(CycleKind::DriveCoastFloat, 100.0, 3.0);
+        assert_eq!(s.torque_nm(0.0), 100.0);
+        assert_eq!(s.torque_nm(0.5), 100.0);
+        assert!((s.torque_nm(1.5) + 40.0).abs() < 1e-12);
+        assert!(s.torque_nm(2.5).abs() < 1e-12);
+        assert_eq!(s.torque_nm(10.0), s.torque_nm(2.9), "the last phase holds");
+        // Continuity: no jump larger than the ramp slope allows over 1 µs.
+        let mut worst: f64 = 0.0;
+        for i in 0..3_000_000 {
+            let t = i as f64 * 1e-6;
+            worst = worst.max((s.torque_nm(t + 1e-6) - s.torque_nm(t)).abs());
+        }
+        assert!(
+            worst < 140.0 * std::f64::consts::PI / 2.0 / 0.1 * 1e-6 * 1.01,
+            "largest 1 µs step {worst} N·m"
+        );
+    }
+
+    #[test]
+    fn anti_alias_filter_meets_its_band_edges() {
+        use axlediag::dsp::resample::AntiAliasFir;
+        let fir = AntiAliasFir::for_factor(50);
+        let fs_out = 4000.0;
+        let fs_in = 200_000.0;
+        for f in [10.0, 500.0, 1000.0, 1500.0, 1800.0] {
+            let g = fir.gain_at(f / fs_in);
+            assert!((20.0 * g.log10()).abs() < 0.01, "passband {f} Hz: {g}");
+        }
+        for f in [0.55 * fs_out, 3000.0, 4000.0, 10_000.0, 50_000.0] {
+            let g = fir.gain_at(f / fs_in);
+            assert!(
+                20.0 * g.log10() < -85.0,
+                "stopband {f} Hz: {} dB",
+                20.0 * g.log10()
+            );
+        }
+    }
+}

@@ -15,7 +15,7 @@ pub struct PaperArgs {
     #[command(flatten)]
     pub model: ModelArgs,
     /// Simulated time per case, s.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 2.0)]
     pub duration_s: f64,
     /// Transient skipped per case, s (default: half the run).
     #[arg(long)]

@@ -41,6 +41,7 @@ impl CycleFlag {
 
 /// Flags of `simulate`.
 #[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
 pub struct SimulateArgs {
     /// Model and overrides.
     #[command(flatten)]

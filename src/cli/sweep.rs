@@ -24,6 +24,7 @@ pub enum ParamFlag {
 
 /// Flags of `sweep`.
 #[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
 pub struct SweepArgs {
     /// Model and overrides.
     #[command(flatten)]

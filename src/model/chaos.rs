@@ -38,6 +38,13 @@ pub enum Regime {
         /// Longest period tested.
         tested_up_to: usize,
     },
+    /// No period found, but a clearly negative largest Lyapunov exponent: the attractor is a
+    /// periodic orbit longer than the longest period tested, or the run ended before the
+    /// transient died out (run longer).
+    LongPeriodOrUnsettled {
+        /// Longest period tested.
+        tested_up_to: usize,
+    },
     /// Too few post-transient forcing periods to say.
     Undetermined {
         /// Poincaré points available.
@@ -52,6 +59,7 @@ impl Regime {
             Regime::Periodic { n } => format!("period-{n}"),
             Regime::QuasiPeriodic { .. } => "quasi-periodic".into(),
             Regime::Chaotic { .. } => "chaotic".into(),
+            Regime::LongPeriodOrUnsettled { .. } => "long-period/unsettled".into(),
             Regime::Undetermined { .. } => "undetermined".into(),
         }
     }
@@ -206,13 +214,9 @@ impl Accumulator {
         let mean = self.sum_x / n;
         let var = (self.sum_x2 / n - mean * mean).max(0.0);
         let (regime_p, distinct) = classify(&self.points, self.x_max - self.x_min, self.v_peak);
-        let regime = match regime_p {
-            Regime::QuasiPeriodic { tested_up_to }
-                if lyapunov_per_s.is_some_and(|l| l > chaos_threshold_per_s(self.period_s)) =>
-            {
-                Regime::Chaotic { tested_up_to }
-            }
-            r => r,
+        let regime = match lyapunov_per_s {
+            Some(l) => refine(regime_p, l, self.period_s),
+            None => regime_p,
         };
         Descriptors {
             regime,
@@ -243,7 +247,7 @@ impl Accumulator {
     }
 }
 
-/// A positive exponent counts as chaos above 2 % of the forcing frequency: numerical noise on a
+/// An exponent counts as non-zero beyond ±2 % of the forcing frequency: numerical noise on a
 /// quasi-periodic orbit stays far below that, while the chaotic windows of this model show
 /// exponents of tens to hundreds per second.
 pub fn chaos_threshold_per_s(forcing_period_s: f64) -> f64 {
@@ -254,12 +258,23 @@ pub fn chaos_threshold_per_s(forcing_period_s: f64) -> f64 {
 /// when the exponent is above [`chaos_threshold_per_s`].
 pub fn with_lyapunov(mut d: Descriptors, lyapunov_per_s: f64) -> Descriptors {
     d.lyapunov_per_s = Some(lyapunov_per_s);
-    if let Regime::QuasiPeriodic { tested_up_to } = d.regime {
-        if lyapunov_per_s > chaos_threshold_per_s(d.forcing_period_s) {
-            d.regime = Regime::Chaotic { tested_up_to };
-        }
-    }
+    d.regime = refine(d.regime, lyapunov_per_s, d.forcing_period_s);
     d
+}
+
+/// An aperiodic section read with the largest Lyapunov exponent: above +threshold chaotic,
+/// below −threshold a long-period or unsettled orbit, in between quasi-periodic.
+fn refine(r: Regime, lyapunov_per_s: f64, forcing_period_s: f64) -> Regime {
+    let th = chaos_threshold_per_s(forcing_period_s);
+    match r {
+        Regime::QuasiPeriodic { tested_up_to } if lyapunov_per_s > th => {
+            Regime::Chaotic { tested_up_to }
+        }
+        Regime::QuasiPeriodic { tested_up_to } if lyapunov_per_s < -th => {
+            Regime::LongPeriodOrUnsettled { tested_up_to }
+        }
+        r => r,
+    }
 }
 
 /// Cubic Hermite interpolation at fraction s of an interval of length h.
@@ -273,7 +288,15 @@ fn hermite(s: f64, h: f64, y0: f64, d0: f64, y1: f64, d1: f64) -> f64 {
         + (s3 - s2) * h * d1
 }
 
-/// Regime from Poincaré points (without the Lyapunov refinement) and the distinct-point count.
+/// Poincaré points the classifier reads: the last ones of the run, enough for two full periods
+/// of the longest period tested.
+pub const CLASSIFY_WINDOW: usize = 2 * MAX_PERIOD + 1;
+
+/// Regime from Poincaré points (before the Lyapunov refinement) and the distinct-point count.
+///
+/// Only the last [`CLASSIFY_WINDOW`] points are read. Period n means every point lies within
+/// [`POINT_TOLERANCE`] of the last point of its residue class mod n — a test that a slowly
+/// drifting (unsettled) orbit cannot pass by small consecutive steps.
 pub fn classify(points: &[[f64; 2]], x_extent_m: f64, v_extent_m_s: f64) -> (Regime, usize) {
     let sx = if x_extent_m > 0.0 { x_extent_m } else { 1.0 };
     let sv = if v_extent_m_s > 0.0 {
@@ -284,9 +307,10 @@ pub fn classify(points: &[[f64; 2]], x_extent_m: f64, v_extent_m_s: f64) -> (Reg
     let dist = |a: &[f64; 2], b: &[f64; 2]| {
         (((a[0] - b[0]) / sx).powi(2) + ((a[1] - b[1]) / sv).powi(2)).sqrt()
     };
+    let w = &points[points.len().saturating_sub(CLASSIFY_WINDOW)..];
     // Distinct points, greedy clustering, capped.
     let mut reps: Vec<[f64; 2]> = Vec::new();
-    for p in points {
+    for p in w {
         if !reps.iter().any(|r| dist(r, p) < POINT_TOLERANCE) {
             reps.push(*p);
             if reps.len() > MAX_PERIOD {
@@ -295,28 +319,22 @@ pub fn classify(points: &[[f64; 2]], x_extent_m: f64, v_extent_m_s: f64) -> (Reg
         }
     }
     let distinct = reps.len();
-    if points.len() < 4 {
-        return (
-            Regime::Undetermined {
-                points: points.len(),
-            },
-            distinct,
-        );
+    if w.len() < 4 {
+        return (Regime::Undetermined { points: w.len() }, distinct);
     }
-    // Smallest n with P_k ≈ P_{k+n} over the whole section; needs two full periods of points.
-    let tested_up_to = MAX_PERIOD.min((points.len() - 1) / 2);
+    let tested_up_to = MAX_PERIOD.min((w.len() - 1) / 2);
+    let last = w.len() - 1;
     for n in 1..=tested_up_to {
-        if (0..points.len() - n).all(|k| dist(&points[k], &points[k + n]) < POINT_TOLERANCE) {
-            return (Regime::Periodic { n }, distinct);
+        // Last index of each residue class mod n is in (last − n, last].
+        if (0..w.len()).all(|k| {
+            let anchor = last - ((last - k) % n);
+            dist(&w[k], &w[anchor]) < POINT_TOLERANCE
+        }) {
+            return (Regime::Periodic { n }, distinct.min(n));
         }
     }
     if tested_up_to < 4 {
-        return (
-            Regime::Undetermined {
-                points: points.len(),
-            },
-            distinct,
-        );
+        return (Regime::Undetermined { points: w.len() }, distinct);
     }
     (Regime::QuasiPeriodic { tested_up_to }, distinct)
 }

@@ -1,0 +1,246 @@
+//! End-to-end runs of the `axlediag` binary: model commands at short durations and bad input.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn axlediag(args: &[&str], cwd: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_axlediag"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("binary runs")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+#[test]
+fn simulate_writes_timeseries_summary_and_plots() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = crate::common::root();
+    let model = root.join("models/hypoid-9x43.toml");
+    let o = axlediag(
+        &[
+            "simulate",
+            "--model",
+            model.to_str().unwrap(),
+            "--speed-rpm",
+            "1311",
+            "--torque-nm",
+            "284",
+            "--backlash-mm",
+            "0.1",
+            "--duration-s",
+            "0.2",
+            "--out",
+            "run",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    let out = dir.path().join("run");
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    assert_eq!(
+        header,
+        "t_s,theta_p_rad,thetadot_p_rad_s,theta_g_rad,thetadot_g_rad_s,x_m,xdot_m_s,xddot_m_s2,force_n,contact,torque_in_nm"
+    );
+    // 0.2 s at the default 20 kHz: 4001 rows + header.
+    assert_eq!(csv.lines().count(), 4002);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["descriptors"]["regime"]["kind"], "periodic");
+    assert_eq!(summary["descriptors"]["regime"]["n"], 1);
+    assert!((summary["model"]["backlash_m"].as_f64().unwrap() - 1e-4).abs() < 1e-15);
+    for f in [
+        "xdot_time",
+        "xdot_spectrum",
+        "phase_plane",
+        "trajectory_3d",
+        "poincare",
+    ] {
+        for ext in ["svg", "png"] {
+            let p = out.join(format!("{f}.{ext}"));
+            assert!(
+                std::fs::metadata(&p)
+                    .map(|m| m.len() > 1000)
+                    .unwrap_or(false),
+                "{} missing or empty",
+                p.display()
+            );
+        }
+    }
+    // A PNG, not an empty canvas: the file starts with the PNG signature.
+    let png = std::fs::read(out.join("phase_plane.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+}
+
+#[test]
+fn sweep_writes_regime_table_and_bifurcation_diagram() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = axlediag(
+        &[
+            "sweep",
+            "--param",
+            "backlash-mm",
+            "--from",
+            "0.01",
+            "--to",
+            "1",
+            "--steps",
+            "4",
+            "--log",
+            "--speed-rpm",
+            "1311",
+            "--torque-nm",
+            "284",
+            "--duration-s",
+            "0.15",
+            "--out",
+            "sw",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    let csv = std::fs::read_to_string(dir.path().join("sw/regimes.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().collect();
+    assert_eq!(rows.len(), 5, "{csv}");
+    assert!(rows[0].starts_with("backlash-mm,regime,period"));
+    for r in &rows[1..] {
+        assert!(
+            r.contains(",period-1,1,"),
+            "1311 rpm / 284 N·m is period-1 at every backlash: {r}"
+        );
+    }
+    assert!(
+        dir.path().join("sw/bifurcation.png").exists()
+            && dir.path().join("sw/bifurcation.svg").exists()
+    );
+}
+
+#[test]
+fn paper_writes_cases_claims_and_figures() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = axlediag(&["paper", "--duration-s", "0.3", "--out", "p"], dir.path());
+    assert!(o.status.success(), "{}", text(&o));
+    let md = std::fs::read_to_string(dir.path().join("p/paper.md")).unwrap();
+    assert!(md.contains("## The paper's claims against the model"));
+    assert!(md.contains("fig04-05") && md.contains("fig14-15"));
+    let cases = std::fs::read_to_string(dir.path().join("p/cases.csv")).unwrap();
+    assert_eq!(cases.lines().count(), 1 + axlediag::paper::cases().len());
+    for id in [
+        "fig04-05", "fig06-07", "fig08-09", "fig10-11", "fig12-13", "fig14-15",
+    ] {
+        for f in ["phase_plane", "trajectory_3d", "xdot_time", "xdot_spectrum"] {
+            assert!(
+                dir.path().join(format!("p/{id}_{f}.png")).exists(),
+                "{id}_{f}.png"
+            );
+        }
+    }
+}
+
+#[test]
+fn bad_flag_names_the_value_and_the_range() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = axlediag(
+        &[
+            "simulate",
+            "--speed-rpm",
+            "-5",
+            "--duration-s",
+            "0.01",
+            "--out",
+            "x",
+        ],
+        dir.path(),
+    );
+    assert_eq!(o.status.code(), Some(2));
+    let t = text(&o);
+    assert!(
+        t.contains("speed-rpm") && t.contains("-5") && t.contains("20000"),
+        "{t}"
+    );
+
+    let o = axlediag(
+        &[
+            "simulate",
+            "--step-us",
+            "400",
+            "--duration-s",
+            "0.01",
+            "--out",
+            "x",
+        ],
+        dir.path(),
+    );
+    assert_eq!(o.status.code(), Some(2));
+    let t = text(&o);
+    assert!(t.contains("400") && t.contains("unstable"), "{t}");
+
+    let o = axlediag(
+        &[
+            "simulate",
+            "--backlash-mm",
+            "50",
+            "--duration-s",
+            "0.01",
+            "--out",
+            "x",
+        ],
+        dir.path(),
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o).contains("backlash_mm"), "{}", text(&o));
+}
+
+#[test]
+fn bad_model_file_names_file_key_and_range() {
+    let dir = tempfile::tempdir().unwrap();
+    let good =
+        std::fs::read_to_string(crate::common::root().join("models/hypoid-9x43.toml")).unwrap();
+    let bad = dir.path().join("neg.toml");
+    std::fs::write(
+        &bad,
+        good.replace("j_gear_kg_m2 = 0.0125", "j_gear_kg_m2 = -1"),
+    )
+    .unwrap();
+    let o = axlediag(
+        &[
+            "simulate",
+            "--model",
+            bad.to_str().unwrap(),
+            "--duration-s",
+            "0.01",
+            "--out",
+            "x",
+        ],
+        dir.path(),
+    );
+    assert_eq!(o.status.code(), Some(2));
+    let t = text(&o);
+    assert!(
+        t.contains("neg.toml") && t.contains("inertia.j_gear_kg_m2") && t.contains("-1"),
+        "{t}"
+    );
+
+    let o = axlediag(
+        &[
+            "simulate",
+            "--model",
+            "missing.toml",
+            "--duration-s",
+            "0.01",
+            "--out",
+            "x",
+        ],
+        dir.path(),
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o).contains("missing.toml"), "{}", text(&o));
+}
