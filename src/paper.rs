@@ -364,7 +364,7 @@ pub fn claims(rs: &[CaseResult]) -> Result<Vec<Claim>> {
         source: "§5, Fig. 4".into(),
         claim: "Small wear (b = 0.01 mm, 1311 rpm, 284 N·m): the phase trace is close to an ellipse, the 3-D trajectory a cylinder.".into(),
         verdict: if ok { Verdict::Holds } else { Verdict::DoesNotHold },
-        evidence: format!("regime {}, {} distinct Poincaré point(s), separated {:.1} % of the time", f4.regime.label(), f4.distinct_points, 100.0 * f4.separated_fraction),
+        evidence: format!("regime {}, {} distinct Poincaré point(s), separated {:.1} % of the time: one closed orbit per mesh period (with the rectangular stiffness the closed curve carries small loops — the mesh mode ringing after each 2 ↔ 3 pair switch; the sine form gives a near-ellipse)", f4.regime.label(), f4.distinct_points, 100.0 * f4.separated_fraction),
     });
 
     // 2. Moderate wear at the same point: the response changes a lot.

@@ -3,7 +3,7 @@
 //! flank, the largest Lyapunov exponent, and RMS/peak levels; plus parameter sweeps
 //! (bifurcation diagrams) run in parallel.
 
-use nalgebra::Vector2;
+use nalgebra::{Vector2, Vector4};
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -383,37 +383,60 @@ pub fn largest_lyapunov_per_s(
     let v_s = x_s * 2.0 * std::f64::consts::PI * model.mesh_natural_hz();
     let d0 = 1e-8;
     let norm = |d: &Vector2<f64>| ((d[0] / x_s).powi(2) + (d[1] / v_s).powi(2)).sqrt();
-    let mut yp = y + Vector2::new(
+    let yp = y + Vector2::new(
         d0 * x_s / std::f64::consts::SQRT_2,
         d0 * v_s / std::f64::consts::SQRT_2,
     );
     let steps_per = ((period / h).round() as usize).max(1);
     let renorm_dt = steps_per as f64 * h;
     let n_renorm = ((duration_s - transient_s) / renorm_dt).floor().max(1.0) as usize;
+    let twin = Twin { sys: &sys };
+    let mut z = Vector4::new(y[0], y[1], yp[0], yp[1]);
     let mut sum_log = 0.0;
-    let mut t = n_tr as f64 * h;
-    for _ in 0..n_renorm {
-        // Two trajectories, same forcing: evaluate the excitation once per stage time.
-        for _ in 0..steps_per {
-            let e0 = sys.excitation(t);
-            let eh = sys.excitation(t + 0.5 * h);
-            let e1 = sys.excitation(t + h);
-            y = integrate::step(model.integrator, &sys, &y, h, [&e0, &eh, &e1]);
-            yp = integrate::step(model.integrator, &sys, &yp, h, [&e0, &eh, &e1]);
-            t += h;
-        }
-        let d = yp - y;
+    for r in 0..n_renorm {
+        let t = (n_tr + r * steps_per) as f64 * h;
+        z = integrate::integrate(model.integrator, &twin, t, z, h, steps_per, |_, _, _, _| {
+            true
+        });
+        let d = Vector2::new(z[2] - z[0], z[3] - z[1]);
         let dn = norm(&d);
         if !(dn.is_finite() && dn > 0.0) {
             return Err(crate::error::Error::Diverged {
-                t_s: t,
+                t_s: t + renorm_dt,
                 detail: format!("Lyapunov separation became {dn}"),
             });
         }
         sum_log += (dn / d0).ln();
-        yp = y + d * (d0 / dn);
+        let back = d * (d0 / dn);
+        z[2] = z[0] + back[0];
+        z[3] = z[1] + back[1];
     }
     Ok(sum_log / (n_renorm as f64 * renorm_dt))
+}
+
+/// Reference and perturbed copies of the reduced model, integrated as one 4-state system so the
+/// forcing is evaluated once per stage time for both.
+struct Twin<'a> {
+    sys: &'a ReducedSystem,
+}
+
+impl ForcedSystem<4> for Twin<'_> {
+    type Exc = crate::model::mesh::Excitation;
+
+    fn excitation(&self, t_s: f64) -> Self::Exc {
+        self.sys.excitation(t_s)
+    }
+
+    fn excitation_grid(&self, t0_s: f64, dt_s: f64, out: &mut [Self::Exc]) {
+        self.sys.excitation_grid(t0_s, dt_s, out);
+    }
+
+    #[inline]
+    fn rhs(&self, z: &Vector4<f64>, exc: &Self::Exc) -> Vector4<f64> {
+        let a = self.sys.rhs(&Vector2::new(z[0], z[1]), exc);
+        let b = self.sys.rhs(&Vector2::new(z[2], z[3]), exc);
+        Vector4::new(a[0], a[1], b[0], b[1])
+    }
 }
 
 /// Mean mesh force Tp/λp-equivalent of the schedule's drive level, N (for the F/Fm ratios).

@@ -18,7 +18,19 @@ pub trait ForcedSystem<const N: usize> {
     fn excitation(&self, t_s: f64) -> Self::Exc;
     /// The derivative ẏ at state y under forcing `exc`.
     fn rhs(&self, y: &SVector<f64, N>, exc: &Self::Exc) -> SVector<f64, N>;
+    /// The forcing at t0 + k·dt for k = 0 … out.len() − 1. The default calls [`excitation`]
+    /// per instant; a system can do it faster in bulk (e.g. rotating phasors).
+    ///
+    /// [`excitation`]: ForcedSystem::excitation
+    fn excitation_grid(&self, t0_s: f64, dt_s: f64, out: &mut [Self::Exc]) {
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = self.excitation(t0_s + k as f64 * dt_s);
+        }
+    }
 }
+
+/// Steps integrated per batch of forcing evaluations (the grid holds 2·CHUNK + 1 instants).
+pub const CHUNK_STEPS: usize = 128;
 
 /// One classical RK4 step of size h from y, given the forcing at t, t + h/2 and t + h.
 #[inline]
@@ -80,20 +92,31 @@ pub fn integrate<S: ForcedSystem<N>, const N: usize>(
     mut observe: impl FnMut(usize, f64, &SVector<f64, N>, &S::Exc) -> bool,
 ) -> SVector<f64, N> {
     let mut y = y0;
-    let mut e0 = sys.excitation(t0_s);
+    let e0 = sys.excitation(t0_s);
     if !observe(0, t0_s, &y, &e0) {
         return y;
     }
-    for i in 0..n_steps {
-        let t = t0_s + i as f64 * h;
-        let t1 = t0_s + (i + 1) as f64 * h;
-        let eh = sys.excitation(t + 0.5 * h);
-        let e1 = sys.excitation(t1);
-        y = step(method, sys, &y, h, [&e0, &eh, &e1]);
-        e0 = e1;
-        if !observe(i + 1, t1, &y, &e0) {
-            break;
+    // Forcing at every half step of a chunk, computed in one batch; one buffer per call.
+    let mut grid = vec![e0; 2 * CHUNK_STEPS + 1];
+    let mut i = 0;
+    while i < n_steps {
+        let m = CHUNK_STEPS.min(n_steps - i);
+        let g = &mut grid[..2 * m + 1];
+        sys.excitation_grid(t0_s + i as f64 * h, 0.5 * h, g);
+        for j in 0..m {
+            y = step(
+                method,
+                sys,
+                &y,
+                h,
+                [&g[2 * j], &g[2 * j + 1], &g[2 * j + 2]],
+            );
+            let t1 = t0_s + (i + j + 1) as f64 * h;
+            if !observe(i + j + 1, t1, &y, &g[2 * j + 2]) {
+                return y;
+            }
         }
+        i += m;
     }
     y
 }

@@ -49,6 +49,20 @@ impl Contact {
     }
 }
 
+/// cos/sin of ω(t0 + k·dt) for every k: one exact evaluation, then rotations.
+fn rotate_fill(omega: f64, t0_s: f64, dt_s: f64, c: &mut [f64], s: &mut [f64]) {
+    let (s0, c0) = (omega * t0_s).sin_cos();
+    let (sr, cr) = (omega * dt_s).sin_cos();
+    let (mut cc, mut ss) = (c0, s0);
+    for (ck, sk) in c.iter_mut().zip(s.iter_mut()) {
+        *ck = cc;
+        *sk = ss;
+        let c_next = cc * cr - ss * sr;
+        ss = ss * cr + cc * sr;
+        cc = c_next;
+    }
+}
+
 /// Evaluates the mesh terms of one model at one operating point; built once per run.
 #[derive(Debug, Clone)]
 pub struct Mesh {
@@ -228,6 +242,94 @@ impl Mesh {
             k_n_per_m: k,
             tp_nm: tp,
             tg_nm: tg,
+        }
+    }
+
+    /// The excitation at t0 + k·dt for every k of `out`, in bulk: the mesh and shaft phasors are
+    /// rotated by exp(iω·dt) from one exact evaluation at t0 (≤ 2·CHUNK_STEPS rotations, so the
+    /// phase error stays ~1e-14 rad), and each harmonic loop runs over all instants at once.
+    pub fn excitation_grid(&self, t0_s: f64, dt_s: f64, out: &mut [Excitation]) {
+        const MAX: usize = 2 * crate::model::integrate::CHUNK_STEPS + 1;
+        if out.len() > MAX {
+            for (k, o) in out.iter_mut().enumerate() {
+                *o = self.excitation(t0_s + k as f64 * dt_s);
+            }
+            return;
+        }
+        let n = out.len();
+        let wm = self.omega_mesh_rad_s;
+        let mut c1 = [0.0; MAX];
+        let mut s1 = [0.0; MAX];
+        rotate_fill(wm, t0_s, dt_s, &mut c1[..n], &mut s1[..n]);
+        let mut cn = c1;
+        let mut sn = s1;
+        let mut e = [0.0; MAX];
+        let mut ed = [0.0; MAX];
+        let mut edd = [0.0; MAX];
+        for (h, (&a, &b)) in self.harm_cos.iter().zip(&self.harm_sin).enumerate() {
+            let nw = (h as f64 + 1.0) * wm;
+            let nw2 = nw * nw;
+            for k in 0..n {
+                let v = a * cn[k] - b * sn[k];
+                e[k] += v;
+                ed[k] -= nw * (a * sn[k] + b * cn[k]);
+                edd[k] -= nw2 * v;
+                let c_next = cn[k] * c1[k] - sn[k] * s1[k];
+                sn[k] = sn[k] * c1[k] + cn[k] * s1[k];
+                cn[k] = c_next;
+            }
+        }
+        // Mesh phase in periods, advanced incrementally (fmod per instant cost a fifth of a step).
+        let fm = wm / (2.0 * PI);
+        let mut u = (t0_s * fm).rem_euclid(1.0);
+        let du = (dt_s * fm).rem_euclid(1.0);
+        for (k, o) in out.iter_mut().enumerate() {
+            let t = t0_s + k as f64 * dt_s;
+            let k_m = match self.form {
+                StiffnessForm::Rectangular => {
+                    let k_m = self.k_pair * (self.pairs_low + self.pulse(u));
+                    u += du;
+                    if u >= 1.0 {
+                        u -= 1.0;
+                    }
+                    k_m
+                }
+                StiffnessForm::Sine => self.k0_n_per_m * (1.0 + self.sine_alpha * c1[k]),
+            };
+            let base = self.schedule.torque_nm(t);
+            *o = Excitation {
+                e_m: e[k],
+                edot_m_s: ed[k],
+                eddot_m_s2: edd[k],
+                k_n_per_m: k_m,
+                tp_nm: base,
+                tg_nm: match self.load_ratio {
+                    Some(r) => base * r,
+                    None => self.load_fixed_nm,
+                },
+            };
+        }
+        if self.shaft_on {
+            let wp = self.omega_pinion_rad_s;
+            let mut cp = [0.0; MAX];
+            let mut sp = [0.0; MAX];
+            rotate_fill(wp, t0_s, dt_s, &mut cp[..n], &mut sp[..n]);
+            for (k, o) in out.iter_mut().enumerate() {
+                let (c, s) = (cp[k], sp[k]);
+                let (s2, c2) = (2.0 * s * c, c * c - s * s);
+                for (hh, (cc, ss), (a, b)) in [
+                    (1.0, (c, s), self.runout[0]),
+                    (2.0, (c2, s2), self.runout[1]),
+                ] {
+                    let hw = hh * wp;
+                    let v = a * cc - b * ss;
+                    o.e_m += v;
+                    o.edot_m_s -= hw * (a * ss + b * cc);
+                    o.eddot_m_s2 -= hw * hw * v;
+                }
+                o.k_n_per_m *= 1.0 + self.gamma * c;
+                o.tp_nm *= 1.0 + self.beta * s2;
+            }
         }
     }
 

@@ -71,15 +71,20 @@ impl ForcedSystem<4> for PairSystem {
         self.mesh.excitation(t_s)
     }
 
+    fn excitation_grid(&self, t0_s: f64, dt_s: f64, out: &mut [Excitation]) {
+        self.mesh.excitation_grid(t0_s, dt_s, out);
+    }
+
     #[inline]
     fn rhs(&self, y: &Vector4<f64>, exc: &Excitation) -> Vector4<f64> {
         let (x, xd) = self.relative(y, exc);
         let f = self.mesh.force_n(x, xd, exc);
+        // Products with 1/J grouped so the force-dependent chain is one multiply-add long.
         Vector4::new(
             y[1],
-            (exc.tp_nm - f * self.lambda_p) * self.inv_jp,
+            exc.tp_nm * self.inv_jp - f * (self.lambda_p * self.inv_jp),
             y[3],
-            (-exc.tg_nm + f * self.lambda_g) * self.inv_jg,
+            f * (self.lambda_g * self.inv_jg) - exc.tg_nm * self.inv_jg,
         )
     }
 }
@@ -112,6 +117,10 @@ impl ForcedSystem<2> for ReducedSystem {
     #[inline]
     fn excitation(&self, t_s: f64) -> Excitation {
         self.mesh.excitation(t_s)
+    }
+
+    fn excitation_grid(&self, t0_s: f64, dt_s: f64, out: &mut [Excitation]) {
+        self.mesh.excitation_grid(t0_s, dt_s, out);
     }
 
     #[inline]

@@ -110,8 +110,14 @@ pub fn run_figures(
         }
         .write(&dir.join(format!("{prefix}xdot_spectrum")))?,
     );
-    // Phase plane over the steady state.
-    let rows = window(traj, case.transient_s, t_end, 20_000);
+    // Phase plane over the last 40 mesh periods of the steady state, every integration step:
+    // thinning a fast orbit draws different chords on each pass and blurs a period-1 ellipse.
+    let rows = window(
+        traj,
+        (t_end - 40.0 * mesh_period).max(case.transient_s.min(t_end)),
+        t_end,
+        60_000,
+    );
     files.extend(
         LinePlot {
             title: format!("2-D phase plane — {}", case.title),

@@ -252,8 +252,10 @@ fn draw_line<DB: DrawingBackend>(
             })
             .map(|&(x, y)| (tx(x, lx), tx(y, ly)))
             .collect();
+        // Wide strokes are rasterized as polygons (slow for dense curves): dense lines stay 1 px.
+        let width = if pts.len() > 1500 { 1 } else { 2 };
         let series = chart
-            .draw_series(LineSeries::new(pts, color.stroke_width(2)))
+            .draw_series(LineSeries::new(pts, color.stroke_width(width)))
             .map_err(|e| plot_err(path, e))?;
         if !s.name.is_empty() {
             series.label(s.name.clone()).legend(move |(x, y)| {
