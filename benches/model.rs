@@ -91,5 +91,10 @@ fn paper_run(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, rk4_steps, paper_run);
+criterion_group! {
+    name = benches;
+    // No HTML plots: criterion's plotter would look for system fonts, which this crate never uses.
+    config = Criterion::default().without_plots();
+    targets = rk4_steps, paper_run
+}
 criterion_main!(benches);
