@@ -96,8 +96,8 @@ pub fn integrate<S: ForcedSystem<N>, const N: usize>(
     if !observe(0, t0_s, &y, &e0) {
         return y;
     }
-    // Forcing at every half step of a chunk, computed in one batch; one buffer per call.
-    let mut grid = vec![e0; 2 * CHUNK_STEPS + 1];
+    // Forcing at every half step of a chunk, computed in one batch, in a stack buffer.
+    let mut grid = [e0; 2 * CHUNK_STEPS + 1];
     let mut i = 0;
     while i < n_steps {
         let m = CHUNK_STEPS.min(n_steps - i);
