@@ -231,9 +231,7 @@ pub fn run_case(
         0.1 * opts.duration_s
     };
     let traj = simulate::simulate(&model, &op, opts.duration_s, 1)?;
-    let mesh = crate::model::Mesh::new(&model, &op);
-    let fm = chaos::mesh_force_reference_n(&model, &op);
-    let mut desc = chaos::descriptors_of(&traj, &mesh, fm, transient_s);
+    let mut desc = chaos::descriptors_of(&traj, &model, &op, transient_s);
     if pc.cycle == CycleKind::Constant {
         desc = chaos::with_lyapunov(
             desc,

@@ -120,9 +120,7 @@ pub fn run_case(
     lyapunov: bool,
 ) -> crate::Result<CaseRun> {
     let traj = simulate::simulate(model, op, duration_s, 1)?;
-    let mesh = crate::model::Mesh::new(model, op);
-    let fm = chaos::mesh_force_reference_n(model, op);
-    let mut desc = chaos::descriptors_of(&traj, &mesh, fm, transient_s);
+    let mut desc = chaos::descriptors_of(&traj, model, op, transient_s);
     if lyapunov {
         let l = chaos::largest_lyapunov_per_s(model, op, transient_s, duration_s)?;
         desc = chaos::with_lyapunov(desc, l);

@@ -143,7 +143,14 @@ pub fn run(a: &SweepArgs) -> anyhow::Result<ExitCode> {
                     format!("{:.5}", d.force_ratio_peak),
                     String::new(),
                 ])?;
-                scatter.extend(d.poincare.iter().map(|q| (p.value, q[0] * 1e6)));
+                // x − b/2: the drive-flank deflection, so a backlash sweep does not just show b/2.
+                let half_b = 0.5
+                    * if param == SweepParam::BacklashMm {
+                        p.value * 1e-3
+                    } else {
+                        model.backlash_m
+                    };
+                scatter.extend(d.poincare.iter().map(|q| (p.value, (q[0] - half_b) * 1e6)));
             }
             Err(e) => {
                 failed += 1;
@@ -177,11 +184,11 @@ pub fn run(a: &SweepArgs) -> anyhow::Result<ExitCode> {
     };
     let files = ScatterPlot {
         title: format!(
-            "Bifurcation diagram — Poincaré x vs {} ({fixed})",
+            "Bifurcation diagram — Poincaré x − b/2 vs {} ({fixed})",
             param.name()
         ),
         x_label: param.axis_label().into(),
-        y_label: "Poincaré section x (µm)".into(),
+        y_label: "Poincaré section x − b/2 (µm; < 0: separated)".into(),
         groups: vec![Series {
             name: String::new(),
             points: scatter,

@@ -11,13 +11,17 @@ use crate::error::Result;
 use crate::model::integrate::{self, ForcedSystem};
 use crate::model::mesh::{Contact, Mesh};
 use crate::model::params::{GearModel, OperatingPoint, TorqueSchedule};
-use crate::model::simulate::{self, ReducedSystem};
+use crate::model::simulate::{self, PairSystem, ReducedSystem};
 
 /// Longest period the regime classifier looks for, forcing periods.
 pub const MAX_PERIOD: usize = 64;
 /// Two Poincaré points are the same when their distance, relative to the attractor's extent in
-/// x and ẋ, is below this.
-pub const POINT_TOLERANCE: f64 = 1e-4;
+/// x and ẋ, is below this. Fixed-step RK4 drops to order ~2 where the trajectory crosses the
+/// dead zone's kinks, and where the kink falls within a step changes from period to period: at
+/// 5 µs this jitters the section points of a settled orbit by up to ~2e-4 of the extent
+/// (measured at 3135 rpm / 76.5 N·m, b = 1 mm: 1.1e-4 m/s of 0.57 m/s, falling ~3.5× per step
+/// halving). The tolerance sits 5× above that.
+pub const POINT_TOLERANCE: f64 = 1e-3;
 
 /// Steady-state regime of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -118,7 +122,8 @@ struct Accumulator {
     period_s: f64,
     half_b: f64,
     next_strobe: u64,
-    prev: Option<(f64, f64, f64, f64)>, // t, x, ẋ, ẍ
+    strobe_offset_s: f64,
+    prev_t: Option<f64>,
     n: u64,
     sep: u64,
     back: u64,
@@ -137,13 +142,14 @@ struct Accumulator {
 }
 
 impl Accumulator {
-    fn new(transient_s: f64, period_s: f64, half_b: f64, fm: f64) -> Self {
+    fn new(transient_s: f64, period_s: f64, strobe_offset_s: f64, half_b: f64, fm: f64) -> Self {
         Accumulator {
             transient_s,
             period_s,
             half_b,
-            next_strobe: (transient_s / period_s).ceil() as u64,
-            prev: None,
+            next_strobe: ((transient_s - strobe_offset_s) / period_s).ceil().max(0.0) as u64,
+            strobe_offset_s,
+            prev_t: None,
             n: 0,
             sep: 0,
             back: 0,
@@ -162,9 +168,18 @@ impl Accumulator {
         }
     }
 
-    fn push(&mut self, t: f64, x: f64, v: f64, a: f64, force: f64) {
+    /// Feeds one step; `strobe(ts)` returns (x, ẋ) at a strobe time ts inside (previous t, t],
+    /// integrated exactly from the previous step's state.
+    fn push(
+        &mut self,
+        t: f64,
+        x: f64,
+        v: f64,
+        force: f64,
+        strobe: &mut dyn FnMut(f64) -> [f64; 2],
+    ) {
         if t + 1e-12 < self.transient_s {
-            self.prev = Some((t, x, v, a));
+            self.prev_t = Some(t);
             return;
         }
         if self.n == 0 {
@@ -186,27 +201,22 @@ impl Accumulator {
         let r = if self.fm != 0.0 { force / self.fm } else { 0.0 };
         self.sum_f2 += r * r;
         self.f_peak = self.f_peak.max(r.abs());
-        // Strobe: cubic Hermite between the previous and this step (x with ẋ, ẋ with ẍ).
-        if let Some((t0, x0, v0, a0)) = self.prev {
+        // Strobe: a partial RK step from the previous state to each strobe time (interpolating
+        // between steps would blur the section where the field has kinks — stiffness switches,
+        // contact loss — and turn a period-1 orbit into a fake long period).
+        if let Some(t0) = self.prev_t {
             loop {
-                let ts = self.next_strobe as f64 * self.period_s;
+                let ts = self.next_strobe as f64 * self.period_s + self.strobe_offset_s;
                 if ts > t + 1e-12 {
                     break;
                 }
                 if ts + 1e-12 >= t0 {
-                    let h = t - t0;
-                    let s = if h > 0.0 {
-                        ((ts - t0) / h).clamp(0.0, 1.0)
-                    } else {
-                        1.0
-                    };
-                    self.points
-                        .push([hermite(s, h, x0, v0, x, v), hermite(s, h, v0, a0, v, a)]);
+                    self.points.push(strobe(ts));
                 }
                 self.next_strobe += 1;
             }
         }
-        self.prev = Some((t, x, v, a));
+        self.prev_t = Some(t);
     }
 
     fn finish(self, lyapunov_per_s: Option<f64>) -> Descriptors {
@@ -275,17 +285,6 @@ fn refine(r: Regime, lyapunov_per_s: f64, forcing_period_s: f64) -> Regime {
         }
         r => r,
     }
-}
-
-/// Cubic Hermite interpolation at fraction s of an interval of length h.
-#[inline]
-fn hermite(s: f64, h: f64, y0: f64, d0: f64, y1: f64, d1: f64) -> f64 {
-    let s2 = s * s;
-    let s3 = s2 * s;
-    (2.0 * s3 - 3.0 * s2 + 1.0) * y0
-        + (s3 - 2.0 * s2 + s) * h * d0
-        + (-2.0 * s3 + 3.0 * s2) * y1
-        + (s3 - s2) * h * d1
 }
 
 /// Poincaré points the classifier reads: the last ones of the run, enough for two full periods
@@ -474,12 +473,17 @@ pub fn analyse(
     let mut acc = Accumulator::new(
         opts.transient_s,
         mesh.forcing_period_s(),
+        mesh.strobe_offset_s(),
         mesh.half_backlash_m,
         fm,
     );
+    let mut prev: Option<(f64, Vector4<f64>)> = None;
     simulate::run_with(model, op, duration_s, |sys, t, y, exc| {
-        let s = sys.sample(t, y, exc);
-        acc.push(t, s.x_m, s.xdot_m_s, s.xddot_m_s2, s.force_n);
+        let (x, xd) = sys.relative(y, exc);
+        let force = sys.mesh.force_n(x, xd, exc);
+        let mut strobe = |ts: f64| exact_point(sys, model.integrator, prev, ts, (x, xd));
+        acc.push(t, x, xd, force, &mut strobe);
+        prev = Some((t, *y));
     })?;
     let lyap = if opts.lyapunov {
         Some(largest_lyapunov_per_s(
@@ -494,27 +498,66 @@ pub fn analyse(
     Ok(acc.finish(lyap))
 }
 
-/// Descriptors of an already recorded full-rate trajectory (no Lyapunov exponent).
+/// (x, ẋ) at time ts, one partial integration step from `prev` = (t0, state); falls back to
+/// `at_step` (the values at the current step) when there is no previous state.
+fn exact_point(
+    sys: &PairSystem,
+    method: crate::model::params::Integrator,
+    prev: Option<(f64, Vector4<f64>)>,
+    ts: f64,
+    at_step: (f64, f64),
+) -> [f64; 2] {
+    match prev {
+        Some((t0, y0)) if ts > t0 => {
+            let dt = ts - t0;
+            let (e0, eh, e1) = (
+                sys.excitation(t0),
+                sys.excitation(t0 + 0.5 * dt),
+                sys.excitation(ts),
+            );
+            let y = integrate::step(method, sys, &y0, dt, [&e0, &eh, &e1]);
+            let (x, xd) = sys.relative(&y, &e1);
+            [x, xd]
+        }
+        Some((t0, y0)) => {
+            let (x, xd) = sys.relative(&y0, &sys.excitation(t0));
+            [x, xd]
+        }
+        None => [at_step.0, at_step.1],
+    }
+}
+
+/// Descriptors of an already recorded full-rate trajectory of `model` at `op` (no Lyapunov
+/// exponent). The trajectory must hold every integration step (decimate afterwards).
 pub fn descriptors_of(
     traj: &simulate::Trajectory,
-    mesh: &Mesh,
-    fm_n: f64,
+    model: &GearModel,
+    op: &OperatingPoint,
     transient_s: f64,
 ) -> Descriptors {
+    let sys = PairSystem::new(model, op);
+    let fm = reference_mesh_force(model, &sys.mesh, op);
     let mut acc = Accumulator::new(
         transient_s,
-        mesh.forcing_period_s(),
-        mesh.half_backlash_m,
-        fm_n,
+        sys.mesh.forcing_period_s(),
+        sys.mesh.strobe_offset_s(),
+        sys.mesh.half_backlash_m,
+        fm,
     );
+    let mut prev: Option<(f64, Vector4<f64>)> = None;
     for i in 0..traj.len() {
-        acc.push(
+        let (x, xd) = (traj.x_m[i], traj.xdot_m_s[i]);
+        let mut strobe = |ts: f64| exact_point(&sys, model.integrator, prev, ts, (x, xd));
+        acc.push(traj.t_s[i], x, xd, traj.force_n[i], &mut strobe);
+        prev = Some((
             traj.t_s[i],
-            traj.x_m[i],
-            traj.xdot_m_s[i],
-            traj.xddot_m_s2[i],
-            traj.force_n[i],
-        );
+            Vector4::new(
+                traj.theta_p_rad[i],
+                traj.thetadot_p_rad_s[i],
+                traj.theta_g_rad[i],
+                traj.thetadot_g_rad_s[i],
+            ),
+        ));
     }
     acc.finish(None)
 }

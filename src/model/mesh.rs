@@ -167,6 +167,16 @@ impl Mesh {
         }
     }
 
+    /// When in the forcing period the Poincaré section is strobed, s after each period start: the
+    /// middle of the ⌊ε⌋-pair interval, as far as possible from the stiffness switches, where
+    /// the field has kinks and interpolating between integration steps would blur the section.
+    pub fn strobe_offset_s(&self) -> f64 {
+        match self.form {
+            StiffnessForm::Rectangular => 0.5 * (self.frac_high + 1.0) * self.mesh_period_s(),
+            StiffnessForm::Sine => 0.0,
+        }
+    }
+
     /// Relative trapezoid pulse in [0, 1]: 1 while ⌈ε⌉ pairs carry the load.
     #[inline]
     fn pulse(&self, u: f64) -> f64 {
