@@ -104,6 +104,44 @@ pub enum Error {
         detail: String,
     },
 
+    // ---- synth ----
+    /// A housing file's sensors do not match the paper bench layout.
+    #[error("{}: {what}: expected {expected}, got {got}", path.display())]
+    HousingLayout {
+        /// The housing file.
+        path: PathBuf,
+        /// What was compared (e.g. `accelerometer names`).
+        what: String,
+        /// The paper bench layout's names, in order.
+        expected: String,
+        /// The file's names, in order.
+        got: String,
+    },
+
+    /// The model step is not an integer fraction of the output sample period.
+    #[error(
+        "model step {step_us} µs and output rate {sample_rate_hz} Hz give a decimation ratio of          {ratio}: expected an integer ≥ 2 (e.g. 5 µs and 4000 Hz give 50)"
+    )]
+    SynthRate {
+        /// Model integration step, µs.
+        step_us: f64,
+        /// Requested output rate, Hz.
+        sample_rate_hz: f64,
+        /// 1 / (step × rate), dimensionless.
+        ratio: f64,
+    },
+
+    /// A data-set spec file (`data/dataset.toml`) is malformed or has a bad entry.
+    #[error("{}: {key}: {detail}", path.display())]
+    DatasetSpec {
+        /// The spec file.
+        path: PathBuf,
+        /// The key or entry (e.g. `recording[3].file`).
+        key: String,
+        /// What is wrong, with the value.
+        detail: String,
+    },
+
     // ---- ingest: recordings and channel maps ----
     /// A WAV file is structurally malformed (detail says how).
     #[error("{}: malformed WAV file: {detail}", path.display())]

@@ -11,6 +11,7 @@ use crate::model::params::{DampingMode, GearModel, Integrator, StiffnessForm};
 mod paper;
 mod simulate;
 mod sweep;
+mod synth;
 
 /// The bundled model, used when `--model` is not given and models/hypoid-9x43.toml is not in the
 /// working directory (so the binary works from any folder).
@@ -36,6 +37,8 @@ pub enum Command {
     Sweep(sweep::SweepArgs),
     /// Regenerate the paper's simulated cases (Fig. 4–15) and check its claims.
     Paper(paper::PaperArgs),
+    /// Synthesize a bench-like 11-channel recording (or a data set) from the model.
+    Synth(synth::SynthArgs),
 }
 
 /// Runs the parsed command line.
@@ -47,6 +50,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Simulate(a) => simulate::run(&a),
         Command::Sweep(a) => sweep::run(&a),
         Command::Paper(a) => paper::run(&a),
+        Command::Synth(a) => synth::run(&a),
     }
 }
 
