@@ -5,3 +5,4 @@ mod dsp;
 mod ingest;
 mod model;
 mod order;
+mod synth;

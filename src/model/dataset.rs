@@ -30,6 +30,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::ingest::ChannelMap;
 use crate::model::params::{CycleKind, GearModel};
 use crate::model::synth::{
     Housing, Sidecar, SpeedDrift, SynthConfig, SynthFormat, WrittenFiles, real_time_factor,
@@ -186,8 +187,17 @@ impl DatasetSpec {
                     format!("`{}` must be a plain file name", e.file),
                 ));
             }
-            if !seen.insert(e.file.clone()) {
-                return Err(spec_err(path, key, format!("`{}` is listed twice", e.file)));
+            // The sidecar and truth files are named by the stem: stems must differ too.
+            let stem = ChannelMap::sidecar_path_for(Path::new(&e.file));
+            if !seen.insert(stem) {
+                return Err(spec_err(
+                    path,
+                    key,
+                    format!(
+                        "`{}` has the same stem as an earlier file (their sidecars would collide)",
+                        e.file
+                    ),
+                ));
             }
             format_of(path, i, e)?;
             if e.wear.is_none() && e.backlash_mm.is_none() {

@@ -9,9 +9,9 @@
 //! |---|---|---|
 //! | `acc_*` | Σ_r φ_sr · H_r(τ_b (F − F̄)), τ_b the bearing transmissibility, H_r = s²/(m_r(s² + 2ζ_rω_r s + ω_r²)) | `models/housing-9x43.toml` `[[mode]]`, `[[accelerometer]]` |
 //! | `mic_*` | g · v(t − r/c), v = Σ_r ψ_mr · s/(m_r(…)) (F − F̄), c = 343 m/s | `[[microphone]]` |
-//! | `torque_in` | LP₂(Tp(t) + κ (F − F̄) λp) | `[torque_input]` |
+//! | `torque_in` | LP₂(Tp(t)(1 + β sin 2Ωp t) + κ (F − F̄) λp) | `[torque_input]` |
 //! | `torque_out_*` | LP₂(Tg(t)/2 + κ (F − F̄) λg / 2) | `[torque_output]` |
-//! | `tacho` | 0/5 V pulses at `pulses_per_rev` per pinion revolution of θp, edge jitter | `[tacho]` |
+//! | `tacho` | 0/5 V pulses at `pulses_per_rev` per revolution of Ωp t + the pinion's vibration in θp, edge jitter | `[tacho]` |
 //!
 //! F is the mesh force, F̄ = Fm_eff(t) = me(λp Tp/Jp + λg Tg/Jg) its quasi-static part (Tp/λp for the
 //! balanced load). Modes and the torque low-pass are biquads discretized by the bilinear transform
@@ -559,7 +559,8 @@ pub struct SynthConfig {
     pub drift: SpeedDrift,
     /// Factor on every sensor noise level, dimensionless.
     pub noise_scale: f64,
-    /// Input torque ripple β; `None` = the housing file's bench value.
+    /// Input torque ripple β at 2× shaft speed, seen by the input torque sensor (not fed into the
+    /// model, whose rigid-body rotation has no motor inertia); `None` = the housing's bench value.
     pub torque_ripple_beta: Option<f64>,
 }
 
@@ -897,7 +898,7 @@ impl DelayLine {
         let n = self.buf.len();
         self.buf[self.pos] = x;
         let at = |back: usize, buf: &[f64], pos: usize, pushed: usize| -> f64 {
-            if back >= pushed + 1 {
+            if back > pushed {
                 0.0
             } else {
                 buf[(pos + n - back) % n]
@@ -1229,8 +1230,12 @@ pub fn synthesize(
         });
     }
     let factor = factor as usize;
+    // The ripple is measured, not fed into Eq. 4: the model has no drive-motor inertia, so a 2×
+    // torque ripple would swing its free rigid-body rotation by ~7 % of the speed per 1 % of
+    // ripple (effective inertia ≈ 1e-3 kg·m² at the pinion), which a speed-controlled bench
+    // (motor inertia 0.1–1 kg·m²) does not do.
     let mut model = model.clone();
-    model.shaft_terms.torque_ripple_beta = beta;
+    model.shaft_terms.torque_ripple_beta = 0.0;
     model.check_step()?;
     let schedule = TorqueSchedule::named(cfg.cycle, cfg.torque_nm, cfg.duration_s);
     let op = OperatingPoint::new(cfg.speed_rpm, schedule.clone())?;
@@ -1307,16 +1312,27 @@ pub fn synthesize(
         vel_r: vec![0.0; housing.modes.len()],
     };
     let tau_end = chain.tau(n_bench.saturating_sub(1) as f64 * h) + 3.0 * h;
-    let mut theta0: Option<f64> = None;
+    // The bench motor holds the pinion speed; the model's free rigid-body rotation keeps the
+    // mean speed its initial state gives (Jp θ̇p/λp + Jg θ̇g/λg is conserved under a balanced load),
+    // which differs from Ωp by ~Jg ė(0)/λg² / (Jp/λp + Jg λp/λg²). The tacho reads the nominal
+    // rotation Ωp τ plus the pinion's vibration about the rigid-body rotation.
+    let (lp, lg) = (model.lambda_p_m, model.lambda_g_m);
+    let (jp, jg) = (model.j_p_kg_m2, model.j_g_kg_m2);
+    let omega_p = op.pinion_rad_s();
+    let wp2 = 2.0 * omega_p;
+    let mut rigid: Option<(f64, f64)> = None;
     run_with(&model, &op, tau_end, |sys, tk, y, exc| {
         let (x, xd) = sys.relative(y, exc);
         let f = sys.mesh.force_n(x, xd, exc);
-        let th0 = *theta0.get_or_insert(y[0]);
+        let (th0, w_mean) = *rigid.get_or_insert_with(|| {
+            let c = jp * y[1] / lp + jg * y[3] / lg;
+            (y[0], c / (jp / lp + jg * lp / (lg * lg)))
+        });
         let q = Quantities {
             f_dyn_n: f - mean_mesh_force_n(&model, exc),
-            tp_nm: exc.tp_nm,
+            tp_nm: exc.tp_nm * (1.0 + beta * (wp2 * tk).sin()),
             tg_nm: exc.tg_nm,
-            theta_rel_rad: y[0] - th0,
+            theta_rel_rad: y[0] - th0 - (w_mean - omega_p) * tk,
             contact: f64::from(sys.mesh.contact(x).code()),
         };
         chain.on_model(tk, q);
@@ -1529,5 +1545,65 @@ pub fn real_time_factor(truth: &GroundTruth) -> f64 {
         truth.config.duration_s / truth.elapsed_s
     } else {
         f64::INFINITY
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn streaming_decimator_matches_whole_signal_decimate() {
+        let fir = AntiAliasFir::for_factor(50);
+        for n in [1usize, 49, 50, 51, 3000, 12_345] {
+            let x: Vec<f64> = (0..n)
+                .map(|i| (i as f64 * 0.013).sin() + 0.3 * (i as f64 * 0.41).cos() + 2.0)
+                .collect();
+            let want = fir.decimate(&x);
+            let mut d = StreamDecimator::new(&fir, want.len());
+            for &v in &x {
+                d.push(&fir.taps, v);
+            }
+            let got = d.finish(&fir.taps);
+            assert_eq!(got.len(), want.len(), "n = {n}");
+            for (a, b) in got.iter().zip(&want) {
+                assert!((a - b).abs() < 1e-12, "n = {n}: {a} vs {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn delay_line_delays_by_a_fractional_number_of_steps() {
+        let mut d = DelayLine::new(2.25);
+        let out: Vec<f64> = (0..8).map(|i| d.step(i as f64)).collect();
+        // x(n) = n, so x(n − 2.25) = n − 2.25 once the signal has arrived; zero before the start.
+        assert_eq!(out[0], 0.0);
+        for (n, y) in out.iter().enumerate().skip(3) {
+            assert!((y - (n as f64 - 2.25)).abs() < 1e-12, "{n}: {y}");
+        }
+    }
+
+    #[test]
+    fn mode_filter_accelerance_tends_to_one_over_modal_mass() {
+        // Far above resonance a/F → 1/m: a step in F gives an acceleration jump of 1/m.
+        let m = HousingMode {
+            name: "t".into(),
+            frequency_hz: 1000.0,
+            damping_ratio: 0.03,
+            modal_mass_kg: 4.0,
+        };
+        let mut f = mode_filter(&m, 5e-6);
+        let [a, _] = f.step(1.0);
+        assert!((a - 0.25).abs() < 0.01, "{a}");
+    }
+
+    #[test]
+    fn nice_ceil_rounds_up_to_1_2_5() {
+        assert_eq!(nice_ceil(0.9), 1.0);
+        assert_eq!(nice_ceil(1.0), 1.0);
+        assert_eq!(nice_ceil(1.01), 2.0);
+        assert_eq!(nice_ceil(3.0), 5.0);
+        assert_eq!(nice_ceil(7.0), 10.0);
+        assert_eq!(nice_ceil(0.012), 0.02);
     }
 }
