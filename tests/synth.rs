@@ -440,3 +440,46 @@ fn bundled_manifest_lists_files_that_exist_and_read() -> Result<()> {
     assert!(total < 20_000_000, "data/ holds {total} bytes");
     Ok(())
 }
+
+#[test]
+fn synth_command_writes_recording_sidecar_and_truth() {
+    use clap::Parser;
+    let d = tmp();
+    let out = d.path().join("cli.wav");
+    let model = root().join("models/hypoid-9x43.toml");
+    let housing = root().join("models/housing-9x43.toml");
+    let wear = root().join("models/wear.toml");
+    let args = [
+        "axlediag",
+        "synth",
+        "--model",
+        model.to_str().expect("utf-8 path"),
+        "--housing",
+        housing.to_str().expect("utf-8 path"),
+        "--wear-model",
+        wear.to_str().expect("utf-8 path"),
+        "--backlash-mm",
+        "0.3",
+        "--speed-rpm",
+        "2304",
+        "--torque-nm",
+        "153",
+        "--cycle",
+        "drive-coast-float",
+        "--duration-s",
+        "0.3",
+        "--seed",
+        "7",
+        "--out",
+        out.to_str().expect("utf-8 path"),
+    ];
+    let cli = axlediag::cli::Cli::try_parse_from(args).expect("flags parse");
+    let code = axlediag::cli::run(cli).expect("synth runs");
+    assert_eq!(code, std::process::ExitCode::SUCCESS);
+    assert!(out.is_file() && d.path().join("cli.toml").is_file());
+    let truth: serde_json::Value =
+        serde_json::from_slice(&bytes(&d.path().join("cli.truth.json"))).expect("truth is JSON");
+    assert_eq!(truth["config"]["seed"], 7);
+    assert_eq!(truth["wear_class"], "moderate");
+    assert!((truth["backlash_mm"].as_f64().expect("number") - 0.3).abs() < 1e-12);
+}
