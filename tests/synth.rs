@@ -483,3 +483,42 @@ fn synth_command_writes_recording_sidecar_and_truth() {
     assert_eq!(truth["wear_class"], "moderate");
     assert!((truth["backlash_mm"].as_f64().expect("number") - 0.3).abs() < 1e-12);
 }
+
+#[test]
+fn dataset_spec_rejects_files_whose_sidecars_would_collide() {
+    use axlediag::model::dataset::DatasetSpec;
+    let d = tmp();
+    let models = root().join("models");
+    let spec = format!(
+        r#"
+model = "{m}/hypoid-9x43.toml"
+housing = "{m}/housing-9x43.toml"
+wear = "{m}/wear.toml"
+duration_s = 0.2
+[[recording]]
+file = "a.wav"
+wear = "light"
+speed_rpm = 2304.0
+torque_nm = 153.0
+cycle = "constant"
+seed = 1
+[[recording]]
+file = "a.csv"
+wear = "light"
+speed_rpm = 2304.0
+torque_nm = 153.0
+cycle = "constant"
+seed = 2
+"#,
+        m = models.display()
+    );
+    let p = d.path().join("dataset.toml");
+    std::fs::write(&p, spec).expect("write spec");
+    let err = DatasetSpec::load(&p).expect_err("same stem rejected");
+    let msg = err.to_string();
+    assert!(matches!(err, Error::DatasetSpec { .. }), "{msg}");
+    assert!(
+        msg.contains("recording[1].file") && msg.contains("a.csv"),
+        "{msg}"
+    );
+}
