@@ -897,16 +897,22 @@ impl DelayLine {
     fn step(&mut self, x: f64) -> f64 {
         let n = self.buf.len();
         self.buf[self.pos] = x;
+        // back ≤ whole + 1 < n: one conditional wrap instead of an integer division.
         let at = |back: usize, buf: &[f64], pos: usize, pushed: usize| -> f64 {
             if back > pushed {
                 0.0
+            } else if pos >= back {
+                buf[pos - back]
             } else {
-                buf[(pos + n - back) % n]
+                buf[pos + n - back]
             }
         };
         let a = at(self.whole, &self.buf, self.pos, self.pushed);
         let b = at(self.whole + 1, &self.buf, self.pos, self.pushed);
-        self.pos = (self.pos + 1) % n;
+        self.pos += 1;
+        if self.pos == n {
+            self.pos = 0;
+        }
         self.pushed += 1;
         a + self.frac * (b - a)
     }
