@@ -522,3 +522,20 @@ seed = 2
         "{msg}"
     );
 }
+
+#[test]
+fn wear_file_with_a_class_anchor_outside_its_class_is_rejected_naming_the_key() {
+    let text = std::fs::read_to_string(root().join("models/wear.toml"))
+        .expect("read wear")
+        .replace("backlash_mm = 0.15", "backlash_mm = 0.45");
+    let err = WearModel::from_toml_str(&text, Path::new("bad-wear.toml"))
+        .expect_err("moderate anchor at 0.45 mm rejected");
+    let msg = err.to_string();
+    assert!(matches!(err, Error::ModelParam { .. }), "{msg}");
+    assert!(
+        msg.contains("bad-wear.toml")
+            && msg.contains("class.moderate.backlash_mm")
+            && msg.contains("0.45"),
+        "{msg}"
+    );
+}
