@@ -6,3 +6,4 @@ mod dsp;
 mod ingest;
 mod model;
 mod order;
+mod synth;
