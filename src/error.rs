@@ -457,6 +457,41 @@ pub enum Error {
         /// Why the band has no usable peak.
         reason: String,
     },
+
+    // ---- features / analyze ----
+    /// Neither a tacho channel nor a speed estimate is available for order analysis.
+    #[error(
+        "{}: no speed source: {detail}; give a tacho channel in the channel map or pass --speed-rpm",
+        path.display()
+    )]
+    NoSpeedSource {
+        /// The recording (empty for recordings built in code).
+        path: PathBuf,
+        /// What was looked for.
+        detail: String,
+    },
+
+    /// An analysis step failed on one channel.
+    #[error("channel `{channel}`: {source}")]
+    InChannel {
+        /// Channel name.
+        channel: String,
+        /// The underlying error.
+        #[source]
+        source: Box<Error>,
+    },
+
+    /// The analysis of one block of a recording failed.
+    #[error("{}: block starting at {t_start_s} s: {source}", path.display())]
+    InBlock {
+        /// The recording.
+        path: PathBuf,
+        /// Start of the block, s from the start of the recording.
+        t_start_s: f64,
+        /// The underlying error.
+        #[source]
+        source: Box<Error>,
+    },
 }
 
 /// Result with the crate's [`Error`].

@@ -2,6 +2,7 @@
 
 mod common;
 mod dsp;
+mod features;
 mod ingest;
 mod model;
 mod order;

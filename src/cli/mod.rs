@@ -8,6 +8,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use crate::model::params::{DampingMode, GearModel, Integrator, StiffnessForm};
 
+mod analyze;
 mod paper;
 mod simulate;
 mod sweep;
@@ -36,6 +37,8 @@ pub enum Command {
     Sweep(sweep::SweepArgs),
     /// Regenerate the paper's simulated cases (Fig. 4–15) and check its claims.
     Paper(paper::PaperArgs),
+    /// Analyze a recording: operating point, spectra, orders, kurtosis, TSA metrics, wavelet energies.
+    Analyze(analyze::AnalyzeArgs),
 }
 
 /// Runs the parsed command line.
@@ -47,6 +50,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Simulate(a) => simulate::run(&a),
         Command::Sweep(a) => sweep::run(&a),
         Command::Paper(a) => paper::run(&a),
+        Command::Analyze(a) => analyze::run(&a),
     }
 }
 

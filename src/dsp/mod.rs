@@ -2,6 +2,7 @@
 //! statistics, envelope analysis and wavelet packets.
 
 pub mod envelope;
+pub mod features;
 pub mod order;
 pub mod resample;
 pub mod spectrum;

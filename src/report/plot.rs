@@ -1,7 +1,7 @@
 //! Plots as SVG and PNG that render the same on any machine: text is drawn with DejaVu Sans,
 //! embedded in the binary (assets/, free licence), never looked up in the system's fonts.
 //!
-//! One description type per kind of figure ([`LinePlot`], [`ScatterPlot`], [`Trajectory3d`]);
+//! One description type per kind of figure ([`LinePlot`], [`ScatterPlot`], [`BarPlot`], [`Trajectory3d`]);
 //! `write` draws it twice, `<stem>.svg` and `<stem>.png`.
 
 use std::path::{Path, PathBuf};
@@ -93,6 +93,30 @@ pub struct ScatterPlot {
     pub log_x: bool,
     /// Point radius, px.
     pub radius: u32,
+}
+
+/// One group of bars of a [`BarPlot`] (one value per category).
+#[derive(Debug, Clone)]
+pub struct BarGroup {
+    /// Legend text.
+    pub name: String,
+    /// One value per category, in y-axis units (non-finite values are not drawn).
+    pub values: Vec<f64>,
+}
+
+/// A grouped bar chart (e.g. wavelet-packet band energies per channel).
+#[derive(Debug, Clone, Default)]
+pub struct BarPlot {
+    /// Title.
+    pub title: String,
+    /// x-axis label (what the categories are, with units).
+    pub x_label: String,
+    /// y-axis label with unit.
+    pub y_label: String,
+    /// Category labels, left to right.
+    pub categories: Vec<String>,
+    /// Bar groups, drawn side by side within each category.
+    pub groups: Vec<BarGroup>,
 }
 
 /// A 3-D line (x, ẋ, t), as the paper's "3-D trajectory" figures.
@@ -398,6 +422,96 @@ fn draw_3d<DB: DrawingBackend>(
     .map_err(|e| plot_err(path, e))?;
     root.present().map_err(|e| plot_err(path, e))?;
     Ok(())
+}
+
+fn draw_bars<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    p: &BarPlot,
+    path: &Path,
+) -> Result<()> {
+    let n = p.categories.len().max(1);
+    let (_, y1) = finite_range(
+        p.groups
+            .iter()
+            .flat_map(|g| g.values.iter().copied())
+            .chain(std::iter::once(0.0)),
+        false,
+    );
+    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(&p.title, (FAMILY, 24))
+        .margin(16)
+        .x_label_area_size(56)
+        .y_label_area_size(84)
+        .build_cartesian_2d(-0.5..(n as f64 - 0.5), 0.0..y1.max(1e-300))
+        .map_err(|e| plot_err(path, e))?;
+    let cats = p.categories.clone();
+    chart
+        .configure_mesh()
+        .x_desc(p.x_label.as_str())
+        .y_desc(p.y_label.as_str())
+        .label_style((FAMILY, 13))
+        .axis_desc_style((FAMILY, 17))
+        .x_labels(n)
+        .x_label_formatter(&|v| {
+            let i = v.round();
+            if (v - i).abs() < 1e-6 && i >= 0.0 {
+                cats.get(i as usize).cloned().unwrap_or_default()
+            } else {
+                String::new()
+            }
+        })
+        .y_label_formatter(&|v| fmt_tick(*v))
+        .disable_x_mesh()
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(|e| plot_err(path, e))?;
+    let g = p.groups.len().max(1) as f64;
+    let width = 0.8 / g;
+    for (gi, grp) in p.groups.iter().enumerate() {
+        let color = PALETTE[gi % PALETTE.len()];
+        let bars: Vec<Rectangle<(f64, f64)>> = grp
+            .values
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| v.is_finite())
+            .map(|(i, &v)| {
+                let x0 = i as f64 - 0.4 + gi as f64 * width;
+                Rectangle::new([(x0, 0.0), (x0 + width * 0.95, v)], color.filled())
+            })
+            .collect();
+        let series = chart.draw_series(bars).map_err(|e| plot_err(path, e))?;
+        if !grp.name.is_empty() {
+            series.label(grp.name.clone()).legend(move |(x, y)| {
+                Rectangle::new([(x, y - 5), (x + 16, y + 5)], color.filled())
+            });
+        }
+    }
+    if p.groups.iter().any(|g| !g.name.is_empty()) {
+        chart
+            .configure_series_labels()
+            .label_font((FAMILY, 15))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(|e| plot_err(path, e))?;
+    }
+    root.present().map_err(|e| plot_err(path, e))?;
+    Ok(())
+}
+
+impl BarPlot {
+    /// Draws `<stem>.svg` and `<stem>.png`; returns their paths.
+    ///
+    /// # Errors
+    /// As [`LinePlot::write`].
+    pub fn write(&self, stem: &Path) -> Result<Vec<PathBuf>> {
+        let (svg, png) = (stem.with_extension("svg"), stem.with_extension("png"));
+        write_both(stem, &|root| draw_bars(root, self, &svg), &|root| {
+            draw_bars(root, self, &png)
+        })
+    }
 }
 
 impl LinePlot {
