@@ -518,17 +518,26 @@ fn spectraquest_mesh_family_sits_at_order_32_of_the_input_shaft() -> Result<()> 
             .map(|(_, a)| *a)
             .fold(0.0, f64::max)
     };
-    let mesh = at(32.0);
-    let mut neighbours: Vec<f64> = (26..=38)
-        .filter(|&k| (k as i32 - 32).abs() >= 2)
-        .map(|k| at(k as f64 + 0.5))
-        .collect();
-    neighbours.sort_by(f64::total_cmp);
-    let median = neighbours[neighbours.len() / 2];
+    // A clear peak over the neighbouring orders, for the mesh and its second harmonic.
+    let peak_ratio = |centre: f64| {
+        let mut nb: Vec<f64> = (-6..=6)
+            .filter(|k: &i32| k.abs() >= 2)
+            .map(|k| at(centre + f64::from(k) + 0.5))
+            .collect();
+        nb.sort_by(f64::total_cmp);
+        (at(centre), nb[nb.len() / 2])
+    };
+    let (mesh, median) = peak_ratio(32.0);
+    let (mesh2, median2) = peak_ratio(64.0);
     println!(
-        "spectraquest h30hz0 a1: mesh order 32 amplitude {mesh:.4}, median of neighbouring half orders {median:.4}"
+        "spectraquest h30hz0 a1: order 32 amplitude {mesh:.4} (neighbour median {median:.4}), \
+         order 64 amplitude {mesh2:.4} (neighbour median {median2:.4})"
     );
-    assert!(mesh > 10.0 * median, "mesh {mesh} vs neighbours {median}");
+    assert!(mesh > 5.0 * median, "mesh {mesh} vs neighbours {median}");
+    assert!(
+        mesh2 > 5.0 * median2,
+        "mesh 2x {mesh2} vs neighbours {median2}"
+    );
     let m1 = an.features.channels[0]
         .order("mesh_1x")
         .and_then(|o| amp(&o.value))

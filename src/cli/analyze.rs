@@ -536,16 +536,43 @@ fn summary(a: &AnalyzeArgs, layout: &LayoutSource, an: &Analysis) {
         op.meshing_cycles
     );
     match &op.torque {
-        Some(t) => println!(
-            "torque `{}`: mean {:.1} N·m, ripple {:.1} N·m rms, regime {} (drive {:.0} %, coast {:.0} %, float {:.0} %)",
-            t.channel,
-            t.torque_nm_mean,
-            t.torque_nm_ripple_rms,
-            t.regime.as_str(),
-            100.0 * t.regime_fractions.drive,
-            100.0 * t.regime_fractions.coast,
-            100.0 * t.regime_fractions.float
-        ),
+        Some(t) => {
+            let share = t
+                .regime_fractions
+                .drive
+                .max(t.regime_fractions.coast)
+                .max(t.regime_fractions.float);
+            println!(
+                "torque `{}`: mean {:.1} N·m, ripple {:.1} N·m rms, deadband ±{:.1} N·m, regime {} (drive {:.0} %, coast {:.0} %, float {:.0} %)",
+                t.channel,
+                t.torque_nm_mean,
+                t.torque_nm_ripple_rms,
+                t.deadband_nm,
+                if share < 0.8 {
+                    "mixed"
+                } else {
+                    t.regime.as_str()
+                },
+                100.0 * t.regime_fractions.drive,
+                100.0 * t.regime_fractions.coast,
+                100.0 * t.regime_fractions.float
+            );
+            if t.segments.len() > 1 {
+                let segs: Vec<String> = t
+                    .segments
+                    .iter()
+                    .map(|s| {
+                        format!(
+                            "{} {:.1}-{:.1} s",
+                            s.regime.as_str(),
+                            s.t_start_s,
+                            s.t_end_s
+                        )
+                    })
+                    .collect();
+                println!("  segments: {}", segs.join(", "));
+            }
+        }
         None => println!("torque: no torque channel"),
     }
     for c in f
@@ -553,9 +580,11 @@ fn summary(a: &AnalyzeArgs, layout: &LayoutSource, an: &Analysis) {
         .iter()
         .filter(|c| c.kind == ChannelKind::Acceleration)
     {
-        let mesh = c
-            .order("mesh_1x")
-            .map_or("-".to_string(), |o| order_cell(&o.value));
+        let mesh = match c.order("mesh_1x").map(|o| o.value) {
+            Some(OrderValue::Amplitude(a)) => format!("{a:.4} {}", c.unit),
+            Some(OrderValue::AboveNyquist { .. }) => "above_nyquist".into(),
+            None => "-".into(),
+        };
         let opt = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.2}"));
         println!(
             "  {:<12} rms {:.4} {}  kurtosis {}  crest {}  mesh_1x {}  FM4 {}  NA4 {}",

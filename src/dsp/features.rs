@@ -1595,7 +1595,7 @@ fn finish(
 /// Linear interpolation of an order spectrum at `order` (0 outside).
 fn interp_order(s: &OrderSpectrum, order: f64) -> f64 {
     let b = order * s.revs as f64;
-    if !(b >= 0.0) {
+    if !b.is_finite() || b < 0.0 {
         return 0.0;
     }
     let i = b.floor() as usize;

@@ -1021,7 +1021,7 @@ impl TorqueSchedule {
 /// after the cycle's end belong to the last phase.
 fn locate_phase(phases: &[TorquePhase], t_s: f64) -> Option<(usize, f64, f64)> {
     let period: f64 = phases.iter().map(|p| p.duration_s).sum();
-    if phases.is_empty() || !(period > 0.0) {
+    if phases.is_empty() || period.is_nan() || period <= 0.0 {
         return None;
     }
     let mut start = 0.0;
