@@ -814,7 +814,7 @@ struct BlockOut {
     order_spectra: Vec<OrderSpectrum>,
     speed_points: Vec<(f64, f64)>,
     revs_first_hop: f64,
-    torque: Option<(String, Vec<f64>)>,
+    torque: Option<(String, Moments)>,
 }
 
 struct ChannelOut {
@@ -999,7 +999,7 @@ fn analyze_block(
     let torque = specs
         .iter()
         .position(|s| s.kind == ChannelKind::Torque)
-        .map(|i| (specs[i].name.clone(), data[i].clone()));
+        .map(|i| (specs[i].name.clone(), Moments::of(&data[i])));
     let z = f64::from(opts.kinematics.z_pinion);
     let mut channels = Vec::with_capacity(outs.len());
     let mut residuals = Vec::with_capacity(outs.len());
@@ -1116,14 +1116,13 @@ fn regime_runs(
 
 fn torque_features(
     name: &str,
-    samples: &[f64],
+    m: Moments,
     track: &[(f64, f64)],
     t0: f64,
     t1: f64,
     deadband: f64,
     ropts: &RegimeOptions,
 ) -> Result<TorqueFeatures> {
-    let m = Moments::of(samples);
     let (st, ripple) = m.stats();
     let pts: Vec<(f64, f64)> = track
         .iter()
@@ -1179,6 +1178,77 @@ fn torque_features(
 }
 
 // ---------------------------------------------------------------- drivers
+
+/// Folds each block into running sums as soon as it is analysed, so that memory stays bounded by
+/// one block plus the small per-block features, whatever the recording's length.
+#[derive(Default)]
+struct Reducer {
+    blocks: Vec<(Features, Option<(String, Moments)>)>,
+    residual_hist: Vec<Vec<Vec<f64>>>,
+    spec_sum: Vec<Vec<f64>>,
+    spec_cnt: Vec<f64>,
+    ord_sum: Vec<(Vec<f64>, Vec<f64>)>,
+    speed: Vec<(f64, f64)>,
+}
+
+impl Reducer {
+    fn add(&mut self, out: BlockOut) -> Result<()> {
+        let mut f = out.features;
+        let n_ch = f.channels.len();
+        if self.blocks.is_empty() {
+            self.residual_hist = vec![Vec::new(); n_ch];
+            self.spec_sum = out
+                .spectra
+                .iter()
+                .map(|s| vec![0.0; s.as_ref().map_or(0, Vec::len)])
+                .collect();
+            self.spec_cnt = vec![0.0; n_ch];
+            self.ord_sum = out
+                .order_spectra
+                .iter()
+                .map(|o| (o.order.clone(), vec![0.0; o.order.len()]))
+                .collect();
+        }
+        for (c, cf) in f.channels.iter_mut().enumerate() {
+            if let Some(Some(r)) = out.residuals.get(c) {
+                let hist = &mut self.residual_hist[c];
+                if hist.last().is_some_and(|p| p.len() != r.len()) {
+                    hist.clear();
+                }
+                hist.push(r.clone());
+                cf.gear.na4 = na4(hist)
+                    .map_err(|e| Error::InChannel {
+                        channel: cf.channel.clone(),
+                        source: Box::new(e),
+                    })?
+                    .filter(|v| v.is_finite());
+            }
+            if let (Some(Some(sp)), Some(sum)) = (out.spectra.get(c), self.spec_sum.get_mut(c))
+                && sp.len() == sum.len()
+                && !sum.is_empty()
+            {
+                for (a, v) in sum.iter_mut().zip(sp) {
+                    *a += v;
+                }
+                self.spec_cnt[c] += 1.0;
+            }
+            if let (Some(os), Some((grid, sum))) =
+                (out.order_spectra.get(c), self.ord_sum.get_mut(c))
+            {
+                for (a, &ord) in sum.iter_mut().zip(grid.iter()) {
+                    *a += interp_order(os, ord);
+                }
+            }
+        }
+        for p in out.speed_points {
+            if self.speed.last().is_none_or(|l| p.0 > l.0) {
+                self.speed.push(p);
+            }
+        }
+        self.blocks.push((f, out.torque));
+        Ok(())
+    }
+}
 
 fn check_block_options(b: &BlockOptions) -> Result<()> {
     if !(b.block_s.is_finite() && b.block_s > 0.0) {
@@ -1245,7 +1315,7 @@ fn run_blocks(
     let mut analyzed_until = 0usize;
     let mut eof = false;
     let mut frame_len: Option<usize> = None;
-    let mut outs: Vec<(usize, BlockOut)> = Vec::new();
+    let mut reducer = Reducer::default();
     let mut revs_before = 0.0;
     let mut cum_cycles = Vec::new();
     let z = f64::from(opts.kinematics.z_pinion);
@@ -1287,7 +1357,7 @@ fn run_blocks(
         cum_cycles.push((revs_before + total_revs) * z);
         revs_before += out.revs_first_hop;
         analyzed_until = start_frame + take;
-        outs.push((start_frame, out));
+        reducer.add(out)?;
         if take == len && eof {
             break;
         }
@@ -1299,7 +1369,7 @@ fn run_blocks(
     }
     track.emit(fs);
     finish(
-        path, specs, fs, opts, outs, cum_cycles, &moments, &track, frame_len,
+        path, specs, fs, opts, reducer, cum_cycles, &moments, &track, frame_len,
     )
 }
 
@@ -1309,45 +1379,28 @@ fn finish(
     specs: &[ChannelSpec],
     fs: f64,
     opts: &FeatureOptions,
-    outs: Vec<(usize, BlockOut)>,
+    reducer: Reducer,
     cum_cycles: Vec<f64>,
     moments: &[Moments],
     track: &TorqueTrack,
     frame_len: Option<usize>,
 ) -> Result<Analysis> {
-    let Some((_, first)) = outs.first() else {
+    if reducer.blocks.is_empty() {
         return Err(Error::TooShort {
             what: format!("{}: frames", path.display()),
             needed: 16,
             got: 0,
         });
-    };
+    }
     let max_abs = track.points.iter().map(|p| p.1.abs()).fold(0.0, f64::max);
     let deadband = (opts.regime.deadband_fraction * max_abs).max(opts.regime.floor_nm);
-    let n_ch = first.features.channels.len();
-    // NA4 trend per channel and torque features per block.
-    let mut residual_hist: Vec<Vec<Vec<f64>>> = vec![Vec::new(); n_ch];
-    let mut blocks = Vec::with_capacity(outs.len());
-    for (k, (_, out)) in outs.iter().enumerate() {
-        let mut f = out.features.clone();
-        for (c, cf) in f.channels.iter_mut().enumerate() {
-            if let Some(r) = &out.residuals[c] {
-                if residual_hist[c].last().is_some_and(|p| p.len() != r.len()) {
-                    residual_hist[c].clear();
-                }
-                residual_hist[c].push(r.clone());
-                cf.gear.na4 = na4(&residual_hist[c])
-                    .map_err(|e| Error::InChannel {
-                        channel: cf.channel.clone(),
-                        source: Box::new(e),
-                    })?
-                    .filter(|v| v.is_finite());
-            }
-        }
-        if let Some((name, samples)) = &out.torque {
+    let n_ch = reducer.blocks[0].0.channels.len();
+    let mut blocks = Vec::with_capacity(reducer.blocks.len());
+    for (k, (mut f, torque)) in reducer.blocks.into_iter().enumerate() {
+        if let Some((name, m)) = torque {
             f.operating_point.torque = Some(torque_features(
-                name,
-                samples,
+                &name,
+                m,
                 &track.points,
                 f.t_start_s,
                 f.t_start_s + f.duration_s,
@@ -1388,24 +1441,15 @@ fn finish(
     let z = f64::from(opts.kinematics.z_pinion);
     let cycles = cum_cycles.last().copied().unwrap_or(0.0);
     let torque = match specs.iter().position(|s| s.kind == ChannelKind::Torque) {
-        Some(ti) => {
-            let (st, ripple) = moments[ti].stats();
-            let all = track.points.as_slice();
-            let mut agg = torque_features(
-                &specs[ti].name,
-                &[],
-                all,
-                0.0,
-                end_s,
-                deadband,
-                &opts.regime,
-            )?;
-            agg.torque_nm_mean = st.mean;
-            agg.torque_nm_min = moments[ti].min;
-            agg.torque_nm_max = moments[ti].max;
-            agg.torque_nm_ripple_rms = ripple;
-            Some(agg)
-        }
+        Some(ti) => Some(torque_features(
+            &specs[ti].name,
+            moments[ti],
+            &track.points,
+            0.0,
+            end_s,
+            deadband,
+            &opts.regime,
+        )?),
         None => None,
     };
     let op = OperatingPointFeatures {
@@ -1531,54 +1575,31 @@ fn finish(
     let spectrum_freq_hz: Vec<f64> = (0..=fl / 2).map(|k| k as f64 * fs / fl as f64).collect();
     let mut spectra = Vec::with_capacity(n_ch);
     let mut order_spectra = Vec::with_capacity(n_ch);
-    for (c, &si) in non_tacho.iter().enumerate() {
-        let mut acc = vec![0.0; fl / 2 + 1];
-        let mut cnt = 0.0;
-        for (_, o) in &outs {
-            if let Some(s) = &o.spectra[c]
-                && s.len() == acc.len()
-            {
-                for (a, v) in acc.iter_mut().zip(s) {
-                    *a += v;
-                }
-                cnt += 1.0;
-            }
-        }
-        if cnt > 0.0 {
-            for a in acc.iter_mut() {
-                *a /= cnt;
-            }
-        }
+    let ord_iter = reducer.ord_sum.into_iter();
+    for (((c, &si), sum), (grid, osum)) in non_tacho
+        .iter()
+        .enumerate()
+        .zip(reducer.spec_sum)
+        .zip(ord_iter)
+    {
+        let cnt = reducer.spec_cnt.get(c).copied().unwrap_or(0.0);
+        let amplitude = if cnt > 0.0 && sum.len() == fl / 2 + 1 {
+            sum.into_iter().map(|a| a / cnt).collect()
+        } else {
+            vec![0.0; fl / 2 + 1]
+        };
         spectra.push(ChannelSpectrum {
             channel: specs[si].name.clone(),
             unit: specs[si].unit.clone(),
-            amplitude: acc,
+            amplitude,
         });
-        let grid = &first.order_spectra[c];
-        let mut amp = vec![0.0; grid.order.len()];
-        for (_, o) in &outs {
-            let s = &o.order_spectra[c];
-            for (a, &ord) in amp.iter_mut().zip(&grid.order) {
-                *a += interp_order(s, ord);
-            }
-        }
-        for a in amp.iter_mut() {
-            *a /= nb;
-        }
         order_spectra.push(ChannelOrderSpectrum {
             channel: specs[si].name.clone(),
-            order: grid.order.clone(),
-            amplitude: amp,
+            order: grid,
+            amplitude: osum.into_iter().map(|a| a / nb).collect(),
         });
     }
-    let mut speed_profile_rpm: Vec<(f64, f64)> = Vec::new();
-    for (_, o) in &outs {
-        for &p in &o.speed_points {
-            if speed_profile_rpm.last().is_none_or(|l| p.0 > l.0) {
-                speed_profile_rpm.push(p);
-            }
-        }
-    }
+    let speed_profile_rpm = reducer.speed;
     debug_assert!(features.numbers().iter().all(|v| v.is_finite()));
     Ok(Analysis {
         source: path.to_path_buf(),
