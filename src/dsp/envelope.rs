@@ -11,9 +11,9 @@
 
 use std::sync::Arc;
 
-use realfft::{RealFftPlanner, RealToComplex};
+use realfft::RealToComplex;
+use rustfft::Fft;
 use rustfft::num_complex::Complex64;
-use rustfft::{Fft, FftPlanner};
 use serde::{Deserialize, Serialize};
 
 use super::spectrum::{Spectrum, SpectrumOptions, amplitude_spectrum};
@@ -83,8 +83,8 @@ impl Hilbert {
                 got: 0,
             });
         }
-        let r2c = RealFftPlanner::<f64>::new().plan_fft_forward(len);
-        let inverse = FftPlanner::<f64>::new().plan_fft_inverse(len);
+        let r2c = super::fft::real_forward(len);
+        let inverse = super::fft::complex_inverse(len);
         Ok(Self {
             input: r2c.make_input_vec(),
             half: r2c.make_output_vec(),
@@ -205,9 +205,8 @@ pub fn bandpass_fft(x: &[f64], sample_rate_hz: f64, band: Band) -> Result<Vec<f6
     band.check(sample_rate_hz)?;
     validate::finite(x, "signal for bandpass_fft")?;
     let n = x.len();
-    let mut planner = RealFftPlanner::<f64>::new();
-    let r2c = planner.plan_fft_forward(n);
-    let c2r = planner.plan_fft_inverse(n);
+    let r2c = super::fft::real_forward(n);
+    let c2r = super::fft::real_inverse(n);
     let mut input = x.to_vec();
     let mut spec = r2c.make_output_vec();
     r2c.process(&mut input, &mut spec)

@@ -17,7 +17,9 @@
 //!   of its frames; runs shorter than 0.5 s are merged into the run before them.
 //! - **Orders** are relative to the pinion; mesh order = Z1; gear order = Z1/Z2. Channels are
 //!   resampled to equal pinion angles ([`crate::dsp::order::angular_resample`], at least
-//!   64 samples/rev and never coarser than the time grid); order amplitudes are one-sided, peak
+//!   64 samples/rev and never coarser than the time grid); the order spectrum, its amplitudes and
+//!   the envelope use the largest 5-smooth number of whole revolutions of the block (≥ 90 % of
+//!   them from 100 revolutions on; fast FFT lengths), the TSA all of them; order amplitudes are one-sided, peak
 //!   (a sine of amplitude A reads A), Hann. An order above 0.45·fs at the block's top speed is
 //!   `above_nyquist` (never a number). `amplitude_over_rms` divides by the AC RMS (standard
 //!   deviation, population) of the channel; it is `null` when that RMS is zero.
@@ -48,7 +50,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::dsp::envelope::{Band, bandpass_fft, envelope};
 use crate::dsp::order::{
-    OrderSet, OrderSpectrum, OrderValue, OrderWindow, ShaftAngle, angular_resample,
+    AngleGrid, AngleSignal, OrderSet, OrderSpectrum, OrderValue, OrderWindow, ShaftAngle,
     min_samples_per_rev, order_amplitudes, order_spectrum,
 };
 use crate::dsp::spectrum::{Detrend, SpectrumAnalyzer, SpectrumOptions, amplitude_at};
@@ -830,6 +832,7 @@ fn analyze_channel(
     spec: &ChannelSpec,
     fs: f64,
     speed: &BlockSpeed,
+    grid: &AngleGrid,
     spr: usize,
     set: &OrderSet,
     frame_len: usize,
@@ -837,7 +840,16 @@ fn analyze_channel(
     let stats = Stats::of(x)?;
     let n = x.len() as f64;
     let rms_ac = (x.iter().map(|v| (v - stats.mean).powi(2)).sum::<f64>() / n).sqrt();
-    let angle = angular_resample(x, fs, &speed.rev_times_s, spr)?;
+    let full = grid.resample(x)?;
+    // Spectral work on the first 5-smooth number of revolutions (≥ 86 % of them; ≥ 90 % from 100
+    // revolutions, ≥ 93 % from 1000): FFT lengths of
+    // 2^a·3^b·5^c × spr are fast, while a prime revolution count would force Bluestein FFTs.
+    let keep = smooth_count(full.revs);
+    let angle = AngleSignal {
+        samples_per_rev: spr,
+        revs: keep,
+        data: full.data[..keep * spr].to_vec(),
+    };
     let ospec = order_spectrum(&angle, OrderWindow::Hann)?;
     let orders = order_amplitudes(&ospec, set, speed.max, fs)?
         .into_iter()
@@ -882,7 +894,7 @@ fn analyze_channel(
     } else {
         (None, None)
     };
-    let tsa = tsa_from_angle(&angle)?;
+    let tsa = tsa_from_angle(&full)?;
     let gopts = GearMetricsOptions::default();
     let gm = gear_metrics(&tsa, set.z_pinion, &gopts)?;
     let signals = gear_signals(&tsa, set.z_pinion, &gopts)?;
@@ -980,22 +992,22 @@ fn analyze_block(
         z_gear: opts.kinematics.z_gear,
     };
     let curve = ShaftAngle::from_rev_times(&speed.rev_times_s)?;
+    let grid = AngleGrid::new(frames, fs, &speed.rev_times_s, spr)?;
     let revs = (curve.revs_at(duration_s) - curve.revs_at(0.0)).max(0.0);
     let revs_first_hop = (curve.revs_at(hop_s.min(duration_s)) - curve.revs_at(0.0)).max(0.0);
     let idx: Vec<usize> = (0..specs.len())
         .filter(|&i| specs[i].kind != ChannelKind::Tacho)
         .collect();
-    let outs: Vec<ChannelOut> = idx
-        .par_iter()
-        .map(|&i| {
-            analyze_channel(&data[i], &specs[i], fs, &speed, spr, &set, frame_len).map_err(|e| {
-                Error::InChannel {
-                    channel: specs[i].name.clone(),
-                    source: Box::new(e),
-                }
+    let outs: Vec<ChannelOut> =
+        idx.par_iter()
+            .map(|&i| {
+                analyze_channel(&data[i], &specs[i], fs, &speed, &grid, spr, &set, frame_len)
+                    .map_err(|e| Error::InChannel {
+                        channel: specs[i].name.clone(),
+                        source: Box::new(e),
+                    })
             })
-        })
-        .collect::<Result<_>>()?;
+            .collect::<Result<_>>()?;
     let torque = specs
         .iter()
         .position(|s| s.kind == ChannelKind::Torque)
@@ -1611,6 +1623,19 @@ fn finish(
         order_spectra,
         speed_profile_rpm,
     })
+}
+
+/// The largest n ≤ `revs` whose only prime factors are 2, 3 and 5 (`revs` itself when ≤ 1).
+fn smooth_count(revs: usize) -> usize {
+    let smooth = |mut n: usize| {
+        for p in [2, 3, 5] {
+            while n > 1 && n % p == 0 {
+                n /= p;
+            }
+        }
+        n == 1
+    };
+    (1..=revs).rev().find(|&n| smooth(n)).unwrap_or(revs)
 }
 
 /// Linear interpolation of an order spectrum at `order` (0 outside).

@@ -3,6 +3,7 @@
 
 pub mod envelope;
 pub mod features;
+mod fft;
 pub mod order;
 pub mod resample;
 pub mod spectrum;

@@ -15,7 +15,6 @@
 //! 0.99985, 0.9916, 0.928; computed over 101 fractional offsets), which is why it was preferred
 //! over a cubic.
 
-use realfft::RealFftPlanner;
 use rustfft::num_complex::Complex;
 use serde::{Deserialize, Serialize};
 
@@ -262,21 +261,28 @@ pub(crate) fn check_positive(name: &str, v: f64) -> Result<()> {
 /// 6-point Lagrange interpolation of `x` at fractional index `p`; indices clamped to the ends.
 fn lagrange6(x: &[f64], p: f64) -> f64 {
     let n = x.len() as isize;
-    let base = p.floor();
-    let mu = p - base;
-    let base = base as isize;
+    let (base, w) = lagrange6_weights(p);
     let mut acc = 0.0;
-    for j in -2..=3_isize {
-        let mut w = 1.0;
-        for m in -2..=3_isize {
-            if m != j {
-                w *= (mu - m as f64) / (j - m) as f64;
-            }
-        }
-        let idx = (base + j).clamp(0, n - 1) as usize;
-        acc += w * x[idx];
+    for (k, wk) in w.iter().enumerate() {
+        let idx = (base + k as isize - 2).clamp(0, n - 1) as usize;
+        acc += wk * x[idx];
     }
     acc
+}
+
+/// Base index and the 6 Lagrange weights (nodes base−2 … base+3) at fractional index `p`.
+fn lagrange6_weights(p: f64) -> (isize, [f64; 6]) {
+    let base = p.floor();
+    let mu = p - base;
+    let mut w = [1.0; 6];
+    for (k, j) in (-2..=3_isize).enumerate() {
+        for m in -2..=3_isize {
+            if m != j {
+                w[k] *= (mu - m as f64) / (j - m) as f64;
+            }
+        }
+    }
+    (base as isize, w)
 }
 
 /// A signal sampled at equal shaft angles: `samples_per_rev` samples per pinion revolution over
@@ -330,61 +336,126 @@ pub fn angular_resample(
     rev_times_s: &[f64],
     samples_per_rev: usize,
 ) -> Result<AngleSignal> {
-    check_positive("fs_hz", fs_hz)?;
-    if samples_per_rev < 4 {
-        return Err(Error::InvalidArgument {
-            name: "samples_per_rev".into(),
-            value: samples_per_rev.to_string(),
-            allowed: ">= 4".into(),
-        });
-    }
-    if x.len() < 6 {
-        return Err(Error::TooShort {
-            what: "signal samples".into(),
-            needed: 6,
-            got: x.len(),
-        });
-    }
-    check_finite("signal samples", x)?;
-    if rev_times_s.len() < 3 {
-        return Err(Error::TooFewRevolutions {
-            needed: 2,
-            got: rev_times_s.len().saturating_sub(1),
-        });
-    }
-    let curve = ShaftAngle::from_rev_times(rev_times_s)?;
-    let t_last = (x.len() - 1) as f64 / fs_hz;
-    if curve.start_s() < 0.0 || curve.end_s() > t_last {
-        return Err(Error::InvalidArgument {
-            name: "rev_times_s".into(),
-            value: format!("{} .. {} s", curve.start_s(), curve.end_s()),
-            allowed: format!("inside the record, 0 .. {t_last} s"),
-        });
-    }
-    let min_rate = curve.min_rate_hz();
-    let angular_rate_hz = samples_per_rev as f64 * min_rate;
-    if angular_rate_hz < fs_hz {
-        return Err(Error::AngularAliasing {
-            samples_per_rev,
-            needed_samples_per_rev: needed_spr(fs_hz, min_rate),
-            min_speed_rpm: min_rate * 60.0,
-            angular_rate_hz,
-            sample_rate_hz: fs_hz,
-        });
-    }
-    let revs = rev_times_s.len() - 1;
-    let n = revs * samples_per_rev;
-    let data = (0..n)
-        .map(|j| {
+    AngleGrid::new(x.len(), fs_hz, rev_times_s, samples_per_rev)?.resample(x)
+}
+
+/// The equal-angle grid of [`angular_resample`] for records of one length, with its interpolation
+/// weights precomputed: resampling several channels of one record costs one weighted sum per
+/// output sample each (same values as [`angular_resample`], bit for bit).
+#[derive(Debug, Clone, PartialEq)]
+pub struct AngleGrid {
+    len: usize,
+    samples_per_rev: usize,
+    revs: usize,
+    base: Vec<isize>,
+    weights: Vec<[f64; 6]>,
+}
+
+impl AngleGrid {
+    /// Grid for records of `len` samples at `fs_hz` (Hz) whose pinion revolutions start at
+    /// `rev_times_s` (s), `samples_per_rev` samples per revolution.
+    ///
+    /// # Errors
+    /// As [`angular_resample`] (except the non-finite-sample check, done by [`AngleGrid::resample`]).
+    pub fn new(
+        len: usize,
+        fs_hz: f64,
+        rev_times_s: &[f64],
+        samples_per_rev: usize,
+    ) -> Result<Self> {
+        check_positive("fs_hz", fs_hz)?;
+        if samples_per_rev < 4 {
+            return Err(Error::InvalidArgument {
+                name: "samples_per_rev".into(),
+                value: samples_per_rev.to_string(),
+                allowed: ">= 4".into(),
+            });
+        }
+        if len < 6 {
+            return Err(Error::TooShort {
+                what: "signal samples".into(),
+                needed: 6,
+                got: len,
+            });
+        }
+        if rev_times_s.len() < 3 {
+            return Err(Error::TooFewRevolutions {
+                needed: 2,
+                got: rev_times_s.len().saturating_sub(1),
+            });
+        }
+        let curve = ShaftAngle::from_rev_times(rev_times_s)?;
+        let t_last = (len - 1) as f64 / fs_hz;
+        if curve.start_s() < 0.0 || curve.end_s() > t_last {
+            return Err(Error::InvalidArgument {
+                name: "rev_times_s".into(),
+                value: format!("{} .. {} s", curve.start_s(), curve.end_s()),
+                allowed: format!("inside the record, 0 .. {t_last} s"),
+            });
+        }
+        let min_rate = curve.min_rate_hz();
+        let angular_rate_hz = samples_per_rev as f64 * min_rate;
+        if angular_rate_hz < fs_hz {
+            return Err(Error::AngularAliasing {
+                samples_per_rev,
+                needed_samples_per_rev: needed_spr(fs_hz, min_rate),
+                min_speed_rpm: min_rate * 60.0,
+                angular_rate_hz,
+                sample_rate_hz: fs_hz,
+            });
+        }
+        let revs = rev_times_s.len() - 1;
+        let n = revs * samples_per_rev;
+        let mut base = Vec::with_capacity(n);
+        let mut weights = Vec::with_capacity(n);
+        for j in 0..n {
             let t = curve.time_at(j as f64 / samples_per_rev as f64);
-            lagrange6(x, t * fs_hz)
+            let (b, w) = lagrange6_weights(t * fs_hz);
+            base.push(b);
+            weights.push(w);
+        }
+        Ok(AngleGrid {
+            len,
+            samples_per_rev,
+            revs,
+            base,
+            weights,
         })
-        .collect();
-    Ok(AngleSignal {
-        samples_per_rev,
-        revs,
-        data,
-    })
+    }
+
+    /// Resamples `x` (which must have the grid's record length) onto the grid.
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] for another length, [`Error::NonFinite`] for NaN/inf samples.
+    pub fn resample(&self, x: &[f64]) -> Result<AngleSignal> {
+        if x.len() != self.len {
+            return Err(Error::InvalidArgument {
+                name: "signal length".into(),
+                value: x.len().to_string(),
+                allowed: format!("{} samples, as the angle grid", self.len),
+            });
+        }
+        check_finite("signal samples", x)?;
+        let n = x.len() as isize;
+        let data = self
+            .base
+            .iter()
+            .zip(&self.weights)
+            .map(|(&b, w)| {
+                let mut acc = 0.0;
+                for (k, wk) in w.iter().enumerate() {
+                    let idx = (b + k as isize - 2).clamp(0, n - 1) as usize;
+                    acc += wk * x[idx];
+                }
+                acc
+            })
+            .collect();
+        Ok(AngleSignal {
+            samples_per_rev: self.samples_per_rev,
+            revs: self.revs,
+            data,
+        })
+    }
 }
 
 /// A stretch of time samples: sample k of `data` is sample `first_sample + k` of the record.
@@ -451,8 +522,7 @@ pub(crate) fn hann_periodic(n: usize) -> Vec<f64> {
 
 /// Forward real FFT (unnormalized) of `x`: `x.len() / 2 + 1` bins.
 pub(crate) fn real_fft(x: &[f64]) -> Result<Vec<Complex<f64>>> {
-    let mut planner = RealFftPlanner::<f64>::new();
-    let fft = planner.plan_fft_forward(x.len());
+    let fft = crate::dsp::fft::real_forward(x.len());
     let mut input = x.to_vec();
     let mut out = fft.make_output_vec();
     fft.process(&mut input, &mut out)
@@ -466,8 +536,7 @@ pub(crate) fn real_fft(x: &[f64]) -> Result<Vec<Complex<f64>>> {
 
 /// Inverse real FFT of `spec` to `n` samples, normalized by 1/n (so it inverts [`real_fft`]).
 pub(crate) fn real_ifft(spec: &[Complex<f64>], n: usize) -> Result<Vec<f64>> {
-    let mut planner = RealFftPlanner::<f64>::new();
-    let fft = planner.plan_fft_inverse(n);
+    let fft = crate::dsp::fft::real_inverse(n);
     let mut input = spec.to_vec();
     // The DC and (even n) Nyquist bins of a real signal are real; drop round-off imaginary parts.
     if let Some(c) = input.first_mut() {

@@ -11,7 +11,7 @@
 
 use std::sync::Arc;
 
-use realfft::{RealFftPlanner, RealToComplex};
+use realfft::RealToComplex;
 use rustfft::num_complex::Complex;
 use serde::{Deserialize, Serialize};
 
@@ -158,7 +158,7 @@ impl SpectrumAnalyzer {
         validate::sample_rate(sample_rate_hz)?;
         let window = options.window.coefficients(len);
         let window_sum = window.iter().sum();
-        let fft = RealFftPlanner::<f64>::new().plan_fft_forward(len);
+        let fft = super::fft::real_forward(len);
         let input = fft.make_input_vec();
         let output = fft.make_output_vec();
         let scratch = fft.make_scratch_vec();
@@ -341,7 +341,7 @@ pub fn welch_psd(x: &[f64], sample_rate_hz: f64, options: WelchOptions) -> Resul
     let n_segments = (x.len() - overlap) / step;
     let w = window.coefficients(segment_len);
     let scale = 1.0 / (sample_rate_hz * w.iter().map(|v| v * v).sum::<f64>());
-    let fft = RealFftPlanner::<f64>::new().plan_fft_forward(segment_len);
+    let fft = super::fft::real_forward(segment_len);
     let mut input = fft.make_input_vec();
     let mut output = fft.make_output_vec();
     let mut scratch = fft.make_scratch_vec();
