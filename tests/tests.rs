@@ -3,6 +3,7 @@
 mod cli;
 mod common;
 mod dsp;
+mod features;
 mod ingest;
 mod model;
 mod order;

@@ -8,6 +8,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use crate::model::params::{DampingMode, GearModel, Integrator, StiffnessForm};
 
+mod analyze;
 mod paper;
 mod simulate;
 mod sweep;
@@ -39,6 +40,8 @@ pub enum Command {
     Paper(paper::PaperArgs),
     /// Synthesize a bench-like 11-channel recording (or a data set) from the model.
     Synth(synth::SynthArgs),
+    /// Analyze a recording: operating point, spectra, orders, kurtosis, TSA metrics, wavelet energies.
+    Analyze(analyze::AnalyzeArgs),
 }
 
 /// Runs the parsed command line.
@@ -51,6 +54,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Sweep(a) => sweep::run(&a),
         Command::Paper(a) => paper::run(&a),
         Command::Synth(a) => synth::run(&a),
+        Command::Analyze(a) => analyze::run(&a),
     }
 }
 

@@ -2,6 +2,8 @@
 //! statistics, envelope analysis and wavelet packets.
 
 pub mod envelope;
+pub mod features;
+mod fft;
 pub mod order;
 pub mod resample;
 pub mod spectrum;
