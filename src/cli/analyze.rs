@@ -21,7 +21,8 @@ use crate::report::write::{self, CsvTable};
 /// Flags of `analyze`.
 #[derive(Debug, Args)]
 pub struct AnalyzeArgs {
-    /// Recording (.wav, .csv, .csv.gz); its channel map is the sidecar `<stem>.toml`, `--channels`,
+    /// Recording (.wav, .csv, .csv.gz), or a folder: then every recording in it, one row each
+    /// (a bad file is reported and the batch goes on; exit code 1). Its channel map is the sidecar `<stem>.toml`, `--channels`,
     /// or the paper's 11-channel bench layout (reported as assumed).
     pub input: PathBuf,
     /// Gear model file for the teeth counts (default: models/hypoid-9x43.toml or the built-in copy).
@@ -143,29 +144,45 @@ pub fn run(a: &AnalyzeArgs) -> anyhow::Result<ExitCode> {
         ));
     }
     let kin = kinematics(a)?;
+    if a.input.is_dir() {
+        return run_folder(a, &kin, hop_s);
+    }
+    let an = analyze_one(a, &a.input, &a.out, &kin, hop_s)?;
+    summary(&a.input, &a.out, &an.layout, &an.analysis);
+    Ok(ExitCode::SUCCESS)
+}
+
+/// A recording analysed and written.
+struct Analysed {
+    layout: LayoutSource,
+    analysis: Analysis,
+}
+
+/// Analyses one recording into `out`.
+fn analyze_one(a: &AnalyzeArgs, input: &Path, out: &Path, kin: &Kinematics, hop_s: f64) -> anyhow::Result<Analysed> {
     let ropts = ReadOptions {
         channel_map: a.channels.clone(),
         rate_hz: a.rate_hz,
     };
-    let mut reader = RecordingReader::open(&a.input, &ropts)
-        .with_context(|| format!("opening {}", a.input.display()))?;
+    let mut reader = RecordingReader::open(input, &ropts)
+        .with_context(|| format!("opening {}", input.display()))?;
     let layout = reader.info().layout.clone();
     let opts = FeatureOptions {
         speed_rpm_hint: a.speed_rpm,
-        ..FeatureOptions::new(kin)
+        ..FeatureOptions::new(kin.clone())
     };
     let bopts = BlockOptions {
         block_s: a.block_s,
         hop_s,
     };
     let analysis = analyze_blocks(&mut reader, &opts, &bopts)
-        .with_context(|| format!("analyzing {}", a.input.display()))?;
-    std::fs::create_dir_all(&a.out)
-        .map_err(|e| Error::io(&a.out, e))
+        .with_context(|| format!("analyzing {}", input.display()))?;
+    std::fs::create_dir_all(out)
+        .map_err(|e| Error::io(out, e))
         .with_context(|| "creating the output folder")?;
     let file = FeaturesFile {
         axlediag_version: env!("CARGO_PKG_VERSION"),
-        recording: a.input.display().to_string(),
+        recording: input.display().to_string(),
         layout: layout_text(&layout),
         layout_assumed: layout.is_assumed(),
         block_s: a.block_s,
@@ -174,15 +191,119 @@ pub fn run(a: &AnalyzeArgs) -> anyhow::Result<ExitCode> {
         conventions: CONVENTIONS,
         features: &analysis.features,
     };
-    write::json(&a.out.join("features.json"), &file, "features")?;
-    write_orders(&a.out.join("orders.csv"), &analysis.features)?;
-    write_spectrum(&a.out.join("spectrum.csv"), &analysis)?;
-    write_blocks(&a.out.join("blocks.csv"), &analysis)?;
+    write::json(&out.join("features.json"), &file, "features")?;
+    write_orders(&out.join("orders.csv"), &analysis.features)?;
+    write_spectrum(&out.join("spectrum.csv"), &analysis)?;
+    write_blocks(&out.join("blocks.csv"), &analysis)?;
     if !a.no_plots {
-        plots(&a.out, &analysis)?;
+        plots(out, &analysis)?;
     }
-    summary(a, &layout, &analysis);
-    Ok(ExitCode::SUCCESS)
+    Ok(Analysed { layout, analysis })
+}
+
+/// Recording files of a folder (.wav, .csv, .csv.gz), sorted by name.
+fn recordings_in(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| Error::io(dir, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            let n = p.file_name().map(|n| n.to_string_lossy().to_lowercase()).unwrap_or_default();
+            p.is_file() && (n.ends_with(".wav") || n.ends_with(".csv.gz") || (n.ends_with(".csv") && n != "manifest.csv"))
+        })
+        .collect();
+    files.sort();
+    Ok(files)
+}
+
+/// `<out>/<stem>/` for one recording of a folder.
+fn stem_of(p: &Path) -> String {
+    let n = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    n.trim_end_matches(".gz").trim_end_matches(".csv").trim_end_matches(".wav").to_string()
+}
+
+/// Analyses every recording of a folder; a bad file is reported and the batch goes on.
+fn run_folder(a: &AnalyzeArgs, kin: &Kinematics, hop_s: f64) -> anyhow::Result<ExitCode> {
+    let files = recordings_in(&a.input)?;
+    if files.is_empty() {
+        return Err(bad_flag("input", a.input.display(), "a recording (.wav, .csv, .csv.gz) or a folder holding some"));
+    }
+    std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;
+    let mut table = CsvTable::create(
+        &a.out.join("summary.csv"),
+        &["file", "status", "layout", "duration_s", "speed_rpm_mean", "torque_nm_mean", "regime", "channel", "rms", "kurtosis", "crest_factor", "mesh_1x", "mesh_2x", "fm4", "error"],
+    )?;
+    println!(
+        "{:<38} {:>8} {:>8} {:<8} {:>9} {:>6} {:>6} {:>9} {:>6}",
+        "recording", "rpm", "N·m", "regime", "rms", "kurt", "crest", "mesh_1x", "FM4"
+    );
+    let mut failed = 0usize;
+    for f in &files {
+        let name = f.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        match analyze_one(a, f, &a.out.join(stem_of(f)), kin, hop_s) {
+            Ok(an) => {
+                let op = &an.analysis.features.operating_point;
+                let (tq, regime) = op.torque.as_ref().map_or((f64::NAN, "—".to_string()), |t| {
+                    let share = t.regime_fractions.drive.max(t.regime_fractions.coast).max(t.regime_fractions.float);
+                    (t.torque_nm_mean, if share < 0.8 { "mixed".into() } else { t.regime.as_str().to_string() })
+                });
+                let acc = an.analysis.features.channels.iter().find(|c| c.kind == ChannelKind::Acceleration);
+                let order = |c: &crate::dsp::features::ChannelFeatures, n: &str| {
+                    c.orders.iter().find(|o| o.name == n).map_or(String::new(), |o| order_cell(&o.value))
+                };
+                if let Some(c) = acc {
+                    println!(
+                        "{:<38} {:>8.1} {:>8.1} {:<8} {:>9.4} {:>6.2} {:>6.2} {:>9.4} {:>6.2}{}",
+                        name,
+                        op.speed_rpm_mean,
+                        tq,
+                        regime,
+                        c.stats.rms,
+                        c.stats.kurtosis.unwrap_or(f64::NAN),
+                        c.stats.crest_factor.unwrap_or(f64::NAN),
+                        match c.orders.iter().find(|o| o.name == "mesh_1x").map(|o| &o.value) {
+                            Some(OrderValue::Amplitude(v)) => *v,
+                            _ => f64::NAN,
+                        },
+                        c.gear.fm4.unwrap_or(f64::NAN),
+                        if an.layout.is_assumed() { "  (layout assumed)" } else { "" }
+                    );
+                }
+                for c in an.analysis.features.channels.iter().filter(|c| c.kind == ChannelKind::Acceleration) {
+                    table.row(&[
+                        name.clone(),
+                        "ok".into(),
+                        format!("\"{}\"", layout_text(&an.layout)),
+                        format!("{:.3}", an.analysis.features.duration_s),
+                        format!("{:.3}", op.speed_rpm_mean),
+                        format!("{tq:.3}"),
+                        regime.clone(),
+                        c.channel.clone(),
+                        format!("{:.6e}", c.stats.rms),
+                        num(c.stats.kurtosis),
+                        num(c.stats.crest_factor),
+                        order(c, "mesh_1x"),
+                        order(c, "mesh_2x"),
+                        num(c.gear.fm4),
+                        String::new(),
+                    ])?;
+                }
+            }
+            Err(e) => {
+                failed += 1;
+                eprintln!("{}: {e:#}", f.display());
+                let msg = format!("{e:#}").replace('"', "'");
+                table.row(&[name.clone(), "failed".into(), String::new(), String::new(), String::new(), String::new(), String::new(), String::new(), String::new(), String::new(), String::new(), String::new(), String::new(), String::new(), format!("\"{msg}\"")])?;
+            }
+        }
+    }
+    table.finish()?;
+    println!(
+        "{} recording(s), {} failed; wrote {}/summary.csv and one folder per recording (features.json, orders.csv, spectrum.csv, blocks.csv, plots)",
+        files.len(),
+        failed,
+        a.out.display()
+    );
+    Ok(if failed > 0 { ExitCode::from(1) } else { ExitCode::SUCCESS })
 }
 
 fn layout_text(l: &LayoutSource) -> String {
@@ -503,12 +624,12 @@ fn plots(out: &Path, a: &Analysis) -> crate::Result<()> {
     Ok(())
 }
 
-fn summary(a: &AnalyzeArgs, layout: &LayoutSource, an: &Analysis) {
+fn summary(input: &Path, out: &Path, layout: &LayoutSource, an: &Analysis) {
     let f = &an.features;
     let op = &f.operating_point;
     println!(
         "{}: {:.1} s at {} Hz, {} block(s)",
-        a.input.display(),
+        input.display(),
         f.duration_s,
         f.sample_rate_hz,
         an.blocks.len()
@@ -598,5 +719,5 @@ fn summary(a: &AnalyzeArgs, layout: &LayoutSource, an: &Analysis) {
             opt(c.gear.na4)
         );
     }
-    println!("wrote {}", a.out.display());
+    println!("wrote {}", out.display());
 }
