@@ -142,8 +142,12 @@ pub fn case_title(model: &GearModel, op: &OperatingPoint) -> String {
             trim(phases.first().map_or(0.0, |p| p.torque_nm))
         ),
     };
+    let damping = match model.damping.mode {
+        crate::model::params::DampingMode::Always => "",
+        crate::model::params::DampingMode::ContactOnly => ", contact-only damping",
+    };
     format!(
-        "n = {} rpm, {tq}, b = {} mm",
+        "n = {} rpm, {tq}, b = {} mm{damping}",
         trim(op.speed_rpm),
         trim(model.backlash_m * 1e3)
     )
@@ -233,7 +237,7 @@ pub fn run(a: &SimulateArgs) -> anyhow::Result<ExitCode> {
     let files = figures::run_figures(&run.traj, &run.desc, &run.case, &a.out, "")?;
     print_descriptors(&run.case.title, &run.desc);
     println!(
-        "wrote {} ({} rows at {} Hz), summary.json and {} plot files to {}",
+        "wrote {} ({} rows at {:.0} Hz), summary.json and {} plot files to {}",
         csv.display(),
         run.traj.len().div_ceil(factor),
         1.0 / model.step_s / factor as f64,

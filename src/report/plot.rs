@@ -186,25 +186,37 @@ fn write_both(
 
 /// Short numeric labels: 3 significant digits, engineering-friendly.
 fn fmt_tick(v: f64) -> String {
-    if v == 0.0 {
+    // Axes are in µm, m/s, Hz, …: anything this small is round-off of a zero tick.
+    if v.abs() < 1e-12 {
         return "0".into();
     }
     let a = v.abs();
+    let trim = |t: String| {
+        if t.contains('.') {
+            t.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            t
+        }
+    };
     if !(1e-3..1e5).contains(&a) {
         format!("{v:.2e}")
-    } else if a >= 100.0 {
+    } else if a >= 1000.0 {
         format!("{v:.0}")
+    } else if a >= 100.0 {
+        trim(format!("{v:.1}"))
     } else if a >= 1.0 {
-        format!("{v:.2}")
-            .trim_end_matches('0')
-            .trim_end_matches('.')
-            .to_string()
+        // Four decimals so close ticks (1.965, 1.970 s) stay distinct.
+        trim(format!("{v:.4}"))
     } else {
-        format!("{v:.4}")
-            .trim_end_matches('0')
-            .trim_end_matches('.')
-            .to_string()
+        trim(format!("{v:.5}"))
     }
+}
+
+/// Title font size that fits the figure width (DejaVu Sans averages ~0.55 em per character).
+fn title_size(title: &str) -> u32 {
+    let chars = title.chars().count().max(1) as f64;
+    let fit = (f64::from(SIZE.0) - 40.0) / (0.55 * chars);
+    fit.clamp(12.0, 24.0) as u32
 }
 
 fn tx(v: f64, log: bool) -> f64 {
@@ -227,7 +239,7 @@ fn draw_line<DB: DrawingBackend>(
     let ((x0, x1), (y0, y1)) = p.ranges();
     root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
     let mut chart = ChartBuilder::on(&root)
-        .caption(&p.title, (FAMILY, 24))
+        .caption(&p.title, (FAMILY, title_size(&p.title)))
         .margin(16)
         .x_label_area_size(48)
         .y_label_area_size(84)
@@ -317,7 +329,7 @@ fn draw_scatter<DB: DrawingBackend>(
     );
     root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
     let mut chart = ChartBuilder::on(&root)
-        .caption(&p.title, (FAMILY, 24))
+        .caption(&p.title, (FAMILY, title_size(&p.title)))
         .margin(16)
         .x_label_area_size(48)
         .y_label_area_size(96)
@@ -381,7 +393,7 @@ fn draw_3d<DB: DrawingBackend>(
     let ny = |v: f64| (v - yr.0) / (yr.1 - yr.0);
     let nz = |v: f64| (v - zr.0) / (zr.1 - zr.0);
     let mut chart = ChartBuilder::on(&root)
-        .caption(&p.title, (FAMILY, 24))
+        .caption(&p.title, (FAMILY, title_size(&p.title)))
         .margin(20)
         .build_cartesian_3d(0.0..1.0, 0.0..1.0, 0.0..1.0)
         .map_err(|e| plot_err(path, e))?;
@@ -441,7 +453,7 @@ fn draw_bars<DB: DrawingBackend>(
     );
     root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
     let mut chart = ChartBuilder::on(&root)
-        .caption(&p.title, (FAMILY, 24))
+        .caption(&p.title, (FAMILY, title_size(&p.title)))
         .margin(16)
         .x_label_area_size(56)
         .y_label_area_size(84)
