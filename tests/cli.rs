@@ -253,21 +253,48 @@ fn analyze_folder_reports_every_recording_and_goes_on_past_a_bad_file() {
     std::fs::create_dir_all(&input).unwrap();
     for stem in ["light_2304rpm_76nm_dcf", "severe_2304rpm_76nm_dcf"] {
         for ext in ["wav", "toml"] {
-            std::fs::copy(data.join(format!("{stem}.{ext}")), input.join(format!("{stem}.{ext}"))).unwrap();
+            std::fs::copy(
+                data.join(format!("{stem}.{ext}")),
+                input.join(format!("{stem}.{ext}")),
+            )
+            .unwrap();
         }
     }
     // A truncated copy: a header that promises more data than the file holds.
     let bytes = std::fs::read(data.join("light_2304rpm_76nm_dcf.wav")).unwrap();
     std::fs::write(input.join("broken.wav"), &bytes[..bytes.len() / 3]).unwrap();
-    std::fs::copy(data.join("light_2304rpm_76nm_dcf.toml"), input.join("broken.toml")).unwrap();
+    std::fs::copy(
+        data.join("light_2304rpm_76nm_dcf.toml"),
+        input.join("broken.toml"),
+    )
+    .unwrap();
     let o = axlediag(&["analyze", "in", "--no-plots", "--out", "res"], dir.path());
-    assert_eq!(o.status.code(), Some(1), "a failed file makes exit code 1: {}", text(&o));
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "a failed file makes exit code 1: {}",
+        text(&o)
+    );
     let t = text(&o);
-    assert!(t.contains("broken.wav") && t.contains("3 recording(s), 1 failed"), "{t}");
+    assert!(
+        t.contains("broken.wav") && t.contains("3 recording(s), 1 failed"),
+        "{t}"
+    );
     let summary = std::fs::read_to_string(dir.path().join("res/summary.csv")).unwrap();
-    assert_eq!(summary.lines().filter(|l| l.contains(",ok,")).count(), 6, "3 accelerometers × 2 good files: {summary}");
-    assert!(summary.lines().any(|l| l.starts_with("broken.wav,failed,")), "{summary}");
+    assert_eq!(
+        summary.lines().filter(|l| l.contains(",ok,")).count(),
+        6,
+        "3 accelerometers × 2 good files: {summary}"
+    );
+    assert!(
+        summary.lines().any(|l| l.starts_with("broken.wav,failed,")),
+        "{summary}"
+    );
     for stem in ["light_2304rpm_76nm_dcf", "severe_2304rpm_76nm_dcf"] {
-        assert!(dir.path().join(format!("res/{stem}/features.json")).exists());
+        assert!(
+            dir.path()
+                .join(format!("res/{stem}/features.json"))
+                .exists()
+        );
     }
 }

@@ -159,7 +159,13 @@ struct Analysed {
 }
 
 /// Analyses one recording into `out`.
-fn analyze_one(a: &AnalyzeArgs, input: &Path, out: &Path, kin: &Kinematics, hop_s: f64) -> anyhow::Result<Analysed> {
+fn analyze_one(
+    a: &AnalyzeArgs,
+    input: &Path,
+    out: &Path,
+    kin: &Kinematics,
+    hop_s: f64,
+) -> anyhow::Result<Analysed> {
     let ropts = ReadOptions {
         channel_map: a.channels.clone(),
         rate_hz: a.rate_hz,
@@ -207,8 +213,14 @@ fn recordings_in(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
         .map_err(|e| Error::io(dir, e))?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| {
-            let n = p.file_name().map(|n| n.to_string_lossy().to_lowercase()).unwrap_or_default();
-            p.is_file() && (n.ends_with(".wav") || n.ends_with(".csv.gz") || (n.ends_with(".csv") && n != "manifest.csv"))
+            let n = p
+                .file_name()
+                .map(|n| n.to_string_lossy().to_lowercase())
+                .unwrap_or_default();
+            p.is_file()
+                && (n.ends_with(".wav")
+                    || n.ends_with(".csv.gz")
+                    || (n.ends_with(".csv") && n != "manifest.csv"))
         })
         .collect();
     files.sort();
@@ -217,20 +229,46 @@ fn recordings_in(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
 
 /// `<out>/<stem>/` for one recording of a folder.
 fn stem_of(p: &Path) -> String {
-    let n = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    n.trim_end_matches(".gz").trim_end_matches(".csv").trim_end_matches(".wav").to_string()
+    let n = p
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    n.trim_end_matches(".gz")
+        .trim_end_matches(".csv")
+        .trim_end_matches(".wav")
+        .to_string()
 }
 
 /// Analyses every recording of a folder; a bad file is reported and the batch goes on.
 fn run_folder(a: &AnalyzeArgs, kin: &Kinematics, hop_s: f64) -> anyhow::Result<ExitCode> {
     let files = recordings_in(&a.input)?;
     if files.is_empty() {
-        return Err(bad_flag("input", a.input.display(), "a recording (.wav, .csv, .csv.gz) or a folder holding some"));
+        return Err(bad_flag(
+            "input",
+            a.input.display(),
+            "a recording (.wav, .csv, .csv.gz) or a folder holding some",
+        ));
     }
     std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;
     let mut table = CsvTable::create(
         &a.out.join("summary.csv"),
-        &["file", "status", "layout", "duration_s", "speed_rpm_mean", "torque_nm_mean", "regime", "channel", "rms", "kurtosis", "crest_factor", "mesh_1x", "mesh_2x", "fm4", "error"],
+        &[
+            "file",
+            "status",
+            "layout",
+            "duration_s",
+            "speed_rpm_mean",
+            "torque_nm_mean",
+            "regime",
+            "channel",
+            "rms",
+            "kurtosis",
+            "crest_factor",
+            "mesh_1x",
+            "mesh_2x",
+            "fm4",
+            "error",
+        ],
     )?;
     println!(
         "{:<38} {:>8} {:>8} {:<8} {:>9} {:>6} {:>6} {:>9} {:>6}",
@@ -238,17 +276,39 @@ fn run_folder(a: &AnalyzeArgs, kin: &Kinematics, hop_s: f64) -> anyhow::Result<E
     );
     let mut failed = 0usize;
     for f in &files {
-        let name = f.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let name = f
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
         match analyze_one(a, f, &a.out.join(stem_of(f)), kin, hop_s) {
             Ok(an) => {
                 let op = &an.analysis.features.operating_point;
                 let (tq, regime) = op.torque.as_ref().map_or((f64::NAN, "—".to_string()), |t| {
-                    let share = t.regime_fractions.drive.max(t.regime_fractions.coast).max(t.regime_fractions.float);
-                    (t.torque_nm_mean, if share < 0.8 { "mixed".into() } else { t.regime.as_str().to_string() })
+                    let share = t
+                        .regime_fractions
+                        .drive
+                        .max(t.regime_fractions.coast)
+                        .max(t.regime_fractions.float);
+                    (
+                        t.torque_nm_mean,
+                        if share < 0.8 {
+                            "mixed".into()
+                        } else {
+                            t.regime.as_str().to_string()
+                        },
+                    )
                 });
-                let acc = an.analysis.features.channels.iter().find(|c| c.kind == ChannelKind::Acceleration);
+                let acc = an
+                    .analysis
+                    .features
+                    .channels
+                    .iter()
+                    .find(|c| c.kind == ChannelKind::Acceleration);
                 let order = |c: &crate::dsp::features::ChannelFeatures, n: &str| {
-                    c.orders.iter().find(|o| o.name == n).map_or(String::new(), |o| order_cell(&o.value))
+                    c.orders
+                        .iter()
+                        .find(|o| o.name == n)
+                        .map_or(String::new(), |o| order_cell(&o.value))
                 };
                 if let Some(c) = acc {
                     println!(
@@ -260,15 +320,30 @@ fn run_folder(a: &AnalyzeArgs, kin: &Kinematics, hop_s: f64) -> anyhow::Result<E
                         c.stats.rms,
                         c.stats.kurtosis.unwrap_or(f64::NAN),
                         c.stats.crest_factor.unwrap_or(f64::NAN),
-                        match c.orders.iter().find(|o| o.name == "mesh_1x").map(|o| &o.value) {
+                        match c
+                            .orders
+                            .iter()
+                            .find(|o| o.name == "mesh_1x")
+                            .map(|o| &o.value)
+                        {
                             Some(OrderValue::Amplitude(v)) => *v,
                             _ => f64::NAN,
                         },
                         c.gear.fm4.unwrap_or(f64::NAN),
-                        if an.layout.is_assumed() { "  (layout assumed)" } else { "" }
+                        if an.layout.is_assumed() {
+                            "  (layout assumed)"
+                        } else {
+                            ""
+                        }
                     );
                 }
-                for c in an.analysis.features.channels.iter().filter(|c| c.kind == ChannelKind::Acceleration) {
+                for c in an
+                    .analysis
+                    .features
+                    .channels
+                    .iter()
+                    .filter(|c| c.kind == ChannelKind::Acceleration)
+                {
                     table.row(&[
                         name.clone(),
                         "ok".into(),
@@ -292,7 +367,23 @@ fn run_folder(a: &AnalyzeArgs, kin: &Kinematics, hop_s: f64) -> anyhow::Result<E
                 failed += 1;
                 eprintln!("{}: {e:#}", f.display());
                 let msg = format!("{e:#}").replace('"', "'");
-                table.row(&[name.clone(), "failed".into(), String::new(), String::new(), String::new(), String::new(), String::new(), String::new(), String::new(), String::new(), String::new(), String::new(), String::new(), String::new(), format!("\"{msg}\"")])?;
+                table.row(&[
+                    name.clone(),
+                    "failed".into(),
+                    String::new(),
+                    String::new(),
+                    String::new(),
+                    String::new(),
+                    String::new(),
+                    String::new(),
+                    String::new(),
+                    String::new(),
+                    String::new(),
+                    String::new(),
+                    String::new(),
+                    String::new(),
+                    format!("\"{msg}\""),
+                ])?;
             }
         }
     }
@@ -303,7 +394,11 @@ fn run_folder(a: &AnalyzeArgs, kin: &Kinematics, hop_s: f64) -> anyhow::Result<E
         failed,
         a.out.display()
     );
-    Ok(if failed > 0 { ExitCode::from(1) } else { ExitCode::SUCCESS })
+    Ok(if failed > 0 {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    })
 }
 
 fn layout_text(l: &LayoutSource) -> String {
