@@ -160,6 +160,15 @@ impl ModelArgs {
     }
 }
 
+/// `--transient-s`, defaulting to half of `--duration-s`, checked to lie inside the run.
+///
+/// # Errors
+/// [`crate::Error::InvalidArgument`] outside [0, duration].
+pub fn transient_s(transient_s: Option<f64>, duration_s: f64) -> crate::Result<f64> {
+    let t = transient_s.unwrap_or(0.5 * duration_s);
+    crate::model::params::arg_range("transient-s", t, 0.0, duration_s, "s (below --duration-s)")
+}
+
 /// Warns on the terminal about model choices that break the mean force balance.
 pub fn warn_about(model: &GearModel) {
     if model.load == crate::model::params::LoadMode::Fixed {

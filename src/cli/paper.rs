@@ -35,14 +35,7 @@ pub struct PaperArgs {
 pub fn run(a: &PaperArgs) -> anyhow::Result<ExitCode> {
     let model = a.model.load()?;
     crate::model::params::arg_range("duration-s", a.duration_s, 0.01, 100.0, "s")?;
-    let transient_s = a.transient_s.unwrap_or(0.5 * a.duration_s);
-    crate::model::params::arg_range(
-        "transient-s",
-        transient_s,
-        0.0,
-        a.duration_s,
-        "s (below --duration-s)",
-    )?;
+    let transient_s = crate::cli::transient_s(a.transient_s, a.duration_s)?;
     let opts = PaperOptions {
         duration_s: a.duration_s,
         transient_s,

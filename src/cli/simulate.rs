@@ -208,14 +208,7 @@ pub fn run(a: &SimulateArgs) -> anyhow::Result<ExitCode> {
         a.speed_rpm,
         TorqueSchedule::named(a.cycle.kind(), a.torque_nm, a.duration_s),
     )?;
-    let transient_s = a.transient_s.unwrap_or(0.5 * a.duration_s);
-    crate::model::params::arg_range(
-        "transient-s",
-        transient_s,
-        0.0,
-        a.duration_s,
-        "s (below --duration-s)",
-    )?;
+    let transient_s = crate::cli::transient_s(a.transient_s, a.duration_s)?;
     let factor = decimation_factor(a.sample_rate_hz, model.step_s)?;
     let run = run_case(&model, &op, a.duration_s, transient_s, !a.no_lyapunov)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;

@@ -78,14 +78,7 @@ pub fn run(a: &SweepArgs) -> anyhow::Result<ExitCode> {
     };
     let op = OperatingPoint::constant(a.speed_rpm, a.torque_nm)?;
     let values = chaos::sweep_values(a.from, a.to, a.steps, a.log)?;
-    let transient_s = a.transient_s.unwrap_or(0.5 * a.duration_s);
-    crate::model::params::arg_range(
-        "transient-s",
-        transient_s,
-        0.0,
-        a.duration_s,
-        "s (below --duration-s)",
-    )?;
+    let transient_s = crate::cli::transient_s(a.transient_s, a.duration_s)?;
     let opts = AnalysisOptions {
         transient_s,
         lyapunov: !a.no_lyapunov,

@@ -309,7 +309,16 @@ pub struct GearModel {
     pub file_hash: u64,
 }
 
-fn check(path: &Path, key: &str, value: f64, lo: f64, hi: f64, unit: &str) -> Result<f64> {
+/// A model-file value inside the closed range [lo, hi], else [`Error::ModelParam`] naming the
+/// file, key, value and range. Shared by every model-file loader (gear pair, housing, wear).
+pub(crate) fn check(
+    path: &Path,
+    key: &str,
+    value: f64,
+    lo: f64,
+    hi: f64,
+    unit: &str,
+) -> Result<f64> {
     if value.is_finite() && value >= lo && value <= hi {
         Ok(value)
     } else {

@@ -43,6 +43,7 @@ use crate::ingest::{
     Channel, ChannelKind, ChannelMap, LayoutSource, Recording, Shaft, WavSampleFormat, write_csv,
     write_wav,
 };
+use crate::model::params::check as hparam;
 use crate::model::params::{
     CycleKind, GearModel, OperatingPoint, PhaseKind, TorqueSchedule, arg_range, fnv1a64,
 };
@@ -221,19 +222,6 @@ pub struct Housing {
     pub headroom: f64,
     /// FNV-1a hash of the file's bytes.
     pub file_hash: u64,
-}
-
-fn hparam(path: &Path, key: &str, value: f64, lo: f64, hi: f64, unit: &str) -> Result<f64> {
-    if value.is_finite() && value >= lo && value <= hi {
-        Ok(value)
-    } else {
-        Err(Error::ModelParam {
-            path: path.to_path_buf(),
-            key: key.to_string(),
-            value: format!("{value}"),
-            allowed: format!("{lo} ≤ value ≤ {hi} {unit}"),
-        })
-    }
 }
 
 impl Housing {

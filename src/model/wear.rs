@@ -17,6 +17,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::model::params::check as param;
 use crate::model::params::{GearModel, arg_range, fnv1a64};
 
 /// A wear class (DESIGN §7 item 5).
@@ -155,19 +156,6 @@ pub struct WearLevel {
     pub class: WearClass,
     /// Effects applied to the model.
     pub effects: WearEffects,
-}
-
-fn param(path: &Path, key: &str, value: f64, lo: f64, hi: f64, unit: &str) -> Result<f64> {
-    if value.is_finite() && value >= lo && value <= hi {
-        Ok(value)
-    } else {
-        Err(Error::ModelParam {
-            path: path.to_path_buf(),
-            key: key.to_string(),
-            value: format!("{value}"),
-            allowed: format!("{lo} ≤ value ≤ {hi} {unit}"),
-        })
-    }
 }
 
 impl WearModel {
