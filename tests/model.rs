@@ -396,6 +396,52 @@ mod physics {
     }
 
     #[test]
+    fn shaft_order_terms_strobe_once_per_pinion_revolution() {
+        let mut m = common::paper_model();
+        m.shaft_terms.runout_m = [5e-6, 2e-6];
+        m.shaft_terms.stiffness_mod_gamma = 0.05;
+        let op = OperatingPoint::constant(1311.0, 284.0).unwrap();
+        let d = chaos::analyse(
+            &m,
+            &op,
+            2.0,
+            &chaos::AnalysisOptions {
+                transient_s: 1.0,
+                lyapunov: false,
+            },
+        )
+        .unwrap();
+        assert!(
+            (d.forcing_period_s - 60.0 / 1311.0).abs() < 1e-12,
+            "strobe at the pinion revolution"
+        );
+        assert_eq!(d.regime, chaos::Regime::Periodic { n: 1 });
+        // Strobed per mesh period instead, the run-out would move x from one strobe to the next:
+        // that is why the section must wait a whole revolution.
+        let traj = simulate::simulate(&m, &op, 1.0, 1).unwrap();
+        let per_mesh = {
+            let mut mm = m.clone();
+            mm.shaft_terms = Default::default();
+            let mesh = axlediag::model::Mesh::new(&mm, &op);
+            mesh.forcing_period_s()
+        };
+        assert!((per_mesh - 60.0 / 1311.0 / 9.0).abs() < 1e-12);
+        let xs: Vec<f64> = (0..9)
+            .map(|k| {
+                let t = 0.9 + k as f64 * per_mesh;
+                let i = (t * traj.sample_rate_hz).round() as usize;
+                traj.x_m[i]
+            })
+            .collect();
+        let spread = xs.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b))
+            - xs.iter().fold(f64::INFINITY, |a, &b| a.min(b));
+        assert!(
+            spread > 0.5e-6,
+            "run-out modulates x from one mesh period to the next: {spread:e} m"
+        );
+    }
+
+    #[test]
     fn with_torque_reversal_at_2304_rpm_backlash_changes_the_response() {
         use axlediag::model::params::{CycleKind, TorqueSchedule};
         let op = OperatingPoint::new(
