@@ -8,3 +8,4 @@ mod ingest;
 mod model;
 mod order;
 mod synth;
+mod synth_analyze;
