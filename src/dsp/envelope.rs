@@ -129,7 +129,7 @@ impl Hilbert {
         }
         self.run(x)?;
         for (o, z) in out.iter_mut().zip(&self.full) {
-            *o = z.norm();
+            *o = super::fft::mag(*z);
         }
         Ok(())
     }
@@ -230,6 +230,48 @@ pub fn bandpass_fft(x: &[f64], sample_rate_hz: f64, band: Band) -> Result<Vec<f6
     c2r.process(&mut spec, &mut out)
         .map_err(|e| fft_failure(&e))?;
     Ok(out)
+}
+
+/// `envelope(&bandpass_fft(x, sample_rate_hz, band))` from the forward real FFT `spec` of the
+/// `n` samples of x (n/2 + 1 bins), with three FFTs fewer: the band-pass output's spectrum is the
+/// band of `spec`, so its analytic signal is one inverse complex FFT of the band (DC and Nyquist
+/// once, positive frequencies doubled). Equal to the two-step result up to round-off.
+///
+/// # Errors
+/// As [`bandpass_fft`] for the rate and the band; [`Error::InvalidArgument`] when `spec` does not
+/// have n/2 + 1 bins.
+pub(crate) fn band_envelope_from_fft(
+    spec: &[Complex64],
+    n: usize,
+    sample_rate_hz: f64,
+    band: Band,
+) -> Result<Vec<f64>> {
+    validate::sample_rate(sample_rate_hz)?;
+    band.check(sample_rate_hz)?;
+    if n == 0 || spec.len() != n / 2 + 1 {
+        return Err(Error::InvalidArgument {
+            name: "spectrum bins".to_string(),
+            value: spec.len().to_string(),
+            allowed: format!("n/2 + 1 = {} bins", n / 2 + 1),
+        });
+    }
+    let df = sample_rate_hz / n as f64;
+    let scale = 1.0 / n as f64;
+    let mut full = vec![Complex64::new(0.0, 0.0); n];
+    for (k, (dst, &c)) in full.iter_mut().zip(spec).enumerate() {
+        let f = k as f64 * df;
+        if f >= band.low_hz && f <= band.high_hz {
+            let edge = k == 0 || (n % 2 == 0 && k == n / 2);
+            let c = if edge { Complex64::new(c.re, 0.0) } else { c };
+            // bandpass_fft's 1/n cancels the Hilbert's forward FFT (×n); then its h/n.
+            let h = if edge { 1.0 } else { 2.0 };
+            *dst = c * (h * scale);
+        }
+    }
+    let inverse = super::fft::complex_inverse(n);
+    let mut scratch = vec![Complex64::new(0.0, 0.0); inverse.get_inplace_scratch_len()];
+    inverse.process_with_scratch(&mut full, &mut scratch);
+    Ok(full.into_iter().map(super::fft::mag).collect())
 }
 
 /// Envelope spectrum of `x` (Hz, x's unit): band-pass to `band`, Hilbert envelope, then the

@@ -48,10 +48,10 @@ use std::path::PathBuf;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::dsp::envelope::{Band, bandpass_fft, envelope};
+use crate::dsp::envelope::{Band, band_envelope_from_fft};
 use crate::dsp::order::{
-    AngleGrid, AngleSignal, OrderSet, OrderSpectrum, OrderValue, OrderWindow, ShaftAngle,
-    min_samples_per_rev, order_amplitudes, order_spectrum,
+    AngleGrid, OrderSet, OrderSpectrum, OrderValue, ShaftAngle, hann_order_spectrum_from_fft,
+    min_samples_per_rev, order_amplitudes, real_fft,
 };
 use crate::dsp::spectrum::{Detrend, SpectrumAnalyzer, SpectrumOptions, amplitude_at};
 use crate::dsp::stats::Stats;
@@ -826,6 +826,50 @@ struct ChannelOut {
     order_spectrum: OrderSpectrum,
 }
 
+/// Hann amplitude (mean removed, one-sided, peak) of the envelope `env` (`revs` revolutions of
+/// `spr` samples) at pinion order 1: the bin of `amplitude_spectrum(env, spr, Hann, Mean)` nearest
+/// to order 1 (bin `revs`, exactly at order 1), as one DFT sum instead of a whole FFT. Its
+/// twiddles repeat every revolution, so they are a table of `spr` entries.
+fn envelope_order1(env: &[f64], spr: usize, revs: usize) -> Result<Option<f64>> {
+    let n = env.len();
+    if spr < 4 || revs == 0 || n != spr * revs {
+        // Not the layout of the order analysis: the general path.
+        let spec = crate::dsp::spectrum::amplitude_spectrum(
+            env,
+            spr as f64,
+            SpectrumOptions {
+                window: Window::Hann,
+                detrend: Detrend::Mean,
+            },
+        )?;
+        return Ok(amplitude_at(&spec, 1.0).ok());
+    }
+    let w = Window::Hann.cached(n);
+    let window_sum: f64 = w.iter().sum();
+    let offset = env.iter().sum::<f64>() / n as f64;
+    let tw: Vec<(f64, f64)> = (0..spr)
+        .map(|m| {
+            let ph = 2.0 * std::f64::consts::PI * m as f64 / spr as f64;
+            (ph.cos(), ph.sin())
+        })
+        .collect();
+    // One partial sum per revolution, then their sum: round-off grows with revs, not n.
+    let (mut re, mut im) = (0.0, 0.0);
+    for (e, wv) in env.chunks_exact(spr).zip(w.chunks_exact(spr)) {
+        let (mut r, mut i) = (0.0, 0.0);
+        for ((&v, &wj), &(c, s)) in e.iter().zip(wv).zip(&tw) {
+            let y = (v - offset) * wj;
+            r += y * c;
+            i -= y * s;
+        }
+        re += r;
+        im += i;
+    }
+    let single = (re * re + im * im).sqrt() / window_sum;
+    // Bin `revs` is neither DC nor Nyquist (spr >= 4): one-sided doubling.
+    Ok(Some(2.0 * single))
+}
+
 #[allow(clippy::too_many_arguments)]
 fn analyze_channel(
     x: &[f64],
@@ -845,12 +889,11 @@ fn analyze_channel(
     // revolutions, ≥ 93 % from 1000): FFT lengths of
     // 2^a·3^b·5^c × spr are fast, while a prime revolution count would force Bluestein FFTs.
     let keep = smooth_count(full.revs);
-    let angle = AngleSignal {
-        samples_per_rev: spr,
-        revs: keep,
-        data: full.data[..keep * spr].to_vec(),
-    };
-    let ospec = order_spectrum(&angle, OrderWindow::Hann)?;
+    let angle = &full.data[..keep * spr];
+    // One FFT of the unwindowed angle signal serves the Hann order spectrum (window applied in
+    // the frequency domain) and the envelope's band-pass and Hilbert transform.
+    let angle_fft = real_fft(angle)?;
+    let ospec = hann_order_spectrum_from_fft(&angle_fft, angle.len(), keep);
     let orders = order_amplitudes(&ospec, set, speed.max, fs)?
         .into_iter()
         .map(|o| {
@@ -877,18 +920,9 @@ fn analyze_channel(
             low_hz: lo,
             high_hz: hi,
         };
-        let filtered = bandpass_fft(&angle.data, spr as f64, band)?;
-        let env = envelope(&filtered)?;
-        let spec_env = crate::dsp::spectrum::amplitude_spectrum(
-            &env,
-            spr as f64,
-            SpectrumOptions {
-                window: Window::Hann,
-                detrend: Detrend::Mean,
-            },
-        )?;
+        let env = band_envelope_from_fft(&angle_fft, angle.len(), spr as f64, band)?;
         (
-            amplitude_at(&spec_env, 1.0).ok().filter(|v| v.is_finite()),
+            envelope_order1(&env, spr, keep)?.filter(|v| v.is_finite()),
             Some((lo, hi)),
         )
     } else {

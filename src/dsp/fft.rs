@@ -5,6 +5,7 @@ use std::cell::RefCell;
 use std::sync::Arc;
 
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
+use rustfft::num_complex::Complex;
 use rustfft::{Fft, FftPlanner};
 
 thread_local! {
@@ -25,4 +26,11 @@ pub(crate) fn real_inverse(len: usize) -> Arc<dyn ComplexToReal<f64>> {
 /// Inverse complex FFT of length `len` (cached per thread).
 pub(crate) fn complex_inverse(len: usize) -> Arc<dyn Fft<f64>> {
     COMPLEX.with(|p| p.borrow_mut().plan_fft_inverse(len))
+}
+
+/// |c| as sqrt(re² + im²): FFT bins are far from overflow, so `hypot`'s scaling (several times
+/// slower) buys nothing here; the result differs from `c.norm()` by at most an ulp or so.
+#[inline]
+pub(crate) fn mag(c: Complex<f64>) -> f64 {
+    (c.re * c.re + c.im * c.im).sqrt()
 }

@@ -180,6 +180,24 @@ impl ShaftAngle {
             return self.t_s[n - 1] + (revs - self.revs[n - 1]) / m;
         }
         let i = self.revs.partition_point(|&r| r <= revs) - 1;
+        self.time_in_segment(i, revs)
+    }
+
+    /// [`ShaftAngle::time_at`] for angles visited in increasing order: `seg` (start at 0) is the
+    /// bracketing segment of the previous call and only moves forward, so there is no search.
+    fn time_at_increasing(&self, revs: f64, seg: &mut usize) -> f64 {
+        let n = self.revs.len();
+        if revs <= self.revs[0] || revs >= self.revs[n - 1] {
+            return self.time_at(revs);
+        }
+        while self.revs[*seg + 1] <= revs {
+            *seg += 1;
+        }
+        self.time_in_segment(*seg, revs)
+    }
+
+    /// Newton solve of revs_at(t) = `revs` inside segment `i` (revs[i] <= revs < revs[i + 1]).
+    fn time_in_segment(&self, i: usize, revs: f64) -> f64 {
         let (y0, y1) = (self.revs[i], self.revs[i + 1]);
         let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
         let mut u = (revs - y0) / (y1 - y0);
@@ -271,16 +289,25 @@ fn lagrange6(x: &[f64], p: f64) -> f64 {
 }
 
 /// Base index and the 6 Lagrange weights (nodes base−2 … base+3) at fractional index `p`.
+///
+/// w_j = Π_{m≠j} (μ − m) / Π_{m≠j} (j − m): the numerators from prefix and suffix products of
+/// the six factors μ − m, the denominators the exact integers −120, 24, −12, 12, −24, 120.
 fn lagrange6_weights(p: f64) -> (isize, [f64; 6]) {
+    const DENOM: [f64; 6] = [-120.0, 24.0, -12.0, 12.0, -24.0, 120.0];
     let base = p.floor();
     let mu = p - base;
-    let mut w = [1.0; 6];
-    for (k, j) in (-2..=3_isize).enumerate() {
-        for m in -2..=3_isize {
-            if m != j {
-                w[k] *= (mu - m as f64) / (j - m) as f64;
-            }
-        }
+    let a = [mu + 2.0, mu + 1.0, mu, mu - 1.0, mu - 2.0, mu - 3.0];
+    let mut pre = [1.0; 6];
+    for k in 1..6 {
+        pre[k] = pre[k - 1] * a[k - 1];
+    }
+    let mut suf = [1.0; 6];
+    for k in (0..5).rev() {
+        suf[k] = suf[k + 1] * a[k + 1];
+    }
+    let mut w = [0.0; 6];
+    for k in 0..6 {
+        w[k] = pre[k] * suf[k] / DENOM[k];
     }
     (base as isize, w)
 }
@@ -408,8 +435,9 @@ impl AngleGrid {
         let n = revs * samples_per_rev;
         let mut base = Vec::with_capacity(n);
         let mut weights = Vec::with_capacity(n);
+        let mut seg = 0;
         for j in 0..n {
-            let t = curve.time_at(j as f64 / samples_per_rev as f64);
+            let t = curve.time_at_increasing(j as f64 / samples_per_rev as f64, &mut seg);
             let (b, w) = lagrange6_weights(t * fs_hz);
             base.push(b);
             weights.push(w);
@@ -513,11 +541,10 @@ pub enum OrderWindow {
     Hann,
 }
 
-/// Periodic (DFT-even) Hann window of length `n`.
-pub(crate) fn hann_periodic(n: usize) -> Vec<f64> {
-    (0..n)
-        .map(|i| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / n as f64).cos())
-        .collect()
+/// Periodic (DFT-even) Hann window of length `n`, 0.5 − 0.5·cos(2πi/n) (shared from the window
+/// cache, [`crate::dsp::window::Window::cached`]).
+pub(crate) fn hann_periodic(n: usize) -> std::sync::Arc<[f64]> {
+    crate::dsp::window::Window::Hann.cached(n)
 }
 
 /// Forward real FFT (unnormalized) of `x`: `x.len() / 2 + 1` bins.
@@ -591,7 +618,15 @@ pub fn order_spectrum(angle: &AngleSignal, window: OrderWindow) -> Result<OrderS
         OrderWindow::Hann => {
             let w = hann_periodic(n);
             let sum: f64 = w.iter().sum();
-            (angle.data.iter().zip(&w).map(|(a, b)| a * b).collect(), sum)
+            (
+                angle
+                    .data
+                    .iter()
+                    .zip(w.iter())
+                    .map(|(a, b)| a * b)
+                    .collect(),
+                sum,
+            )
         }
     };
     let spec = real_fft(&windowed)?;
@@ -604,7 +639,7 @@ pub fn order_spectrum(angle: &AngleSignal, window: OrderWindow) -> Result<OrderS
             } else {
                 2.0
             };
-            one_sided * c.norm() / gain_sum
+            one_sided * crate::dsp::fft::mag(*c) / gain_sum
         })
         .collect();
     let order = (0..spec.len())
@@ -616,6 +651,46 @@ pub fn order_spectrum(angle: &AngleSignal, window: OrderWindow) -> Result<OrderS
         window,
         revs: angle.revs,
     })
+}
+
+/// Hann order spectrum of `n` angle samples over `revs` revolutions from the forward real FFT
+/// `spec` of the **unwindowed** samples (n/2 + 1 bins): the periodic Hann window applied in the
+/// frequency domain, X_w[k] = ½X[k] − ¼(X[k−1] + X[k+1]) (X[−k] = conj X[k], X[n−k] = conj X[k]),
+/// so that the same FFT also serves the envelope. Equal to [`order_spectrum`] with
+/// [`OrderWindow::Hann`] up to round-off.
+pub(crate) fn hann_order_spectrum_from_fft(
+    spec: &[Complex<f64>],
+    n: usize,
+    revs: usize,
+) -> OrderSpectrum {
+    let last = spec.len() - 1;
+    let at = |m: usize| -> Complex<f64> {
+        if m <= last {
+            spec[m]
+        } else {
+            spec[n - m].conj()
+        }
+    };
+    let gain_sum = 0.5 * n as f64;
+    let amplitude = (0..spec.len())
+        .map(|k| {
+            let left = if k == 0 { spec[1].conj() } else { spec[k - 1] };
+            let c = spec[k] * 0.5 - (left + at(k + 1)) * 0.25;
+            let one_sided = if k == 0 || (n % 2 == 0 && k == n / 2) {
+                1.0
+            } else {
+                2.0
+            };
+            one_sided * crate::dsp::fft::mag(c) / gain_sum
+        })
+        .collect();
+    let order = (0..spec.len()).map(|k| k as f64 / revs as f64).collect();
+    OrderSpectrum {
+        order,
+        amplitude,
+        window: OrderWindow::Hann,
+        revs,
+    }
 }
 
 /// Normalized amplitude response of the window at `delta` bins off centre (|delta| ≤ 0.5).

@@ -124,7 +124,7 @@ impl Psd {
 pub struct SpectrumAnalyzer {
     sample_rate_hz: f64,
     options: SpectrumOptions,
-    window: Vec<f64>,
+    window: Arc<[f64]>,
     window_sum: f64,
     fft: Arc<dyn RealToComplex<f64>>,
     input: Vec<f64>,
@@ -156,7 +156,7 @@ impl SpectrumAnalyzer {
             });
         }
         validate::sample_rate(sample_rate_hz)?;
-        let window = options.window.coefficients(len);
+        let window = options.window.cached(len);
         let window_sum = window.iter().sum();
         let fft = super::fft::real_forward(len);
         let input = fft.make_input_vec();
@@ -232,7 +232,7 @@ impl SpectrumAnalyzer {
             Detrend::None => 0.0,
             Detrend::Mean => x.iter().sum::<f64>() / n as f64,
         };
-        for ((dst, &v), &w) in self.input.iter_mut().zip(x).zip(&self.window) {
+        for ((dst, &v), &w) in self.input.iter_mut().zip(x).zip(self.window.iter()) {
             *dst = (v - offset) * w;
         }
         self.fft
@@ -240,7 +240,7 @@ impl SpectrumAnalyzer {
             .map_err(|e| fft_failure(&e))?;
         let nyquist = if n % 2 == 0 { Some(n / 2) } else { None };
         for (k, (a, c)) in amplitude.iter_mut().zip(&self.output).enumerate() {
-            let single = c.norm() / self.window_sum;
+            let single = (c.re * c.re + c.im * c.im).sqrt() / self.window_sum;
             *a = if k == 0 || Some(k) == nyquist {
                 single
             } else {
@@ -339,7 +339,7 @@ pub fn welch_psd(x: &[f64], sample_rate_hz: f64, options: WelchOptions) -> Resul
 
     let step = segment_len - overlap;
     let n_segments = (x.len() - overlap) / step;
-    let w = window.coefficients(segment_len);
+    let w = window.cached(segment_len);
     let scale = 1.0 / (sample_rate_hz * w.iter().map(|v| v * v).sum::<f64>());
     let fft = super::fft::real_forward(segment_len);
     let mut input = fft.make_input_vec();
@@ -354,7 +354,7 @@ pub fn welch_psd(x: &[f64], sample_rate_hz: f64, options: WelchOptions) -> Resul
             Detrend::None => 0.0,
             Detrend::Mean => seg.iter().sum::<f64>() / segment_len as f64,
         };
-        for ((dst, &v), &wv) in input.iter_mut().zip(seg).zip(&w) {
+        for ((dst, &v), &wv) in input.iter_mut().zip(seg).zip(w.iter()) {
             *dst = (v - offset) * wv;
         }
         fft.process_with_scratch(&mut input, &mut output, &mut scratch)

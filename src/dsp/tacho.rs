@@ -57,19 +57,27 @@ impl Default for TachoOptions {
     }
 }
 
-fn percentile(sorted: &[f64], p: f64) -> f64 {
-    let pos = p / 100.0 * (sorted.len() - 1) as f64;
+/// Linear-interpolation percentile `p` (numpy's default) of `s`, which is reordered in place.
+fn percentile(s: &mut [f64], p: f64) -> f64 {
+    let pos = p / 100.0 * (s.len() - 1) as f64;
     let i = pos.floor() as usize;
-    let j = (i + 1).min(sorted.len() - 1);
-    sorted[i] + (pos - i as f64) * (sorted[j] - sorted[i])
+    let len = s.len();
+    let (_, &mut a, rest) = s.select_nth_unstable_by(i, f64::total_cmp);
+    let b = if i + 1 < len {
+        rest.iter().copied().min_by(f64::total_cmp).unwrap_or(a)
+    } else {
+        a
+    };
+    a + (pos - i as f64) * (b - a)
 }
 
 /// Schmitt-trigger thresholds (low, high) for a channel, in its units.
 fn thresholds(samples: &[f64], opts: &TachoOptions) -> Result<(f64, f64)> {
+    // Order statistics by selection (O(n)), the same values as from the sorted channel.
     let mut s = samples.to_vec();
-    s.sort_by(f64::total_cmp);
-    let (min, max) = (s[0], s[s.len() - 1]);
-    let (mut lo, mut hi) = (percentile(&s, 1.0), percentile(&s, 99.0));
+    let min = s.iter().copied().min_by(f64::total_cmp).unwrap_or(0.0);
+    let max = s.iter().copied().max_by(f64::total_cmp).unwrap_or(0.0);
+    let (mut lo, mut hi) = (percentile(&mut s, 1.0), percentile(&mut s, 99.0));
     // Short-duty pulses (< 1 % high) vanish from the percentiles: fall back to min/max.
     if hi - lo <= 0.25 * (max - min) {
         lo = min;
@@ -470,10 +478,13 @@ pub fn estimate_speed_from_vibration(
     let w = hann_periodic(n);
     let nfft = (8 * n).next_power_of_two();
     let mut buf = vec![0.0; nfft];
-    for (b, (xi, wi)) in buf.iter_mut().zip(x.iter().zip(&w)) {
+    for (b, (xi, wi)) in buf.iter_mut().zip(x.iter().zip(w.iter())) {
         *b = (xi - mean) * wi;
     }
-    let mag: Vec<f64> = real_fft(&buf)?.iter().map(|c| c.norm()).collect();
+    let mag: Vec<f64> = real_fft(&buf)?
+        .iter()
+        .map(|&c| crate::dsp::fft::mag(c))
+        .collect();
     let df = fs_hz / nfft as f64;
     let k_lo = (lo_hz / df).ceil() as usize;
     let k_hi = ((hi_hz / df).floor() as usize).min(mag.len() - 1);

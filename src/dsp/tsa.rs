@@ -183,7 +183,7 @@ pub fn gear_signals(tsa: &Tsa, z_mesh: u32, opts: &GearMetricsOptions) -> Result
     let regular = masked(&|k| regular_bins[k])?;
     let residual = masked(&|k| k != 0 && !regular_bins[k])?;
     let difference = masked(&|k| k != 0 && !regular_bins[k] && !sideband_bins[k])?;
-    let amp = |k: usize| 2.0 * spec[k].norm() / n as f64;
+    let amp = |k: usize| 2.0 * crate::dsp::fft::mag(spec[k]) / n as f64;
     let mesh_amplitudes = used.iter().map(|&h| amp(h * z)).collect();
     let first_sidebands = (z >= 2 && z + 1 < nyq).then(|| (amp(z - 1), amp(z + 1)));
     Ok(GearSignals {

@@ -210,47 +210,77 @@ fn convolve_down(x: &[f64], h: &[f64], mode: Mode) -> Vec<f64> {
     let n = x.len();
     let taps = h.len();
     let out_len = dwt_coeff_len(n, taps, mode);
-    let mut out = Vec::with_capacity(out_len);
-    match mode {
+    // Output o is Σ_j h[j]·x̃[s + 2o − j]; s = 1 (symmetric) or ⌊L/2⌋ (periodization).
+    let s = match mode {
+        Mode::Symmetric => 1,
+        Mode::Periodization => taps / 2,
+    };
+    // x̃ read directly (no extension) for outputs o0..o1: s + 2o + 1 ≥ L and s + 2o < N.
+    let o0 = (taps.saturating_sub(1 + s)).div_ceil(2).min(out_len);
+    let o1 = n.saturating_sub(s).div_ceil(2).clamp(o0, out_len);
+    let mut out = vec![0.0; out_len];
+    let edge = |o: usize| match mode {
         Mode::Symmetric => {
             // x̃ has period 2N: x̃[m] = x[r] for r = m mod 2N < N, else x[2N − 1 − r].
             let period = 2 * n as isize;
-            let at = |m: isize| {
+            dot_extended(h, s + 2 * o, |m: isize| {
                 let r = m.rem_euclid(period) as usize;
                 if r < n { x[r] } else { x[2 * n - 1 - r] }
-            };
-            for o in 0..out_len {
-                let i = 2 * o + 1;
-                out.push(dot_reversed(x, h, i, at));
-            }
+            })
         }
         Mode::Periodization => {
             // Odd N: append x[N−1]; then periodic with the even period.
-            let padded = n + n % 2;
-            let at = |m: isize| {
-                let r = m.rem_euclid(padded as isize) as usize;
+            let padded = (n + n % 2) as isize;
+            dot_extended(h, s + 2 * o, |m: isize| {
+                let r = m.rem_euclid(padded) as usize;
                 if r < n { x[r] } else { x[n - 1] }
-            };
-            for o in 0..out_len {
-                let i = taps / 2 + 2 * o;
-                out.push(dot_reversed(x, h, i, at));
-            }
+            })
         }
+    };
+    for (o, v) in out.iter_mut().enumerate().take(o0) {
+        *v = edge(o);
+    }
+    for (o, v) in out.iter_mut().enumerate().skip(o1) {
+        *v = edge(o);
+    }
+    // Interior: four outputs at a time (independent sums, each still j ascending as in
+    // PyWavelets, so the values are those of the one-at-a-time loop).
+    let interior = &mut out[o0..o1];
+    let mut chunks = interior.chunks_exact_mut(4);
+    let mut o = o0;
+    for c in &mut chunks {
+        let i = s + 2 * o;
+        let w = &x[i + 1 - taps..i + 7];
+        let mut acc = [-0.0_f64; 4];
+        for (j, &hj) in h.iter().enumerate() {
+            let b = taps - 1 - j;
+            acc[0] += hj * w[b];
+            acc[1] += hj * w[b + 2];
+            acc[2] += hj * w[b + 4];
+            acc[3] += hj * w[b + 6];
+        }
+        c.copy_from_slice(&acc);
+        o += 4;
+    }
+    for v in chunks.into_remainder() {
+        let i = s + 2 * o;
+        let w = &x[i + 1 - taps..=i];
+        let mut acc = -0.0_f64;
+        for (hj, xv) in h.iter().zip(w.iter().rev()) {
+            acc += hj * xv;
+        }
+        *v = acc;
+        o += 1;
     }
     out
 }
 
-/// Σ_j h[j]·x̃[i − j], j ascending as in PyWavelets; `x` read directly when i − j stays inside it.
-fn dot_reversed(x: &[f64], h: &[f64], i: usize, extended: impl Fn(isize) -> f64) -> f64 {
-    let taps = h.len();
-    if i + 1 >= taps && i < x.len() {
-        h.iter().enumerate().map(|(j, &c)| c * x[i - j]).sum()
-    } else {
-        h.iter()
-            .enumerate()
-            .map(|(j, &c)| c * extended(i as isize - j as isize))
-            .sum()
-    }
+/// Σ_j h[j]·x̃[i − j], j ascending as in PyWavelets, with x̃ read through `extended`.
+fn dot_extended(h: &[f64], i: usize, extended: impl Fn(isize) -> f64) -> f64 {
+    h.iter()
+        .enumerate()
+        .map(|(j, &c)| c * extended(i as isize - j as isize))
+        .sum()
 }
 
 /// Order of the nodes of one packet level.

@@ -5,6 +5,7 @@
 //! `n + 1` points with its last point dropped. For `n <= 1` the window is all ones, as in scipy.
 
 use std::f64::consts::PI;
+use std::sync::{Arc, Mutex};
 
 use serde::{Deserialize, Serialize};
 
@@ -58,6 +59,29 @@ impl Window {
                     .sum()
             })
             .collect()
+    }
+
+    /// The `n` coefficients of [`Window::coefficients`], shared from a small process-wide cache
+    /// (the last few (window, length) pairs): spectra of many channels and blocks of one length
+    /// compute their window once.
+    pub fn cached(self, n: usize) -> Arc<[f64]> {
+        static CACHE: Mutex<Vec<(Window, usize, Arc<[f64]>)>> = Mutex::new(Vec::new());
+        const KEEP: usize = 8;
+        if let Ok(c) = CACHE.lock()
+            && let Some((_, _, w)) = c.iter().find(|(k, m, _)| *k == self && *m == n)
+        {
+            return Arc::clone(w);
+        }
+        let w: Arc<[f64]> = self.coefficients(n).into();
+        if let Ok(mut c) = CACHE.lock() {
+            if !c.iter().any(|(k, m, _)| *k == self && *m == n) {
+                if c.len() >= KEEP {
+                    c.remove(0);
+                }
+                c.push((self, n, Arc::clone(&w)));
+            }
+        }
+        w
     }
 
     /// Coherent gain: mean of the `n` coefficients (dimensionless; 1 for rectangular, 0.5 for Hann).
