@@ -690,7 +690,7 @@ struct BlockSpeed {
 }
 
 fn block_speed(
-    data: &[Vec<f64>],
+    data: &[&[f64]],
     specs: &[ChannelSpec],
     fs: f64,
     opts: &FeatureOptions,
@@ -698,7 +698,7 @@ fn block_speed(
 ) -> Result<BlockSpeed> {
     let k = &opts.kinematics;
     let z = f64::from(k.z_pinion);
-    let duration = data.first().map_or(0, Vec::len) as f64 / fs;
+    let duration = data.first().map_or(0, |c| c.len()) as f64 / fs;
     if let Some(i) = specs.iter().position(|s| s.kind == ChannelKind::Tacho) {
         let spec = &specs[i];
         let ppr = k.pulses_per_rev.or(spec.pulses_per_rev).unwrap_or(1);
@@ -712,7 +712,7 @@ fn block_speed(
             channel: spec.name.clone(),
             source: Box::new(e),
         };
-        let t = analyze_tacho(&data[i], fs, &topts).map_err(wrap)?;
+        let t = analyze_tacho(data[i], fs, &topts).map_err(wrap)?;
         let (rev_times_s, ratio) = match shaft {
             Shaft::Pinion => (t.rev_times_s.clone(), 1.0),
             Shaft::Gear => {
@@ -774,7 +774,7 @@ fn block_speed(
         .or_else(|| specs.iter().position(|s| s.kind != ChannelKind::Tacho));
     let (rpm, source) = match vib {
         Some(i) => {
-            match estimate_speed_from_vibration(&data[i], fs, z, hint, SPEED_SEARCH_FRACTION) {
+            match estimate_speed_from_vibration(data[i], fs, z, hint, SPEED_SEARCH_FRACTION) {
                 Ok(e) => (
                     e.speed_rpm,
                     SpeedSource::Vibration {
@@ -794,7 +794,7 @@ fn block_speed(
         None => (hint, SpeedSource::Given),
     };
     let period = 60.0 / rpm;
-    let last = (data.first().map_or(0, Vec::len).saturating_sub(1)) as f64 / fs;
+    let last = (data.first().map_or(0, |c| c.len()).saturating_sub(1)) as f64 / fs;
     let revs = (last / period).floor() as usize;
     let rev_times_s: Vec<f64> = (0..=revs).map(|r| r as f64 * period).collect();
     Ok(BlockSpeed {
@@ -1006,7 +1006,7 @@ fn analyze_channel(
 
 #[allow(clippy::too_many_arguments)]
 fn analyze_block(
-    data: &[Vec<f64>],
+    data: &[&[f64]],
     specs: &[ChannelSpec],
     fs: f64,
     t0: f64,
@@ -1015,7 +1015,7 @@ fn analyze_block(
     frame_len: usize,
     path: &std::path::Path,
 ) -> Result<BlockOut> {
-    let frames = data.first().map_or(0, Vec::len);
+    let frames = data.first().map_or(0, |c| c.len());
     let duration_s = frames as f64 / fs;
     let speed = block_speed(data, specs, fs, opts, path)?;
     let spr = min_samples_per_rev(fs, &speed.rev_times_s)?
@@ -1035,7 +1035,7 @@ fn analyze_block(
     let outs: Vec<ChannelOut> =
         idx.par_iter()
             .map(|&i| {
-                analyze_channel(&data[i], &specs[i], fs, &speed, &grid, spr, &set, frame_len)
+                analyze_channel(data[i], &specs[i], fs, &speed, &grid, spr, &set, frame_len)
                     .map_err(|e| Error::InChannel {
                         channel: specs[i].name.clone(),
                         source: Box::new(e),
@@ -1045,7 +1045,7 @@ fn analyze_block(
     let torque = specs
         .iter()
         .position(|s| s.kind == ChannelKind::Torque)
-        .map(|i| (specs[i].name.clone(), Moments::of(&data[i])));
+        .map(|i| (specs[i].name.clone(), Moments::of(data[i])));
     let z = f64::from(opts.kinematics.z_pinion);
     let mut channels = Vec::with_capacity(outs.len());
     let mut residuals = Vec::with_capacity(outs.len());
@@ -1389,7 +1389,7 @@ fn run_blocks(
         }
         let take = if eof && len <= limit { len } else { b.min(len) };
         let fl = *frame_len.get_or_insert_with(|| spectrum_frame_len(fs, take));
-        let block: Vec<Vec<f64>> = buf.iter().map(|c| c[..take].to_vec()).collect();
+        let block: Vec<&[f64]> = buf.iter().map(|c| &c[..take]).collect();
         let t0 = start_frame as f64 / fs;
         let out =
             analyze_block(&block, specs, fs, t0, h as f64 / fs, opts, fl, path).map_err(|e| {
