@@ -18,6 +18,9 @@ const FLAT_TOP: [f64; 5] = [
     0.006947368,
 ];
 
+/// One entry of the window cache: (window, length, coefficients).
+type CacheEntry = (Window, usize, Arc<[f64]>);
+
 /// A spectral window (periodic, see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -65,7 +68,7 @@ impl Window {
     /// (the last few (window, length) pairs): spectra of many channels and blocks of one length
     /// compute their window once.
     pub fn cached(self, n: usize) -> Arc<[f64]> {
-        static CACHE: Mutex<Vec<(Window, usize, Arc<[f64]>)>> = Mutex::new(Vec::new());
+        static CACHE: Mutex<Vec<CacheEntry>> = Mutex::new(Vec::new());
         const KEEP: usize = 8;
         if let Ok(c) = CACHE.lock()
             && let Some((_, _, w)) = c.iter().find(|(k, m, _)| *k == self && *m == n)
