@@ -5,6 +5,13 @@ use std::process::ExitCode;
 use clap::Parser;
 
 fn main() -> ExitCode {
+    // Rust ignores SIGPIPE, so printing into a closed pipe (`axlediag analyze data/ | head`)
+    // would panic; a command-line tool should just stop, as every Unix filter does.
+    #[cfg(unix)]
+    // SAFETY: setting a signal disposition to SIG_DFL at startup, before any thread exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = axlediag::cli::Cli::parse();
     match axlediag::cli::run(cli) {
         Ok(code) => code,
