@@ -51,12 +51,14 @@ pub enum Error {
 
     /// The requested fixed integration step is outside RK4's stability region for this model.
     #[error(
-        "integration step {} µs is unstable for RK4 at the mesh natural frequency \
+        "{}: integrator.step_us = {} µs is unstable for RK4 at the mesh natural frequency \
          {natural_hz:.0} Hz (stiffest point): expected a step ≤ {max_stable_us:.1} µs \
          (default 5 µs)",
-        sig12(*step_us)
+        path.display(), sig12(*step_us)
     )]
     UnstableStep {
+        /// The model file (or `<overrides>` for a step set on the command line or in code).
+        path: PathBuf,
         /// The requested step, µs.
         step_us: f64,
         /// The largest stable step for this model, µs.
@@ -155,7 +157,8 @@ pub enum Error {
 
     /// A WAV file ends before its header (RIFF, fmt or data chunk header) is complete.
     #[error(
-        "{}: WAV header truncated: the file is {file_bytes} bytes long and ends inside the {missing}",
+        "{}: WAV header truncated: the file is {file_bytes} bytes long and ends inside the {missing}, \
+         which needs {needed_bytes} bytes",
         path.display()
     )]
     WavHeaderTruncated {
@@ -163,6 +166,8 @@ pub enum Error {
         path: PathBuf,
         /// File length in bytes.
         file_bytes: u64,
+        /// File length the cut-off header part needs, in bytes.
+        needed_bytes: u64,
         /// The header part that is cut off, e.g. `fmt chunk`.
         missing: String,
     },
@@ -270,7 +275,7 @@ pub enum Error {
 
     /// The `time_s` column does not advance by a constant step.
     #[error(
-        "{}: line {line}: time step is {} s, expected {} s (uniform sampling within 1e-6 relative)",
+        "{}: line {line}, column `time_s`: time step is {} s, expected {} s (uniform sampling within 1e-6 relative)",
         path.display(), sig12(*actual_dt_s), sig12(*expected_dt_s)
     )]
     NonUniformTime {
@@ -324,7 +329,10 @@ pub enum Error {
     },
 
     /// Two channels share one name (in a map or a CSV header).
-    #[error("{}: channel name `{name}` appears more than once", path.display())]
+    #[error(
+        "{}: channel name `{name}` appears more than once, expected unique names",
+        path.display()
+    )]
     DuplicateChannel {
         /// The map or recording file.
         path: PathBuf,
@@ -426,7 +434,8 @@ pub enum Error {
     /// The tacho channel never crosses its Schmitt-trigger thresholds (signal range `min`..`max`).
     #[error(
         "no tacho pulses on channel `{channel}`: thresholds low {threshold_low} / high {threshold_high} \
-         are never crossed (signal range {min} .. {max})"
+         are never crossed (signal range {min} .. {max}); check the tacho signal, or remove the \
+         tacho from the channel map and pass --speed-rpm to estimate the speed from the mesh peak"
     )]
     NoTachoPulses {
         /// Channel name.
@@ -452,7 +461,8 @@ pub enum Error {
 
     /// The shaft speed is too high for the sample rate (`reason` says which limit).
     #[error(
-        "speed {speed_rpm} rpm is too high for sample rate {sample_rate_hz} Hz (max {max_rpm} rpm): {reason}"
+        "speed {} rpm is too high for sample rate {sample_rate_hz} Hz (max {} rpm): {reason}",
+        sig12(*speed_rpm), sig12(*max_rpm)
     )]
     SpeedTooHigh {
         /// The speed that is too high, in rpm.

@@ -9,7 +9,7 @@ fn main() -> ExitCode {
     match axlediag::cli::run(cli) {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", axlediag::cli::error_text(&e));
             ExitCode::from(2)
         }
     }

@@ -365,8 +365,9 @@ fn run_folder(a: &AnalyzeArgs, kin: &Kinematics, hop_s: f64) -> anyhow::Result<E
             }
             Err(e) => {
                 failed += 1;
-                eprintln!("{}: {e:#}", f.display());
-                let msg = format!("{e:#}").replace('"', "'");
+                let text = crate::cli::error_text(&e);
+                eprintln!("{}: {text}", f.display());
+                let msg = text.replace('"', "'");
                 table.row(&[
                     name.clone(),
                     "failed".into(),

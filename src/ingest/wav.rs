@@ -69,12 +69,12 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
     }
 }
 
-/// Reads exactly `buf.len()` bytes, or reports the header part `what` as truncated.
+/// Reads exactly `buf.len()` bytes at offset `at`, or reports the header part `what` as truncated.
 fn read_part(
     r: &mut impl Read,
     buf: &mut [u8],
     path: &Path,
-    file_bytes: u64,
+    (at, file_bytes): (u64, u64),
     what: &str,
 ) -> Result<()> {
     r.read_exact(buf).map_err(|e| {
@@ -82,6 +82,7 @@ fn read_part(
             Error::WavHeaderTruncated {
                 path: path.to_path_buf(),
                 file_bytes,
+                needed_bytes: at + buf.len() as u64,
                 missing: what.to_string(),
             }
         } else {
@@ -118,7 +119,7 @@ fn probe(path: &Path) -> Result<Header> {
         &mut r,
         &mut riff,
         path,
-        file_bytes,
+        (0, file_bytes),
         "RIFF header (12 bytes)",
     )?;
     if &riff[0..4] != b"RIFF" || &riff[8..12] != b"WAVE" {
@@ -138,7 +139,7 @@ fn probe(path: &Path) -> Result<Header> {
             &mut r,
             &mut ch,
             path,
-            file_bytes,
+            (pos, file_bytes),
             "chunk header before the data chunk",
         )?;
         pos += 8;
@@ -153,7 +154,7 @@ fn probe(path: &Path) -> Result<Header> {
                 }
                 let take = len.min(40) as usize;
                 let mut body = vec![0u8; take];
-                read_part(&mut r, &mut body, path, file_bytes, "fmt chunk")?;
+                read_part(&mut r, &mut body, path, (pos, file_bytes), "fmt chunk")?;
                 if len as usize > take {
                     r.seek(SeekFrom::Current(i64::from(len) - take as i64))
                         .map_err(io_err(path))?;
@@ -261,6 +262,7 @@ fn probe(path: &Path) -> Result<Header> {
                     return Err(Error::WavHeaderTruncated {
                         path: path.to_path_buf(),
                         file_bytes,
+                        needed_bytes: end,
                         missing: format!(
                             "`{}` chunk of {len} bytes before the data chunk",
                             String::from_utf8_lossy(&ch[0..4])

@@ -739,7 +739,7 @@ impl GearModel {
             step_s,
             file_hash: 0,
         };
-        model.check_step()?;
+        model.check_step_in(path)?;
         Ok(model)
     }
 
@@ -781,11 +781,17 @@ impl GearModel {
     /// # Errors
     /// [`Error::UnstableStep`] with the largest stable step.
     pub fn check_step(&self) -> Result<()> {
+        self.check_step_in(Path::new("<overrides>"))
+    }
+
+    /// [`GearModel::check_step`] for a model read from `path` (named in the error).
+    fn check_step_in(&self, path: &Path) -> Result<()> {
         let max = self.max_stable_step_s();
         if self.step_s.is_finite() && self.step_s > 0.0 && self.step_s < max {
             Ok(())
         } else {
             Err(Error::UnstableStep {
+                path: path.to_path_buf(),
                 step_us: self.step_s * 1e6,
                 max_stable_us: max * 1e6,
                 natural_hz: self.peak_natural_hz(),

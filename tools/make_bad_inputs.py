@@ -1,0 +1,139 @@
+#!/usr/bin/env python3
+"""Writes the bad-input corpus tests/fixtures/bad/ (DESIGN.md §9, issue 7).
+
+Every file is tiny and wrong in exactly one way; tests/bad_inputs.rs reads each one through the
+library and through the `axlediag` binary and checks the error names the file, the channel or key,
+and the expected vs actual value. Standard library only; run from the repository root:
+
+    python3 tools/make_bad_inputs.py
+
+The output is deterministic (no randomness, no time stamps), so re-running it leaves git clean.
+"""
+
+import math
+import os
+import struct
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+OUT = os.path.join(ROOT, "tests", "fixtures", "bad")
+MODEL = os.path.join(ROOT, "models", "hypoid-9x43.toml")
+
+PAPER_BENCH = [
+    "acc_pinion", "acc_ring", "acc_diff", "torque_in", "torque_out_left", "torque_out_right",
+    "mic_front", "mic_rear", "mic_left", "mic_right", "tacho",
+]
+
+
+def write(name, data):
+    path = os.path.join(OUT, name)
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    mode = "wb" if isinstance(data, bytes) else "w"
+    with open(path, mode, newline="" if mode == "w" else None) as f:
+        f.write(data)
+
+
+def raw_wav(tag, channels, rate, bits, data, data_len=None):
+    """A minimal RIFF/WAVE file: 16-byte fmt chunk + data chunk (data_len may lie)."""
+    if data_len is None:
+        data_len = len(data)
+    block_align = (channels * (bits // 8)) & 0xFFFF
+    byte_rate = (block_align * rate) & 0xFFFFFFFF
+    fmt = struct.pack("<HHIIHH", tag, channels, rate, byte_rate, block_align, bits)
+    body = b"WAVE" + b"fmt " + struct.pack("<I", 16) + fmt + b"data" + struct.pack("<I", data_len)
+    return b"RIFF" + struct.pack("<I", len(body) + len(data)) + body + data
+
+
+def pcm16(frames):
+    return b"".join(struct.pack("<" + "h" * len(f), *f) for f in frames)
+
+
+def float32(frames):
+    return b"".join(struct.pack("<" + "f" * len(f), *f) for f in frames)
+
+
+def sidecar(channels, rate=None):
+    """Channel-map TOML: channels = [(name, kind)]; tacho channels get 1 pulse/rev on the pinion."""
+    out = [] if rate is None else [f"sample_rate_hz = {rate:.1f}", ""]
+    for name, kind in channels:
+        out += ["[[channel]]", f'name = "{name}"', f'kind = "{kind}"']
+        if kind == "tacho":
+            out += ["pulses_per_rev = 1", 'shaft = "pinion"']
+        out.append("")
+    return "\n".join(out)
+
+
+def bench_frames(n, rate, tacho):
+    """11-channel paper-bench frames (16-bit codes): a 9th-order mesh tone at 1311 rpm on the
+    accelerometers and microphones, constant torque, and `tacho(i)` on the tacho channel."""
+    frames = []
+    for i in range(n):
+        t = i / rate
+        mesh = int(3000 * math.sin(2 * math.pi * 9 * 1311 / 60 * t))
+        row = [mesh, mesh // 2, mesh // 3, 8000, 4000, 4000, mesh // 4, mesh // 4, mesh // 5,
+               mesh // 5, tacho(i)]
+        frames.append(row)
+    return frames
+
+
+def main():
+    # --- WAV header and format ---
+    good = raw_wav(1, 1, 4000, 16, bytes(8))
+    write("truncated_header.wav", good[:20])
+    # The header promises 1000 frames of 2 bytes; the file holds 4.
+    write("data_longer_than_file.wav", raw_wav(1, 1, 4000, 16, bytes(8), data_len=2000))
+    write("pcm8.wav", raw_wav(1, 1, 4000, 8, bytes([128] * 4)))
+    write("float64.wav", raw_wav(3, 1, 4000, 64, bytes(16)))
+    write("zero_channels.wav", raw_wav(1, 0, 4000, 16, bytes(4), data_len=4))
+    write("zero_rate.wav", raw_wav(1, 1, 0, 16, bytes(4)))
+
+    # --- non-finite samples: float WAV (2 channels, with sidecar) and CSV ---
+    # The map has a tacho channel, so `analyze` gets as far as reading the samples.
+    three = [("acc_pinion", "acceleration"), ("mic_front", "sound"), ("tacho", "tacho")]
+    write("nan.wav",
+          raw_wav(3, 3, 4000, 32, float32([[0.5, 0.25, 0.0], [-0.5, math.nan, 0.0]])))
+    write("nan.toml", sidecar(three))
+    write("inf.wav",
+          raw_wav(3, 3, 4000, 32, float32([[0.5, 0.25, 0.0], [math.inf, 0.0, 0.0]])))
+    write("inf.toml", sidecar(three))
+    write("nan_cell.csv", "time_s,acc_x\n0.0,1.0\n0.001,2.0\n0.002,NaN\n0.003,1.0\n")
+    write("inf_cell.csv", "time_s,acc_x\n0.0,1.0\n0.001,-inf\n0.002,2.0\n")
+
+    # --- CSV structure ---
+    write("ragged.csv", "time_s,acc_x,acc_y\n0.0,1.0,2.0\n0.001,1.0\n0.002,1.0,2.0\n")
+    write("non_numeric.csv", "time_s,acc_x\n0.0,1.0\n0.001,abc\n0.002,1.0\n")
+    # Steps of 1 ms, then one of 5 ms at line 5.
+    write("non_uniform_time.csv",
+          "time_s,acc_x\n0.000,1\n0.001,2\n0.002,3\n0.007,4\n0.008,5\n0.009,6\n")
+    write("duplicate_header.csv", "time_s,acc_x,acc_x\n0.0,1,2\n0.001,1,2\n")
+
+    # --- channel maps ---
+    write("sidecar_missing_channel.csv", "time_s,acc_x\n0.0,1\n0.001,2\n0.002,3\n")
+    write("sidecar_missing_channel.toml", sidecar([("acc_pinion", "acceleration")]))
+    write("duplicate_map_names.csv", "time_s,acc_a,acc_b\n0.0,1,2\n0.001,1,2\n")
+    write("duplicate_map_names.toml",
+          sidecar([("acc_a", "acceleration"), ("acc_a", "acceleration")]))
+
+    # --- analysis: a valid 11-channel bench recording (paper layout assumed, no sidecar) ---
+    rate = 4000
+    # Flat tacho: 0.5 s at 4 kHz, the tacho channel stuck at 0 V.
+    write("flat_tacho.wav", raw_wav(1, 11, rate, 16, pcm16(bench_frames(2000, rate, lambda i: 0))))
+    # A tacho pulse every 2 samples (0, 5 V, 0, 5 V, …): 120 000 rpm at 1 pulse/rev and 4 kHz,
+    # above the 60 000 rpm that 4 samples per pulse allow.
+    write("speed_too_high.wav",
+          raw_wav(1, 11, rate, 16, pcm16(bench_frames(2000, rate, lambda i: 16000 * (i % 2)))))
+
+    # --- model files: the bundled model with one value out of range ---
+    with open(MODEL, encoding="utf-8") as f:
+        model = f.read()
+    cases = [
+        ("model/negative_inertia.toml", "j_pinion_kg_m2 = 0.0005", "j_pinion_kg_m2 = -0.0005"),
+        ("model/zero_stiffness.toml", "k0_n_per_m = 2.0e8", "k0_n_per_m = 0.0"),
+        ("model/unstable_step.toml", "step_us = 5.0", "step_us = 300.0"),
+    ]
+    for name, old, new in cases:
+        assert model.count(old) == 1, f"{old!r} not found once in {MODEL}"
+        write(name, model.replace(old, new))
+
+
+if __name__ == "__main__":
+    main()
