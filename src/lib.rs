@@ -17,6 +17,8 @@
 pub mod cli;
 pub mod dsp;
 pub mod error;
+#[doc(hidden)]
+pub mod fuzzing;
 pub mod ingest;
 pub mod model;
 pub mod paper;

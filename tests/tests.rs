@@ -5,6 +5,7 @@ mod cli;
 mod common;
 mod dsp;
 mod features;
+mod fuzz_replay;
 mod ingest;
 mod model;
 mod order;

@@ -1,0 +1,94 @@
+//! Entry points shared by the cargo-fuzz targets (`fuzz/`) and the stable replay test
+//! (`tests/fuzz_replay.rs`): each takes arbitrary bytes and must return, never panic.
+//! Not part of the public API.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use crate::dsp::features::{BlockOptions, FeatureOptions, Kinematics, analyze_recording};
+use crate::error::Result;
+use crate::ingest::{ChannelMap, ReadOptions, Recording, read_recording};
+use crate::model::GearModel;
+
+/// A fresh folder under the system temp dir, removed on drop.
+struct Scratch(PathBuf);
+
+impl Scratch {
+    fn new() -> Option<Self> {
+        static NEXT: AtomicU64 = AtomicU64::new(0);
+        let n = NEXT.fetch_add(1, Ordering::Relaxed);
+        let dir = std::env::temp_dir().join(format!("axlediag-fuzz-{}-{n}", std::process::id()));
+        std::fs::create_dir_all(&dir).ok()?;
+        Some(Scratch(dir))
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        // Best effort: a left-over scratch folder is harmless.
+        std::fs::remove_dir_all(&self.0).ok();
+    }
+}
+
+/// Writes `bytes` as `<scratch>/<name>` and reads it as a recording (CSV: 100 Hz if no `time_s`).
+fn read_as(bytes: &[u8], name: &str) -> Option<Result<Recording>> {
+    let dir = Scratch::new()?;
+    let path = dir.0.join(name);
+    std::fs::write(&path, bytes).ok()?;
+    let opts = ReadOptions {
+        channel_map: None,
+        rate_hz: name.ends_with(".csv").then_some(100.0),
+    };
+    Some(read_recording(&path, &opts))
+}
+
+/// WAV parsing of arbitrary bytes.
+pub fn wav(bytes: &[u8]) {
+    let _outcome: Option<Result<Recording>> = read_as(bytes, "f.wav");
+}
+
+/// CSV parsing of arbitrary bytes.
+pub fn csv(bytes: &[u8]) {
+    let _outcome: Option<Result<Recording>> = read_as(bytes, "f.csv");
+}
+
+/// Channel-map TOML parsing and validation of arbitrary text.
+pub fn channel_map(bytes: &[u8]) {
+    if let Ok(text) = std::str::from_utf8(bytes) {
+        let _outcome: Result<ChannelMap> = ChannelMap::from_toml_str(text, Path::new("fuzz.toml"));
+    }
+}
+
+/// Model TOML parsing and validation of arbitrary text.
+pub fn model(bytes: &[u8]) {
+    if let Ok(text) = std::str::from_utf8(bytes) {
+        let _outcome: Result<GearModel> = GearModel::from_toml_str(text, Path::new("fuzz.toml"));
+    }
+}
+
+/// The whole analyze path: the bytes as a WAV (first byte even) or CSV file, read, then analysed
+/// with the paper's kinematics, 10 s blocks and a 1311 rpm speed hint.
+pub fn analyze(bytes: &[u8]) {
+    let name = if bytes.first().is_some_and(|b| b % 2 == 0) {
+        "f.wav"
+    } else {
+        "f.csv"
+    };
+    let Some(Ok(rec)) = read_as(bytes.get(1..).unwrap_or(&[]), name) else {
+        return;
+    };
+    let opts = FeatureOptions {
+        speed_rpm_hint: Some(1311.0),
+        ..FeatureOptions::new(Kinematics::paper())
+    };
+    let _outcome = analyze_recording(&rec, &opts, &BlockOptions::default());
+}
+
+/// The targets by name, as the fuzz crate and `tests/fixtures/fuzz/<target>/` name them.
+pub const TARGETS: [(&str, fn(&[u8])); 5] = [
+    ("wav", wav),
+    ("csv", csv),
+    ("channel_map", channel_map),
+    ("model", model),
+    ("analyze", analyze),
+];
