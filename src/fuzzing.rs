@@ -84,8 +84,11 @@ pub fn analyze(bytes: &[u8]) {
     let _outcome = analyze_recording(&rec, &opts, &BlockOptions::default());
 }
 
+/// A fuzz target: arbitrary bytes in, nothing out, never a panic.
+pub type Target = fn(&[u8]);
+
 /// The targets by name, as the fuzz crate and `tests/fixtures/fuzz/<target>/` name them.
-pub const TARGETS: [(&str, fn(&[u8])); 5] = [
+pub const TARGETS: [(&str, Target); 5] = [
     ("wav", wav),
     ("csv", csv),
     ("channel_map", channel_map),

@@ -175,7 +175,7 @@ fn analyze_one(
     let layout = reader.info().layout.clone();
     let opts = FeatureOptions {
         speed_rpm_hint: a.speed_rpm,
-        ..FeatureOptions::new(kin.clone())
+        ..FeatureOptions::new(*kin)
     };
     let bopts = BlockOptions {
         block_s: a.block_s,
