@@ -1,9 +1,11 @@
 //! Integration tests, compiled as one binary.
 
+mod bad_inputs;
 mod cli;
 mod common;
 mod dsp;
 mod features;
+mod fuzz_replay;
 mod ingest;
 mod model;
 mod order;
