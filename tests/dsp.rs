@@ -1084,3 +1084,18 @@ proptest! {
         }
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, failure_persistence: None, ..ProptestConfig::default() })]
+
+    /// Parseval: the rectangular-window amplitude spectrum carries the signal's mean square, for
+    /// any length (odd, even, not a power of two) and any finite values.
+    #[test]
+    fn amplitude_spectrum_satisfies_parseval(x in proptest::collection::vec(-1.0e3f64..1.0e3, 2..700)) {
+        use axlediag::dsp::spectrum::{Detrend, SpectrumOptions, amplitude_spectrum};
+        use axlediag::dsp::window::Window;
+        let s = amplitude_spectrum(&x, 4000.0, SpectrumOptions { window: Window::Rectangular, detrend: Detrend::None }).unwrap();
+        let ms: f64 = x.iter().map(|v| v * v).sum::<f64>() / x.len() as f64;
+        prop_assert!((s.mean_square() - ms).abs() <= 1e-9 * ms.max(1e-300), "{} vs {}", s.mean_square(), ms);
+    }
+}
