@@ -588,3 +588,25 @@ mod validation {
         }
     }
 }
+
+mod guards {
+    use axlediag::Error;
+    use axlediag::model::{OperatingPoint, simulate};
+
+    #[test]
+    fn a_diverging_integration_is_an_error_naming_the_time() {
+        // Bypass the load-time step check on purpose: 400 µs is twice RK4's stability limit here.
+        let mut m = crate::common::paper_model();
+        m.step_s = 400e-6;
+        let op = OperatingPoint::constant(1311.0, 284.0).unwrap();
+        let e = simulate::simulate(&m, &op, 1.0, 1).unwrap_err();
+        match &e {
+            Error::Diverged { t_s, detail } => {
+                assert!(*t_s > 0.0 && *t_s < 1.0, "t = {t_s}");
+                assert!(detail.contains("x ="), "{detail}");
+                assert!(e.to_string().contains("diverged at t ="), "{e}");
+            }
+            other => panic!("expected Diverged, got {other}"),
+        }
+    }
+}
