@@ -434,8 +434,8 @@ pub enum Error {
     /// The tacho channel never crosses its Schmitt-trigger thresholds (signal range `min`..`max`).
     #[error(
         "no tacho pulses on channel `{channel}`: thresholds low {threshold_low} / high {threshold_high} \
-         are never crossed (signal range {min} .. {max}); check the tacho signal, or remove the \
-         tacho from the channel map and pass --speed-rpm to estimate the speed from the mesh peak"
+         are never crossed (signal range {min} .. {max}); check the tacho signal, or pass --speed-rpm \
+         to estimate the speed from the mesh peak instead"
     )]
     NoTachoPulses {
         /// Channel name.

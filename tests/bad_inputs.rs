@@ -344,6 +344,44 @@ fn flat_tacho_channel_is_no_tacho_pulses_with_its_signal_range() {
 }
 
 #[test]
+fn flat_tacho_with_a_speed_hint_falls_back_to_the_mesh_peak_and_says_why() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = crate::common::root().join("tests/fixtures/bad/flat_tacho.wav");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_axlediag"))
+        .args([
+            "analyze",
+            file.to_str().unwrap(),
+            "--speed-rpm",
+            "2304",
+            "--no-plots",
+            "--out",
+        ])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let out = format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(o.status.success(), "{out}");
+    assert!(
+        out.contains("ESTIMATED") && out.contains("no tacho pulses"),
+        "{out}"
+    );
+    let f: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("features.json")).unwrap())
+            .unwrap();
+    assert_eq!(f["features"]["operating_point"]["speed_estimated"], true);
+    assert!(
+        f["features"]["operating_point"]["speed_source"]["tacho_unusable"]
+            .as_str()
+            .unwrap()
+            .contains("tacho")
+    );
+}
+
+#[test]
 fn tacho_faster_than_the_sample_rate_allows_is_speed_too_high() {
     check_recording(
         "speed_too_high.wav",

@@ -735,9 +735,16 @@ fn summary(input: &Path, out: &Path, layout: &LayoutSource, an: &Analysis) {
     }
     let src = match &op.speed_source {
         SpeedSource::Tacho { channel, .. } => format!("tacho `{channel}`"),
-        SpeedSource::Vibration { channel, .. } => {
-            format!("ESTIMATED from the mesh peak on `{channel}`")
-        }
+        SpeedSource::Vibration {
+            channel,
+            tacho_unusable,
+            ..
+        } => match tacho_unusable {
+            Some(why) => format!(
+                "ESTIMATED from the mesh peak on `{channel}` — the tacho gave no speed ({why})"
+            ),
+            None => format!("ESTIMATED from the mesh peak on `{channel}`"),
+        },
         SpeedSource::Given => "GIVEN (--speed-rpm, no mesh peak found)".into(),
     };
     println!(

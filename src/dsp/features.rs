@@ -257,6 +257,9 @@ pub enum SpeedSource {
         channel: String,
         /// Frequency of the mesh peak (last block), Hz.
         peak_hz: f64,
+        /// Why the tacho channel was not used, when the map has one that gave no speed.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        tacho_unusable: Option<String>,
     },
     /// The speed hint, unverified (no peak found near it).
     Given,
@@ -699,68 +702,85 @@ fn block_speed(
     let k = &opts.kinematics;
     let z = f64::from(k.z_pinion);
     let duration = data.first().map_or(0, |c| c.len()) as f64 / fs;
-    if let Some(i) = specs.iter().position(|s| s.kind == ChannelKind::Tacho) {
-        let spec = &specs[i];
-        let ppr = k.pulses_per_rev.or(spec.pulses_per_rev).unwrap_or(1);
-        let shaft = spec.shaft.unwrap_or(Shaft::Pinion);
-        let topts = TachoOptions {
-            pulses_per_rev: ppr,
-            channel: spec.name.clone(),
-            ..TachoOptions::default()
+    // A tacho that gives no speed (no pulses, < 2 revolutions) falls back to the vibration
+    // estimate when the user gave a speed hint; the reason travels with the speed source.
+    let mut tacho_unusable: Option<String> = None;
+    'tacho: {
+        let Some(i) = specs.iter().position(|s| s.kind == ChannelKind::Tacho) else {
+            break 'tacho;
         };
-        let wrap = |e| Error::InChannel {
-            channel: spec.name.clone(),
-            source: Box::new(e),
-        };
-        let t = analyze_tacho(data[i], fs, &topts).map_err(wrap)?;
-        let (rev_times_s, ratio) = match shaft {
-            Shaft::Pinion => (t.rev_times_s.clone(), 1.0),
-            Shaft::Gear => {
-                let zg = k.z_gear.ok_or_else(|| Error::InvalidArgument {
-                    name: format!("gear teeth (tacho `{}` is on the gear shaft)", spec.name),
-                    value: "unknown".into(),
-                    allowed: "a gear tooth count (--gear-teeth or a model file)".into(),
-                })?;
-                let ratio = f64::from(zg) / z;
-                let curve = ShaftAngle::from_rev_times(&t.rev_times_s).map_err(wrap)?;
-                let pinion_revs = (curve.end_revs() - curve.start_revs()) * ratio;
-                let times = (0..=pinion_revs.floor() as usize)
-                    .map(|r| curve.time_at(curve.start_revs() + r as f64 / ratio))
-                    .collect();
-                (times, ratio)
-            }
-        };
-        let per_rev: Vec<(f64, f64)> = t
-            .speed_rpm_per_rev
-            .iter()
-            .map(|&(tm, rpm)| (tm, rpm * ratio))
-            .collect();
-        let mean = match (rev_times_s.first(), rev_times_s.last()) {
-            (Some(&a), Some(&b)) if rev_times_s.len() >= 2 && b > a => {
-                60.0 * (rev_times_s.len() - 1) as f64 / (b - a)
-            }
-            _ => {
-                return Err(wrap(Error::TooFewRevolutions {
-                    needed: 2,
-                    got: rev_times_s.len().saturating_sub(1),
-                }));
-            }
-        };
-        let min = per_rev.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
-        let max = per_rev.iter().map(|p| p.1).fold(0.0, f64::max);
-        return Ok(BlockSpeed {
-            rev_times_s,
-            mean,
-            min: if min.is_finite() { min } else { mean },
-            max: max.max(mean),
-            per_rev,
-            estimated: false,
-            source: SpeedSource::Tacho {
-                channel: spec.name.clone(),
+        {
+            let spec = &specs[i];
+            let ppr = k.pulses_per_rev.or(spec.pulses_per_rev).unwrap_or(1);
+            let shaft = spec.shaft.unwrap_or(Shaft::Pinion);
+            let topts = TachoOptions {
                 pulses_per_rev: ppr,
-                shaft,
-            },
-        });
+                channel: spec.name.clone(),
+                ..TachoOptions::default()
+            };
+            let wrap = |e| Error::InChannel {
+                channel: spec.name.clone(),
+                source: Box::new(e),
+            };
+            let t = match analyze_tacho(data[i], fs, &topts) {
+                Ok(t) => t,
+                Err(e @ (Error::NoTachoPulses { .. } | Error::TooFewRevolutions { .. }))
+                    if opts.speed_rpm_hint.is_some() =>
+                {
+                    tacho_unusable = Some(format!("tacho `{}`: {e}", spec.name));
+                    break 'tacho;
+                }
+                Err(e) => return Err(wrap(e)),
+            };
+            let (rev_times_s, ratio) = match shaft {
+                Shaft::Pinion => (t.rev_times_s.clone(), 1.0),
+                Shaft::Gear => {
+                    let zg = k.z_gear.ok_or_else(|| Error::InvalidArgument {
+                        name: format!("gear teeth (tacho `{}` is on the gear shaft)", spec.name),
+                        value: "unknown".into(),
+                        allowed: "a gear tooth count (--gear-teeth or a model file)".into(),
+                    })?;
+                    let ratio = f64::from(zg) / z;
+                    let curve = ShaftAngle::from_rev_times(&t.rev_times_s).map_err(wrap)?;
+                    let pinion_revs = (curve.end_revs() - curve.start_revs()) * ratio;
+                    let times = (0..=pinion_revs.floor() as usize)
+                        .map(|r| curve.time_at(curve.start_revs() + r as f64 / ratio))
+                        .collect();
+                    (times, ratio)
+                }
+            };
+            let per_rev: Vec<(f64, f64)> = t
+                .speed_rpm_per_rev
+                .iter()
+                .map(|&(tm, rpm)| (tm, rpm * ratio))
+                .collect();
+            let mean = match (rev_times_s.first(), rev_times_s.last()) {
+                (Some(&a), Some(&b)) if rev_times_s.len() >= 2 && b > a => {
+                    60.0 * (rev_times_s.len() - 1) as f64 / (b - a)
+                }
+                _ => {
+                    return Err(wrap(Error::TooFewRevolutions {
+                        needed: 2,
+                        got: rev_times_s.len().saturating_sub(1),
+                    }));
+                }
+            };
+            let min = per_rev.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
+            let max = per_rev.iter().map(|p| p.1).fold(0.0, f64::max);
+            return Ok(BlockSpeed {
+                rev_times_s,
+                mean,
+                min: if min.is_finite() { min } else { mean },
+                max: max.max(mean),
+                per_rev,
+                estimated: false,
+                source: SpeedSource::Tacho {
+                    channel: spec.name.clone(),
+                    pulses_per_rev: ppr,
+                    shaft,
+                },
+            });
+        }
     }
     let Some(hint) = opts.speed_rpm_hint else {
         return Err(Error::NoSpeedSource {
@@ -780,6 +800,7 @@ fn block_speed(
                     SpeedSource::Vibration {
                         channel: specs[i].name.clone(),
                         peak_hz: e.peak_hz,
+                        tacho_unusable: tacho_unusable.clone(),
                     },
                 ),
                 Err(Error::NoSpectralPeak { .. }) => (hint, SpeedSource::Given),
