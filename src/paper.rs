@@ -406,18 +406,22 @@ pub fn claims(rs: &[CaseResult]) -> Result<Vec<Claim>> {
         claim: "Severe wear (b = 1.0 mm) brings bifurcation: the phase trace oscillates among multiple horn-type curves.".into(),
         verdict: if !period1(f8) {
             Verdict::Holds
-        } else if !period1(f10) || !period1(f14) {
+        } else if [f10, f14, s3, s4, s5].iter().any(|d| !period1(d)) {
             Verdict::HoldsOnlyWhen
         } else {
             Verdict::DoesNotHold
         },
         evidence: format!(
-            "1311 rpm / 284 N·m b = 1.0 → {} (the teeth never separate); light load at higher speed: 2304 rpm / 76.5 N·m b = 1.0 → {} (separated {:.1} %), 3686 rpm / 96 N·m b = 0.6 → {} (separated {:.1} %)",
+            "1311 rpm / 284 N·m b = 1.0 → {} (the teeth never separate); light load at higher speed: 2304 rpm / 76.5 N·m b = 1.0 → {} (separated {:.1} %), 3686 rpm / 96 N·m b = 0.6 → {} (separated {:.1} %); with contact-only damping 2304 rpm b = 0.1 / 1.0 → {} / {}, 3686 rpm b = 0.6 → {} ({} distinct Poincaré points)",
             f8.regime.label(),
             f10.regime.label(),
             100.0 * f10.separated_fraction,
             f14.regime.label(),
-            100.0 * f14.separated_fraction
+            100.0 * f14.separated_fraction,
+            s3.regime.label(),
+            s4.regime.label(),
+            s5.regime.label(),
+            s5.distinct_points
         ),
     });
     out.push(Claim {
@@ -453,7 +457,8 @@ pub fn claims(rs: &[CaseResult]) -> Result<Vec<Claim>> {
     out.push(Claim {
         source: "§5 and §6 (\"the backlash … increase and the meshing impacts naturally are raised\")".into(),
         claim: "Larger backlash raises the meshing impacts.".into(),
-        verdict: if d_rev > 0.01 { Verdict::HoldsOnlyWhen } else { Verdict::DoesNotHold },
+        // "Raised": the larger backlash must give larger peaks, not merely different ones.
+        verdict: if d_rev > 0.01 && (s7.xdot_peak_m_s > 1.01 * s6.xdot_peak_m_s || s7.force_ratio_peak > 1.01 * s6.force_ratio_peak) { Verdict::HoldsOnlyWhen } else { Verdict::DoesNotHold },
         evidence: format!(
             "with torque reversal (2304 rpm, 76.5 N·m drive → coast) b = 0.01 → 1.0 mm changes the peak ẋ {:.3} → {:.3} m/s and the peak F/Fm {:.2} → {:.2}; \
              under steady drive at 2304 rpm / 76.5 N·m, b = 0.1 and 1.0 mm give the same response (ẋ RMS relative difference {:.1e}) because the teeth separate but never reach the back flank (back flank {:.1} %).",
@@ -515,7 +520,7 @@ pub fn claims(rs: &[CaseResult]) -> Result<Vec<Claim>> {
     // (a period ≥ 2 orbit), the only quantitative reading the figure allows.
     let loops = |d: &Descriptors| d.distinct_points >= 2;
     let paper_two = [f6, f8].iter().all(|d| loops(d));
-    let elsewhere_two = [f10, f14, s3, s4].iter().any(|d| loops(d));
+    let elsewhere_two = [f10, f14, s3, s4, s5].iter().any(|d| loops(d));
     out.push(Claim {
         source: "§5, conclusion 5".into(),
         claim: "From moderate wear up the 3-D trajectory forms two parabolas, one large, one small (read here as: more than one distinct Poincaré point).".into(),
@@ -527,8 +532,8 @@ pub fn claims(rs: &[CaseResult]) -> Result<Vec<Claim>> {
             Verdict::DoesNotHold
         },
         evidence: format!(
-            "distinct Poincaré points: 1311 rpm b = 0.1 → {}, b = 1.0 → {}; 2304 rpm / 76.5 N·m b = 1.0 → {}; 3686 rpm b = 0.6 → {}; contact-only 2304 rpm b = 0.1 → {}",
-            f6.distinct_points, f8.distinct_points, f10.distinct_points, f14.distinct_points, s3.distinct_points
+            "distinct Poincaré points: 1311 rpm b = 0.1 → {}, b = 1.0 → {}; 2304 rpm / 76.5 N·m b = 1.0 → {}; 3686 rpm b = 0.6 → {}; contact-only 2304 rpm b = 0.1 → {}, contact-only 3686 rpm b = 0.6 → {}",
+            f6.distinct_points, f8.distinct_points, f10.distinct_points, f14.distinct_points, s3.distinct_points, s5.distinct_points
         ),
     });
     Ok(out)
