@@ -202,13 +202,10 @@ fn fmt_tick(v: f64) -> String {
         format!("{v:.2e}")
     } else if a >= 1000.0 {
         format!("{v:.0}")
-    } else if a >= 100.0 {
-        trim(format!("{v:.1}"))
-    } else if a >= 1.0 {
-        // Four decimals so close ticks (1.965, 1.970 s) stay distinct.
-        trim(format!("{v:.4}"))
     } else {
-        trim(format!("{v:.5}"))
+        // Four significant digits: close ticks (1.965, 1.970 s) stay distinct, log ticks stay short.
+        let decimals = (3 - a.log10().floor() as i32).max(0) as usize;
+        trim(format!("{v:.decimals$}"))
     }
 }
 
@@ -261,6 +258,11 @@ fn draw_line<DB: DrawingBackend>(
         .draw()
         .map_err(|e| plot_err(path, e))?;
     let (ty0, ty1) = (tx(y0, ly), tx(y1, ly));
+    // Marker labels are stacked in rows so close markers (shaft orders near 0 Hz) stay legible.
+    let (tx0, tx1) = (tx(x0, lx), tx(x1, lx));
+    let min_gap = 0.06 * (tx1 - tx0).abs();
+    let row_step = 0.045 * (ty1 - ty0);
+    let mut rows_last: Vec<f64> = Vec::new();
     for m in &p.markers {
         let x = tx(m.x, lx);
         let grey = RGBColor(150, 150, 150);
@@ -270,10 +272,18 @@ fn draw_line<DB: DrawingBackend>(
                 grey.stroke_width(1),
             ))
             .map_err(|e| plot_err(path, e))?;
+        let row = match rows_last.iter().position(|&last| x - last >= min_gap) {
+            Some(r) => r,
+            None => {
+                rows_last.push(f64::NEG_INFINITY);
+                rows_last.len() - 1
+            }
+        };
+        rows_last[row] = x;
         chart
             .draw_series(std::iter::once(Text::new(
                 m.label.clone(),
-                (x, ty1),
+                (x, ty1 - row as f64 * row_step),
                 (FAMILY, 13).into_font().color(&RGBColor(80, 80, 80)),
             )))
             .map_err(|e| plot_err(path, e))?;
