@@ -5,80 +5,27 @@
 //!
 //! Run: `cargo bench --bench ingest`. Throughput is in samples (frames × channels) per second.
 
-use std::f64::consts::PI;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use axlediag::ingest::{
-    Channel, ChannelKind, ChannelMap, LayoutSource, ReadOptions, Recording, RecordingReader,
-    WavSampleFormat, read_recording, write_csv, write_wav,
+    LayoutSource, ReadOptions, Recording, RecordingReader, WavSampleFormat, read_recording,
+    write_csv, write_wav,
 };
 use axlediag::model::params::{CycleKind, GearModel};
 use axlediag::model::synth::{Housing, SynthConfig, synthesize};
 use axlediag::model::wear::{WearClass, WearModel};
+mod common;
+use common::FS;
+
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 
-const FS: f64 = 4000.0;
 const DUR_S: f64 = 60.0;
 const BLOCK_S: f64 = 10.0;
 const RPM: f64 = 2304.0;
 const SYNTH_S: f64 = 2.0;
 
-/// Accelerometers and microphones: mesh orders 9, 18, 27 and pinion order 1 plus deterministic
-/// noise; torque 153 N·m with 2 % ripple; a 1 pulse/rev TTL tacho. Full scales leave headroom so
-/// PCM16 does not clip.
 fn recording() -> Recording {
-    let n = (FS * DUR_S) as usize;
-    let f = RPM / 60.0;
-    let mut state = 0x9E37_79B9_7F4A_7C15_u64;
-    let mut noise = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
-    let channels = ChannelMap::paper_bench()
-        .channels
-        .into_iter()
-        .map(|mut spec| {
-            spec.full_scale = match spec.kind {
-                ChannelKind::Torque => 500.0,
-                ChannelKind::Tacho => 10.0,
-                _ => 5.0,
-            };
-            let samples = (0..n)
-                .map(|i| {
-                    let t = i as f64 / FS;
-                    let ph = 2.0 * PI * f * t;
-                    match spec.kind {
-                        ChannelKind::Tacho => {
-                            if (f * t).fract() < 0.25 {
-                                5.0
-                            } else {
-                                0.0
-                            }
-                        }
-                        ChannelKind::Torque => 153.0 + 3.0 * (2.0 * ph).sin() + noise(),
-                        _ => {
-                            (9.0 * ph).sin()
-                                + 0.4 * (18.0 * ph + 1.0).sin()
-                                + 0.1 * (27.0 * ph).sin()
-                                + 0.2 * (ph + 2.0).sin()
-                                + 0.1 * noise()
-                        }
-                    }
-                })
-                .collect();
-            Channel { spec, samples }
-        })
-        .collect();
-    Recording {
-        source: PathBuf::new(),
-        sample_rate_hz: FS,
-        start_time: None,
-        axle_serial: None,
-        layout: LayoutSource::AssumedPaperBench,
-        channels,
-    }
+    common::bench_recording(DUR_S, RPM, 153.0)
 }
 
 /// Reads `path` in 10 s blocks into reused buffers; returns the frames read.
