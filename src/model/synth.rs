@@ -224,6 +224,22 @@ pub struct Housing {
     pub file_hash: u64,
 }
 
+/// One modal gain per housing mode, each within ±100 (dimensionless).
+fn check_mode_gains(path: &Path, key: &str, gains: &[f64], modes: usize) -> Result<()> {
+    if gains.len() != modes {
+        return Err(Error::ModelParam {
+            path: path.to_path_buf(),
+            key: key.to_string(),
+            value: format!("{} values", gains.len()),
+            allowed: format!("{modes} values, one per [[mode]]"),
+        });
+    }
+    for (j, &g) in gains.iter().enumerate() {
+        hparam(path, &format!("{key}[{j}]"), g, -100.0, 100.0, "")?;
+    }
+    Ok(())
+}
+
 impl Housing {
     /// Reads and validates a housing file.
     ///
@@ -321,47 +337,13 @@ impl Housing {
         let nm = f.mode.len();
         for (i, a) in f.accelerometer.iter().enumerate() {
             let key = |k: &str| format!("accelerometer[{i}].{k}");
-            if a.mode_gains.len() != nm {
-                return Err(Error::ModelParam {
-                    path: path.to_path_buf(),
-                    key: key("mode_gains"),
-                    value: format!("{} values", a.mode_gains.len()),
-                    allowed: format!("{nm} values, one per [[mode]]"),
-                });
-            }
-            for (j, &g) in a.mode_gains.iter().enumerate() {
-                hparam(
-                    path,
-                    &key(&format!("mode_gains[{j}]")),
-                    g,
-                    -100.0,
-                    100.0,
-                    "",
-                )?;
-            }
+            check_mode_gains(path, &key("mode_gains"), &a.mode_gains, nm)?;
             hparam(path, &key("sensitivity"), a.sensitivity, 1e-9, 1e9, "")?;
             hparam(path, &key("noise_rms"), a.noise_rms, 0.0, 1e4, "m/s²")?;
         }
         for (i, m) in f.microphone.iter().enumerate() {
             let key = |k: &str| format!("microphone[{i}].{k}");
-            if m.mode_gains.len() != nm {
-                return Err(Error::ModelParam {
-                    path: path.to_path_buf(),
-                    key: key("mode_gains"),
-                    value: format!("{} values", m.mode_gains.len()),
-                    allowed: format!("{nm} values, one per [[mode]]"),
-                });
-            }
-            for (j, &g) in m.mode_gains.iter().enumerate() {
-                hparam(
-                    path,
-                    &key(&format!("mode_gains[{j}]")),
-                    g,
-                    -100.0,
-                    100.0,
-                    "",
-                )?;
-            }
+            check_mode_gains(path, &key("mode_gains"), &m.mode_gains, nm)?;
             hparam(path, &key("distance_m"), m.distance_m, 0.0, 100.0, "m")?;
             hparam(
                 path,
