@@ -541,6 +541,32 @@ pub enum Error {
         #[source]
         source: Box<Error>,
     },
+
+    // ---- signature library and diagnosis ----
+    /// One signature of the library could not be made (the model diverged, the analysis failed).
+    #[error("signature at b = {backlash_mm} mm, draw {realization}: {source}")]
+    Signature {
+        /// Wear level of the signature, mm of total backlash.
+        backlash_mm: f64,
+        /// Nuisance draw index.
+        realization: usize,
+        /// The underlying error.
+        #[source]
+        source: Box<Error>,
+    },
+
+    /// The recording lacks what a diagnosis needs (a torque channel, accelerometers, a segment).
+    #[error("{}: cannot diagnose: {what}: expected {expected}, got {got}", path.display())]
+    NotDiagnosable {
+        /// The recording.
+        path: PathBuf,
+        /// What is missing or wrong.
+        what: String,
+        /// What the diagnosis needs.
+        expected: String,
+        /// What the recording has.
+        got: String,
+    },
 }
 
 /// Result with the crate's [`Error`].

@@ -15,6 +15,7 @@
 //!   backlash (dead zone ±b/2).
 
 pub mod cli;
+pub mod diagnose;
 pub mod dsp;
 pub mod error;
 #[doc(hidden)]
@@ -23,5 +24,6 @@ pub mod ingest;
 pub mod model;
 pub mod paper;
 pub mod report;
+pub mod signature;
 
 pub use error::{Error, Result};

@@ -1187,6 +1187,22 @@ pub fn synthesize(
     wear: Option<&WearLevel>,
     cfg: &SynthConfig,
 ) -> Result<Synthesis> {
+    let schedule = TorqueSchedule::named(cfg.cycle, cfg.torque_nm, cfg.duration_s);
+    synthesize_schedule(model, housing, wear, cfg, &schedule)
+}
+
+/// As [`synthesize`], with an explicit input-torque schedule in place of `cfg.cycle` and
+/// `cfg.torque_nm` (e.g. a recording's own drive/coast/float sequence, for its signatures).
+///
+/// # Errors
+/// As [`synthesize`].
+pub fn synthesize_schedule(
+    model: &GearModel,
+    housing: &Housing,
+    wear: Option<&WearLevel>,
+    cfg: &SynthConfig,
+    schedule: &TorqueSchedule,
+) -> Result<Synthesis> {
     let started = std::time::Instant::now();
     arg_range("duration-s", cfg.duration_s, 0.05, 3600.0, "s")?;
     arg_range("noise-scale", cfg.noise_scale, 0.0, 100.0, "")?;
@@ -1213,7 +1229,6 @@ pub fn synthesize(
     let mut model = model.clone();
     model.shaft_terms.torque_ripple_beta = 0.0;
     model.check_step()?;
-    let schedule = TorqueSchedule::named(cfg.cycle, cfg.torque_nm, cfg.duration_s);
     let op = OperatingPoint::new(cfg.speed_rpm, schedule.clone())?;
 
     let n_out_frames = (cfg.duration_s * cfg.sample_rate_hz).round() as usize;
@@ -1227,7 +1242,7 @@ pub fn synthesize(
     rng_noise.set_stream(3);
     let drift_phi = rng_drift.random::<f64>() * 2.0 * PI;
     let tacho_phase0 = rng_drift.random::<f64>();
-    let phases = phase_list(&schedule, cfg.duration_s);
+    let phases = phase_list(schedule, cfg.duration_s);
 
     let tp0 = schedule.torque_nm(0.0);
     let tg_ratio = match model.load {

@@ -1,0 +1,743 @@
+//! The comparator (DESIGN §7): a measured recording against its signature library.
+//!
+//! Per segment, each feature is standardized by its spread over the library's nuisance draws
+//! (pooled over the wear grid, floored), and the squared distance to every wear level's mean
+//! signature is summed. The distances become a likelihood with the features' effective number of
+//! independent directions (participation ratio of their within-draw correlation), so that
+//! correlated features are not counted as independent evidence. Segments multiply (their noise
+//! is independent); a flat prior over the grid gives the posterior, whose median is the backlash
+//! estimate and whose central mass the interval.
+//!
+//! **Observability** is measured on the library itself: each signature is classified, with its own
+//! draw left out of the means and spreads, and two classes count as resolvable in a segment when
+//! this tells them apart at least `resolvable_accuracy` of the time. Where the recording's best
+//! class is not resolvable from a neighbour, the verdict says so, gives the bound it can state, and
+//! names the test phase that would resolve it — never a guessed class.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use nalgebra::{DMatrix, SymmetricEigen};
+use serde::Serialize;
+
+use crate::dsp::features::Regime;
+use crate::error::{Error, Result};
+use crate::ingest::Recording;
+use crate::model::wear::WearClass;
+use crate::signature::{
+    CacheStatus, FeatureVector, LibraryContext, LibraryKey, Library, Measured, MeasuredSegment,
+    library, measure,
+};
+
+/// How many features the evidence list names per segment.
+const EVIDENCE_FEATURES: usize = 5;
+
+/// Options of a diagnosis.
+#[derive(Debug, Clone)]
+pub struct DiagnoseOptions {
+    /// Cache folder of signature libraries (`None`: build every time, store nothing).
+    pub cache_dir: Option<PathBuf>,
+    /// Progress bar while a library is built.
+    pub progress: bool,
+}
+
+/// Separability of two classes in the library.
+#[derive(Debug, Clone, Serialize)]
+pub struct PairObservability {
+    /// Milder class.
+    pub a: WearClass,
+    /// Worse class.
+    pub b: WearClass,
+    /// Leave-one-draw-out accuracy telling `a` from `b` (dimensionless, 0.5 = chance).
+    pub accuracy: f64,
+    /// True when `accuracy` ≥ the configured threshold.
+    pub resolvable: bool,
+}
+
+/// One feature's share of the evidence.
+#[derive(Debug, Clone, Serialize)]
+pub struct FeatureEvidence {
+    /// Feature name `<channel>.<feature>`.
+    pub feature: String,
+    /// Measured value (natural-log units).
+    pub measured: f64,
+    /// Mean of the best wear level's signatures.
+    pub best_mean: f64,
+    /// Spread used to standardize it.
+    pub spread: f64,
+    /// Standardized squared distance to the best wear level.
+    pub z2_best: f64,
+    /// Standardized squared distance to the nearest wear level of the runner-up class.
+    pub z2_alternative: f64,
+}
+
+/// The comparison of one segment.
+#[derive(Debug, Clone, Serialize)]
+pub struct SegmentResult {
+    /// Index of the segment.
+    pub index: usize,
+    /// Regime.
+    pub regime: Regime,
+    /// Start, s.
+    pub t_start_s: f64,
+    /// End, s.
+    pub t_end_s: f64,
+    /// Compared window, s.
+    pub window_s: (f64, f64),
+    /// Mean torque, N·m.
+    pub torque_nm: f64,
+    /// Mean pinion speed, rpm.
+    pub speed_rpm: f64,
+    /// Features compared (present in the recording and in every signature).
+    pub features_used: usize,
+    /// Effective number of independent features.
+    pub effective_features: f64,
+    /// Squared standardized distance to each wear level's mean (sum over features).
+    pub distance2: Vec<f64>,
+    /// Log-likelihood of each wear level (up to a constant).
+    pub log_likelihood: Vec<f64>,
+    /// Posterior over the grid from this segment alone.
+    pub posterior: Vec<f64>,
+    /// Separability of each pair of classes here.
+    pub observability: Vec<PairObservability>,
+    /// Share of the time the teeth leave the drive flank in the library at this segment (min, max over the grid).
+    pub separated_fraction_range: (f64, f64),
+    /// The features that weigh most for the best level against the runner-up class.
+    pub evidence: Vec<FeatureEvidence>,
+    /// Why the segment was not compared, if it was not.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub skipped: Option<String>,
+}
+
+/// The verdict.
+#[derive(Debug, Clone, Serialize)]
+pub struct Verdict {
+    /// Wear class; `None` when the recording cannot resolve it.
+    pub class: Option<WearClass>,
+    /// The class the posterior favours (also when not resolvable).
+    pub most_likely_class: WearClass,
+    /// Posterior mass of each class: light, moderate, severe.
+    pub class_probability: [f64; 3],
+    /// Posterior mass of the verdict's class (or of the still-possible classes when unresolved).
+    pub confidence: f64,
+    /// Backlash estimate (posterior median), mm; `None` when not resolvable.
+    pub backlash_mm: Option<f64>,
+    /// Central posterior interval of the backlash, mm; `None` when not resolvable.
+    pub backlash_interval_mm: Option<(f64, f64)>,
+    /// The bound the recording can state when it cannot resolve the class (e.g. `b > 0.05 mm`).
+    pub bound: Option<String>,
+    /// Classes still possible (all three = nothing known).
+    pub possible_classes: Vec<WearClass>,
+    /// One-line summary for the terminal and the report.
+    pub summary: String,
+    /// What to run to resolve what this recording cannot.
+    pub advice: Option<String>,
+}
+
+/// A diagnosis of one recording.
+#[derive(Debug, Clone, Serialize)]
+pub struct Diagnosis {
+    /// The recording.
+    pub source: PathBuf,
+    /// Tool version.
+    pub axlediag_version: String,
+    /// Pinion speed, rpm (mean over the recording).
+    pub speed_rpm: f64,
+    /// The library's key (operating point and segment sequence as simulated).
+    pub library_key: LibraryKey,
+    /// Where the library came from.
+    pub library_cache: CacheStatus,
+    /// Time to build the library, s (0 when read from the cache).
+    pub library_build_s: f64,
+    /// Wear grid, mm.
+    pub grid_backlash_mm: Vec<f64>,
+    /// Class of each grid level.
+    pub grid_class: Vec<WearClass>,
+    /// Per-segment comparisons.
+    pub segments: Vec<SegmentResult>,
+    /// Combined posterior over the grid.
+    pub posterior: Vec<f64>,
+    /// Separability of each pair of classes with every segment combined.
+    pub observability: Vec<PairObservability>,
+    /// The nearest signature (grid index, draw) of the combined comparison.
+    pub nearest: (usize, usize),
+    /// The verdict.
+    pub verdict: Verdict,
+}
+
+/// Per-segment statistics of the library: means per grid level, pooled spreads, and the data
+/// needed for leave-one-draw-out.
+struct SegmentStats {
+    names: Vec<String>,
+    /// values[g][r][j]
+    values: Vec<Vec<Vec<f64>>>,
+    /// Spread per feature (pooled within-level SD, floored), inflated for the mean's own error.
+    spread: Vec<f64>,
+    /// Effective number of independent features.
+    p_eff: f64,
+}
+
+fn segment_stats(
+    lib: &Library,
+    seg: usize,
+    measured: Option<&FeatureVector>,
+    floor: f64,
+    leave_out: Option<usize>,
+) -> Option<SegmentStats> {
+    let n_g = lib.grid_backlash_mm.len();
+    let n_r = lib.draws.len();
+    let draws: Vec<usize> = (0..n_r).filter(|&r| Some(r) != leave_out).collect();
+    if draws.len() < 2 {
+        return None;
+    }
+    // Features present in every used signature (and in the measurement, if given).
+    let first = &lib.get(0, draws[0]).segments.get(seg)?.features;
+    let names: Vec<String> = first
+        .keys()
+        .filter(|k| measured.is_none_or(|m| m.contains_key(*k)))
+        .filter(|k| {
+            (0..n_g).all(|g| {
+                draws
+                    .iter()
+                    .all(|&r| lib.get(g, r).segments[seg].features.contains_key(*k))
+            })
+        })
+        .cloned()
+        .collect();
+    if names.is_empty() {
+        return None;
+    }
+    let values: Vec<Vec<Vec<f64>>> = (0..n_g)
+        .map(|g| {
+            draws
+                .iter()
+                .map(|&r| {
+                    let f = &lib.get(g, r).segments[seg].features;
+                    names.iter().map(|k| f[k]).collect()
+                })
+                .collect()
+        })
+        .collect();
+    let p = names.len();
+    let nr = draws.len() as f64;
+    // Pooled within-level residuals → variances and the correlation's participation ratio.
+    let mut resid = DMatrix::<f64>::zeros(n_g * draws.len(), p);
+    let mut row = 0;
+    for lvl in &values {
+        let mean: Vec<f64> = (0..p)
+            .map(|j| lvl.iter().map(|v| v[j]).sum::<f64>() / nr)
+            .collect();
+        for v in lvl {
+            for j in 0..p {
+                resid[(row, j)] = v[j] - mean[j];
+            }
+            row += 1;
+        }
+    }
+    let dof = (n_g as f64 * (nr - 1.0)).max(1.0);
+    let var: Vec<f64> = (0..p)
+        .map(|j| resid.column(j).iter().map(|x| x * x).sum::<f64>() / dof)
+        .collect();
+    let spread: Vec<f64> = var
+        .iter()
+        .map(|v| (v + floor * floor).sqrt() * (1.0 + 1.0 / nr).sqrt())
+        .collect();
+    // Correlation of the standardized residuals.
+    for j in 0..p {
+        let s = spread[j];
+        for i in 0..resid.nrows() {
+            resid[(i, j)] /= s;
+        }
+    }
+    let cov = resid.transpose() * &resid / dof;
+    let eig = SymmetricEigen::new(cov);
+    let sum: f64 = eig.eigenvalues.iter().map(|l| l.max(0.0)).sum();
+    let sum2: f64 = eig.eigenvalues.iter().map(|l| l.max(0.0).powi(2)).sum();
+    let p_eff = if sum2 > 0.0 {
+        (sum * sum / sum2).clamp(1.0, p as f64)
+    } else {
+        1.0
+    };
+    Some(SegmentStats {
+        names,
+        values,
+        spread,
+        p_eff,
+    })
+}
+
+impl SegmentStats {
+    fn mean(&self, g: usize) -> Vec<f64> {
+        let lvl = &self.values[g];
+        let n = lvl.len() as f64;
+        (0..self.names.len())
+            .map(|j| lvl.iter().map(|v| v[j]).sum::<f64>() / n)
+            .collect()
+    }
+
+    /// z² per feature of `x` against each level's mean: [g][j].
+    fn z2(&self, x: &[f64]) -> Vec<Vec<f64>> {
+        (0..self.values.len())
+            .map(|g| {
+                let m = self.mean(g);
+                (0..x.len())
+                    .map(|j| ((x[j] - m[j]) / self.spread[j]).powi(2))
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// Log-likelihood of each level for `x`: −½ d² p_eff/p.
+    fn log_likelihood(&self, x: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let p = self.names.len() as f64;
+        let d2: Vec<f64> = self.z2(x).iter().map(|z| z.iter().sum()).collect();
+        let ll = d2.iter().map(|d| -0.5 * d * self.p_eff / p).collect();
+        (d2, ll)
+    }
+}
+
+fn normalize(ll: &[f64]) -> Vec<f64> {
+    let m = ll.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if !m.is_finite() {
+        return vec![1.0 / ll.len() as f64; ll.len()];
+    }
+    let w: Vec<f64> = ll.iter().map(|l| (l - m).exp()).collect();
+    let s: f64 = w.iter().sum();
+    w.iter().map(|x| x / s).collect()
+}
+
+fn class_mass(post: &[f64], classes: &[WearClass]) -> [f64; 3] {
+    let mut m = [0.0; 3];
+    for (p, c) in post.iter().zip(classes) {
+        m[class_index(*c)] += p;
+    }
+    m
+}
+
+fn class_index(c: WearClass) -> usize {
+    WearClass::ALL.iter().position(|x| *x == c).unwrap_or(0)
+}
+
+/// Leave-one-draw-out separability of each class pair, for the segments `segs` combined.
+fn observability(
+    lib: &Library,
+    segs: &[usize],
+    floor: f64,
+    threshold: f64,
+    classes: &[WearClass],
+) -> Vec<PairObservability> {
+    let n_g = lib.grid_backlash_mm.len();
+    let n_r = lib.draws.len();
+    // hits[a][b] = (correct, total) for true class in {a, b}, decided between a and b.
+    let mut tally = [[(0usize, 0usize); 3]; 3];
+    for r in 0..n_r {
+        let stats: Vec<(usize, SegmentStats)> = segs
+            .iter()
+            .filter_map(|&s| segment_stats(lib, s, None, floor, Some(r)).map(|st| (s, st)))
+            .collect();
+        for g in 0..n_g {
+            let mut ll = vec![0.0; n_g];
+            for (s, st) in &stats {
+                let f = &lib.get(g, r).segments[*s].features;
+                let x: Vec<f64> = st.names.iter().map(|k| f[k]).collect();
+                let (_, l) = st.log_likelihood(&x);
+                for (a, b) in ll.iter_mut().zip(l) {
+                    *a += b;
+                }
+            }
+            let mass = class_mass(&normalize(&ll), classes);
+            let truth = class_index(classes[g]);
+            for other in 0..3 {
+                if other == truth {
+                    continue;
+                }
+                let (a, b) = (truth.min(other), truth.max(other));
+                let t = &mut tally[a][b];
+                t.1 += 1;
+                if mass[truth] > mass[other] {
+                    t.0 += 1;
+                }
+            }
+        }
+    }
+    let mut out = Vec::new();
+    for a in 0..3 {
+        for b in a + 1..3 {
+            let (hit, n) = tally[a][b];
+            if n == 0 {
+                continue;
+            }
+            let accuracy = hit as f64 / n as f64;
+            out.push(PairObservability {
+                a: WearClass::ALL[a],
+                b: WearClass::ALL[b],
+                accuracy,
+                resolvable: accuracy >= threshold,
+            });
+        }
+    }
+    out
+}
+
+fn resolvable(obs: &[PairObservability], x: WearClass, y: WearClass) -> bool {
+    // A pair that no grid level represents cannot be confused: count it as resolvable.
+    obs.iter()
+        .find(|o| (o.a == x && o.b == y) || (o.a == y && o.b == x))
+        .is_none_or(|o| o.resolvable)
+}
+
+/// Posterior quantile of the backlash, mm: the grid levels are cell centres in log b, the mass of
+/// each spread uniformly over its cell.
+fn quantile_mm(grid: &[f64], post: &[f64], q: f64) -> f64 {
+    let n = grid.len();
+    let lg: Vec<f64> = grid.iter().map(|b| b.ln()).collect();
+    let edge = |i: usize| -> f64 {
+        if i == 0 {
+            lg[0] - 0.5 * (lg[1] - lg[0])
+        } else if i == n {
+            lg[n - 1] + 0.5 * (lg[n - 1] - lg[n - 2])
+        } else {
+            0.5 * (lg[i - 1] + lg[i])
+        }
+    };
+    let mut acc = 0.0;
+    for i in 0..n {
+        if acc + post[i] >= q && post[i] > 0.0 {
+            let u = (q - acc) / post[i];
+            let x = edge(i) + u * (edge(i + 1) - edge(i));
+            // Keep inside the studied range.
+            return x.exp().clamp(grid[0], grid[n - 1]);
+        }
+        acc += post[i];
+    }
+    grid[n - 1]
+}
+
+fn class_range_text(classes: &[WearClass], light_max: f64, moderate_max: f64) -> Option<String> {
+    let has = |c| classes.contains(&c);
+    match (
+        has(WearClass::Light),
+        has(WearClass::Moderate),
+        has(WearClass::Severe),
+    ) {
+        (true, true, true) => None,
+        (false, true, true) => Some(format!("b > {light_max} mm")),
+        (true, true, false) => Some(format!("b ≤ {moderate_max} mm")),
+        (true, false, false) => Some(format!("b ≤ {light_max} mm")),
+        (false, false, true) => Some(format!("b > {moderate_max} mm")),
+        (false, true, false) => Some(format!("{light_max} < b ≤ {moderate_max} mm")),
+        (true, false, true) => None,
+        (false, false, false) => None,
+    }
+}
+
+/// Compares a measured recording with its library.
+///
+/// # Errors
+/// [`Error::NotDiagnosable`] when no segment can be compared.
+pub fn compare(
+    source: &Path,
+    measured: &Measured,
+    lib: &Library,
+    ctx: &LibraryContext,
+    cache: CacheStatus,
+) -> Result<Diagnosis> {
+    let cfg = &ctx.config;
+    let grid = &lib.grid_backlash_mm;
+    let classes: Vec<WearClass> = grid.iter().map(|&b| ctx.wear.classify(b)).collect();
+    let n_g = grid.len();
+    let mut segments = Vec::new();
+    let mut total_ll = vec![0.0; n_g];
+    let mut used_segs = Vec::new();
+    let mut total_z2: Vec<(usize, Vec<String>, Vec<Vec<f64>>, Vec<f64>, Vec<f64>, Vec<f64>)> =
+        Vec::new();
+    for (i, m) in measured.segments.iter().enumerate() {
+        let base = |skipped: Option<String>| SegmentResult {
+            index: i,
+            regime: m.regime,
+            t_start_s: m.t_start_s,
+            t_end_s: m.t_end_s,
+            window_s: (m.window_start_s, m.window_end_s),
+            torque_nm: m.torque_nm,
+            speed_rpm: m.speed_rpm,
+            features_used: 0,
+            effective_features: 0.0,
+            distance2: Vec::new(),
+            log_likelihood: Vec::new(),
+            posterior: Vec::new(),
+            observability: Vec::new(),
+            separated_fraction_range: separated_range(lib, i),
+            evidence: Vec::new(),
+            skipped,
+        };
+        if let Some(f) = &m.failure {
+            segments.push(base(Some(format!("window analysis failed: {f}"))));
+            continue;
+        }
+        let Some(st) = segment_stats(lib, i, Some(&m.features), cfg.spread_floor, None) else {
+            segments.push(base(Some(
+                "no feature common to the recording and every signature".into(),
+            )));
+            continue;
+        };
+        let x: Vec<f64> = st.names.iter().map(|k| m.features[k]).collect();
+        let (d2, ll) = st.log_likelihood(&x);
+        for (a, b) in total_ll.iter_mut().zip(&ll) {
+            *a += b;
+        }
+        used_segs.push(i);
+        let obs = observability(
+            lib,
+            &[i],
+            cfg.spread_floor,
+            cfg.resolvable_accuracy,
+            &classes,
+        );
+        let mut r = base(None);
+        r.features_used = st.names.len();
+        r.effective_features = st.p_eff;
+        r.posterior = normalize(&ll);
+        r.distance2 = d2;
+        r.log_likelihood = ll;
+        r.observability = obs;
+        let means: Vec<f64> = Vec::new();
+        total_z2.push((i, st.names.clone(), st.z2(&x), x, st.spread.clone(), means));
+        // Per-level means for the evidence table.
+        let best = argmax(&r.posterior);
+        let m_best = st.mean(best);
+        if let Some(t) = total_z2.last_mut() {
+            t.5 = m_best;
+        }
+        segments.push(r);
+    }
+    if used_segs.is_empty() {
+        return Err(Error::NotDiagnosable {
+            path: source.to_path_buf(),
+            what: "comparable segments".into(),
+            expected: "at least one segment whose window could be analysed".into(),
+            got: segments
+                .iter()
+                .filter_map(|s| s.skipped.clone())
+                .collect::<Vec<_>>()
+                .join("; "),
+        });
+    }
+    let posterior = normalize(&total_ll);
+    let obs_all = observability(
+        lib,
+        &used_segs,
+        cfg.spread_floor,
+        cfg.resolvable_accuracy,
+        &classes,
+    );
+    let mass = class_mass(&posterior, &classes);
+    let best_class = WearClass::ALL[argmax(&mass)];
+    let best_g = argmax(&posterior);
+    // Runner-up class: the most probable other class.
+    let alt_class = WearClass::ALL
+        .iter()
+        .copied()
+        .filter(|c| *c != best_class)
+        .max_by(|a, b| mass[class_index(*a)].total_cmp(&mass[class_index(*b)]))
+        .unwrap_or(best_class);
+    let alt_g = (0..n_g)
+        .filter(|&g| classes[g] == alt_class)
+        .max_by(|&a, &b| posterior[a].total_cmp(&posterior[b]))
+        .unwrap_or(best_g);
+    // Evidence per segment: features whose z² favours the best level over the alternative most.
+    for (seg, names, z2, x, spread, m_best) in &total_z2 {
+        let mut ev: Vec<FeatureEvidence> = names
+            .iter()
+            .enumerate()
+            .map(|(j, n)| FeatureEvidence {
+                feature: n.clone(),
+                measured: x[j],
+                best_mean: m_best.get(j).copied().unwrap_or(f64::NAN),
+                spread: spread[j],
+                z2_best: z2[best_g][j],
+                z2_alternative: z2[alt_g][j],
+            })
+            .collect();
+        ev.sort_by(|a, b| {
+            (b.z2_alternative - b.z2_best).total_cmp(&(a.z2_alternative - a.z2_best))
+        });
+        ev.truncate(EVIDENCE_FEATURES);
+        if let Some(s) = segments.iter_mut().find(|s| s.index == *seg) {
+            s.evidence = ev;
+        }
+    }
+    // Nearest single signature (for plots): the draw closest to the measurement at the best level.
+    let nearest_r = (0..lib.draws.len())
+        .min_by(|&a, &b| {
+            draw_distance(lib, best_g, a, measured, &total_z2)
+                .total_cmp(&draw_distance(lib, best_g, b, measured, &total_z2))
+        })
+        .unwrap_or(0);
+    let verdict = verdict(ctx, grid, &classes, &posterior, &obs_all, best_class, measured);
+    Ok(Diagnosis {
+        source: source.to_path_buf(),
+        axlediag_version: env!("CARGO_PKG_VERSION").to_string(),
+        speed_rpm: measured.features.operating_point.speed_rpm_mean,
+        library_key: lib.key.clone(),
+        library_build_s: match cache {
+            CacheStatus::Hit { .. } => 0.0,
+            CacheStatus::Built { .. } => lib.build_s,
+        },
+        library_cache: cache,
+        grid_backlash_mm: grid.clone(),
+        grid_class: classes,
+        segments,
+        posterior,
+        observability: obs_all,
+        nearest: (best_g, nearest_r),
+        verdict,
+    })
+}
+
+type SegZ = (usize, Vec<String>, Vec<Vec<f64>>, Vec<f64>, Vec<f64>, Vec<f64>);
+
+fn draw_distance(lib: &Library, g: usize, r: usize, m: &Measured, segs: &[SegZ]) -> f64 {
+    let mut d = 0.0;
+    for (seg, names, _, x, spread, _) in segs {
+        let f = &lib.get(g, r).segments[*seg].features;
+        for (j, n) in names.iter().enumerate() {
+            if let Some(v) = f.get(n) {
+                d += ((x[j] - v) / spread[j]).powi(2);
+            }
+        }
+    }
+    let _ = m;
+    d
+}
+
+fn separated_range(lib: &Library, seg: usize) -> (f64, f64) {
+    let mut lo = f64::INFINITY;
+    let mut hi = 0.0f64;
+    for s in &lib.signatures {
+        if let Some(x) = s.segments.get(seg) {
+            lo = lo.min(x.separated_fraction + x.back_flank_fraction);
+            hi = hi.max(x.separated_fraction + x.back_flank_fraction);
+        }
+    }
+    (if lo.is_finite() { lo } else { 0.0 }, hi)
+}
+
+fn argmax(v: &[f64]) -> usize {
+    v.iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1))
+        .map_or(0, |(i, _)| i)
+}
+
+fn verdict(
+    ctx: &LibraryContext,
+    grid: &[f64],
+    classes: &[WearClass],
+    post: &[f64],
+    obs: &[PairObservability],
+    best: WearClass,
+    measured: &Measured,
+) -> Verdict {
+    let w = &ctx.wear;
+    let mass = class_mass(post, classes);
+    // Classes the recording cannot tell from the best one.
+    let possible: Vec<WearClass> = WearClass::ALL
+        .iter()
+        .copied()
+        .filter(|&c| c == best || !resolvable(obs, best, c))
+        .collect();
+    let regimes: Vec<Regime> = measured.segments.iter().map(|s| s.regime).collect();
+    let op = format!(
+        "{:.0} rpm / {}",
+        measured.features.operating_point.speed_rpm_mean,
+        regimes
+            .iter()
+            .map(|r| r.as_str())
+            .collect::<Vec<_>>()
+            .join("-")
+    );
+    if possible.len() == 1 {
+        let lo = quantile_mm(grid, post, 0.5 * (1.0 - ctx.config.interval_mass));
+        let hi = quantile_mm(grid, post, 0.5 * (1.0 + ctx.config.interval_mass));
+        let est = quantile_mm(grid, post, 0.5);
+        let conf = mass[class_index(best)];
+        return Verdict {
+            class: Some(best),
+            most_likely_class: best,
+            class_probability: mass,
+            confidence: conf,
+            backlash_mm: Some(est),
+            backlash_interval_mm: Some((lo, hi)),
+            bound: None,
+            possible_classes: possible,
+            summary: format!(
+                "{best} wear: backlash {est:.3} mm ({:.0} % interval {lo:.3}–{hi:.3} mm), P = {conf:.2}",
+                100.0 * ctx.config.interval_mass
+            ),
+            advice: None,
+        };
+    }
+    let conf: f64 = possible.iter().map(|c| mass[class_index(*c)]).sum();
+    let bound = class_range_text(&possible, w.light_max_backlash_mm, w.moderate_max_backlash_mm);
+    let names: Vec<&str> = possible.iter().map(|c| c.as_str()).collect();
+    let has_reversal = regimes
+        .iter()
+        .any(|r| matches!(r, Regime::Float | Regime::Coast));
+    let advice = if has_reversal {
+        "the coast/float phases of this cycle do not separate these classes at this speed and load: \
+         run a float phase (≈ 0 N·m) at a higher speed or with a drive→float reversal"
+            .to_string()
+    } else {
+        "the teeth stay on the drive flank, where the backlash leaves no trace: run a test cycle \
+         with a coast or float phase (torque reversal)"
+            .to_string()
+    };
+    Verdict {
+        class: None,
+        most_likely_class: best,
+        class_probability: mass,
+        confidence: conf,
+        backlash_mm: None,
+        backlash_interval_mm: None,
+        summary: format!(
+            "not resolvable between {} at {op}{}",
+            names.join(" and "),
+            bound
+                .as_ref()
+                .map(|b| format!("; {b}"))
+                .unwrap_or_default()
+        ),
+        bound,
+        possible_classes: possible,
+        advice: Some(advice),
+    }
+}
+
+/// Diagnoses a recording: measure → library (cached) → compare.
+///
+/// # Errors
+/// The measurement's, the library's and [`compare`]'s errors.
+pub fn diagnose(rec: &Recording, ctx: &LibraryContext, opts: &DiagnoseOptions) -> Result<Diagnosis> {
+    let measured = measure(rec, &ctx.feature_options(), &ctx.config)?;
+    diagnose_measured(&rec.source, &measured, ctx, opts)
+}
+
+/// As [`diagnose`], for a recording already measured.
+///
+/// # Errors
+/// As [`diagnose`].
+pub fn diagnose_measured(
+    source: &Path,
+    measured: &Measured,
+    ctx: &LibraryContext,
+    opts: &DiagnoseOptions,
+) -> Result<Diagnosis> {
+    let key = LibraryKey::for_recording(source, measured, ctx)?;
+    let (lib, status) = library(ctx, &key, opts.cache_dir.as_deref(), opts.progress)?;
+    compare(source, measured, &lib, ctx, status)
+}
+
+/// Segment features of a measured segment by name (for reports).
+pub fn segment_features(m: &MeasuredSegment) -> &BTreeMap<String, f64> {
+    &m.features
+}

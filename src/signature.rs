@@ -1,0 +1,1011 @@
+//! The signature library (DESIGN §7 items 3–4): the model at a recording's own operating point
+//! and torque sequence, over a wear grid × nuisance draws, synthesized into recordings and
+//! analysed by the same feature code as the bench recording.
+//!
+//! - [`measure`] turns any recording (bench or synthesized) into regime segments, each with the
+//!   feature vector of its first `window.length_s`. It is the one path both sides take.
+//! - [`LibraryKey::for_recording`] fixes what a library depends on: the model, housing, wear and
+//!   signature files (by hash), the code version, the speed and the segment sequence (rounded so
+//!   that recordings of the same test cycle share a library).
+//! - [`library`] returns the library for a key, from the on-disk cache when a valid entry exists,
+//!   else built in parallel (rayon) and stored. A cache entry that is stale (other key or code
+//!   version) or corrupt (unparseable, payload hash mismatch) is rebuilt, never trusted.
+//!
+//! Feature vectors hold transfer-invariant quantities only, in natural-log units: kurtosis and
+//! crest factor, order amplitudes over the channel RMS, wavelet-packet energy fractions, TSA
+//! metrics FM4, M6A and ER, and the envelope line at pinion order 1 over the RMS (DESIGN §7 item 4).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::dsp::features::{
+    BlockOptions, FeatureOptions, Features, Kinematics, Regime, RegimeSegment, analyze_recording,
+    features_of,
+};
+use crate::error::{Error, Result};
+use crate::ingest::{Channel, ChannelKind, Recording};
+use crate::model::params::{GearModel, PhaseKind, TorquePhase, TorqueSchedule, fnv1a64};
+use crate::model::synth::{Housing, SynthConfig, synthesize_schedule};
+use crate::model::wear::{WearClass, WearModel};
+
+/// Version of the signature code: part of every cache key; bump it when the synthesis of a
+/// signature or the feature vector changes, so that old cache entries are rebuilt.
+pub const CODE_VERSION: u32 = 1;
+/// Layout version of a cache file.
+pub const CACHE_FORMAT: u32 = 1;
+
+/// Ramp between the phases of a signature's torque schedule, s (a dynamometer torque step).
+pub const TRANSITION_S: f64 = crate::model::params::CYCLE_TRANSITION_S;
+/// Simulated time kept after a segment's window before the next phase's ramp begins, s.
+const WINDOW_MARGIN_S: f64 = 0.25;
+/// Torque is averaged from this far after a segment starts (past the ramp), s.
+const TORQUE_SETTLE_S: f64 = 0.15;
+
+// ---------------------------------------------------------------------------------------------
+// Configuration (models/signature.toml)
+// ---------------------------------------------------------------------------------------------
+
+/// Uniform ranges of the nuisance parameters, each `[low, high]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Nuisance {
+    /// Factor on the mesh stiffness k0.
+    pub k0_factor: [f64; 2],
+    /// Mesh damping ratio ζ.
+    pub zeta: [f64; 2],
+    /// Factor on the composite error amplitudes.
+    pub error_factor: [f64; 2],
+    /// Factor on the run-out amplitudes.
+    pub runout_factor: [f64; 2],
+    /// Factor on the once-per-rev stiffness modulation γ.
+    pub gamma_factor: [f64; 2],
+    /// Factor on each housing mode frequency.
+    pub mode_frequency_factor: [f64; 2],
+    /// Factor on each housing mode damping ratio.
+    pub mode_damping_factor: [f64; 2],
+    /// Factor on each sensor's mode gain.
+    pub mode_gain_factor: [f64; 2],
+    /// Factor on every sensor noise level.
+    pub noise_factor: [f64; 2],
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SignatureFile {
+    name: String,
+    grid: GridFile,
+    window: WindowFile,
+    nuisance: Nuisance,
+    compare: CompareFile,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct GridFile {
+    backlash_mm: Vec<f64>,
+    realizations: usize,
+    seed: u64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WindowFile {
+    length_s: f64,
+    lead_in_s: f64,
+    step_us: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CompareFile {
+    spread_floor: f64,
+    resolvable_accuracy: f64,
+    interval_mass: f64,
+}
+
+/// The validated library settings of `models/signature.toml`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SignatureConfig {
+    /// Name from the file.
+    pub name: String,
+    /// File it was read from.
+    pub source: PathBuf,
+    /// Wear grid by total backlash, mm, increasing.
+    pub grid_backlash_mm: Vec<f64>,
+    /// Nuisance draws per wear level.
+    pub realizations: usize,
+    /// Seed of the draws.
+    pub seed: u64,
+    /// Compared length of each segment, s.
+    pub window_s: f64,
+    /// Simulated time before the first segment, s.
+    pub lead_in_s: f64,
+    /// Integration step of the signatures, s.
+    pub step_s: f64,
+    /// Nuisance ranges.
+    pub nuisance: Nuisance,
+    /// Spread floor of a feature, natural-log units.
+    pub spread_floor: f64,
+    /// Leave-one-draw-out accuracy at which two classes count as resolvable.
+    pub resolvable_accuracy: f64,
+    /// Posterior mass of the reported backlash interval.
+    pub interval_mass: f64,
+    /// FNV-1a hash of the file's bytes.
+    pub file_hash: u64,
+}
+
+/// The bundled signature settings (used when models/signature.toml is not in the working folder).
+pub const BUNDLED_CONFIG: &str = include_str!("../models/signature.toml");
+
+impl SignatureConfig {
+    /// Reads and validates a signature settings file.
+    ///
+    /// # Errors
+    /// [`Error::Io`], [`Error::ModelSyntax`] for bad TOML or unknown keys, [`Error::ModelParam`]
+    /// for a value out of range.
+    pub fn load(path: &Path) -> Result<SignatureConfig> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Self::from_toml_str(&text, path)
+    }
+
+    /// Parses and validates settings text; `path` names it in errors.
+    ///
+    /// # Errors
+    /// As [`SignatureConfig::load`], without the I/O error.
+    pub fn from_toml_str(text: &str, path: &Path) -> Result<SignatureConfig> {
+        use crate::model::params::check as param;
+        let f: SignatureFile = toml::from_str(text).map_err(|e| Error::ModelSyntax {
+            path: path.to_path_buf(),
+            detail: e.to_string(),
+        })?;
+        let bad = |key: &str, value: String, allowed: &str| Error::ModelParam {
+            path: path.to_path_buf(),
+            key: key.to_string(),
+            value,
+            allowed: allowed.to_string(),
+        };
+        let g = &f.grid.backlash_mm;
+        if g.len() < 3 {
+            return Err(bad(
+                "grid.backlash_mm",
+                format!("{} levels", g.len()),
+                "at least 3 wear levels",
+            ));
+        }
+        for (i, &b) in g.iter().enumerate() {
+            param(path, &format!("grid.backlash_mm[{i}]"), b, 1e-4, 10.0, "mm")?;
+            if i > 0 && b <= g[i - 1] {
+                return Err(bad(
+                    &format!("grid.backlash_mm[{i}]"),
+                    format!("{b}"),
+                    "strictly increasing values",
+                ));
+            }
+        }
+        if !(2..=64).contains(&f.grid.realizations) {
+            return Err(bad(
+                "grid.realizations",
+                f.grid.realizations.to_string(),
+                "2 ≤ realizations ≤ 64 (the spread needs at least two draws)",
+            ));
+        }
+        param(path, "window.length_s", f.window.length_s, 0.25, 60.0, "s")?;
+        param(path, "window.lead_in_s", f.window.lead_in_s, 0.0, 10.0, "s")?;
+        param(path, "window.step_us", f.window.step_us, 0.5, 50.0, "µs")?;
+        let n = &f.nuisance;
+        for (key, r, lo, hi) in [
+            ("k0_factor", n.k0_factor, 0.3, 2.0),
+            ("zeta", n.zeta, 0.001, 0.5),
+            ("error_factor", n.error_factor, 0.0, 10.0),
+            ("runout_factor", n.runout_factor, 0.0, 10.0),
+            ("gamma_factor", n.gamma_factor, 0.0, 10.0),
+            ("mode_frequency_factor", n.mode_frequency_factor, 0.5, 2.0),
+            ("mode_damping_factor", n.mode_damping_factor, 0.1, 10.0),
+            ("mode_gain_factor", n.mode_gain_factor, 0.0, 10.0),
+            ("noise_factor", n.noise_factor, 0.0, 100.0),
+        ] {
+            let k = format!("nuisance.{key}");
+            param(path, &k, r[0], lo, hi, "")?;
+            param(path, &k, r[1], r[0], hi, "")?;
+        }
+        let c = &f.compare;
+        param(path, "compare.spread_floor", c.spread_floor, 1e-6, 10.0, "")?;
+        param(
+            path,
+            "compare.resolvable_accuracy",
+            c.resolvable_accuracy,
+            0.5,
+            1.0,
+            "",
+        )?;
+        param(path, "compare.interval_mass", c.interval_mass, 0.5, 0.999, "")?;
+        Ok(SignatureConfig {
+            name: f.name,
+            source: path.to_path_buf(),
+            grid_backlash_mm: f.grid.backlash_mm,
+            realizations: f.grid.realizations,
+            seed: f.grid.seed,
+            window_s: f.window.length_s,
+            lead_in_s: f.window.lead_in_s,
+            step_s: f.window.step_us * 1e-6,
+            nuisance: f.nuisance,
+            spread_floor: c.spread_floor,
+            resolvable_accuracy: c.resolvable_accuracy,
+            interval_mass: c.interval_mass,
+            file_hash: fnv1a64(text.as_bytes()),
+        })
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Measuring a recording: segments and their feature vectors
+// ---------------------------------------------------------------------------------------------
+
+/// Transfer-invariant features of one window, by name (`<channel>.<feature>`), natural-log units.
+pub type FeatureVector = BTreeMap<String, f64>;
+
+/// One regime segment of a recording with the features of its window.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MeasuredSegment {
+    /// Regime of the segment.
+    pub regime: Regime,
+    /// Start, s.
+    pub t_start_s: f64,
+    /// End, s.
+    pub t_end_s: f64,
+    /// Start of the compared window, s (= the segment start).
+    pub window_start_s: f64,
+    /// End of the compared window, s.
+    pub window_end_s: f64,
+    /// Mean input torque after the ramp, N·m.
+    pub torque_nm: f64,
+    /// Mean pinion speed in the window, rpm.
+    pub speed_rpm: f64,
+    /// Feature vector of the window; empty when the window's analysis failed (see `failure`).
+    pub features: FeatureVector,
+    /// Why the window could not be analysed, if it could not.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub failure: Option<String>,
+}
+
+/// A recording cut into compared segments.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Measured {
+    /// Features of the whole recording (operating point, spectra-level indicators).
+    pub features: Features,
+    /// The segments, in time order.
+    pub segments: Vec<MeasuredSegment>,
+}
+
+/// The part `[t0_s, t1_s)` of a recording (all channels).
+pub fn slice(rec: &Recording, t0_s: f64, t1_s: f64) -> Recording {
+    let n = rec.frames();
+    let a = ((t0_s * rec.sample_rate_hz).round().max(0.0) as usize).min(n);
+    let b = ((t1_s * rec.sample_rate_hz).round().max(0.0) as usize).clamp(a, n);
+    Recording {
+        source: rec.source.clone(),
+        sample_rate_hz: rec.sample_rate_hz,
+        start_time: rec.start_time.clone(),
+        axle_serial: rec.axle_serial.clone(),
+        layout: rec.layout.clone(),
+        channels: rec
+            .channels
+            .iter()
+            .map(|c| Channel {
+                spec: c.spec.clone(),
+                samples: c.samples[a..b].to_vec(),
+            })
+            .collect(),
+    }
+}
+
+fn ln_floor(v: f64) -> f64 {
+    v.max(1e-6).ln()
+}
+
+/// The feature vector of a window's features: every acceleration channel's transfer-invariant
+/// quantities, natural-log units (module docs).
+pub fn feature_vector(f: &Features) -> FeatureVector {
+    let mut v = FeatureVector::new();
+    for c in f
+        .channels
+        .iter()
+        .filter(|c| c.kind == ChannelKind::Acceleration)
+    {
+        let mut put = |name: &str, x: Option<f64>| {
+            if let Some(x) = x.filter(|x| x.is_finite() && *x > 0.0) {
+                v.insert(format!("{}.{name}", c.channel), ln_floor(x));
+            }
+        };
+        put("kurtosis", c.stats.kurtosis);
+        put("crest", c.stats.crest_factor);
+        for name in [
+            "mesh_0.5x",
+            "mesh_1x",
+            "mesh_2x",
+            "mesh_3x",
+            "mesh_4x",
+            "pinion_1x",
+            "pinion_2x",
+        ] {
+            // Floor at 1e-4 of the RMS: a line buried in the noise reads as the floor, not as -∞.
+            let x = c
+                .order(name)
+                .and_then(|o| o.amplitude_over_rms)
+                .map(|x| x.max(1e-4));
+            put(&format!("{name}/rms"), x);
+        }
+        let sb: Option<f64> = ["mesh_1x_sb-2", "mesh_1x_sb-1", "mesh_1x_sb+1", "mesh_1x_sb+2"]
+            .iter()
+            .map(|n| c.order(n).and_then(|o| o.amplitude_over_rms))
+            .sum();
+        put("mesh_1x_sidebands/rms", sb.map(|x| x.max(1e-4)));
+        if c.rms_ac > 0.0 {
+            put(
+                "envelope_pinion_1x/rms",
+                c.envelope_pinion_1x.map(|x| (x / c.rms_ac).max(1e-4)),
+            );
+        }
+        put("fm4", c.gear.fm4);
+        put("m6a", c.gear.m6a);
+        put("er", c.gear.er);
+        for (i, b) in c.wavelet_bands.iter().flatten().enumerate() {
+            put(&format!("wp3_band{i}"), Some(b.fraction.max(1e-6)));
+        }
+    }
+    v
+}
+
+/// Regime segments of a recording, from the same analysis `analyze` runs.
+fn regime_segments(f: &Features) -> Vec<RegimeSegment> {
+    match &f.operating_point.torque {
+        Some(t) => t.segments.clone(),
+        None => Vec::new(),
+    }
+}
+
+fn mean_torque(rec: &Recording, t0: f64, t1: f64) -> Option<f64> {
+    let ch = rec.first_of_kind(ChannelKind::Torque)?;
+    let fs = rec.sample_rate_hz;
+    let n = ch.samples.len();
+    let a = ((t0 * fs).round().max(0.0) as usize).min(n);
+    let b = ((t1 * fs).round().max(0.0) as usize).clamp(a, n);
+    if b <= a {
+        return None;
+    }
+    Some(ch.samples[a..b].iter().sum::<f64>() / (b - a) as f64)
+}
+
+/// Cuts a recording into regime segments and computes each segment's window features
+/// (the window is the first `cfg.window_s` of the segment).
+///
+/// # Errors
+/// The whole-recording analysis's errors; [`Error::NotDiagnosable`] without a torque channel.
+/// A window whose own analysis fails is kept with its `failure` set.
+pub fn measure(rec: &Recording, opts: &FeatureOptions, cfg: &SignatureConfig) -> Result<Measured> {
+    if rec.first_of_kind(ChannelKind::Torque).is_none() {
+        return Err(Error::NotDiagnosable {
+            path: rec.source.clone(),
+            what: "torque channel".into(),
+            expected: "a channel of kind `torque` (the input torque splits the run into drive/coast/float)".into(),
+            got: "none in the channel map".into(),
+        });
+    }
+    let features = analyze_recording(rec, opts, &BlockOptions::default())?.features;
+    let mut segments = Vec::new();
+    for s in regime_segments(&features) {
+        let w1 = s.t_end_s.min(s.t_start_s + cfg.window_s);
+        let torque_from = (s.t_start_s + TORQUE_SETTLE_S).min(w1);
+        let torque_nm = mean_torque(rec, torque_from, w1.max(torque_from + 0.05))
+            .unwrap_or(f64::NAN);
+        let window = slice(rec, s.t_start_s, w1);
+        let (vec, speed, failure) = match features_of(&window, opts) {
+            Ok(wf) => (
+                feature_vector(&wf),
+                wf.operating_point.speed_rpm_mean,
+                None,
+            ),
+            Err(e) => (
+                FeatureVector::new(),
+                features.operating_point.speed_rpm_mean,
+                Some(e.to_string()),
+            ),
+        };
+        segments.push(MeasuredSegment {
+            regime: s.regime,
+            t_start_s: s.t_start_s,
+            t_end_s: s.t_end_s,
+            window_start_s: s.t_start_s,
+            window_end_s: w1,
+            torque_nm,
+            speed_rpm: speed,
+            features: vec,
+            failure,
+        });
+    }
+    Ok(Measured { features, segments })
+}
+
+// ---------------------------------------------------------------------------------------------
+// Library key
+// ---------------------------------------------------------------------------------------------
+
+/// One phase of a signature's torque schedule.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SegmentPlan {
+    /// Regime.
+    pub regime: Regime,
+    /// Input torque, N·m (rounded to 1 N·m).
+    pub torque_nm: f64,
+    /// Simulated duration of the phase, s (rounded to 0.05 s; the first phase excludes the lead-in).
+    pub duration_s: f64,
+}
+
+/// What a library depends on; equal keys give identical libraries.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LibraryKey {
+    /// [`CODE_VERSION`].
+    pub code_version: u32,
+    /// Gear model file hash (FNV-1a of its bytes).
+    pub model_hash: u64,
+    /// Housing file hash.
+    pub housing_hash: u64,
+    /// Wear file hash.
+    pub wear_hash: u64,
+    /// Signature settings file hash.
+    pub config_hash: u64,
+    /// Output sample rate, Hz.
+    pub sample_rate_hz: f64,
+    /// Pinion speed, rpm (rounded to 5 rpm).
+    pub speed_rpm: f64,
+    /// The torque sequence.
+    pub segments: Vec<SegmentPlan>,
+}
+
+fn round_to(x: f64, step: f64) -> f64 {
+    (x / step).round() * step
+}
+
+impl LibraryKey {
+    /// The key for a measured recording: its mean speed and its segment sequence, rounded.
+    ///
+    /// # Errors
+    /// [`Error::NotDiagnosable`] when the recording has no segment or no finite torque/speed.
+    pub fn for_recording(rec_path: &Path, m: &Measured, ctx: &LibraryContext) -> Result<Self> {
+        let speed = m.features.operating_point.speed_rpm_mean;
+        if m.segments.is_empty() || !speed.is_finite() || speed <= 0.0 {
+            return Err(Error::NotDiagnosable {
+                path: rec_path.to_path_buf(),
+                what: "regime segments".into(),
+                expected: "at least one drive, coast or float segment and a finite speed".into(),
+                got: format!("{} segments, speed {speed} rpm", m.segments.len()),
+            });
+        }
+        let last = m.segments.len() - 1;
+        let mut segments = Vec::with_capacity(m.segments.len());
+        for (i, s) in m.segments.iter().enumerate() {
+            if !s.torque_nm.is_finite() {
+                return Err(Error::NotDiagnosable {
+                    path: rec_path.to_path_buf(),
+                    what: format!("torque of segment {i} ({})", s.regime.as_str()),
+                    expected: "a finite mean torque".into(),
+                    got: format!("{}", s.torque_nm),
+                });
+            }
+            let len = s.t_end_s - s.t_start_s;
+            let keep = if i == last {
+                ctx.config.window_s
+            } else {
+                ctx.config.window_s + WINDOW_MARGIN_S
+            };
+            segments.push(SegmentPlan {
+                regime: s.regime,
+                torque_nm: round_to(s.torque_nm, 1.0),
+                duration_s: round_to(len.min(keep), 0.05).max(0.05),
+            });
+        }
+        Ok(LibraryKey {
+            code_version: CODE_VERSION,
+            model_hash: ctx.model.file_hash,
+            housing_hash: ctx.housing.file_hash,
+            wear_hash: ctx.wear.file_hash,
+            config_hash: ctx.config.file_hash,
+            sample_rate_hz: m.features.sample_rate_hz,
+            speed_rpm: round_to(speed, 5.0).max(5.0),
+            segments,
+        })
+    }
+
+    /// A short hex digest of the key (the cache file name).
+    pub fn digest(&self) -> String {
+        let text = serde_json::to_string(self).unwrap_or_default();
+        format!("{:016x}", fnv1a64(text.as_bytes()))
+    }
+
+    /// The torque schedule of a signature, lead-in included.
+    pub fn schedule(&self, lead_in_s: f64) -> TorqueSchedule {
+        let phases = self
+            .segments
+            .iter()
+            .enumerate()
+            .map(|(i, s)| TorquePhase {
+                kind: match s.regime {
+                    Regime::Drive => PhaseKind::Drive,
+                    Regime::Coast => PhaseKind::Coast,
+                    Regime::Float => PhaseKind::Float,
+                },
+                duration_s: s.duration_s + if i == 0 { lead_in_s } else { 0.0 },
+                torque_nm: s.torque_nm,
+            })
+            .collect();
+        TorqueSchedule::Cycle {
+            phases,
+            transition_s: TRANSITION_S,
+        }
+    }
+
+    /// Simulated length of a signature after the lead-in, s.
+    pub fn duration_s(&self) -> f64 {
+        self.segments.iter().map(|s| s.duration_s).sum()
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Nuisance draws and one signature
+// ---------------------------------------------------------------------------------------------
+
+/// One draw of the nuisance parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Draw {
+    /// Index of the draw.
+    pub index: usize,
+    /// Factor on k0.
+    pub k0_factor: f64,
+    /// Mesh damping ratio.
+    pub zeta: f64,
+    /// Factor on the composite error amplitudes.
+    pub error_factor: f64,
+    /// Factor on the run-out.
+    pub runout_factor: f64,
+    /// Factor on γ.
+    pub gamma_factor: f64,
+    /// Factor on each housing mode's frequency.
+    pub mode_frequency_factor: Vec<f64>,
+    /// Factor on each housing mode's damping ratio.
+    pub mode_damping_factor: Vec<f64>,
+    /// Factor on each (sensor, mode) gain: accelerometers then microphones, row per sensor.
+    pub mode_gain_factor: Vec<Vec<f64>>,
+    /// Factor on the sensor noise.
+    pub noise_factor: f64,
+    /// Seed of the synthesis (sensor noise, tacho jitter).
+    pub synth_seed: u64,
+}
+
+impl Draw {
+    /// Draw `index` of the nuisance ranges for `housing` (same index → same draw).
+    pub fn new(cfg: &SignatureConfig, housing: &Housing, index: usize) -> Draw {
+        let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+        rng.set_stream(index as u64 + 1);
+        let mut u = |r: [f64; 2]| r[0] + (r[1] - r[0]) * rng.random::<f64>();
+        let n = cfg.nuisance;
+        let k0_factor = u(n.k0_factor);
+        let zeta = u(n.zeta);
+        let error_factor = u(n.error_factor);
+        let runout_factor = u(n.runout_factor);
+        let gamma_factor = u(n.gamma_factor);
+        let noise_factor = u(n.noise_factor);
+        let modes = housing.modes.len();
+        let mode_frequency_factor = (0..modes).map(|_| u(n.mode_frequency_factor)).collect();
+        let mode_damping_factor = (0..modes).map(|_| u(n.mode_damping_factor)).collect();
+        let sensors = housing.accelerometers.len() + housing.microphones.len();
+        let mode_gain_factor = (0..sensors)
+            .map(|_| (0..modes).map(|_| u(n.mode_gain_factor)).collect())
+            .collect();
+        Draw {
+            index,
+            k0_factor,
+            zeta,
+            error_factor,
+            runout_factor,
+            gamma_factor,
+            mode_frequency_factor,
+            mode_damping_factor,
+            mode_gain_factor,
+            noise_factor,
+            synth_seed: cfg.seed.wrapping_add(1000 + index as u64),
+        }
+    }
+
+    /// The housing with this draw's modes and gains.
+    pub fn housing(&self, h: &Housing) -> Housing {
+        let mut h = h.clone();
+        for (i, m) in h.modes.iter_mut().enumerate() {
+            m.frequency_hz *= self.mode_frequency_factor[i];
+            m.damping_ratio = (m.damping_ratio * self.mode_damping_factor[i]).min(0.5);
+        }
+        let n_acc = h.accelerometers.len();
+        for (s, a) in h.accelerometers.iter_mut().enumerate() {
+            for (g, f) in a.mode_gains.iter_mut().zip(&self.mode_gain_factor[s]) {
+                *g *= f;
+            }
+        }
+        for (s, m) in h.microphones.iter_mut().enumerate() {
+            for (g, f) in m.mode_gains.iter_mut().zip(&self.mode_gain_factor[n_acc + s]) {
+                *g *= f;
+            }
+        }
+        h
+    }
+
+    /// The gear model at `backlash_mm` of the wear path with this draw applied, stepped at `step_s`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] for a backlash outside the wear range; [`Error::UnstableStep`].
+    pub fn model(
+        &self,
+        base: &GearModel,
+        wear: &WearModel,
+        backlash_mm: f64,
+        step_s: f64,
+    ) -> Result<GearModel> {
+        let level = wear.level(None, Some(backlash_mm))?;
+        let mut m = level.apply(base, &wear.base_error_profile)?;
+        m.stiffness.k0_n_per_m *= self.k0_factor;
+        m.damping.zeta = self.zeta;
+        for a in &mut m.error.amplitudes_m {
+            *a *= self.error_factor;
+        }
+        for r in &mut m.shaft_terms.runout_m {
+            *r *= self.runout_factor;
+        }
+        m.shaft_terms.stiffness_mod_gamma *= self.gamma_factor;
+        m.step_s = step_s;
+        m.check_step()?;
+        Ok(m)
+    }
+}
+
+/// Everything a library is built from.
+#[derive(Debug, Clone)]
+pub struct LibraryContext {
+    /// The gear model (wear not applied).
+    pub model: GearModel,
+    /// The housing and sensors.
+    pub housing: Housing,
+    /// The wear path.
+    pub wear: WearModel,
+    /// The library settings.
+    pub config: SignatureConfig,
+}
+
+impl LibraryContext {
+    /// Feature options of the signatures (the model's teeth; pulses per rev from the channel map).
+    pub fn feature_options(&self) -> FeatureOptions {
+        FeatureOptions::new(Kinematics {
+            z_pinion: self.model.z_pinion,
+            z_gear: Some(self.model.z_gear),
+            pulses_per_rev: None,
+        })
+    }
+
+    /// Synthesizes the signature recording of wear level `backlash_mm` and draw `draw` for `key`
+    /// (lead-in removed), with the contact statistics of each phase.
+    ///
+    /// # Errors
+    /// The model's and the synthesis's errors.
+    pub fn synthesize(
+        &self,
+        key: &LibraryKey,
+        backlash_mm: f64,
+        draw: &Draw,
+        extra_s: f64,
+    ) -> Result<(Recording, crate::model::synth::GroundTruth)> {
+        let model = draw.model(&self.model, &self.wear, backlash_mm, self.config.step_s)?;
+        let housing = draw.housing(&self.housing);
+        let mut schedule = key.schedule(self.config.lead_in_s);
+        if let TorqueSchedule::Cycle { phases, .. } = &mut schedule
+            && let Some(last) = phases.last_mut()
+        {
+            last.duration_s += extra_s;
+        }
+        let lead = self.config.lead_in_s;
+        let cfg = SynthConfig {
+            speed_rpm: key.speed_rpm,
+            torque_nm: key.segments[0].torque_nm,
+            duration_s: lead + key.duration_s() + extra_s,
+            seed: draw.synth_seed,
+            sample_rate_hz: key.sample_rate_hz,
+            noise_scale: draw.noise_factor,
+            ..SynthConfig::default()
+        };
+        let s = synthesize_schedule(&model, &housing, None, &cfg, &schedule)?;
+        let rec = slice(&s.recording, lead, cfg.duration_s + 1.0);
+        Ok((rec, s.truth))
+    }
+}
+
+/// One segment of a signature.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SignatureSegment {
+    /// Regime found in the signature recording.
+    pub regime: Regime,
+    /// Feature vector of the window (empty if the segment did not match the key's or failed).
+    pub features: FeatureVector,
+    /// Share of the phase's time with the teeth apart inside the backlash (model truth).
+    pub separated_fraction: f64,
+    /// Share of the phase's time on the back flank (model truth).
+    pub back_flank_fraction: f64,
+}
+
+/// One signature: a wear level × a draw.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Signature {
+    /// Index into the grid.
+    pub grid_index: usize,
+    /// Total backlash, mm.
+    pub backlash_mm: f64,
+    /// Class of the backlash.
+    pub class: WearClass,
+    /// Draw index.
+    pub realization: usize,
+    /// One entry per segment of the key.
+    pub segments: Vec<SignatureSegment>,
+}
+
+fn make_signature(
+    ctx: &LibraryContext,
+    key: &LibraryKey,
+    grid_index: usize,
+    draw: &Draw,
+) -> Result<Signature> {
+    let b = ctx.config.grid_backlash_mm[grid_index];
+    let wrap = |e: Error| Error::Signature {
+        backlash_mm: b,
+        realization: draw.index,
+        source: Box::new(e),
+    };
+    let (rec, truth) = ctx.synthesize(key, b, draw, 0.0).map_err(wrap)?;
+    let measured = measure(&rec, &ctx.feature_options(), &ctx.config).map_err(wrap)?;
+    let matched = measured.segments.len() == key.segments.len()
+        && measured
+            .segments
+            .iter()
+            .zip(&key.segments)
+            .all(|(m, k)| m.regime == k.regime);
+    let segments = key
+        .segments
+        .iter()
+        .enumerate()
+        .map(|(i, k)| {
+            let phase = truth.phases.get(i);
+            let features = if matched {
+                measured.segments[i].features.clone()
+            } else {
+                FeatureVector::new()
+            };
+            SignatureSegment {
+                regime: k.regime,
+                features,
+                separated_fraction: phase.map_or(0.0, |p| p.separated_fraction),
+                back_flank_fraction: phase.map_or(0.0, |p| p.back_flank_fraction),
+            }
+        })
+        .collect();
+    Ok(Signature {
+        grid_index,
+        backlash_mm: b,
+        class: ctx.wear.classify(b),
+        realization: draw.index,
+        segments,
+    })
+}
+
+// ---------------------------------------------------------------------------------------------
+// The library and its cache
+// ---------------------------------------------------------------------------------------------
+
+/// A signature library for one key.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Library {
+    /// What it was built for.
+    pub key: LibraryKey,
+    /// Wear grid, mm.
+    pub grid_backlash_mm: Vec<f64>,
+    /// The nuisance draws.
+    pub draws: Vec<Draw>,
+    /// Every signature, grid-major (grid index, then draw).
+    pub signatures: Vec<Signature>,
+    /// Wall time of the build, s.
+    pub build_s: f64,
+}
+
+impl Library {
+    /// The signature of grid point `g` and draw `r`.
+    pub fn get(&self, g: usize, r: usize) -> &Signature {
+        &self.signatures[g * self.draws.len() + r]
+    }
+}
+
+/// Where a library came from.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "status", rename_all = "snake_case")]
+pub enum CacheStatus {
+    /// Read from a valid cache file.
+    Hit {
+        /// The file.
+        path: PathBuf,
+    },
+    /// Built now (and stored, when a cache folder was given).
+    Built {
+        /// Why it was built: no entry, stale, corrupt, or no cache.
+        reason: String,
+        /// The file written, if any.
+        path: Option<PathBuf>,
+    },
+}
+
+#[derive(Serialize, Deserialize)]
+struct CacheFile {
+    format: u32,
+    code_version: u32,
+    axlediag_version: String,
+    key: LibraryKey,
+    payload_hash: String,
+    library: Library,
+}
+
+fn payload_hash(lib: &Library) -> String {
+    let text = serde_json::to_string(lib).unwrap_or_default();
+    format!("{:016x}", fnv1a64(text.as_bytes()))
+}
+
+/// The default cache folder: `$AXLEDIAG_CACHE`, else `$XDG_CACHE_HOME/axlediag`, else
+/// `$HOME/.cache/axlediag`, else `.axlediag-cache` in the working folder.
+pub fn default_cache_dir() -> PathBuf {
+    if let Some(d) = std::env::var_os("AXLEDIAG_CACHE") {
+        return PathBuf::from(d);
+    }
+    if let Some(d) = std::env::var_os("XDG_CACHE_HOME") {
+        return PathBuf::from(d).join("axlediag");
+    }
+    if let Some(d) = std::env::var_os("HOME") {
+        return PathBuf::from(d).join(".cache").join("axlediag");
+    }
+    PathBuf::from(".axlediag-cache")
+}
+
+/// Reads the cache entry at `path` for `key`: `Ok(lib)` when valid, `Err(reason)` otherwise.
+fn read_cache(path: &Path, key: &LibraryKey) -> std::result::Result<Library, String> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Err("no cache entry".into()),
+        Err(e) => return Err(format!("cache entry unreadable ({e})")),
+    };
+    let f: CacheFile = serde_json::from_str(&text)
+        .map_err(|e| format!("corrupt cache entry {} ({e})", path.display()))?;
+    if f.format != CACHE_FORMAT || f.code_version != CODE_VERSION {
+        return Err(format!(
+            "stale cache entry (format {}, code version {}; expected {CACHE_FORMAT}, {CODE_VERSION})",
+            f.format, f.code_version
+        ));
+    }
+    if &f.key != key || &f.library.key != key {
+        return Err("stale cache entry (built for another key)".into());
+    }
+    if payload_hash(&f.library) != f.payload_hash {
+        return Err(format!(
+            "corrupt cache entry {} (payload hash mismatch)",
+            path.display()
+        ));
+    }
+    Ok(f.library)
+}
+
+fn write_cache(path: &Path, lib: &Library) -> Result<()> {
+    crate::report::write::ensure_parent(path)?;
+    let file = CacheFile {
+        format: CACHE_FORMAT,
+        code_version: CODE_VERSION,
+        axlediag_version: env!("CARGO_PKG_VERSION").to_string(),
+        key: lib.key.clone(),
+        payload_hash: payload_hash(lib),
+        library: lib.clone(),
+    };
+    let text = serde_json::to_string(&file).map_err(|e| Error::Serialize {
+        path: path.to_path_buf(),
+        what: "signature library".into(),
+        detail: e.to_string(),
+    })?;
+    // Write beside and rename: a reader never sees half a file, a crash leaves the old entry.
+    let tmp = path.with_extension(format!("tmp{}", std::process::id()));
+    std::fs::write(&tmp, text).map_err(|e| Error::io(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+}
+
+/// Builds the library for `key` (parallel over wear levels × draws), with a progress bar on
+/// stderr when `progress`.
+///
+/// # Errors
+/// [`Error::Signature`] naming the first signature that failed.
+pub fn build(ctx: &LibraryContext, key: &LibraryKey, progress: bool) -> Result<Library> {
+    let started = std::time::Instant::now();
+    let cfg = &ctx.config;
+    let draws: Vec<Draw> = (0..cfg.realizations)
+        .map(|r| Draw::new(cfg, &ctx.housing, r))
+        .collect();
+    let jobs: Vec<(usize, usize)> = (0..cfg.grid_backlash_mm.len())
+        .flat_map(|g| (0..draws.len()).map(move |r| (g, r)))
+        .collect();
+    let bar = if progress {
+        indicatif::ProgressBar::new(jobs.len() as u64)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "signatures {bar:30} {pos}/{len} [{elapsed_precise} < {eta}]",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let signatures = jobs
+        .par_iter()
+        .map(|&(g, r)| {
+            let s = make_signature(ctx, key, g, &draws[r]);
+            bar.inc(1);
+            s
+        })
+        .collect::<Result<Vec<_>>>()?;
+    bar.finish_and_clear();
+    Ok(Library {
+        key: key.clone(),
+        grid_backlash_mm: cfg.grid_backlash_mm.clone(),
+        draws,
+        signatures,
+        build_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// The library for `key`: from `cache_dir` when a valid entry is there, else built (and stored
+/// there when a folder is given; a failure to store is reported in the status, not fatal).
+///
+/// # Errors
+/// As [`build`].
+pub fn library(
+    ctx: &LibraryContext,
+    key: &LibraryKey,
+    cache_dir: Option<&Path>,
+    progress: bool,
+) -> Result<(Library, CacheStatus)> {
+    let Some(dir) = cache_dir else {
+        let lib = build(ctx, key, progress)?;
+        return Ok((
+            lib,
+            CacheStatus::Built {
+                reason: "no cache folder".into(),
+                path: None,
+            },
+        ));
+    };
+    let path = dir.join(format!("signatures-{}.json", key.digest()));
+    let reason = match read_cache(&path, key) {
+        Ok(lib) => return Ok((lib, CacheStatus::Hit { path })),
+        Err(reason) => reason,
+    };
+    let lib = build(ctx, key, progress)?;
+    let status = match write_cache(&path, &lib) {
+        Ok(()) => CacheStatus::Built {
+            reason,
+            path: Some(path),
+        },
+        Err(e) => CacheStatus::Built {
+            reason: format!("{reason}; not stored: {e}"),
+            path: None,
+        },
+    };
+    Ok((lib, status))
+}
