@@ -22,7 +22,8 @@ fn main() {
                 for s in &d.segments {
                     let obs: Vec<String> = s.observability.iter().map(|o| format!("{}-{}:{:.2}", o.a, o.b, o.accuracy)).collect();
                     let post: Vec<String> = s.posterior.iter().map(|p| format!("{:.2}", p)).collect();
-                    println!("   {:?} p={} peff={:.1} obs {} post {}", s.regime, s.features_used, s.effective_features, obs.join(" "), post.join(" "));
+                    if std::env::var("EV").is_ok() { for e in &s.evidence { println!("      {:40} meas {:.2} best {:.2} sd {:.2} z2b {:.2} z2alt {:.2}", e.feature, e.measured, e.best_mean, e.spread, e.z2_best, e.z2_alternative); } }
+                    println!("   {:?} p={} peff={:.1} T={:.1} obs {} post {}", s.regime, s.features_used, s.effective_features, s.temperature, obs.join(" "), post.join(" "));
                 }
                 let obs: Vec<String> = d.observability.iter().map(|o| format!("{}-{}:{:.2}", o.a, o.b, o.accuracy)).collect();
                 println!("   all obs {} probs {:?}", obs.join(" "), d.verdict.class_probability);
@@ -31,3 +32,5 @@ fn main() {
         }
     }
 }
+#[allow(dead_code)]
+fn unused() {}

@@ -92,6 +92,8 @@ pub struct SegmentResult {
     pub features_used: usize,
     /// Effective number of independent features.
     pub effective_features: f64,
+    /// Variance inflation of the likelihood, from leave-one-draw-out (≥ 1).
+    pub temperature: f64,
     /// Squared standardized distance to each wear level's mean (sum over features).
     pub distance2: Vec<f64>,
     /// Log-likelihood of each wear level (up to a constant).
@@ -165,6 +167,24 @@ pub struct Diagnosis {
     pub verdict: Verdict,
 }
 
+/// Settings of the distance.
+#[derive(Debug, Clone, Copy)]
+struct Tuning {
+    /// Spread floor, natural-log units.
+    floor: f64,
+    /// Shrinkage of the feature correlation toward the identity (0–1).
+    shrinkage: f64,
+}
+
+impl Tuning {
+    fn of(cfg: &crate::signature::SignatureConfig) -> Tuning {
+        Tuning {
+            floor: cfg.spread_floor,
+            shrinkage: cfg.shrinkage,
+        }
+    }
+}
+
 /// Per-segment statistics of the library: means per grid level, pooled spreads, and the data
 /// needed for leave-one-draw-out.
 struct SegmentStats {
@@ -175,15 +195,18 @@ struct SegmentStats {
     spread: Vec<f64>,
     /// Effective number of independent features.
     p_eff: f64,
+    /// Inverse of the shrunk correlation of the standardized features.
+    precision: DMatrix<f64>,
 }
 
 fn segment_stats(
     lib: &Library,
     seg: usize,
     measured: Option<&FeatureVector>,
-    floor: f64,
+    tuning: &Tuning,
     leave_out: Option<usize>,
 ) -> Option<SegmentStats> {
+    let floor = tuning.floor;
     let n_g = lib.grid_backlash_mm.len();
     let n_r = lib.draws.len();
     let draws: Vec<usize> = (0..n_r).filter(|&r| Some(r) != leave_out).collect();
@@ -250,6 +273,13 @@ fn segment_stats(
         }
     }
     let cov = resid.transpose() * &resid / dof;
+    // Shrink toward the identity: more features than draws make the sample correlation singular.
+    let a = tuning.shrinkage;
+    let shrunk = &cov * (1.0 - a) + DMatrix::<f64>::identity(p, p) * a;
+    let precision = shrunk
+        .clone()
+        .try_inverse()
+        .unwrap_or_else(|| DMatrix::<f64>::identity(p, p));
     let eig = SymmetricEigen::new(cov);
     let sum: f64 = eig.eigenvalues.iter().map(|l| l.max(0.0)).sum();
     let sum2: f64 = eig.eigenvalues.iter().map(|l| l.max(0.0).powi(2)).sum();
@@ -263,6 +293,7 @@ fn segment_stats(
         values,
         spread,
         p_eff,
+        precision,
     })
 }
 
@@ -287,11 +318,30 @@ impl SegmentStats {
             .collect()
     }
 
-    /// Log-likelihood of each level for `x`: −½ d² p_eff/p.
+    /// Per-feature shares of the squared Mahalanobis distance of `x` to each level: [g][j]
+    /// (z_j (P z)_j, summing to d²).
+    fn contributions(&self, x: &[f64]) -> Vec<Vec<f64>> {
+        (0..self.values.len())
+            .map(|g| {
+                let m = self.mean(g);
+                let z = nalgebra::DVector::from_iterator(
+                    x.len(),
+                    (0..x.len()).map(|j| (x[j] - m[j]) / self.spread[j]),
+                );
+                let pz = &self.precision * &z;
+                (0..x.len()).map(|j| z[j] * pz[j]).collect()
+            })
+            .collect()
+    }
+
+    /// Squared distance and log-likelihood (−½ d²) of each level for `x`.
     fn log_likelihood(&self, x: &[f64]) -> (Vec<f64>, Vec<f64>) {
-        let p = self.names.len() as f64;
-        let d2: Vec<f64> = self.z2(x).iter().map(|z| z.iter().sum()).collect();
-        let ll = d2.iter().map(|d| -0.5 * d * self.p_eff / p).collect();
+        let d2: Vec<f64> = self
+            .contributions(x)
+            .iter()
+            .map(|z| z.iter().sum())
+            .collect();
+        let ll = d2.iter().map(|d| -0.5 * d).collect();
         (d2, ll)
     }
 }
@@ -318,31 +368,74 @@ fn class_index(c: WearClass) -> usize {
     WearClass::ALL.iter().position(|x| *x == c).unwrap_or(0)
 }
 
-/// Leave-one-draw-out separability of each class pair, for the segments `segs` combined.
-fn observability(
+/// Leave-one-draw-out comparisons of the library's own signatures for one segment.
+struct LooSegment {
+    /// Untempered log-likelihood `ll[r][g_true][g]` of signature (g_true, r) at level g, with
+    /// draw r left out of the means, spreads and correlation.
+    ll: Vec<Vec<Vec<f64>>>,
+    /// Variance inflation: mean squared distance of a left-out draw to its own level over the
+    /// number of features (≥ 1). Dividing the log-likelihood by it makes a fresh draw's distance
+    /// to its true level typical, which the few draws alone would understate.
+    temperature: f64,
+}
+
+fn loo_segment(
     lib: &Library,
-    segs: &[usize],
-    floor: f64,
+    seg: usize,
+    measured: Option<&FeatureVector>,
+    tuning: &Tuning,
+) -> Option<LooSegment> {
+    let n_g = lib.grid_backlash_mm.len();
+    let n_r = lib.draws.len();
+    let mut ll = Vec::with_capacity(n_r);
+    let mut own = 0.0f64;
+    let mut count = 0.0f64;
+    let mut p = 0.0f64;
+    for r in 0..n_r {
+        let st = segment_stats(lib, seg, measured, tuning, Some(r))?;
+        p = st.names.len() as f64;
+        let mut per_g = Vec::with_capacity(n_g);
+        for g in 0..n_g {
+            let f = &lib.get(g, r).segments[seg].features;
+            let x: Option<Vec<f64>> = st.names.iter().map(|k| f.get(k).copied()).collect();
+            let (d2, l) = st.log_likelihood(&x?);
+            own += d2[g];
+            count += 1.0;
+            per_g.push(l);
+        }
+        ll.push(per_g);
+    }
+    let temperature = (own / count.max(1.0) / p.max(1.0)).max(1.0);
+    Some(LooSegment { ll, temperature })
+}
+
+/// Leave-one-draw-out separability of each class pair, for the segments `loo` combined (each
+/// tempered by its own temperature).
+fn observability(
+    loo: &[&LooSegment],
+    n_g: usize,
     threshold: f64,
     classes: &[WearClass],
 ) -> Vec<PairObservability> {
-    let n_g = lib.grid_backlash_mm.len();
-    let n_r = lib.draws.len();
-    // hits[a][b] = (correct, total) for true class in {a, b}, decided between a and b.
+    let Some(first) = loo.first() else {
+        return Vec::new();
+    };
+    let n_r = first.ll.len();
+    // tally[a][b] = (correct, total) for a true class in {a, b}, decided between a and b.
     let mut tally = [[(0usize, 0usize); 3]; 3];
     for r in 0..n_r {
-        let stats: Vec<(usize, SegmentStats)> = segs
-            .iter()
-            .filter_map(|&s| segment_stats(lib, s, None, floor, Some(r)).map(|st| (s, st)))
-            .collect();
         for g in 0..n_g {
+            // A level next to a class threshold is not counted: nothing separates b = 0.3 mm
+            // from 0.31 mm, and such levels would make every pair look unresolvable.
+            let next_to_threshold = (g > 0 && classes[g - 1] != classes[g])
+                || (g + 1 < n_g && classes[g + 1] != classes[g]);
+            if next_to_threshold {
+                continue;
+            }
             let mut ll = vec![0.0; n_g];
-            for (s, st) in &stats {
-                let f = &lib.get(g, r).segments[*s].features;
-                let x: Vec<f64> = st.names.iter().map(|k| f[k]).collect();
-                let (_, l) = st.log_likelihood(&x);
-                for (a, b) in ll.iter_mut().zip(l) {
-                    *a += b;
+            for s in loo {
+                for (a, b) in ll.iter_mut().zip(&s.ll[r][g]) {
+                    *a += b / s.temperature;
                 }
             }
             let mass = class_mass(&normalize(&ll), classes);
@@ -443,12 +536,14 @@ pub fn compare(
     cache: CacheStatus,
 ) -> Result<Diagnosis> {
     let cfg = &ctx.config;
+    let tuning = Tuning::of(cfg);
     let grid = &lib.grid_backlash_mm;
     let classes: Vec<WearClass> = grid.iter().map(|&b| ctx.wear.classify(b)).collect();
     let n_g = grid.len();
     let mut segments = Vec::new();
     let mut total_ll = vec![0.0; n_g];
     let mut used_segs = Vec::new();
+    let mut loos: Vec<LooSegment> = Vec::new();
     let mut total_z2: Vec<(usize, Vec<String>, Vec<Vec<f64>>, Vec<f64>, Vec<f64>, Vec<f64>)> =
         Vec::new();
     for (i, m) in measured.segments.iter().enumerate() {
@@ -462,6 +557,7 @@ pub fn compare(
             speed_rpm: m.speed_rpm,
             features_used: 0,
             effective_features: 0.0,
+            temperature: 1.0,
             distance2: Vec::new(),
             log_likelihood: Vec::new(),
             posterior: Vec::new(),
@@ -474,28 +570,29 @@ pub fn compare(
             segments.push(base(Some(format!("window analysis failed: {f}"))));
             continue;
         }
-        let Some(st) = segment_stats(lib, i, Some(&m.features), cfg.spread_floor, None) else {
+        let Some(st) = segment_stats(lib, i, Some(&m.features), &tuning, None) else {
             segments.push(base(Some(
                 "no feature common to the recording and every signature".into(),
             )));
             continue;
         };
         let x: Vec<f64> = st.names.iter().map(|k| m.features[k]).collect();
-        let (d2, ll) = st.log_likelihood(&x);
+        let Some(loo) = loo_segment(lib, i, Some(&m.features), &tuning) else {
+            segments.push(base(Some("too few complete signatures for the spread".into())));
+            continue;
+        };
+        let (d2, raw) = st.log_likelihood(&x);
+        let ll: Vec<f64> = raw.iter().map(|l| l / loo.temperature).collect();
         for (a, b) in total_ll.iter_mut().zip(&ll) {
             *a += b;
         }
         used_segs.push(i);
-        let obs = observability(
-            lib,
-            &[i],
-            cfg.spread_floor,
-            cfg.resolvable_accuracy,
-            &classes,
-        );
+        let obs = observability(&[&loo], n_g, cfg.resolvable_accuracy, &classes);
+        loos.push(loo);
         let mut r = base(None);
         r.features_used = st.names.len();
         r.effective_features = st.p_eff;
+        r.temperature = loos.last().map_or(1.0, |l| l.temperature);
         r.posterior = normalize(&ll);
         r.distance2 = d2;
         r.log_likelihood = ll;
@@ -523,13 +620,8 @@ pub fn compare(
         });
     }
     let posterior = normalize(&total_ll);
-    let obs_all = observability(
-        lib,
-        &used_segs,
-        cfg.spread_floor,
-        cfg.resolvable_accuracy,
-        &classes,
-    );
+    let loo_refs: Vec<&LooSegment> = loos.iter().collect();
+    let obs_all = observability(&loo_refs, n_g, cfg.resolvable_accuracy, &classes);
     let mass = class_mass(&posterior, &classes);
     let best_class = WearClass::ALL[argmax(&mass)];
     let best_g = argmax(&posterior);

@@ -30,12 +30,12 @@ use crate::dsp::features::{
 use crate::error::{Error, Result};
 use crate::ingest::{Channel, ChannelKind, Recording};
 use crate::model::params::{GearModel, PhaseKind, TorquePhase, TorqueSchedule, fnv1a64};
-use crate::model::synth::{Housing, SynthConfig, synthesize_schedule};
+use crate::model::synth::{Housing, Rendered, SynthConfig, synthesize_schedule};
 use crate::model::wear::{WearClass, WearModel};
 
 /// Version of the signature code: part of every cache key; bump it when the synthesis of a
 /// signature or the feature vector changes, so that old cache entries are rebuilt.
-pub const CODE_VERSION: u32 = 1;
+pub const CODE_VERSION: u32 = 2;
 /// Layout version of a cache file.
 pub const CACHE_FORMAT: u32 = 1;
 
@@ -43,6 +43,10 @@ pub const CACHE_FORMAT: u32 = 1;
 pub const TRANSITION_S: f64 = crate::model::params::CYCLE_TRANSITION_S;
 /// Simulated time kept after a segment's window before the next phase's ramp begins, s.
 const WINDOW_MARGIN_S: f64 = 0.25;
+/// Number of phase-length draws per nuisance draw (cycled over a longer schedule).
+const PHASE_EXTRAS: usize = 16;
+/// Shortest window compared, s.
+const MIN_WINDOW_S: f64 = 0.25;
 /// Torque is averaged from this far after a segment starts (past the ramp), s.
 const TORQUE_SETTLE_S: f64 = 0.15;
 
@@ -72,6 +76,8 @@ pub struct Nuisance {
     pub mode_gain_factor: [f64; 2],
     /// Factor on every sensor noise level.
     pub noise_factor: [f64; 2],
+    /// Extra time spent in each phase before the next ramp, s.
+    pub phase_extra_s: [f64; 2],
 }
 
 #[derive(Debug, Deserialize)]
@@ -96,7 +102,7 @@ struct GridFile {
 #[serde(deny_unknown_fields)]
 struct WindowFile {
     length_s: f64,
-    lead_in_s: f64,
+    skip_start_s: f64,
     step_us: f64,
 }
 
@@ -104,6 +110,7 @@ struct WindowFile {
 #[serde(deny_unknown_fields)]
 struct CompareFile {
     spread_floor: f64,
+    shrinkage: f64,
     resolvable_accuracy: f64,
     interval_mass: f64,
 }
@@ -123,14 +130,16 @@ pub struct SignatureConfig {
     pub seed: u64,
     /// Compared length of each segment, s.
     pub window_s: f64,
-    /// Simulated time before the first segment, s.
-    pub lead_in_s: f64,
+    /// Start of a recording that is never compared, s (start-up transients).
+    pub skip_start_s: f64,
     /// Integration step of the signatures, s.
     pub step_s: f64,
     /// Nuisance ranges.
     pub nuisance: Nuisance,
     /// Spread floor of a feature, natural-log units.
     pub spread_floor: f64,
+    /// Shrinkage of the features' correlation toward the identity (0–1).
+    pub shrinkage: f64,
     /// Leave-one-draw-out accuracy at which two classes count as resolvable.
     pub resolvable_accuracy: f64,
     /// Posterior mass of the reported backlash interval.
@@ -195,7 +204,7 @@ impl SignatureConfig {
             ));
         }
         param(path, "window.length_s", f.window.length_s, 0.25, 60.0, "s")?;
-        param(path, "window.lead_in_s", f.window.lead_in_s, 0.0, 10.0, "s")?;
+        param(path, "window.skip_start_s", f.window.skip_start_s, 0.0, 10.0, "s")?;
         param(path, "window.step_us", f.window.step_us, 0.5, 50.0, "µs")?;
         let n = &f.nuisance;
         for (key, r, lo, hi) in [
@@ -208,6 +217,7 @@ impl SignatureConfig {
             ("mode_damping_factor", n.mode_damping_factor, 0.1, 10.0),
             ("mode_gain_factor", n.mode_gain_factor, 0.0, 10.0),
             ("noise_factor", n.noise_factor, 0.0, 100.0),
+            ("phase_extra_s", n.phase_extra_s, 0.0, 60.0),
         ] {
             let k = format!("nuisance.{key}");
             param(path, &k, r[0], lo, hi, "")?;
@@ -215,6 +225,7 @@ impl SignatureConfig {
         }
         let c = &f.compare;
         param(path, "compare.spread_floor", c.spread_floor, 1e-6, 10.0, "")?;
+        param(path, "compare.shrinkage", c.shrinkage, 0.0, 1.0, "")?;
         param(
             path,
             "compare.resolvable_accuracy",
@@ -231,10 +242,11 @@ impl SignatureConfig {
             realizations: f.grid.realizations,
             seed: f.grid.seed,
             window_s: f.window.length_s,
-            lead_in_s: f.window.lead_in_s,
+            skip_start_s: f.window.skip_start_s,
             step_s: f.window.step_us * 1e-6,
             nuisance: f.nuisance,
             spread_floor: c.spread_floor,
+            shrinkage: c.shrinkage,
             resolvable_accuracy: c.resolvable_accuracy,
             interval_mass: c.interval_mass,
             file_hash: fnv1a64(text.as_bytes()),
@@ -268,6 +280,8 @@ pub struct MeasuredSegment {
     pub speed_rpm: f64,
     /// Feature vector of the window; empty when the window's analysis failed (see `failure`).
     pub features: FeatureVector,
+    /// AC RMS of each accelerometer over the window, in its unit.
+    pub rms: BTreeMap<String, f64>,
     /// Why the window could not be analysed, if it could not.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub failure: Option<String>,
@@ -398,29 +412,50 @@ pub fn measure(rec: &Recording, opts: &FeatureOptions, cfg: &SignatureConfig) ->
     }
     let features = analyze_recording(rec, opts, &BlockOptions::default())?.features;
     let mut segments = Vec::new();
-    for s in regime_segments(&features) {
-        let w1 = s.t_end_s.min(s.t_start_s + cfg.window_s);
-        let torque_from = (s.t_start_s + TORQUE_SETTLE_S).min(w1);
+    for (i, s) in regime_segments(&features).into_iter().enumerate() {
+        // The first segment's window starts after the recording's start-up (DAQ filters, or a
+        // model started from static equilibrium); later windows start at their reversal.
+        let w0 = if i == 0 {
+            s.t_start_s.max(cfg.skip_start_s)
+        } else {
+            s.t_start_s
+        };
+        let w1 = s.t_end_s.min(w0 + cfg.window_s).max(w0);
+        let torque_from = (w0 + TORQUE_SETTLE_S).min(w1);
         let torque_nm = mean_torque(rec, torque_from, w1.max(torque_from + 0.05))
             .unwrap_or(f64::NAN);
-        let window = slice(rec, s.t_start_s, w1);
-        let (vec, speed, failure) = match features_of(&window, opts) {
-            Ok(wf) => (
-                feature_vector(&wf),
-                wf.operating_point.speed_rpm_mean,
-                None,
-            ),
+        let window = slice(rec, w0, w1);
+        let analysed = if w1 - w0 < MIN_WINDOW_S {
+            Err(Error::TooShort {
+                what: format!("ms of the {} segment's window", s.regime.as_str()),
+                needed: (MIN_WINDOW_S * 1e3) as usize,
+                got: ((w1 - w0) * 1e3).round() as usize,
+            })
+        } else {
+            features_of(&window, opts)
+        };
+        let (vec, speed, failure) = match analysed {
+            Ok(wf) => {
+                let mut v = feature_vector(&wf);
+                add_level_profile(&window, &mut v);
+                (v, wf.operating_point.speed_rpm_mean, None)
+            }
             Err(e) => (
                 FeatureVector::new(),
                 features.operating_point.speed_rpm_mean,
                 Some(e.to_string()),
             ),
         };
+        let rms = window
+            .channels_of_kind(ChannelKind::Acceleration)
+            .map(|c| (c.spec.name.clone(), ac_rms(&c.samples)))
+            .collect();
         segments.push(MeasuredSegment {
+            rms,
             regime: s.regime,
             t_start_s: s.t_start_s,
             t_end_s: s.t_end_s,
-            window_start_s: s.t_start_s,
+            window_start_s: w0,
             window_end_s: w1,
             torque_nm,
             speed_rpm: speed,
@@ -428,7 +463,62 @@ pub fn measure(rec: &Recording, opts: &FeatureOptions, cfg: &SignatureConfig) ->
             failure,
         });
     }
+    add_level_ratios(&mut segments);
     Ok(Measured { features, segments })
+}
+
+/// Sub-windows of the level profile.
+const PROFILE_PARTS: usize = 5;
+
+fn ac_rms(x: &[f64]) -> f64 {
+    if x.is_empty() {
+        return 0.0;
+    }
+    let n = x.len() as f64;
+    let m = x.iter().sum::<f64>() / n;
+    (x.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / n).sqrt()
+}
+
+/// The level profile of a window: the AC RMS of each fifth over the window's RMS, per
+/// accelerometer (`<ch>.rms_part<k>/rms`). Impacts after a reversal come and die out at a pace
+/// set by the backlash; the profile sees when, the window statistics only how much.
+fn add_level_profile(window: &Recording, v: &mut FeatureVector) {
+    for c in window.channels_of_kind(ChannelKind::Acceleration) {
+        let total = ac_rms(&c.samples);
+        let n = c.samples.len();
+        if total <= 0.0 || n < PROFILE_PARTS * 4 {
+            continue;
+        }
+        for k in 0..PROFILE_PARTS {
+            let part = &c.samples[k * n / PROFILE_PARTS..(k + 1) * n / PROFILE_PARTS];
+            let r = (ac_rms(part) / total).max(1e-4);
+            v.insert(format!("{}.rms_part{k}/rms", c.spec.name), r.ln());
+        }
+    }
+}
+
+/// The level of every later segment's window relative to the first segment's, per accelerometer
+/// (`<ch>.rms/rms_segment0`): the same channel and transfer path, so the ratio is transfer-invariant.
+fn add_level_ratios(segments: &mut [MeasuredSegment]) {
+    let Some(first) = segments.first() else {
+        return;
+    };
+    let base: Vec<(String, f64)> = first
+        .rms
+        .iter()
+        .map(|(k, v)| (k.clone(), *v))
+        .collect();
+    for s in segments.iter_mut().skip(1) {
+        for (ch, r0) in &base {
+            if let Some(r) = s.rms.get(ch)
+                && *r0 > 0.0
+                && *r > 0.0
+            {
+                s.features
+                    .insert(format!("{ch}.rms/rms_segment0"), (r / r0).ln());
+            }
+        }
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -442,7 +532,7 @@ pub struct SegmentPlan {
     pub regime: Regime,
     /// Input torque, N·m (rounded to 1 N·m).
     pub torque_nm: f64,
-    /// Simulated duration of the phase, s (rounded to 0.05 s; the first phase excludes the lead-in).
+    /// Simulated duration of the phase, s (rounded to 0.05 s).
     pub duration_s: f64,
 }
 
@@ -498,11 +588,9 @@ impl LibraryKey {
                 });
             }
             let len = s.t_end_s - s.t_start_s;
-            let keep = if i == last {
-                ctx.config.window_s
-            } else {
-                ctx.config.window_s + WINDOW_MARGIN_S
-            };
+            // Simulate up to the window's end (plus a margin before the next ramp).
+            let keep = (s.window_end_s - s.t_start_s)
+                + if i == last { 0.0 } else { WINDOW_MARGIN_S };
             segments.push(SegmentPlan {
                 regime: s.regime,
                 torque_nm: round_to(s.torque_nm, 1.0),
@@ -527,19 +615,18 @@ impl LibraryKey {
         format!("{:016x}", fnv1a64(text.as_bytes()))
     }
 
-    /// The torque schedule of a signature, lead-in included.
-    pub fn schedule(&self, lead_in_s: f64) -> TorqueSchedule {
+    /// The torque schedule of a signature.
+    pub fn schedule(&self) -> TorqueSchedule {
         let phases = self
             .segments
             .iter()
-            .enumerate()
-            .map(|(i, s)| TorquePhase {
+            .map(|s| TorquePhase {
                 kind: match s.regime {
                     Regime::Drive => PhaseKind::Drive,
                     Regime::Coast => PhaseKind::Coast,
                     Regime::Float => PhaseKind::Float,
                 },
-                duration_s: s.duration_s + if i == 0 { lead_in_s } else { 0.0 },
+                duration_s: s.duration_s,
                 torque_nm: s.torque_nm,
             })
             .collect();
@@ -549,10 +636,6 @@ impl LibraryKey {
         }
     }
 
-    /// Simulated length of a signature after the lead-in, s.
-    pub fn duration_s(&self) -> f64 {
-        self.segments.iter().map(|s| s.duration_s).sum()
-    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -582,6 +665,8 @@ pub struct Draw {
     pub mode_gain_factor: Vec<Vec<f64>>,
     /// Factor on the sensor noise.
     pub noise_factor: f64,
+    /// Extra time in phase i (cycled) before the next ramp, s.
+    pub phase_extra_s: Vec<f64>,
     /// Seed of the synthesis (sensor noise, tacho jitter).
     pub synth_seed: u64,
 }
@@ -606,6 +691,7 @@ impl Draw {
         let mode_gain_factor = (0..sensors)
             .map(|_| (0..modes).map(|_| u(n.mode_gain_factor)).collect())
             .collect();
+        let phase_extra_s = (0..PHASE_EXTRAS).map(|_| u(n.phase_extra_s)).collect();
         Draw {
             index,
             k0_factor,
@@ -617,6 +703,7 @@ impl Draw {
             mode_damping_factor,
             mode_gain_factor,
             noise_factor,
+            phase_extra_s,
             synth_seed: cfg.seed.wrapping_add(1000 + index as u64),
         }
     }
@@ -693,8 +780,8 @@ impl LibraryContext {
         })
     }
 
-    /// Synthesizes the signature recording of wear level `backlash_mm` and draw `draw` for `key`
-    /// (lead-in removed), with the contact statistics of each phase.
+    /// Synthesizes the signature recording of wear level `backlash_mm` and draw `draw` for `key`,
+    /// `extra_s` longer in its last phase, with the contact statistics of each phase.
     ///
     /// # Errors
     /// The model's and the synthesis's errors.
@@ -707,25 +794,32 @@ impl LibraryContext {
     ) -> Result<(Recording, crate::model::synth::GroundTruth)> {
         let model = draw.model(&self.model, &self.wear, backlash_mm, self.config.step_s)?;
         let housing = draw.housing(&self.housing);
-        let mut schedule = key.schedule(self.config.lead_in_s);
-        if let TorqueSchedule::Cycle { phases, .. } = &mut schedule
-            && let Some(last) = phases.last_mut()
-        {
-            last.duration_s += extra_s;
+        let mut schedule = key.schedule();
+        let mut duration_s = 0.0;
+        if let TorqueSchedule::Cycle { phases, .. } = &mut schedule {
+            let n = phases.len();
+            for (i, p) in phases.iter_mut().enumerate() {
+                // The state at a reversal depends on how long the phase before it ran (impact
+                // regimes at large backlash are history-sensitive): each draw varies it.
+                if i + 1 < n {
+                    p.duration_s += draw.phase_extra_s[i % draw.phase_extra_s.len()];
+                } else {
+                    p.duration_s += extra_s;
+                }
+                duration_s += p.duration_s;
+            }
         }
-        let lead = self.config.lead_in_s;
         let cfg = SynthConfig {
             speed_rpm: key.speed_rpm,
             torque_nm: key.segments[0].torque_nm,
-            duration_s: lead + key.duration_s() + extra_s,
+            duration_s,
             seed: draw.synth_seed,
             sample_rate_hz: key.sample_rate_hz,
             noise_scale: draw.noise_factor,
             ..SynthConfig::default()
         };
-        let s = synthesize_schedule(&model, &housing, None, &cfg, &schedule)?;
-        let rec = slice(&s.recording, lead, cfg.duration_s + 1.0);
-        Ok((rec, s.truth))
+        let s = synthesize_schedule(&model, &housing, None, &cfg, &schedule, Rendered::Lean)?;
+        Ok((s.recording, s.truth))
     }
 }
 

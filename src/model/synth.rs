@@ -1049,6 +1049,7 @@ struct Chain<'a> {
     prev: Option<(f64, Quantities)>,
     acc_r: Vec<f64>,
     vel_r: Vec<f64>,
+    lean: bool,
 }
 
 impl Chain<'_> {
@@ -1102,11 +1103,13 @@ impl Chain<'_> {
         let to = &hs.torque_output;
         let t_in = q.tp_nm + ti.mesh_transmissibility * q.f_dyn_n * self.lambda_p;
         let t_out = 0.5 * (q.tg_nm + to.mesh_transmissibility * q.f_dyn_n * self.lambda_g);
-        for (c, x) in [t_in, t_out, t_out].into_iter().enumerate() {
+        let n_torque = if self.lean { 1 } else { 3 };
+        for (c, x) in [t_in, t_out, t_out].into_iter().enumerate().take(n_torque) {
             let [y] = self.torque_lp[c].step(x);
             self.dec[CH_TORQUE + c].push(self.taps, y);
         }
-        for (i, m) in hs.microphones.iter().enumerate() {
+        let mics = if self.lean { 0 } else { hs.microphones.len() };
+        for (i, m) in hs.microphones.iter().enumerate().take(mics) {
             let v: f64 = m
                 .mode_gains
                 .iter()
@@ -1188,11 +1191,22 @@ pub fn synthesize(
     cfg: &SynthConfig,
 ) -> Result<Synthesis> {
     let schedule = TorqueSchedule::named(cfg.cycle, cfg.torque_nm, cfg.duration_s);
-    synthesize_schedule(model, housing, wear, cfg, &schedule)
+    synthesize_schedule(model, housing, wear, cfg, &schedule, Rendered::All)
+}
+
+/// Which channels a synthesis renders.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Rendered {
+    /// All 11 channels.
+    All,
+    /// Accelerometers, input torque and tacho only; the microphones and output torques are zero.
+    /// Half the cost, for signatures whose features read only those channels.
+    Lean,
 }
 
 /// As [`synthesize`], with an explicit input-torque schedule in place of `cfg.cycle` and
-/// `cfg.torque_nm` (e.g. a recording's own drive/coast/float sequence, for its signatures).
+/// `cfg.torque_nm` (e.g. a recording's own drive/coast/float sequence, for its signatures), and
+/// a choice of the channels rendered.
 ///
 /// # Errors
 /// As [`synthesize`].
@@ -1202,6 +1216,7 @@ pub fn synthesize_schedule(
     wear: Option<&WearLevel>,
     cfg: &SynthConfig,
     schedule: &TorqueSchedule,
+    rendered: Rendered,
 ) -> Result<Synthesis> {
     let started = std::time::Instant::now();
     arg_range("duration-s", cfg.duration_s, 0.05, 3600.0, "s")?;
@@ -1301,6 +1316,7 @@ pub fn synthesize_schedule(
         prev: None,
         acc_r: vec![0.0; housing.modes.len()],
         vel_r: vec![0.0; housing.modes.len()],
+        lean: rendered == Rendered::Lean,
     };
     let tau_end = chain.tau(n_bench.saturating_sub(1) as f64 * h) + 3.0 * h;
     // The bench motor holds the pinion speed; the model's free rigid-body rotation keeps the
@@ -1339,7 +1355,8 @@ pub fn synthesize_schedule(
         .into_iter()
         .map(|d| {
             let mut v = d.finish(&fir.taps);
-            v.truncate(n_out_frames);
+            // A channel not rendered (lean) finishes empty: it reads as zero.
+            v.resize(n_out_frames, 0.0);
             v
         })
         .collect();
