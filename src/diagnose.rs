@@ -14,7 +14,6 @@
 //! class is not resolvable from a neighbour, the verdict says so, gives the bound it can state, and
 //! names the test phase that would resolve it — never a guessed class.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use nalgebra::{DMatrix, SymmetricEigen};
@@ -25,8 +24,7 @@ use crate::error::{Error, Result};
 use crate::ingest::Recording;
 use crate::model::wear::WearClass;
 use crate::signature::{
-    CacheStatus, FeatureVector, LibraryContext, LibraryKey, Library, Measured, MeasuredSegment,
-    library, measure,
+    CacheStatus, FeatureVector, Library, LibraryContext, LibraryKey, Measured, library, measure,
 };
 
 /// How many features the evidence list names per segment.
@@ -65,10 +63,11 @@ pub struct FeatureEvidence {
     pub best_mean: f64,
     /// Spread used to standardize it.
     pub spread: f64,
-    /// Standardized squared distance to the best wear level.
-    pub z2_best: f64,
-    /// Standardized squared distance to the nearest wear level of the runner-up class.
-    pub z2_alternative: f64,
+    /// This feature's share of the squared distance to the best wear level (z_j (P z)_j; the
+    /// shares of all features sum to the distance).
+    pub share_best: f64,
+    /// Its share of the squared distance to the most likely level of the runner-up class.
+    pub share_alternative: f64,
 }
 
 /// The comparison of one segment.
@@ -306,18 +305,6 @@ impl SegmentStats {
             .collect()
     }
 
-    /// z² per feature of `x` against each level's mean: [g][j].
-    fn z2(&self, x: &[f64]) -> Vec<Vec<f64>> {
-        (0..self.values.len())
-            .map(|g| {
-                let m = self.mean(g);
-                (0..x.len())
-                    .map(|j| ((x[j] - m[j]) / self.spread[j]).powi(2))
-                    .collect()
-            })
-            .collect()
-    }
-
     /// Per-feature shares of the squared Mahalanobis distance of `x` to each level: [g][j]
     /// (z_j (P z)_j, summing to d²).
     fn contributions(&self, x: &[f64]) -> Vec<Vec<f64>> {
@@ -425,13 +412,6 @@ fn observability(
     let mut tally = [[(0usize, 0usize); 3]; 3];
     for r in 0..n_r {
         for g in 0..n_g {
-            // A level next to a class threshold is not counted: nothing separates b = 0.3 mm
-            // from 0.31 mm, and such levels would make every pair look unresolvable.
-            let next_to_threshold = (g > 0 && classes[g - 1] != classes[g])
-                || (g + 1 < n_g && classes[g + 1] != classes[g]);
-            if next_to_threshold {
-                continue;
-            }
             let mut ll = vec![0.0; n_g];
             for s in loo {
                 for (a, b) in ll.iter_mut().zip(&s.ll[r][g]) {
@@ -454,9 +434,8 @@ fn observability(
         }
     }
     let mut out = Vec::new();
-    for a in 0..3 {
-        for b in a + 1..3 {
-            let (hit, n) = tally[a][b];
+    for (a, row) in tally.iter().enumerate() {
+        for (b, &(hit, n)) in row.iter().enumerate().skip(a + 1) {
             if n == 0 {
                 continue;
             }
@@ -494,14 +473,14 @@ fn quantile_mm(grid: &[f64], post: &[f64], q: f64) -> f64 {
         }
     };
     let mut acc = 0.0;
-    for i in 0..n {
-        if acc + post[i] >= q && post[i] > 0.0 {
-            let u = (q - acc) / post[i];
+    for (i, &p) in post.iter().enumerate().take(n) {
+        if acc + p >= q && p > 0.0 {
+            let u = (q - acc) / p;
             let x = edge(i) + u * (edge(i + 1) - edge(i));
             // Keep inside the studied range.
             return x.exp().clamp(grid[0], grid[n - 1]);
         }
-        acc += post[i];
+        acc += p;
     }
     grid[n - 1]
 }
@@ -544,8 +523,8 @@ pub fn compare(
     let mut total_ll = vec![0.0; n_g];
     let mut used_segs = Vec::new();
     let mut loos: Vec<LooSegment> = Vec::new();
-    let mut total_z2: Vec<(usize, Vec<String>, Vec<Vec<f64>>, Vec<f64>, Vec<f64>, Vec<f64>)> =
-        Vec::new();
+    // The compared segments: index, library statistics, measured feature values.
+    let mut compared: Vec<Compared> = Vec::new();
     for (i, m) in measured.segments.iter().enumerate() {
         let base = |skipped: Option<String>| SegmentResult {
             index: i,
@@ -597,14 +576,7 @@ pub fn compare(
         r.distance2 = d2;
         r.log_likelihood = ll;
         r.observability = obs;
-        let means: Vec<f64> = Vec::new();
-        total_z2.push((i, st.names.clone(), st.z2(&x), x, st.spread.clone(), means));
-        // Per-level means for the evidence table.
-        let best = argmax(&r.posterior);
-        let m_best = st.mean(best);
-        if let Some(t) = total_z2.last_mut() {
-            t.5 = m_best;
-        }
+        compared.push(Compared { seg: i, stats: st, x });
         segments.push(r);
     }
     if used_segs.is_empty() {
@@ -636,33 +608,38 @@ pub fn compare(
         .filter(|&g| classes[g] == alt_class)
         .max_by(|&a, &b| posterior[a].total_cmp(&posterior[b]))
         .unwrap_or(best_g);
-    // Evidence per segment: features whose z² favours the best level over the alternative most.
-    for (seg, names, z2, x, spread, m_best) in &total_z2 {
-        let mut ev: Vec<FeatureEvidence> = names
+    // Evidence per segment: the features whose share of the distance favours the best level
+    // over the runner-up class's most likely level most.
+    for c in &compared {
+        let shares = c.stats.contributions(&c.x);
+        let m_best = c.stats.mean(best_g);
+        let mut ev: Vec<FeatureEvidence> = c
+            .stats
+            .names
             .iter()
             .enumerate()
             .map(|(j, n)| FeatureEvidence {
                 feature: n.clone(),
-                measured: x[j],
-                best_mean: m_best.get(j).copied().unwrap_or(f64::NAN),
-                spread: spread[j],
-                z2_best: z2[best_g][j],
-                z2_alternative: z2[alt_g][j],
+                measured: c.x[j],
+                best_mean: m_best[j],
+                spread: c.stats.spread[j],
+                share_best: shares[best_g][j],
+                share_alternative: shares[alt_g][j],
             })
             .collect();
         ev.sort_by(|a, b| {
-            (b.z2_alternative - b.z2_best).total_cmp(&(a.z2_alternative - a.z2_best))
+            (b.share_alternative - b.share_best).total_cmp(&(a.share_alternative - a.share_best))
         });
         ev.truncate(EVIDENCE_FEATURES);
-        if let Some(s) = segments.iter_mut().find(|s| s.index == *seg) {
+        if let Some(s) = segments.iter_mut().find(|s| s.index == c.seg) {
             s.evidence = ev;
         }
     }
     // Nearest single signature (for plots): the draw closest to the measurement at the best level.
     let nearest_r = (0..lib.draws.len())
         .min_by(|&a, &b| {
-            draw_distance(lib, best_g, a, measured, &total_z2)
-                .total_cmp(&draw_distance(lib, best_g, b, measured, &total_z2))
+            draw_distance(lib, best_g, a, &compared)
+                .total_cmp(&draw_distance(lib, best_g, b, &compared))
         })
         .unwrap_or(0);
     let verdict = verdict(ctx, grid, &classes, &posterior, &obs_all, best_class, measured);
@@ -686,19 +663,24 @@ pub fn compare(
     })
 }
 
-type SegZ = (usize, Vec<String>, Vec<Vec<f64>>, Vec<f64>, Vec<f64>, Vec<f64>);
+/// A compared segment.
+struct Compared {
+    seg: usize,
+    stats: SegmentStats,
+    x: Vec<f64>,
+}
 
-fn draw_distance(lib: &Library, g: usize, r: usize, m: &Measured, segs: &[SegZ]) -> f64 {
+/// Standardized squared distance of the measurement to one signature (grid level g, draw r).
+fn draw_distance(lib: &Library, g: usize, r: usize, compared: &[Compared]) -> f64 {
     let mut d = 0.0;
-    for (seg, names, _, x, spread, _) in segs {
-        let f = &lib.get(g, r).segments[*seg].features;
-        for (j, n) in names.iter().enumerate() {
+    for c in compared {
+        let f = &lib.get(g, r).segments[c.seg].features;
+        for (j, n) in c.stats.names.iter().enumerate() {
             if let Some(v) = f.get(n) {
-                d += ((x[j] - v) / spread[j]).powi(2);
+                d += ((c.x[j] - v) / c.stats.spread[j]).powi(2);
             }
         }
     }
-    let _ = m;
     d
 }
 
@@ -732,12 +714,17 @@ fn verdict(
 ) -> Verdict {
     let w = &ctx.wear;
     let mass = class_mass(post, classes);
-    // Classes the recording cannot tell from the best one.
-    let possible: Vec<WearClass> = WearClass::ALL
+    // Classes still possible: those the library cannot tell from the best one at this operating
+    // point, and those the posterior does not rule out; contiguous (light and severe → moderate).
+    let doubt = 1.0 - ctx.config.min_confidence;
+    let mut possible: Vec<WearClass> = WearClass::ALL
         .iter()
         .copied()
-        .filter(|&c| c == best || !resolvable(obs, best, c))
+        .filter(|&c| c == best || !resolvable(obs, best, c) || mass[class_index(c)] > doubt)
         .collect();
+    if possible.contains(&WearClass::Light) && possible.contains(&WearClass::Severe) {
+        possible = WearClass::ALL.to_vec();
+    }
     let regimes: Vec<Regime> = measured.segments.iter().map(|s| s.regime).collect();
     let op = format!(
         "{:.0} rpm / {}",
@@ -811,10 +798,10 @@ fn verdict(
 /// The measurement's, the library's and [`compare`]'s errors.
 pub fn diagnose(rec: &Recording, ctx: &LibraryContext, opts: &DiagnoseOptions) -> Result<Diagnosis> {
     let measured = measure(rec, &ctx.feature_options(), &ctx.config)?;
-    diagnose_measured(&rec.source, &measured, ctx, opts)
+    Ok(diagnose_measured(&rec.source, &measured, ctx, opts)?.0)
 }
 
-/// As [`diagnose`], for a recording already measured.
+/// As [`diagnose`], for a recording already measured; also returns the library (for reports).
 ///
 /// # Errors
 /// As [`diagnose`].
@@ -823,13 +810,9 @@ pub fn diagnose_measured(
     measured: &Measured,
     ctx: &LibraryContext,
     opts: &DiagnoseOptions,
-) -> Result<Diagnosis> {
+) -> Result<(Diagnosis, Library)> {
     let key = LibraryKey::for_recording(source, measured, ctx)?;
     let (lib, status) = library(ctx, &key, opts.cache_dir.as_deref(), opts.progress)?;
-    compare(source, measured, &lib, ctx, status)
-}
-
-/// Segment features of a measured segment by name (for reports).
-pub fn segment_features(m: &MeasuredSegment) -> &BTreeMap<String, f64> {
-    &m.features
+    let d = compare(source, measured, &lib, ctx, status)?;
+    Ok((d, lib))
 }

@@ -35,7 +35,7 @@ use crate::model::wear::{WearClass, WearModel};
 
 /// Version of the signature code: part of every cache key; bump it when the synthesis of a
 /// signature or the feature vector changes, so that old cache entries are rebuilt.
-pub const CODE_VERSION: u32 = 2;
+pub const CODE_VERSION: u32 = 4;
 /// Layout version of a cache file.
 pub const CACHE_FORMAT: u32 = 1;
 
@@ -112,6 +112,7 @@ struct CompareFile {
     spread_floor: f64,
     shrinkage: f64,
     resolvable_accuracy: f64,
+    min_confidence: f64,
     interval_mass: f64,
 }
 
@@ -142,6 +143,8 @@ pub struct SignatureConfig {
     pub shrinkage: f64,
     /// Leave-one-draw-out accuracy at which two classes count as resolvable.
     pub resolvable_accuracy: f64,
+    /// Posterior mass a class needs to be the verdict.
+    pub min_confidence: f64,
     /// Posterior mass of the reported backlash interval.
     pub interval_mass: f64,
     /// FNV-1a hash of the file's bytes.
@@ -234,6 +237,7 @@ impl SignatureConfig {
             1.0,
             "",
         )?;
+        param(path, "compare.min_confidence", c.min_confidence, 0.5, 0.999, "")?;
         param(path, "compare.interval_mass", c.interval_mass, 0.5, 0.999, "")?;
         Ok(SignatureConfig {
             name: f.name,
@@ -248,6 +252,7 @@ impl SignatureConfig {
             spread_floor: c.spread_floor,
             shrinkage: c.shrinkage,
             resolvable_accuracy: c.resolvable_accuracy,
+            min_confidence: c.min_confidence,
             interval_mass: c.interval_mass,
             file_hash: fnv1a64(text.as_bytes()),
         })
@@ -282,6 +287,8 @@ pub struct MeasuredSegment {
     pub features: FeatureVector,
     /// AC RMS of each accelerometer over the window, in its unit.
     pub rms: BTreeMap<String, f64>,
+    /// Largest |sample − mean| of each accelerometer over the window, in its unit.
+    pub peak: BTreeMap<String, f64>,
     /// Why the window could not be analysed, if it could not.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub failure: Option<String>,
@@ -438,6 +445,7 @@ pub fn measure(rec: &Recording, opts: &FeatureOptions, cfg: &SignatureConfig) ->
             Ok(wf) => {
                 let mut v = feature_vector(&wf);
                 add_level_profile(&window, &mut v);
+                add_bursts(&window, &mut v);
                 (v, wf.operating_point.speed_rpm_mean, None)
             }
             Err(e) => (
@@ -450,8 +458,13 @@ pub fn measure(rec: &Recording, opts: &FeatureOptions, cfg: &SignatureConfig) ->
             .channels_of_kind(ChannelKind::Acceleration)
             .map(|c| (c.spec.name.clone(), ac_rms(&c.samples)))
             .collect();
+        let peak = window
+            .channels_of_kind(ChannelKind::Acceleration)
+            .map(|c| (c.spec.name.clone(), ac_peak(&c.samples)))
+            .collect();
         segments.push(MeasuredSegment {
             rms,
+            peak,
             regime: s.regime,
             t_start_s: s.t_start_s,
             t_end_s: s.t_end_s,
@@ -465,6 +478,14 @@ pub fn measure(rec: &Recording, opts: &FeatureOptions, cfg: &SignatureConfig) ->
     }
     add_level_ratios(&mut segments);
     Ok(Measured { features, segments })
+}
+
+fn ac_peak(x: &[f64]) -> f64 {
+    if x.is_empty() {
+        return 0.0;
+    }
+    let m = x.iter().sum::<f64>() / x.len() as f64;
+    x.iter().fold(0.0f64, |a, v| a.max((v - m).abs()))
 }
 
 /// Sub-windows of the level profile.
@@ -497,8 +518,62 @@ fn add_level_profile(window: &Recording, v: &mut FeatureVector) {
     }
 }
 
-/// The level of every later segment's window relative to the first segment's, per accelerometer
-/// (`<ch>.rms/rms_segment0`): the same channel and transfer path, so the ratio is transfer-invariant.
+/// Envelope frame of the burst statistics, samples at the recording rate (5 ms at 4 kHz).
+const BURST_FRAME_S: f64 = 0.005;
+
+/// Burst statistics of a window, per accelerometer: the moving RMS over 5 ms frames of the
+/// first difference (a high-pass that keeps the impact-excited housing modes), and
+/// - `<ch>.burst_rate_per_s`: rising crossings of 3 × its median per second, plus one
+///   (impacts in a rattling float come at a rate set by the gap the teeth fly across);
+/// - `<ch>.burst_occupancy`: share of frames above 2 × the median, plus 0.01.
+///
+/// Counts and shares do not depend on the transfer gain.
+fn add_bursts(window: &Recording, v: &mut FeatureVector) {
+    let frame = ((BURST_FRAME_S * window.sample_rate_hz).round() as usize).max(2);
+    let dur = window.duration_s();
+    for c in window.channels_of_kind(ChannelKind::Acceleration) {
+        let d: Vec<f64> = c.samples.windows(2).map(|w| w[1] - w[0]).collect();
+        let env: Vec<f64> = d
+            .chunks_exact(frame)
+            .map(|f| (f.iter().map(|x| x * x).sum::<f64>() / frame as f64).sqrt())
+            .collect();
+        if env.len() < 8 || dur <= 0.0 {
+            continue;
+        }
+        let mut sorted = env.clone();
+        sorted.sort_by(f64::total_cmp);
+        let median = sorted[sorted.len() / 2];
+        if median <= 0.0 {
+            continue;
+        }
+        let mut crossings = 0usize;
+        let mut above = false;
+        let mut occupied = 0usize;
+        for &e in &env {
+            let now = e > 3.0 * median;
+            if now && !above {
+                crossings += 1;
+            }
+            above = now;
+            if e > 2.0 * median {
+                occupied += 1;
+            }
+        }
+        let name = &c.spec.name;
+        v.insert(
+            format!("{name}.burst_rate_per_s"),
+            (crossings as f64 / dur + 1.0).ln(),
+        );
+        v.insert(
+            format!("{name}.burst_occupancy"),
+            (occupied as f64 / env.len() as f64 + 0.01).ln(),
+        );
+    }
+}
+
+/// The level and the peak of every later segment's window relative to the first segment's RMS,
+/// per accelerometer (`<ch>.rms/rms_segment0`, `<ch>.peak/rms_segment0`): the same channel and
+/// transfer path, so the ratios are transfer-invariant.
 fn add_level_ratios(segments: &mut [MeasuredSegment]) {
     let Some(first) = segments.first() else {
         return;
@@ -510,12 +585,17 @@ fn add_level_ratios(segments: &mut [MeasuredSegment]) {
         .collect();
     for s in segments.iter_mut().skip(1) {
         for (ch, r0) in &base {
-            if let Some(r) = s.rms.get(ch)
-                && *r0 > 0.0
-                && *r > 0.0
-            {
+            if *r0 <= 0.0 {
+                continue;
+            }
+            if let Some(r) = s.rms.get(ch).filter(|r| **r > 0.0) {
                 s.features
                     .insert(format!("{ch}.rms/rms_segment0"), (r / r0).ln());
+            }
+            // The clunk of the reversal that opens the segment against the first segment's level.
+            if let Some(p) = s.peak.get(ch).filter(|p| **p > 0.0) {
+                s.features
+                    .insert(format!("{ch}.peak/rms_segment0"), (p / r0).ln());
             }
         }
     }

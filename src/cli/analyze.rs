@@ -208,7 +208,7 @@ fn analyze_one(
 }
 
 /// Recording files of a folder (.wav, .csv, .csv.gz), sorted by name.
-fn recordings_in(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+pub(crate) fn recordings_in(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
         .map_err(|e| Error::io(dir, e))?
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -228,7 +228,7 @@ fn recordings_in(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
 }
 
 /// `<out>/<stem>/` for one recording of a folder.
-fn stem_of(p: &Path) -> String {
+pub(crate) fn stem_of(p: &Path) -> String {
     let n = p
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())

@@ -9,10 +9,11 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use crate::model::params::{DampingMode, GearModel, Integrator, StiffnessForm};
 
 mod analyze;
+pub mod diagnose;
 mod paper;
 mod simulate;
 mod sweep;
-mod synth;
+pub(crate) mod synth;
 
 /// The bundled model, used when `--model` is not given and models/hypoid-9x43.toml is not in the
 /// working directory (so the binary works from any folder).
@@ -42,6 +43,8 @@ pub enum Command {
     Synth(synth::SynthArgs),
     /// Analyze a recording: operating point, spectra, orders, kurtosis, TSA metrics, wavelet energies.
     Analyze(analyze::AnalyzeArgs),
+    /// Diagnose wear: class, backlash estimate with an interval, evidence, report.html.
+    Diagnose(diagnose::DiagnoseArgs),
 }
 
 /// Runs the parsed command line.
@@ -55,6 +58,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Paper(a) => paper::run(&a),
         Command::Synth(a) => synth::run(&a),
         Command::Analyze(a) => analyze::run(&a),
+        Command::Diagnose(a) => diagnose::run(&a),
     }
 }
 

@@ -112,7 +112,7 @@ pub struct SynthArgs {
     pub out: PathBuf,
 }
 
-fn load_housing(p: Option<&Path>) -> crate::Result<Housing> {
+pub(crate) fn load_housing(p: Option<&Path>) -> crate::Result<Housing> {
     match p {
         Some(p) => Housing::load(p),
         None if Path::new(DEFAULT_HOUSING_PATH).exists() => {
@@ -122,7 +122,7 @@ fn load_housing(p: Option<&Path>) -> crate::Result<Housing> {
     }
 }
 
-fn load_wear(p: Option<&Path>) -> crate::Result<WearModel> {
+pub(crate) fn load_wear(p: Option<&Path>) -> crate::Result<WearModel> {
     match p {
         Some(p) => WearModel::load(p),
         None if Path::new(DEFAULT_WEAR_PATH).exists() => {

@@ -1,0 +1,376 @@
+//! `axlediag diagnose`: a recording (or a folder of them) → wear class, backlash estimate with an
+//! interval, the evidence, diagnosis.json and report.html.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::Context;
+use clap::Args;
+
+use crate::diagnose::{DiagnoseOptions, Diagnosis, diagnose_measured};
+use crate::error::Error;
+use crate::ingest::{ReadOptions, Recording, read_recording};
+use crate::model::wear::WearClass;
+use crate::report::write::{self, CsvTable};
+use crate::signature::{LibraryContext, SignatureConfig, default_cache_dir, measure};
+
+/// Where the bundled signature settings live in a checkout.
+pub const DEFAULT_SIGNATURE_PATH: &str = "models/signature.toml";
+
+/// Exit-code bit: a recording could not be read or diagnosed.
+pub const EXIT_FAILED: u8 = 1;
+/// Exit-code bit: a recording was diagnosed severe.
+pub const EXIT_SEVERE: u8 = 4;
+
+/// The model, housing, wear and signature files every diagnosis runs on.
+#[derive(Debug, Clone, Args)]
+pub struct LibraryArgs {
+    /// Gear model file (default: models/hypoid-9x43.toml or the built-in copy).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Housing transfer-path and sensor model (default: models/housing-9x43.toml or the built-in copy).
+    #[arg(long)]
+    pub housing: Option<PathBuf>,
+    /// Wear mapping (default: models/wear.toml or the built-in copy).
+    #[arg(long)]
+    pub wear_model: Option<PathBuf>,
+    /// Signature library settings (default: models/signature.toml or the built-in copy).
+    #[arg(long)]
+    pub signatures: Option<PathBuf>,
+    /// Folder of cached signature libraries (default: $AXLEDIAG_CACHE, else ~/.cache/axlediag).
+    #[arg(long)]
+    pub cache: Option<PathBuf>,
+    /// Build every library afresh and store none.
+    #[arg(long)]
+    pub no_cache: bool,
+}
+
+impl LibraryArgs {
+    /// Loads the four files into a library context.
+    ///
+    /// # Errors
+    /// Each file's load and validation errors, naming the file.
+    pub fn context(&self) -> crate::Result<LibraryContext> {
+        let model = crate::cli::ModelArgs {
+            model: self.model.clone(),
+            backlash_mm: None,
+            error_profile: None,
+            damping: None,
+            stiffness: None,
+            integrator: None,
+            step_us: None,
+        }
+        .load()?;
+        let housing = crate::cli::synth::load_housing(self.housing.as_deref())?;
+        let wear = crate::cli::synth::load_wear(self.wear_model.as_deref())?;
+        let config = match &self.signatures {
+            Some(p) => SignatureConfig::load(p)?,
+            None if Path::new(DEFAULT_SIGNATURE_PATH).exists() => {
+                SignatureConfig::load(Path::new(DEFAULT_SIGNATURE_PATH))?
+            }
+            None => SignatureConfig::from_toml_str(
+                crate::signature::BUNDLED_CONFIG,
+                Path::new("<built-in signature.toml>"),
+            )?,
+        };
+        Ok(LibraryContext {
+            model,
+            housing,
+            wear,
+            config,
+        })
+    }
+
+    /// Diagnosis options: the cache folder and a progress bar on a terminal.
+    pub fn options(&self) -> DiagnoseOptions {
+        DiagnoseOptions {
+            cache_dir: if self.no_cache {
+                None
+            } else {
+                Some(self.cache.clone().unwrap_or_else(default_cache_dir))
+            },
+            progress: std::io::stderr().is_terminal(),
+        }
+    }
+}
+
+/// Flags of `diagnose`.
+#[derive(Debug, Args)]
+pub struct DiagnoseArgs {
+    /// Recording (.wav, .csv, .csv.gz), or a folder: then every recording in it, one row each
+    /// (a bad file is reported and the batch goes on).
+    pub input: PathBuf,
+    /// Model, housing, wear, signature settings and cache.
+    #[command(flatten)]
+    pub library: LibraryArgs,
+    /// Channel map (TOML) instead of the sidecar.
+    #[arg(long)]
+    pub channels: Option<PathBuf>,
+    /// Sample rate, Hz (CSV without a time_s column).
+    #[arg(long)]
+    pub rate_hz: Option<f64>,
+    /// Folder mode: also write each recording's report.html (slower: re-synthesizes the nearest signature).
+    #[arg(long)]
+    pub reports: bool,
+    /// Single file: skip report.html and its plots.
+    #[arg(long)]
+    pub no_report: bool,
+    /// Output folder.
+    #[arg(long, default_value = "out/diagnose")]
+    pub out: PathBuf,
+}
+
+/// diagnosis.json.
+#[derive(Debug, serde::Serialize)]
+struct DiagnosisFile<'a> {
+    conventions: &'static str,
+    diagnosis: &'a Diagnosis,
+}
+
+const CONVENTIONS: &str = "classes by total backlash b: light ≤ 0.05 mm < moderate ≤ 0.3 mm < severe (models/wear.toml); backlash_mm = posterior median over the wear grid, backlash_interval_mm = central interval (models/signature.toml interval_mass); class = null when the recording cannot resolve it (then bound and advice say what it can state); features are natural logs of transfer-invariant quantities; see docs/diagnose.md";
+
+struct Done {
+    diagnosis: Diagnosis,
+    report: Option<PathBuf>,
+}
+
+fn read(a: &DiagnoseArgs, path: &Path) -> anyhow::Result<Recording> {
+    let ropts = ReadOptions {
+        channel_map: a.channels.clone(),
+        rate_hz: a.rate_hz,
+    };
+    read_recording(path, &ropts).with_context(|| format!("reading {}", path.display()))
+}
+
+fn diagnose_one(
+    a: &DiagnoseArgs,
+    ctx: &LibraryContext,
+    opts: &DiagnoseOptions,
+    path: &Path,
+    out: &Path,
+    report: bool,
+) -> anyhow::Result<Done> {
+    let rec = read(a, path)?;
+    let measured = measure(&rec, &ctx.feature_options(), &ctx.config)
+        .with_context(|| format!("analyzing {}", path.display()))?;
+    let (d, lib) = diagnose_measured(path, &measured, ctx, opts)
+        .with_context(|| format!("diagnosing {}", path.display()))?;
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    write::json(
+        &out.join("diagnosis.json"),
+        &DiagnosisFile {
+            conventions: CONVENTIONS,
+            diagnosis: &d,
+        },
+        "diagnosis",
+    )?;
+    let report = if report {
+        Some(
+            crate::report::diagnosis::write(out, &d, &rec, &lib, ctx)
+                .with_context(|| format!("writing the report of {}", path.display()))?,
+        )
+    } else {
+        None
+    };
+    Ok(Done {
+        diagnosis: d,
+        report,
+    })
+}
+
+fn class_cell(d: &Diagnosis) -> String {
+    match d.verdict.class {
+        Some(c) => c.as_str().to_string(),
+        None => format!(
+            "unresolved ({})",
+            d.verdict
+                .possible_classes
+                .iter()
+                .map(|c| c.as_str())
+                .collect::<Vec<_>>()
+                .join("/")
+        ),
+    }
+}
+
+fn estimate_cell(d: &Diagnosis) -> String {
+    match (d.verdict.backlash_mm, d.verdict.backlash_interval_mm) {
+        (Some(b), Some((lo, hi))) => format!("{b:.3} [{lo:.3}, {hi:.3}]"),
+        _ => d.verdict.bound.clone().unwrap_or_else(|| "—".into()),
+    }
+}
+
+/// Runs `diagnose`.
+///
+/// # Errors
+/// Bad flags and model files; in single-file mode, the recording's errors.
+pub fn run(a: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
+    let ctx = a.library.context()?;
+    let opts = a.library.options();
+    if a.input.is_dir() {
+        return run_folder(a, &ctx, &opts);
+    }
+    let done = diagnose_one(a, &ctx, &opts, &a.input, &a.out, !a.no_report)?;
+    let d = &done.diagnosis;
+    println!("{}: {}", a.input.display(), d.verdict.summary);
+    for s in &d.segments {
+        let pairs: Vec<String> = s
+            .observability
+            .iter()
+            .map(|o| {
+                format!(
+                    "{}/{} {}",
+                    o.a,
+                    o.b,
+                    if o.resolvable {
+                        "resolvable"
+                    } else {
+                        "not resolvable"
+                    }
+                )
+            })
+            .collect();
+        println!(
+            "  segment {} {:<5} {:5.2}–{:5.2} s  {:7.1} N·m  {}{}",
+            s.index,
+            s.regime.as_str(),
+            s.t_start_s,
+            s.t_end_s,
+            s.torque_nm,
+            pairs.join(", "),
+            s.skipped
+                .as_ref()
+                .map(|r| format!(" (skipped: {r})"))
+                .unwrap_or_default()
+        );
+    }
+    if let Some(adv) = &d.verdict.advice {
+        println!("  advice: {adv}");
+    }
+    println!(
+        "  library: {} ({:.2} s)",
+        match &d.library_cache {
+            crate::signature::CacheStatus::Hit { path } => format!("cache {}", path.display()),
+            crate::signature::CacheStatus::Built { reason, .. } => format!("built ({reason})"),
+        },
+        d.library_build_s
+    );
+    println!("  wrote {}", a.out.join("diagnosis.json").display());
+    if let Some(r) = &done.report {
+        println!("  wrote {}", r.display());
+    }
+    let code = if d.verdict.class == Some(WearClass::Severe) {
+        EXIT_SEVERE
+    } else {
+        0
+    };
+    Ok(ExitCode::from(code))
+}
+
+fn run_folder(
+    a: &DiagnoseArgs,
+    ctx: &LibraryContext,
+    opts: &DiagnoseOptions,
+) -> anyhow::Result<ExitCode> {
+    let files = crate::cli::analyze::recordings_in(&a.input)?;
+    if files.is_empty() {
+        return Err(Error::InvalidArgument {
+            name: "input".into(),
+            value: a.input.display().to_string(),
+            allowed: "a recording (.wav, .csv, .csv.gz) or a folder holding some".into(),
+        }
+        .into());
+    }
+    std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;
+    let csv_path = a.out.join("diagnoses.csv");
+    let mut table = CsvTable::create(
+        &csv_path,
+        &[
+            "file",
+            "status",
+            "class",
+            "possible_classes",
+            "p_light",
+            "p_moderate",
+            "p_severe",
+            "backlash_mm",
+            "backlash_low_mm",
+            "backlash_high_mm",
+            "bound",
+            "speed_rpm",
+            "segments",
+            "library",
+            "summary",
+        ],
+    )?;
+    println!(
+        "{:<40} {:<26} {:>5} {:>5} {:>5}  {:<24} {:>6}  segments",
+        "recording", "class", "P(l)", "P(m)", "P(s)", "backlash mm [interval]", "rpm"
+    );
+    let mut code = 0u8;
+    for f in &files {
+        let name = f
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let out = a.out.join(crate::cli::analyze::stem_of(f));
+        match diagnose_one(a, ctx, opts, f, &out, a.reports) {
+            Ok(done) => {
+                let d = &done.diagnosis;
+                let v = &d.verdict;
+                let segs: Vec<&str> = d.segments.iter().map(|s| s.regime.as_str()).collect();
+                println!(
+                    "{:<40} {:<26} {:>5.2} {:>5.2} {:>5.2}  {:<24} {:>6.0}  {}",
+                    name,
+                    class_cell(d),
+                    v.class_probability[0],
+                    v.class_probability[1],
+                    v.class_probability[2],
+                    estimate_cell(d),
+                    d.speed_rpm,
+                    segs.join("-")
+                );
+                if v.class == Some(WearClass::Severe) {
+                    code |= EXIT_SEVERE;
+                }
+                let opt = |x: Option<f64>| x.map_or(String::new(), |v| format!("{v:.4}"));
+                table.row_str(&[
+                    &name,
+                    "ok",
+                    v.class.map_or("", |c| c.as_str()),
+                    &v.possible_classes
+                        .iter()
+                        .map(|c| c.as_str())
+                        .collect::<Vec<_>>()
+                        .join("/"),
+                    &format!("{:.4}", v.class_probability[0]),
+                    &format!("{:.4}", v.class_probability[1]),
+                    &format!("{:.4}", v.class_probability[2]),
+                    &opt(v.backlash_mm),
+                    &opt(v.backlash_interval_mm.map(|i| i.0)),
+                    &opt(v.backlash_interval_mm.map(|i| i.1)),
+                    v.bound.as_deref().unwrap_or(""),
+                    &format!("{:.1}", d.speed_rpm),
+                    &segs.join("-"),
+                    match &d.library_cache {
+                        crate::signature::CacheStatus::Hit { .. } => "cache",
+                        crate::signature::CacheStatus::Built { .. } => "built",
+                    },
+                    &v.summary,
+                ])?;
+            }
+            Err(e) => {
+                let msg = crate::cli::error_text(&e);
+                println!("{name:<40} FAILED: {msg}");
+                code |= EXIT_FAILED;
+                table.row_str(&[
+                    &name, "failed", "", "", "", "", "", "", "", "", "", "", "", "", &msg,
+                ])?;
+            }
+        }
+    }
+    table.finish()?;
+    println!("wrote {}", csv_path.display());
+    Ok(ExitCode::from(code))
+}

@@ -1,0 +1,410 @@
+//! The diagnosis report: `report.html` (self-contained) with its figures as SVG and PNG.
+//!
+//! Order on the page: the verdict; operating point and segments; measured against nearest-signature
+//! spectra; the feature table with each feature's share of the distance; distance and posterior
+//! against the wear grid; phase plane and 3-D trajectory of the nearest simulated signature.
+
+use std::path::{Path, PathBuf};
+
+use crate::diagnose::Diagnosis;
+use crate::dsp::features::{BlockOptions, analyze_recording};
+use crate::error::Result;
+use crate::ingest::{ChannelKind, Recording};
+use crate::model::OperatingPoint;
+use crate::model::simulate;
+use crate::model::wear::WearClass;
+use crate::report::html::{HtmlPage, Tone};
+use crate::report::plot::{LinePlot, Marker, Series, Trajectory3d};
+use crate::signature::{Library, LibraryContext};
+
+/// Longest stretch of trajectory drawn in the phase plane and 3-D plots, s.
+const TRAJECTORY_S: f64 = 0.05;
+
+fn tone(d: &Diagnosis) -> Tone {
+    match d.verdict.class {
+        Some(WearClass::Light) => Tone::Good,
+        Some(WearClass::Moderate) => Tone::Warn,
+        Some(WearClass::Severe) => Tone::Bad,
+        None => Tone::Neutral,
+    }
+}
+
+fn f3(x: f64) -> String {
+    if x.is_finite() {
+        format!("{x:.3}")
+    } else {
+        "—".into()
+    }
+}
+
+/// The nearest signature, re-synthesized (the library keeps features, not signals): its
+/// recording and the gear model it ran.
+fn nearest_signature(
+    d: &Diagnosis,
+    lib: &Library,
+    ctx: &LibraryContext,
+) -> Result<(Recording, crate::model::GearModel)> {
+    let (g, r) = d.nearest;
+    let b = lib.grid_backlash_mm[g];
+    let draw = &lib.draws[r];
+    let (rec, _) = ctx.synthesize(&lib.key, b, draw, 0.0)?;
+    let model = draw.model(&ctx.model, &ctx.wear, b, ctx.config.step_s)?;
+    Ok((rec, model))
+}
+
+fn first_acc(rec: &Recording) -> Option<String> {
+    rec.first_of_kind(ChannelKind::Acceleration)
+        .map(|c| c.spec.name.clone())
+}
+
+/// Writes `report.html` and its figures into `dir`; returns the page's path.
+///
+/// # Errors
+/// Plot, I/O and re-synthesis errors, naming the file.
+pub fn write(
+    dir: &Path,
+    d: &Diagnosis,
+    rec: &Recording,
+    lib: &Library,
+    ctx: &LibraryContext,
+) -> Result<PathBuf> {
+    std::fs::create_dir_all(dir).map_err(|e| crate::Error::io(dir, e))?;
+    let name = d
+        .source
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let mut page = HtmlPage::new(&format!("axlediag diagnosis — {name}"));
+    let v = &d.verdict;
+    let headline = match v.class {
+        Some(c) => format!("{} wear", c.as_str().to_uppercase()),
+        None => "WEAR CLASS NOT RESOLVABLE".to_string(),
+    };
+    let mut lines = vec![v.summary.clone()];
+    lines.push(format!(
+        "class probabilities: light {:.2}, moderate {:.2}, severe {:.2}",
+        v.class_probability[0], v.class_probability[1], v.class_probability[2]
+    ));
+    if let Some(b) = &v.bound {
+        lines.push(format!("what this recording can state: {b}"));
+    }
+    if let Some(a) = &v.advice {
+        lines.push(format!("to resolve it: {a}"));
+    }
+    page.verdict(tone(d), &headline, &lines);
+    page.note(&format!(
+        "Recording {} · pinion {:.0} rpm · signature library of {} wear levels × {} nuisance draws ({}; built in {:.1} s) · axlediag {}",
+        d.source.display(),
+        d.speed_rpm,
+        lib.grid_backlash_mm.len(),
+        lib.draws.len(),
+        match &d.library_cache {
+            crate::signature::CacheStatus::Hit { .. } => "from the cache".to_string(),
+            crate::signature::CacheStatus::Built { reason, .. } => format!("built: {reason}"),
+        },
+        d.library_build_s,
+        d.axlediag_version
+    ));
+
+    // ---- operating point and segments
+    page.heading("Operating point and segments");
+    let rows: Vec<Vec<String>> = d
+        .segments
+        .iter()
+        .map(|s| {
+            let obs = |a: WearClass, b: WearClass| {
+                s.observability
+                    .iter()
+                    .find(|o| o.a == a && o.b == b)
+                    .map_or("—".to_string(), |o| {
+                        format!(
+                            "{:.2} {}",
+                            o.accuracy,
+                            if o.resolvable { "yes" } else { "no" }
+                        )
+                    })
+            };
+            let best = if s.posterior.is_empty() {
+                "—".to_string()
+            } else {
+                let g = s
+                    .posterior
+                    .iter()
+                    .enumerate()
+                    .max_by(|a, b| a.1.total_cmp(b.1))
+                    .map_or(0, |(i, _)| i);
+                format!("{} mm", d.grid_backlash_mm[g])
+            };
+            vec![
+                format!("{} {}", s.index, s.regime.as_str()),
+                format!("{:.2}–{:.2}", s.t_start_s, s.t_end_s),
+                format!("{:.2}–{:.2}", s.window_s.0, s.window_s.1),
+                format!("{:.1}", s.torque_nm),
+                format!("{:.0}", s.speed_rpm),
+                format!(
+                    "{:.0}–{:.0} %",
+                    100.0 * s.separated_fraction_range.0,
+                    100.0 * s.separated_fraction_range.1
+                ),
+                obs(WearClass::Light, WearClass::Moderate),
+                obs(WearClass::Moderate, WearClass::Severe),
+                best,
+                s.skipped.clone().unwrap_or_default(),
+            ]
+        })
+        .collect();
+    page.table(
+        &[
+            "segment",
+            "span, s",
+            "compared window, s",
+            "torque, N·m",
+            "speed, rpm",
+            "teeth off the drive flank (library)",
+            "light vs moderate resolvable",
+            "moderate vs severe resolvable",
+            "nearest level",
+            "note",
+        ],
+        &rows,
+    );
+    page.note("Resolvable: leave-one-draw-out accuracy of the library's own signatures at this operating point (threshold in models/signature.toml). While the teeth never leave the drive flank the backlash leaves no trace in the signal (DESIGN §7).");
+    let obs_rows: Vec<Vec<String>> = d
+        .observability
+        .iter()
+        .map(|o| {
+            vec![
+                format!("{} vs {}", o.a, o.b),
+                format!("{:.2}", o.accuracy),
+                if o.resolvable { "yes" } else { "no" }.to_string(),
+            ]
+        })
+        .collect();
+    page.paragraph("All segments combined:");
+    page.table(&["pair", "accuracy", "resolvable"], &obs_rows);
+
+    // ---- spectra: measured vs nearest signature
+    let (sig_rec, sig_model) = nearest_signature(d, lib, ctx)?;
+    let (g, r) = d.nearest;
+    page.heading("Measured and nearest-signature spectra");
+    let opts = ctx.feature_options();
+    let meas_an = analyze_recording(rec, &opts, &BlockOptions::default())?;
+    let sig_an = analyze_recording(&sig_rec, &opts, &BlockOptions::default())?;
+    if let Some(ch) = first_acc(rec) {
+        let series = |an: &crate::dsp::features::Analysis, label: &str| {
+            an.spectra.iter().find(|s| s.channel == ch).map(|s| Series {
+                name: label.to_string(),
+                points: an
+                    .spectrum_freq_hz
+                    .iter()
+                    .zip(&s.amplitude)
+                    .map(|(f, a)| (*f, *a))
+                    .collect(),
+            })
+        };
+        let mesh_hz = f64::from(ctx.model.z_pinion) * d.speed_rpm / 60.0;
+        let nyq = 0.5 * rec.sample_rate_hz;
+        let markers = (1..=4)
+            .map(|h| h as f64 * mesh_hz)
+            .filter(|f| *f < nyq)
+            .enumerate()
+            .map(|(i, f)| Marker {
+                x: f,
+                label: format!("{}× mesh", i + 1),
+            })
+            .collect();
+        let plot = LinePlot {
+            title: format!(
+                "{ch}: measured vs nearest signature (b = {} mm, draw {r})",
+                lib.grid_backlash_mm[g]
+            ),
+            x_label: "frequency, Hz".into(),
+            y_label: "amplitude (one-sided peak, Hann), m/s²".into(),
+            series: [
+                series(&meas_an, "measured"),
+                series(&sig_an, "nearest signature"),
+            ]
+            .into_iter()
+            .flatten()
+            .collect(),
+            markers,
+            log_y: true,
+            log_x: false,
+        };
+        let stem = dir.join("spectrum_vs_signature");
+        plot.write(&stem)?;
+        page.figure(
+            &stem.with_extension("svg"),
+            "Mean amplitude spectra of the whole recording and of the nearest signature (the signature is the model at this recording's speed and torque sequence, synthesized through the housing and analysed by the same code). The signature's absolute level depends on the transfer path, which the comparison does not use.",
+        )?;
+    }
+
+    // ---- feature table
+    page.heading("Features and their share of the distance");
+    page.note("Each compared segment's features that weigh most for the best wear level against the most likely level of the runner-up class. Values are natural logs of transfer-invariant quantities (ratios to the channel RMS, energy fractions, kurtosis, crest factor, TSA metrics); the spread is over the library's nuisance draws; a share is the feature's part of the squared Mahalanobis distance.");
+    let mut frows = Vec::new();
+    for s in &d.segments {
+        for e in &s.evidence {
+            frows.push(vec![
+                format!("{} {}", s.index, s.regime.as_str()),
+                e.feature.clone(),
+                f3(e.measured),
+                f3(e.best_mean),
+                f3(e.spread),
+                format!("{:.2}", e.share_best),
+                format!("{:.2}", e.share_alternative),
+            ]);
+        }
+    }
+    page.table(
+        &[
+            "segment",
+            "feature",
+            "measured",
+            "best level mean",
+            "spread",
+            "share, best",
+            "share, runner-up",
+        ],
+        &frows,
+    );
+
+    // ---- distance and posterior vs wear
+    page.heading("Distance and posterior across the wear grid");
+    let grid = &d.grid_backlash_mm;
+    let mut dseries: Vec<Series> = d
+        .segments
+        .iter()
+        .filter(|s| !s.distance2.is_empty())
+        .map(|s| Series {
+            name: format!("segment {} ({})", s.index, s.regime.as_str()),
+            points: grid
+                .iter()
+                .zip(&s.log_likelihood)
+                .map(|(b, l)| (*b, -2.0 * l))
+                .collect(),
+        })
+        .collect();
+    let thresholds = vec![
+        Marker {
+            x: ctx.wear.light_max_backlash_mm,
+            label: "light | moderate".into(),
+        },
+        Marker {
+            x: ctx.wear.moderate_max_backlash_mm,
+            label: "moderate | severe".into(),
+        },
+    ];
+    let dplot = LinePlot {
+        title: "Tempered squared distance of each segment to every wear level".into(),
+        x_label: "total backlash b, mm".into(),
+        y_label: "d² / temperature (−2 log-likelihood)".into(),
+        series: std::mem::take(&mut dseries),
+        markers: thresholds.clone(),
+        log_y: true,
+        log_x: true,
+    };
+    let stem = dir.join("distance_vs_wear");
+    dplot.write(&stem)?;
+    page.figure(
+        &stem.with_extension("svg"),
+        "Lower is closer. A flat curve means the segment cannot tell the wear levels apart.",
+    )?;
+    let pplot = LinePlot {
+        title: "Posterior over the wear grid (all segments combined)".into(),
+        x_label: "total backlash b, mm".into(),
+        y_label: "posterior probability".into(),
+        series: vec![Series {
+            name: "posterior".into(),
+            points: grid.iter().zip(&d.posterior).map(|(b, p)| (*b, *p)).collect(),
+        }],
+        markers: thresholds,
+        log_y: false,
+        log_x: true,
+    };
+    let stem = dir.join("posterior_vs_wear");
+    pplot.write(&stem)?;
+    page.figure(
+        &stem.with_extension("svg"),
+        "Flat prior over the grid; segments multiply.",
+    )?;
+
+    // ---- phase plane and 3-D trajectory of the nearest signature
+    page.heading("Nearest simulated signature: phase plane and 3-D trajectory");
+    let seg = d
+        .segments
+        .iter()
+        .filter(|s| s.skipped.is_none())
+        .max_by(|a, b| {
+            let spread = |s: &crate::diagnose::SegmentResult| {
+                let lo = s.log_likelihood.iter().copied().fold(f64::INFINITY, f64::min);
+                let hi = s
+                    .log_likelihood
+                    .iter()
+                    .copied()
+                    .fold(f64::NEG_INFINITY, f64::max);
+                hi - lo
+            };
+            spread(a).total_cmp(&spread(b))
+        });
+    if let Some(seg) = seg {
+        // Simulate the same schedule up to the end of this segment's window.
+        let op = OperatingPoint::new(lib.key.speed_rpm, lib.key.schedule())?;
+        let t0 = seg.window_s.0;
+        let t1 = (t0 + TRAJECTORY_S).min(seg.window_s.1.max(t0 + 0.01));
+        let traj = simulate::simulate(&sig_model, &op, t1 + 0.001, 1)?;
+        let pts: Vec<(f64, f64, f64)> = traj
+            .t_s
+            .iter()
+            .zip(&traj.x_m)
+            .zip(&traj.xdot_m_s)
+            .filter(|((t, _), _)| **t >= t0 && **t <= t1)
+            .map(|((t, x), v)| (x * 1e3, *v, *t))
+            .collect();
+        let b = lib.grid_backlash_mm[g];
+        let phase = LinePlot {
+            title: format!(
+                "Phase plane, segment {} ({}), b = {b} mm, {:.0} ms from its start",
+                seg.index,
+                seg.regime.as_str(),
+                1e3 * (t1 - t0)
+            ),
+            x_label: "dynamic transmission error x, mm".into(),
+            y_label: "relative velocity ẋ, m/s".into(),
+            series: vec![Series {
+                name: "x, ẋ".into(),
+                points: pts.iter().map(|p| (p.0, p.1)).collect(),
+            }],
+            markers: vec![
+                Marker {
+                    x: -0.5 * b,
+                    label: "−b/2".into(),
+                },
+                Marker {
+                    x: 0.5 * b,
+                    label: "+b/2".into(),
+                },
+            ],
+            log_y: false,
+            log_x: false,
+        };
+        let stem = dir.join("signature_phase_plane");
+        phase.write(&stem)?;
+        page.figure(
+            &stem.with_extension("svg"),
+            "The nearest signature's model state right after the segment starts; the markers are the flank positions ±b/2 (the teeth are apart between them).",
+        )?;
+        let t3 = Trajectory3d {
+            title: format!("3-D trajectory (x, ẋ, t), segment {}, b = {b} mm", seg.index),
+            labels: ["x, mm".into(), "ẋ, m/s".into(), "t, s".into()],
+            points: pts,
+        };
+        let stem = dir.join("signature_trajectory_3d");
+        t3.write(&stem)?;
+        page.figure(&stem.with_extension("svg"), "The same stretch against time.")?;
+    }
+    page.note("Method: DESIGN.md §7 and docs/diagnose.md. Every number on this page was computed from this recording and the signature library; none is a placeholder.");
+    let path = dir.join("report.html");
+    page.write(&path)?;
+    Ok(path)
+}
