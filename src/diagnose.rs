@@ -408,10 +408,20 @@ fn observability(
         return Vec::new();
     };
     let n_r = first.ll.len();
+    // The typical level of each class: its middle grid level. Observability asks whether a
+    // typical axle of one class can be told from a typical axle of the other; levels next to a
+    // threshold are confusable by construction (nothing separates 0.29 from 0.31 mm).
+    let typical: Vec<usize> = WearClass::ALL
+        .iter()
+        .filter_map(|c| {
+            let idx: Vec<usize> = (0..n_g).filter(|&g| classes[g] == *c).collect();
+            idx.get(idx.len() / 2).copied()
+        })
+        .collect();
     // tally[a][b] = (correct, total) for a true class in {a, b}, decided between a and b.
     let mut tally = [[(0usize, 0usize); 3]; 3];
     for r in 0..n_r {
-        for g in 0..n_g {
+        for &g in &typical {
             let mut ll = vec![0.0; n_g];
             for s in loo {
                 for (a, b) in ll.iter_mut().zip(&s.ll[r][g]) {
