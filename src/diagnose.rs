@@ -567,7 +567,9 @@ pub fn compare(
         };
         let x: Vec<f64> = st.names.iter().map(|k| m.features[k]).collect();
         let Some(loo) = loo_segment(lib, i, Some(&m.features), &tuning) else {
-            segments.push(base(Some("too few complete signatures for the spread".into())));
+            segments.push(base(Some(
+                "too few complete signatures for the spread".into(),
+            )));
             continue;
         };
         let (d2, raw) = st.log_likelihood(&x);
@@ -586,7 +588,11 @@ pub fn compare(
         r.distance2 = d2;
         r.log_likelihood = ll;
         r.observability = obs;
-        compared.push(Compared { seg: i, stats: st, x });
+        compared.push(Compared {
+            seg: i,
+            stats: st,
+            x,
+        });
         segments.push(r);
     }
     if used_segs.is_empty() {
@@ -652,7 +658,9 @@ pub fn compare(
                 .total_cmp(&draw_distance(lib, best_g, b, &compared))
         })
         .unwrap_or(0);
-    let verdict = verdict(ctx, grid, &classes, &posterior, &obs_all, best_class, measured);
+    let verdict = verdict(
+        ctx, grid, &classes, &posterior, &obs_all, best_class, measured,
+    );
     Ok(Diagnosis {
         source: source.to_path_buf(),
         axlediag_version: env!("CARGO_PKG_VERSION").to_string(),
@@ -767,7 +775,11 @@ fn verdict(
         };
     }
     let conf: f64 = possible.iter().map(|c| mass[class_index(*c)]).sum();
-    let bound = class_range_text(&possible, w.light_max_backlash_mm, w.moderate_max_backlash_mm);
+    let bound = class_range_text(
+        &possible,
+        w.light_max_backlash_mm,
+        w.moderate_max_backlash_mm,
+    );
     let names: Vec<&str> = possible.iter().map(|c| c.as_str()).collect();
     let has_reversal = regimes
         .iter()
@@ -791,10 +803,7 @@ fn verdict(
         summary: format!(
             "not resolvable between {} at {op}{}",
             names.join(" and "),
-            bound
-                .as_ref()
-                .map(|b| format!("; {b}"))
-                .unwrap_or_default()
+            bound.as_ref().map(|b| format!("; {b}")).unwrap_or_default()
         ),
         bound,
         possible_classes: possible,
@@ -806,7 +815,11 @@ fn verdict(
 ///
 /// # Errors
 /// The measurement's, the library's and [`compare`]'s errors.
-pub fn diagnose(rec: &Recording, ctx: &LibraryContext, opts: &DiagnoseOptions) -> Result<Diagnosis> {
+pub fn diagnose(
+    rec: &Recording,
+    ctx: &LibraryContext,
+    opts: &DiagnoseOptions,
+) -> Result<Diagnosis> {
     let measured = measure(rec, &ctx.feature_options(), &ctx.config)?;
     Ok(diagnose_measured(&rec.source, &measured, ctx, opts)?.0)
 }

@@ -3,6 +3,7 @@
 mod bad_inputs;
 mod cli;
 mod common;
+mod diagnose;
 mod dsp;
 mod features;
 mod fuzz_replay;

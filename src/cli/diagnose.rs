@@ -309,6 +309,7 @@ fn run_folder(
         "recording", "class", "P(l)", "P(m)", "P(s)", "backlash mm [interval]", "rpm"
     );
     let mut code = 0u8;
+    let mut failed = 0usize;
     for f in &files {
         let name = f
             .file_name()
@@ -364,6 +365,7 @@ fn run_folder(
                 let msg = crate::cli::error_text(&e);
                 println!("{name:<40} FAILED: {msg}");
                 code |= EXIT_FAILED;
+                failed += 1;
                 table.row_str(&[
                     &name, "failed", "", "", "", "", "", "", "", "", "", "", "", "", &msg,
                 ])?;
@@ -371,6 +373,10 @@ fn run_folder(
         }
     }
     table.finish()?;
-    println!("wrote {}", csv_path.display());
+    println!(
+        "{} recording(s), {failed} failed; wrote {}",
+        files.len(),
+        csv_path.display()
+    );
     Ok(ExitCode::from(code))
 }

@@ -316,7 +316,11 @@ pub fn write(
         y_label: "posterior probability".into(),
         series: vec![Series {
             name: "posterior".into(),
-            points: grid.iter().zip(&d.posterior).map(|(b, p)| (*b, *p)).collect(),
+            points: grid
+                .iter()
+                .zip(&d.posterior)
+                .map(|(b, p)| (*b, *p))
+                .collect(),
         }],
         markers: thresholds,
         log_y: false,
@@ -337,7 +341,11 @@ pub fn write(
         .filter(|s| s.skipped.is_none())
         .max_by(|a, b| {
             let spread = |s: &crate::diagnose::SegmentResult| {
-                let lo = s.log_likelihood.iter().copied().fold(f64::INFINITY, f64::min);
+                let lo = s
+                    .log_likelihood
+                    .iter()
+                    .copied()
+                    .fold(f64::INFINITY, f64::min);
                 let hi = s
                     .log_likelihood
                     .iter()
@@ -395,13 +403,19 @@ pub fn write(
             "The nearest signature's model state right after the segment starts; the markers are the flank positions ±b/2 (the teeth are apart between them).",
         )?;
         let t3 = Trajectory3d {
-            title: format!("3-D trajectory (x, ẋ, t), segment {}, b = {b} mm", seg.index),
+            title: format!(
+                "3-D trajectory (x, ẋ, t), segment {}, b = {b} mm",
+                seg.index
+            ),
             labels: ["x, mm".into(), "ẋ, m/s".into(), "t, s".into()],
             points: pts,
         };
         let stem = dir.join("signature_trajectory_3d");
         t3.write(&stem)?;
-        page.figure(&stem.with_extension("svg"), "The same stretch against time.")?;
+        page.figure(
+            &stem.with_extension("svg"),
+            "The same stretch against time.",
+        )?;
     }
     page.note("Method: DESIGN.md §7 and docs/diagnose.md. Every number on this page was computed from this recording and the signature library; none is a placeholder.");
     let path = dir.join("report.html");

@@ -1,0 +1,338 @@
+//! Signature library and comparator: configuration checks, transfer invariance of the compared
+//! features, the cache (hit, stale, corrupt), the diagnosis of bundled recordings, and the CLI.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+use axlediag::diagnose::{DiagnoseOptions, diagnose_measured};
+use axlediag::ingest::{ChannelKind, ReadOptions, read_recording};
+use axlediag::model::synth::Housing;
+use axlediag::model::wear::{WearClass, WearModel};
+use axlediag::signature::{
+    CacheStatus, LibraryContext, LibraryKey, SignatureConfig, library, measure,
+};
+
+use crate::common::root;
+
+fn bundled_config() -> SignatureConfig {
+    SignatureConfig::load(&root().join("models/signature.toml")).expect("bundled settings load")
+}
+
+fn context(config: SignatureConfig) -> LibraryContext {
+    LibraryContext {
+        model: crate::common::paper_model(),
+        housing: Housing::load(&root().join("models/housing-9x43.toml")).expect("housing"),
+        wear: WearModel::load(&root().join("models/wear.toml")).expect("wear"),
+        config,
+    }
+}
+
+/// A small library (3 levels × 2 draws, 0.5 s windows) for the cache tests: fast in debug builds.
+fn small_config() -> SignatureConfig {
+    let text = std::fs::read_to_string(root().join("models/signature.toml"))
+        .unwrap()
+        .replace(
+            "backlash_mm = [0.01, 0.02, 0.04, 0.07, 0.13, 0.22, 0.4, 0.7, 1.0]",
+            "backlash_mm = [0.02, 0.13, 0.7]",
+        )
+        .replace("realizations = 6", "realizations = 2")
+        .replace("length_s = 1.0", "length_s = 0.5");
+    SignatureConfig::from_toml_str(&text, Path::new("small.toml")).expect("small settings")
+}
+
+/// One cache folder for every test of the run, so that the libraries of the bundled recordings
+/// are built once.
+fn shared_cache() -> &'static Path {
+    static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
+    DIR.get_or_init(|| tempfile::tempdir().expect("tempdir"))
+        .path()
+}
+
+fn data(name: &str) -> PathBuf {
+    root().join("data").join(name)
+}
+
+#[test]
+fn settings_out_of_range_name_the_key() {
+    let text = std::fs::read_to_string(root().join("models/signature.toml")).unwrap();
+    for (from, to, key) in [
+        ("realizations = 6", "realizations = 1", "grid.realizations"),
+        (
+            "backlash_mm = [0.01, 0.02,",
+            "backlash_mm = [0.02, 0.01,",
+            "grid.backlash_mm[1]",
+        ),
+        ("length_s = 1.0", "length_s = 0.01", "window.length_s"),
+        (
+            "resolvable_accuracy = 0.85",
+            "resolvable_accuracy = 1.5",
+            "compare.resolvable_accuracy",
+        ),
+    ] {
+        assert!(
+            text.contains(from),
+            "fixture text `{from}` in signature.toml"
+        );
+        let bad = text.replace(from, to);
+        let e = SignatureConfig::from_toml_str(&bad, Path::new("bad.toml")).unwrap_err();
+        let msg = e.to_string();
+        assert!(
+            msg.contains(key) && msg.contains("bad.toml"),
+            "{key}: {msg}"
+        );
+    }
+    let unknown = format!("{text}\n[extra]\nx = 1\n");
+    assert!(SignatureConfig::from_toml_str(&unknown, Path::new("u.toml")).is_err());
+}
+
+#[test]
+fn compared_features_do_not_depend_on_the_transfer_gain() {
+    // Every compared feature is a ratio within one channel (or between segments of one
+    // channel), so scaling each accelerometer by its own gain must leave all of them unchanged.
+    let cfg = bundled_config();
+    let ctx = context(cfg.clone());
+    let rec = read_recording(
+        &data("severe_2304rpm_76nm_dcf.wav"),
+        &ReadOptions::default(),
+    )
+    .expect("bundled recording");
+    let base = measure(&rec, &ctx.feature_options(), &cfg).expect("measure");
+    let mut scaled = rec.clone();
+    for (i, c) in scaled.channels.iter_mut().enumerate() {
+        if c.spec.kind == ChannelKind::Acceleration {
+            let g = 0.37 * (i as f64 + 1.0).powi(2);
+            for x in &mut c.samples {
+                *x *= g;
+            }
+        }
+    }
+    let other = measure(&scaled, &ctx.feature_options(), &cfg).expect("measure scaled");
+    assert_eq!(base.segments.len(), 3, "drive, coast, float");
+    assert_eq!(other.segments.len(), base.segments.len());
+    for (a, b) in base.segments.iter().zip(&other.segments) {
+        assert!(a.features.len() > 50, "{} features", a.features.len());
+        assert_eq!(
+            a.features.keys().collect::<Vec<_>>(),
+            b.features.keys().collect::<Vec<_>>()
+        );
+        for (k, v) in &a.features {
+            let w = b.features[k];
+            assert!(
+                (v - w).abs() <= 1e-6 * (1.0 + v.abs()),
+                "{k}: {v} vs {w} after scaling the gains"
+            );
+        }
+    }
+}
+
+#[test]
+fn cache_hits_and_rebuilds_stale_or_corrupt_entries() {
+    let cfg = small_config();
+    let ctx = context(cfg.clone());
+    let rec = read_recording(&data("light_2304rpm_76nm_dcf.wav"), &ReadOptions::default())
+        .expect("bundled recording");
+    let m = measure(&rec, &ctx.feature_options(), &cfg).expect("measure");
+    let key = LibraryKey::for_recording(&rec.source, &m, &ctx).expect("key");
+    let dir = tempfile::tempdir().unwrap();
+    let (lib, s1) = library(&ctx, &key, Some(dir.path()), false).expect("build");
+    assert_eq!(lib.signatures.len(), 3 * 2);
+    let path = match &s1 {
+        CacheStatus::Built {
+            reason,
+            path: Some(p),
+        } => {
+            assert!(reason.contains("no cache entry"), "{reason}");
+            p.clone()
+        }
+        other => panic!("first call builds and stores: {other:?}"),
+    };
+    let (again, s2) = library(&ctx, &key, Some(dir.path()), false).expect("read");
+    assert!(matches!(s2, CacheStatus::Hit { .. }), "{s2:?}");
+    assert_eq!(again, lib, "the cached library is the one built");
+
+    // Corrupt: cut the file.
+    let bytes = std::fs::read(&path).unwrap();
+    std::fs::write(&path, &bytes[..bytes.len() / 2]).unwrap();
+    let (_, s3) = library(&ctx, &key, Some(dir.path()), false).expect("rebuild");
+    match s3 {
+        CacheStatus::Built { reason, .. } => assert!(reason.contains("corrupt"), "{reason}"),
+        other => panic!("a cut file is rebuilt: {other:?}"),
+    }
+    // Corrupt payload with intact JSON: a feature value changed by hand.
+    let text = std::fs::read_to_string(&path).unwrap();
+    let tampered = text.replacen("\"backlash_mm\":0.13", "\"backlash_mm\":0.14", 1);
+    assert_ne!(tampered, text, "fixture: the cache file names b = 0.13 mm");
+    std::fs::write(&path, tampered).unwrap();
+    let (_, s4) = library(&ctx, &key, Some(dir.path()), false).expect("rebuild");
+    match s4 {
+        CacheStatus::Built { reason, .. } => {
+            assert!(reason.contains("payload hash mismatch"), "{reason}")
+        }
+        other => panic!("a tampered payload is rebuilt: {other:?}"),
+    }
+    // Stale: an entry written by another code version.
+    let text = std::fs::read_to_string(&path).unwrap();
+    let old = format!("\"code_version\":{}", axlediag::signature::CODE_VERSION);
+    assert!(text.contains(&old));
+    std::fs::write(&path, text.replacen(&old, "\"code_version\":0", 1)).unwrap();
+    let (_, s5) = library(&ctx, &key, Some(dir.path()), false).expect("rebuild");
+    match s5 {
+        CacheStatus::Built { reason, .. } => assert!(reason.contains("stale"), "{reason}"),
+        other => panic!("an old code version is rebuilt: {other:?}"),
+    }
+    // Another settings file is another key, hence another file.
+    let other_cfg = SignatureConfig {
+        file_hash: cfg.file_hash ^ 1,
+        ..cfg
+    };
+    let other_key = LibraryKey::for_recording(&rec.source, &m, &context(other_cfg)).unwrap();
+    assert_ne!(other_key.digest(), key.digest());
+}
+
+fn diagnose_bundled(name: &str) -> axlediag::diagnose::Diagnosis {
+    let ctx = context(bundled_config());
+    let rec = read_recording(&data(name), &ReadOptions::default()).expect("bundled recording");
+    let m = measure(&rec, &ctx.feature_options(), &ctx.config).expect("measure");
+    let opts = DiagnoseOptions {
+        cache_dir: Some(shared_cache().to_path_buf()),
+        progress: false,
+    };
+    diagnose_measured(&rec.source, &m, &ctx, &opts)
+        .expect("diagnosis")
+        .0
+}
+
+#[test]
+fn drive_only_at_high_load_does_not_resolve_moderate_from_severe() {
+    // DESIGN §7 and issue 5: while the teeth stay on the drive flank the backlash leaves no
+    // trace; the diagnosis must say so rather than guess.
+    let d = diagnose_bundled("severe_2304rpm_153nm_drive.wav");
+    assert_eq!(d.segments.len(), 1, "one drive segment");
+    let pair = d.segments[0]
+        .observability
+        .iter()
+        .find(|o| o.a == WearClass::Moderate && o.b == WearClass::Severe)
+        .expect("moderate/severe pair");
+    assert!(!pair.resolvable, "{pair:?}");
+    assert_eq!(d.verdict.class, None, "{:?}", d.verdict);
+    assert!(d.verdict.backlash_mm.is_none() && d.verdict.backlash_interval_mm.is_none());
+    assert!(
+        d.verdict.possible_classes.contains(&WearClass::Moderate)
+            && d.verdict.possible_classes.contains(&WearClass::Severe),
+        "{:?}",
+        d.verdict.possible_classes
+    );
+    let advice = d.verdict.advice.as_deref().unwrap_or("");
+    assert!(advice.contains("coast or float"), "{advice}");
+}
+
+#[test]
+fn light_wear_with_a_reversal_is_classified_with_an_interval_around_the_truth() {
+    // data/light_2304rpm_76nm_dcf.wav: b = 0.02 mm (its .truth.json), drive-coast-float.
+    let d = diagnose_bundled("light_2304rpm_76nm_dcf.wav");
+    assert_eq!(d.verdict.class, Some(WearClass::Light), "{:?}", d.verdict);
+    let (lo, hi) = d.verdict.backlash_interval_mm.expect("interval");
+    let b = d.verdict.backlash_mm.expect("estimate");
+    assert!(lo <= b && b <= hi);
+    assert!(lo <= 0.02 && 0.02 <= hi, "truth 0.02 mm in [{lo}, {hi}]");
+    assert!(d.verdict.class_probability[0] >= 0.8);
+    // The posterior sums to 1 and the evidence names features of accelerometers.
+    let total: f64 = d.posterior.iter().sum();
+    assert!((total - 1.0).abs() < 1e-9);
+    assert!(
+        d.segments
+            .iter()
+            .flat_map(|s| &s.evidence)
+            .all(|e| e.feature.starts_with("acc_"))
+    );
+}
+
+fn axlediag(args: &[&str], cwd: &Path) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_axlediag"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("binary runs")
+}
+
+fn text(o: &std::process::Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+#[test]
+fn cli_diagnose_writes_json_and_a_self_contained_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = shared_cache().display().to_string();
+    let input = data("light_2304rpm_76nm_dcf.wav").display().to_string();
+    // Run from the crate root (models/ there); output under the temp folder.
+    let out = dir.path().join("res");
+    let out_s = out.display().to_string();
+    let o = axlediag(
+        &["diagnose", &input, "--cache", &cache, "--out", &out_s],
+        &root(),
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    assert!(text(&o).contains("light wear"), "{}", text(&o));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("diagnosis.json")).unwrap())
+            .unwrap();
+    assert_eq!(json["diagnosis"]["verdict"]["class"], "light");
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.starts_with("<!DOCTYPE html>"));
+    assert!(html.contains("LIGHT wear"));
+    assert!(html.matches("<svg").count() >= 5, "five inline figures");
+    assert!(!html.contains("src=\""), "no external resources");
+    for f in [
+        "spectrum_vs_signature.png",
+        "distance_vs_wear.png",
+        "posterior_vs_wear.png",
+        "signature_phase_plane.png",
+        "signature_trajectory_3d.png",
+    ] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+}
+
+#[test]
+fn cli_diagnose_folder_goes_on_past_a_bad_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("in");
+    std::fs::create_dir_all(&input).unwrap();
+    for ext in ["wav", "toml"] {
+        std::fs::copy(
+            data(&format!("light_2304rpm_76nm_dcf.{ext}")),
+            input.join(format!("light_2304rpm_76nm_dcf.{ext}")),
+        )
+        .unwrap();
+    }
+    let bytes = std::fs::read(data("light_2304rpm_76nm_dcf.wav")).unwrap();
+    std::fs::write(input.join("broken.wav"), &bytes[..bytes.len() / 3]).unwrap();
+    let cache = shared_cache().display().to_string();
+    let (in_s, out_s) = (
+        input.display().to_string(),
+        dir.path().join("res").display().to_string(),
+    );
+    let o = axlediag(
+        &["diagnose", &in_s, "--cache", &cache, "--out", &out_s],
+        &root(),
+    );
+    let t = text(&o);
+    assert_eq!(o.status.code(), Some(1), "a failed file sets bit 1: {t}");
+    assert!(t.contains("broken.wav") && t.contains("FAILED"), "{t}");
+    assert!(t.contains("2 recording(s), 1 failed"), "{t}");
+    let csv = std::fs::read_to_string(dir.path().join("res/diagnoses.csv")).unwrap();
+    assert!(
+        csv.lines()
+            .any(|l| l.starts_with("light_2304rpm_76nm_dcf.wav,ok,light,")),
+        "{csv}"
+    );
+    assert!(
+        csv.lines().any(|l| l.starts_with("broken.wav,failed,")),
+        "{csv}"
+    );
+}
