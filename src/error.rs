@@ -541,6 +541,57 @@ pub enum Error {
         #[source]
         source: Box<Error>,
     },
+
+    // ---- monitor ----
+    /// The history database could not be opened, read or written.
+    #[error("{}: {what}: {detail}", path.display())]
+    Database {
+        /// The database file.
+        path: PathBuf,
+        /// What was being done (e.g. `storing recording run_003.wav`).
+        what: String,
+        /// SQLite's message.
+        detail: String,
+    },
+
+    /// The history database has a schema this build does not know.
+    #[error(
+        "{}: history schema version {got}: expected at most {expected} (written by a newer axlediag; upgrade it)",
+        path.display()
+    )]
+    SchemaVersion {
+        /// The database file.
+        path: PathBuf,
+        /// The newest schema version this build knows.
+        expected: i64,
+        /// The version found in the file.
+        got: i64,
+    },
+
+    /// A file-name pattern for axle serials is malformed.
+    #[error("invalid serial pattern `{pattern}`: expected {expected}, got {got}")]
+    SerialPattern {
+        /// The pattern given.
+        pattern: String,
+        /// What a pattern must look like.
+        expected: String,
+        /// What was wrong with it.
+        got: String,
+    },
+
+    /// The history holds nothing that matches a query (e.g. an unknown axle serial).
+    #[error("{}: {what}: expected {expected}, got {got}", path.display())]
+    HistoryQuery {
+        /// The database file.
+        path: PathBuf,
+        /// What was asked for (e.g. `axle serial`).
+        what: String,
+        /// What the history holds.
+        expected: String,
+        /// What was asked.
+        got: String,
+    },
+    // ---- end monitor ----
 }
 
 /// Result with the crate's [`Error`].

@@ -21,6 +21,7 @@ pub mod error;
 pub mod fuzzing;
 pub mod ingest;
 pub mod model;
+pub mod monitor;
 pub mod paper;
 pub mod report;
 

@@ -1,0 +1,606 @@
+//! Finding recordings in a folder: which files are recordings, when each was recorded (sidecar
+//! `start_time`, else the file's modification time), which axle it belongs to (sidecar
+//! `axle_serial`, else a file-name pattern), its content hash (its identity in the history), and
+//! whether it is complete enough to read (a file still being written is left alone).
+
+use std::collections::HashMap;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use sha2::{Digest, Sha256};
+
+use crate::error::{Error, Result};
+use crate::ingest::ChannelMap;
+
+/// Where a recording's time came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TimeSource {
+    /// The sidecar's `start_time`.
+    Sidecar,
+    /// The recording file's modification time.
+    FileTime,
+}
+
+impl TimeSource {
+    /// `sidecar` or `file_time`, as stored in the history.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            TimeSource::Sidecar => "sidecar",
+            TimeSource::FileTime => "file_time",
+        }
+    }
+}
+
+/// Where a recording's axle serial came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SerialSource {
+    /// The sidecar's `axle_serial`.
+    Sidecar,
+    /// The file name, through the serial pattern.
+    FileName,
+    /// Neither: the recording is filed under [`UNKNOWN_SERIAL`].
+    Unknown,
+}
+
+impl SerialSource {
+    /// `sidecar`, `file_name` or `unknown`, as stored in the history.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SerialSource::Sidecar => "sidecar",
+            SerialSource::FileName => "file_name",
+            SerialSource::Unknown => "unknown",
+        }
+    }
+}
+
+/// The axle serial of recordings that name none (no sidecar serial, no pattern match).
+pub const UNKNOWN_SERIAL: &str = "unknown";
+
+/// A recording found in the folder, before it is read.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Candidate {
+    /// The recording file.
+    pub path: PathBuf,
+    /// Its sidecar `<stem>.toml`, when present.
+    pub sidecar: Option<PathBuf>,
+    /// Recording start, s since 1970-01-01T00:00:00Z.
+    pub recorded_at_unix_s: f64,
+    /// Recording start, RFC 3339 in UTC.
+    pub recorded_at: String,
+    /// Where the time came from.
+    pub time_source: TimeSource,
+    /// Axle serial ([`UNKNOWN_SERIAL`] when none is known).
+    pub serial: String,
+    /// Where the serial came from.
+    pub serial_source: SerialSource,
+    /// Size of the recording file, bytes.
+    pub size_bytes: u64,
+}
+
+/// True for a recording's file name: `.wav`, `.csv` (not `manifest.csv`) or `.csv.gz`.
+pub fn is_recording_name(name: &str) -> bool {
+    let n = name.to_ascii_lowercase();
+    !n.starts_with('.')
+        && (n.ends_with(".wav")
+            || n.ends_with(".csv.gz")
+            || (n.ends_with(".csv") && n != "manifest.csv"))
+}
+
+/// The recordings of `dir` (not recursive), sorted by name.
+///
+/// # Errors
+/// [`Error::Io`] when the folder cannot be listed.
+pub fn list_recordings(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
+        let e = e.map_err(|e| Error::io(dir, e))?;
+        let p = e.path();
+        let name = e.file_name().to_string_lossy().into_owned();
+        if is_recording_name(&name) && p.is_file() {
+            out.push(p);
+        }
+    }
+    out.sort();
+    Ok(out)
+}
+
+/// A file-name pattern that names the axle serial: literal text, `*` (any run of characters) and
+/// exactly one `{serial}` (one or more characters, captured), matched against the whole file name.
+/// E.g. `{serial}_*.wav` reads `AX-0042` from `AX-0042_run3.wav`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SerialPattern {
+    text: String,
+    tokens: Vec<Token>,
+}
+
+#[derive(Debug, Clone, PartialEq, Eq)]
+enum Token {
+    Lit(char),
+    Any,
+    Serial,
+}
+
+impl SerialPattern {
+    /// Parses a pattern.
+    ///
+    /// # Errors
+    /// [`Error::SerialPattern`] when the pattern does not hold exactly one `{serial}`.
+    pub fn parse(text: &str) -> Result<SerialPattern> {
+        let bad = |got: String| Error::SerialPattern {
+            pattern: text.to_string(),
+            expected: "text with `*` wildcards and exactly one `{serial}`, e.g. `{serial}_*.wav`"
+                .into(),
+            got,
+        };
+        let mut tokens = Vec::new();
+        let mut rest = text;
+        let mut serials = 0;
+        while let Some(c) = rest.chars().next() {
+            if let Some(r) = rest.strip_prefix("{serial}") {
+                tokens.push(Token::Serial);
+                serials += 1;
+                rest = r;
+            } else {
+                tokens.push(if c == '*' { Token::Any } else { Token::Lit(c) });
+                rest = &rest[c.len_utf8()..];
+            }
+        }
+        if serials != 1 {
+            return Err(bad(format!("{serials} `{{serial}}` placeholders")));
+        }
+        Ok(SerialPattern {
+            text: text.to_string(),
+            tokens,
+        })
+    }
+
+    /// The pattern as written.
+    pub fn as_str(&self) -> &str {
+        &self.text
+    }
+
+    /// The serial in `file_name`, or `None` when the name does not match.
+    pub fn serial_of(&self, file_name: &str) -> Option<String> {
+        let chars: Vec<char> = file_name.chars().collect();
+        let mut capture = None;
+        if match_from(&self.tokens, &chars, &mut capture) {
+            capture.map(|(a, b)| chars[a..b].iter().collect())
+        } else {
+            None
+        }
+    }
+}
+
+/// Backtracking match of `tokens` against all of `s`; `capture` gets the `{serial}` span
+/// (shortest first, so `{serial}_*` stops at the first `_`).
+fn match_from(tokens: &[Token], s: &[char], capture: &mut Option<(usize, usize)>) -> bool {
+    fn go(t: &[Token], s: &[char], pos: usize, cap: &mut Option<(usize, usize)>) -> bool {
+        match t.first() {
+            None => pos == s.len(),
+            Some(Token::Lit(c)) => s.get(pos) == Some(c) && go(&t[1..], s, pos + 1, cap),
+            Some(Token::Any) => (pos..=s.len()).any(|p| go(&t[1..], s, p, cap)),
+            Some(Token::Serial) => {
+                for end in pos + 1..=s.len() {
+                    if go(&t[1..], s, end, cap) {
+                        *cap = Some((pos, end));
+                        return true;
+                    }
+                }
+                false
+            }
+        }
+    }
+    go(tokens, s, 0, capture)
+}
+
+/// Describes a recording: its time, serial and size. The sidecar is read leniently here (an
+/// unreadable sidecar gives the file time and no serial); reading the recording reports it.
+///
+/// # Errors
+/// [`Error::Io`] when the file's metadata cannot be read.
+pub fn describe(path: &Path, pattern: Option<&SerialPattern>) -> Result<Candidate> {
+    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    let side = ChannelMap::sidecar_path_for(path);
+    let sidecar = side.is_file().then_some(side);
+    let map = sidecar.as_deref().and_then(|s| ChannelMap::load(s).ok());
+    let sidecar_time = map
+        .as_ref()
+        .and_then(|m| m.start_time.as_deref())
+        .and_then(parse_rfc3339);
+    let (recorded_at_unix_s, time_source) = match sidecar_time {
+        Some(t) => (t, TimeSource::Sidecar),
+        None => (
+            meta.modified().ok().map_or(0.0, system_time_unix_s),
+            TimeSource::FileTime,
+        ),
+    };
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let (serial, serial_source) = match map.as_ref().and_then(|m| m.axle_serial.clone()) {
+        Some(s) if !s.trim().is_empty() => (s, SerialSource::Sidecar),
+        _ => match pattern.and_then(|p| p.serial_of(&name)) {
+            Some(s) => (s, SerialSource::FileName),
+            None => (UNKNOWN_SERIAL.to_string(), SerialSource::Unknown),
+        },
+    };
+    Ok(Candidate {
+        path: path.to_path_buf(),
+        sidecar,
+        recorded_at_unix_s,
+        recorded_at: format_rfc3339(recorded_at_unix_s),
+        time_source,
+        serial,
+        serial_source,
+        size_bytes: meta.len(),
+    })
+}
+
+/// Sorts candidates into time order (ties by path).
+pub fn sort_by_time(c: &mut [Candidate]) {
+    c.sort_by(|a, b| {
+        a.recorded_at_unix_s
+            .total_cmp(&b.recorded_at_unix_s)
+            .then_with(|| a.path.cmp(&b.path))
+    });
+}
+
+/// The identity of a recording: SHA-256, hex, of a version tag, the recording's bytes and its
+/// sidecar's bytes (a corrected sidecar changes the physical values, so it is a new recording).
+///
+/// # Errors
+/// [`Error::Io`] naming the file that cannot be read.
+pub fn content_hash(path: &Path, sidecar: Option<&Path>) -> Result<String> {
+    let mut h = Sha256::new();
+    h.update(b"axlediag-recording-v1\0");
+    for (i, p) in std::iter::once(path).chain(sidecar).enumerate() {
+        let mut f = std::fs::File::open(p).map_err(|e| Error::io(p, e))?;
+        let len = f.metadata().map_err(|e| Error::io(p, e))?.len();
+        h.update([i as u8]);
+        h.update(len.to_le_bytes());
+        let mut buf = vec![0u8; 1 << 16];
+        loop {
+            let n = f.read(&mut buf).map_err(|e| Error::io(p, e))?;
+            if n == 0 {
+                break;
+            }
+            h.update(&buf[..n]);
+        }
+    }
+    let digest = h.finalize();
+    Ok(digest.iter().map(|b| format!("{b:02x}")).collect())
+}
+
+/// Whether a WAV file holds all the bytes its header announces.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WavCompleteness {
+    /// Not a WAV file (CSV): only the file's stability tells.
+    NotWav,
+    /// RIFF and data chunk sizes agree with the file length.
+    Complete,
+    /// The header and the file length disagree (being written, or truncated).
+    Incomplete {
+        /// File length the header announces, bytes (0 when not yet known).
+        declared_bytes: u64,
+        /// File length now, bytes.
+        file_bytes: u64,
+    },
+}
+
+/// Compares a WAV's RIFF size and data chunk size with its length.
+///
+/// # Errors
+/// [`Error::Io`] when the file cannot be read.
+pub fn wav_completeness(path: &Path) -> Result<WavCompleteness> {
+    let is_wav = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("wav"));
+    if !is_wav {
+        return Ok(WavCompleteness::NotWav);
+    }
+    let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let file_bytes = f.metadata().map_err(|e| Error::io(path, e))?.len();
+    let mut head = vec![0u8; 4096.min(file_bytes as usize)];
+    f.read_exact(&mut head).map_err(|e| Error::io(path, e))?;
+    let incomplete = |declared_bytes| WavCompleteness::Incomplete {
+        declared_bytes,
+        file_bytes,
+    };
+    if head.len() < 12 || &head[0..4] != b"RIFF" || &head[8..12] != b"WAVE" {
+        // Not a RIFF file at all: reading it reports why; nothing to wait for.
+        return Ok(if head.len() < 12 {
+            incomplete(0)
+        } else {
+            WavCompleteness::Complete
+        });
+    }
+    let riff_total = u64::from(u32::from_le_bytes([head[4], head[5], head[6], head[7]])) + 8;
+    let mut pos = 12usize;
+    while pos + 8 <= head.len() {
+        let id = &head[pos..pos + 4];
+        let size = u64::from(u32::from_le_bytes([
+            head[pos + 4],
+            head[pos + 5],
+            head[pos + 6],
+            head[pos + 7],
+        ]));
+        if id == b"data" {
+            let declared = (pos as u64 + 8 + size).max(riff_total);
+            let padded = declared + (size & 1);
+            return Ok(if size == 0 || (file_bytes != declared && file_bytes != padded) {
+                incomplete(declared)
+            } else {
+                WavCompleteness::Complete
+            });
+        }
+        pos += 8 + size as usize + (size as usize & 1);
+    }
+    Ok(incomplete(riff_total))
+}
+
+/// What the readiness check saw of a file (and its sidecar).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Observation {
+    size: u64,
+    mtime: Option<SystemTime>,
+    sidecar: Option<(u64, Option<SystemTime>)>,
+    wav: WavCompleteness,
+}
+
+fn observe(path: &Path) -> Result<Observation> {
+    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    let side = ChannelMap::sidecar_path_for(path);
+    let sidecar = std::fs::metadata(&side)
+        .ok()
+        .map(|m| (m.len(), m.modified().ok()));
+    Ok(Observation {
+        size: meta.len(),
+        mtime: meta.modified().ok(),
+        sidecar,
+        wav: wav_completeness(path)?,
+    })
+}
+
+/// Whether a file may be read now.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Readiness {
+    /// Read it.
+    Ready,
+    /// Leave it for now; the reason says why (for the log).
+    Wait(String),
+}
+
+/// How long a file must stay unchanged, and what to do with incomplete WAV files.
+///
+/// | field | default | purpose |
+/// |---|---|---|
+/// | `settle` | 2 s | a file (and its sidecar) is read only once its size and modification time have stayed the same this long |
+/// | `stale` | 60 s | watching: a WAV whose header announces more (or fewer) bytes than it holds waits until it is complete, or unchanged this long (then it is read and reported as truncated) |
+/// | `watching` | false | one batch over a closed folder reads an incomplete WAV once it has settled (and reports it) |
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SettleOptions {
+    /// Time a file must stay unchanged before it is read.
+    pub settle: Duration,
+    /// Watching: time an incomplete WAV must stay unchanged before it is read anyway.
+    pub stale: Duration,
+    /// Whether the folder is being watched (files may still be arriving).
+    pub watching: bool,
+}
+
+impl Default for SettleOptions {
+    fn default() -> Self {
+        SettleOptions {
+            settle: Duration::from_secs(2),
+            stale: Duration::from_secs(60),
+            watching: false,
+        }
+    }
+}
+
+/// Tracks files between looks at the folder to tell finished files from ones being written.
+#[derive(Debug, Default)]
+pub struct Settler {
+    seen: HashMap<PathBuf, (Observation, Instant)>,
+}
+
+impl Settler {
+    /// A tracker with no history.
+    pub fn new() -> Settler {
+        Settler::default()
+    }
+
+    /// Looks at `path` now and says whether it may be read.
+    ///
+    /// # Errors
+    /// [`Error::Io`] when the file vanished or cannot be read.
+    pub fn check(&mut self, path: &Path, opts: &SettleOptions) -> Result<Readiness> {
+        let obs = observe(path)?;
+        let now = Instant::now();
+        let since = match self.seen.get(path) {
+            Some((prev, t)) if *prev == obs => *t,
+            _ => {
+                self.seen.insert(path.to_path_buf(), (obs, now));
+                now
+            }
+        };
+        let unchanged_for = now.duration_since(since).max(mtime_age(&obs));
+        if unchanged_for < opts.settle {
+            return Ok(Readiness::Wait(format!(
+                "still changing (unchanged for {:.1} s, waiting for {:.1} s)",
+                unchanged_for.as_secs_f64(),
+                opts.settle.as_secs_f64()
+            )));
+        }
+        if let WavCompleteness::Incomplete {
+            declared_bytes,
+            file_bytes,
+        } = obs.wav
+            && opts.watching
+            && unchanged_for < opts.stale
+        {
+            return Ok(Readiness::Wait(format!(
+                "incomplete WAV: the header announces {declared_bytes} bytes, the file has {file_bytes}; \
+                 read when complete or unchanged for {:.0} s",
+                opts.stale.as_secs_f64()
+            )));
+        }
+        Ok(Readiness::Ready)
+    }
+
+    /// Forgets a file (after it was read).
+    pub fn forget(&mut self, path: &Path) {
+        self.seen.remove(path);
+    }
+}
+
+/// Time since the newest modification of the file or its sidecar (zero for a future time).
+fn mtime_age(o: &Observation) -> Duration {
+    let newest = [o.mtime, o.sidecar.and_then(|s| s.1)]
+        .into_iter()
+        .flatten()
+        .max();
+    match newest {
+        Some(t) => SystemTime::now().duration_since(t).unwrap_or(Duration::ZERO),
+        None => Duration::ZERO,
+    }
+}
+
+/// Seconds since the Unix epoch of a system time (negative before 1970).
+pub fn system_time_unix_s(t: SystemTime) -> f64 {
+    match t.duration_since(UNIX_EPOCH) {
+        Ok(d) => d.as_secs_f64(),
+        Err(e) => -e.duration().as_secs_f64(),
+    }
+}
+
+/// Days from 1970-01-01 to the civil date (proleptic Gregorian; Hinnant's algorithm).
+fn days_from_civil(y: i64, m: i64, d: i64) -> i64 {
+    let y = if m <= 2 { y - 1 } else { y };
+    let era = y.div_euclid(400);
+    let yoe = y - era * 400;
+    let mp = (m + 9) % 12;
+    let doy = (153 * mp + 2) / 5 + d - 1;
+    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    era * 146_097 + doe - 719_468
+}
+
+/// The civil date of a day count from 1970-01-01 (inverse of [`days_from_civil`]).
+fn civil_from_days(z: i64) -> (i64, i64, i64) {
+    let z = z + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    (if m <= 2 { yoe + era * 400 + 1 } else { yoe + era * 400 }, m, d)
+}
+
+/// Parses an RFC 3339 time (`2024-05-01T08:30:00Z`, `…T10:30:00.5+02:00`) into seconds since
+/// the Unix epoch; `None` when it is not one.
+pub fn parse_rfc3339(s: &str) -> Option<f64> {
+    let b = s.as_bytes();
+    let num = |r: std::ops::Range<usize>| -> Option<i64> {
+        let t = s.get(r)?;
+        t.bytes()
+            .all(|c| c.is_ascii_digit())
+            .then(|| t.parse().ok())?
+    };
+    if b.len() < 20 || b[4] != b'-' || b[7] != b'-' || !matches!(b[10], b'T' | b't' | b' ') {
+        return None;
+    }
+    if b[13] != b':' || b[16] != b':' {
+        return None;
+    }
+    let (y, mo, d) = (num(0..4)?, num(5..7)?, num(8..10)?);
+    let (h, mi, sec) = (num(11..13)?, num(14..16)?, num(17..19)?);
+    if !(1..=12).contains(&mo) || !(1..=31).contains(&d) || h > 23 || mi > 59 || sec > 60 {
+        return None;
+    }
+    let mut i = 19;
+    let mut frac = 0.0;
+    if b[i] == b'.' {
+        let start = i + 1;
+        i = start;
+        while i < b.len() && b[i].is_ascii_digit() {
+            i += 1;
+        }
+        if i == start {
+            return None;
+        }
+        frac = format!("0.{}", &s[start..i]).parse().ok()?;
+    }
+    let offset_s = match b.get(i)? {
+        b'Z' | b'z' if i + 1 == b.len() => 0,
+        c @ (b'+' | b'-') if i + 6 == b.len() && b[i + 3] == b':' => {
+            let (oh, om) = (num(i + 1..i + 3)?, num(i + 4..i + 6)?);
+            let o = oh * 3600 + om * 60;
+            if *c == b'+' { o } else { -o }
+        }
+        _ => return None,
+    };
+    let days = days_from_civil(y, mo, d);
+    Some((days * 86_400 + h * 3600 + mi * 60 + sec - offset_s) as f64 + frac)
+}
+
+/// Formats seconds since the Unix epoch as RFC 3339 in UTC (`2024-05-01T08:30:00Z`, with
+/// milliseconds when the time has a fraction).
+pub fn format_rfc3339(unix_s: f64) -> String {
+    let ms_total = (unix_s * 1000.0).round() as i64;
+    let secs = ms_total.div_euclid(1000);
+    let ms = ms_total.rem_euclid(1000);
+    let (y, m, d) = civil_from_days(secs.div_euclid(86_400));
+    let sod = secs.rem_euclid(86_400);
+    let (h, mi, s) = (sod / 3600, (sod % 3600) / 60, sod % 60);
+    if ms == 0 {
+        format!("{y:04}-{m:02}-{d:02}T{h:02}:{mi:02}:{s:02}Z")
+    } else {
+        format!("{y:04}-{m:02}-{d:02}T{h:02}:{mi:02}:{s:02}.{ms:03}Z")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rfc3339_round_trips_and_honours_offsets() {
+        let t = parse_rfc3339("2024-05-01T08:30:00Z").unwrap();
+        assert_eq!(t, 1_714_552_200.0);
+        assert_eq!(format_rfc3339(t), "2024-05-01T08:30:00Z");
+        assert_eq!(parse_rfc3339("2024-05-01T10:30:00+02:00"), Some(t));
+        assert_eq!(parse_rfc3339("2024-05-01T08:30:00.250Z"), Some(t + 0.25));
+        assert_eq!(format_rfc3339(t + 0.25), "2024-05-01T08:30:00.250Z");
+        assert_eq!(format_rfc3339(0.0), "1970-01-01T00:00:00Z");
+        assert_eq!(parse_rfc3339("2000-02-29T00:00:00Z"), Some(951_782_400.0));
+        for bad in ["2024-13-01T00:00:00Z", "2024-05-01 08:30", "yesterday", ""] {
+            assert_eq!(parse_rfc3339(bad), None, "{bad}");
+        }
+    }
+
+    #[test]
+    fn serial_pattern_captures_the_shortest_serial() -> Result<()> {
+        let p = SerialPattern::parse("{serial}_*.wav")?;
+        assert_eq!(p.serial_of("AX-0042_run_3.wav").as_deref(), Some("AX-0042"));
+        assert_eq!(p.serial_of("AX-0042.wav"), None);
+        let q = SerialPattern::parse("run*-{serial}.csv")?;
+        assert_eq!(q.serial_of("run12-S7.csv").as_deref(), Some("S7"));
+        assert!(SerialPattern::parse("no placeholder").is_err());
+        assert!(SerialPattern::parse("{serial}{serial}").is_err());
+        Ok(())
+    }
+
+    #[test]
+    fn recording_names_exclude_manifest_and_sidecars() {
+        assert!(is_recording_name("a.wav"));
+        assert!(is_recording_name("A.WAV"));
+        assert!(is_recording_name("b.csv.gz"));
+        assert!(!is_recording_name("manifest.csv"));
+        assert!(!is_recording_name("a.toml"));
+        assert!(!is_recording_name("a.truth.json"));
+        assert!(!is_recording_name(".partial.wav"));
+    }
+}

@@ -1,0 +1,528 @@
+//! The history database: an embedded SQLite file (rusqlite, bundled SQLite, WAL journal) holding
+//! axles, recordings, their features, diagnoses, learned limits and alarms.
+//!
+//! The schema is versioned by `PRAGMA user_version` and brought up to date by [`MIGRATIONS`] when
+//! a file is opened. Each recording is stored in **one transaction** ([`Store::store_recording`]):
+//! its row, its features, its order lines, its diagnosis, the limits it completes and the alarms
+//! it raises are committed together or not at all, so a crash, `kill -9` or Ctrl-C leaves every
+//! committed recording whole and nothing half-written, and a rerun resumes where it stopped.
+//!
+//! `synchronous = NORMAL` in WAL mode: a committed recording survives a crash of the process; a
+//! power cut may lose the last few commits (never the file's consistency) and a rerun redoes them.
+
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use rusqlite::{Connection, OptionalExtension, Transaction, TransactionBehavior, params};
+
+use crate::error::{Error, Result};
+use crate::monitor::alarms::{self, Alarm, AlarmOptions};
+use crate::monitor::scan::Candidate;
+use crate::monitor::{FileOutcome, feature_rows, order_lines_of};
+
+/// Schema migrations: entry i brings `user_version` from i to i + 1.
+pub const MIGRATIONS: &[&str] = &[
+    // 0 → 1: the first schema.
+    "CREATE TABLE axles (
+        id INTEGER PRIMARY KEY,
+        serial TEXT NOT NULL UNIQUE,
+        first_seen_at TEXT NOT NULL
+    );
+    CREATE TABLE recordings (
+        id INTEGER PRIMARY KEY,
+        axle_id INTEGER NOT NULL REFERENCES axles(id),
+        path TEXT NOT NULL,
+        content_hash TEXT NOT NULL UNIQUE,
+        size_bytes INTEGER NOT NULL,
+        recorded_at TEXT NOT NULL,
+        recorded_at_unix_s REAL NOT NULL,
+        time_source TEXT NOT NULL,
+        serial_source TEXT NOT NULL,
+        status TEXT NOT NULL CHECK (status IN ('ok', 'failed')),
+        error TEXT,
+        layout TEXT,
+        duration_s REAL,
+        sample_rate_hz REAL,
+        speed_rpm_mean REAL,
+        speed_rpm_min REAL,
+        speed_rpm_max REAL,
+        speed_estimated INTEGER,
+        torque_nm_mean REAL,
+        regime TEXT,
+        drive_fraction REAL,
+        coast_fraction REAL,
+        float_fraction REAL,
+        meshing_cycles REAL,
+        meshing_cycles_total REAL,
+        processed_at TEXT NOT NULL,
+        tool_version TEXT NOT NULL,
+        CHECK ((status = 'ok') = (error IS NULL))
+    );
+    CREATE INDEX recordings_axle_time ON recordings(axle_id, recorded_at_unix_s);
+    CREATE TABLE channels (
+        id INTEGER PRIMARY KEY,
+        recording_id INTEGER NOT NULL REFERENCES recordings(id),
+        name TEXT NOT NULL,
+        kind TEXT NOT NULL,
+        unit TEXT NOT NULL,
+        UNIQUE (recording_id, name)
+    );
+    CREATE TABLE features (
+        channel_id INTEGER NOT NULL REFERENCES channels(id),
+        name TEXT NOT NULL,
+        value REAL NOT NULL,
+        PRIMARY KEY (channel_id, name)
+    ) WITHOUT ROWID;
+    CREATE TABLE order_lines (
+        channel_id INTEGER NOT NULL REFERENCES channels(id),
+        order_re_pinion REAL NOT NULL,
+        amplitude REAL NOT NULL,
+        prominence REAL NOT NULL
+    );
+    CREATE INDEX order_lines_channel ON order_lines(channel_id);
+    CREATE TABLE diagnoses (
+        recording_id INTEGER PRIMARY KEY REFERENCES recordings(id),
+        class TEXT CHECK (class IS NULL OR class IN ('light', 'moderate', 'severe')),
+        backlash_mm REAL,
+        backlash_low_mm REAL,
+        backlash_high_mm REAL,
+        confidence REAL,
+        resolvable INTEGER NOT NULL,
+        summary TEXT NOT NULL
+    );
+    CREATE TABLE baselines (
+        scope TEXT NOT NULL,
+        scope_key INTEGER NOT NULL,
+        recording_id INTEGER NOT NULL REFERENCES recordings(id),
+        PRIMARY KEY (scope, scope_key, recording_id)
+    );
+    CREATE TABLE limits (
+        scope TEXT NOT NULL,
+        scope_key INTEGER NOT NULL,
+        channel TEXT NOT NULL,
+        indicator TEXT NOT NULL,
+        median REAL NOT NULL,
+        mad REAL NOT NULL,
+        k REAL NOT NULL,
+        limit_value REAL NOT NULL,
+        n INTEGER NOT NULL,
+        learned_at_recording_id INTEGER NOT NULL REFERENCES recordings(id),
+        PRIMARY KEY (scope, scope_key, channel, indicator)
+    );
+    CREATE TABLE alarm_state (
+        scope TEXT NOT NULL,
+        scope_key INTEGER NOT NULL,
+        axle_id INTEGER NOT NULL REFERENCES axles(id),
+        channel TEXT NOT NULL,
+        indicator TEXT NOT NULL,
+        active INTEGER NOT NULL,
+        PRIMARY KEY (scope, scope_key, axle_id, channel, indicator)
+    );
+    CREATE TABLE alarms (
+        id INTEGER PRIMARY KEY,
+        recording_id INTEGER NOT NULL REFERENCES recordings(id),
+        axle_id INTEGER NOT NULL REFERENCES axles(id),
+        kind TEXT NOT NULL CHECK (kind IN ('limit', 'class_worsened', 'new_order_line')),
+        channel TEXT,
+        indicator TEXT,
+        value REAL,
+        limit_value REAL,
+        detail TEXT NOT NULL
+    );
+    CREATE INDEX alarms_axle ON alarms(axle_id);",
+];
+
+/// The schema version this build writes.
+pub fn schema_version() -> i64 {
+    MIGRATIONS.len() as i64
+}
+
+/// An open history database.
+#[derive(Debug)]
+pub struct Store {
+    conn: Connection,
+    path: PathBuf,
+}
+
+/// How a recording ended up in the history.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Stored {
+    /// Stored (ok or failed) as recording `id`, with the alarms it raised.
+    Recording {
+        /// Row id in `recordings`.
+        id: i64,
+        /// Alarms raised by this recording.
+        alarms: Vec<Alarm>,
+        /// Meshing cycles of the axle up to the end of this recording (ok recordings only).
+        meshing_cycles_total: Option<f64>,
+    },
+    /// Its content hash was already stored (by another run or process): nothing written.
+    AlreadyStored,
+}
+
+impl Store {
+    /// Opens (or creates) the history at `path` and migrates it to the current schema.
+    ///
+    /// # Errors
+    /// [`Error::Database`] when SQLite fails, [`Error::SchemaVersion`] for a newer schema.
+    pub fn open(path: &Path) -> Result<Store> {
+        if let Some(dir) = path.parent()
+            && !dir.as_os_str().is_empty()
+        {
+            std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        }
+        let conn = Connection::open(path).map_err(|e| db_err(path, "opening", e))?;
+        let mut s = Store {
+            conn,
+            path: path.to_path_buf(),
+        };
+        s.configure()?;
+        s.migrate()?;
+        Ok(s)
+    }
+
+    /// Opens an existing history for reading (trend); it must exist.
+    ///
+    /// # Errors
+    /// [`Error::HistoryQuery`] when the file does not exist; as [`Store::open`].
+    pub fn open_existing(path: &Path) -> Result<Store> {
+        if !path.is_file() {
+            return Err(Error::HistoryQuery {
+                path: path.to_path_buf(),
+                what: "history database".into(),
+                expected: "an existing file written by `axlediag monitor`".into(),
+                got: "no such file".into(),
+            });
+        }
+        Store::open(path)
+    }
+
+    fn configure(&mut self) -> Result<()> {
+        let path = self.path.clone();
+        self.conn
+            .busy_timeout(Duration::from_secs(30))
+            .map_err(|e| db_err(&path, "setting the busy timeout", e))?;
+        let mode: String = self
+            .conn
+            .query_row("PRAGMA journal_mode = WAL", [], |r| r.get(0))
+            .map_err(|e| db_err(&path, "switching to WAL", e))?;
+        if !mode.eq_ignore_ascii_case("wal") {
+            return Err(Error::Database {
+                path,
+                what: "switching to WAL".into(),
+                detail: format!("journal mode is `{mode}`, expected `wal`"),
+            });
+        }
+        self.conn
+            .execute_batch("PRAGMA synchronous = NORMAL; PRAGMA foreign_keys = ON;")
+            .map_err(|e| db_err(&path, "setting pragmas", e))
+    }
+
+    fn migrate(&mut self) -> Result<()> {
+        let path = self.path.clone();
+        let tx = self
+            .conn
+            .transaction_with_behavior(TransactionBehavior::Immediate)
+            .map_err(|e| db_err(&path, "starting the schema migration", e))?;
+        let v: i64 = tx
+            .query_row("PRAGMA user_version", [], |r| r.get(0))
+            .map_err(|e| db_err(&path, "reading the schema version", e))?;
+        if v > schema_version() {
+            return Err(Error::SchemaVersion {
+                path,
+                expected: schema_version(),
+                got: v,
+            });
+        }
+        for (i, sql) in MIGRATIONS.iter().enumerate().skip(v as usize) {
+            tx.execute_batch(sql)
+                .map_err(|e| db_err(&path, &format!("migrating schema {i} → {}", i + 1), e))?;
+            tx.pragma_update(None, "user_version", (i + 1) as i64)
+                .map_err(|e| db_err(&path, "writing the schema version", e))?;
+        }
+        tx.commit()
+            .map_err(|e| db_err(&path, "committing the schema migration", e))
+    }
+
+    /// The database file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The connection, for queries (trend) and tests.
+    pub fn conn(&self) -> &Connection {
+        &self.conn
+    }
+
+    /// The schema version of the open file.
+    ///
+    /// # Errors
+    /// [`Error::Database`].
+    pub fn user_version(&self) -> Result<i64> {
+        self.conn
+            .query_row("PRAGMA user_version", [], |r| r.get(0))
+            .map_err(|e| db_err(&self.path, "reading the schema version", e))
+    }
+
+    /// Every content hash stored (ok and failed).
+    ///
+    /// # Errors
+    /// [`Error::Database`].
+    pub fn stored_hashes(&self) -> Result<HashSet<String>> {
+        let mut st = self
+            .conn
+            .prepare("SELECT content_hash FROM recordings")
+            .map_err(|e| db_err(&self.path, "reading stored hashes", e))?;
+        let rows = st
+            .query_map([], |r| r.get::<_, String>(0))
+            .map_err(|e| db_err(&self.path, "reading stored hashes", e))?;
+        rows.collect::<std::result::Result<_, _>>()
+            .map_err(|e| db_err(&self.path, "reading stored hashes", e))
+    }
+
+    /// `PRAGMA integrity_check`: `ok`, or SQLite's list of problems.
+    ///
+    /// # Errors
+    /// [`Error::Database`].
+    pub fn integrity_check(&self) -> Result<String> {
+        let mut st = self
+            .conn
+            .prepare("PRAGMA integrity_check")
+            .map_err(|e| db_err(&self.path, "checking integrity", e))?;
+        let rows = st
+            .query_map([], |r| r.get::<_, String>(0))
+            .map_err(|e| db_err(&self.path, "checking integrity", e))?;
+        let lines: Vec<String> = rows
+            .collect::<std::result::Result<_, _>>()
+            .map_err(|e| db_err(&self.path, "checking integrity", e))?;
+        Ok(lines.join("\n"))
+    }
+
+    /// Stores one recording — its row, features, order lines, diagnosis, then the limits it
+    /// completes and the alarms it raises — in one transaction. `outcome` is the processing
+    /// result, or the failure's text.
+    ///
+    /// # Errors
+    /// [`Error::Database`] (the transaction is rolled back: nothing of this recording is kept).
+    pub fn store_recording(
+        &mut self,
+        cand: &Candidate,
+        content_hash: &str,
+        outcome: std::result::Result<&FileOutcome, &str>,
+        opts: &AlarmOptions,
+    ) -> Result<Stored> {
+        let path = self.path.clone();
+        let what = format!("storing {}", cand.path.display());
+        let e = |e: rusqlite::Error| db_err(&path, &what, e);
+        let tx = self
+            .conn
+            .transaction_with_behavior(TransactionBehavior::Immediate)
+            .map_err(e)?;
+        let exists: Option<i64> = tx
+            .query_row(
+                "SELECT id FROM recordings WHERE content_hash = ?1",
+                [content_hash],
+                |r| r.get(0),
+            )
+            .optional()
+            .map_err(e)?;
+        if exists.is_some() {
+            return Ok(Stored::AlreadyStored);
+        }
+        let axle_id = axle_id(&tx, &cand.serial, &cand.recorded_at).map_err(e)?;
+        let now = crate::monitor::scan::format_rfc3339(crate::monitor::scan::system_time_unix_s(
+            std::time::SystemTime::now(),
+        ));
+        let result = match outcome {
+            Ok(out) => {
+                let id = insert_ok(&tx, cand, content_hash, axle_id, out, &now).map_err(e)?;
+                let total: Option<f64> = tx
+                    .query_row(
+                        "SELECT meshing_cycles_total FROM recordings WHERE id = ?1",
+                        [id],
+                        |r| r.get(0),
+                    )
+                    .map_err(e)?;
+                let alarms = alarms::evaluate(&tx, id, axle_id, out, opts).map_err(e)?;
+                Stored::Recording {
+                    id,
+                    alarms,
+                    meshing_cycles_total: total,
+                }
+            }
+            Err(msg) => {
+                tx.execute(
+                    "INSERT INTO recordings (axle_id, path, content_hash, size_bytes, recorded_at,
+                        recorded_at_unix_s, time_source, serial_source, status, error, processed_at,
+                        tool_version)
+                     VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, 'failed', ?9, ?10, ?11)",
+                    params![
+                        axle_id,
+                        cand.path.display().to_string(),
+                        content_hash,
+                        cand.size_bytes as i64,
+                        cand.recorded_at,
+                        cand.recorded_at_unix_s,
+                        cand.time_source.as_str(),
+                        cand.serial_source.as_str(),
+                        msg,
+                        now,
+                        env!("CARGO_PKG_VERSION"),
+                    ],
+                )
+                .map_err(e)?;
+                Stored::Recording {
+                    id: tx.last_insert_rowid(),
+                    alarms: Vec::new(),
+                    meshing_cycles_total: None,
+                }
+            }
+        };
+        tx.commit().map_err(e)?;
+        Ok(result)
+    }
+}
+
+/// How the layout is stored: `sidecar`, `channel_map`, `assumed_paper_bench`, `assumed_header_names`.
+fn layout_text(l: &crate::ingest::LayoutSource) -> &'static str {
+    use crate::ingest::LayoutSource as L;
+    match l {
+        L::Sidecar(_) => "sidecar",
+        L::Explicit(_) => "channel_map",
+        L::AssumedPaperBench => "assumed_paper_bench",
+        L::HeaderNames => "assumed_header_names",
+    }
+}
+
+fn db_err(path: &Path, what: &str, e: rusqlite::Error) -> Error {
+    Error::Database {
+        path: path.to_path_buf(),
+        what: what.to_string(),
+        detail: e.to_string(),
+    }
+}
+
+/// The axle's row id, inserting the axle on first sight.
+fn axle_id(tx: &Transaction, serial: &str, seen_at: &str) -> rusqlite::Result<i64> {
+    tx.execute(
+        "INSERT OR IGNORE INTO axles (serial, first_seen_at) VALUES (?1, ?2)",
+        params![serial, seen_at],
+    )?;
+    tx.query_row("SELECT id FROM axles WHERE serial = ?1", [serial], |r| {
+        r.get(0)
+    })
+}
+
+fn insert_ok(
+    tx: &Transaction,
+    cand: &Candidate,
+    hash: &str,
+    axle_id: i64,
+    out: &FileOutcome,
+    now: &str,
+) -> rusqlite::Result<i64> {
+    let f = &out.analysis.features;
+    let op = &f.operating_point;
+    let torque = op.torque.as_ref();
+    let cycles = op.meshing_cycles;
+    // Meshing cycles of this axle's ok recordings up to this one (ties in time count as earlier).
+    let before: f64 = tx.query_row(
+        "SELECT COALESCE(SUM(meshing_cycles), 0) FROM recordings
+         WHERE axle_id = ?1 AND status = 'ok' AND recorded_at_unix_s <= ?2",
+        params![axle_id, cand.recorded_at_unix_s],
+        |r| r.get(0),
+    )?;
+    // A recording that arrives out of time order moves the later ones' totals on.
+    tx.execute(
+        "UPDATE recordings SET meshing_cycles_total = meshing_cycles_total + ?1
+         WHERE axle_id = ?2 AND status = 'ok' AND recorded_at_unix_s > ?3",
+        params![cycles, axle_id, cand.recorded_at_unix_s],
+    )?;
+    let regime = torque.map(|t| {
+        let share = t
+            .regime_fractions
+            .drive
+            .max(t.regime_fractions.coast)
+            .max(t.regime_fractions.float);
+        if share < 0.8 {
+            "mixed".to_string()
+        } else {
+            t.regime.as_str().to_string()
+        }
+    });
+    tx.execute(
+        "INSERT INTO recordings (axle_id, path, content_hash, size_bytes, recorded_at,
+            recorded_at_unix_s, time_source, serial_source, status, error, layout, duration_s,
+            sample_rate_hz, speed_rpm_mean, speed_rpm_min, speed_rpm_max, speed_estimated,
+            torque_nm_mean, regime, drive_fraction, coast_fraction, float_fraction,
+            meshing_cycles, meshing_cycles_total, processed_at, tool_version)
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, 'ok', NULL, ?9, ?10, ?11, ?12, ?13, ?14, ?15,
+            ?16, ?17, ?18, ?19, ?20, ?21, ?22, ?23, ?24)",
+        params![
+            axle_id,
+            cand.path.display().to_string(),
+            hash,
+            cand.size_bytes as i64,
+            cand.recorded_at,
+            cand.recorded_at_unix_s,
+            cand.time_source.as_str(),
+            cand.serial_source.as_str(),
+            layout_text(&out.layout),
+            f.duration_s,
+            f.sample_rate_hz,
+            op.speed_rpm_mean,
+            op.speed_rpm_min,
+            op.speed_rpm_max,
+            op.speed_estimated,
+            torque.map(|t| t.torque_nm_mean),
+            regime,
+            torque.map(|t| t.regime_fractions.drive),
+            torque.map(|t| t.regime_fractions.coast),
+            torque.map(|t| t.regime_fractions.float),
+            cycles,
+            before + cycles,
+            now,
+            env!("CARGO_PKG_VERSION"),
+        ],
+    )?;
+    let id = tx.last_insert_rowid();
+    let mut ch = tx.prepare_cached(
+        "INSERT INTO channels (recording_id, name, kind, unit) VALUES (?1, ?2, ?3, ?4)",
+    )?;
+    let mut feat =
+        tx.prepare_cached("INSERT INTO features (channel_id, name, value) VALUES (?1, ?2, ?3)")?;
+    let mut line = tx.prepare_cached(
+        "INSERT INTO order_lines (channel_id, order_re_pinion, amplitude, prominence)
+         VALUES (?1, ?2, ?3, ?4)",
+    )?;
+    let lines = order_lines_of(&out.analysis, &alarms::OrderLineOptions::default());
+    for c in &f.channels {
+        ch.execute(params![id, c.channel, c.kind.as_str(), c.unit])?;
+        let cid = tx.last_insert_rowid();
+        for (name, value) in feature_rows(c) {
+            feat.execute(params![cid, name, value])?;
+        }
+        for l in lines.iter().filter(|l| l.0 == c.channel).flat_map(|l| &l.1) {
+            line.execute(params![cid, l.order, l.amplitude, l.prominence])?;
+        }
+    }
+    if let Some(d) = &out.diagnosis {
+        tx.execute(
+            "INSERT INTO diagnoses (recording_id, class, backlash_mm, backlash_low_mm,
+                backlash_high_mm, confidence, resolvable, summary)
+             VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
+            params![
+                id,
+                d.class,
+                d.backlash_mm,
+                d.backlash_low_mm,
+                d.backlash_high_mm,
+                d.confidence,
+                d.resolvable,
+                d.summary
+            ],
+        )?;
+    }
+    Ok(id)
+}

@@ -1,0 +1,914 @@
+//! Trends out of the history: per axle serial, vibration and noise level versus meshing cycles
+//! (paper Fig. 17), indicator trends with their learned limits, alarms and class transitions
+//! marked, the backlash estimate when diagnoses are stored, a CSV export and an HTML page.
+//!
+//! Read-only: it runs beside a monitor that is writing (WAL lets readers see the last commit).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use rusqlite::params;
+
+use crate::error::{Error, Result};
+use crate::monitor::store::Store;
+use crate::report::html::{HtmlPage, Tone};
+use crate::report::plot::{LinePlot, Marker, Series};
+use crate::report::write::CsvTable;
+
+/// One recording of an axle's history.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordingRow {
+    /// Row id.
+    pub id: i64,
+    /// File path as stored.
+    pub path: String,
+    /// Recording start, RFC 3339.
+    pub recorded_at: String,
+    /// `ok` or `failed`.
+    pub status: String,
+    /// Failure reason.
+    pub error: Option<String>,
+    /// Length, s.
+    pub duration_s: Option<f64>,
+    /// Mean pinion speed, rpm.
+    pub speed_rpm_mean: Option<f64>,
+    /// Mean input torque, N·m.
+    pub torque_nm_mean: Option<f64>,
+    /// Torque regime (`drive`, `coast`, `float`, `mixed`).
+    pub regime: Option<String>,
+    /// Meshing cycles of this recording.
+    pub meshing_cycles: Option<f64>,
+    /// Meshing cycles of the axle up to the end of this recording.
+    pub meshing_cycles_total: Option<f64>,
+}
+
+/// One stored diagnosis.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DiagnosisPoint {
+    /// Recording id.
+    pub recording_id: i64,
+    /// Wear class, when resolvable.
+    pub class: Option<String>,
+    /// Backlash estimate and interval, mm.
+    pub backlash_mm: [Option<f64>; 3],
+    /// Confidence.
+    pub confidence: Option<f64>,
+    /// Resolvable.
+    pub resolvable: bool,
+    /// Summary line.
+    pub summary: String,
+}
+
+/// One stored alarm.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AlarmRow {
+    /// Recording that raised it.
+    pub recording_id: i64,
+    /// Rule (`limit`, `class_worsened`, `new_order_line`).
+    pub kind: String,
+    /// Channel.
+    pub channel: Option<String>,
+    /// Indicator.
+    pub indicator: Option<String>,
+    /// Value.
+    pub value: Option<f64>,
+    /// Limit.
+    pub limit: Option<f64>,
+    /// Text.
+    pub detail: String,
+}
+
+/// One learned limit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LimitRow {
+    /// `axle` or `line`.
+    pub scope: String,
+    /// Channel.
+    pub channel: String,
+    /// Indicator.
+    pub indicator: String,
+    /// Baseline median.
+    pub median: f64,
+    /// Scaled MAD.
+    pub mad: f64,
+    /// Multiplier.
+    pub k: f64,
+    /// Limit.
+    pub limit: f64,
+    /// Baseline size.
+    pub n: i64,
+}
+
+/// Everything the history holds for one axle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AxleHistory {
+    /// Serial.
+    pub serial: String,
+    /// Recordings in time order.
+    pub recordings: Vec<RecordingRow>,
+    /// (recording id, channel, channel kind, unit, indicator) → value.
+    pub features: BTreeMap<(i64, String, String), f64>,
+    /// Channel name → (kind, unit), in first-seen order.
+    pub channels: Vec<(String, String, String)>,
+    /// Diagnoses.
+    pub diagnoses: Vec<DiagnosisPoint>,
+    /// Alarms in time order.
+    pub alarms: Vec<AlarmRow>,
+    /// Limits that apply (the axle's own, or the line's).
+    pub limits: Vec<LimitRow>,
+    /// Recordings in the axle's baseline so far.
+    pub baseline_count: i64,
+}
+
+fn q(store: &Store, what: &str) -> impl Fn(rusqlite::Error) -> Error + use<> {
+    let path = store.path().to_path_buf();
+    let what = what.to_string();
+    move |e| Error::Database {
+        path: path.clone(),
+        what: what.clone(),
+        detail: e.to_string(),
+    }
+}
+
+/// The serials in the history, with their row ids, by serial.
+///
+/// # Errors
+/// [`Error::Database`].
+pub fn serials(store: &Store) -> Result<Vec<(i64, String)>> {
+    let e = q(store, "listing axles");
+    let mut st = store
+        .conn()
+        .prepare("SELECT id, serial FROM axles ORDER BY serial")
+        .map_err(&e)?;
+    let rows = st
+        .query_map([], |r| Ok((r.get(0)?, r.get(1)?)))
+        .map_err(&e)?;
+    rows.collect::<std::result::Result<_, _>>().map_err(&e)
+}
+
+/// Reads one axle's history.
+///
+/// # Errors
+/// [`Error::Database`].
+pub fn axle_history(store: &Store, axle_id: i64, serial: &str) -> Result<AxleHistory> {
+    // One read transaction: every query sees the same commit, even while a monitor writes.
+    let e = q(store, &format!("reading the history of axle {serial}"));
+    let c = store.conn();
+    c.execute_batch("BEGIN DEFERRED").map_err(&e)?;
+    let r = read_axle(store, axle_id, serial);
+    c.execute_batch("COMMIT").map_err(&e)?;
+    r
+}
+
+fn read_axle(store: &Store, axle_id: i64, serial: &str) -> Result<AxleHistory> {
+    let e = q(store, &format!("reading the history of axle {serial}"));
+    let c = store.conn();
+    let mut st = c
+        .prepare(
+            "SELECT id, path, recorded_at, status, error, duration_s, speed_rpm_mean,
+                torque_nm_mean, regime, meshing_cycles, meshing_cycles_total
+             FROM recordings WHERE axle_id = ?1 ORDER BY recorded_at_unix_s, path",
+        )
+        .map_err(&e)?;
+    let recordings: Vec<RecordingRow> = st
+        .query_map([axle_id], |r| {
+            Ok(RecordingRow {
+                id: r.get(0)?,
+                path: r.get(1)?,
+                recorded_at: r.get(2)?,
+                status: r.get(3)?,
+                error: r.get(4)?,
+                duration_s: r.get(5)?,
+                speed_rpm_mean: r.get(6)?,
+                torque_nm_mean: r.get(7)?,
+                regime: r.get(8)?,
+                meshing_cycles: r.get(9)?,
+                meshing_cycles_total: r.get(10)?,
+            })
+        })
+        .map_err(&e)?
+        .collect::<std::result::Result<_, _>>()
+        .map_err(&e)?;
+    let mut st = c
+        .prepare(
+            "SELECT c.recording_id, c.name, c.kind, c.unit, f.name, f.value
+             FROM channels c JOIN recordings r ON r.id = c.recording_id
+             JOIN features f ON f.channel_id = c.id
+             WHERE r.axle_id = ?1 ORDER BY c.id",
+        )
+        .map_err(&e)?;
+    let mut features = BTreeMap::new();
+    let mut channels: Vec<(String, String, String)> = Vec::new();
+    let rows = st
+        .query_map([axle_id], |r| {
+            Ok((
+                r.get::<_, i64>(0)?,
+                r.get::<_, String>(1)?,
+                r.get::<_, String>(2)?,
+                r.get::<_, String>(3)?,
+                r.get::<_, String>(4)?,
+                r.get::<_, f64>(5)?,
+            ))
+        })
+        .map_err(&e)?;
+    for row in rows {
+        let (rid, ch, kind, unit, name, v) = row.map_err(&e)?;
+        if !channels.iter().any(|c| c.0 == ch) {
+            channels.push((ch.clone(), kind, unit));
+        }
+        features.insert((rid, ch, name), v);
+    }
+    let mut st = c
+        .prepare(
+            "SELECT d.recording_id, d.class, d.backlash_mm, d.backlash_low_mm, d.backlash_high_mm,
+                d.confidence, d.resolvable, d.summary
+             FROM diagnoses d JOIN recordings r ON r.id = d.recording_id
+             WHERE r.axle_id = ?1 ORDER BY r.recorded_at_unix_s, r.path",
+        )
+        .map_err(&e)?;
+    let diagnoses = st
+        .query_map([axle_id], |r| {
+            Ok(DiagnosisPoint {
+                recording_id: r.get(0)?,
+                class: r.get(1)?,
+                backlash_mm: [r.get(2)?, r.get(3)?, r.get(4)?],
+                confidence: r.get(5)?,
+                resolvable: r.get(6)?,
+                summary: r.get(7)?,
+            })
+        })
+        .map_err(&e)?
+        .collect::<std::result::Result<_, _>>()
+        .map_err(&e)?;
+    let mut st = c
+        .prepare(
+            "SELECT a.recording_id, a.kind, a.channel, a.indicator, a.value, a.limit_value, a.detail
+             FROM alarms a JOIN recordings r ON r.id = a.recording_id
+             WHERE a.axle_id = ?1 ORDER BY r.recorded_at_unix_s, r.path, a.id",
+        )
+        .map_err(&e)?;
+    let alarms = st
+        .query_map([axle_id], |r| {
+            Ok(AlarmRow {
+                recording_id: r.get(0)?,
+                kind: r.get(1)?,
+                channel: r.get(2)?,
+                indicator: r.get(3)?,
+                value: r.get(4)?,
+                limit: r.get(5)?,
+                detail: r.get(6)?,
+            })
+        })
+        .map_err(&e)?
+        .collect::<std::result::Result<_, _>>()
+        .map_err(&e)?;
+    let mut st = c
+        .prepare(
+            "SELECT scope, channel, indicator, median, mad, k, limit_value, n FROM limits
+             WHERE (scope = 'axle' AND scope_key = ?1) OR (scope = 'line' AND scope_key = 0)
+             ORDER BY scope, channel, indicator",
+        )
+        .map_err(&e)?;
+    let limits = st
+        .query_map([axle_id], |r| {
+            Ok(LimitRow {
+                scope: r.get(0)?,
+                channel: r.get(1)?,
+                indicator: r.get(2)?,
+                median: r.get(3)?,
+                mad: r.get(4)?,
+                k: r.get(5)?,
+                limit: r.get(6)?,
+                n: r.get(7)?,
+            })
+        })
+        .map_err(&e)?
+        .collect::<std::result::Result<_, _>>()
+        .map_err(&e)?;
+    let baseline_count: i64 = c
+        .query_row(
+            "SELECT COUNT(*) FROM baselines WHERE scope = 'axle' AND scope_key = ?1",
+            params![axle_id],
+            |r| r.get(0),
+        )
+        .map_err(&e)?;
+    Ok(AxleHistory {
+        serial: serial.to_string(),
+        recordings,
+        features,
+        channels,
+        diagnoses,
+        alarms,
+        limits,
+        baseline_count,
+    })
+}
+
+impl AxleHistory {
+    /// Ok recordings.
+    pub fn ok(&self) -> impl Iterator<Item = &RecordingRow> {
+        self.recordings.iter().filter(|r| r.status == "ok")
+    }
+
+    /// (meshing cycles so far, value) of `indicator` on `channel`, over the ok recordings.
+    pub fn trend(&self, channel: &str, indicator: &str) -> Vec<(f64, f64)> {
+        self.ok()
+            .filter_map(|r| {
+                let x = r.meshing_cycles_total?;
+                let v = self
+                    .features
+                    .get(&(r.id, channel.to_string(), indicator.to_string()))?;
+                Some((x, *v))
+            })
+            .collect()
+    }
+
+    fn x_of(&self, recording_id: i64) -> Option<f64> {
+        self.recordings
+            .iter()
+            .find(|r| r.id == recording_id)
+            .and_then(|r| r.meshing_cycles_total)
+    }
+
+    /// Class transitions: (meshing cycles, from, to), first class included (from = None).
+    pub fn class_transitions(&self) -> Vec<(f64, Option<String>, String)> {
+        let mut out = Vec::new();
+        let mut last: Option<String> = None;
+        for d in &self.diagnoses {
+            let (Some(c), Some(x)) = (&d.class, self.x_of(d.recording_id)) else {
+                continue;
+            };
+            if last.as_deref() != Some(c.as_str()) {
+                out.push((x, last.clone(), c.clone()));
+                last = Some(c.clone());
+            }
+        }
+        out
+    }
+
+    fn channels_of(&self, kind: &str) -> Vec<(String, String)> {
+        self.channels
+            .iter()
+            .filter(|c| c.1 == kind)
+            .map(|c| (c.0.clone(), c.2.clone()))
+            .collect()
+    }
+
+    fn limit(&self, channel: &str, indicator: &str) -> Option<&LimitRow> {
+        self.limits
+            .iter()
+            .find(|l| l.channel == channel && l.indicator == indicator)
+    }
+}
+
+/// What [`write_trend`] wrote.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrendReport {
+    /// Per axle: serial, ok recordings, failed recordings, alarms, figures written.
+    pub axles: Vec<(String, usize, usize, usize, usize)>,
+    /// Files written (CSV, HTML, figures' SVG and PNG).
+    pub files: Vec<PathBuf>,
+    /// The HTML page.
+    pub html: PathBuf,
+    /// Whether any diagnosis was stored (else the backlash trend is absent).
+    pub has_diagnoses: bool,
+}
+
+/// Indicators of accelerometers exported and plotted.
+const ACC_INDICATORS: [(&str, &str); 8] = [
+    ("rms", "RMS"),
+    ("kurtosis", "kurtosis (Pearson)"),
+    ("crest_factor", "crest factor"),
+    ("mesh_1x", "mesh 1× amplitude"),
+    ("mesh_2x", "mesh 2× amplitude"),
+    ("envelope_pinion_1x", "envelope at pinion 1×"),
+    ("fm4", "FM4"),
+    ("na4", "NA4"),
+];
+
+fn file_safe(s: &str) -> String {
+    s.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+fn csv_cell(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+fn num(v: Option<f64>) -> String {
+    v.map_or(String::new(), |x| format!("{x:.6e}"))
+}
+
+/// Writes the trend of one axle (`serial`) or of every axle into `out`: `trend.csv` (one row per
+/// recording), `alarms.csv`, `limits.csv`, per axle `<serial>/…{svg,png}` and `trend.html`.
+///
+/// # Errors
+/// [`Error::HistoryQuery`] for an unknown serial or an empty history; [`Error::Database`],
+/// [`Error::Io`], [`Error::Plot`].
+pub fn write_trend(store: &Store, serial: Option<&str>, out: &Path) -> Result<TrendReport> {
+    let all = serials(store)?;
+    let chosen: Vec<(i64, String)> = match serial {
+        Some(s) => {
+            let v: Vec<_> = all.iter().filter(|a| a.1 == s).cloned().collect();
+            if v.is_empty() {
+                return Err(Error::HistoryQuery {
+                    path: store.path().to_path_buf(),
+                    what: "axle serial".into(),
+                    expected: if all.is_empty() {
+                        "a serial in the history (it holds none yet)".into()
+                    } else {
+                        format!(
+                            "one of {}",
+                            all.iter().map(|a| a.1.as_str()).collect::<Vec<_>>().join(", ")
+                        )
+                    },
+                    got: s.to_string(),
+                });
+            }
+            v
+        }
+        None if all.is_empty() => {
+            return Err(Error::HistoryQuery {
+                path: store.path().to_path_buf(),
+                what: "recordings".into(),
+                expected: "at least one stored recording".into(),
+                got: "an empty history".into(),
+            });
+        }
+        None => all,
+    };
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let histories: Vec<AxleHistory> = chosen
+        .iter()
+        .map(|(id, s)| axle_history(store, *id, s))
+        .collect::<Result<_>>()?;
+    let mut files = Vec::new();
+    files.push(write_csv(&histories, &out.join("trend.csv"))?);
+    files.push(write_alarms_csv(&histories, &out.join("alarms.csv"))?);
+    files.push(write_limits_csv(&histories, &out.join("limits.csv"))?);
+    let has_diagnoses = histories.iter().any(|h| !h.diagnoses.is_empty());
+    let mut page = HtmlPage::new("axlediag — axle trends");
+    page.note(&format!(
+        "History {}: {} axle(s). x axis: meshing cycles of the axle so far (pinion revolutions × Z1, summed over its recordings, paper Fig. 17). \
+         Limits: median + k·1.4826·MAD of the first good recordings; alarms are raised when a recording crosses a limit.",
+        store.path().display(),
+        histories.len()
+    ));
+    let mut axles = Vec::new();
+    for h in &histories {
+        let dir = out.join(file_safe(&h.serial));
+        let figs = axle_figures(h, &dir)?;
+        let n_ok = h.ok().count();
+        let n_failed = h.recordings.len() - n_ok;
+        section(&mut page, h, &figs)?;
+        axles.push((h.serial.clone(), n_ok, n_failed, h.alarms.len(), figs.len()));
+        for (stem, _) in &figs {
+            files.push(stem.with_extension("svg"));
+            files.push(stem.with_extension("png"));
+        }
+    }
+    let html = out.join("trend.html");
+    page.write(&html)?;
+    files.push(html.clone());
+    Ok(TrendReport {
+        axles,
+        files,
+        html,
+        has_diagnoses,
+    })
+}
+
+/// Figures of one axle: (stem, caption).
+fn axle_figures(h: &AxleHistory, dir: &Path) -> Result<Vec<(PathBuf, String)>> {
+    let mut figs = Vec::new();
+    let transitions: Vec<Marker> = h
+        .class_transitions()
+        .into_iter()
+        .map(|(x, from, to)| Marker {
+            x,
+            label: match from {
+                Some(f) => format!("{f}→{to}"),
+                None => to,
+            },
+        })
+        .collect();
+    let x_range = {
+        let xs: Vec<f64> = h.ok().filter_map(|r| r.meshing_cycles_total).collect();
+        let lo = xs.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = xs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        (lo.is_finite() && hi.is_finite()).then_some((lo, hi))
+    };
+    if x_range.is_none() {
+        return Ok(figs);
+    }
+    let mut plot = |stem: &str,
+                    title: String,
+                    y_label: String,
+                    channels: &[(String, String)],
+                    indicator: &str,
+                    caption: &str|
+     -> Result<()> {
+        let mut series = Vec::new();
+        let mut markers = transitions.clone();
+        for (ch, _) in channels {
+            let pts = h.trend(ch, indicator);
+            if pts.is_empty() {
+                continue;
+            }
+            series.push(Series {
+                name: ch.clone(),
+                points: pts,
+            });
+        }
+        if series.is_empty() {
+            return Ok(());
+        }
+        let mut limit_series = Vec::new();
+        for (ch, _) in channels {
+            if let (Some(l), Some((lo, hi))) = (h.limit(ch, indicator), x_range) {
+                limit_series.push(Series {
+                    name: format!("limit {ch}"),
+                    points: vec![(lo, l.limit), (hi, l.limit)],
+                });
+            }
+        }
+        // The palette has 7 colours: keep limits for at most as many channels as fit.
+        let room = 7usize.saturating_sub(series.len());
+        series.extend(limit_series.into_iter().take(room));
+        for a in h
+            .alarms
+            .iter()
+            .filter(|a| a.kind == "limit" && a.indicator.as_deref() == Some(indicator))
+        {
+            if let Some(x) = h.x_of(a.recording_id) {
+                markers.push(Marker {
+                    x,
+                    label: format!("alarm {}", a.channel.as_deref().unwrap_or("")),
+                });
+            }
+        }
+        let stem = dir.join(stem);
+        LinePlot {
+            title,
+            x_label: "meshing cycles".into(),
+            y_label,
+            series,
+            markers,
+            log_y: false,
+            log_x: false,
+        }
+        .write(&stem)?;
+        figs.push((stem, caption.to_string()));
+        Ok(())
+    };
+    let acc = h.channels_of("acceleration");
+    let mic = h.channels_of("sound");
+    let acc_unit = acc.first().map_or("m/s^2".to_string(), |c| c.1.clone());
+    plot(
+        "vibration_level",
+        format!("{}: vibration level versus meshing cycles", h.serial),
+        format!("acceleration RMS, {acc_unit}"),
+        &acc,
+        "rms",
+        "Vibration level (RMS of each accelerometer) versus meshing cycles, as paper Fig. 17; horizontal lines are the learned limits, vertical lines alarms and class transitions.",
+    )?;
+    plot(
+        "noise_level",
+        format!("{}: noise level versus meshing cycles", h.serial),
+        "sound pressure level, dB re 20 µPa".into(),
+        &mic,
+        "spl_db",
+        "Noise level (SPL of each microphone) versus meshing cycles, as paper Fig. 17.",
+    )?;
+    for (ind, label) in ACC_INDICATORS.iter().skip(1) {
+        if matches!(*ind, "crest_factor" | "na4") {
+            continue;
+        }
+        plot(
+            &format!("trend_{ind}"),
+            format!("{}: {label} versus meshing cycles", h.serial),
+            if ind.starts_with("mesh") || ind.starts_with("envelope") {
+                format!("{label}, {acc_unit}")
+            } else {
+                (*label).to_string()
+            },
+            &acc,
+            ind,
+            &format!("{label} of each accelerometer with its limit."),
+        )?;
+    }
+    // Backlash estimate: only where a diagnosis gave one.
+    let est: Vec<(f64, [Option<f64>; 3])> = h
+        .diagnoses
+        .iter()
+        .filter_map(|d| Some((h.x_of(d.recording_id)?, d.backlash_mm)))
+        .filter(|(_, b)| b[0].is_some())
+        .collect();
+    if !est.is_empty() {
+        let pick = |i: usize| -> Vec<(f64, f64)> {
+            est.iter().filter_map(|(x, b)| Some((*x, b[i]?))).collect()
+        };
+        let mut series = vec![Series {
+            name: "backlash estimate".into(),
+            points: pick(0),
+        }];
+        for (i, n) in [(1, "interval low"), (2, "interval high")] {
+            let p = pick(i);
+            if !p.is_empty() {
+                series.push(Series {
+                    name: n.into(),
+                    points: p,
+                });
+            }
+        }
+        let stem = dir.join("trend_backlash");
+        LinePlot {
+            title: format!("{}: backlash estimate versus meshing cycles", h.serial),
+            x_label: "meshing cycles".into(),
+            y_label: "total backlash, mm".into(),
+            series,
+            markers: transitions.clone(),
+            log_y: false,
+            log_x: false,
+        }
+        .write(&stem)?;
+        figs.push((
+            stem,
+            "Backlash estimate of the diagnosis with its interval; vertical lines mark class transitions."
+                .into(),
+        ));
+    }
+    Ok(figs)
+}
+
+fn section(page: &mut HtmlPage, h: &AxleHistory, figs: &[(PathBuf, String)]) -> Result<()> {
+    let n_ok = h.ok().count();
+    let n_failed = h.recordings.len() - n_ok;
+    let last_total = h.ok().filter_map(|r| r.meshing_cycles_total).last();
+    page.heading(&format!("Axle {}", h.serial));
+    let mut lines = vec![format!(
+        "{} recording(s): {n_ok} analysed, {n_failed} failed; {} meshing cycles so far",
+        h.recordings.len(),
+        last_total.map_or("no".into(), |x| format!("{x:.4e}"))
+    )];
+    let limit_scope = h.limits.first().map(|l| l.scope.clone());
+    lines.push(match &limit_scope {
+        Some(s) => format!(
+            "{} limits learned ({s} baseline of {} recordings)",
+            h.limits.len(),
+            h.limits.first().map_or(0, |l| l.n)
+        ),
+        None => format!(
+            "no limits yet: the baseline holds {} good recording(s)",
+            h.baseline_count
+        ),
+    });
+    let transitions = h.class_transitions();
+    if h.diagnoses.is_empty() {
+        lines.push(
+            "no diagnosis stored (the monitor ran analysis only): no wear class or backlash trend"
+                .into(),
+        );
+    } else if let Some((_, _, last)) = transitions.last() {
+        lines.push(format!("latest wear class: {last}"));
+    }
+    let (tone, headline) = if !h.alarms.is_empty() {
+        (Tone::Bad, format!("{} alarm(s)", h.alarms.len()))
+    } else if limit_scope.is_none() {
+        (Tone::Neutral, "baseline not complete: no alarms possible yet".into())
+    } else {
+        (Tone::Good, "no alarms".into())
+    };
+    page.verdict(tone, &headline, &lines);
+    if !h.alarms.is_empty() {
+        let rows: Vec<Vec<String>> = h
+            .alarms
+            .iter()
+            .map(|a| {
+                let r = h.recordings.iter().find(|r| r.id == a.recording_id);
+                vec![
+                    r.map_or(String::new(), |r| r.recorded_at.clone()),
+                    r.map_or(String::new(), |r| file_name(&r.path)),
+                    h.x_of(a.recording_id)
+                        .map_or(String::new(), |x| format!("{x:.4e}")),
+                    a.kind.clone(),
+                    a.detail.clone(),
+                ]
+            })
+            .collect();
+        page.table(
+            &["recorded at", "file", "meshing cycles", "rule", "detail"],
+            &rows,
+        );
+    }
+    if !transitions.is_empty() {
+        let rows: Vec<Vec<String>> = transitions
+            .iter()
+            .map(|(x, f, t)| {
+                vec![
+                    format!("{x:.4e}"),
+                    f.clone().unwrap_or_else(|| "—".into()),
+                    t.clone(),
+                ]
+            })
+            .collect();
+        page.table(&["meshing cycles", "from", "to"], &rows);
+    }
+    for (stem, caption) in figs {
+        page.figure(&stem.with_extension("svg"), caption)?;
+    }
+    if h.diagnoses.is_empty() {
+        page.note("Backlash trend: not shown — no diagnosis is stored for this axle, and no number is made up in its place.");
+    }
+    let failed: Vec<Vec<String>> = h
+        .recordings
+        .iter()
+        .filter(|r| r.status != "ok")
+        .map(|r| {
+            vec![
+                file_name(&r.path),
+                r.recorded_at.clone(),
+                r.error.clone().unwrap_or_default(),
+            ]
+        })
+        .collect();
+    if !failed.is_empty() {
+        page.table(&["failed file", "recorded at", "reason"], &failed);
+    }
+    Ok(())
+}
+
+fn file_name(p: &str) -> String {
+    Path::new(p)
+        .file_name()
+        .map_or(p.to_string(), |n| n.to_string_lossy().into_owned())
+}
+
+fn write_csv(histories: &[AxleHistory], path: &Path) -> Result<PathBuf> {
+    // Feature columns: every accelerometer's ACC_INDICATORS and every microphone's SPL.
+    let mut cols: Vec<(String, String)> = Vec::new();
+    for h in histories {
+        for (ch, kind, _) in &h.channels {
+            let inds: Vec<&str> = match kind.as_str() {
+                "acceleration" => ACC_INDICATORS.iter().map(|i| i.0).collect(),
+                "sound" => vec!["spl_db", "rms"],
+                _ => continue,
+            };
+            for i in inds {
+                let c = (ch.clone(), i.to_string());
+                if !cols.contains(&c) {
+                    cols.push(c);
+                }
+            }
+        }
+    }
+    let mut header: Vec<String> = [
+        "serial",
+        "recording_id",
+        "recorded_at",
+        "file",
+        "status",
+        "error",
+        "duration_s",
+        "speed_rpm_mean",
+        "torque_nm_mean",
+        "regime",
+        "meshing_cycles",
+        "meshing_cycles_total",
+    ]
+    .iter()
+    .map(|s| (*s).to_string())
+    .collect();
+    header.extend(cols.iter().map(|(c, i)| format!("{c}_{i}")));
+    header.extend(
+        [
+            "class",
+            "backlash_mm",
+            "backlash_low_mm",
+            "backlash_high_mm",
+            "confidence",
+            "resolvable",
+            "diagnosis_summary",
+            "alarms",
+        ]
+        .iter()
+        .map(|s| (*s).to_string()),
+    );
+    let refs: Vec<&str> = header.iter().map(String::as_str).collect();
+    let mut t = CsvTable::create(path, &refs)?;
+    for h in histories {
+        for r in &h.recordings {
+            let mut row = vec![
+                csv_cell(&h.serial),
+                r.id.to_string(),
+                r.recorded_at.clone(),
+                csv_cell(&r.path),
+                r.status.clone(),
+                csv_cell(r.error.as_deref().unwrap_or("")),
+                num(r.duration_s),
+                num(r.speed_rpm_mean),
+                num(r.torque_nm_mean),
+                r.regime.clone().unwrap_or_default(),
+                num(r.meshing_cycles),
+                num(r.meshing_cycles_total),
+            ];
+            for (c, i) in &cols {
+                row.push(num(h.features.get(&(r.id, c.clone(), i.clone())).copied()));
+            }
+            let d = h.diagnoses.iter().find(|d| d.recording_id == r.id);
+            row.push(d.and_then(|d| d.class.clone()).unwrap_or_default());
+            for i in 0..3 {
+                row.push(num(d.and_then(|d| d.backlash_mm[i])));
+            }
+            row.push(num(d.and_then(|d| d.confidence)));
+            row.push(d.map_or(String::new(), |d| d.resolvable.to_string()));
+            row.push(csv_cell(d.map_or("", |d| d.summary.as_str())));
+            let kinds: Vec<&str> = h
+                .alarms
+                .iter()
+                .filter(|a| a.recording_id == r.id)
+                .map(|a| a.kind.as_str())
+                .collect();
+            row.push(csv_cell(&kinds.join(" ")));
+            t.row(&row)?;
+        }
+    }
+    t.finish()?;
+    Ok(path.to_path_buf())
+}
+
+fn write_alarms_csv(histories: &[AxleHistory], path: &Path) -> Result<PathBuf> {
+    let mut t = CsvTable::create(
+        path,
+        &[
+            "serial",
+            "recording_id",
+            "recorded_at",
+            "file",
+            "meshing_cycles_total",
+            "kind",
+            "channel",
+            "indicator",
+            "value",
+            "limit",
+            "detail",
+        ],
+    )?;
+    for h in histories {
+        for a in &h.alarms {
+            let r = h.recordings.iter().find(|r| r.id == a.recording_id);
+            t.row(&[
+                csv_cell(&h.serial),
+                a.recording_id.to_string(),
+                r.map_or(String::new(), |r| r.recorded_at.clone()),
+                csv_cell(&r.map_or(String::new(), |r| r.path.clone())),
+                num(r.and_then(|r| r.meshing_cycles_total)),
+                a.kind.clone(),
+                a.channel.clone().unwrap_or_default(),
+                a.indicator.clone().unwrap_or_default(),
+                num(a.value),
+                num(a.limit),
+                csv_cell(&a.detail),
+            ])?;
+        }
+    }
+    t.finish()?;
+    Ok(path.to_path_buf())
+}
+
+fn write_limits_csv(histories: &[AxleHistory], path: &Path) -> Result<PathBuf> {
+    let mut t = CsvTable::create(
+        path,
+        &[
+            "serial", "scope", "channel", "indicator", "median", "mad_scaled", "k", "limit", "n",
+        ],
+    )?;
+    for h in histories {
+        for l in &h.limits {
+            t.row(&[
+                csv_cell(&h.serial),
+                l.scope.clone(),
+                l.channel.clone(),
+                l.indicator.clone(),
+                num(Some(l.median)),
+                num(Some(l.mad)),
+                format!("{}", l.k),
+                num(Some(l.limit)),
+                l.n.to_string(),
+            ])?;
+        }
+    }
+    t.finish()?;
+    Ok(path.to_path_buf())
+}
