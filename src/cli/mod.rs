@@ -9,10 +9,12 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use crate::model::params::{DampingMode, GearModel, Integrator, StiffnessForm};
 
 mod analyze;
+mod monitor;
 mod paper;
 mod simulate;
 mod sweep;
 mod synth;
+mod trend;
 
 /// The bundled model, used when `--model` is not given and models/hypoid-9x43.toml is not in the
 /// working directory (so the binary works from any folder).
@@ -42,6 +44,10 @@ pub enum Command {
     Synth(synth::SynthArgs),
     /// Analyze a recording: operating point, spectra, orders, kurtosis, TSA metrics, wavelet energies.
     Analyze(analyze::AnalyzeArgs),
+    /// Monitor a folder of recordings into an SQLite history: each analysed once, with alarms.
+    Monitor(monitor::MonitorArgs),
+    /// Trends of the history: levels and indicators versus meshing cycles, CSV, HTML.
+    Trend(trend::TrendArgs),
 }
 
 /// Runs the parsed command line.
@@ -55,6 +61,8 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Paper(a) => paper::run(&a),
         Command::Synth(a) => synth::run(&a),
         Command::Analyze(a) => analyze::run(&a),
+        Command::Monitor(a) => monitor::run(&a),
+        Command::Trend(a) => trend::run(&a),
     }
 }
 

@@ -10,6 +10,7 @@ use clap::{Args, ValueEnum};
 use crate::cli::ModelArgs;
 use crate::cli::simulate::CycleFlag;
 use crate::model::dataset::DatasetSpec;
+use crate::model::endurance::EnduranceSpec;
 use crate::model::synth::{
     Housing, Sidecar, SpeedDrift, SynthConfig, SynthFormat, real_time_factor, synthesize,
 };
@@ -80,9 +81,9 @@ pub struct SynthArgs {
     /// Test cycle.
     #[arg(long, value_enum, default_value_t = CycleFlag::DriveCoastFloat)]
     pub cycle: CycleFlag,
-    /// Recording length, s.
-    #[arg(long, default_value_t = 10.0)]
-    pub duration_s: f64,
+    /// Recording length, s (default 10; 4 with `--endurance`).
+    #[arg(long)]
+    pub duration_s: Option<f64>,
     /// Seed of every random draw.
     #[arg(long, default_value_t = 7)]
     pub seed: u64,
@@ -107,7 +108,20 @@ pub struct SynthArgs {
     /// Generate the data set described by this spec instead of one recording (`--out` is the folder).
     #[arg(long)]
     pub dataset: Option<PathBuf>,
-    /// Output recording (`run.wav`, `run.csv`), or the folder with `--dataset`.
+    /// Generate an endurance run instead of one recording: `--axles` axles, `--recordings` each,
+    /// wear growing along the run, sidecars with `axle_serial` and `start_time` (`--out` is the folder).
+    #[arg(long, conflicts_with = "dataset")]
+    pub endurance: bool,
+    /// Endurance run: axles on the bench.
+    #[arg(long, default_value_t = 2, requires = "endurance")]
+    pub axles: usize,
+    /// Endurance run: recordings per axle.
+    #[arg(long, default_value_t = 12, requires = "endurance")]
+    pub recordings: usize,
+    /// Endurance run: time between an axle's recordings, s.
+    #[arg(long, default_value_t = 7200.0, requires = "endurance")]
+    pub interval_s: f64,
+    /// Output recording (`run.wav`, `run.csv`), or the folder with `--dataset` or `--endurance`.
     #[arg(long)]
     pub out: PathBuf,
 }
@@ -140,6 +154,9 @@ pub fn run(a: &SynthArgs) -> anyhow::Result<ExitCode> {
     if let Some(spec) = &a.dataset {
         return run_dataset(spec, &a.out);
     }
+    if a.endurance {
+        return run_endurance(a);
+    }
     let base = a.model.load()?;
     crate::cli::warn_about(&base);
     let housing = load_housing(a.housing.as_deref())?;
@@ -158,7 +175,7 @@ pub fn run(a: &SynthArgs) -> anyhow::Result<ExitCode> {
         speed_rpm: a.speed_rpm,
         torque_nm: a.torque_nm,
         cycle: a.cycle.kind(),
-        duration_s: a.duration_s,
+        duration_s: a.duration_s.unwrap_or(10.0),
         seed: a.seed,
         drift: SpeedDrift {
             amplitude_percent: a.drift_percent,
@@ -271,6 +288,42 @@ fn run_dataset(spec: &Path, out: &Path) -> anyhow::Result<ExitCode> {
         bytes as f64 / 1e6,
         out.display(),
         out.join("manifest.csv").display(),
+        started.elapsed().as_secs_f64()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+fn run_endurance(a: &SynthArgs) -> anyhow::Result<ExitCode> {
+    let started = std::time::Instant::now();
+    let base = a.model.load()?;
+    crate::cli::warn_about(&base);
+    let housing = load_housing(a.housing.as_deref())?;
+    let wear = load_wear(a.wear_model.as_deref())?;
+    let spec = EnduranceSpec {
+        axles: a.axles,
+        recordings: a.recordings,
+        duration_s: a.duration_s.unwrap_or(EnduranceSpec::default().duration_s),
+        speed_rpm: a.speed_rpm,
+        torque_nm: a.torque_nm,
+        cycle: a.cycle.kind(),
+        interval_s: a.interval_s,
+        seed: a.seed,
+        ..EnduranceSpec::default()
+    };
+    let rows = spec.generate(&base, &housing, &wear, &a.out)?;
+    for r in &rows {
+        println!(
+            "  {:<18} {:<8} {}  b = {:.3} mm  {:<8}",
+            r.file, r.axle_serial, r.start_time, r.backlash_mm, r.wear_class
+        );
+    }
+    println!(
+        "endurance run: {} axle(s) × {} recordings of {} s in {}, manifest {}; {:.1} s",
+        spec.axles,
+        spec.recordings,
+        spec.duration_s,
+        a.out.display(),
+        a.out.join("manifest.csv").display(),
         started.elapsed().as_secs_f64()
     );
     Ok(ExitCode::SUCCESS)

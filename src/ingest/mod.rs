@@ -9,6 +9,7 @@
 pub mod channel_map;
 pub mod csv;
 pub mod recording;
+pub mod time;
 pub mod wav;
 
 pub use self::csv::write_csv;

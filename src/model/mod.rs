@@ -3,6 +3,7 @@
 
 pub mod chaos;
 pub mod dataset;
+pub mod endurance;
 pub mod integrate;
 pub mod mesh;
 pub mod params;

@@ -10,8 +10,9 @@
 //! 2. **Class worsened**: a diagnosis whose wear class is worse than every earlier class of the
 //!    axle (light < moderate < severe).
 //! 3. **New order line**: a prominent line in an order spectrum (≥ `prominence` × the median of
-//!    its one-order neighbourhood) at an order where no baseline recording had one; once per
-//!    axle, channel and order.
+//!    its one-order neighbourhood, and ≥ 10 % of the channel's strongest line) at an order where
+//!    no baseline recording had one; one alarm per new order (whichever channels show it), once
+//!    per axle.
 
 use rusqlite::{OptionalExtension, Transaction, params};
 
@@ -45,6 +46,7 @@ impl LimitScope {
 /// | `tolerance_orders` | 0.05 | a line within this many orders (or 1.5 bins, if wider) of a baseline line is not new |
 /// | `min_order` | 0.5 | lines below this order are ignored (DC leakage) |
 /// | `max_lines` | 40 | at most this many lines per channel are kept, strongest first |
+/// | `relative_amplitude` | 0.1 | a new line must reach this fraction of the channel's strongest line (weak sidebands are not news) |
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OrderLineOptions {
     /// Peak over neighbourhood median, dimensionless.
@@ -55,6 +57,8 @@ pub struct OrderLineOptions {
     pub min_order: f64,
     /// Most lines kept per channel.
     pub max_lines: usize,
+    /// Smallest new line relative to the channel's strongest, dimensionless.
+    pub relative_amplitude: f64,
 }
 
 impl Default for OrderLineOptions {
@@ -64,6 +68,7 @@ impl Default for OrderLineOptions {
             tolerance_orders: 0.05,
             min_order: 0.5,
             max_lines: 40,
+            relative_amplitude: 0.1,
         }
     }
 }
@@ -475,42 +480,66 @@ fn check_order_lines(
            AND o.order_re_pinion BETWEEN ?4 AND ?5 LIMIT 1",
     )?;
     let mut seen = tx.prepare_cached(
-        "SELECT 1 FROM alarms WHERE axle_id = ?1 AND kind = 'new_order_line' AND channel = ?2
-           AND value IS NOT NULL AND CAST(substr(indicator, 7) AS REAL) BETWEEN ?3 AND ?4 LIMIT 1",
+        "SELECT 1 FROM alarms WHERE axle_id = ?1 AND kind = 'new_order_line'
+           AND CAST(substr(indicator, 7) AS REAL) BETWEEN ?2 AND ?3 LIMIT 1",
     )?;
-    let mut raised: Vec<(String, f64)> = Vec::new();
+    // Strongest line per channel: a new line must reach `relative_amplitude` of it.
+    let mut strongest: std::collections::HashMap<String, f64> = Default::default();
+    for (ch, _, amp, _) in &lines {
+        let e = strongest.entry(ch.clone()).or_insert(0.0);
+        *e = e.max(*amp);
+    }
+    let mut new_lines: Vec<(String, f64, f64, f64)> = Vec::new();
     for (ch, order, amp, prom) in lines {
-        if prom < opts.order_lines.prominence {
+        if prom < opts.order_lines.prominence
+            || amp < opts.order_lines.relative_amplitude * strongest.get(&ch).copied().unwrap_or(0.0)
+        {
             continue;
         }
         let known = base
             .query_row(params![scope, key, ch, order - tol, order + tol], |_| Ok(()))
             .optional()?
             .is_some();
-        if known {
-            continue;
+        if !known {
+            new_lines.push((ch, order, amp, prom));
         }
+    }
+    // One alarm per new order (seen on one channel or several), once per axle.
+    new_lines.sort_by(|a, b| a.1.total_cmp(&b.1));
+    let mut groups: Vec<Vec<(String, f64, f64, f64)>> = Vec::new();
+    for l in new_lines {
+        match groups.last_mut() {
+            Some(g) if (l.1 - g[0].1).abs() <= tol => g.push(l),
+            _ => groups.push(vec![l]),
+        }
+    }
+    for g in groups {
+        let Some(top) = g.iter().max_by(|a, b| a.3.total_cmp(&b.3)) else {
+            continue;
+        };
+        let order = top.1;
         let already = seen
-            .query_row(params![axle_id, ch, order - tol, order + tol], |_| Ok(()))
+            .query_row(params![axle_id, order - tol, order + tol], |_| Ok(()))
             .optional()?
-            .is_some()
-            || raised
-                .iter()
-                .any(|(c, o)| *c == ch && (o - order).abs() <= tol);
+            .is_some();
         if already {
             continue;
         }
-        raised.push((ch.clone(), order));
+        let mut chans: Vec<&str> = g.iter().map(|l| l.0.as_str()).collect();
+        chans.dedup();
         alarms.push(Alarm {
             kind: AlarmKind::NewOrderLine,
-            channel: Some(ch.clone()),
+            channel: Some(top.0.clone()),
             indicator: Some(format!("order_{order:.3}")),
-            value: Some(amp),
+            value: Some(top.2),
             limit: None,
             detail: format!(
-                "{ch}: new line at order {order:.3} re pinion (amplitude {amp:.4}, {:.0} dB above its neighbourhood); \
+                "new line at order {order:.3} re pinion on {} (strongest on {}: amplitude {:.4}, {:.0} dB above its neighbourhood); \
                  no {scope} baseline recording had a line within ±{tol:.3} orders",
-                20.0 * prom.log10()
+                chans.join(", "),
+                top.0,
+                top.2,
+                20.0 * top.3.log10()
             ),
         });
     }

@@ -1,0 +1,306 @@
+//! `axlediag monitor`: every recording of a folder (and, with `--watch`, every one that arrives)
+//! analysed once and stored in the SQLite history, with alarms. Exit code: 0 all stored and no
+//! alarm, 1 some file failed, 4 some alarm was raised, 5 both, 2 the command itself failed.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use clap::{Args, ValueEnum};
+
+use crate::dsp::features::{BlockOptions, FeatureOptions, Kinematics};
+use crate::error::Error;
+use crate::model::GearModel;
+use crate::monitor::{
+    self, AlarmOptions, BatchSummary, Event, FileStatus, LimitScope, MonitorOptions,
+    SerialPattern, SettleOptions, Store,
+};
+
+/// Where alarm limits are learned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum LimitsFlag {
+    /// From each axle's own first good recordings (endurance bench).
+    Axle,
+    /// From the line's first good recordings, for every axle (production test line).
+    Line,
+}
+
+/// Flags of `monitor`.
+#[derive(Debug, Args)]
+pub struct MonitorArgs {
+    /// Folder of recordings (.wav, .csv, .csv.gz with their sidecars).
+    pub dir: PathBuf,
+    /// The history database (SQLite; created if missing).
+    #[arg(long, default_value = "history.sqlite")]
+    pub db: PathBuf,
+    /// Keep watching the folder for new recordings until Ctrl-C.
+    #[arg(long)]
+    pub watch: bool,
+    /// Files processed in parallel (default: the number of cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// A file is read once it (and its sidecar) has been unchanged this long, s.
+    #[arg(long, default_value_t = 2.0)]
+    pub settle_s: f64,
+    /// Watching: an incomplete WAV is read anyway (and reported) once unchanged this long, s.
+    #[arg(long, default_value_t = 60.0)]
+    pub stale_s: f64,
+    /// Watching: time between looks at the folder, s.
+    #[arg(long, default_value_t = 1.0)]
+    pub poll_s: f64,
+    /// Axle serial from the file name when the sidecar has none, e.g. `{serial}_*.wav`.
+    #[arg(long)]
+    pub serial_pattern: Option<String>,
+    /// Good recordings a limit is learned from.
+    #[arg(long, default_value_t = 6)]
+    pub baseline: usize,
+    /// Limit = median + k · 1.4826 · MAD of the baseline.
+    #[arg(long, default_value_t = 3.5)]
+    pub k: f64,
+    /// Learn limits per axle or per line.
+    #[arg(long, value_enum, default_value_t = LimitsFlag::Axle)]
+    pub limits: LimitsFlag,
+    /// Gear model for the teeth counts (default: models/hypoid-9x43.toml or the built-in copy).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Analysis block length, s.
+    #[arg(long, default_value_t = 10.0)]
+    pub block_s: f64,
+}
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+#[cfg(unix)]
+extern "C" fn on_signal(_: libc::c_int) {
+    STOP.store(true, Ordering::SeqCst);
+    // A second Ctrl-C ends the process at once (what is committed stays committed).
+    // SAFETY: signal() is async-signal-safe; SIG_DFL is a valid disposition.
+    unsafe {
+        libc::signal(libc::SIGINT, libc::SIG_DFL);
+        libc::signal(libc::SIGTERM, libc::SIG_DFL);
+    }
+}
+
+fn install_stop_handler() {
+    #[cfg(unix)]
+    // SAFETY: the handler only stores to an atomic and resets dispositions (async-signal-safe).
+    unsafe {
+        let h = on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
+        libc::signal(libc::SIGINT, h);
+        libc::signal(libc::SIGTERM, h);
+    }
+}
+
+fn bad(name: &str, value: impl ToString, allowed: &str) -> anyhow::Error {
+    Error::InvalidArgument {
+        name: name.into(),
+        value: value.to_string(),
+        allowed: allowed.into(),
+    }
+    .into()
+}
+
+fn seconds(name: &str, v: f64, min: f64) -> anyhow::Result<Duration> {
+    if !(v.is_finite() && v >= min && v <= 86_400.0) {
+        return Err(bad(name, v, &format!("{min} ..= 86400 s")));
+    }
+    Ok(Duration::from_secs_f64(v))
+}
+
+fn kinematics(model: Option<&Path>) -> anyhow::Result<Kinematics> {
+    let m = match model {
+        Some(p) => GearModel::load(p)?,
+        None => crate::cli::ModelArgs {
+            model: None,
+            backlash_mm: None,
+            error_profile: None,
+            damping: None,
+            stiffness: None,
+            integrator: None,
+            step_us: None,
+        }
+        .load()?,
+    };
+    Ok(Kinematics {
+        z_pinion: m.z_pinion,
+        z_gear: Some(m.z_gear),
+        pulses_per_rev: None,
+    })
+}
+
+/// Runs `monitor`.
+///
+/// # Errors
+/// Bad flags, an unreadable folder or an unusable history database.
+pub fn run(a: &MonitorArgs) -> anyhow::Result<ExitCode> {
+    if !a.dir.is_dir() {
+        return Err(bad(
+            "dir",
+            a.dir.display(),
+            "a folder holding recordings",
+        ));
+    }
+    let jobs = a
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    if jobs == 0 || jobs > 256 {
+        return Err(bad("--jobs", jobs, "1 ..= 256 workers"));
+    }
+    if a.baseline == 0 || a.baseline > 10_000 {
+        return Err(bad("--baseline", a.baseline, "1 ..= 10000 recordings"));
+    }
+    if !(a.k.is_finite() && a.k > 0.0) {
+        return Err(bad("--k", a.k, "a finite multiplier > 0"));
+    }
+    if !(a.block_s.is_finite() && a.block_s > 0.0) {
+        return Err(bad("--block-s", a.block_s, "a finite length > 0 s"));
+    }
+    let opts = MonitorOptions {
+        jobs,
+        settle: SettleOptions {
+            settle: seconds("--settle-s", a.settle_s, 0.0)?,
+            stale: seconds("--stale-s", a.stale_s, 0.0)?,
+            watching: a.watch,
+        },
+        serial_pattern: a
+            .serial_pattern
+            .as_deref()
+            .map(SerialPattern::parse)
+            .transpose()?,
+        alarms: AlarmOptions {
+            baseline_n: a.baseline,
+            k: a.k,
+            scope: match a.limits {
+                LimitsFlag::Axle => LimitScope::Axle,
+                LimitsFlag::Line => LimitScope::Line,
+            },
+            ..AlarmOptions::default()
+        },
+        poll: seconds("--poll-s", a.poll_s, 0.01)?,
+    };
+    let processor = monitor::analysis_processor(
+        FeatureOptions::new(kinematics(a.model.as_deref())?),
+        BlockOptions {
+            block_s: a.block_s,
+            hop_s: a.block_s,
+        },
+    );
+    let mut store = Store::open(&a.db)?;
+    install_stop_handler();
+    let tty = std::io::stderr().is_terminal();
+    let bar = if tty {
+        let b = indicatif::ProgressBar::new(0);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} recordings, {per_sec}, {elapsed} elapsed, ~{eta} left",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        Some(b)
+    } else {
+        None
+    };
+    let say = |line: String| match &bar {
+        Some(b) => b.println(line),
+        None => eprintln!("{line}"),
+    };
+    let mut on_event = |e: &Event| match e {
+        Event::Scanned {
+            found,
+            stored_before,
+            to_process,
+            waiting,
+        } => {
+            if let Some(b) = &bar {
+                b.inc_length(*to_process as u64);
+            }
+            say(format!(
+                "scan: {found} recording(s) seen, {stored_before} already stored, {to_process} to process{}",
+                if *waiting > 0 {
+                    format!(", {waiting} still being written")
+                } else {
+                    String::new()
+                }
+            ));
+        }
+        Event::Waiting { path, reason } => say(format!("waiting: {}: {reason}", path.display())),
+        Event::Duplicate { path, of } => say(format!(
+            "duplicate: {} has the same content as {} (stored once)",
+            path.display(),
+            of.display()
+        )),
+        Event::Stored {
+            path,
+            serial,
+            status,
+            alarms,
+            meshing_cycles_total,
+        } => {
+            match status {
+                FileStatus::Ok => {
+                    if bar.is_none() {
+                        say(format!(
+                            "ok      {serial:<10} {}  meshing cycles {}{}",
+                            path.display(),
+                            meshing_cycles_total.map_or("-".into(), |x| format!("{x:.4e}")),
+                            if alarms.is_empty() {
+                                String::new()
+                            } else {
+                                format!("  {} alarm(s)", alarms.len())
+                            }
+                        ));
+                    }
+                }
+                FileStatus::Failed(why) => say(format!("FAILED  {}: {why}", path.display())),
+            }
+            for al in alarms {
+                say(format!(
+                    "ALARM   {serial:<10} {}: {}",
+                    path.file_name()
+                        .map_or(String::new(), |n| n.to_string_lossy().into_owned()),
+                    al.detail
+                ));
+            }
+            if let Some(b) = &bar {
+                b.inc(1);
+            }
+        }
+    };
+    let summary: BatchSummary = if a.watch {
+        eprintln!(
+            "watching {} (every {} s; Ctrl-C to stop)",
+            a.dir.display(),
+            a.poll_s
+        );
+        monitor::watch(&a.dir, &mut store, &*processor, &opts, &STOP, &mut on_event)?
+    } else {
+        monitor::run_batch(&a.dir, &mut store, &*processor, &opts, &STOP, &mut on_event)?
+    };
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    println!(
+        "monitor: {} recording(s) seen, {} already stored, {} stored ok, {} failed, {} duplicate(s){}, {} alarm(s){}; history {}",
+        summary.found,
+        summary.already_stored,
+        summary.ok,
+        summary.failed,
+        summary.duplicates,
+        if summary.not_ready > 0 {
+            format!(", {} still being written (not read)", summary.not_ready)
+        } else {
+            String::new()
+        },
+        summary.alarms,
+        if STOP.load(Ordering::SeqCst) {
+            " (stopped)"
+        } else {
+            ""
+        },
+        a.db.display()
+    );
+    let code = u8::from(summary.failed > 0) | (u8::from(summary.alarms > 0) << 2);
+    Ok(ExitCode::from(code))
+}
