@@ -8,6 +8,7 @@ mod features;
 mod fuzz_replay;
 mod ingest;
 mod model;
+mod monitor;
 mod order;
 mod synth;
 mod synth_analyze;

@@ -221,6 +221,10 @@ impl Store {
 
     fn migrate(&mut self) -> Result<()> {
         let path = self.path.clone();
+        // Up to date: no write lock needed (a trend beside a running monitor never waits here).
+        if self.user_version()? == schema_version() {
+            return Ok(());
+        }
         let tx = self
             .conn
             .transaction_with_behavior(TransactionBehavior::Immediate)

@@ -512,6 +512,8 @@ fn axle_figures(h: &AxleHistory, dir: &Path) -> Result<Vec<(PathBuf, String)>> {
     if x_range.is_none() {
         return Ok(figs);
     }
+    // Channels and their limit lines share the 7-colour palette: a figure shows at most 3
+    // channels with their limits; more channels are split over numbered figures.
     let mut plot = |stem: &str,
                     title: String,
                     y_label: String,
@@ -519,57 +521,64 @@ fn axle_figures(h: &AxleHistory, dir: &Path) -> Result<Vec<(PathBuf, String)>> {
                     indicator: &str,
                     caption: &str|
      -> Result<()> {
-        let mut series = Vec::new();
-        let mut markers = transitions.clone();
-        for (ch, _) in channels {
-            let pts = h.trend(ch, indicator);
-            if pts.is_empty() {
-                continue;
-            }
-            series.push(Series {
-                name: ch.clone(),
-                points: pts,
-            });
-        }
-        if series.is_empty() {
+        let with_data: Vec<&(String, String)> = channels
+            .iter()
+            .filter(|(ch, _)| !h.trend(ch, indicator).is_empty())
+            .collect();
+        if with_data.is_empty() {
             return Ok(());
         }
-        let mut limit_series = Vec::new();
-        for (ch, _) in channels {
-            if let (Some(l), Some((lo, hi))) = (h.limit(ch, indicator), x_range) {
-                limit_series.push(Series {
-                    name: format!("limit {ch}"),
-                    points: vec![(lo, l.limit), (hi, l.limit)],
+        let parts = with_data.len().div_ceil(3);
+        let per = with_data.len().div_ceil(parts);
+        for (part, group) in with_data.chunks(per).enumerate() {
+            let mut series = Vec::new();
+            let mut markers = transitions.clone();
+            for (ch, _) in group {
+                series.push(Series {
+                    name: ch.clone(),
+                    points: h.trend(ch, indicator),
                 });
             }
-        }
-        // The palette has 7 colours: keep limits for at most as many channels as fit.
-        let room = 7usize.saturating_sub(series.len());
-        series.extend(limit_series.into_iter().take(room));
-        for a in h
-            .alarms
-            .iter()
-            .filter(|a| a.kind == "limit" && a.indicator.as_deref() == Some(indicator))
-        {
-            if let Some(x) = h.x_of(a.recording_id) {
-                markers.push(Marker {
-                    x,
-                    label: format!("alarm {}", a.channel.as_deref().unwrap_or("")),
-                });
+            for (ch, _) in group {
+                if let (Some(l), Some((lo, hi))) = (h.limit(ch, indicator), x_range) {
+                    series.push(Series {
+                        name: format!("limit {ch}"),
+                        points: vec![(lo, l.limit), (hi, l.limit)],
+                    });
+                }
             }
+            for a in h.alarms.iter().filter(|a| {
+                a.kind == "limit"
+                    && a.indicator.as_deref() == Some(indicator)
+                    && group.iter().any(|(ch, _)| a.channel.as_deref() == Some(ch.as_str()))
+            }) {
+                if let Some(x) = h.x_of(a.recording_id) {
+                    markers.push(Marker {
+                        x,
+                        label: format!("alarm {}", a.channel.as_deref().unwrap_or("")),
+                    });
+                }
+            }
+            let (stem, title) = if parts > 1 {
+                (
+                    dir.join(format!("{stem}_{}", part + 1)),
+                    format!("{title} ({}/{parts})", part + 1),
+                )
+            } else {
+                (dir.join(stem), title.clone())
+            };
+            LinePlot {
+                title,
+                x_label: "meshing cycles".into(),
+                y_label: y_label.clone(),
+                series,
+                markers,
+                log_y: false,
+                log_x: false,
+            }
+            .write(&stem)?;
+            figs.push((stem, caption.to_string()));
         }
-        let stem = dir.join(stem);
-        LinePlot {
-            title,
-            x_label: "meshing cycles".into(),
-            y_label,
-            series,
-            markers,
-            log_y: false,
-            log_x: false,
-        }
-        .write(&stem)?;
-        figs.push((stem, caption.to_string()));
         Ok(())
     };
     let acc = h.channels_of("acceleration");
