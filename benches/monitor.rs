@@ -24,7 +24,9 @@ fn write_files(dir: &Path) {
     let housing = Housing::load(&root.join("models/housing-9x43.toml")).expect("housing");
     let wear = WearModel::load(&root.join("models/wear.toml")).expect("wear");
     let level = wear.level(Some(WearClass::Moderate), None).expect("level");
-    let m = level.apply(&model, &wear.base_error_profile).expect("worn model");
+    let m = level
+        .apply(&model, &wear.base_error_profile)
+        .expect("worn model");
     let cfg = SynthConfig {
         duration_s: DUR_S,
         ..SynthConfig::default()
@@ -78,8 +80,9 @@ fn bench(c: &mut Criterion) {
                 Store::open(&db).expect("db")
             },
             |mut store| {
-                let s = monitor::run_batch(&dir, &mut store, &*processor, &opts, &stop, &mut |_| {})
-                    .expect("batch");
+                let s =
+                    monitor::run_batch(&dir, &mut store, &*processor, &opts, &stop, &mut |_| {})
+                        .expect("batch");
                 assert_eq!(s.ok, FILES);
                 s.ok
             },

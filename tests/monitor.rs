@@ -103,7 +103,10 @@ fn spawn_monitor(dir: &Path, db: &Path, extra: &[&str]) -> Child {
 fn wait_for(what: &str, mut cond: impl FnMut() -> bool) {
     let start = Instant::now();
     while !cond() {
-        assert!(start.elapsed() < Duration::from_secs(60), "timed out waiting for {what}");
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "timed out waiting for {what}"
+        );
         std::thread::sleep(Duration::from_millis(5));
     }
 }
@@ -187,11 +190,7 @@ fn each_file_is_stored_once_a_rerun_skips_it_and_a_changed_file_is_new() -> Resu
     write_one(&dir, &rec, 100, "AX-1");
     std::fs::rename(dir.join("AX-1_0100.wav"), &files[0]).unwrap();
     std::fs::copy(&files[1], dir.join("copy.wav")).unwrap();
-    std::fs::copy(
-        dir.join("AX-2_0001.toml"),
-        dir.join("copy.toml"),
-    )
-    .unwrap();
+    std::fs::copy(dir.join("AX-2_0001.toml"), dir.join("copy.toml")).unwrap();
     let s3 = monitor::run_batch(&dir, &mut store, &*p, &opts(1), &stop, &mut |_| {})?;
     assert_eq!((s3.ok, s3.already_stored), (1, 6), "{s3:?}");
     // Meshing cycles accumulate per axle, in time order.
@@ -265,7 +264,9 @@ fn corrupt_and_truncated_files_are_stored_as_failed_and_the_batch_goes_on() {
     let files = write_batch(&dir, &base_recording(0.5), 4, &["AX-1"]);
     let bytes = std::fs::read(&files[0]).unwrap();
     std::fs::write(dir.join("truncated.wav"), &bytes[..bytes.len() / 2]).unwrap();
-    let junk: Vec<u8> = (0..5000u32).map(|i| (i.wrapping_mul(2654435761) >> 13) as u8).collect();
+    let junk: Vec<u8> = (0..5000u32)
+        .map(|i| (i.wrapping_mul(2654435761) >> 13) as u8)
+        .collect();
     std::fs::write(dir.join("corrupt.wav"), junk).unwrap();
     let db = tmp.path().join("h.sqlite");
     let out = spawn_monitor(&dir, &db, &["--settle-s", "0"])
@@ -273,10 +274,22 @@ fn corrupt_and_truncated_files_are_stored_as_failed_and_the_batch_goes_on() {
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr).into_owned();
     assert_eq!(out.status.code(), Some(1), "{err}");
-    assert!(err.contains("FAILED") && err.contains("truncated.wav"), "{err}");
+    assert!(
+        err.contains("FAILED") && err.contains("truncated.wav"),
+        "{err}"
+    );
     assert!(err.contains("corrupt.wav"), "{err}");
-    assert_eq!(count(&db, "SELECT COUNT(*) FROM recordings WHERE status = 'ok'"), 4);
-    assert_eq!(count(&db, "SELECT COUNT(*) FROM recordings WHERE status = 'failed'"), 2);
+    assert_eq!(
+        count(&db, "SELECT COUNT(*) FROM recordings WHERE status = 'ok'"),
+        4
+    );
+    assert_eq!(
+        count(
+            &db,
+            "SELECT COUNT(*) FROM recordings WHERE status = 'failed'"
+        ),
+        2
+    );
     let c = rusqlite::Connection::open(&db).unwrap();
     let why: String = c
         .query_row(
@@ -314,7 +327,15 @@ fn watch_picks_up_a_copied_file_and_ignores_one_still_being_written() {
     let mut child = spawn_monitor(
         &dir,
         &db,
-        &["--watch", "--settle-s", "0.3", "--poll-s", "0.05", "--stale-s", "600"],
+        &[
+            "--watch",
+            "--settle-s",
+            "0.3",
+            "--poll-s",
+            "0.05",
+            "--stale-s",
+            "600",
+        ],
     );
     wait_for("the first file", || stored(&db) == 1);
     // A file being written: its sidecar and the first half of its bytes (header announces all).
@@ -351,7 +372,10 @@ fn watch_picks_up_a_copied_file_and_ignores_one_still_being_written() {
     }
     let status = child.wait().unwrap();
     assert_eq!(status.code(), Some(0), "a Ctrl-C'd watch ends cleanly");
-    assert_eq!(count(&db, "SELECT COUNT(*) FROM recordings WHERE status = 'ok'"), 3);
+    assert_eq!(
+        count(&db, "SELECT COUNT(*) FROM recordings WHERE status = 'ok'"),
+        3
+    );
 }
 
 #[test]
@@ -376,7 +400,10 @@ fn trend_reads_a_consistent_history_while_monitor_writes() -> Result<()> {
             .lines()
             .count()
             - 1;
-        assert!(rows >= last_rows, "the history shrank: {rows} < {last_rows}");
+        assert!(
+            rows >= last_rows,
+            "the history shrank: {rows} < {last_rows}"
+        );
         last_rows = rows;
         if running {
             reads_during_write += 1;
@@ -400,7 +427,14 @@ fn a_500_file_batch_of_short_recordings_is_stored_whole() -> Result<()> {
     let db = tmp.path().join("h.sqlite");
     let mut store = Store::open(&db)?;
     let stop = AtomicBool::new(false);
-    let s = monitor::run_batch(&dir, &mut store, &*processor(), &opts(2), &stop, &mut |_| {})?;
+    let s = monitor::run_batch(
+        &dir,
+        &mut store,
+        &*processor(),
+        &opts(2),
+        &stop,
+        &mut |_| {},
+    )?;
     assert_eq!((s.found, s.ok, s.failed), (n, n, 0), "{s:?}");
     drop(store);
     assert_history_whole(&db, n);
@@ -440,13 +474,23 @@ fn a_step_in_one_indicator_raises_exactly_one_alarm_at_the_step() -> Result<()> 
     let mut store = Store::open(&db)?;
     let stop = AtomicBool::new(false);
     let mut alarms = Vec::new();
-    let s = monitor::run_batch(&dir, &mut store, &*stepping_processor(8), &opts(2), &stop, &mut |e| {
-        if let Event::Stored { path, alarms: a, .. } = e {
-            for al in a {
-                alarms.push((path.clone(), al.clone()));
+    let s = monitor::run_batch(
+        &dir,
+        &mut store,
+        &*stepping_processor(8),
+        &opts(2),
+        &stop,
+        &mut |e| {
+            if let Event::Stored {
+                path, alarms: a, ..
+            } = e
+            {
+                for al in a {
+                    alarms.push((path.clone(), al.clone()));
+                }
             }
-        }
-    })?;
+        },
+    )?;
     assert_eq!(s.ok, 12);
     assert_eq!(alarms.len(), 1, "{alarms:#?}");
     let (path, a) = &alarms[0];
@@ -498,8 +542,7 @@ fn diagnosing_processor(classes: Vec<Option<&'static str>>) -> Box<Processor> {
 }
 
 #[test]
-fn a_worsening_class_raises_one_alarm_per_step_and_the_backlash_trend_is_drawn() -> Result<()>
-{
+fn a_worsening_class_raises_one_alarm_per_step_and_the_backlash_trend_is_drawn() -> Result<()> {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("rec");
     std::fs::create_dir_all(&dir).unwrap();
@@ -517,7 +560,14 @@ fn a_worsening_class_raises_one_alarm_per_step_and_the_backlash_trend_is_drawn()
     let db = tmp.path().join("h.sqlite");
     let mut store = Store::open(&db)?;
     let stop = AtomicBool::new(false);
-    let s = monitor::run_batch(&dir, &mut store, &*diagnosing_processor(classes), &opts(2), &stop, &mut |_| {})?;
+    let s = monitor::run_batch(
+        &dir,
+        &mut store,
+        &*diagnosing_processor(classes),
+        &opts(2),
+        &stop,
+        &mut |_| {},
+    )?;
     assert_eq!(s.ok, 8);
     let mut st = store
         .conn()
@@ -535,7 +585,13 @@ fn a_worsening_class_raises_one_alarm_per_step_and_the_backlash_trend_is_drawn()
     assert!(got[0].0.ends_with("AX-1_0004.wav") && got[0].1.contains("light → moderate"));
     assert!(got[1].0.ends_with("AX-1_0007.wav") && got[1].1.contains("moderate → severe"));
     assert_eq!(count(&db, "SELECT COUNT(*) FROM diagnoses"), 8);
-    assert_eq!(count(&db, "SELECT COUNT(*) FROM diagnoses WHERE resolvable = 0 AND class IS NULL"), 1);
+    assert_eq!(
+        count(
+            &db,
+            "SELECT COUNT(*) FROM diagnoses WHERE resolvable = 0 AND class IS NULL"
+        ),
+        1
+    );
     let out = tmp.path().join("trend");
     let r = write_trend(&store, Some("AX-1"), &out)?;
     assert!(r.has_diagnoses);
@@ -557,7 +613,10 @@ fn a_history_from_a_newer_axlediag_is_refused_by_its_version() -> Result<()> {
         .pragma_update(None, "user_version", 99)
         .unwrap();
     let e = Store::open(&db).unwrap_err();
-    assert!(matches!(e, axlediag::Error::SchemaVersion { got: 99, .. }), "{e}");
+    assert!(
+        matches!(e, axlediag::Error::SchemaVersion { got: 99, .. }),
+        "{e}"
+    );
     assert!(e.to_string().contains("h.sqlite"));
     Ok(())
 }
@@ -583,7 +642,17 @@ fn synth_endurance_writes_serials_times_and_growing_wear() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("endurance");
     let o = Command::new(env!("CARGO_BIN_EXE_axlediag"))
-        .args(["synth", "--endurance", "--axles", "2", "--recordings", "3", "--duration-s", "0.5", "--out"])
+        .args([
+            "synth",
+            "--endurance",
+            "--axles",
+            "2",
+            "--recordings",
+            "3",
+            "--duration-s",
+            "0.5",
+            "--out",
+        ])
         .arg(&out)
         .current_dir(crate::common::root())
         .output()
@@ -591,8 +660,14 @@ fn synth_endurance_writes_serials_times_and_growing_wear() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let side = std::fs::read_to_string(out.join("AX-1002_002.toml")).unwrap();
     assert!(side.contains("axle_serial = \"AX-1002\""), "{side}");
-    assert!(side.contains("start_time = \"2026-01-05T10:01:00Z\""), "{side}");
+    assert!(
+        side.contains("start_time = \"2026-01-05T10:01:00Z\""),
+        "{side}"
+    );
     let manifest = std::fs::read_to_string(out.join("manifest.csv")).unwrap();
     assert_eq!(manifest.lines().count(), 1 + 6);
-    assert!(manifest.contains("AX-1001_002.wav,AX-1001,2,2026-01-05T10:00:00Z,severe,"), "{manifest}");
+    assert!(
+        manifest.contains("AX-1001_002.wav,AX-1001,2,2026-01-05T10:00:00Z,severe,"),
+        "{manifest}"
+    );
 }

@@ -14,8 +14,8 @@ use crate::dsp::features::{BlockOptions, FeatureOptions, Kinematics};
 use crate::error::Error;
 use crate::model::GearModel;
 use crate::monitor::{
-    self, AlarmOptions, BatchSummary, Event, FileStatus, LimitScope, MonitorOptions,
-    SerialPattern, SettleOptions, Store,
+    self, AlarmOptions, BatchSummary, Event, FileStatus, LimitScope, MonitorOptions, SerialPattern,
+    SettleOptions, Store,
 };
 
 /// Where alarm limits are learned.
@@ -136,11 +136,7 @@ fn kinematics(model: Option<&Path>) -> anyhow::Result<Kinematics> {
 /// Bad flags, an unreadable folder or an unusable history database.
 pub fn run(a: &MonitorArgs) -> anyhow::Result<ExitCode> {
     if !a.dir.is_dir() {
-        return Err(bad(
-            "dir",
-            a.dir.display(),
-            "a folder holding recordings",
-        ));
+        return Err(bad("dir", a.dir.display(), "a folder holding recordings"));
     }
     let jobs = a
         .jobs

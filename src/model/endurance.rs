@@ -102,14 +102,24 @@ pub fn serial_of(a: usize) -> String {
 pub fn backlash_mm_at(wear: &WearModel, a: usize, i: usize, n: usize) -> f64 {
     let b0 = wear.effects(WearClass::Light).backlash_mm;
     let b1 = wear.effects(WearClass::Severe).backlash_mm;
-    let u = if n > 1 { i as f64 / (n - 1) as f64 } else { 0.0 };
+    let u = if n > 1 {
+        i as f64 / (n - 1) as f64
+    } else {
+        0.0
+    };
     b0 + (b1 - b0) / (1.0 + a as f64) * u * u
 }
 
 impl EnduranceSpec {
     fn check(&self) -> Result<()> {
         arg_range("axles", self.axles as f64, 1.0, 100.0, "axles")?;
-        arg_range("recordings", self.recordings as f64, 2.0, 10_000.0, "per axle")?;
+        arg_range(
+            "recordings",
+            self.recordings as f64,
+            2.0,
+            10_000.0,
+            "per axle",
+        )?;
         arg_range("interval-s", self.interval_s, 1.0, 1e7, "s")?;
         Ok(())
     }
@@ -215,9 +225,18 @@ mod tests {
         let n = 12;
         assert_eq!(backlash_mm_at(&wear, 0, 0, n), 0.03);
         assert!((backlash_mm_at(&wear, 0, n - 1, n) - 0.6).abs() < 1e-12);
-        assert_eq!(wear.classify(backlash_mm_at(&wear, 0, n - 1, n)), WearClass::Severe);
-        assert_eq!(wear.classify(backlash_mm_at(&wear, 1, n - 1, n)), WearClass::Severe);
-        assert_eq!(wear.classify(backlash_mm_at(&wear, 2, n - 1, n)), WearClass::Moderate);
+        assert_eq!(
+            wear.classify(backlash_mm_at(&wear, 0, n - 1, n)),
+            WearClass::Severe
+        );
+        assert_eq!(
+            wear.classify(backlash_mm_at(&wear, 1, n - 1, n)),
+            WearClass::Severe
+        );
+        assert_eq!(
+            wear.classify(backlash_mm_at(&wear, 2, n - 1, n)),
+            WearClass::Moderate
+        );
         for i in 1..n {
             assert!(backlash_mm_at(&wear, 0, i, n) > backlash_mm_at(&wear, 0, i - 1, n));
         }

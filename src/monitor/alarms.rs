@@ -254,7 +254,8 @@ pub fn find_order_lines(
         if o < opts.min_order || o > max_order || !(a.is_finite() && a > 0.0) {
             continue;
         }
-        let peak = (i - 2..=i + 2).all(|j| j == i || amplitude[j] < a || (j > i && amplitude[j] <= a));
+        let peak =
+            (i - 2..=i + 2).all(|j| j == i || amplitude[j] < a || (j > i && amplitude[j] <= a));
         if !peak {
             continue;
         }
@@ -471,7 +472,9 @@ fn check_order_lines(
          JOIN channels c ON c.id = o.channel_id WHERE c.recording_id = ?1",
     )?;
     let lines: Vec<(String, f64, f64, f64)> = cur
-        .query_map([rec_id], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?)))?
+        .query_map([rec_id], |r| {
+            Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?))
+        })?
         .collect::<rusqlite::Result<_>>()?;
     let mut base = tx.prepare_cached(
         "SELECT 1 FROM baselines b JOIN channels c ON c.recording_id = b.recording_id
@@ -492,12 +495,16 @@ fn check_order_lines(
     let mut new_lines: Vec<(String, f64, f64, f64)> = Vec::new();
     for (ch, order, amp, prom) in lines {
         if prom < opts.order_lines.prominence
-            || amp < opts.order_lines.relative_amplitude * strongest.get(&ch).copied().unwrap_or(0.0)
+            || amp
+                < opts.order_lines.relative_amplitude * strongest.get(&ch).copied().unwrap_or(0.0)
         {
             continue;
         }
         let known = base
-            .query_row(params![scope, key, ch, order - tol, order + tol], |_| Ok(()))
+            .query_row(
+                params![scope, key, ch, order - tol, order + tol],
+                |_| Ok(()),
+            )
             .optional()?
             .is_some();
         if !known {

@@ -149,9 +149,8 @@ pub fn order_lines_of(
     a.order_spectra
         .iter()
         .filter(|s| {
-            f.channel(&s.channel).is_some_and(|c| {
-                matches!(c.kind, ChannelKind::Acceleration | ChannelKind::Sound)
-            })
+            f.channel(&s.channel)
+                .is_some_and(|c| matches!(c.kind, ChannelKind::Acceleration | ChannelKind::Sound))
         })
         .map(|s| {
             (
@@ -293,7 +292,17 @@ pub fn run_batch(
     let started = Instant::now();
     let mut first = true;
     loop {
-        let waiting = state.look(dir, store, processor, opts, &settle, stop, on_event, &mut summary, first)?;
+        let waiting = state.look(
+            dir,
+            store,
+            processor,
+            opts,
+            &settle,
+            stop,
+            on_event,
+            &mut summary,
+            first,
+        )?;
         first = false;
         if waiting == 0 || stop.load(Ordering::Relaxed) {
             break;
@@ -302,7 +311,11 @@ pub fn run_batch(
             summary.not_ready = waiting;
             break;
         }
-        std::thread::sleep(opts.poll.min(Duration::from_millis(200)).max(Duration::from_millis(20)));
+        std::thread::sleep(
+            opts.poll
+                .min(Duration::from_millis(200))
+                .max(Duration::from_millis(20)),
+        );
     }
     Ok(summary)
 }
@@ -328,7 +341,17 @@ pub fn watch(
     let mut summary = BatchSummary::default();
     let mut first = true;
     while !stop.load(Ordering::Relaxed) {
-        state.look(dir, store, processor, opts, &settle, stop, on_event, &mut summary, first)?;
+        state.look(
+            dir,
+            store,
+            processor,
+            opts,
+            &settle,
+            stop,
+            on_event,
+            &mut summary,
+            first,
+        )?;
         first = false;
         let until = Instant::now() + opts.poll;
         while Instant::now() < until && !stop.load(Ordering::Relaxed) {
@@ -349,6 +372,8 @@ struct WatchState {
     settler: scan::Settler,
     waiting_told: HashMap<PathBuf, String>,
     counted: HashSet<PathBuf>,
+    /// Worker pool (`jobs` threads), built on the first look.
+    pool: Option<rayon::ThreadPool>,
 }
 
 fn file_key(p: &Path) -> Option<FileKey> {
@@ -364,6 +389,7 @@ impl WatchState {
             settler: scan::Settler::new(),
             waiting_told: HashMap::new(),
             counted: HashSet::new(),
+            pool: None,
         })
     }
 
@@ -403,7 +429,9 @@ impl WatchState {
                 Ok(Readiness::Ready) => ready.push((p, key)),
                 Ok(Readiness::Wait(reason)) => {
                     waiting += 1;
-                    if self.waiting_told.get(&p) != Some(&reason) && !reason.starts_with("still changing") {
+                    if self.waiting_told.get(&p) != Some(&reason)
+                        && !reason.starts_with("still changing")
+                    {
                         on_event(&Event::Waiting {
                             path: p.clone(),
                             reason: reason.clone(),
@@ -416,14 +444,25 @@ impl WatchState {
             }
         }
         // Identity and order: describe and hash in parallel.
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(opts.jobs)
-            .build()
-            .map_err(|e| Error::InvalidArgument {
-                name: "--jobs".into(),
-                value: opts.jobs.to_string(),
-                allowed: format!("a worker count the system can start ({e})"),
-            })?;
+        if self
+            .pool
+            .as_ref()
+            .is_none_or(|p| p.current_num_threads() != opts.jobs)
+        {
+            self.pool = Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(opts.jobs)
+                    .build()
+                    .map_err(|e| Error::InvalidArgument {
+                        name: "--jobs".into(),
+                        value: opts.jobs.to_string(),
+                        allowed: format!("a worker count the system can start ({e})"),
+                    })?,
+            );
+        }
+        let Some(pool) = self.pool.as_ref() else {
+            return Ok(waiting);
+        };
         let pattern = opts.serial_pattern.as_ref();
         let described: Vec<(FileKey, Result<(Candidate, String)>)> = pool.install(|| {
             use rayon::prelude::*;
@@ -476,7 +515,17 @@ impl WatchState {
             });
         }
         if !todo.is_empty() {
-            process_in_order(&todo, store, processor, opts, &pool, stop, on_event, summary, &mut self.hashes)?;
+            process_in_order(
+                &todo,
+                store,
+                processor,
+                opts,
+                pool,
+                stop,
+                on_event,
+                summary,
+                &mut self.hashes,
+            )?;
         }
         Ok(waiting)
     }
@@ -535,7 +584,10 @@ fn process_in_order(
                     let r = match r {
                         Ok(Ok(out)) => Ok(out),
                         Ok(Err(e)) => Err(e.to_string()),
-                        Err(p) => Err(format!("internal error while processing: {}", panic_text(&*p))),
+                        Err(p) => Err(format!(
+                            "internal error while processing: {}",
+                            panic_text(&*p)
+                        )),
                     };
                     if tx.send((i, r)).is_err() {
                         break;
@@ -544,7 +596,8 @@ fn process_in_order(
             });
         }
         drop(tx);
-        let mut pending: BTreeMap<usize, std::result::Result<FileOutcome, String>> = BTreeMap::new();
+        let mut pending: BTreeMap<usize, std::result::Result<FileOutcome, String>> =
+            BTreeMap::new();
         let mut want = 0usize;
         let mut result = Ok(());
         for (i, r) in rx {
@@ -552,7 +605,8 @@ fn process_in_order(
             // Commit every result that is next in line; a gap left by a stop is skipped at the end.
             while let Some(r) = pending.remove(&want) {
                 if result.is_ok()
-                    && let Err(e) = commit_one(&todo[want], r, store, opts, on_event, summary, hashes)
+                    && let Err(e) =
+                        commit_one(&todo[want], r, store, opts, on_event, summary, hashes)
                 {
                     abort.store(true, Ordering::Relaxed);
                     result = Err(e);

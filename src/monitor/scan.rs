@@ -330,11 +330,13 @@ pub fn wav_completeness(path: &Path) -> Result<WavCompleteness> {
         if id == b"data" {
             let declared = (pos as u64 + 8 + size).max(riff_total);
             let padded = declared + (size & 1);
-            return Ok(if size == 0 || (file_bytes != declared && file_bytes != padded) {
-                incomplete(declared)
-            } else {
-                WavCompleteness::Complete
-            });
+            return Ok(
+                if size == 0 || (file_bytes != declared && file_bytes != padded) {
+                    incomplete(declared)
+                } else {
+                    WavCompleteness::Complete
+                },
+            );
         }
         pos += 8 + size as usize + (size as usize & 1);
     }
@@ -463,7 +465,9 @@ fn mtime_age(o: &Observation) -> Duration {
         .flatten()
         .max();
     match newest {
-        Some(t) => SystemTime::now().duration_since(t).unwrap_or(Duration::ZERO),
+        Some(t) => SystemTime::now()
+            .duration_since(t)
+            .unwrap_or(Duration::ZERO),
         None => Duration::ZERO,
     }
 }

@@ -430,7 +430,10 @@ pub fn write_trend(store: &Store, serial: Option<&str>, out: &Path) -> Result<Tr
                     } else {
                         format!(
                             "one of {}",
-                            all.iter().map(|a| a.1.as_str()).collect::<Vec<_>>().join(", ")
+                            all.iter()
+                                .map(|a| a.1.as_str())
+                                .collect::<Vec<_>>()
+                                .join(", ")
                         )
                     },
                     got: s.to_string(),
@@ -550,7 +553,9 @@ fn axle_figures(h: &AxleHistory, dir: &Path) -> Result<Vec<(PathBuf, String)>> {
             for a in h.alarms.iter().filter(|a| {
                 a.kind == "limit"
                     && a.indicator.as_deref() == Some(indicator)
-                    && group.iter().any(|(ch, _)| a.channel.as_deref() == Some(ch.as_str()))
+                    && group
+                        .iter()
+                        .any(|(ch, _)| a.channel.as_deref() == Some(ch.as_str()))
             }) {
                 if let Some(x) = h.x_of(a.recording_id) {
                     markers.push(Marker {
@@ -695,7 +700,10 @@ fn section(page: &mut HtmlPage, h: &AxleHistory, figs: &[(PathBuf, String)]) -> 
     let (tone, headline) = if !h.alarms.is_empty() {
         (Tone::Bad, format!("{} alarm(s)", h.alarms.len()))
     } else if limit_scope.is_none() {
-        (Tone::Neutral, "baseline not complete: no alarms possible yet".into())
+        (
+            Tone::Neutral,
+            "baseline not complete: no alarms possible yet".into(),
+        )
     } else {
         (Tone::Good, "no alarms".into())
     };
@@ -900,7 +908,15 @@ fn write_limits_csv(histories: &[AxleHistory], path: &Path) -> Result<PathBuf> {
     let mut t = CsvTable::create(
         path,
         &[
-            "serial", "scope", "channel", "indicator", "median", "mad_scaled", "k", "limit", "n",
+            "serial",
+            "scope",
+            "channel",
+            "indicator",
+            "median",
+            "mad_scaled",
+            "k",
+            "limit",
+            "n",
         ],
     )?;
     for h in histories {
