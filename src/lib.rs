@@ -22,6 +22,7 @@ pub mod error;
 pub mod fuzzing;
 pub mod ingest;
 pub mod model;
+pub mod monitor;
 pub mod paper;
 pub mod report;
 pub mod signature;

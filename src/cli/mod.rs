@@ -10,10 +10,12 @@ use crate::model::params::{DampingMode, GearModel, Integrator, StiffnessForm};
 
 mod analyze;
 pub mod diagnose;
+mod monitor;
 mod paper;
 mod simulate;
 mod sweep;
 pub(crate) mod synth;
+mod trend;
 
 /// The bundled model, used when `--model` is not given and models/hypoid-9x43.toml is not in the
 /// working directory (so the binary works from any folder).
@@ -45,6 +47,10 @@ pub enum Command {
     Analyze(analyze::AnalyzeArgs),
     /// Diagnose wear: class, backlash estimate with an interval, evidence, report.html.
     Diagnose(diagnose::DiagnoseArgs),
+    /// Monitor a folder of recordings into an SQLite history: each analysed once, with alarms.
+    Monitor(monitor::MonitorArgs),
+    /// Trends of the history: levels and indicators versus meshing cycles, CSV, HTML.
+    Trend(trend::TrendArgs),
 }
 
 /// Runs the parsed command line.
@@ -59,6 +65,8 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Synth(a) => synth::run(&a),
         Command::Analyze(a) => analyze::run(&a),
         Command::Diagnose(a) => diagnose::run(&a),
+        Command::Monitor(a) => monitor::run(&a),
+        Command::Trend(a) => trend::run(&a),
     }
 }
 
