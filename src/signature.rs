@@ -435,6 +435,12 @@ fn mean_torque(rec: &Recording, t0: f64, t1: f64) -> Option<f64> {
 /// The whole-recording analysis's errors; [`Error::NotDiagnosable`] without a torque channel.
 /// A window whose own analysis fails is kept with its `failure` set.
 pub fn measure(rec: &Recording, opts: &FeatureOptions, cfg: &SignatureConfig) -> Result<Measured> {
+    check_torque(rec)?;
+    let features = analyze_recording(rec, opts, &BlockOptions::default())?.features;
+    measure_with(rec, features, opts, cfg)
+}
+
+fn check_torque(rec: &Recording) -> Result<()> {
     if rec.first_of_kind(ChannelKind::Torque).is_none() {
         return Err(Error::NotDiagnosable {
             path: rec.source.clone(),
@@ -443,7 +449,21 @@ pub fn measure(rec: &Recording, opts: &FeatureOptions, cfg: &SignatureConfig) ->
             got: "none in the channel map".into(),
         });
     }
-    let features = analyze_recording(rec, opts, &BlockOptions::default())?.features;
+    Ok(())
+}
+
+/// As [`measure`], with the whole recording's features already computed (e.g. by a block-wise
+/// analysis with 10 s blocks, as `monitor` runs).
+///
+/// # Errors
+/// As [`measure`].
+pub fn measure_with(
+    rec: &Recording,
+    features: Features,
+    opts: &FeatureOptions,
+    cfg: &SignatureConfig,
+) -> Result<Measured> {
+    check_torque(rec)?;
     let mut segments = Vec::new();
     for (i, s) in regime_segments(&features).into_iter().enumerate() {
         // The first segment's window starts after the recording's start-up (DAQ filters, or a

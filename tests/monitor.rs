@@ -93,6 +93,8 @@ fn spawn_monitor(dir: &Path, db: &Path, extra: &[&str]) -> Child {
         .arg("--db")
         .arg(db)
         .args(extra)
+        // Signature libraries of the diagnosis go beside the database, not into $HOME.
+        .env("AXLEDIAG_CACHE", db.with_extension("cache"))
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()

@@ -68,6 +68,21 @@ pub struct MonitorArgs {
     /// Analysis block length, s.
     #[arg(long, default_value_t = 10.0)]
     pub block_s: f64,
+    /// Analyse only: store features and alarms, no diagnosis.
+    #[arg(long)]
+    pub analysis_only: bool,
+    /// Housing transfer-path and sensor model for the signatures (default: models/housing-9x43.toml or the built-in copy).
+    #[arg(long)]
+    pub housing: Option<PathBuf>,
+    /// Wear mapping (default: models/wear.toml or the built-in copy).
+    #[arg(long)]
+    pub wear_model: Option<PathBuf>,
+    /// Signature library settings (default: models/signature.toml or the built-in copy).
+    #[arg(long)]
+    pub signatures: Option<PathBuf>,
+    /// Folder of cached signature libraries (default: $AXLEDIAG_CACHE, else ~/.cache/axlediag).
+    #[arg(long)]
+    pub cache: Option<PathBuf>,
 }
 
 static STOP: AtomicBool = AtomicBool::new(false);
@@ -176,13 +191,26 @@ pub fn run(a: &MonitorArgs) -> anyhow::Result<ExitCode> {
         },
         poll: seconds("--poll-s", a.poll_s, 0.01)?,
     };
-    let processor = monitor::analysis_processor(
-        FeatureOptions::new(kinematics(a.model.as_deref())?),
-        BlockOptions {
-            block_s: a.block_s,
-            hop_s: a.block_s,
-        },
-    );
+    let blocks = BlockOptions {
+        block_s: a.block_s,
+        hop_s: a.block_s,
+    };
+    let processor = if a.analysis_only {
+        monitor::analysis_processor(FeatureOptions::new(kinematics(a.model.as_deref())?), blocks)
+    } else {
+        let lib = crate::cli::diagnose::LibraryArgs {
+            model: a.model.clone(),
+            housing: a.housing.clone(),
+            wear_model: a.wear_model.clone(),
+            signatures: a.signatures.clone(),
+            cache: a.cache.clone(),
+            no_cache: false,
+        };
+        let mut dopts = lib.options();
+        // The monitor draws its own progress bar.
+        dopts.progress = false;
+        monitor::diagnosis_processor(std::sync::Arc::new(lib.context()?), dopts, blocks)
+    };
     let mut store = Store::open(&a.db)?;
     install_stop_handler();
     let tty = std::io::stderr().is_terminal();

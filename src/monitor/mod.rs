@@ -79,6 +79,54 @@ pub fn analysis_processor(opts: FeatureOptions, blocks: BlockOptions) -> Box<Pro
     })
 }
 
+/// The diagnosing processor: reads the recording, analyses it block-wise (`blocks`), cuts it into
+/// regime segments and diagnoses it against its signature library (cached in `dopts.cache_dir`).
+/// A recording that can be analysed but not diagnosed (e.g. no torque channel) is stored with a
+/// diagnosis row that says why and holds no numbers.
+pub fn diagnosis_processor(
+    ctx: std::sync::Arc<crate::signature::LibraryContext>,
+    dopts: crate::diagnose::DiagnoseOptions,
+    blocks: BlockOptions,
+) -> Box<Processor> {
+    Box::new(move |path: &Path| {
+        let rec = crate::ingest::read_recording(path, &ReadOptions::default())?;
+        let layout = rec.layout.clone();
+        let fopts = ctx.feature_options();
+        let analysis = crate::dsp::features::analyze_recording(&rec, &fopts, &blocks)?;
+        let diagnosis =
+            crate::signature::measure_with(&rec, analysis.features.clone(), &fopts, &ctx.config)
+                .and_then(|m| crate::diagnose::diagnose_measured(path, &m, &ctx, &dopts));
+        let row = match diagnosis {
+            Ok((d, _)) => {
+                let v = &d.verdict;
+                DiagnosisRow {
+                    class: v.class.map(|c| c.as_str().to_string()),
+                    backlash_mm: v.backlash_mm,
+                    backlash_low_mm: v.backlash_interval_mm.map(|i| i.0),
+                    backlash_high_mm: v.backlash_interval_mm.map(|i| i.1),
+                    confidence: Some(v.confidence),
+                    resolvable: v.class.is_some(),
+                    summary: v.summary.clone(),
+                }
+            }
+            Err(e) => DiagnosisRow {
+                class: None,
+                backlash_mm: None,
+                backlash_low_mm: None,
+                backlash_high_mm: None,
+                confidence: None,
+                resolvable: false,
+                summary: format!("not diagnosed: {e}"),
+            },
+        };
+        Ok(FileOutcome {
+            analysis,
+            layout,
+            diagnosis: Some(row),
+        })
+    })
+}
+
 /// Sound pressure level reference, Pa (20 µPa, ISO 1683).
 pub const SPL_REFERENCE_PA: f64 = 20e-6;
 
