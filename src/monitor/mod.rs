@@ -99,11 +99,38 @@ pub fn diagnosis_processor(
         let row = match diagnosis {
             Ok((d, _)) => {
                 let v = &d.verdict;
+                // Unresolved: the interval is the backlash range of the classes still possible
+                // (what the recording can state), with no point estimate.
+                let range = v.backlash_interval_mm.or_else(|| {
+                    let w = &ctx.wear;
+                    let edge = |c: crate::model::wear::WearClass| match c {
+                        crate::model::wear::WearClass::Light => {
+                            (w.min_backlash_mm, w.light_max_backlash_mm)
+                        }
+                        crate::model::wear::WearClass::Moderate => {
+                            (w.light_max_backlash_mm, w.moderate_max_backlash_mm)
+                        }
+                        crate::model::wear::WearClass::Severe => {
+                            (w.moderate_max_backlash_mm, w.max_backlash_mm)
+                        }
+                    };
+                    let lo = v
+                        .possible_classes
+                        .iter()
+                        .map(|c| edge(*c).0)
+                        .reduce(f64::min)?;
+                    let hi = v
+                        .possible_classes
+                        .iter()
+                        .map(|c| edge(*c).1)
+                        .reduce(f64::max)?;
+                    Some((lo, hi))
+                });
                 DiagnosisRow {
                     class: v.class.map(|c| c.as_str().to_string()),
                     backlash_mm: v.backlash_mm,
-                    backlash_low_mm: v.backlash_interval_mm.map(|i| i.0),
-                    backlash_high_mm: v.backlash_interval_mm.map(|i| i.1),
+                    backlash_low_mm: range.map(|i| i.0),
+                    backlash_high_mm: range.map(|i| i.1),
                     confidence: Some(v.confidence),
                     resolvable: v.class.is_some(),
                     summary: v.summary.clone(),

@@ -622,12 +622,13 @@ fn axle_figures(h: &AxleHistory, dir: &Path) -> Result<Vec<(PathBuf, String)>> {
             &format!("{label} of each accelerometer with its limit."),
         )?;
     }
-    // Backlash estimate: only where a diagnosis gave one.
+    // Backlash: the estimate where a diagnosis gave one, and the interval (or, unresolved, the
+    // range of the classes still possible) wherever a diagnosis stated one.
     let est: Vec<(f64, [Option<f64>; 3])> = h
         .diagnoses
         .iter()
         .filter_map(|d| Some((h.x_of(d.recording_id)?, d.backlash_mm)))
-        .filter(|(_, b)| b[0].is_some())
+        .filter(|(_, b)| b.iter().any(Option::is_some))
         .collect();
     if !est.is_empty() {
         let pick = |i: usize| -> Vec<(f64, f64)> {
@@ -637,7 +638,10 @@ fn axle_figures(h: &AxleHistory, dir: &Path) -> Result<Vec<(PathBuf, String)>> {
             name: "backlash estimate".into(),
             points: pick(0),
         }];
-        for (i, n) in [(1, "interval low"), (2, "interval high")] {
+        for (i, n) in [
+            (1, "lower bound (interval or possible classes)"),
+            (2, "upper bound (interval or possible classes)"),
+        ] {
             let p = pick(i);
             if !p.is_empty() {
                 series.push(Series {
@@ -659,7 +663,7 @@ fn axle_figures(h: &AxleHistory, dir: &Path) -> Result<Vec<(PathBuf, String)>> {
         .write(&stem)?;
         figs.push((
             stem,
-            "Backlash estimate of the diagnosis with its interval; vertical lines mark class transitions."
+            "Backlash estimate of the diagnosis where it resolved the class, with its interval; where it could not, the bounds are the backlash range of the classes still possible. Vertical lines mark class transitions."
                 .into(),
         ));
     }
