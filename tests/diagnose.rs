@@ -336,3 +336,41 @@ fn cli_diagnose_folder_goes_on_past_a_bad_file() {
         "{csv}"
     );
 }
+
+#[test]
+fn cli_compare_puts_the_model_beside_the_bench() {
+    // data/moderate_2304rpm_76nm_dcf.wav was made by the same model at b = 0.1 mm: at that wear
+    // level the model's mesh 2× line must agree with the bench to within 1 dB (the noise and the
+    // seed differ), and the tables must name every accelerometer.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("cmp");
+    let input = data("moderate_2304rpm_76nm_dcf.wav").display().to_string();
+    let o = axlediag(
+        &[
+            "compare",
+            &input,
+            "--backlash-mm",
+            "0.1",
+            "--out",
+            &out.display().to_string(),
+        ],
+        &root(),
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let orders = std::fs::read_to_string(out.join("orders.csv")).unwrap();
+    let row = orders
+        .lines()
+        .find(|l| l.starts_with("acc_pinion,mesh_2x,"))
+        .expect("mesh 2x row");
+    let db: f64 = row.rsplit(',').next().unwrap().parse().unwrap();
+    assert!(db.abs() < 1.0, "model/bench {db} dB: {row}");
+    for ch in ["acc_pinion", "acc_ring", "acc_diff"] {
+        assert!(orders.contains(&format!("{ch},mesh_1x,")), "{ch}");
+    }
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.contains("<svg") && html.contains("model/bench, dB"));
+    // A wear level outside the wear file's range is refused with the range.
+    let o = axlediag(&["compare", &input, "--backlash-mm", "3"], &root());
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o).contains("backlash-mm"), "{}", text(&o));
+}

@@ -9,6 +9,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use crate::model::params::{DampingMode, GearModel, Integrator, StiffnessForm};
 
 mod analyze;
+mod compare;
 pub mod diagnose;
 mod monitor;
 mod paper;
@@ -47,6 +48,8 @@ pub enum Command {
     Analyze(analyze::AnalyzeArgs),
     /// Diagnose wear: class, backlash estimate with an interval, evidence, report.html.
     Diagnose(diagnose::DiagnoseArgs),
+    /// The model at a recording's own operating point beside the bench: spectra, orders, indicators.
+    Compare(compare::CompareArgs),
     /// Monitor a folder of recordings into an SQLite history: each analysed once, with alarms.
     Monitor(monitor::MonitorArgs),
     /// Trends of the history: levels and indicators versus meshing cycles, CSV, HTML.
@@ -65,6 +68,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Synth(a) => synth::run(&a),
         Command::Analyze(a) => analyze::run(&a),
         Command::Diagnose(a) => diagnose::run(&a),
+        Command::Compare(a) => compare::run(&a),
         Command::Monitor(a) => monitor::run(&a),
         Command::Trend(a) => trend::run(&a),
     }

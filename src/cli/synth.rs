@@ -37,7 +37,7 @@ pub enum WearFlag {
 }
 
 impl WearFlag {
-    fn class(self) -> WearClass {
+    pub(crate) fn class(self) -> WearClass {
         match self {
             WearFlag::Light => WearClass::Light,
             WearFlag::Moderate => WearClass::Moderate,
