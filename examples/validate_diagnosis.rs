@@ -1,0 +1,240 @@
+//! Held-out validation of `diagnose` (issue 5): recordings the signature library never saw,
+//! made with seeds and parameters it does not use, diagnosed by the library code, scored against
+//! their truth.
+//!
+//!     cargo run --release --example validate_diagnosis [-- --per-cell N --out DIR]
+//!
+//! The held-out set differs from the library on purpose:
+//! - seeds 70000+ (the library draws from seed 20261212, the bundled data uses 101–602);
+//! - housing mode frequencies shifted by ±15 % (the library's draws stay within ±10 %);
+//! - sensor noise ×0.3–3 (library ×0.5–2), a 1 % speed drift with a 4 s period (none in the library);
+//! - k0 ×0.9–1.1 and ζ 0.03–0.08 drawn independently (within their stated ranges);
+//! - backlash drawn log-uniformly inside each class, not on the library's grid.
+//!
+//! It prints, per cycle type, the confusion matrix (rows: true class; columns: the verdict's
+//! class or `unresolved`), the share of verdicts whose possible classes hold the truth, the
+//! accuracy of the most likely class, and the coverage of the backlash intervals; and writes
+//! `results.csv` into the output folder (default `out/validation`).
+
+use std::path::{Path, PathBuf};
+
+use axlediag::diagnose::{DiagnoseOptions, diagnose};
+use axlediag::model::params::CycleKind;
+use axlediag::model::synth::{Housing, SpeedDrift, SynthConfig, synthesize};
+use axlediag::model::wear::{WearClass, WearModel};
+use axlediag::model::GearModel;
+use axlediag::signature::{LibraryContext, SignatureConfig};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+struct Case {
+    speed_rpm: f64,
+    torque_nm: f64,
+    cycle: CycleKind,
+    class: WearClass,
+    backlash_mm: f64,
+    seed: u64,
+}
+
+fn main() -> anyhow::Result<()> {
+    let args: Vec<String> = std::env::args().collect();
+    let flag = |name: &str| {
+        args.iter()
+            .position(|a| a == name)
+            .and_then(|i| args.get(i + 1).cloned())
+    };
+    let per_cell: usize = flag("--per-cell").map_or(Ok(2), |v| v.parse())?;
+    let out = PathBuf::from(flag("--out").unwrap_or_else(|| "out/validation".into()));
+    std::fs::create_dir_all(&out)?;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let ctx = LibraryContext {
+        model: GearModel::load(&root.join("models/hypoid-9x43.toml"))?,
+        housing: Housing::load(&root.join("models/housing-9x43.toml"))?,
+        wear: WearModel::load(&root.join("models/wear.toml"))?,
+        config: SignatureConfig::load(&root.join("models/signature.toml"))?,
+    };
+    let opts = DiagnoseOptions {
+        cache_dir: Some(out.join("cache")),
+        progress: false,
+    };
+    let ops = [(1311.0, 284.0), (2304.0, 153.0), (2304.0, 76.5), (3686.0, 96.0)];
+    let ranges = [
+        (WearClass::Light, 0.012, 0.048),
+        (WearClass::Moderate, 0.06, 0.28),
+        (WearClass::Severe, 0.33, 1.0),
+    ];
+    let mut rng = ChaCha8Rng::seed_from_u64(70_000);
+    let mut cases = Vec::new();
+    let mut seed = 70_001;
+    for &(speed_rpm, torque_nm) in &ops {
+        for cycle in [CycleKind::DriveCoastFloat, CycleKind::Constant] {
+            for &(class, lo, hi) in &ranges {
+                for _ in 0..per_cell {
+                    let u: f64 = rng.random();
+                    let backlash_mm = (lo as f64).ln() + u * ((hi as f64).ln() - (lo as f64).ln());
+                    cases.push(Case {
+                        speed_rpm,
+                        torque_nm,
+                        cycle,
+                        class,
+                        backlash_mm: backlash_mm.exp(),
+                        seed,
+                    });
+                    seed += 1;
+                }
+            }
+        }
+    }
+    let mut csv = String::from(
+        "speed_rpm,torque_nm,cycle,true_class,true_backlash_mm,verdict_class,possible_classes,most_likely_class,p_true_class,backlash_mm,low_mm,high_mm,in_interval,moderate_severe_resolvable,seconds\n",
+    );
+    // [cycle][true][verdict: light, moderate, severe, unresolved]
+    let mut confusion = [[[0usize; 4]; 3]; 2];
+    let mut set_hits = [0usize; 2];
+    let mut argmax_hits = [0usize; 2];
+    let mut claimed = [0usize; 2];
+    let mut claimed_right = [0usize; 2];
+    let mut intervals = [0usize; 2];
+    let mut covered = [0usize; 2];
+    let mut n = [0usize; 2];
+    let mut drive_ms_unresolvable = 0usize;
+    for (i, c) in cases.iter().enumerate() {
+        let mut draw = ChaCha8Rng::seed_from_u64(c.seed);
+        let level = ctx.wear.level(None, Some(c.backlash_mm))?;
+        let mut model = level.apply(&ctx.model, &ctx.wear.base_error_profile)?;
+        model.stiffness.k0_n_per_m *= 0.9 + 0.2 * draw.random::<f64>();
+        model.damping.zeta = 0.03 + 0.05 * draw.random::<f64>();
+        let mut housing = ctx.housing.clone();
+        for m in &mut housing.modes {
+            m.frequency_hz *= if draw.random::<bool>() { 1.15 } else { 0.85 };
+        }
+        let cfg = SynthConfig {
+            speed_rpm: c.speed_rpm,
+            torque_nm: c.torque_nm,
+            cycle: c.cycle,
+            duration_s: 8.0,
+            seed: c.seed,
+            noise_scale: 0.3 * 10f64.powf(draw.random::<f64>()),
+            drift: SpeedDrift {
+                amplitude_percent: 1.0,
+                period_s: 4.0,
+            },
+            ..SynthConfig::default()
+        };
+        let started = std::time::Instant::now();
+        let mut rec = synthesize(&model, &housing, Some(&level), &cfg)?.recording;
+        rec.source = PathBuf::from(format!("heldout_{i:03}"));
+        let d = diagnose(&rec, &ctx, &opts)?;
+        let secs = started.elapsed().as_secs_f64();
+        let ci = usize::from(c.cycle == CycleKind::Constant);
+        let t = WearClass::ALL.iter().position(|x| *x == c.class).unwrap_or(0);
+        let v = &d.verdict;
+        let col = v
+            .class
+            .map_or(3, |k| WearClass::ALL.iter().position(|x| *x == k).unwrap_or(3));
+        confusion[ci][t][col] += 1;
+        n[ci] += 1;
+        if v.possible_classes.contains(&c.class) {
+            set_hits[ci] += 1;
+        }
+        if v.most_likely_class == c.class {
+            argmax_hits[ci] += 1;
+        }
+        if let Some(k) = v.class {
+            claimed[ci] += 1;
+            if k == c.class {
+                claimed_right[ci] += 1;
+            }
+        }
+        let inside = v
+            .backlash_interval_mm
+            .map(|(lo, hi)| lo <= c.backlash_mm && c.backlash_mm <= hi);
+        if let Some(inside) = inside {
+            intervals[ci] += 1;
+            covered[ci] += usize::from(inside);
+        }
+        let ms = d
+            .observability
+            .iter()
+            .find(|o| o.a == WearClass::Moderate && o.b == WearClass::Severe)
+            .is_some_and(|o| o.resolvable);
+        if ci == 1 && !ms {
+            drive_ms_unresolvable += 1;
+        }
+        let cyc = if ci == 0 { "drive-coast-float" } else { "drive" };
+        println!(
+            "{i:3} {cyc:17} {:5.0} rpm {:6.1} N·m  true {:8} b={:.3}  → {}  ({secs:.1} s)",
+            c.speed_rpm,
+            c.torque_nm,
+            c.class.as_str(),
+            c.backlash_mm,
+            v.summary
+        );
+        csv.push_str(&format!(
+            "{},{},{},{},{:.4},{},{},{},{:.4},{},{},{},{},{},{:.2}\n",
+            c.speed_rpm,
+            c.torque_nm,
+            cyc,
+            c.class.as_str(),
+            c.backlash_mm,
+            v.class.map_or("unresolved", |k| k.as_str()),
+            v.possible_classes
+                .iter()
+                .map(|k| k.as_str())
+                .collect::<Vec<_>>()
+                .join("/"),
+            v.most_likely_class.as_str(),
+            v.class_probability[t],
+            v.backlash_mm.map_or(String::new(), |b| format!("{b:.4}")),
+            v.backlash_interval_mm
+                .map_or(String::new(), |i| format!("{:.4}", i.0)),
+            v.backlash_interval_mm
+                .map_or(String::new(), |i| format!("{:.4}", i.1)),
+            inside.map_or(String::new(), |x| x.to_string()),
+            ms,
+            secs
+        ));
+    }
+    std::fs::write(out.join("results.csv"), csv)?;
+    for (ci, name) in ["drive-coast-float", "drive only (constant torque)"]
+        .iter()
+        .enumerate()
+    {
+        println!("\n{name}: {} recordings", n[ci]);
+        println!("  true \\ verdict   light  moderate  severe  unresolved");
+        for (t, row) in confusion[ci].iter().enumerate() {
+            println!(
+                "  {:<15} {:>6} {:>9} {:>7} {:>11}",
+                WearClass::ALL[t].as_str(),
+                row[0],
+                row[1],
+                row[2],
+                row[3]
+            );
+        }
+        let pct = |a: usize, b: usize| {
+            if b == 0 {
+                "—".to_string()
+            } else {
+                format!("{:.0} % ({a}/{b})", 100.0 * a as f64 / b as f64)
+            }
+        };
+        println!("  classes claimed:               {}", pct(claimed[ci], n[ci]));
+        println!(
+            "  claimed class right:           {}",
+            pct(claimed_right[ci], claimed[ci])
+        );
+        println!("  truth among possible classes:  {}", pct(set_hits[ci], n[ci]));
+        println!("  most likely class right:       {}", pct(argmax_hits[ci], n[ci]));
+        println!(
+            "  truth inside the interval:     {}",
+            pct(covered[ci], intervals[ci])
+        );
+    }
+    println!(
+        "\ndrive only: moderate vs severe reported not resolvable in {drive_ms_unresolvable} of {} recordings",
+        n[1]
+    );
+    println!("wrote {}", out.join("results.csv").display());
+    Ok(())
+}
