@@ -19,10 +19,10 @@
 use std::path::{Path, PathBuf};
 
 use axlediag::diagnose::{DiagnoseOptions, diagnose};
+use axlediag::model::GearModel;
 use axlediag::model::params::CycleKind;
 use axlediag::model::synth::{Housing, SpeedDrift, SynthConfig, synthesize};
 use axlediag::model::wear::{WearClass, WearModel};
-use axlediag::model::GearModel;
 use axlediag::signature::{LibraryContext, SignatureConfig};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -57,7 +57,12 @@ fn main() -> anyhow::Result<()> {
         cache_dir: Some(out.join("cache")),
         progress: false,
     };
-    let ops = [(1311.0, 284.0), (2304.0, 153.0), (2304.0, 76.5), (3686.0, 96.0)];
+    let ops = [
+        (1311.0, 284.0),
+        (2304.0, 153.0),
+        (2304.0, 76.5),
+        (3686.0, 96.0),
+    ];
     let ranges = [
         (WearClass::Light, 0.012, 0.048),
         (WearClass::Moderate, 0.06, 0.28),
@@ -127,11 +132,14 @@ fn main() -> anyhow::Result<()> {
         let d = diagnose(&rec, &ctx, &opts)?;
         let secs = started.elapsed().as_secs_f64();
         let ci = usize::from(c.cycle == CycleKind::Constant);
-        let t = WearClass::ALL.iter().position(|x| *x == c.class).unwrap_or(0);
+        let t = WearClass::ALL
+            .iter()
+            .position(|x| *x == c.class)
+            .unwrap_or(0);
         let v = &d.verdict;
-        let col = v
-            .class
-            .map_or(3, |k| WearClass::ALL.iter().position(|x| *x == k).unwrap_or(3));
+        let col = v.class.map_or(3, |k| {
+            WearClass::ALL.iter().position(|x| *x == k).unwrap_or(3)
+        });
         confusion[ci][t][col] += 1;
         n[ci] += 1;
         if v.possible_classes.contains(&c.class) {
@@ -161,7 +169,11 @@ fn main() -> anyhow::Result<()> {
         if ci == 1 && !ms {
             drive_ms_unresolvable += 1;
         }
-        let cyc = if ci == 0 { "drive-coast-float" } else { "drive" };
+        let cyc = if ci == 0 {
+            "drive-coast-float"
+        } else {
+            "drive"
+        };
         println!(
             "{i:3} {cyc:17} {:5.0} rpm {:6.1} N·m  true {:8} b={:.3}  → {}  ({secs:.1} s)",
             c.speed_rpm,
@@ -219,13 +231,22 @@ fn main() -> anyhow::Result<()> {
                 format!("{:.0} % ({a}/{b})", 100.0 * a as f64 / b as f64)
             }
         };
-        println!("  classes claimed:               {}", pct(claimed[ci], n[ci]));
+        println!(
+            "  classes claimed:               {}",
+            pct(claimed[ci], n[ci])
+        );
         println!(
             "  claimed class right:           {}",
             pct(claimed_right[ci], claimed[ci])
         );
-        println!("  truth among possible classes:  {}", pct(set_hits[ci], n[ci]));
-        println!("  most likely class right:       {}", pct(argmax_hits[ci], n[ci]));
+        println!(
+            "  truth among possible classes:  {}",
+            pct(set_hits[ci], n[ci])
+        );
+        println!(
+            "  most likely class right:       {}",
+            pct(argmax_hits[ci], n[ci])
+        );
         println!(
             "  truth inside the interval:     {}",
             pct(covered[ci], intervals[ci])

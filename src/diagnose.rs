@@ -468,29 +468,50 @@ fn resolvable(obs: &[PairObservability], x: WearClass, y: WearClass) -> bool {
         .is_none_or(|o| o.resolvable)
 }
 
-/// Posterior quantile of the backlash, mm: the grid levels are cell centres in log b, the mass of
-/// each spread uniformly over its cell.
+/// Points of the numerical posterior CDF across the grid (in log b).
+const CDF_POINTS: usize = 2000;
+
+/// Posterior quantile of the backlash, mm. The grid samples a continuous wear level: between
+/// levels the posterior is interpolated linearly in log b, i.e. each level's mass is spread as a
+/// tent reaching its neighbours (cut at the ends of the grid, which the estimate never leaves).
 fn quantile_mm(grid: &[f64], post: &[f64], q: f64) -> f64 {
     let n = grid.len();
     let lg: Vec<f64> = grid.iter().map(|b| b.ln()).collect();
-    let edge = |i: usize| -> f64 {
-        if i == 0 {
-            lg[0] - 0.5 * (lg[1] - lg[0])
-        } else if i == n {
-            lg[n - 1] + 0.5 * (lg[n - 1] - lg[n - 2])
+    let (lo, hi) = (lg[0], lg[n - 1]);
+    // Tent g: rises from lg[g-1] to lg[g], falls to lg[g+1]; normalized over the part inside.
+    let tent = |g: usize, u: f64| -> f64 {
+        let left = if g > 0 { lg[g - 1] } else { lg[0] };
+        let right = if g + 1 < n { lg[g + 1] } else { lg[n - 1] };
+        let h = if u <= lg[g] {
+            if lg[g] > left {
+                (u - left) / (lg[g] - left)
+            } else {
+                0.0
+            }
+        } else if right > lg[g] {
+            (right - u) / (right - lg[g])
         } else {
-            0.5 * (lg[i - 1] + lg[i])
-        }
+            0.0
+        };
+        // Area of the part inside the grid: ½ (width left + width right) at unit height.
+        let area = 0.5 * ((lg[g] - left) + (right - lg[g]));
+        if area > 0.0 { h.max(0.0) / area } else { 0.0 }
     };
+    let du = (hi - lo) / CDF_POINTS as f64;
     let mut acc = 0.0;
-    for (i, &p) in post.iter().enumerate().take(n) {
-        if acc + p >= q && p > 0.0 {
-            let u = (q - acc) / p;
-            let x = edge(i) + u * (edge(i + 1) - edge(i));
-            // Keep inside the studied range.
-            return x.exp().clamp(grid[0], grid[n - 1]);
+    let mut prev = 0.0;
+    for k in 0..=CDF_POINTS {
+        let u = lo + k as f64 * du;
+        let d: f64 = post.iter().enumerate().map(|(g, w)| w * tent(g, u)).sum();
+        if k > 0 {
+            let step = 0.5 * (d + prev) * du;
+            if acc + step >= q && step > 0.0 {
+                let frac = (q - acc) / step;
+                return (u - du + frac * du).exp().clamp(grid[0], grid[n - 1]);
+            }
+            acc += step;
         }
-        acc += p;
+        prev = d;
     }
     grid[n - 1]
 }
@@ -838,4 +859,31 @@ pub fn diagnose_measured(
     let (lib, status) = library(ctx, &key, opts.cache_dir.as_deref(), opts.progress)?;
     let d = compare(source, measured, &lib, ctx, status)?;
     Ok((d, lib))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn posterior_quantiles_interpolate_between_levels() {
+        let grid = [0.01, 0.02, 0.04, 0.08];
+        // All mass on 0.02: median there, the tent reaches the neighbours 0.01 and 0.04.
+        let post = [0.0, 1.0, 0.0, 0.0];
+        assert!((quantile_mm(&grid, &post, 0.5) - 0.02).abs() < 1e-4);
+        let (lo, hi) = (
+            quantile_mm(&grid, &post, 0.05),
+            quantile_mm(&grid, &post, 0.95),
+        );
+        assert!(lo > 0.01 && lo < 0.013, "{lo}");
+        assert!(hi > 0.03 && hi < 0.04, "{hi}");
+        // Symmetric in log b: the 5 % and 95 % points are mirror images about 0.02.
+        assert!(((lo / 0.02).ln() + (hi / 0.02).ln()).abs() < 1e-3);
+        // Equal mass on two levels: the median lies between them.
+        let m = quantile_mm(&grid, &[0.0, 0.5, 0.5, 0.0], 0.5);
+        assert!((m - (0.02f64 * 0.04).sqrt()).abs() < 1e-4, "{m}");
+        // Quantiles never leave the grid.
+        assert!(quantile_mm(&grid, &[1.0, 0.0, 0.0, 0.0], 0.0001) >= 0.01);
+        assert!(quantile_mm(&grid, &[0.0, 0.0, 0.0, 1.0], 0.9999) <= 0.08);
+    }
 }

@@ -1,0 +1,74 @@
+//! Speed of `diagnose` on a 10 s drive-coast-float recording (issue 5 targets, 2 cores): cold
+//! (the signature library built: 9 wear levels × 6 draws, synthesized and analysed) ≤ 3 s, and
+//! warm (the library read from the cache) ≤ 100 ms. Both include reading nothing from disk but the
+//! cache: the recording is synthesized once, in memory, before timing.
+//!
+//! Run: `cargo bench --bench diagnose`.
+
+use std::path::Path;
+
+use axlediag::diagnose::{DiagnoseOptions, diagnose};
+use axlediag::model::GearModel;
+use axlediag::model::params::CycleKind;
+use axlediag::model::synth::{Housing, SynthConfig, synthesize};
+use axlediag::model::wear::{WearClass, WearModel};
+use axlediag::signature::{LibraryContext, SignatureConfig};
+use criterion::{Criterion, criterion_group, criterion_main};
+
+fn context() -> LibraryContext {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    LibraryContext {
+        model: GearModel::load(&root.join("models/hypoid-9x43.toml")).expect("model"),
+        housing: Housing::load(&root.join("models/housing-9x43.toml")).expect("housing"),
+        wear: WearModel::load(&root.join("models/wear.toml")).expect("wear"),
+        config: SignatureConfig::load(&root.join("models/signature.toml")).expect("signatures"),
+    }
+}
+
+fn diagnose_10s(c: &mut Criterion) {
+    let ctx = context();
+    let level = ctx
+        .wear
+        .level(Some(WearClass::Moderate), None)
+        .expect("level");
+    let model = level
+        .apply(&ctx.model, &ctx.wear.base_error_profile)
+        .expect("model");
+    let cfg = SynthConfig {
+        speed_rpm: 2304.0,
+        torque_nm: 76.5,
+        cycle: CycleKind::DriveCoastFloat,
+        duration_s: 10.0,
+        seed: 4242,
+        ..SynthConfig::default()
+    };
+    let rec = synthesize(&model, &ctx.housing, Some(&level), &cfg)
+        .expect("synth")
+        .recording;
+    let cache = tempfile::tempdir().expect("tempdir");
+    let mut g = c.benchmark_group("diagnose 10 s drive-coast-float, 2304 rpm / 76.5 N·m");
+    g.sample_size(10);
+    g.bench_function("cold (library built, no cache)", |b| {
+        let opts = DiagnoseOptions {
+            cache_dir: None,
+            progress: false,
+        };
+        b.iter(|| diagnose(&rec, &ctx, &opts).expect("diagnosis"))
+    });
+    let warm = DiagnoseOptions {
+        cache_dir: Some(cache.path().to_path_buf()),
+        progress: false,
+    };
+    diagnose(&rec, &ctx, &warm).expect("fills the cache");
+    g.bench_function("warm (library from the cache)", |b| {
+        b.iter(|| diagnose(&rec, &ctx, &warm).expect("diagnosis"))
+    });
+    g.finish();
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().without_plots();
+    targets = diagnose_10s
+}
+criterion_main!(benches);
