@@ -76,7 +76,7 @@ fn main() -> anyhow::Result<()> {
             for &(class, lo, hi) in &ranges {
                 for _ in 0..per_cell {
                     let u: f64 = rng.random();
-                    let backlash_mm = (lo as f64).ln() + u * ((hi as f64).ln() - (lo as f64).ln());
+                    let backlash_mm = lo.ln() + u * (hi.ln() - lo.ln());
                     cases.push(Case {
                         speed_rpm,
                         torque_nm,
