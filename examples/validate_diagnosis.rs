@@ -64,7 +64,7 @@ fn main() -> anyhow::Result<()> {
         (3686.0, 96.0),
     ];
     let ranges = [
-        (WearClass::Light, 0.012, 0.048),
+        (WearClass::Light, 0.012_f64, 0.048_f64),
         (WearClass::Moderate, 0.06, 0.28),
         (WearClass::Severe, 0.33, 1.0),
     ];
