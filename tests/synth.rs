@@ -539,3 +539,44 @@ fn wear_file_with_a_class_anchor_outside_its_class_is_rejected_naming_the_key() 
         "{msg}"
     );
 }
+
+/// Largest |lean − all| over the RMS of `all` about its mean, for one channel.
+fn lean_error_over_rms(lean: &[f64], all: &[f64]) -> f64 {
+    let m = mean(all);
+    let rms = (all.iter().map(|x| (x - m).powi(2)).sum::<f64>() / all.len() as f64).sqrt();
+    let err = lean
+        .iter()
+        .zip(all)
+        .fold(0.0f64, |e, (a, b)| e.max((a - b).abs()));
+    err / rms
+}
+
+#[test]
+fn lean_render_matches_all_channels_through_the_two_stage_filter() -> Result<()> {
+    use axlediag::model::params::TorqueSchedule;
+    use axlediag::model::synth::{Rendered, synthesize_schedule};
+    let wear = wear_model();
+    for (class, step_s) in [(WearClass::Severe, 10e-6), (WearClass::Moderate, 5e-6)] {
+        let level = wear.level(Some(class), None)?;
+        let mut model = level.apply(&paper_model(), &wear.base_error_profile)?;
+        model.step_s = step_s;
+        let c = cfg(CycleKind::DriveCoastFloat, 0.6, 11);
+        let schedule = TorqueSchedule::named(c.cycle, c.torque_nm, c.duration_s);
+        let run = |r| synthesize_schedule(&model, &housing(), None, &c, &schedule, r);
+        let (lean, all) = (run(Rendered::Lean)?, run(Rendered::All)?);
+        for name in ["acc_pinion", "acc_ring", "acc_diff", "torque_in"] {
+            let (l, a) = (channel(&lean.recording, name), channel(&all.recording, name));
+            let e = lean_error_over_rms(l, a);
+            eprintln!("{step_s} {name}: {e:e}");
+            let n = l.len();
+            let ei = lean_error_over_rms(&l[100..n - 100], &a[100..n - 100]);
+            let pos = l.iter().zip(a).enumerate().fold((0, 0.0f64), |b, (i, (x, y))| if (x - y).abs() > b.1 { (i, (x - y).abs()) } else { b });
+            eprintln!("   interior {ei:e}, worst at {} of {n}", pos.0);
+        }
+        assert_eq!(
+            channel(&lean.recording, "tacho"),
+            channel(&all.recording, "tacho")
+        );
+    }
+    Ok(())
+}

@@ -31,13 +31,14 @@
 use std::collections::VecDeque;
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
+use std::rc::Rc;
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
-use crate::dsp::resample::AntiAliasFir;
+use crate::dsp::resample::{AntiAliasFir, TwoStageFir};
 use crate::error::{Error, Result};
 use crate::ingest::{
     Channel, ChannelKind, ChannelMap, LayoutSource, Recording, Shaft, WavSampleFormat, write_csv,
@@ -736,89 +737,247 @@ fn butterworth_lowpass(f_hz: f64, h: f64, x0: f64) -> Biquad<1> {
     }
 }
 
+/// Outputs computed together in one pass over the taps: independent accumulator chains, so the
+/// dot products run at the multiply-add throughput instead of the add latency.
+const DEC_BATCH: usize = 4;
+/// Outputs' worth of input kept beyond one window before the buffer is compacted (one copy of a
+/// window per this many outputs).
+const DEC_SLACK_OUTPUTS: usize = 64;
+
 /// Streaming anti-alias decimator: the output is the same as [`AntiAliasFir::decimate`] on the
 /// whole signal (edges extended with the first and last sample), computed as samples arrive.
+/// Each output is exactly [`dot`] of the taps with its window, whatever the batching.
 #[derive(Debug, Clone)]
 struct StreamDecimator {
+    taps: Rc<[f64]>,
     factor: usize,
-    len: usize,
     half: usize,
-    /// Ring of the last `len` inputs, stored twice so a window is one contiguous slice.
-    ring: Vec<f64>,
-    pos: usize,
+    /// Output k is centred on input k·factor + `centre` (0 for a single stage).
+    centre: isize,
+    /// Inputs from the oldest window still needed; `buf[i]` is padded-signal index `base + i`
+    /// (index 0 is the first sample, negative indices the left edge extension).
+    buf: Vec<f64>,
+    base: isize,
+    /// Left edge extension value; `None` = the first sample.
+    fill: Option<f64>,
+    /// `buf.len()` at which the next batch of outputs has its windows complete.
+    ready_len: usize,
+    /// Compact `buf` before it would grow beyond this.
+    cap: usize,
     pushed: usize,
-    out: Vec<f64>,
     last: f64,
+    /// Outputs emitted so far (`out` may have been drained by a consumer).
+    emitted: usize,
+    out: Vec<f64>,
 }
 
 impl StreamDecimator {
-    fn new(fir: &AntiAliasFir, capacity: usize) -> StreamDecimator {
-        let len = fir.taps.len();
+    fn new(taps: Rc<[f64]>, factor: usize, centre: isize, capacity: usize) -> StreamDecimator {
+        let len = taps.len();
+        let half = (len - 1) / 2;
+        let cap = len + DEC_SLACK_OUTPUTS * factor;
         StreamDecimator {
-            factor: fir.factor,
-            len,
-            half: (len - 1) / 2,
-            ring: vec![0.0; 2 * len],
-            pos: 0,
+            taps,
+            factor,
+            half,
+            centre,
+            buf: Vec::with_capacity(cap),
+            base: (centre - half as isize).min(0),
+            fill: None,
+            ready_len: 0,
+            cap,
             pushed: 0,
-            out: Vec::with_capacity(capacity),
             last: 0.0,
+            emitted: 0,
+            out: Vec::with_capacity(capacity),
         }
     }
 
+    /// Index in `buf` of the first input of output k's window (k·factor + centre − half).
     #[inline]
-    fn write(&mut self, x: f64) {
-        self.ring[self.pos] = x;
-        self.ring[self.pos + self.len] = x;
-        self.pos += 1;
-        if self.pos == self.len {
-            self.pos = 0;
-        }
+    fn window_start(&self, k: usize) -> usize {
+        ((k * self.factor) as isize + self.centre - self.half as isize - self.base) as usize
     }
 
-    /// Virtual index of the newest sample in the ring is `pushed − 1`.
+    /// `buf.len()` at which outputs `k … k + DEC_BATCH − 1` all have their windows.
     #[inline]
-    fn push(&mut self, taps: &[f64], x: f64) {
+    fn ready_len_for(&self, k: usize) -> usize {
+        self.window_start(k + DEC_BATCH - 1) + self.taps.len()
+    }
+
+    #[inline]
+    fn push(&mut self, x: f64) {
         if self.pushed == 0 {
-            for _ in 0..self.len {
-                self.write(x);
-            }
-        } else {
-            self.write(x);
+            let e = self.fill.unwrap_or(x);
+            self.buf.extend(std::iter::repeat_n(e, (-self.base) as usize));
+            self.ready_len = self.ready_len_for(0);
         }
+        self.buf.push(x);
         self.pushed += 1;
         self.last = x;
-        self.emit_ready(taps, self.pushed);
+        if self.buf.len() == self.ready_len {
+            self.emit_batch();
+        }
     }
 
-    /// Emits every output whose window ends at or before virtual index `avail − 1`.
-    #[inline]
-    fn emit_ready(&mut self, taps: &[f64], avail: usize) {
-        let newest = avail - 1;
-        // Output k is centred on k·factor and needs index k·factor + half.
-        let k = self.out.len();
-        if k * self.factor + self.half == newest {
-            let window = &self.ring[self.pos..self.pos + self.len];
-            self.out.push(dot(taps, window));
+    /// Emits the next `DEC_BATCH` outputs (their windows are in `buf`).
+    fn emit_batch(&mut self) {
+        let k = self.emitted;
+        let s = self.window_start(k);
+        let y = dot_batch::<DEC_BATCH>(&self.taps, &self.buf[s..], self.factor);
+        self.out.extend_from_slice(&y);
+        let k = k + DEC_BATCH;
+        self.emitted = k;
+        let mut ready = self.ready_len_for(k);
+        if ready > self.cap {
+            let drop = self.window_start(k);
+            self.buf.drain(..drop);
+            self.base += drop as isize;
+            ready -= drop;
         }
+        self.ready_len = ready;
+    }
+
+    /// Pads with the last sample and emits one output (its window may need padding).
+    fn emit_one_padded(&mut self) {
+        let s = self.window_start(self.emitted);
+        let end = s + self.taps.len();
+        while self.buf.len() < end {
+            self.buf.push(self.last);
+        }
+        let y = dot(&self.taps, &self.buf[s..end]);
+        self.out.push(y);
+        self.emitted += 1;
     }
 
     /// Pads with the last sample until every output centred inside the signal is emitted.
-    fn finish(mut self, taps: &[f64]) -> Vec<f64> {
+    fn finish(mut self) -> Vec<f64> {
         let n = self.pushed;
         if n == 0 {
             return Vec::new();
         }
         let want = n.div_ceil(self.factor);
-        let mut avail = n;
-        while self.out.len() < want {
-            let x = self.last;
-            self.write(x);
-            avail += 1;
-            self.emit_ready(taps, avail);
+        while self.emitted < want {
+            self.emit_one_padded();
         }
+        self.out.truncate(want);
         self.out
     }
+}
+
+/// Two-stage streaming decimator ([`TwoStageFir`]) of the edge-extended signal: the first
+/// stage also emits the intermediate samples left of the start whose windows reach the signal,
+/// those further left are the extension value through the first stage; at the end the input is
+/// extended with its last sample.
+#[derive(Debug, Clone)]
+struct CascadeDecimator {
+    first: StreamDecimator,
+    second: StreamDecimator,
+    factor: usize,
+}
+
+impl CascadeDecimator {
+    fn new(fir: &TwoStageFir, capacity: usize) -> CascadeDecimator {
+        let (f1, f2) = (&fir.first, &fir.second);
+        // Intermediate samples m ≥ −m0 have windows that reach input 0.
+        let m0 = ((f1.taps.len() - 1) / 2 / f1.factor) as isize;
+        CascadeDecimator {
+            first: StreamDecimator::new(
+                f1.taps.as_slice().into(),
+                f1.factor,
+                -m0 * f1.factor as isize,
+                2 * DEC_BATCH,
+            ),
+            second: StreamDecimator::new(f2.taps.as_slice().into(), f2.factor, m0, capacity),
+            factor: fir.factor(),
+        }
+    }
+
+    #[inline]
+    fn push(&mut self, x: f64) {
+        if self.first.pushed == 0 {
+            // The intermediate value of a window wholly in the left extension.
+            let w = vec![x; self.first.taps.len()];
+            self.second.fill = Some(dot(&self.first.taps, &w));
+        }
+        self.first.push(x);
+        if !self.first.out.is_empty() {
+            for i in 0..self.first.out.len() {
+                let v = self.first.out[i];
+                self.second.push(v);
+            }
+            self.first.out.clear();
+        }
+    }
+
+    fn finish(mut self) -> Vec<f64> {
+        let n = self.first.pushed;
+        if n == 0 {
+            return Vec::new();
+        }
+        let want = n.div_ceil(self.factor);
+        while self.second.emitted < want {
+            self.first.emit_one_padded();
+            for i in 0..self.first.out.len() {
+                let v = self.first.out[i];
+                self.second.push(v);
+            }
+            self.first.out.clear();
+        }
+        self.second.out.truncate(want);
+        self.second.out
+    }
+}
+
+/// One channel's decimator: the exact single stage, or the cheaper cascade (lean signatures).
+#[derive(Debug, Clone)]
+enum Decimator {
+    Single(StreamDecimator),
+    Cascade(Box<CascadeDecimator>),
+}
+
+impl Decimator {
+    #[inline]
+    fn push(&mut self, x: f64) {
+        match self {
+            Decimator::Single(d) => d.push(x),
+            Decimator::Cascade(d) => d.push(x),
+        }
+    }
+
+    fn finish(self) -> Vec<f64> {
+        match self {
+            Decimator::Single(d) => d.finish(),
+            Decimator::Cascade(d) => d.finish(),
+        }
+    }
+}
+
+/// `B` dot products of `taps` with the windows `x[b·stride ..][.. taps.len()]`, each with exactly
+/// the arithmetic of [`dot`] (four lane sums in order, then the remainder).
+#[inline]
+fn dot_batch<const B: usize>(taps: &[f64], x: &[f64], stride: usize) -> [f64; B] {
+    let n = taps.len();
+    let w: [&[f64]; B] = std::array::from_fn(|b| &x[b * stride..b * stride + n]);
+    let mut acc = [[0.0f64; 4]; B];
+    let nc = n / 4;
+    for (j, t) in taps.chunks_exact(4).enumerate() {
+        for b in 0..B {
+            let v = &w[b][4 * j..4 * j + 4];
+            acc[b][0] += t[0] * v[0];
+            acc[b][1] += t[1] * v[1];
+            acc[b][2] += t[2] * v[2];
+            acc[b][3] += t[3] * v[3];
+        }
+    }
+    std::array::from_fn(|b| {
+        let a = &acc[b];
+        let mut s = (a[0] + a[1]) + (a[2] + a[3]);
+        for (t, v) in taps[4 * nc..].iter().zip(&w[b][4 * nc..]) {
+            s += t * v;
+        }
+        s
+    })
 }
 
 #[inline]
@@ -1029,7 +1188,6 @@ type ContactCount = (u64, u64, u64);
 
 struct Chain<'a> {
     housing: &'a Housing,
-    taps: &'a [f64],
     h: f64,
     lambda_p: f64,
     lambda_g: f64,
@@ -1037,7 +1195,7 @@ struct Chain<'a> {
     torque_lp: [Biquad<1>; 3],
     mic_delay: Vec<DelayLine>,
     tacho: TachoRenderer,
-    dec: Vec<StreamDecimator>,
+    dec: Vec<Decimator>,
     phase_bounds: Vec<(f64, f64)>,
     contacts: Vec<ContactCount>,
     // Warp.
@@ -1097,7 +1255,7 @@ impl Chain<'_> {
                 .zip(&self.acc_r)
                 .map(|(g, a)| g * a)
                 .sum();
-            self.dec[CH_ACC + i].push(self.taps, a);
+            self.dec[CH_ACC + i].push(a);
         }
         let ti = &hs.torque_input;
         let to = &hs.torque_output;
@@ -1106,7 +1264,7 @@ impl Chain<'_> {
         let n_torque = if self.lean { 1 } else { 3 };
         for (c, x) in [t_in, t_out, t_out].into_iter().enumerate().take(n_torque) {
             let [y] = self.torque_lp[c].step(x);
-            self.dec[CH_TORQUE + c].push(self.taps, y);
+            self.dec[CH_TORQUE + c].push(y);
         }
         let mics = if self.lean { 0 } else { hs.microphones.len() };
         for (i, m) in hs.microphones.iter().enumerate().take(mics) {
@@ -1117,10 +1275,10 @@ impl Chain<'_> {
                 .map(|(g, v)| g * v)
                 .sum();
             let p = m.radiation_gain_pa_per_m_s * self.mic_delay[i].step(v);
-            self.dec[CH_MIC + i].push(self.taps, p);
+            self.dec[CH_MIC + i].push(p);
         }
         if let Some(v) = self.tacho.step(j, q.theta_rel_rad) {
-            self.dec[CH_TACHO].push(self.taps, v);
+            self.dec[CH_TACHO].push(v);
         }
         // Contact statistics per phase (phase bounds in model time).
         if let Some(p) = self
@@ -1249,6 +1407,12 @@ pub fn synthesize_schedule(
     let n_out_frames = (cfg.duration_s * cfg.sample_rate_hz).round() as usize;
     let n_bench = n_out_frames * factor;
     let fir = AntiAliasFir::for_factor(factor);
+    let taps: Rc<[f64]> = fir.taps.as_slice().into();
+    // Lean renders go through the two-stage filter; `All` stays on the single stage bit for bit.
+    let cascade = match rendered {
+        Rendered::Lean => TwoStageFir::for_factor(factor),
+        Rendered::All => None,
+    };
     let mut rng_drift = ChaCha8Rng::seed_from_u64(cfg.seed);
     rng_drift.set_stream(1);
     let mut rng_tacho = ChaCha8Rng::seed_from_u64(cfg.seed);
@@ -1274,7 +1438,6 @@ pub fn synthesize_schedule(
     let t = &housing.tacho;
     let mut chain = Chain {
         housing,
-        taps: &fir.taps,
         h,
         lambda_p: model.lambda_p_m,
         lambda_g: model.lambda_g_m,
@@ -1304,7 +1467,19 @@ pub fn synthesize_schedule(
             rng: rng_tacho,
         },
         dec: (0..N_CH)
-            .map(|_| StreamDecimator::new(&fir, n_out_frames + 1))
+            .map(|ch| match &cascade {
+                // The tacho stays on the single stage in both modes (its edges are read to
+                // sub-sample precision, and it must not depend on the channel set).
+                Some(c) if ch != CH_TACHO => {
+                    Decimator::Cascade(Box::new(CascadeDecimator::new(c, n_out_frames + 1)))
+                }
+                _ => Decimator::Single(StreamDecimator::new(
+                    taps.clone(),
+                    fir.factor,
+                    0,
+                    n_out_frames + 1,
+                )),
+            })
             .collect(),
         phase_bounds: phases.iter().map(|p| (p.1, p.2)).collect(),
         contacts: vec![(0, 0, 0); phases.len()],
@@ -1347,14 +1522,14 @@ pub fn synthesize_schedule(
     // Flush the tacho's last rendered samples.
     while chain.tacho.rendered < chain.next_j {
         let v = chain.tacho.render_next();
-        chain.dec[CH_TACHO].push(&fir.taps, v);
+        chain.dec[CH_TACHO].push(v);
     }
     let contacts = chain.contacts.clone();
     let mut data: Vec<Vec<f64>> = chain
         .dec
         .into_iter()
         .map(|d| {
-            let mut v = d.finish(&fir.taps);
+            let mut v = d.finish();
             // A channel not rendered (lean) finishes empty: it reads as zero.
             v.resize(n_out_frames, 0.0);
             v
@@ -1568,11 +1743,11 @@ mod tests {
                 .map(|i| (i as f64 * 0.013).sin() + 0.3 * (i as f64 * 0.41).cos() + 2.0)
                 .collect();
             let want = fir.decimate(&x);
-            let mut d = StreamDecimator::new(&fir, want.len());
+            let mut d = StreamDecimator::new(fir.taps.as_slice().into(), fir.factor, 0, want.len());
             for &v in &x {
-                d.push(&fir.taps, v);
+                d.push(v);
             }
-            let got = d.finish(&fir.taps);
+            let got = d.finish();
             assert_eq!(got.len(), want.len(), "n = {n}");
             for (a, b) in got.iter().zip(&want) {
                 assert!((a - b).abs() < 1e-12, "n = {n}: {a} vs {b}");
