@@ -33,17 +33,10 @@ fn bench(c: &mut Criterion) {
     ] {
         g.bench_function(name, |b| {
             b.iter(|| {
-                synthesize_schedule(
-                    &model,
-                    &housing,
-                    None,
-                    &cfg,
-                    black_box(&schedule),
-                    rendered,
-                )
-                .expect("synthesis")
-                .recording
-                .frames()
+                synthesize_schedule(&model, &housing, None, &cfg, black_box(&schedule), rendered)
+                    .expect("synthesis")
+                    .recording
+                    .frames()
             })
         });
     }

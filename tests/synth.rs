@@ -551,6 +551,13 @@ fn lean_error_over_rms(lean: &[f64], all: &[f64]) -> f64 {
     err / rms
 }
 
+/// The lean render's accelerometers and input torque differ from the full render's only by the
+/// anti-alias filter (two-stage cascade against the single stage), whose gains agree within 1e-7
+/// up to 0.55 × 4 kHz and within 1.5e-6 beyond (`dsp::resample` tests). The accelerometers carry
+/// more power above the output band (housing modes at 2.15 and 3.3 kHz, impacts) than in it, so
+/// their bound is 1e-6 of the output RMS (measured 1.6e-7); the torque, band-limited at the
+/// sensor, matches to 4e-9 (bound 1e-7). The sensor noise (0.05 m/s², ~1e-2 of the RMS) is the
+/// same draw in both. The tacho takes the single stage in both: identical.
 #[test]
 fn lean_render_matches_all_channels_through_the_two_stage_filter() -> Result<()> {
     use axlediag::model::params::TorqueSchedule;
@@ -564,18 +571,28 @@ fn lean_render_matches_all_channels_through_the_two_stage_filter() -> Result<()>
         let schedule = TorqueSchedule::named(c.cycle, c.torque_nm, c.duration_s);
         let run = |r| synthesize_schedule(&model, &housing(), None, &c, &schedule, r);
         let (lean, all) = (run(Rendered::Lean)?, run(Rendered::All)?);
-        for name in ["acc_pinion", "acc_ring", "acc_diff", "torque_in"] {
-            let (l, a) = (channel(&lean.recording, name), channel(&all.recording, name));
+        for (name, bound) in [
+            ("acc_pinion", 1e-6),
+            ("acc_ring", 1e-6),
+            ("acc_diff", 1e-6),
+            ("torque_in", 1e-7),
+        ] {
+            let (l, a) = (
+                channel(&lean.recording, name),
+                channel(&all.recording, name),
+            );
+            assert_eq!(l.len(), a.len());
             let e = lean_error_over_rms(l, a);
-            eprintln!("{step_s} {name}: {e:e}");
-            let n = l.len();
-            let ei = lean_error_over_rms(&l[100..n - 100], &a[100..n - 100]);
-            let pos = l.iter().zip(a).enumerate().fold((0, 0.0f64), |b, (i, (x, y))| if (x - y).abs() > b.1 { (i, (x - y).abs()) } else { b });
-            eprintln!("   interior {ei:e}, worst at {} of {n}", pos.0);
+            assert!(e <= bound, "step {step_s} s, {name}: {e:e} of the RMS");
         }
         assert_eq!(
             channel(&lean.recording, "tacho"),
             channel(&all.recording, "tacho")
+        );
+        // Not rendered: zero plus the same sensor noise.
+        assert_ne!(
+            channel(&lean.recording, "mic_front"),
+            channel(&all.recording, "mic_front")
         );
     }
     Ok(())

@@ -808,9 +808,7 @@ impl StreamDecimator {
     #[inline]
     fn push(&mut self, x: f64) {
         if self.pushed == 0 {
-            let e = self.fill.unwrap_or(x);
-            self.buf.extend(std::iter::repeat_n(e, (-self.base) as usize));
-            self.ready_len = self.ready_len_for(0);
+            self.start(x);
         }
         self.buf.push(x);
         self.pushed += 1;
@@ -820,11 +818,21 @@ impl StreamDecimator {
         }
     }
 
+    /// Fills the left edge extension before the first sample.
+    #[cold]
+    fn start(&mut self, x: f64) {
+        let e = self.fill.unwrap_or(x);
+        self.buf
+            .extend(std::iter::repeat_n(e, (-self.base) as usize));
+        self.ready_len = self.ready_len_for(0);
+    }
+
     /// Emits the next `DEC_BATCH` outputs (their windows are in `buf`).
+    #[inline(never)]
     fn emit_batch(&mut self) {
         let k = self.emitted;
         let s = self.window_start(k);
-        let y = dot_batch::<DEC_BATCH>(&self.taps, &self.buf[s..], self.factor);
+        let y = dot_batch(&self.taps, &self.buf[s..], self.factor);
         self.out.extend_from_slice(&y);
         let k = k + DEC_BATCH;
         self.emitted = k;
@@ -953,27 +961,37 @@ impl Decimator {
     }
 }
 
-/// `B` dot products of `taps` with the windows `x[b·stride ..][.. taps.len()]`, each with exactly
-/// the arithmetic of [`dot`] (four lane sums in order, then the remainder).
+/// Four dot products of `taps` with the windows `x[b·stride ..][.. taps.len()]`, b = 0 … 3, each
+/// with exactly the arithmetic of [`dot`] (four lane sums in order, then the remainder); the 16
+/// lane sums are independent chains.
 #[inline]
-fn dot_batch<const B: usize>(taps: &[f64], x: &[f64], stride: usize) -> [f64; B] {
+fn dot_batch(taps: &[f64], x: &[f64], stride: usize) -> [f64; DEC_BATCH] {
     let n = taps.len();
-    let w: [&[f64]; B] = std::array::from_fn(|b| &x[b * stride..b * stride + n]);
-    let mut acc = [[0.0f64; 4]; B];
-    let nc = n / 4;
-    for (j, t) in taps.chunks_exact(4).enumerate() {
-        for b in 0..B {
-            let v = &w[b][4 * j..4 * j + 4];
-            acc[b][0] += t[0] * v[0];
-            acc[b][1] += t[1] * v[1];
-            acc[b][2] += t[2] * v[2];
-            acc[b][3] += t[3] * v[3];
+    let w0 = &x[..n];
+    let w1 = &x[stride..stride + n];
+    let w2 = &x[2 * stride..2 * stride + n];
+    let w3 = &x[3 * stride..3 * stride + n];
+    let mut acc = [[0.0f64; 4]; DEC_BATCH];
+    let chunks = taps
+        .chunks_exact(4)
+        .zip(w0.chunks_exact(4))
+        .zip(w1.chunks_exact(4))
+        .zip(w2.chunks_exact(4))
+        .zip(w3.chunks_exact(4));
+    for ((((t, v0), v1), v2), v3) in chunks {
+        for l in 0..4 {
+            acc[0][l] += t[l] * v0[l];
+            acc[1][l] += t[l] * v1[l];
+            acc[2][l] += t[l] * v2[l];
+            acc[3][l] += t[l] * v3[l];
         }
     }
+    let nc = 4 * (n / 4);
+    let w = [w0, w1, w2, w3];
     std::array::from_fn(|b| {
         let a = &acc[b];
         let mut s = (a[0] + a[1]) + (a[2] + a[3]);
-        for (t, v) in taps[4 * nc..].iter().zip(&w[b][4 * nc..]) {
+        for (t, v) in taps[nc..].iter().zip(&w[b][nc..]) {
             s += t * v;
         }
         s
@@ -1753,6 +1771,72 @@ mod tests {
                 assert!((a - b).abs() < 1e-12, "n = {n}: {a} vs {b}");
             }
         }
+    }
+
+    /// The decimator before batching: one [`dot`] per output over the edge-extended signal.
+    fn reference_decimate(taps: &[f64], factor: usize, x: &[f64]) -> Vec<f64> {
+        let half = (taps.len() - 1) / 2;
+        let at = |i: isize| x[i.clamp(0, x.len() as isize - 1) as usize];
+        (0..x.len().div_ceil(factor))
+            .map(|k| {
+                let c = (k * factor) as isize;
+                let w: Vec<f64> = (c - half as isize..=c + half as isize).map(at).collect();
+                dot(taps, &w)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn batched_decimator_is_bit_identical_to_one_dot_per_output() {
+        for factor in [25usize, 50] {
+            let fir = AntiAliasFir::for_factor(factor);
+            for n in [1usize, 24, 25, 26, 3000, 12_345, 40_000] {
+                let x: Vec<f64> = (0..n)
+                    .map(|i| (i as f64 * 0.0137).sin() + 0.3 * (i as f64 * 0.41).cos() + 2.0)
+                    .collect();
+                let mut d = StreamDecimator::new(fir.taps.as_slice().into(), factor, 0, 0);
+                for &v in &x {
+                    d.push(v);
+                }
+                let got = d.finish();
+                let want = reference_decimate(&fir.taps, factor, &x);
+                assert_eq!(got.len(), want.len(), "n = {n}");
+                for (k, (a, b)) in got.iter().zip(&want).enumerate() {
+                    assert_eq!(
+                        a.to_bits(),
+                        b.to_bits(),
+                        "factor {factor}, n = {n}, k = {k}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn cascade_decimator_follows_the_single_stage_to_its_passband_match() {
+        // A 300 Hz + 1.5 kHz tone pair at 100 kHz, decimated by 25: the cascade and the single
+        // stage differ by their gain difference there (≤ 4e-6, see TwoStageFir), edges included.
+        let (factor, fs) = (25usize, 100_000.0);
+        let fir = AntiAliasFir::for_factor(factor);
+        let two = TwoStageFir::for_factor(factor).expect("25 = 5 × 5");
+        let x: Vec<f64> = (0..60_000)
+            .map(|i| {
+                let t = i as f64 / fs;
+                1.0 + (2.0 * PI * 300.0 * t).sin() + 0.5 * (2.0 * PI * 1500.0 * t).cos()
+            })
+            .collect();
+        let want = reference_decimate(&fir.taps, factor, &x);
+        let mut d = CascadeDecimator::new(&two, 0);
+        for &v in &x {
+            d.push(v);
+        }
+        let got = d.finish();
+        assert_eq!(got.len(), want.len());
+        let err = got
+            .iter()
+            .zip(&want)
+            .fold(0.0f64, |e, (a, b)| e.max((a - b).abs()));
+        assert!(err < 1e-5, "{err:e}");
     }
 
     #[test]
