@@ -564,26 +564,47 @@ impl Moments {
         if x.is_empty() {
             return Moments::default();
         }
-        let mean = x.iter().sum::<f64>() / n;
-        let (mut m2, mut m3, mut m4) = (0.0, 0.0, 0.0);
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for &v in x {
+        // Four interleaved lanes: independent add chains, combined pairwise.
+        let chunks = x.chunks_exact(4);
+        let rest = chunks.remainder();
+        let mut s = [0.0f64; 4];
+        for c in chunks.clone() {
+            for l in 0..4 {
+                s[l] += c[l];
+            }
+        }
+        for &v in rest {
+            s[0] += v;
+        }
+        let mean = ((s[0] + s[1]) + (s[2] + s[3])) / n;
+        let mut acc = [[0.0f64; 3]; 4];
+        let (mut lo, mut hi) = ([f64::INFINITY; 4], [f64::NEG_INFINITY; 4]);
+        let mut add = |l: usize, v: f64| {
             let d = v - mean;
             let d2 = d * d;
-            m2 += d2;
-            m3 += d2 * d;
-            m4 += d2 * d2;
-            lo = lo.min(v);
-            hi = hi.max(v);
+            acc[l][0] += d2;
+            acc[l][1] += d2 * d;
+            acc[l][2] += d2 * d2;
+            lo[l] = lo[l].min(v);
+            hi[l] = hi[l].max(v);
+        };
+        for c in chunks {
+            for (l, &v) in c.iter().enumerate() {
+                add(l, v);
+            }
         }
+        for &v in rest {
+            add(0, v);
+        }
+        let f = |k: usize| (acc[0][k] + acc[1][k]) + (acc[2][k] + acc[3][k]);
         Moments {
             n,
             mean,
-            m2,
-            m3,
-            m4,
-            min: lo,
-            max: hi,
+            m2: f(0),
+            m3: f(1),
+            m4: f(2),
+            min: lo.iter().fold(f64::INFINITY, |a, &b| a.min(b)),
+            max: hi.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b)),
         }
     }
 
@@ -904,7 +925,21 @@ fn analyze_channel(
 ) -> Result<ChannelOut> {
     let stats = Stats::of(x)?;
     let n = x.len() as f64;
-    let rms_ac = (x.iter().map(|v| (v - stats.mean).powi(2)).sum::<f64>() / n).sqrt();
+    let rms_ac = {
+        let mut acc = [0.0f64; 4];
+        let chunks = x.chunks_exact(4);
+        let rest = chunks.remainder();
+        for c in chunks {
+            for l in 0..4 {
+                let d = c[l] - stats.mean;
+                acc[l] += d * d;
+            }
+        }
+        for &v in rest {
+            acc[0] += (v - stats.mean) * (v - stats.mean);
+        }
+        (((acc[0] + acc[1]) + (acc[2] + acc[3])) / n).sqrt()
+    };
     let full = grid.resample(x)?;
     // Spectral work on the first 5-smooth number of revolutions (≥ 86 % of them; ≥ 90 % from 100
     // revolutions, ≥ 93 % from 1000): FFT lengths of

@@ -44,34 +44,83 @@ impl Stats {
     /// [`crate::error::Error::TooShort`] for an empty `x`; [`crate::error::Error::NonFinite`].
     pub fn of(x: &[f64]) -> Result<Stats> {
         validate::min_len(x, 1, "signal for stats")?;
-        validate::finite(x, "signal for stats")?;
         let n = x.len() as f64;
 
-        // Pass 1: mean, refined by the mean residual (compensates the summation round-off).
-        let rough = x.iter().sum::<f64>() / n;
-        let mean = rough + x.iter().map(|v| v - rough).sum::<f64>() / n;
-
-        // Pass 2: extremes. Pass 3: central moments and mean square, scaled by the largest
-        // deviation / peak so that neither overflows for large finite inputs.
-        let (mut lo, mut hi, mut peak) = (f64::INFINITY, f64::NEG_INFINITY, 0.0_f64);
-        for &v in x {
-            lo = lo.min(v);
-            hi = hi.max(v);
-            peak = peak.max(v.abs());
-        }
-        let spread = (hi - mean).max(mean - lo);
-        let (mut m2, mut m3, mut m4, mut ms) = (0.0, 0.0, 0.0, 0.0);
-        for &v in x {
-            if spread > 0.0 {
-                let d = (v - mean) / spread;
-                let d2 = d * d;
-                m2 += d2;
-                m3 += d2 * d;
-                m4 += d2 * d2;
+        // Pass 1: sum and extremes, four interleaved lanes (independent chains). A non-finite
+        // sample makes the sum non-finite; only then is the signal scanned for it.
+        let mut sum = [0.0f64; 4];
+        let (mut lo4, mut hi4) = ([f64::INFINITY; 4], [f64::NEG_INFINITY; 4]);
+        let chunks = x.chunks_exact(4);
+        let rest = chunks.remainder();
+        for c in chunks {
+            for l in 0..4 {
+                sum[l] += c[l];
+                lo4[l] = lo4[l].min(c[l]);
+                hi4[l] = hi4[l].max(c[l]);
             }
-            if peak > 0.0 {
-                let r = v / peak;
-                ms += r * r;
+        }
+        for &v in rest {
+            sum[0] += v;
+            lo4[0] = lo4[0].min(v);
+            hi4[0] = hi4[0].max(v);
+        }
+        let total = (sum[0] + sum[1]) + (sum[2] + sum[3]);
+        if !total.is_finite() {
+            validate::finite(x, "signal for stats")?;
+        }
+        let lo = lo4.iter().fold(f64::INFINITY, |a, &b| a.min(b));
+        let hi = hi4.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b));
+        let peak = lo.abs().max(hi.abs());
+
+        // Pass 2: mean, refined by the mean residual (compensates the summation round-off).
+        let rough = total / n;
+        let mean = rough + lanes_sum(x, |v| v - rough) / n;
+
+        // Pass 3: central moments and mean square, scaled by the largest deviation / peak so
+        // that neither overflows for large finite inputs (by a reciprocal while it is normal).
+        let spread = (hi - mean).max(mean - lo);
+        let scale = |s: f64| {
+            let r = 1.0 / s;
+            if s > 0.0 && r.is_normal() { r } else { 0.0 }
+        };
+        let (inv_spread, inv_peak) = (scale(spread), scale(peak));
+        let (mut m2, mut m3, mut m4, mut ms) = (0.0, 0.0, 0.0, 0.0);
+        if inv_spread > 0.0 && inv_peak > 0.0 {
+            let mut acc = [[0.0f64; 4]; 4];
+            let chunks = x.chunks_exact(4);
+            let rest = chunks.remainder();
+            let mut add = |l: usize, v: f64| {
+                let d = (v - mean) * inv_spread;
+                let d2 = d * d;
+                let r = v * inv_peak;
+                acc[l][0] += d2;
+                acc[l][1] += d2 * d;
+                acc[l][2] += d2 * d2;
+                acc[l][3] += r * r;
+            };
+            for c in chunks {
+                for (l, &v) in c.iter().enumerate() {
+                    add(l, v);
+                }
+            }
+            for &v in rest {
+                add(0, v);
+            }
+            let f = |k: usize| (acc[0][k] + acc[1][k]) + (acc[2][k] + acc[3][k]);
+            (m2, m3, m4, ms) = (f(0), f(1), f(2), f(3));
+        } else {
+            for &v in x {
+                if spread > 0.0 {
+                    let d = (v - mean) / spread;
+                    let d2 = d * d;
+                    m2 += d2;
+                    m3 += d2 * d;
+                    m4 += d2 * d2;
+                }
+                if peak > 0.0 {
+                    let r = v / peak;
+                    ms += r * r;
+                }
             }
         }
         let (m2, m3, m4) = (m2 / n, m3 / n, m4 / n);
@@ -95,6 +144,23 @@ impl Stats {
             kurtosis,
         })
     }
+}
+
+/// Σ f(x_i) in four interleaved lanes (independent add chains), combined pairwise.
+#[inline]
+fn lanes_sum(x: &[f64], f: impl Fn(f64) -> f64) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let chunks = x.chunks_exact(4);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for l in 0..4 {
+            acc[l] += f(c[l]);
+        }
+    }
+    for &v in rest {
+        acc[0] += f(v);
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3])
 }
 
 /// Pearson kurtosis of `x` (dimensionless, normal = 3); `Ok(None)` for zero variance.
