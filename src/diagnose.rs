@@ -25,7 +25,7 @@ use crate::error::{Error, Result};
 use crate::ingest::Recording;
 use crate::model::wear::WearClass;
 use crate::signature::{
-    CacheStatus, FeatureVector, Library, LibraryContext, LibraryKey, Measured, MeasuredSegment,
+    CacheStatus, FeatureVector, LibraryContext, LibraryKey, Library, Measured, MeasuredSegment,
     library, measure,
 };
 
@@ -544,14 +544,8 @@ pub fn compare(
     let mut total_ll = vec![0.0; n_g];
     let mut used_segs = Vec::new();
     let mut loos: Vec<LooSegment> = Vec::new();
-    let mut total_z2: Vec<(
-        usize,
-        Vec<String>,
-        Vec<Vec<f64>>,
-        Vec<f64>,
-        Vec<f64>,
-        Vec<f64>,
-    )> = Vec::new();
+    let mut total_z2: Vec<(usize, Vec<String>, Vec<Vec<f64>>, Vec<f64>, Vec<f64>, Vec<f64>)> =
+        Vec::new();
     for (i, m) in measured.segments.iter().enumerate() {
         let base = |skipped: Option<String>| SegmentResult {
             index: i,
@@ -584,9 +578,7 @@ pub fn compare(
         };
         let x: Vec<f64> = st.names.iter().map(|k| m.features[k]).collect();
         let Some(loo) = loo_segment(lib, i, Some(&m.features), &tuning) else {
-            segments.push(base(Some(
-                "too few complete signatures for the spread".into(),
-            )));
+            segments.push(base(Some("too few complete signatures for the spread".into())));
             continue;
         };
         let (d2, raw) = st.log_likelihood(&x);
@@ -673,9 +665,7 @@ pub fn compare(
                 .total_cmp(&draw_distance(lib, best_g, b, measured, &total_z2))
         })
         .unwrap_or(0);
-    let verdict = verdict(
-        ctx, grid, &classes, &posterior, &obs_all, best_class, measured,
-    );
+    let verdict = verdict(ctx, grid, &classes, &posterior, &obs_all, best_class, measured);
     Ok(Diagnosis {
         source: source.to_path_buf(),
         axlediag_version: env!("CARGO_PKG_VERSION").to_string(),
@@ -696,14 +686,7 @@ pub fn compare(
     })
 }
 
-type SegZ = (
-    usize,
-    Vec<String>,
-    Vec<Vec<f64>>,
-    Vec<f64>,
-    Vec<f64>,
-    Vec<f64>,
-);
+type SegZ = (usize, Vec<String>, Vec<Vec<f64>>, Vec<f64>, Vec<f64>, Vec<f64>);
 
 fn draw_distance(lib: &Library, g: usize, r: usize, m: &Measured, segs: &[SegZ]) -> f64 {
     let mut d = 0.0;
@@ -787,11 +770,7 @@ fn verdict(
         };
     }
     let conf: f64 = possible.iter().map(|c| mass[class_index(*c)]).sum();
-    let bound = class_range_text(
-        &possible,
-        w.light_max_backlash_mm,
-        w.moderate_max_backlash_mm,
-    );
+    let bound = class_range_text(&possible, w.light_max_backlash_mm, w.moderate_max_backlash_mm);
     let names: Vec<&str> = possible.iter().map(|c| c.as_str()).collect();
     let has_reversal = regimes
         .iter()
@@ -815,7 +794,10 @@ fn verdict(
         summary: format!(
             "not resolvable between {} at {op}{}",
             names.join(" and "),
-            bound.as_ref().map(|b| format!("; {b}")).unwrap_or_default()
+            bound
+                .as_ref()
+                .map(|b| format!("; {b}"))
+                .unwrap_or_default()
         ),
         bound,
         possible_classes: possible,
@@ -827,11 +809,7 @@ fn verdict(
 ///
 /// # Errors
 /// The measurement's, the library's and [`compare`]'s errors.
-pub fn diagnose(
-    rec: &Recording,
-    ctx: &LibraryContext,
-    opts: &DiagnoseOptions,
-) -> Result<Diagnosis> {
+pub fn diagnose(rec: &Recording, ctx: &LibraryContext, opts: &DiagnoseOptions) -> Result<Diagnosis> {
     let measured = measure(rec, &ctx.feature_options(), &ctx.config)?;
     diagnose_measured(&rec.source, &measured, ctx, opts)
 }

@@ -204,14 +204,7 @@ impl SignatureConfig {
             ));
         }
         param(path, "window.length_s", f.window.length_s, 0.25, 60.0, "s")?;
-        param(
-            path,
-            "window.skip_start_s",
-            f.window.skip_start_s,
-            0.0,
-            10.0,
-            "s",
-        )?;
+        param(path, "window.skip_start_s", f.window.skip_start_s, 0.0, 10.0, "s")?;
         param(path, "window.step_us", f.window.step_us, 0.5, 50.0, "µs")?;
         let n = &f.nuisance;
         for (key, r, lo, hi) in [
@@ -241,14 +234,7 @@ impl SignatureConfig {
             1.0,
             "",
         )?;
-        param(
-            path,
-            "compare.interval_mass",
-            c.interval_mass,
-            0.5,
-            0.999,
-            "",
-        )?;
+        param(path, "compare.interval_mass", c.interval_mass, 0.5, 0.999, "")?;
         Ok(SignatureConfig {
             name: f.name,
             source: path.to_path_buf(),
@@ -368,15 +354,10 @@ pub fn feature_vector(f: &Features) -> FeatureVector {
                 .map(|x| x.max(1e-4));
             put(&format!("{name}/rms"), x);
         }
-        let sb: Option<f64> = [
-            "mesh_1x_sb-2",
-            "mesh_1x_sb-1",
-            "mesh_1x_sb+1",
-            "mesh_1x_sb+2",
-        ]
-        .iter()
-        .map(|n| c.order(n).and_then(|o| o.amplitude_over_rms))
-        .sum();
+        let sb: Option<f64> = ["mesh_1x_sb-2", "mesh_1x_sb-1", "mesh_1x_sb+1", "mesh_1x_sb+2"]
+            .iter()
+            .map(|n| c.order(n).and_then(|o| o.amplitude_over_rms))
+            .sum();
         put("mesh_1x_sidebands/rms", sb.map(|x| x.max(1e-4)));
         if c.rms_ac > 0.0 {
             put(
@@ -441,8 +422,8 @@ pub fn measure(rec: &Recording, opts: &FeatureOptions, cfg: &SignatureConfig) ->
         };
         let w1 = s.t_end_s.min(w0 + cfg.window_s).max(w0);
         let torque_from = (w0 + TORQUE_SETTLE_S).min(w1);
-        let torque_nm =
-            mean_torque(rec, torque_from, w1.max(torque_from + 0.05)).unwrap_or(f64::NAN);
+        let torque_nm = mean_torque(rec, torque_from, w1.max(torque_from + 0.05))
+            .unwrap_or(f64::NAN);
         let window = slice(rec, w0, w1);
         let analysed = if w1 - w0 < MIN_WINDOW_S {
             Err(Error::TooShort {
@@ -522,7 +503,11 @@ fn add_level_ratios(segments: &mut [MeasuredSegment]) {
     let Some(first) = segments.first() else {
         return;
     };
-    let base: Vec<(String, f64)> = first.rms.iter().map(|(k, v)| (k.clone(), *v)).collect();
+    let base: Vec<(String, f64)> = first
+        .rms
+        .iter()
+        .map(|(k, v)| (k.clone(), *v))
+        .collect();
     for s in segments.iter_mut().skip(1) {
         for (ch, r0) in &base {
             if let Some(r) = s.rms.get(ch)
@@ -604,8 +589,8 @@ impl LibraryKey {
             }
             let len = s.t_end_s - s.t_start_s;
             // Simulate up to the window's end (plus a margin before the next ramp).
-            let keep =
-                (s.window_end_s - s.t_start_s) + if i == last { 0.0 } else { WINDOW_MARGIN_S };
+            let keep = (s.window_end_s - s.t_start_s)
+                + if i == last { 0.0 } else { WINDOW_MARGIN_S };
             segments.push(SegmentPlan {
                 regime: s.regime,
                 torque_nm: round_to(s.torque_nm, 1.0),
@@ -650,6 +635,7 @@ impl LibraryKey {
             transition_s: TRANSITION_S,
         }
     }
+
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -736,11 +722,7 @@ impl Draw {
             }
         }
         for (s, m) in h.microphones.iter_mut().enumerate() {
-            for (g, f) in m
-                .mode_gains
-                .iter_mut()
-                .zip(&self.mode_gain_factor[n_acc + s])
-            {
+            for (g, f) in m.mode_gains.iter_mut().zip(&self.mode_gain_factor[n_acc + s]) {
                 *g *= f;
             }
         }
