@@ -18,7 +18,10 @@
 //! pre-warped at their characteristic frequency; the tacho is rendered as the box average of the
 //! ideal pulse train over each step (so sub-step edge times survive). Every channel then goes
 //! through [`AntiAliasFir`] and 50:1 decimation, streamed (nothing is kept at the model rate), and
-//! white sensor noise is added at the output rate (white noise after the DAQ filter).
+//! white sensor noise is added at the output rate (white noise after the DAQ filter). A
+//! [`Rendered::Lean`] synthesis decimates its accelerometers and input torque through the
+//! cheaper [`TwoStageFir`] (gain within 1e-7 of the single stage in the kept band); its tacho,
+//! and every channel of [`Rendered::All`], take the single stage.
 //!
 //! # Speed drift
 //! A slow sinusoidal drift n(t) = n₀(1 + A sin(2πt/P + φ)) is a time warp: the model runs at the
@@ -769,6 +772,9 @@ struct StreamDecimator {
     /// Outputs emitted so far (`out` may have been drained by a consumer).
     emitted: usize,
     out: Vec<f64>,
+    /// For a mostly-zero input (the tacho's low level): the padded-signal index ranges
+    /// [start, end) of its non-zero samples still in a window, so zero chunks are skipped.
+    nonzero: Option<VecDeque<(isize, isize)>>,
 }
 
 impl StreamDecimator {
@@ -790,6 +796,7 @@ impl StreamDecimator {
             last: 0.0,
             emitted: 0,
             out: Vec::with_capacity(capacity),
+            nonzero: None,
         }
     }
 
@@ -810,6 +817,15 @@ impl StreamDecimator {
         if self.pushed == 0 {
             self.start(x);
         }
+        if x != 0.0
+            && let Some(runs) = &mut self.nonzero
+        {
+            let v = self.base + self.buf.len() as isize;
+            match runs.back_mut() {
+                Some(r) if r.1 == v => r.1 += 1,
+                _ => runs.push_back((v, v + 1)),
+            }
+        }
         self.buf.push(x);
         self.pushed += 1;
         self.last = x;
@@ -824,6 +840,11 @@ impl StreamDecimator {
         let e = self.fill.unwrap_or(x);
         self.buf
             .extend(std::iter::repeat_n(e, (-self.base) as usize));
+        if e != 0.0
+            && let Some(runs) = &mut self.nonzero
+        {
+            runs.push_back((self.base, 0));
+        }
         self.ready_len = self.ready_len_for(0);
     }
 
@@ -832,7 +853,31 @@ impl StreamDecimator {
     fn emit_batch(&mut self) {
         let k = self.emitted;
         let s = self.window_start(k);
-        let y = dot_batch(&self.taps, &self.buf[s..], self.factor);
+        let nc = self.taps.len() / 4;
+        let y = match &mut self.nonzero {
+            None => dot_batch(&self.taps, &self.buf[s..], self.factor, &[(0, nc)]),
+            Some(runs) => {
+                // Chunks that meet a non-zero run in any of the four windows.
+                let a0 = self.base + s as isize;
+                while runs.front().is_some_and(|r| r.1 <= a0) {
+                    runs.pop_front();
+                }
+                let span = 3 * self.factor as isize;
+                let mut ranges: Vec<(usize, usize)> = Vec::with_capacity(runs.len());
+                for &(r0, r1) in runs.iter() {
+                    let lo = ((r0 - a0 - span - 4).div_euclid(4) + 1).max(0) as usize;
+                    let hi = ((r1 - a0 + 3).div_euclid(4)).clamp(0, nc as isize) as usize;
+                    if lo >= hi {
+                        continue;
+                    }
+                    match ranges.last_mut() {
+                        Some(last) if lo <= last.1 => last.1 = last.1.max(hi),
+                        _ => ranges.push((lo, hi)),
+                    }
+                }
+                dot_batch(&self.taps, &self.buf[s..], self.factor, &ranges)
+            }
+        };
         self.out.extend_from_slice(&y);
         let k = k + DEC_BATCH;
         self.emitted = k;
@@ -963,27 +1008,37 @@ impl Decimator {
 
 /// Four dot products of `taps` with the windows `x[b·stride ..][.. taps.len()]`, b = 0 … 3, each
 /// with exactly the arithmetic of [`dot`] (four lane sums in order, then the remainder); the 16
-/// lane sums are independent chains.
+/// lane sums are independent chains. Only the 4-tap chunks in `chunk_ranges` (ascending,
+/// disjoint) are summed: a chunk left out must be zero in all four windows, whose products
+/// (±0) would leave every lane sum as it is (a lane sum that starts at +0 is never −0).
 #[inline]
-fn dot_batch(taps: &[f64], x: &[f64], stride: usize) -> [f64; DEC_BATCH] {
+fn dot_batch(
+    taps: &[f64],
+    x: &[f64],
+    stride: usize,
+    chunk_ranges: &[(usize, usize)],
+) -> [f64; DEC_BATCH] {
     let n = taps.len();
     let w0 = &x[..n];
     let w1 = &x[stride..stride + n];
     let w2 = &x[2 * stride..2 * stride + n];
     let w3 = &x[3 * stride..3 * stride + n];
     let mut acc = [[0.0f64; 4]; DEC_BATCH];
-    let chunks = taps
-        .chunks_exact(4)
-        .zip(w0.chunks_exact(4))
-        .zip(w1.chunks_exact(4))
-        .zip(w2.chunks_exact(4))
-        .zip(w3.chunks_exact(4));
-    for ((((t, v0), v1), v2), v3) in chunks {
-        for l in 0..4 {
-            acc[0][l] += t[l] * v0[l];
-            acc[1][l] += t[l] * v1[l];
-            acc[2][l] += t[l] * v2[l];
-            acc[3][l] += t[l] * v3[l];
+    for &(j0, j1) in chunk_ranges {
+        let r = 4 * j0..4 * j1;
+        let chunks = taps[r.clone()]
+            .chunks_exact(4)
+            .zip(w0[r.clone()].chunks_exact(4))
+            .zip(w1[r.clone()].chunks_exact(4))
+            .zip(w2[r.clone()].chunks_exact(4))
+            .zip(w3[r].chunks_exact(4));
+        for ((((t, v0), v1), v2), v3) in chunks {
+            for l in 0..4 {
+                acc[0][l] += t[l] * v0[l];
+                acc[1][l] += t[l] * v1[l];
+                acc[2][l] += t[l] * v2[l];
+                acc[3][l] += t[l] * v3[l];
+            }
         }
     }
     let nc = 4 * (n / 4);
@@ -1491,12 +1546,14 @@ pub fn synthesize_schedule(
                 Some(c) if ch != CH_TACHO => {
                     Decimator::Cascade(Box::new(CascadeDecimator::new(c, n_out_frames + 1)))
                 }
-                _ => Decimator::Single(StreamDecimator::new(
-                    taps.clone(),
-                    fir.factor,
-                    0,
-                    n_out_frames + 1,
-                )),
+                _ => {
+                    let mut d = StreamDecimator::new(taps.clone(), fir.factor, 0, n_out_frames + 1);
+                    if ch == CH_TACHO {
+                        // The low half of the pulse train is exactly 0 V: skip its zero chunks.
+                        d.nonzero = Some(VecDeque::new());
+                    }
+                    Decimator::Single(d)
+                }
             })
             .collect(),
         phase_bounds: phases.iter().map(|p| (p.1, p.2)).collect(),
@@ -1791,22 +1848,33 @@ mod tests {
         for factor in [25usize, 50] {
             let fir = AntiAliasFir::for_factor(factor);
             for n in [1usize, 24, 25, 26, 3000, 12_345, 40_000] {
-                let x: Vec<f64> = (0..n)
+                let smooth: Vec<f64> = (0..n)
                     .map(|i| (i as f64 * 0.0137).sin() + 0.3 * (i as f64 * 0.41).cos() + 2.0)
                     .collect();
-                let mut d = StreamDecimator::new(fir.taps.as_slice().into(), factor, 0, 0);
-                for &v in &x {
-                    d.push(v);
-                }
-                let got = d.finish();
-                let want = reference_decimate(&fir.taps, factor, &x);
-                assert_eq!(got.len(), want.len(), "n = {n}");
-                for (k, (a, b)) in got.iter().zip(&want).enumerate() {
-                    assert_eq!(
-                        a.to_bits(),
-                        b.to_bits(),
-                        "factor {factor}, n = {n}, k = {k}"
-                    );
+                // A pulse train with exact zeros (the tacho's skip path), starting high or low.
+                let pulses = |phase: usize| -> Vec<f64> {
+                    (0..n)
+                        .map(|i| match (i + phase) % 1000 {
+                            0..=399 => 5.0 - 1e-3 * (i % 7) as f64,
+                            400 => 2.5,
+                            _ => 0.0,
+                        })
+                        .collect()
+                };
+                for (x, sparse) in [(smooth, false), (pulses(0), true), (pulses(500), true)] {
+                    let mut d = StreamDecimator::new(fir.taps.as_slice().into(), factor, 0, 0);
+                    if sparse {
+                        d.nonzero = Some(VecDeque::new());
+                    }
+                    for &v in &x {
+                        d.push(v);
+                    }
+                    let got = d.finish();
+                    let want = reference_decimate(&fir.taps, factor, &x);
+                    assert_eq!(got.len(), want.len(), "n = {n}");
+                    for (k, (a, b)) in got.iter().zip(&want).enumerate() {
+                        assert_eq!(a.to_bits(), b.to_bits(), "{factor}, n = {n}, k = {k}");
+                    }
                 }
             }
         }
