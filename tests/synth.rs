@@ -539,3 +539,61 @@ fn wear_file_with_a_class_anchor_outside_its_class_is_rejected_naming_the_key() 
         "{msg}"
     );
 }
+
+/// Largest |lean − all| over the RMS of `all` about its mean, for one channel.
+fn lean_error_over_rms(lean: &[f64], all: &[f64]) -> f64 {
+    let m = mean(all);
+    let rms = (all.iter().map(|x| (x - m).powi(2)).sum::<f64>() / all.len() as f64).sqrt();
+    let err = lean
+        .iter()
+        .zip(all)
+        .fold(0.0f64, |e, (a, b)| e.max((a - b).abs()));
+    err / rms
+}
+
+/// The lean render's accelerometers and input torque differ from the full render's only by the
+/// anti-alias filter (two-stage cascade against the single stage), whose gains agree within 1e-7
+/// up to 0.55 × 4 kHz and within 1.5e-6 beyond (`dsp::resample` tests). The accelerometers carry
+/// more power above the output band (housing modes at 2.15 and 3.3 kHz, impacts) than in it, so
+/// their bound is 1e-6 of the output RMS (measured 1.6e-7); the torque, band-limited at the
+/// sensor, matches to 4e-9 (bound 1e-7). The sensor noise (0.05 m/s², ~1e-2 of the RMS) is the
+/// same draw in both. The tacho takes the single stage in both: identical.
+#[test]
+fn lean_render_matches_all_channels_through_the_two_stage_filter() -> Result<()> {
+    use axlediag::model::params::TorqueSchedule;
+    use axlediag::model::synth::{Rendered, synthesize_schedule};
+    let wear = wear_model();
+    for (class, step_s) in [(WearClass::Severe, 10e-6), (WearClass::Moderate, 5e-6)] {
+        let level = wear.level(Some(class), None)?;
+        let mut model = level.apply(&paper_model(), &wear.base_error_profile)?;
+        model.step_s = step_s;
+        let c = cfg(CycleKind::DriveCoastFloat, 0.6, 11);
+        let schedule = TorqueSchedule::named(c.cycle, c.torque_nm, c.duration_s);
+        let run = |r| synthesize_schedule(&model, &housing(), None, &c, &schedule, r);
+        let (lean, all) = (run(Rendered::Lean)?, run(Rendered::All)?);
+        for (name, bound) in [
+            ("acc_pinion", 1e-6),
+            ("acc_ring", 1e-6),
+            ("acc_diff", 1e-6),
+            ("torque_in", 1e-7),
+        ] {
+            let (l, a) = (
+                channel(&lean.recording, name),
+                channel(&all.recording, name),
+            );
+            assert_eq!(l.len(), a.len());
+            let e = lean_error_over_rms(l, a);
+            assert!(e <= bound, "step {step_s} s, {name}: {e:e} of the RMS");
+        }
+        assert_eq!(
+            channel(&lean.recording, "tacho"),
+            channel(&all.recording, "tacho")
+        );
+        // Not rendered: zero plus the same sensor noise.
+        assert_ne!(
+            channel(&lean.recording, "mic_front"),
+            channel(&all.recording, "mic_front")
+        );
+    }
+    Ok(())
+}

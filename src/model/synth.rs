@@ -18,7 +18,10 @@
 //! pre-warped at their characteristic frequency; the tacho is rendered as the box average of the
 //! ideal pulse train over each step (so sub-step edge times survive). Every channel then goes
 //! through [`AntiAliasFir`] and 50:1 decimation, streamed (nothing is kept at the model rate), and
-//! white sensor noise is added at the output rate (white noise after the DAQ filter).
+//! white sensor noise is added at the output rate (white noise after the DAQ filter). A
+//! [`Rendered::Lean`] synthesis decimates its accelerometers and input torque through the
+//! cheaper [`TwoStageFir`] (gain within 1e-7 of the single stage in the kept band); its tacho,
+//! and every channel of [`Rendered::All`], take the single stage.
 //!
 //! # Speed drift
 //! A slow sinusoidal drift n(t) = n₀(1 + A sin(2πt/P + φ)) is a time warp: the model runs at the
@@ -31,13 +34,14 @@
 use std::collections::VecDeque;
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
+use std::rc::Rc;
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
-use crate::dsp::resample::AntiAliasFir;
+use crate::dsp::resample::{AntiAliasFir, TwoStageFir};
 use crate::error::{Error, Result};
 use crate::ingest::{
     Channel, ChannelKind, ChannelMap, LayoutSource, Recording, Shaft, WavSampleFormat, write_csv,
@@ -736,89 +740,317 @@ fn butterworth_lowpass(f_hz: f64, h: f64, x0: f64) -> Biquad<1> {
     }
 }
 
+/// Outputs computed together in one pass over the taps: independent accumulator chains, so the
+/// dot products run at the multiply-add throughput instead of the add latency.
+const DEC_BATCH: usize = 4;
+/// Outputs' worth of input kept beyond one window before the buffer is compacted (one copy of a
+/// window per this many outputs).
+const DEC_SLACK_OUTPUTS: usize = 64;
+
 /// Streaming anti-alias decimator: the output is the same as [`AntiAliasFir::decimate`] on the
 /// whole signal (edges extended with the first and last sample), computed as samples arrive.
+/// Each output is exactly [`dot`] of the taps with its window, whatever the batching.
 #[derive(Debug, Clone)]
 struct StreamDecimator {
+    taps: Rc<[f64]>,
     factor: usize,
-    len: usize,
     half: usize,
-    /// Ring of the last `len` inputs, stored twice so a window is one contiguous slice.
-    ring: Vec<f64>,
-    pos: usize,
+    /// Output k is centred on input k·factor + `centre` (0 for a single stage).
+    centre: isize,
+    /// Inputs from the oldest window still needed; `buf[i]` is padded-signal index `base + i`
+    /// (index 0 is the first sample, negative indices the left edge extension).
+    buf: Vec<f64>,
+    base: isize,
+    /// Left edge extension value; `None` = the first sample.
+    fill: Option<f64>,
+    /// `buf.len()` at which the next batch of outputs has its windows complete.
+    ready_len: usize,
+    /// Compact `buf` before it would grow beyond this.
+    cap: usize,
     pushed: usize,
-    out: Vec<f64>,
     last: f64,
+    /// Outputs emitted so far (`out` may have been drained by a consumer).
+    emitted: usize,
+    out: Vec<f64>,
+    /// For a mostly-zero input (the tacho's low level): the padded-signal index ranges
+    /// [start, end) of its non-zero samples still in a window, so zero chunks are skipped.
+    nonzero: Option<VecDeque<(isize, isize)>>,
 }
 
 impl StreamDecimator {
-    fn new(fir: &AntiAliasFir, capacity: usize) -> StreamDecimator {
-        let len = fir.taps.len();
+    fn new(taps: Rc<[f64]>, factor: usize, centre: isize, capacity: usize) -> StreamDecimator {
+        let len = taps.len();
+        let half = (len - 1) / 2;
+        let cap = len + DEC_SLACK_OUTPUTS * factor;
         StreamDecimator {
-            factor: fir.factor,
-            len,
-            half: (len - 1) / 2,
-            ring: vec![0.0; 2 * len],
-            pos: 0,
+            taps,
+            factor,
+            half,
+            centre,
+            buf: Vec::with_capacity(cap),
+            base: (centre - half as isize).min(0),
+            fill: None,
+            ready_len: 0,
+            cap,
             pushed: 0,
-            out: Vec::with_capacity(capacity),
             last: 0.0,
+            emitted: 0,
+            out: Vec::with_capacity(capacity),
+            nonzero: None,
         }
     }
 
+    /// Index in `buf` of the first input of output k's window (k·factor + centre − half).
     #[inline]
-    fn write(&mut self, x: f64) {
-        self.ring[self.pos] = x;
-        self.ring[self.pos + self.len] = x;
-        self.pos += 1;
-        if self.pos == self.len {
-            self.pos = 0;
-        }
+    fn window_start(&self, k: usize) -> usize {
+        ((k * self.factor) as isize + self.centre - self.half as isize - self.base) as usize
     }
 
-    /// Virtual index of the newest sample in the ring is `pushed − 1`.
+    /// `buf.len()` at which outputs `k … k + DEC_BATCH − 1` all have their windows.
     #[inline]
-    fn push(&mut self, taps: &[f64], x: f64) {
+    fn ready_len_for(&self, k: usize) -> usize {
+        self.window_start(k + DEC_BATCH - 1) + self.taps.len()
+    }
+
+    #[inline]
+    fn push(&mut self, x: f64) {
         if self.pushed == 0 {
-            for _ in 0..self.len {
-                self.write(x);
-            }
-        } else {
-            self.write(x);
+            self.start(x);
         }
+        if x != 0.0
+            && let Some(runs) = &mut self.nonzero
+        {
+            let v = self.base + self.buf.len() as isize;
+            match runs.back_mut() {
+                Some(r) if r.1 == v => r.1 += 1,
+                _ => runs.push_back((v, v + 1)),
+            }
+        }
+        self.buf.push(x);
         self.pushed += 1;
         self.last = x;
-        self.emit_ready(taps, self.pushed);
+        if self.buf.len() == self.ready_len {
+            self.emit_batch();
+        }
     }
 
-    /// Emits every output whose window ends at or before virtual index `avail − 1`.
-    #[inline]
-    fn emit_ready(&mut self, taps: &[f64], avail: usize) {
-        let newest = avail - 1;
-        // Output k is centred on k·factor and needs index k·factor + half.
-        let k = self.out.len();
-        if k * self.factor + self.half == newest {
-            let window = &self.ring[self.pos..self.pos + self.len];
-            self.out.push(dot(taps, window));
+    /// Fills the left edge extension before the first sample.
+    #[cold]
+    fn start(&mut self, x: f64) {
+        let e = self.fill.unwrap_or(x);
+        self.buf
+            .extend(std::iter::repeat_n(e, (-self.base) as usize));
+        if e != 0.0
+            && let Some(runs) = &mut self.nonzero
+        {
+            runs.push_back((self.base, 0));
         }
+        self.ready_len = self.ready_len_for(0);
+    }
+
+    /// Emits the next `DEC_BATCH` outputs (their windows are in `buf`).
+    #[inline(never)]
+    fn emit_batch(&mut self) {
+        let k = self.emitted;
+        let s = self.window_start(k);
+        let nc = self.taps.len() / 4;
+        let y = match &mut self.nonzero {
+            None => dot_batch(&self.taps, &self.buf[s..], self.factor, &[(0, nc)]),
+            Some(runs) => {
+                // Chunks that meet a non-zero run in any of the four windows.
+                let a0 = self.base + s as isize;
+                while runs.front().is_some_and(|r| r.1 <= a0) {
+                    runs.pop_front();
+                }
+                let span = 3 * self.factor as isize;
+                let mut ranges: Vec<(usize, usize)> = Vec::with_capacity(runs.len());
+                for &(r0, r1) in runs.iter() {
+                    let lo = ((r0 - a0 - span - 4).div_euclid(4) + 1).max(0) as usize;
+                    let hi = ((r1 - a0 + 3).div_euclid(4)).clamp(0, nc as isize) as usize;
+                    if lo >= hi {
+                        continue;
+                    }
+                    match ranges.last_mut() {
+                        Some(last) if lo <= last.1 => last.1 = last.1.max(hi),
+                        _ => ranges.push((lo, hi)),
+                    }
+                }
+                dot_batch(&self.taps, &self.buf[s..], self.factor, &ranges)
+            }
+        };
+        self.out.extend_from_slice(&y);
+        let k = k + DEC_BATCH;
+        self.emitted = k;
+        let mut ready = self.ready_len_for(k);
+        if ready > self.cap {
+            let drop = self.window_start(k);
+            self.buf.drain(..drop);
+            self.base += drop as isize;
+            ready -= drop;
+        }
+        self.ready_len = ready;
+    }
+
+    /// Pads with the last sample and emits one output (its window may need padding).
+    fn emit_one_padded(&mut self) {
+        let s = self.window_start(self.emitted);
+        let end = s + self.taps.len();
+        while self.buf.len() < end {
+            self.buf.push(self.last);
+        }
+        let y = dot(&self.taps, &self.buf[s..end]);
+        self.out.push(y);
+        self.emitted += 1;
     }
 
     /// Pads with the last sample until every output centred inside the signal is emitted.
-    fn finish(mut self, taps: &[f64]) -> Vec<f64> {
+    fn finish(mut self) -> Vec<f64> {
         let n = self.pushed;
         if n == 0 {
             return Vec::new();
         }
         let want = n.div_ceil(self.factor);
-        let mut avail = n;
-        while self.out.len() < want {
-            let x = self.last;
-            self.write(x);
-            avail += 1;
-            self.emit_ready(taps, avail);
+        while self.emitted < want {
+            self.emit_one_padded();
         }
+        self.out.truncate(want);
         self.out
     }
+}
+
+/// Two-stage streaming decimator ([`TwoStageFir`]) of the edge-extended signal: the first
+/// stage also emits the intermediate samples left of the start whose windows reach the signal,
+/// those further left are the extension value through the first stage; at the end the input is
+/// extended with its last sample.
+#[derive(Debug, Clone)]
+struct CascadeDecimator {
+    first: StreamDecimator,
+    second: StreamDecimator,
+    factor: usize,
+}
+
+impl CascadeDecimator {
+    fn new(fir: &TwoStageFir, capacity: usize) -> CascadeDecimator {
+        let (f1, f2) = (&fir.first, &fir.second);
+        // Intermediate samples m ≥ −m0 have windows that reach input 0.
+        let m0 = ((f1.taps.len() - 1) / 2 / f1.factor) as isize;
+        CascadeDecimator {
+            first: StreamDecimator::new(
+                f1.taps.as_slice().into(),
+                f1.factor,
+                -m0 * f1.factor as isize,
+                2 * DEC_BATCH,
+            ),
+            second: StreamDecimator::new(f2.taps.as_slice().into(), f2.factor, m0, capacity),
+            factor: fir.factor(),
+        }
+    }
+
+    #[inline]
+    fn push(&mut self, x: f64) {
+        if self.first.pushed == 0 {
+            // The intermediate value of a window wholly in the left extension.
+            let w = vec![x; self.first.taps.len()];
+            self.second.fill = Some(dot(&self.first.taps, &w));
+        }
+        self.first.push(x);
+        if !self.first.out.is_empty() {
+            for i in 0..self.first.out.len() {
+                let v = self.first.out[i];
+                self.second.push(v);
+            }
+            self.first.out.clear();
+        }
+    }
+
+    fn finish(mut self) -> Vec<f64> {
+        let n = self.first.pushed;
+        if n == 0 {
+            return Vec::new();
+        }
+        let want = n.div_ceil(self.factor);
+        while self.second.emitted < want {
+            self.first.emit_one_padded();
+            for i in 0..self.first.out.len() {
+                let v = self.first.out[i];
+                self.second.push(v);
+            }
+            self.first.out.clear();
+        }
+        self.second.out.truncate(want);
+        self.second.out
+    }
+}
+
+/// One channel's decimator: the exact single stage, or the cheaper cascade (lean signatures).
+#[derive(Debug, Clone)]
+enum Decimator {
+    Single(StreamDecimator),
+    Cascade(Box<CascadeDecimator>),
+}
+
+impl Decimator {
+    #[inline]
+    fn push(&mut self, x: f64) {
+        match self {
+            Decimator::Single(d) => d.push(x),
+            Decimator::Cascade(d) => d.push(x),
+        }
+    }
+
+    fn finish(self) -> Vec<f64> {
+        match self {
+            Decimator::Single(d) => d.finish(),
+            Decimator::Cascade(d) => d.finish(),
+        }
+    }
+}
+
+/// Four dot products of `taps` with the windows `x[b·stride ..][.. taps.len()]`, b = 0 … 3, each
+/// with exactly the arithmetic of [`dot`] (four lane sums in order, then the remainder); the 16
+/// lane sums are independent chains. Only the 4-tap chunks in `chunk_ranges` (ascending,
+/// disjoint) are summed: a chunk left out must be zero in all four windows, whose products
+/// (±0) would leave every lane sum as it is (a lane sum that starts at +0 is never −0).
+#[inline]
+fn dot_batch(
+    taps: &[f64],
+    x: &[f64],
+    stride: usize,
+    chunk_ranges: &[(usize, usize)],
+) -> [f64; DEC_BATCH] {
+    let n = taps.len();
+    let w0 = &x[..n];
+    let w1 = &x[stride..stride + n];
+    let w2 = &x[2 * stride..2 * stride + n];
+    let w3 = &x[3 * stride..3 * stride + n];
+    let mut acc = [[0.0f64; 4]; DEC_BATCH];
+    for &(j0, j1) in chunk_ranges {
+        let r = 4 * j0..4 * j1;
+        let chunks = taps[r.clone()]
+            .chunks_exact(4)
+            .zip(w0[r.clone()].chunks_exact(4))
+            .zip(w1[r.clone()].chunks_exact(4))
+            .zip(w2[r.clone()].chunks_exact(4))
+            .zip(w3[r].chunks_exact(4));
+        for ((((t, v0), v1), v2), v3) in chunks {
+            for l in 0..4 {
+                acc[0][l] += t[l] * v0[l];
+                acc[1][l] += t[l] * v1[l];
+                acc[2][l] += t[l] * v2[l];
+                acc[3][l] += t[l] * v3[l];
+            }
+        }
+    }
+    let nc = 4 * (n / 4);
+    let w = [w0, w1, w2, w3];
+    std::array::from_fn(|b| {
+        let a = &acc[b];
+        let mut s = (a[0] + a[1]) + (a[2] + a[3]);
+        for (t, v) in taps[nc..].iter().zip(&w[b][nc..]) {
+            s += t * v;
+        }
+        s
+    })
 }
 
 #[inline]
@@ -1029,7 +1261,6 @@ type ContactCount = (u64, u64, u64);
 
 struct Chain<'a> {
     housing: &'a Housing,
-    taps: &'a [f64],
     h: f64,
     lambda_p: f64,
     lambda_g: f64,
@@ -1037,7 +1268,7 @@ struct Chain<'a> {
     torque_lp: [Biquad<1>; 3],
     mic_delay: Vec<DelayLine>,
     tacho: TachoRenderer,
-    dec: Vec<StreamDecimator>,
+    dec: Vec<Decimator>,
     phase_bounds: Vec<(f64, f64)>,
     contacts: Vec<ContactCount>,
     // Warp.
@@ -1097,7 +1328,7 @@ impl Chain<'_> {
                 .zip(&self.acc_r)
                 .map(|(g, a)| g * a)
                 .sum();
-            self.dec[CH_ACC + i].push(self.taps, a);
+            self.dec[CH_ACC + i].push(a);
         }
         let ti = &hs.torque_input;
         let to = &hs.torque_output;
@@ -1106,7 +1337,7 @@ impl Chain<'_> {
         let n_torque = if self.lean { 1 } else { 3 };
         for (c, x) in [t_in, t_out, t_out].into_iter().enumerate().take(n_torque) {
             let [y] = self.torque_lp[c].step(x);
-            self.dec[CH_TORQUE + c].push(self.taps, y);
+            self.dec[CH_TORQUE + c].push(y);
         }
         let mics = if self.lean { 0 } else { hs.microphones.len() };
         for (i, m) in hs.microphones.iter().enumerate().take(mics) {
@@ -1117,10 +1348,10 @@ impl Chain<'_> {
                 .map(|(g, v)| g * v)
                 .sum();
             let p = m.radiation_gain_pa_per_m_s * self.mic_delay[i].step(v);
-            self.dec[CH_MIC + i].push(self.taps, p);
+            self.dec[CH_MIC + i].push(p);
         }
         if let Some(v) = self.tacho.step(j, q.theta_rel_rad) {
-            self.dec[CH_TACHO].push(self.taps, v);
+            self.dec[CH_TACHO].push(v);
         }
         // Contact statistics per phase (phase bounds in model time).
         if let Some(p) = self
@@ -1200,7 +1431,7 @@ pub enum Rendered {
     /// All 11 channels.
     All,
     /// Accelerometers, input torque and tacho only; the microphones and output torques are zero.
-    /// Half the cost, for signatures whose features read only those channels.
+    /// For signatures, whose features read only those channels (about 0.6 × the cost of `All`).
     Lean,
 }
 
@@ -1249,6 +1480,12 @@ pub fn synthesize_schedule(
     let n_out_frames = (cfg.duration_s * cfg.sample_rate_hz).round() as usize;
     let n_bench = n_out_frames * factor;
     let fir = AntiAliasFir::for_factor(factor);
+    let taps: Rc<[f64]> = fir.taps.as_slice().into();
+    // Lean renders go through the two-stage filter; `All` stays on the single stage bit for bit.
+    let cascade = match rendered {
+        Rendered::Lean => TwoStageFir::for_factor(factor),
+        Rendered::All => None,
+    };
     let mut rng_drift = ChaCha8Rng::seed_from_u64(cfg.seed);
     rng_drift.set_stream(1);
     let mut rng_tacho = ChaCha8Rng::seed_from_u64(cfg.seed);
@@ -1274,7 +1511,6 @@ pub fn synthesize_schedule(
     let t = &housing.tacho;
     let mut chain = Chain {
         housing,
-        taps: &fir.taps,
         h,
         lambda_p: model.lambda_p_m,
         lambda_g: model.lambda_g_m,
@@ -1304,7 +1540,21 @@ pub fn synthesize_schedule(
             rng: rng_tacho,
         },
         dec: (0..N_CH)
-            .map(|_| StreamDecimator::new(&fir, n_out_frames + 1))
+            .map(|ch| match &cascade {
+                // The tacho stays on the single stage in both modes (its edges are read to
+                // sub-sample precision, and it must not depend on the channel set).
+                Some(c) if ch != CH_TACHO => {
+                    Decimator::Cascade(Box::new(CascadeDecimator::new(c, n_out_frames + 1)))
+                }
+                _ => {
+                    let mut d = StreamDecimator::new(taps.clone(), fir.factor, 0, n_out_frames + 1);
+                    if ch == CH_TACHO {
+                        // The low half of the pulse train is exactly 0 V: skip its zero chunks.
+                        d.nonzero = Some(VecDeque::new());
+                    }
+                    Decimator::Single(d)
+                }
+            })
             .collect(),
         phase_bounds: phases.iter().map(|p| (p.1, p.2)).collect(),
         contacts: vec![(0, 0, 0); phases.len()],
@@ -1347,14 +1597,14 @@ pub fn synthesize_schedule(
     // Flush the tacho's last rendered samples.
     while chain.tacho.rendered < chain.next_j {
         let v = chain.tacho.render_next();
-        chain.dec[CH_TACHO].push(&fir.taps, v);
+        chain.dec[CH_TACHO].push(v);
     }
     let contacts = chain.contacts.clone();
     let mut data: Vec<Vec<f64>> = chain
         .dec
         .into_iter()
         .map(|d| {
-            let mut v = d.finish(&fir.taps);
+            let mut v = d.finish();
             // A channel not rendered (lean) finishes empty: it reads as zero.
             v.resize(n_out_frames, 0.0);
             v
@@ -1568,16 +1818,93 @@ mod tests {
                 .map(|i| (i as f64 * 0.013).sin() + 0.3 * (i as f64 * 0.41).cos() + 2.0)
                 .collect();
             let want = fir.decimate(&x);
-            let mut d = StreamDecimator::new(&fir, want.len());
+            let mut d = StreamDecimator::new(fir.taps.as_slice().into(), fir.factor, 0, want.len());
             for &v in &x {
-                d.push(&fir.taps, v);
+                d.push(v);
             }
-            let got = d.finish(&fir.taps);
+            let got = d.finish();
             assert_eq!(got.len(), want.len(), "n = {n}");
             for (a, b) in got.iter().zip(&want) {
                 assert!((a - b).abs() < 1e-12, "n = {n}: {a} vs {b}");
             }
         }
+    }
+
+    /// The decimator before batching: one [`dot`] per output over the edge-extended signal.
+    fn reference_decimate(taps: &[f64], factor: usize, x: &[f64]) -> Vec<f64> {
+        let half = (taps.len() - 1) / 2;
+        let at = |i: isize| x[i.clamp(0, x.len() as isize - 1) as usize];
+        (0..x.len().div_ceil(factor))
+            .map(|k| {
+                let c = (k * factor) as isize;
+                let w: Vec<f64> = (c - half as isize..=c + half as isize).map(at).collect();
+                dot(taps, &w)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn batched_decimator_is_bit_identical_to_one_dot_per_output() {
+        for factor in [25usize, 50] {
+            let fir = AntiAliasFir::for_factor(factor);
+            for n in [1usize, 24, 25, 26, 3000, 12_345, 40_000] {
+                let smooth: Vec<f64> = (0..n)
+                    .map(|i| (i as f64 * 0.0137).sin() + 0.3 * (i as f64 * 0.41).cos() + 2.0)
+                    .collect();
+                // A pulse train with exact zeros (the tacho's skip path), starting high or low.
+                let pulses = |phase: usize| -> Vec<f64> {
+                    (0..n)
+                        .map(|i| match (i + phase) % 1000 {
+                            0..=399 => 5.0 - 1e-3 * (i % 7) as f64,
+                            400 => 2.5,
+                            _ => 0.0,
+                        })
+                        .collect()
+                };
+                for (x, sparse) in [(smooth, false), (pulses(0), true), (pulses(500), true)] {
+                    let mut d = StreamDecimator::new(fir.taps.as_slice().into(), factor, 0, 0);
+                    if sparse {
+                        d.nonzero = Some(VecDeque::new());
+                    }
+                    for &v in &x {
+                        d.push(v);
+                    }
+                    let got = d.finish();
+                    let want = reference_decimate(&fir.taps, factor, &x);
+                    assert_eq!(got.len(), want.len(), "n = {n}");
+                    for (k, (a, b)) in got.iter().zip(&want).enumerate() {
+                        assert_eq!(a.to_bits(), b.to_bits(), "{factor}, n = {n}, k = {k}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn cascade_decimator_follows_the_single_stage_to_its_passband_match() {
+        // A 300 Hz + 1.5 kHz tone pair at 100 kHz, decimated by 25: the cascade and the single
+        // stage differ by their gain difference there (≤ 4e-6, see TwoStageFir), edges included.
+        let (factor, fs) = (25usize, 100_000.0);
+        let fir = AntiAliasFir::for_factor(factor);
+        let two = TwoStageFir::for_factor(factor).expect("25 = 5 × 5");
+        let x: Vec<f64> = (0..60_000)
+            .map(|i| {
+                let t = i as f64 / fs;
+                1.0 + (2.0 * PI * 300.0 * t).sin() + 0.5 * (2.0 * PI * 1500.0 * t).cos()
+            })
+            .collect();
+        let want = reference_decimate(&fir.taps, factor, &x);
+        let mut d = CascadeDecimator::new(&two, 0);
+        for &v in &x {
+            d.push(v);
+        }
+        let got = d.finish();
+        assert_eq!(got.len(), want.len());
+        let err = got
+            .iter()
+            .zip(&want)
+            .fold(0.0f64, |e, (a, b)| e.max((a - b).abs()));
+        assert!(err < 1e-5, "{err:e}");
     }
 
     #[test]
