@@ -597,3 +597,33 @@ fn lean_render_matches_all_channels_through_the_two_stage_filter() -> Result<()>
     }
     Ok(())
 }
+
+#[test]
+fn bundled_recordings_are_what_the_code_makes_now() {
+    // data/ is regenerated bit for bit by `synth --dataset data/dataset.toml --out data/`; this
+    // holds two of its entries (the 3 s CSV and the drive-only WAV) to it, so a change to the
+    // model or the synthesis that alters the bundled data fails here until data/ is regenerated.
+    let root = crate::common::root();
+    let mut spec = axlediag::model::dataset::DatasetSpec::load(&root.join("data/dataset.toml"))
+        .expect("bundled spec");
+    spec.entries.retain(|e| {
+        e.file == "moderate_1311rpm_284nm_b025_dcf.csv"
+            || e.file == "moderate_2304rpm_153nm_drive.wav"
+    });
+    assert_eq!(spec.entries.len(), 2);
+    let dir = tempfile::tempdir().unwrap();
+    spec.generate(dir.path()).expect("generate");
+    for f in [
+        "moderate_1311rpm_284nm_b025_dcf.csv",
+        "moderate_1311rpm_284nm_b025_dcf.toml",
+        "moderate_2304rpm_153nm_drive.wav",
+        "moderate_2304rpm_153nm_drive.toml",
+    ] {
+        let now = std::fs::read(dir.path().join(f)).unwrap();
+        let bundled = std::fs::read(root.join("data").join(f)).unwrap();
+        assert!(
+            now == bundled,
+            "{f} differs from data/{f}: regenerate data/ (see data/dataset.toml)"
+        );
+    }
+}
