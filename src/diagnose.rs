@@ -471,49 +471,99 @@ fn resolvable(obs: &[PairObservability], x: WearClass, y: WearClass) -> bool {
 /// Points of the numerical posterior CDF across the grid (in log b).
 const CDF_POINTS: usize = 2000;
 
-/// Posterior quantile of the backlash, mm. The grid samples a continuous wear level: between
+/// The posterior as a distribution of log b. The grid samples a continuous wear level: between
 /// levels the posterior is interpolated linearly in log b, i.e. each level's mass is spread as a
 /// tent reaching its neighbours (cut at the ends of the grid, which the estimate never leaves).
-fn quantile_mm(grid: &[f64], post: &[f64], q: f64) -> f64 {
-    let n = grid.len();
-    let lg: Vec<f64> = grid.iter().map(|b| b.ln()).collect();
-    let (lo, hi) = (lg[0], lg[n - 1]);
-    // Tent g: rises from lg[g-1] to lg[g], falls to lg[g+1]; normalized over the part inside.
-    let tent = |g: usize, u: f64| -> f64 {
-        let left = if g > 0 { lg[g - 1] } else { lg[0] };
-        let right = if g + 1 < n { lg[g + 1] } else { lg[n - 1] };
-        let h = if u <= lg[g] {
-            if lg[g] > left {
-                (u - left) / (lg[g] - left)
+/// Class probabilities and the backlash quantiles both come from it, so they agree.
+struct PosteriorCdf {
+    /// log b at the points.
+    u: Vec<f64>,
+    /// Cumulative probability at the points (0 … 1).
+    cdf: Vec<f64>,
+}
+
+impl PosteriorCdf {
+    fn new(grid: &[f64], post: &[f64]) -> PosteriorCdf {
+        let n = grid.len();
+        let lg: Vec<f64> = grid.iter().map(|b| b.ln()).collect();
+        let (lo, hi) = (lg[0], lg[n - 1]);
+        // Tent g: rises from lg[g-1] to lg[g], falls to lg[g+1]; normalized over its part inside.
+        let tent = |g: usize, u: f64| -> f64 {
+            let left = if g > 0 { lg[g - 1] } else { lg[0] };
+            let right = if g + 1 < n { lg[g + 1] } else { lg[n - 1] };
+            let h = if u <= lg[g] {
+                if lg[g] > left {
+                    (u - left) / (lg[g] - left)
+                } else {
+                    0.0
+                }
+            } else if right > lg[g] {
+                (right - u) / (right - lg[g])
             } else {
                 0.0
-            }
-        } else if right > lg[g] {
-            (right - u) / (right - lg[g])
-        } else {
-            0.0
+            };
+            let area = 0.5 * ((lg[g] - left) + (right - lg[g]));
+            if area > 0.0 { h.max(0.0) / area } else { 0.0 }
         };
-        // Area of the part inside the grid: ½ (width left + width right) at unit height.
-        let area = 0.5 * ((lg[g] - left) + (right - lg[g]));
-        if area > 0.0 { h.max(0.0) / area } else { 0.0 }
-    };
-    let du = (hi - lo) / CDF_POINTS as f64;
-    let mut acc = 0.0;
-    let mut prev = 0.0;
-    for k in 0..=CDF_POINTS {
-        let u = lo + k as f64 * du;
-        let d: f64 = post.iter().enumerate().map(|(g, w)| w * tent(g, u)).sum();
-        if k > 0 {
-            let step = 0.5 * (d + prev) * du;
-            if acc + step >= q && step > 0.0 {
-                let frac = (q - acc) / step;
-                return (u - du + frac * du).exp().clamp(grid[0], grid[n - 1]);
+        let du = (hi - lo) / CDF_POINTS as f64;
+        let mut u = Vec::with_capacity(CDF_POINTS + 1);
+        let mut cdf = Vec::with_capacity(CDF_POINTS + 1);
+        let mut acc = 0.0;
+        let mut prev = 0.0;
+        for k in 0..=CDF_POINTS {
+            let x = lo + k as f64 * du;
+            let d: f64 = post.iter().enumerate().map(|(g, w)| w * tent(g, x)).sum();
+            if k > 0 {
+                acc += 0.5 * (d + prev) * du;
             }
-            acc += step;
+            prev = d;
+            u.push(x);
+            cdf.push(acc);
         }
-        prev = d;
+        // Normalize away the quadrature error.
+        if acc > 0.0 {
+            for c in &mut cdf {
+                *c /= acc;
+            }
+        }
+        PosteriorCdf { u, cdf }
     }
-    grid[n - 1]
+
+    /// Cumulative probability of b ≤ `b_mm`.
+    fn at(&self, b_mm: f64) -> f64 {
+        let x = b_mm.ln();
+        let n = self.u.len();
+        if x <= self.u[0] {
+            return 0.0;
+        }
+        if x >= self.u[n - 1] {
+            return 1.0;
+        }
+        let k = self.u.partition_point(|&v| v <= x).clamp(1, n - 1);
+        let f = (x - self.u[k - 1]) / (self.u[k] - self.u[k - 1]);
+        self.cdf[k - 1] + f * (self.cdf[k] - self.cdf[k - 1])
+    }
+
+    /// The backlash (mm) at cumulative probability `q`.
+    fn quantile_mm(&self, q: f64) -> f64 {
+        let n = self.u.len();
+        let k = self.cdf.partition_point(|&c| c < q).clamp(1, n - 1);
+        let (c0, c1) = (self.cdf[k - 1], self.cdf[k]);
+        let f = if c1 > c0 { (q - c0) / (c1 - c0) } else { 0.0 };
+        (self.u[k - 1] + f * (self.u[k] - self.u[k - 1])).exp()
+    }
+
+    /// Probability of each class: light, moderate, severe.
+    fn class_mass(&self, light_max_mm: f64, moderate_max_mm: f64) -> [f64; 3] {
+        let a = self.at(light_max_mm);
+        let b = self.at(moderate_max_mm);
+        [a, (b - a).max(0.0), (1.0 - b).max(0.0)]
+    }
+}
+
+#[cfg(test)]
+fn quantile_mm(grid: &[f64], post: &[f64], q: f64) -> f64 {
+    PosteriorCdf::new(grid, post).quantile_mm(q)
 }
 
 fn class_range_text(classes: &[WearClass], light_max: f64, moderate_max: f64) -> Option<String> {
@@ -631,7 +681,9 @@ pub fn compare(
     let posterior = normalize(&total_ll);
     let loo_refs: Vec<&LooSegment> = loos.iter().collect();
     let obs_all = observability(&loo_refs, n_g, cfg.resolvable_accuracy, &classes);
-    let mass = class_mass(&posterior, &classes);
+    let w = &ctx.wear;
+    let mass = PosteriorCdf::new(grid, &posterior)
+        .class_mass(w.light_max_backlash_mm, w.moderate_max_backlash_mm);
     let best_class = WearClass::ALL[argmax(&mass)];
     let best_g = argmax(&posterior);
     // Runner-up class: the most probable other class.
@@ -679,9 +731,7 @@ pub fn compare(
                 .total_cmp(&draw_distance(lib, best_g, b, &compared))
         })
         .unwrap_or(0);
-    let verdict = verdict(
-        ctx, grid, &classes, &posterior, &obs_all, best_class, measured,
-    );
+    let verdict = verdict(ctx, grid, &posterior, &obs_all, best_class, measured);
     Ok(Diagnosis {
         source: source.to_path_buf(),
         axlediag_version: env!("CARGO_PKG_VERSION").to_string(),
@@ -745,14 +795,14 @@ fn argmax(v: &[f64]) -> usize {
 fn verdict(
     ctx: &LibraryContext,
     grid: &[f64],
-    classes: &[WearClass],
     post: &[f64],
     obs: &[PairObservability],
     best: WearClass,
     measured: &Measured,
 ) -> Verdict {
     let w = &ctx.wear;
-    let mass = class_mass(post, classes);
+    let pc = PosteriorCdf::new(grid, post);
+    let mass = pc.class_mass(w.light_max_backlash_mm, w.moderate_max_backlash_mm);
     // Classes still possible: those the library cannot tell from the best one at this operating
     // point, and those the posterior does not rule out; contiguous (light and severe → moderate).
     let doubt = 1.0 - ctx.config.min_confidence;
@@ -775,9 +825,9 @@ fn verdict(
             .join("-")
     );
     if possible.len() == 1 {
-        let lo = quantile_mm(grid, post, 0.5 * (1.0 - ctx.config.interval_mass));
-        let hi = quantile_mm(grid, post, 0.5 * (1.0 + ctx.config.interval_mass));
-        let est = quantile_mm(grid, post, 0.5);
+        let lo = pc.quantile_mm(0.5 * (1.0 - ctx.config.interval_mass));
+        let hi = pc.quantile_mm(0.5 * (1.0 + ctx.config.interval_mass));
+        let est = pc.quantile_mm(0.5);
         let conf = mass[class_index(best)];
         return Verdict {
             class: Some(best),
@@ -882,6 +932,15 @@ mod tests {
         // Equal mass on two levels: the median lies between them.
         let m = quantile_mm(&grid, &[0.0, 0.5, 0.5, 0.0], 0.5);
         assert!((m - (0.02f64 * 0.04).sqrt()).abs() < 1e-4, "{m}");
+        // Class masses come from the same interpolated density: a level next to a threshold
+        // lends part of its mass to the neighbouring class.
+        let pc = PosteriorCdf::new(&grid, &[0.0, 0.0, 1.0, 0.0]);
+        let m = pc.class_mass(0.05, 0.3);
+        // Tent over [0.02, 0.08] in log b; 0.05 sits 32 % up its right half: 0.5 + 0.5·(1 − 0.68²).
+        assert!((m[0] - 0.77).abs() < 0.01 && m[2] == 0.0, "{m:?}");
+        assert!((m.iter().sum::<f64>() - 1.0).abs() < 1e-9);
+        let far = PosteriorCdf::new(&grid, &[1.0, 0.0, 0.0, 0.0]).class_mass(0.05, 0.3);
+        assert!((far[0] - 1.0).abs() < 1e-9, "{far:?}");
         // Quantiles never leave the grid.
         assert!(quantile_mm(&grid, &[1.0, 0.0, 0.0, 0.0], 0.0001) >= 0.01);
         assert!(quantile_mm(&grid, &[0.0, 0.0, 0.0, 1.0], 0.9999) <= 0.08);
