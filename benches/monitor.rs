@@ -89,6 +89,47 @@ fn bench(c: &mut Criterion) {
             BatchSize::PerIteration,
         )
     });
+    // The same batch diagnosed against a warm signature library (built once before timing).
+    let ctx = std::sync::Arc::new(axlediag::signature::LibraryContext {
+        model: GearModel::load(
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join("models/hypoid-9x43.toml"),
+        )
+        .expect("model"),
+        housing: Housing::load(
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join("models/housing-9x43.toml"),
+        )
+        .expect("housing"),
+        wear: WearModel::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("models/wear.toml"))
+            .expect("wear"),
+        config: axlediag::signature::SignatureConfig::load(
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join("models/signature.toml"),
+        )
+        .expect("signature settings"),
+    });
+    let dopts = axlediag::diagnose::DiagnoseOptions {
+        cache_dir: Some(tmp.path().join("cache")),
+        progress: false,
+    };
+    let diagnosing = monitor::diagnosis_processor(ctx, dopts, BlockOptions::default());
+    // Warm the cache: one file through the processor.
+    diagnosing(&dir.join("run_000.wav")).expect("warm-up diagnosis");
+    g.bench_function("40_files_10s_11ch_jobs2_diagnosed_warm_cache", |b| {
+        b.iter_batched(
+            || {
+                run += 1;
+                let db: PathBuf = tmp.path().join(format!("h{run}.sqlite"));
+                Store::open(&db).expect("db")
+            },
+            |mut store| {
+                let s =
+                    monitor::run_batch(&dir, &mut store, &*diagnosing, &opts, &stop, &mut |_| {})
+                        .expect("batch");
+                assert_eq!(s.ok, FILES);
+                s.ok
+            },
+            BatchSize::PerIteration,
+        )
+    });
     g.finish();
 }
 

@@ -48,7 +48,9 @@ pub struct PairObservability {
     pub b: WearClass,
     /// Leave-one-draw-out accuracy telling `a` from `b` (dimensionless, 0.5 = chance).
     pub accuracy: f64,
-    /// True when `accuracy` ≥ the configured threshold.
+    /// Lower end of its one-sided 90 % Wilson interval: what the few draws vouch for.
+    pub accuracy_low: f64,
+    /// True when `accuracy_low` ≥ the configured threshold.
     pub resolvable: bool,
 }
 
@@ -450,15 +452,32 @@ fn observability(
                 continue;
             }
             let accuracy = hit as f64 / n as f64;
+            let accuracy_low = wilson_lower(hit, n);
             out.push(PairObservability {
                 a: WearClass::ALL[a],
                 b: WearClass::ALL[b],
                 accuracy,
-                resolvable: accuracy >= threshold,
+                accuracy_low,
+                resolvable: accuracy_low >= threshold,
             });
         }
     }
     out
+}
+
+/// z of the one-sided 90 % normal quantile.
+const WILSON_Z: f64 = 1.2816;
+
+/// Lower end of the Wilson score interval of `hit` successes in `n` trials (one-sided, z = 1.28).
+fn wilson_lower(hit: usize, n: usize) -> f64 {
+    if n == 0 {
+        return 0.0;
+    }
+    let (p, n) = (hit as f64 / n as f64, n as f64);
+    let z2 = WILSON_Z * WILSON_Z;
+    let centre = p + z2 / (2.0 * n);
+    let half = WILSON_Z * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt();
+    ((centre - half) / (1.0 + z2 / n)).max(0.0)
 }
 
 fn resolvable(obs: &[PairObservability], x: WearClass, y: WearClass) -> bool {
@@ -941,6 +960,9 @@ mod tests {
         assert!((m.iter().sum::<f64>() - 1.0).abs() < 1e-9);
         let far = PosteriorCdf::new(&grid, &[1.0, 0.0, 0.0, 0.0]).class_mass(0.05, 0.3);
         assert!((far[0] - 1.0).abs() < 1e-9, "{far:?}");
+        // Wilson: 12 of 12 vouches for 0.88, 11 of 12 only for 0.76.
+        assert!((wilson_lower(12, 12) - 0.880).abs() < 0.005);
+        assert!((wilson_lower(11, 12) - 0.758).abs() < 0.005);
         // Quantiles never leave the grid.
         assert!(quantile_mm(&grid, &[1.0, 0.0, 0.0, 0.0], 0.0001) >= 0.01);
         assert!(quantile_mm(&grid, &[0.0, 0.0, 0.0, 1.0], 0.9999) <= 0.08);

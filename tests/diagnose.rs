@@ -65,7 +65,7 @@ fn settings_out_of_range_name_the_key() {
         ),
         ("length_s = 1.0", "length_s = 0.01", "window.length_s"),
         (
-            "resolvable_accuracy = 0.85",
+            "resolvable_accuracy = 0.8",
             "resolvable_accuracy = 1.5",
             "compare.resolvable_accuracy",
         ),
