@@ -16,7 +16,7 @@
 
 use std::path::{Path, PathBuf};
 
-use nalgebra::{DMatrix, SymmetricEigen};
+use nalgebra::DMatrix;
 use serde::Serialize;
 
 use crate::dsp::features::Regime;
@@ -277,15 +277,16 @@ fn segment_stats(
     // Shrink toward the identity: more features than draws make the sample correlation singular.
     let a = tuning.shrinkage;
     let shrunk = &cov * (1.0 - a) + DMatrix::<f64>::identity(p, p) * a;
+    // The shrunk correlation is symmetric positive definite: Cholesky inverts it.
     let precision = shrunk
-        .clone()
-        .try_inverse()
+        .cholesky()
+        .map(|c| c.inverse())
         .unwrap_or_else(|| DMatrix::<f64>::identity(p, p));
-    let eig = SymmetricEigen::new(cov);
-    let sum: f64 = eig.eigenvalues.iter().map(|l| l.max(0.0)).sum();
-    let sum2: f64 = eig.eigenvalues.iter().map(|l| l.max(0.0).powi(2)).sum();
-    let p_eff = if sum2 > 0.0 {
-        (sum * sum / sum2).clamp(1.0, p as f64)
+    // Participation ratio (Σλ)² / Σλ² of the correlation's eigenvalues = (tr C)² / ‖C‖²_F.
+    let trace = cov.trace();
+    let frob2 = cov.norm_squared();
+    let p_eff = if frob2 > 0.0 {
+        (trace * trace / frob2).clamp(1.0, p as f64)
     } else {
         1.0
     };
@@ -358,6 +359,7 @@ fn class_index(c: WearClass) -> usize {
 }
 
 /// Leave-one-draw-out comparisons of the library's own signatures for one segment.
+#[derive(Clone)]
 struct LooSegment {
     /// Untempered log-likelihood `ll[r][g_true][g]` of signature (g_true, r) at level g, with
     /// draw r left out of the means, spreads and correlation.
@@ -368,7 +370,60 @@ struct LooSegment {
     temperature: f64,
 }
 
+/// Leave-one-draw-out results already computed in this process, by library, segment, tuning and
+/// compared feature set: they depend on nothing else, and a monitor meets the same ones for every
+/// recording of a test cycle.
+fn loo_memo() -> &'static std::sync::Mutex<std::collections::HashMap<String, LooSegment>> {
+    static MEMO: std::sync::OnceLock<
+        std::sync::Mutex<std::collections::HashMap<String, LooSegment>>,
+    > = std::sync::OnceLock::new();
+    MEMO.get_or_init(Default::default)
+}
+
 fn loo_segment(
+    lib: &Library,
+    seg: usize,
+    measured: Option<&FeatureVector>,
+    tuning: &Tuning,
+) -> Option<LooSegment> {
+    let names: Vec<&String> = lib
+        .get(0, 0)
+        .segments
+        .get(seg)?
+        .features
+        .keys()
+        .filter(|k| measured.is_none_or(|m| m.contains_key(*k)))
+        .collect();
+    let memo_key = format!(
+        "{}/{}/{:016x}/{}/{}",
+        lib.key.digest(),
+        seg,
+        crate::model::params::fnv1a64(
+            names
+                .iter()
+                .map(|n| n.as_str())
+                .collect::<Vec<_>>()
+                .join("|")
+                .as_bytes()
+        ),
+        tuning.floor,
+        tuning.shrinkage
+    );
+    if let Some(hit) = loo_memo()
+        .lock()
+        .ok()
+        .and_then(|m| m.get(&memo_key).cloned())
+    {
+        return Some(hit);
+    }
+    let out = loo_segment_uncached(lib, seg, measured, tuning)?;
+    if let Ok(mut m) = loo_memo().lock() {
+        m.insert(memo_key, out.clone());
+    }
+    Some(out)
+}
+
+fn loo_segment_uncached(
     lib: &Library,
     seg: usize,
     measured: Option<&FeatureVector>,

@@ -35,7 +35,7 @@ use crate::model::wear::{WearClass, WearModel};
 
 /// Version of the signature code: part of every cache key; bump it when the synthesis of a
 /// signature or the feature vector changes, so that old cache entries are rebuilt.
-pub const CODE_VERSION: u32 = 5;
+pub const CODE_VERSION: u32 = 6;
 /// Layout version of a cache file.
 pub const CACHE_FORMAT: u32 = 1;
 
@@ -346,6 +346,21 @@ pub fn slice(rec: &Recording, t0_s: f64, t1_s: f64) -> Recording {
     }
 }
 
+/// Only the channels a window's features read: the accelerometers, the first torque channel
+/// (regime) and the tacho (speed, TSA). The others would be analysed for nothing.
+fn compared_channels(mut rec: Recording) -> Recording {
+    let mut torque_seen = false;
+    rec.channels.retain(|c| match c.spec.kind {
+        ChannelKind::Acceleration | ChannelKind::Tacho => true,
+        ChannelKind::Torque if !torque_seen => {
+            torque_seen = true;
+            true
+        }
+        _ => false,
+    });
+    rec
+}
+
 fn ln_floor(v: f64) -> f64 {
     v.max(1e-6).ln()
 }
@@ -477,7 +492,7 @@ pub fn measure_with(
         let torque_from = (w0 + TORQUE_SETTLE_S).min(w1);
         let torque_nm =
             mean_torque(rec, torque_from, w1.max(torque_from + 0.05)).unwrap_or(f64::NAN);
-        let window = slice(rec, w0, w1);
+        let window = compared_channels(slice(rec, w0, w1));
         let analysed = if w1 - w0 < MIN_WINDOW_S {
             Err(Error::TooShort {
                 what: format!("ms of the {} segment's window", s.regime.as_str()),
@@ -1098,6 +1113,36 @@ pub fn default_cache_dir() -> PathBuf {
     PathBuf::from(".axlediag-cache")
 }
 
+/// A library already read or built by this process, with the state of its cache file then.
+type MemoEntry = (Library, Option<(std::time::SystemTime, u64)>);
+
+/// Libraries already read or built by this process, by cache file.
+fn memo() -> &'static std::sync::Mutex<std::collections::HashMap<PathBuf, MemoEntry>> {
+    static MEMO: std::sync::OnceLock<
+        std::sync::Mutex<std::collections::HashMap<PathBuf, MemoEntry>>,
+    > = std::sync::OnceLock::new();
+    MEMO.get_or_init(Default::default)
+}
+
+/// Modification time and length of the cache file: a file changed since it was read is read
+/// (and checked) again, never answered from memory.
+fn file_state(path: &Path) -> Option<(std::time::SystemTime, u64)> {
+    let m = std::fs::metadata(path).ok()?;
+    Some((m.modified().ok()?, m.len()))
+}
+
+fn memo_get(path: &Path, key: &LibraryKey) -> Option<Library> {
+    let m = memo().lock().ok()?;
+    let (lib, state) = m.get(path)?;
+    (&lib.key == key && state.is_some() && *state == file_state(path)).then(|| lib.clone())
+}
+
+fn memo_put(path: &Path, lib: &Library) {
+    if let Ok(mut m) = memo().lock() {
+        m.insert(path.to_path_buf(), (lib.clone(), file_state(path)));
+    }
+}
+
 /// Reads the cache entry at `path` for `key`: `Ok(lib)` when valid, `Err(reason)` otherwise.
 fn read_cache(path: &Path, key: &LibraryKey) -> std::result::Result<Library, String> {
     let text = match std::fs::read_to_string(path) {
@@ -1211,16 +1256,27 @@ pub fn library(
         ));
     };
     let path = dir.join(format!("signatures-{}.json", key.digest()));
+    // A library read or built once in this process is kept in memory (a monitor diagnoses many
+    // recordings of one test cycle): its key fixes its content, so the copy is as good as the file.
+    if let Some(lib) = memo_get(&path, key) {
+        return Ok((lib, CacheStatus::Hit { path }));
+    }
     let reason = match read_cache(&path, key) {
-        Ok(lib) => return Ok((lib, CacheStatus::Hit { path })),
+        Ok(lib) => {
+            memo_put(&path, &lib);
+            return Ok((lib, CacheStatus::Hit { path }));
+        }
         Err(reason) => reason,
     };
     let lib = build(ctx, key, progress)?;
     let status = match write_cache(&path, &lib) {
-        Ok(()) => CacheStatus::Built {
-            reason,
-            path: Some(path),
-        },
+        Ok(()) => {
+            memo_put(&path, &lib);
+            CacheStatus::Built {
+                reason,
+                path: Some(path),
+            }
+        }
         Err(e) => CacheStatus::Built {
             reason: format!("{reason}; not stored: {e}"),
             path: None,
