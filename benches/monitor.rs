@@ -72,23 +72,27 @@ fn bench(c: &mut Criterion) {
     g.sample_size(10);
     g.measurement_time(Duration::from_secs(15));
     g.throughput(Throughput::Elements(FILES as u64));
-    g.bench_function("40_files_10s_11ch_jobs2", |b| {
-        b.iter_batched(
-            || {
-                run += 1;
-                let db: PathBuf = tmp.path().join(format!("h{run}.sqlite"));
-                Store::open(&db).expect("db")
-            },
-            |mut store| {
-                let s =
-                    monitor::run_batch(&dir, &mut store, &*processor, &opts, &stop, &mut |_| {})
-                        .expect("batch");
-                assert_eq!(s.ok, FILES);
-                s.ok
-            },
-            BatchSize::PerIteration,
-        )
-    });
+    // One batch into a fresh history per iteration.
+    let mut batch = |name: &str, processor: &monitor::Processor| {
+        g.bench_function(name, |b| {
+            b.iter_batched(
+                || {
+                    run += 1;
+                    let db: PathBuf = tmp.path().join(format!("h{run}.sqlite"));
+                    Store::open(&db).expect("db")
+                },
+                |mut store| {
+                    let s =
+                        monitor::run_batch(&dir, &mut store, processor, &opts, &stop, &mut |_| {})
+                            .expect("batch");
+                    assert_eq!(s.ok, FILES);
+                    s.ok
+                },
+                BatchSize::PerIteration,
+            )
+        });
+    };
+    batch("40_files_10s_11ch_jobs2", &*processor);
     // The same batch diagnosed against a warm signature library (built once before timing).
     let ctx = std::sync::Arc::new(axlediag::signature::LibraryContext {
         model: GearModel::load(
@@ -113,23 +117,7 @@ fn bench(c: &mut Criterion) {
     let diagnosing = monitor::diagnosis_processor(ctx, dopts, BlockOptions::default());
     // Warm the cache: one file through the processor.
     diagnosing(&dir.join("run_000.wav")).expect("warm-up diagnosis");
-    g.bench_function("40_files_10s_11ch_jobs2_diagnosed_warm_cache", |b| {
-        b.iter_batched(
-            || {
-                run += 1;
-                let db: PathBuf = tmp.path().join(format!("h{run}.sqlite"));
-                Store::open(&db).expect("db")
-            },
-            |mut store| {
-                let s =
-                    monitor::run_batch(&dir, &mut store, &*diagnosing, &opts, &stop, &mut |_| {})
-                        .expect("batch");
-                assert_eq!(s.ok, FILES);
-                s.ok
-            },
-            BatchSize::PerIteration,
-        )
-    });
+    batch("40_files_10s_11ch_jobs2_diagnosed_warm_cache", &*diagnosing);
     g.finish();
 }
 

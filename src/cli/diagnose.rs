@@ -23,12 +23,10 @@ pub const EXIT_FAILED: u8 = 1;
 /// Exit-code bit: a recording was diagnosed severe.
 pub const EXIT_SEVERE: u8 = 4;
 
-/// The model, housing, wear and signature files every diagnosis runs on.
+/// The housing, wear and signature files and the cache of a diagnosis (shared by `diagnose`,
+/// `compare` and `monitor`; the gear model comes with each command's own `--model`).
 #[derive(Debug, Clone, Args)]
-pub struct LibraryArgs {
-    /// Gear model file (default: models/hypoid-9x43.toml or the built-in copy).
-    #[arg(long)]
-    pub model: Option<PathBuf>,
+pub struct SignatureFlags {
     /// Housing transfer-path and sensor model (default: models/housing-9x43.toml or the built-in copy).
     #[arg(long)]
     pub housing: Option<PathBuf>,
@@ -44,6 +42,17 @@ pub struct LibraryArgs {
     /// Build every library afresh and store none.
     #[arg(long)]
     pub no_cache: bool,
+}
+
+/// The model, housing, wear and signature files every diagnosis runs on.
+#[derive(Debug, Clone, Args)]
+pub struct LibraryArgs {
+    /// Gear model file (default: models/hypoid-9x43.toml or the built-in copy).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Housing, wear, signature settings and cache.
+    #[command(flatten)]
+    pub files: SignatureFlags,
 }
 
 impl LibraryArgs {
@@ -62,9 +71,9 @@ impl LibraryArgs {
             step_us: None,
         }
         .load()?;
-        let housing = crate::cli::synth::load_housing(self.housing.as_deref())?;
-        let wear = crate::cli::synth::load_wear(self.wear_model.as_deref())?;
-        let config = match &self.signatures {
+        let housing = crate::cli::synth::load_housing(self.files.housing.as_deref())?;
+        let wear = crate::cli::synth::load_wear(self.files.wear_model.as_deref())?;
+        let config = match &self.files.signatures {
             Some(p) => SignatureConfig::load(p)?,
             None if Path::new(DEFAULT_SIGNATURE_PATH).exists() => {
                 SignatureConfig::load(Path::new(DEFAULT_SIGNATURE_PATH))?
@@ -85,10 +94,10 @@ impl LibraryArgs {
     /// Diagnosis options: the cache folder and a progress bar on a terminal.
     pub fn options(&self) -> DiagnoseOptions {
         DiagnoseOptions {
-            cache_dir: if self.no_cache {
+            cache_dir: if self.files.no_cache {
                 None
             } else {
-                Some(self.cache.clone().unwrap_or_else(default_cache_dir))
+                Some(self.files.cache.clone().unwrap_or_else(default_cache_dir))
             },
             progress: std::io::stderr().is_terminal(),
         }

@@ -71,18 +71,9 @@ pub struct MonitorArgs {
     /// Analyse only: store features and alarms, no diagnosis.
     #[arg(long)]
     pub analysis_only: bool,
-    /// Housing transfer-path and sensor model for the signatures (default: models/housing-9x43.toml or the built-in copy).
-    #[arg(long)]
-    pub housing: Option<PathBuf>,
-    /// Wear mapping (default: models/wear.toml or the built-in copy).
-    #[arg(long)]
-    pub wear_model: Option<PathBuf>,
-    /// Signature library settings (default: models/signature.toml or the built-in copy).
-    #[arg(long)]
-    pub signatures: Option<PathBuf>,
-    /// Folder of cached signature libraries (default: $AXLEDIAG_CACHE, else ~/.cache/axlediag).
-    #[arg(long)]
-    pub cache: Option<PathBuf>,
+    /// Housing, wear, signature settings and cache of the diagnosis.
+    #[command(flatten)]
+    pub signatures: crate::cli::diagnose::SignatureFlags,
 }
 
 static STOP: AtomicBool = AtomicBool::new(false);
@@ -200,11 +191,7 @@ pub fn run(a: &MonitorArgs) -> anyhow::Result<ExitCode> {
     } else {
         let lib = crate::cli::diagnose::LibraryArgs {
             model: a.model.clone(),
-            housing: a.housing.clone(),
-            wear_model: a.wear_model.clone(),
-            signatures: a.signatures.clone(),
-            cache: a.cache.clone(),
-            no_cache: false,
+            files: a.signatures.clone(),
         };
         let mut dopts = lib.options();
         // The monitor draws its own progress bar.
