@@ -2,7 +2,7 @@
 //! made with seeds and parameters it does not use, diagnosed by the library code, scored against
 //! their truth.
 //!
-//!     cargo run --release --example validate_diagnosis [-- --per-cell N --out DIR]
+//!     cargo run --release --example validate_diagnosis [-- --per-cell N --out DIR --signatures FILE]
 //!
 //! The held-out set differs from the library on purpose:
 //! - seeds 70000+ (the library draws from seed 20261212, the bundled data uses 101–602);
@@ -51,7 +51,9 @@ fn main() -> anyhow::Result<()> {
         model: GearModel::load(&root.join("models/hypoid-9x43.toml"))?,
         housing: Housing::load(&root.join("models/housing-9x43.toml"))?,
         wear: WearModel::load(&root.join("models/wear.toml"))?,
-        config: SignatureConfig::load(&root.join("models/signature.toml"))?,
+        config: SignatureConfig::load(
+            &flag("--signatures").map_or_else(|| root.join("models/signature.toml"), PathBuf::from),
+        )?,
     };
     let opts = DiagnoseOptions {
         cache_dir: Some(out.join("cache")),
