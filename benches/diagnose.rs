@@ -8,21 +8,15 @@
 use std::path::Path;
 
 use axlediag::diagnose::{DiagnoseOptions, diagnose};
-use axlediag::model::GearModel;
 use axlediag::model::params::CycleKind;
-use axlediag::model::synth::{Housing, SynthConfig, synthesize};
-use axlediag::model::wear::{WearClass, WearModel};
-use axlediag::signature::{LibraryContext, SignatureConfig};
+use axlediag::model::synth::{SynthConfig, synthesize};
+use axlediag::model::wear::WearClass;
+use axlediag::signature::LibraryContext;
 use criterion::{Criterion, criterion_group, criterion_main};
 
 fn context() -> LibraryContext {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    LibraryContext {
-        model: GearModel::load(&root.join("models/hypoid-9x43.toml")).expect("model"),
-        housing: Housing::load(&root.join("models/housing-9x43.toml")).expect("housing"),
-        wear: WearModel::load(&root.join("models/wear.toml")).expect("wear"),
-        config: SignatureConfig::load(&root.join("models/signature.toml")).expect("signatures"),
-    }
+    LibraryContext::load_dir(&Path::new(env!("CARGO_MANIFEST_DIR")).join("models"))
+        .expect("bundled model files")
 }
 
 fn diagnose_10s(c: &mut Criterion) {

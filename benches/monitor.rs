@@ -94,22 +94,12 @@ fn bench(c: &mut Criterion) {
     };
     batch("40_files_10s_11ch_jobs2", &*processor);
     // The same batch diagnosed against a warm signature library (built once before timing).
-    let ctx = std::sync::Arc::new(axlediag::signature::LibraryContext {
-        model: GearModel::load(
-            &Path::new(env!("CARGO_MANIFEST_DIR")).join("models/hypoid-9x43.toml"),
+    let ctx = std::sync::Arc::new(
+        axlediag::signature::LibraryContext::load_dir(
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join("models"),
         )
-        .expect("model"),
-        housing: Housing::load(
-            &Path::new(env!("CARGO_MANIFEST_DIR")).join("models/housing-9x43.toml"),
-        )
-        .expect("housing"),
-        wear: WearModel::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("models/wear.toml"))
-            .expect("wear"),
-        config: axlediag::signature::SignatureConfig::load(
-            &Path::new(env!("CARGO_MANIFEST_DIR")).join("models/signature.toml"),
-        )
-        .expect("signature settings"),
-    });
+        .expect("bundled model files"),
+    );
     let dopts = axlediag::diagnose::DiagnoseOptions {
         cache_dir: Some(tmp.path().join("cache")),
         progress: false,

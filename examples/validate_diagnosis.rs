@@ -19,10 +19,9 @@
 use std::path::{Path, PathBuf};
 
 use axlediag::diagnose::{DiagnoseOptions, diagnose};
-use axlediag::model::GearModel;
 use axlediag::model::params::CycleKind;
-use axlediag::model::synth::{Housing, SpeedDrift, SynthConfig, synthesize};
-use axlediag::model::wear::{WearClass, WearModel};
+use axlediag::model::synth::{SpeedDrift, SynthConfig, synthesize};
+use axlediag::model::wear::WearClass;
 use axlediag::signature::{LibraryContext, SignatureConfig};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -47,14 +46,10 @@ fn main() -> anyhow::Result<()> {
     let out = PathBuf::from(flag("--out").unwrap_or_else(|| "out/validation".into()));
     std::fs::create_dir_all(&out)?;
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let ctx = LibraryContext {
-        model: GearModel::load(&root.join("models/hypoid-9x43.toml"))?,
-        housing: Housing::load(&root.join("models/housing-9x43.toml"))?,
-        wear: WearModel::load(&root.join("models/wear.toml"))?,
-        config: SignatureConfig::load(
-            &flag("--signatures").map_or_else(|| root.join("models/signature.toml"), PathBuf::from),
-        )?,
-    };
+    let mut ctx = LibraryContext::load_dir(&root.join("models"))?;
+    if let Some(p) = flag("--signatures") {
+        ctx.config = SignatureConfig::load(Path::new(&p))?;
+    }
     let opts = DiagnoseOptions {
         cache_dir: Some(out.join("cache")),
         progress: false,

@@ -450,9 +450,10 @@ fn mean_torque(rec: &Recording, t0: f64, t1: f64) -> Option<f64> {
 /// The whole-recording analysis's errors; [`Error::NotDiagnosable`] without a torque channel.
 /// A window whose own analysis fails is kept with its `failure` set.
 pub fn measure(rec: &Recording, opts: &FeatureOptions, cfg: &SignatureConfig) -> Result<Measured> {
+    // Checked before the whole analysis, so a recording without torque fails fast.
     check_torque(rec)?;
     let features = analyze_recording(rec, opts, &BlockOptions::default())?.features;
-    measure_with(rec, features, opts, cfg)
+    segments_of(rec, features, opts, cfg)
 }
 
 fn check_torque(rec: &Recording) -> Result<()> {
@@ -479,6 +480,16 @@ pub fn measure_with(
     cfg: &SignatureConfig,
 ) -> Result<Measured> {
     check_torque(rec)?;
+    segments_of(rec, features, opts, cfg)
+}
+
+/// The segments and window features of a recording whose torque channel was checked.
+fn segments_of(
+    rec: &Recording,
+    features: Features,
+    opts: &FeatureOptions,
+    cfg: &SignatureConfig,
+) -> Result<Measured> {
     let mut segments = Vec::new();
     for (i, s) in regime_segments(&features).into_iter().enumerate() {
         // The first segment's window starts after the recording's start-up (DAQ filters, or a
@@ -694,6 +705,15 @@ pub struct LibraryKey {
     pub segments: Vec<SegmentPlan>,
 }
 
+/// The model's phase kind of a measured regime.
+pub fn phase_kind(r: Regime) -> PhaseKind {
+    match r {
+        Regime::Drive => PhaseKind::Drive,
+        Regime::Coast => PhaseKind::Coast,
+        Regime::Float => PhaseKind::Float,
+    }
+}
+
 fn round_to(x: f64, step: f64) -> f64 {
     (x / step).round() * step
 }
@@ -758,11 +778,7 @@ impl LibraryKey {
             .segments
             .iter()
             .map(|s| TorquePhase {
-                kind: match s.regime {
-                    Regime::Drive => PhaseKind::Drive,
-                    Regime::Coast => PhaseKind::Coast,
-                    Regime::Float => PhaseKind::Float,
-                },
+                kind: phase_kind(s.regime),
                 duration_s: s.duration_s,
                 torque_nm: s.torque_nm,
             })
@@ -911,6 +927,20 @@ pub struct LibraryContext {
 }
 
 impl LibraryContext {
+    /// The bundled files of a `models/` folder: `hypoid-9x43.toml`, `housing-9x43.toml`,
+    /// `wear.toml` and `signature.toml`.
+    ///
+    /// # Errors
+    /// Each file's load and validation errors, naming the file.
+    pub fn load_dir(models: &Path) -> Result<LibraryContext> {
+        Ok(LibraryContext {
+            model: GearModel::load(&models.join("hypoid-9x43.toml"))?,
+            housing: Housing::load(&models.join("housing-9x43.toml"))?,
+            wear: WearModel::load(&models.join("wear.toml"))?,
+            config: SignatureConfig::load(&models.join("signature.toml"))?,
+        })
+    }
+
     /// Feature options of the signatures (the model's teeth; pulses per rev from the channel map).
     pub fn feature_options(&self) -> FeatureOptions {
         FeatureOptions::new(Kinematics {

@@ -1,23 +1,6 @@
 //! End-to-end runs of the `axlediag` binary: model commands at short durations and bad input.
 
-use std::path::Path;
-use std::process::{Command, Output};
-
-fn axlediag(args: &[&str], cwd: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_axlediag"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .expect("binary runs")
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
+use crate::common::{axlediag, text};
 
 #[test]
 fn simulate_writes_timeseries_summary_and_plots() {

@@ -1,6 +1,7 @@
 //! Helpers shared by the integration tests.
 
 use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
 
 use axlediag::model::GearModel;
 
@@ -63,4 +64,22 @@ step_us = 5.0
 "#
     );
     GearModel::from_toml_str(&text, Path::new("<reference>")).expect("reference model is valid")
+}
+
+/// Runs the built `axlediag` binary with `args` in `cwd`.
+pub fn axlediag(args: &[&str], cwd: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_axlediag"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("binary runs")
+}
+
+/// Its stdout and stderr, joined.
+pub fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
 }

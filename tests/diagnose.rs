@@ -2,18 +2,16 @@
 //! features, the cache (hit, stale, corrupt), the diagnosis of bundled recordings, and the CLI.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::sync::OnceLock;
 
 use axlediag::diagnose::{DiagnoseOptions, diagnose_measured};
 use axlediag::ingest::{ChannelKind, ReadOptions, read_recording};
-use axlediag::model::synth::Housing;
-use axlediag::model::wear::{WearClass, WearModel};
+use axlediag::model::wear::WearClass;
 use axlediag::signature::{
     CacheStatus, LibraryContext, LibraryKey, SignatureConfig, library, measure,
 };
 
-use crate::common::root;
+use crate::common::{axlediag, root, text};
 
 fn bundled_config() -> SignatureConfig {
     SignatureConfig::load(&root().join("models/signature.toml")).expect("bundled settings load")
@@ -21,10 +19,8 @@ fn bundled_config() -> SignatureConfig {
 
 fn context(config: SignatureConfig) -> LibraryContext {
     LibraryContext {
-        model: crate::common::paper_model(),
-        housing: Housing::load(&root().join("models/housing-9x43.toml")).expect("housing"),
-        wear: WearModel::load(&root().join("models/wear.toml")).expect("wear"),
         config,
+        ..LibraryContext::load_dir(&root().join("models")).expect("bundled model files")
     }
 }
 
@@ -246,22 +242,6 @@ fn light_wear_with_a_reversal_is_classified_with_an_interval_around_the_truth() 
             .flat_map(|s| &s.evidence)
             .all(|e| e.feature.starts_with("acc_"))
     );
-}
-
-fn axlediag(args: &[&str], cwd: &Path) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_axlediag"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .expect("binary runs")
-}
-
-fn text(o: &std::process::Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
 }
 
 #[test]

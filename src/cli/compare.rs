@@ -15,12 +15,12 @@ use crate::dsp::features::{Analysis, BlockOptions, ChannelFeatures, analyze_reco
 use crate::dsp::order::OrderValue;
 use crate::error::Error;
 use crate::ingest::{ChannelKind, ReadOptions, read_recording};
-use crate::model::params::{PhaseKind, TorquePhase, TorqueSchedule};
+use crate::model::params::{TorquePhase, TorqueSchedule};
 use crate::model::synth::{Rendered, SynthConfig, synthesize_schedule};
 use crate::report::html::{HtmlPage, Tone};
 use crate::report::plot::{LinePlot, Marker, Series};
 use crate::report::write::{self, CsvTable};
-use crate::signature::{Measured, TRANSITION_S, measure};
+use crate::signature::{Measured, TRANSITION_S, measure, phase_kind};
 
 /// Flags of `compare`.
 #[derive(Debug, Args)]
@@ -117,11 +117,7 @@ fn own_schedule(m: &Measured) -> TorqueSchedule {
             .segments
             .iter()
             .map(|s| TorquePhase {
-                kind: match s.regime {
-                    crate::dsp::features::Regime::Drive => PhaseKind::Drive,
-                    crate::dsp::features::Regime::Coast => PhaseKind::Coast,
-                    crate::dsp::features::Regime::Float => PhaseKind::Float,
-                },
+                kind: phase_kind(s.regime),
                 duration_s: s.t_end_s - s.t_start_s,
                 torque_nm: s.torque_nm,
             })
@@ -282,7 +278,16 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<ExitCode> {
         "comparison",
     )?;
     let report = report(
-        a, &level, speed, &bench_an, &model_an, &orders, &inds, &bench_m, &model_m,
+        a,
+        model.z_pinion,
+        &level,
+        speed,
+        &bench_an,
+        &model_an,
+        &orders,
+        &inds,
+        &bench_m,
+        &model_m,
     )?;
     println!(
         "compare {}: model at {:.0} rpm, {} segment(s) ({}), wear {} (b = {:.3} mm)",
@@ -329,6 +334,7 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<ExitCode> {
 #[allow(clippy::too_many_arguments)]
 fn report(
     a: &CompareArgs,
+    z_pinion: u32,
     level: &crate::model::wear::WearLevel,
     speed: f64,
     bench: &Analysis,
@@ -371,7 +377,7 @@ fn report(
     );
     page.note("The model recording is synthesized through the housing and sensor model (models/housing-9x43.toml) and analysed by the same code as the bench. Absolute levels depend on the transfer path; the ratios compared by `diagnose` do not.");
     page.heading("Spectra");
-    let mesh_hz = 9.0 * speed / 60.0;
+    let mesh_hz = f64::from(z_pinion) * speed / 60.0;
     for c in bench
         .spectra
         .iter()

@@ -265,6 +265,15 @@ impl WearModel {
         }
     }
 
+    /// The backlash range (low, high] of a class, mm, within the file's range.
+    pub fn class_range_mm(&self, class: WearClass) -> (f64, f64) {
+        match class {
+            WearClass::Light => (self.min_backlash_mm, self.light_max_backlash_mm),
+            WearClass::Moderate => (self.light_max_backlash_mm, self.moderate_max_backlash_mm),
+            WearClass::Severe => (self.moderate_max_backlash_mm, self.max_backlash_mm),
+        }
+    }
+
     /// The representative effects of a class.
     pub fn effects(&self, class: WearClass) -> WearEffects {
         self.classes[class.index()]

@@ -102,29 +102,11 @@ pub fn diagnosis_processor(
                 // Unresolved: the interval is the backlash range of the classes still possible
                 // (what the recording can state), with no point estimate.
                 let range = v.backlash_interval_mm.or_else(|| {
-                    let w = &ctx.wear;
-                    let edge = |c: crate::model::wear::WearClass| match c {
-                        crate::model::wear::WearClass::Light => {
-                            (w.min_backlash_mm, w.light_max_backlash_mm)
-                        }
-                        crate::model::wear::WearClass::Moderate => {
-                            (w.light_max_backlash_mm, w.moderate_max_backlash_mm)
-                        }
-                        crate::model::wear::WearClass::Severe => {
-                            (w.moderate_max_backlash_mm, w.max_backlash_mm)
-                        }
-                    };
-                    let lo = v
+                    let ranges = v
                         .possible_classes
                         .iter()
-                        .map(|c| edge(*c).0)
-                        .reduce(f64::min)?;
-                    let hi = v
-                        .possible_classes
-                        .iter()
-                        .map(|c| edge(*c).1)
-                        .reduce(f64::max)?;
-                    Some((lo, hi))
+                        .map(|c| ctx.wear.class_range_mm(*c));
+                    ranges.reduce(|a, b| (a.0.min(b.0), a.1.max(b.1)))
                 });
                 DiagnosisRow {
                     class: v.class.map(|c| c.as_str().to_string()),
