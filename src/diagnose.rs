@@ -370,57 +370,82 @@ struct LooSegment {
     temperature: f64,
 }
 
-/// Leave-one-draw-out results already computed in this process, by library, segment, tuning and
-/// compared feature set: they depend on nothing else, and a monitor meets the same ones for every
-/// recording of a test cycle.
-fn loo_memo() -> &'static std::sync::Mutex<std::collections::HashMap<String, LooSegment>> {
-    static MEMO: std::sync::OnceLock<
-        std::sync::Mutex<std::collections::HashMap<String, LooSegment>>,
-    > = std::sync::OnceLock::new();
-    MEMO.get_or_init(Default::default)
-}
-
-fn loo_segment(
+/// The memo key of a library segment's statistics: library, segment, compared feature set and
+/// tuning. Those fix the statistics, and a monitor meets the same ones for every recording of a
+/// test cycle.
+fn stats_memo_key(
     lib: &Library,
     seg: usize,
     measured: Option<&FeatureVector>,
     tuning: &Tuning,
-) -> Option<LooSegment> {
-    let names: Vec<&String> = lib
+) -> Option<String> {
+    let names: Vec<&str> = lib
         .get(0, 0)
         .segments
         .get(seg)?
         .features
         .keys()
         .filter(|k| measured.is_none_or(|m| m.contains_key(*k)))
+        .map(String::as_str)
         .collect();
-    let memo_key = format!(
+    Some(format!(
         "{}/{}/{:016x}/{}/{}",
         lib.key.digest(),
         seg,
-        crate::model::params::fnv1a64(
-            names
-                .iter()
-                .map(|n| n.as_str())
-                .collect::<Vec<_>>()
-                .join("|")
-                .as_bytes()
-        ),
+        crate::model::params::fnv1a64(names.join("|").as_bytes()),
         tuning.floor,
         tuning.shrinkage
-    );
-    if let Some(hit) = loo_memo()
-        .lock()
-        .ok()
-        .and_then(|m| m.get(&memo_key).cloned())
-    {
-        return Some(hit);
+    ))
+}
+
+/// Results already computed in this process, by [`stats_memo_key`].
+struct Memo<T>(std::sync::OnceLock<std::sync::Mutex<std::collections::HashMap<String, T>>>);
+
+impl<T: Clone> Memo<T> {
+    const fn new() -> Self {
+        Memo(std::sync::OnceLock::new())
     }
-    let out = loo_segment_uncached(lib, seg, measured, tuning)?;
-    if let Ok(mut m) = loo_memo().lock() {
-        m.insert(memo_key, out.clone());
+
+    fn get_or(&self, key: Option<String>, make: impl FnOnce() -> Option<T>) -> Option<T> {
+        let map = self.0.get_or_init(Default::default);
+        if let Some(k) = &key
+            && let Some(hit) = map.lock().ok().and_then(|m| m.get(k).cloned())
+        {
+            return Some(hit);
+        }
+        let out = make()?;
+        if let (Some(k), Ok(mut m)) = (key, map.lock()) {
+            m.insert(k, out.clone());
+        }
+        Some(out)
     }
-    Some(out)
+}
+
+static LOO_MEMO: Memo<LooSegment> = Memo::new();
+static STATS_MEMO: Memo<std::sync::Arc<SegmentStats>> = Memo::new();
+
+/// Leave-one-draw-out results of a library segment (memoized).
+fn loo_segment(
+    lib: &Library,
+    seg: usize,
+    measured: Option<&FeatureVector>,
+    tuning: &Tuning,
+) -> Option<LooSegment> {
+    LOO_MEMO.get_or(stats_memo_key(lib, seg, measured, tuning), || {
+        loo_segment_uncached(lib, seg, measured, tuning)
+    })
+}
+
+/// The statistics of a library segment with every draw (memoized).
+fn segment_stats_all(
+    lib: &Library,
+    seg: usize,
+    measured: Option<&FeatureVector>,
+    tuning: &Tuning,
+) -> Option<std::sync::Arc<SegmentStats>> {
+    STATS_MEMO.get_or(stats_memo_key(lib, seg, measured, tuning), || {
+        segment_stats(lib, seg, measured, tuning, None).map(std::sync::Arc::new)
+    })
 }
 
 fn loo_segment_uncached(
@@ -704,7 +729,7 @@ pub fn compare(
             segments.push(base(Some(format!("window analysis failed: {f}"))));
             continue;
         }
-        let Some(st) = segment_stats(lib, i, Some(&m.features), &tuning, None) else {
+        let Some(st) = segment_stats_all(lib, i, Some(&m.features), &tuning) else {
             segments.push(base(Some(
                 "no feature common to the recording and every signature".into(),
             )));
@@ -829,7 +854,7 @@ pub fn compare(
 /// A compared segment.
 struct Compared {
     seg: usize,
-    stats: SegmentStats,
+    stats: std::sync::Arc<SegmentStats>,
     x: Vec<f64>,
 }
 
@@ -978,7 +1003,7 @@ pub fn diagnose_measured(
     measured: &Measured,
     ctx: &LibraryContext,
     opts: &DiagnoseOptions,
-) -> Result<(Diagnosis, Library)> {
+) -> Result<(Diagnosis, std::sync::Arc<Library>)> {
     let key = LibraryKey::for_recording(source, measured, ctx)?;
     let (lib, status) = library(ctx, &key, opts.cache_dir.as_deref(), opts.progress)?;
     let d = compare(source, measured, &lib, ctx, status)?;

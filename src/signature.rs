@@ -1144,7 +1144,10 @@ pub fn default_cache_dir() -> PathBuf {
 }
 
 /// A library already read or built by this process, with the state of its cache file then.
-type MemoEntry = (Library, Option<(std::time::SystemTime, u64)>);
+type MemoEntry = (
+    std::sync::Arc<Library>,
+    Option<(std::time::SystemTime, u64)>,
+);
 
 /// Libraries already read or built by this process, by cache file.
 fn memo() -> &'static std::sync::Mutex<std::collections::HashMap<PathBuf, MemoEntry>> {
@@ -1161,13 +1164,13 @@ fn file_state(path: &Path) -> Option<(std::time::SystemTime, u64)> {
     Some((m.modified().ok()?, m.len()))
 }
 
-fn memo_get(path: &Path, key: &LibraryKey) -> Option<Library> {
+fn memo_get(path: &Path, key: &LibraryKey) -> Option<std::sync::Arc<Library>> {
     let m = memo().lock().ok()?;
     let (lib, state) = m.get(path)?;
     (&lib.key == key && state.is_some() && *state == file_state(path)).then(|| lib.clone())
 }
 
-fn memo_put(path: &Path, lib: &Library) {
+fn memo_put(path: &Path, lib: &std::sync::Arc<Library>) {
     if let Ok(mut m) = memo().lock() {
         m.insert(path.to_path_buf(), (lib.clone(), file_state(path)));
     }
@@ -1274,9 +1277,9 @@ pub fn library(
     key: &LibraryKey,
     cache_dir: Option<&Path>,
     progress: bool,
-) -> Result<(Library, CacheStatus)> {
+) -> Result<(std::sync::Arc<Library>, CacheStatus)> {
     let Some(dir) = cache_dir else {
-        let lib = build(ctx, key, progress)?;
+        let lib = std::sync::Arc::new(build(ctx, key, progress)?);
         return Ok((
             lib,
             CacheStatus::Built {
@@ -1293,12 +1296,13 @@ pub fn library(
     }
     let reason = match read_cache(&path, key) {
         Ok(lib) => {
+            let lib = std::sync::Arc::new(lib);
             memo_put(&path, &lib);
             return Ok((lib, CacheStatus::Hit { path }));
         }
         Err(reason) => reason,
     };
-    let lib = build(ctx, key, progress)?;
+    let lib = std::sync::Arc::new(build(ctx, key, progress)?);
     let status = match write_cache(&path, &lib) {
         Ok(()) => {
             memo_put(&path, &lib);

@@ -53,6 +53,8 @@ struct Header {
     channels: u16,
     sample_rate: u32,
     encoding: Encoding,
+    /// Bytes per sample in the file (block align / channels).
+    container_bytes: u16,
 }
 
 fn wav_err(path: &Path, detail: impl Into<String>) -> Error {
@@ -236,6 +238,7 @@ fn probe(path: &Path) -> Result<Header> {
                         channels,
                         sample_rate,
                         encoding,
+                        container_bytes: container,
                     },
                     block_align,
                 ));
@@ -296,10 +299,24 @@ fn hound_err(path: &Path, e: hound::Error) -> Error {
     }
 }
 
+/// Where the samples come from.
+enum Body {
+    /// hound's sample iterator (24-bit samples in 4-byte containers).
+    Hound(hound::WavReader<BufReader<File>>),
+    /// The data chunk read in bulk and decoded here: sample by sample through hound costs
+    /// ~13 ns a sample, a third of a monitor's time per file. Used where the container is the
+    /// sample (16-bit in 2 bytes, 24 in 3, 32 in 4, float in 4), with hound's decoding: signed
+    /// little-endian integers, 24-bit sign-extended; IEEE float little-endian.
+    Raw {
+        reader: BufReader<File>,
+        scratch: Vec<u8>,
+    },
+}
+
 /// An open WAV file delivering physical samples block by block.
 pub(crate) struct WavSource {
     path: PathBuf,
-    reader: hound::WavReader<BufReader<File>>,
+    body: Body,
     header: Header,
     names: Vec<String>,
     gains: Vec<f64>,
@@ -323,10 +340,24 @@ impl WavSource {
             ));
         }
         let n = usize::from(header.channels);
+        let total_frames = u64::from(reader.duration());
+        let bulk = !matches!(
+            (header.encoding, header.container_bytes),
+            (Encoding::Int { bits: 24 }, 4)
+        );
+        // hound stops reading at the start of the data chunk: the inner reader is there.
+        let body = if bulk {
+            Body::Raw {
+                reader: reader.into_inner(),
+                scratch: Vec::new(),
+            }
+        } else {
+            Body::Hound(reader)
+        };
         Ok(WavSource {
             path: path.to_path_buf(),
-            total_frames: u64::from(reader.duration()),
-            reader,
+            total_frames,
+            body,
             header,
             names: (0..n).map(|i| format!("channel {i}")).collect(),
             gains: vec![1.0; n],
@@ -376,9 +407,41 @@ impl WavSource {
             o.reserve(n);
         }
         let start = self.frames_read;
+        let reader = match &mut self.body {
+            Body::Raw { reader, scratch } => {
+                let bytes = usize::from(self.header.container_bytes);
+                let frame_bytes = bytes * usize::from(self.header.channels);
+                scratch.resize(n * frame_bytes, 0);
+                let got = fill(reader, scratch).map_err(io_err(&self.path))?;
+                let frames = got / frame_bytes;
+                let decoded = decode_frames(
+                    &scratch[..frames * frame_bytes],
+                    frame_bytes,
+                    self.header.encoding,
+                    bytes,
+                    &self.gains,
+                    out,
+                    ch,
+                );
+                if let Err((f, c, value)) = decoded {
+                    return Err(Error::NonFiniteSample {
+                        path: self.path.clone(),
+                        channel: self.names[c].clone(),
+                        index: start + f as u64,
+                        value,
+                    });
+                }
+                if frames < n {
+                    return Err(self.truncated(start + frames as u64));
+                }
+                self.frames_read += n as u64;
+                return Ok(n);
+            }
+            Body::Hound(r) => r,
+        };
         match self.header.encoding {
             Encoding::Int { .. } => {
-                let mut it = self.reader.samples::<i32>();
+                let mut it = reader.samples::<i32>();
                 for f in 0..n {
                     for (c, o) in out.iter_mut().enumerate().take(ch) {
                         match it.next() {
@@ -393,7 +456,7 @@ impl WavSource {
                 }
             }
             Encoding::Float => {
-                let mut it = self.reader.samples::<f32>();
+                let mut it = reader.samples::<f32>();
                 for f in 0..n {
                     for (c, o) in out.iter_mut().enumerate().take(ch) {
                         match it.next() {
@@ -419,6 +482,67 @@ impl WavSource {
         self.frames_read += n as u64;
         Ok(n)
     }
+}
+
+/// Reads into `buf` until it is full or the file ends; returns the bytes read.
+fn fill(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
+    let mut got = 0;
+    while got < buf.len() {
+        match r.read(&mut buf[got..]) {
+            Ok(0) => break,
+            Ok(k) => got += k,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(got)
+}
+
+/// Decodes whole frames of `bytes`-byte samples into the first `ch` channels of `out`, scaled by
+/// `gains`. A non-finite float sample stops it: `Err((frame, channel, value))`.
+fn decode_frames(
+    data: &[u8],
+    frame_bytes: usize,
+    encoding: Encoding,
+    bytes: usize,
+    gains: &[f64],
+    out: &mut [Vec<f64>],
+    ch: usize,
+) -> std::result::Result<(), (usize, usize, f64)> {
+    if encoding == Encoding::Float {
+        // The first bad sample in file order (frame, then channel), as a sample reader meets it.
+        for (i, f) in data.chunks_exact(frame_bytes).enumerate() {
+            for c in 0..ch {
+                let at = c * bytes;
+                let x = f32::from_le_bytes([f[at], f[at + 1], f[at + 2], f[at + 3]]);
+                if !x.is_finite() {
+                    return Err((i, c, f64::from(x)));
+                }
+            }
+        }
+    }
+    for (c, o) in out.iter_mut().enumerate().take(ch) {
+        let g = gains[c];
+        let at = c * bytes;
+        let frames = data.chunks_exact(frame_bytes);
+        match (encoding, bytes) {
+            (Encoding::Int { .. }, 2) => {
+                o.extend(frames.map(|f| f64::from(i16::from_le_bytes([f[at], f[at + 1]])) * g))
+            }
+            (Encoding::Int { .. }, 3) => o.extend(frames.map(|f| {
+                // Sign-extend: the 24 bits go to the top of an i32, then shift back.
+                let v = i32::from_le_bytes([0, f[at], f[at + 1], f[at + 2]]) >> 8;
+                f64::from(v) * g
+            })),
+            (Encoding::Int { .. }, _) => o.extend(frames.map(|f| {
+                f64::from(i32::from_le_bytes([f[at], f[at + 1], f[at + 2], f[at + 3]])) * g
+            })),
+            (Encoding::Float, _) => o.extend(frames.map(|f| {
+                f64::from(f32::from_le_bytes([f[at], f[at + 1], f[at + 2], f[at + 3]])) * g
+            })),
+        }
+    }
+    Ok(())
 }
 
 /// Writes `rec` as a WAV file at `path`.
