@@ -562,15 +562,32 @@ fn a_worsening_class_raises_one_alarm_per_step_and_the_backlash_trend_is_drawn()
     let db = tmp.path().join("h.sqlite");
     let mut store = Store::open(&db)?;
     let stop = AtomicBool::new(false);
+    let mut labels = std::collections::BTreeMap::new();
     let s = monitor::run_batch(
         &dir,
         &mut store,
         &*diagnosing_processor(classes),
         &opts(2),
         &stop,
-        &mut |_| {},
+        &mut |e| {
+            if let Event::Stored {
+                path,
+                diagnosis: Some(d),
+                ..
+            } = e
+            {
+                labels.insert(path.file_name().unwrap().to_owned(), d.label());
+            }
+        },
     )?;
     assert_eq!(s.ok, 8);
+    // What the log line of each file says about its diagnosis.
+    assert_eq!(labels.len(), 8);
+    assert_eq!(
+        labels[std::ffi::OsStr::new("AX-1_0004.wav")],
+        "moderate 0.150 mm (0.120–0.180)"
+    );
+    assert_eq!(labels[std::ffi::OsStr::new("AX-1_0003.wav")], "unresolved");
     let mut st = store
         .conn()
         .prepare(

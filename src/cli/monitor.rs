@@ -248,14 +248,18 @@ pub fn run(a: &MonitorArgs) -> anyhow::Result<ExitCode> {
             status,
             alarms,
             meshing_cycles_total,
+            diagnosis,
         } => {
             match status {
                 FileStatus::Ok => {
                     if bar.is_none() {
                         say(format!(
-                            "ok      {serial:<10} {}  meshing cycles {}{}",
+                            "ok      {serial:<10} {}  meshing cycles {}{}{}",
                             path.display(),
                             meshing_cycles_total.map_or("-".into(), |x| format!("{x:.4e}")),
+                            diagnosis
+                                .as_ref()
+                                .map_or(String::new(), |d| format!("  {}", d.label())),
                             if alarms.is_empty() {
                                 String::new()
                             } else {

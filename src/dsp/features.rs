@@ -1407,7 +1407,6 @@ fn run_blocks(
     let nch = specs.len();
     let torque_idx = specs.iter().position(|s| s.kind == ChannelKind::Torque);
     let mut buf: Vec<Vec<f64>> = vec![Vec::with_capacity(limit); nch];
-    let mut fresh: Vec<Vec<f64>> = vec![Vec::new(); nch];
     let mut moments = vec![Moments::default(); nch];
     let mut track = TorqueTrack {
         frame: ((opts.regime.smoothing_s * fs).round() as usize).max(1),
@@ -1423,20 +1422,18 @@ fn run_blocks(
     let z = f64::from(opts.kinematics.z_pinion);
     loop {
         while !eof && buf[0].len() < limit {
-            for f in fresh.iter_mut() {
-                f.clear();
-            }
-            let n = src.read_into(&mut fresh, limit - buf[0].len())?;
+            // Frames are appended to the block buffers; the new ones feed the running moments.
+            let before = buf[0].len();
+            let n = src.read_into(&mut buf, limit - before)?;
             if n == 0 {
                 eof = true;
                 break;
             }
-            for (c, f) in fresh.iter().enumerate() {
-                moments[c] = moments[c].merge(Moments::of(f));
-                buf[c].extend_from_slice(f);
+            for (c, f) in buf.iter().enumerate() {
+                moments[c] = moments[c].merge(Moments::of(&f[before..]));
             }
             if let Some(ti) = torque_idx {
-                track.push(&fresh[ti], fs);
+                track.push(&buf[ti][before..], fs);
             }
         }
         let len = buf[0].len();

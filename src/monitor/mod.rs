@@ -50,6 +50,24 @@ pub struct DiagnosisRow {
     pub summary: String,
 }
 
+impl DiagnosisRow {
+    /// A few words for a log line: `moderate 0.120 mm (0.080–0.190)`, `unresolved: 0.050–1.000 mm`
+    /// (the range the possible classes span), `unresolved` or `not diagnosed`.
+    pub fn label(&self) -> String {
+        let range = match (self.backlash_low_mm, self.backlash_high_mm) {
+            (Some(lo), Some(hi)) => Some(format!("{lo:.3}–{hi:.3}")),
+            _ => None,
+        };
+        match (&self.class, self.backlash_mm, range) {
+            (Some(c), Some(b), Some(r)) => format!("{c} {b:.3} mm ({r})"),
+            (Some(c), _, _) => c.clone(),
+            (None, _, Some(r)) => format!("unresolved: {r} mm"),
+            (None, _, None) if self.summary.starts_with("not diagnosed") => "not diagnosed".into(),
+            (None, _, None) => "unresolved".into(),
+        }
+    }
+}
+
 /// What processing one recording produced.
 #[derive(Debug, Clone)]
 pub struct FileOutcome {
@@ -303,6 +321,8 @@ pub enum Event {
         alarms: Vec<Alarm>,
         /// Axle meshing cycles up to the end of it.
         meshing_cycles_total: Option<f64>,
+        /// Its diagnosis, when one is plugged in and the file was read.
+        diagnosis: Option<DiagnosisRow>,
     },
 }
 
@@ -730,6 +750,7 @@ fn commit_one(
                 status,
                 alarms,
                 meshing_cycles_total,
+                diagnosis: r.as_ref().ok().and_then(|o| o.diagnosis.clone()),
             });
         }
     }
