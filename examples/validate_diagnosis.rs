@@ -2,7 +2,11 @@
 //! made with seeds and parameters it does not use, diagnosed by the library code, scored against
 //! their truth.
 //!
-//!     cargo run --release --example validate_diagnosis [-- --per-cell N --out DIR --signatures FILE]
+//!     cargo run --release --example validate_diagnosis [-- --per-cell N --out DIR --signatures FILE --baseline]
+//!
+//! With `--baseline`, each held-out axle is also recorded when it was good (light wear drawn in
+//! 0.012–0.03 mm, the same stiffness, damping, housing and noise level, its own seed), and the
+//! diagnosis is calibrated with that baseline (`diagnose --baseline`).
 //!
 //! The held-out set differs from the library on purpose:
 //! - seeds 70000+ (the library draws from seed 20261212, the bundled data uses 101–602);
@@ -18,11 +22,11 @@
 
 use std::path::{Path, PathBuf};
 
-use axlediag::diagnose::{DiagnoseOptions, diagnose};
+use axlediag::diagnose::{Baseline, DiagnoseOptions, diagnose, diagnose_calibrated};
 use axlediag::model::params::CycleKind;
 use axlediag::model::synth::{SpeedDrift, SynthConfig, synthesize};
 use axlediag::model::wear::WearClass;
-use axlediag::signature::{LibraryContext, SignatureConfig};
+use axlediag::signature::{LibraryContext, SignatureConfig, measure};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -43,6 +47,7 @@ fn main() -> anyhow::Result<()> {
             .and_then(|i| args.get(i + 1).cloned())
     };
     let per_cell: usize = flag("--per-cell").map_or(Ok(2), |v| v.parse())?;
+    let with_baseline = args.iter().any(|a| a == "--baseline");
     let out = PathBuf::from(flag("--out").unwrap_or_else(|| "out/validation".into()));
     std::fs::create_dir_all(&out)?;
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -102,10 +107,17 @@ fn main() -> anyhow::Result<()> {
     let mut drive_ms_unresolvable = 0usize;
     for (i, c) in cases.iter().enumerate() {
         let mut draw = ChaCha8Rng::seed_from_u64(c.seed);
-        let level = ctx.wear.level(None, Some(c.backlash_mm))?;
-        let mut model = level.apply(&ctx.model, &ctx.wear.base_error_profile)?;
-        model.stiffness.k0_n_per_m *= 0.9 + 0.2 * draw.random::<f64>();
-        model.damping.zeta = 0.03 + 0.05 * draw.random::<f64>();
+        let k0_factor = 0.9 + 0.2 * draw.random::<f64>();
+        let zeta = 0.03 + 0.05 * draw.random::<f64>();
+        // The held-out axle at wear level `b`.
+        let axle = |b: f64| -> anyhow::Result<_> {
+            let level = ctx.wear.level(None, Some(b))?;
+            let mut model = level.apply(&ctx.model, &ctx.wear.base_error_profile)?;
+            model.stiffness.k0_n_per_m *= k0_factor;
+            model.damping.zeta = zeta;
+            Ok((level, model))
+        };
+        let (level, model) = axle(c.backlash_mm)?;
         let mut housing = ctx.housing.clone();
         for m in &mut housing.modes {
             m.frequency_hz *= if draw.random::<bool>() { 1.15 } else { 0.85 };
@@ -126,7 +138,24 @@ fn main() -> anyhow::Result<()> {
         let started = std::time::Instant::now();
         let mut rec = synthesize(&model, &housing, Some(&level), &cfg)?.recording;
         rec.source = PathBuf::from(format!("heldout_{i:03}"));
-        let d = diagnose(&rec, &ctx, &opts)?;
+        let d = if with_baseline {
+            // The same axle when it was good: light wear, its own noise and seed.
+            let u: f64 = draw.random();
+            let good_mm = (0.012f64.ln() + u * (0.03f64.ln() - 0.012f64.ln())).exp();
+            let (good_level, good_model) = axle(good_mm)?;
+            let good_cfg = SynthConfig {
+                seed: c.seed + 500_000,
+                ..cfg.clone()
+            };
+            let mut good =
+                synthesize(&good_model, &housing, Some(&good_level), &good_cfg)?.recording;
+            good.source = PathBuf::from(format!("heldout_{i:03}_baseline"));
+            let baseline = Baseline::of(&good, &ctx)?;
+            let m = measure(&rec, &ctx.feature_options(), &ctx.config)?;
+            diagnose_calibrated(&rec.source, &m, &baseline, &ctx, &opts)?.0
+        } else {
+            diagnose(&rec, &ctx, &opts)?
+        };
         let secs = started.elapsed().as_secs_f64();
         let ci = usize::from(c.cycle == CycleKind::Constant);
         let t = WearClass::ALL

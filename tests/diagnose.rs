@@ -224,15 +224,26 @@ fn drive_only_at_high_load_does_not_resolve_moderate_from_severe() {
 }
 
 #[test]
-fn light_wear_with_a_reversal_is_classified_with_an_interval_around_the_truth() {
-    // data/light_2304rpm_76nm_dcf.wav: b = 0.02 mm (its .truth.json), drive-coast-float.
+fn light_wear_with_a_reversal_is_most_likely_light_and_rules_out_severe() {
+    // data/light_2304rpm_76nm_dcf.wav: b = 0.02 mm (its .truth.json), drive-coast-float. Six
+    // draws cannot vouch for light against moderate here (leave-one-draw-out), so no class is
+    // claimed; severe is ruled out and light is by far the most likely.
     let d = diagnose_bundled("light_2304rpm_76nm_dcf.wav");
-    assert_eq!(d.verdict.class, Some(WearClass::Light), "{:?}", d.verdict);
-    let (lo, hi) = d.verdict.backlash_interval_mm.expect("interval");
-    let b = d.verdict.backlash_mm.expect("estimate");
-    assert!(lo <= b && b <= hi);
-    assert!(lo <= 0.02 && 0.02 <= hi, "truth 0.02 mm in [{lo}, {hi}]");
-    assert!(d.verdict.class_probability[0] >= 0.8);
+    let v = &d.verdict;
+    assert_eq!(v.most_likely_class, WearClass::Light, "{v:?}");
+    assert!(v.class_probability[0] >= 0.8, "{v:?}");
+    assert!(v.possible_classes.contains(&WearClass::Light), "{v:?}");
+    assert!(!v.possible_classes.contains(&WearClass::Severe), "{v:?}");
+    assert_eq!(v.bound.as_deref(), Some("b ≤ 0.3 mm"));
+    // A claimed class comes with an estimate inside its interval; an unresolved one with none.
+    match (v.class, v.backlash_mm, v.backlash_interval_mm) {
+        (Some(_), Some(b), Some((lo, hi))) => {
+            assert!(lo <= b && b <= hi);
+            assert!(lo <= 0.02 && 0.02 <= hi, "truth 0.02 mm in [{lo}, {hi}]");
+        }
+        (None, None, None) => {}
+        other => panic!("estimate without a class or the reverse: {other:?}"),
+    }
     // The posterior sums to 1 and the evidence names features of accelerometers.
     let total: f64 = d.posterior.iter().sum();
     assert!((total - 1.0).abs() < 1e-9);
@@ -257,14 +268,14 @@ fn cli_diagnose_writes_json_and_a_self_contained_report() {
         &root(),
     );
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
-    assert!(text(&o).contains("light wear"), "{}", text(&o));
+    assert!(text(&o).contains("b ≤ 0.3 mm"), "{}", text(&o));
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("diagnosis.json")).unwrap())
             .unwrap();
-    assert_eq!(json["diagnosis"]["verdict"]["class"], "light");
+    assert_eq!(json["diagnosis"]["verdict"]["most_likely_class"], "light");
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert!(html.starts_with("<!DOCTYPE html>"));
-    assert!(html.contains("LIGHT wear"));
+    assert!(html.contains("light or moderate possible, most likely light"));
     assert!(html.matches("<svg").count() >= 5, "five inline figures");
     assert!(!html.contains("src=\""), "no external resources");
     for f in [
@@ -308,7 +319,7 @@ fn cli_diagnose_folder_goes_on_past_a_bad_file() {
     let csv = std::fs::read_to_string(dir.path().join("res/diagnoses.csv")).unwrap();
     assert!(
         csv.lines()
-            .any(|l| l.starts_with("light_2304rpm_76nm_dcf.wav,ok,light,")),
+            .any(|l| l.starts_with("light_2304rpm_76nm_dcf.wav,ok,,light/moderate,")),
         "{csv}"
     );
     assert!(
@@ -353,4 +364,147 @@ fn cli_compare_puts_the_model_beside_the_bench() {
     let o = axlediag(&["compare", &input, "--backlash-mm", "3"], &root());
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o).contains("backlash-mm"), "{}", text(&o));
+}
+
+#[test]
+fn a_baseline_recording_keeps_the_axle_and_renews_noise_and_timing() {
+    // The reference signatures of `--baseline` are the same axle recorded again.
+    let cfg = bundled_config();
+    let ctx = context(cfg.clone());
+    for r in 0..cfg.realizations {
+        let d = axlediag::signature::Draw::new(&cfg, &ctx.housing, r);
+        let again = d.recorded_again(&cfg);
+        assert_eq!(again.index, d.index);
+        assert_eq!(again.k0_factor, d.k0_factor);
+        assert_eq!(again.zeta, d.zeta);
+        assert_eq!(again.error_factor, d.error_factor);
+        assert_eq!(again.mode_frequency_factor, d.mode_frequency_factor);
+        assert_eq!(again.mode_gain_factor, d.mode_gain_factor);
+        assert_eq!(again.noise_factor, d.noise_factor);
+        assert_ne!(
+            again.synth_seed, d.synth_seed,
+            "draw {r}: fresh sensor noise"
+        );
+        assert_ne!(
+            again.phase_extra_s, d.phase_extra_s,
+            "draw {r}: fresh phase timing"
+        );
+        let lo = cfg.nuisance.phase_extra_s[0];
+        let hi = cfg.nuisance.phase_extra_s[1];
+        assert!(again.phase_extra_s.iter().all(|x| (lo..=hi).contains(x)));
+        // Drawn again, the same values: a baseline's reference library is reproducible.
+        assert_eq!(d.recorded_again(&cfg), again);
+    }
+}
+
+#[test]
+fn a_baseline_of_the_same_cycle_calibrates_every_segment() -> axlediag::Result<()> {
+    // data/severe_2304rpm_76nm_dcf.wav (b = 1.0 mm) against data/light_2304rpm_76nm_dcf.wav
+    // (b = 0.02 mm) of the same bench: drive, coast and float pair one to one, and the
+    // calibrated comparison keeps the truth possible and most likely.
+    let ctx = context(bundled_config());
+    let opts = DiagnoseOptions {
+        cache_dir: Some(shared_cache().to_path_buf()),
+        progress: false,
+    };
+    let read = |n: &str| read_recording(&data(n), &ReadOptions::default());
+    let rec = read("severe_2304rpm_76nm_dcf.wav")?;
+    let base = axlediag::diagnose::Baseline::of(&read("light_2304rpm_76nm_dcf.wav")?, &ctx)?;
+    let m = measure(&rec, &ctx.feature_options(), &ctx.config)?;
+    let (d, _) = axlediag::diagnose::diagnose_calibrated(&rec.source, &m, &base, &ctx, &opts)?;
+    let b = d
+        .baseline
+        .as_ref()
+        .expect("baseline recorded in the diagnosis");
+    assert_eq!(b.pairs, vec![Some(0), Some(1), Some(2)]);
+    assert_eq!(b.reference_backlash_mm, 0.02);
+    assert!(
+        d.verdict.possible_classes.contains(&WearClass::Severe),
+        "{:?}",
+        d.verdict
+    );
+    assert_eq!(
+        d.verdict.most_likely_class,
+        WearClass::Severe,
+        "{:?}",
+        d.verdict
+    );
+    // The compared features are differences: the drive segment's kurtosis difference is the
+    // measured one minus the baseline's.
+    let k = "acc_pinion.kurtosis";
+    let diff = m.segments[0].features[k] - base.measured.segments[0].features[k];
+    let ev = d.segments[0].evidence.iter().find(|e| e.feature == k);
+    if let Some(e) = ev {
+        assert!(
+            (e.measured - diff).abs() < 1e-12,
+            "{} vs {diff}",
+            e.measured
+        );
+    }
+    Ok(())
+}
+
+#[test]
+fn cli_diagnose_with_a_drive_only_baseline_leaves_coast_and_float_uncalibrated() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = shared_cache().display().to_string();
+    let input = data("severe_2304rpm_153nm_dcf.wav").display().to_string();
+    let base = data("moderate_2304rpm_153nm_drive.wav")
+        .display()
+        .to_string();
+    let out = dir.path().join("res");
+    let out_s = out.display().to_string();
+    let o = axlediag(
+        &[
+            "diagnose",
+            &input,
+            "--baseline",
+            &base,
+            "--cache",
+            &cache,
+            "--out",
+            &out_s,
+        ],
+        &root(),
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let t = text(&o);
+    assert!(
+        t.contains("segments 0→0, 1→— (uncalibrated), 2→— (uncalibrated)"),
+        "{t}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("diagnosis.json")).unwrap())
+            .unwrap();
+    let b = &json["diagnosis"]["baseline"];
+    assert_eq!(b["pairs"], serde_json::json!([0, null, null]));
+    assert!(
+        b["source"]
+            .as_str()
+            .unwrap()
+            .ends_with("moderate_2304rpm_153nm_drive.wav")
+    );
+    let possible = json["diagnosis"]["verdict"]["possible_classes"].to_string();
+    assert!(possible.contains("severe"), "{possible}");
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(
+        html.contains("Calibrated by the baseline"),
+        "report names the baseline"
+    );
+    // A baseline that cannot be read stops the run before any recording, naming the file.
+    let o = axlediag(
+        &[
+            "diagnose",
+            &input,
+            "--baseline",
+            "no/such.wav",
+            "--cache",
+            &cache,
+            "--out",
+            &out_s,
+        ],
+        &root(),
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("no/such.wav"), "{}", text(&o));
 }

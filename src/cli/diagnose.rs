@@ -8,7 +8,9 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::Args;
 
-use crate::diagnose::{DiagnoseOptions, Diagnosis, diagnose_measured};
+use crate::diagnose::{
+    Baseline, DiagnoseOptions, Diagnosis, diagnose_calibrated, diagnose_measured,
+};
 use crate::error::Error;
 use crate::ingest::{ReadOptions, Recording, read_recording};
 use crate::model::wear::WearClass;
@@ -125,6 +127,11 @@ pub struct DiagnoseArgs {
     /// Single file: skip report.html and its plots.
     #[arg(long)]
     pub no_report: bool,
+    /// A recording of the same axle when it was known to be good: each segment is compared on
+    /// its difference to the baseline's segment of the same regime, which cancels the axle's own
+    /// transfer path and build (see docs/diagnose.md).
+    #[arg(long)]
+    pub baseline: Option<PathBuf>,
     /// Output folder.
     #[arg(long, default_value = "out/diagnose")]
     pub out: PathBuf,
@@ -156,15 +163,18 @@ fn diagnose_one(
     a: &DiagnoseArgs,
     ctx: &LibraryContext,
     opts: &DiagnoseOptions,
-    path: &Path,
+    (path, baseline): (&Path, Option<&Baseline>),
     out: &Path,
     report: bool,
 ) -> anyhow::Result<Done> {
     let rec = read(a, path)?;
     let measured = measure(&rec, &ctx.feature_options(), &ctx.config)
         .with_context(|| format!("analyzing {}", path.display()))?;
-    let (d, lib) = diagnose_measured(path, &measured, ctx, opts)
-        .with_context(|| format!("diagnosing {}", path.display()))?;
+    let (d, lib) = match baseline {
+        Some(b) => diagnose_calibrated(path, &measured, b, ctx, opts),
+        None => diagnose_measured(path, &measured, ctx, opts),
+    }
+    .with_context(|| format!("diagnosing {}", path.display()))?;
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     write::json(
         &out.join("diagnosis.json"),
@@ -217,12 +227,32 @@ fn estimate_cell(d: &Diagnosis) -> String {
 pub fn run(a: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
     let ctx = a.library.context()?;
     let opts = a.library.options();
+    let baseline = match &a.baseline {
+        Some(p) => {
+            let rec = read(a, p)?;
+            Some(
+                Baseline::of(&rec, &ctx)
+                    .with_context(|| format!("analyzing the baseline {}", p.display()))?,
+            )
+        }
+        None => None,
+    };
     if a.input.is_dir() {
-        return run_folder(a, &ctx, &opts);
+        return run_folder(a, &ctx, &opts, baseline.as_ref());
     }
-    let done = diagnose_one(a, &ctx, &opts, &a.input, &a.out, !a.no_report)?;
+    let done = diagnose_one(
+        a,
+        &ctx,
+        &opts,
+        (&a.input, baseline.as_ref()),
+        &a.out,
+        !a.no_report,
+    )?;
     let d = &done.diagnosis;
     println!("{}: {}", a.input.display(), d.verdict.summary);
+    if let Some(b) = &d.baseline {
+        println!("  baseline: {}", baseline_text(b));
+    }
     for s in &d.segments {
         let pairs: Vec<String> = s
             .observability
@@ -277,10 +307,30 @@ pub fn run(a: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::from(code))
 }
 
+/// `good.wav, reference b = 0.020 mm; segments 0→0, 1→1, 2→— (uncalibrated)`.
+fn baseline_text(b: &crate::diagnose::BaselineUse) -> String {
+    let pairs: Vec<String> = b
+        .pairs
+        .iter()
+        .enumerate()
+        .map(|(i, p)| match p {
+            Some(j) => format!("{i}→{j}"),
+            None => format!("{i}→— (uncalibrated)"),
+        })
+        .collect();
+    format!(
+        "{}, reference b = {:.3} mm; segments {}",
+        b.source.display(),
+        b.reference_backlash_mm,
+        pairs.join(", ")
+    )
+}
+
 fn run_folder(
     a: &DiagnoseArgs,
     ctx: &LibraryContext,
     opts: &DiagnoseOptions,
+    baseline: Option<&Baseline>,
 ) -> anyhow::Result<ExitCode> {
     let files = crate::cli::analyze::recordings_in(&a.input)?;
     if files.is_empty() {
@@ -313,6 +363,9 @@ fn run_folder(
             "summary",
         ],
     )?;
+    if let Some(b) = baseline {
+        println!("calibrated by the baseline {}", b.source.display());
+    }
     println!(
         "{:<40} {:<26} {:>5} {:>5} {:>5}  {:<24} {:>6}  segments",
         "recording", "class", "P(l)", "P(m)", "P(s)", "backlash mm [interval]", "rpm"
@@ -325,7 +378,7 @@ fn run_folder(
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
         let out = a.out.join(crate::cli::analyze::stem_of(f));
-        match diagnose_one(a, ctx, opts, f, &out, a.reports) {
+        match diagnose_one(a, ctx, opts, (f, baseline), &out, a.reports) {
             Ok(done) => {
                 let d = &done.diagnosis;
                 let v = &d.verdict;

@@ -78,7 +78,15 @@ pub fn write(
     let v = &d.verdict;
     let headline = match v.class {
         Some(c) => format!("{} wear", c.as_str().to_uppercase()),
-        None => "WEAR CLASS NOT RESOLVABLE".to_string(),
+        None => format!(
+            "WEAR CLASS NOT RESOLVABLE: {} possible, most likely {}",
+            v.possible_classes
+                .iter()
+                .map(|c| c.as_str())
+                .collect::<Vec<_>>()
+                .join(" or "),
+            v.most_likely_class.as_str()
+        ),
     };
     let mut lines = vec![v.summary.clone()];
     lines.push(format!(
@@ -105,6 +113,23 @@ pub fn write(
         d.library_build_s,
         d.axlediag_version
     ));
+    if let Some(b) = &d.baseline {
+        let pairs: Vec<String> = b
+            .pairs
+            .iter()
+            .enumerate()
+            .map(|(i, p)| match p {
+                Some(j) => format!("segment {i} with baseline segment {j}"),
+                None => format!("segment {i} uncalibrated (no baseline segment of its regime)"),
+            })
+            .collect();
+        page.paragraph(&format!(
+            "Calibrated by the baseline {}: features are differences recording − baseline, and the signatures' are the same differences against the reference signatures of each draw at b = {:.3} mm (a good axle). {}.",
+            b.source.display(),
+            b.reference_backlash_mm,
+            pairs.join("; ")
+        ));
+    }
 
     // ---- operating point and segments
     page.heading("Operating point and segments");
