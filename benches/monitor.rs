@@ -1,7 +1,8 @@
 //! Monitoring throughput: files per second of `monitor::run_batch` on 2 workers over 10 s,
 //! 11-channel, 4 kHz recordings (16-bit WAV + sidecar, a synthesized drive-coast-float cycle),
-//! each analysed and stored in a fresh SQLite history: `cargo bench --bench monitor`.
-//! No diagnosis is plugged in yet, so there is no signature cache to warm.
+//! each analysed and stored in a fresh SQLite history: `cargo bench --bench monitor`. Two cases:
+//! analysis only (`--analysis-only`), and analysis plus diagnosis against a warm signature cache
+//! (the library built once before timing), issue 6's target of ≥ 50 files/s.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;

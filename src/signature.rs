@@ -24,8 +24,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::dsp::features::{
-    BlockOptions, FeatureOptions, Features, Kinematics, Regime, RegimeSegment, analyze_recording,
-    features_of,
+    FeatureOptions, Features, Kinematics, Regime, RegimeSegment, features_of,
 };
 use crate::error::{Error, Result};
 use crate::ingest::{Channel, ChannelKind, Recording};
@@ -485,7 +484,7 @@ fn mean_torque(rec: &Recording, t0: f64, t1: f64) -> Option<f64> {
 pub fn measure(rec: &Recording, opts: &FeatureOptions, cfg: &SignatureConfig) -> Result<Measured> {
     // Checked before the whole analysis, so a recording without torque fails fast.
     check_torque(rec)?;
-    let features = analyze_recording(rec, opts, &BlockOptions::default())?.features;
+    let features = features_of(rec, opts)?;
     segments_of(rec, features, opts, cfg)
 }
 

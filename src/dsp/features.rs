@@ -164,6 +164,17 @@ impl FeatureOptions {
     }
 }
 
+/// What a block-wise analysis computes besides the features.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+enum Products {
+    /// Features, Welch spectra and order spectra averaged over blocks.
+    #[default]
+    All,
+    /// Features only ([`features_of`]: a signature window needs no spectra, and the Welch
+    /// spectrum and the order-spectrum averaging are a sixth of a channel's analysis).
+    FeaturesOnly,
+}
+
 /// Block length and hop of the block-wise analysis.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct BlockOptions {
@@ -1285,6 +1296,7 @@ fn torque_features(
 /// one block plus the small per-block features, whatever the recording's length.
 #[derive(Default)]
 struct Reducer {
+    products: Products,
     blocks: Vec<(Features, Option<(String, Moments)>)>,
     residual_hist: Vec<Vec<Vec<f64>>>,
     spec_sum: Vec<Vec<f64>>,
@@ -1308,7 +1320,10 @@ impl Reducer {
             self.ord_sum = out
                 .order_spectra
                 .iter()
-                .map(|o| (o.order.clone(), vec![0.0; o.order.len()]))
+                .map(|o| match self.products {
+                    Products::All => (o.order.clone(), vec![0.0; o.order.len()]),
+                    Products::FeaturesOnly => (Vec::new(), Vec::new()),
+                })
                 .collect();
         }
         for (c, cf) in f.channels.iter_mut().enumerate() {
@@ -1377,7 +1392,7 @@ fn run_blocks(
     fs: f64,
     path: &std::path::Path,
     opts: &FeatureOptions,
-    bopts: &BlockOptions,
+    (bopts, products): (&BlockOptions, Products),
 ) -> Result<Analysis> {
     opts.kinematics.check()?;
     check_block_options(bopts)?;
@@ -1416,7 +1431,10 @@ fn run_blocks(
     let mut analyzed_until = 0usize;
     let mut eof = false;
     let mut frame_len: Option<usize> = None;
-    let mut reducer = Reducer::default();
+    let mut reducer = Reducer {
+        products,
+        ..Reducer::default()
+    };
     let mut revs_before = 0.0;
     let mut cum_cycles = Vec::new();
     let z = f64::from(opts.kinematics.z_pinion);
@@ -1442,15 +1460,18 @@ fn run_blocks(
         }
         let take = if eof && len <= limit { len } else { b.min(len) };
         let fl = *frame_len.get_or_insert_with(|| spectrum_frame_len(fs, take));
+        // No block is as long as usize::MAX frames: no Welch spectrum.
+        let block_fl = match products {
+            Products::All => fl,
+            Products::FeaturesOnly => usize::MAX,
+        };
         let block: Vec<&[f64]> = buf.iter().map(|c| &c[..take]).collect();
         let t0 = start_frame as f64 / fs;
-        let out =
-            analyze_block(&block, specs, fs, t0, h as f64 / fs, opts, fl, path).map_err(|e| {
-                Error::InBlock {
-                    path: path.to_path_buf(),
-                    t_start_s: t0,
-                    source: Box::new(e),
-                }
+        let out = analyze_block(&block, specs, fs, t0, h as f64 / fs, opts, block_fl, path)
+            .map_err(|e| Error::InBlock {
+                path: path.to_path_buf(),
+                t_start_s: t0,
+                source: Box::new(e),
             })?;
         let total_revs = out.features.operating_point.pinion_revs;
         cum_cycles.push((revs_before + total_revs) * z);
@@ -1759,7 +1780,7 @@ pub fn analyze_blocks(
         info.sample_rate_hz,
         &info.source,
         opts,
-        blocks,
+        (blocks, Products::All),
     )
 }
 
@@ -1772,6 +1793,14 @@ pub fn analyze_recording(
     opts: &FeatureOptions,
     blocks: &BlockOptions,
 ) -> Result<Analysis> {
+    analyze_in_memory(rec, opts, (blocks, Products::All))
+}
+
+fn analyze_in_memory(
+    rec: &Recording,
+    opts: &FeatureOptions,
+    what: (&BlockOptions, Products),
+) -> Result<Analysis> {
     let specs: Vec<ChannelSpec> = rec.channels.iter().map(|c| c.spec.clone()).collect();
     let mut src = MemorySource { rec, pos: 0 };
     run_blocks(
@@ -1780,14 +1809,20 @@ pub fn analyze_recording(
         rec.sample_rate_hz,
         &rec.source,
         opts,
-        blocks,
+        what,
     )
 }
 
-/// Aggregate features of a recording in memory, with default 10 s blocks.
+/// Aggregate features of a recording in memory, with default 10 s blocks: the features of
+/// [`analyze_recording`], without its spectra.
 ///
 /// # Errors
 /// As [`analyze_blocks`].
 pub fn features_of(rec: &Recording, opts: &FeatureOptions) -> Result<Features> {
-    Ok(analyze_recording(rec, opts, &BlockOptions::default())?.features)
+    Ok(analyze_in_memory(
+        rec,
+        opts,
+        (&BlockOptions::default(), Products::FeaturesOnly),
+    )?
+    .features)
 }
