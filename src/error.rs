@@ -123,7 +123,7 @@ pub enum Error {
 
     /// The model step is not an integer fraction of the output sample period.
     #[error(
-        "model step {step_us} µs and output rate {sample_rate_hz} Hz give a decimation ratio of          {ratio}: expected an integer ≥ 2 (e.g. 5 µs and 4000 Hz give 50)"
+        "model step {step_us} µs and output rate {sample_rate_hz} Hz give a decimation ratio of {ratio}: expected an integer ≥ 2 (e.g. 5 µs and 4000 Hz give 50)"
     )]
     SynthRate {
         /// Model integration step, µs.
