@@ -12,7 +12,12 @@ use axlediag::dsp::tacho::{
     TachoOptions, analyze_pulse_times, analyze_tacho, detect_edges, estimate_speed_from_vibration,
     mean_speed_rpm, speed_profile,
 };
-use axlediag::dsp::tsa::{GearMetricsOptions, Tsa, gear_metrics, gear_signals, na4, tsa};
+use axlediag::dsp::tsa::{
+    GearMetricsOptions, Tsa, gear_metrics, gear_signals, na4, tsa, tsa_from_angle,
+};
+use axlediag::dsp::tsa_gear::{
+    GearTeeth, SINC_HALF_WIDTH, gear_shaft_revs, gear_shaft_samples_per_rev, tsa_gear_shaft,
+};
 use axlediag::error::{Error, Result};
 use proptest::prelude::*;
 
@@ -697,5 +702,212 @@ fn mesh_harmonics_above_tsa_nyquist_are_skipped_and_listed() -> Result<()> {
     let m = gear_metrics(&t, 9, &opts)?;
     assert_eq!(m.mesh_harmonics_used, vec![1, 2, 3]);
     assert_eq!(m.skipped_mesh_harmonics, vec![4]);
+    Ok(())
+}
+
+// ------------------------------------------------------------------ gear-shaft TSA
+
+const TEETH: GearTeeth = GearTeeth {
+    pinion: 9,
+    gear: 43,
+};
+
+/// Pinion-angle signal of `revs` pinion revolutions at `spr` samples/rev, sample j = f(θp) at
+/// θp = j / spr pinion revolutions.
+fn angle_of(spr: usize, revs: usize, mut f: impl FnMut(f64) -> f64) -> AngleSignal {
+    AngleSignal {
+        samples_per_rev: spr,
+        revs,
+        data: (0..spr * revs).map(|j| f(j as f64 / spr as f64)).collect(),
+    }
+}
+
+/// Gear angle (gear revs) of gear-TSA sample `m` of gear revolution `r`: revolution 0 starts at
+/// pinion sample `SINC_HALF_WIDTH − 1` (tsa_gear module docs, "Origin").
+fn gear_angle(spr: usize, m_per_rev: usize, r: usize, m: usize) -> f64 {
+    let z = f64::from(TEETH.pinion) / f64::from(TEETH.gear);
+    (SINC_HALF_WIDTH - 1) as f64 / spr as f64 * z + r as f64 + m as f64 / m_per_rev as f64
+}
+
+#[test]
+fn gear_shaft_tsa_keeps_the_gear_locked_waveform_and_averages_pinion_tones_to_their_dirichlet_mean()
+-> Result<()> {
+    let (spr, revs) = (128, 480);
+    let ratio = f64::from(TEETH.gear) / f64::from(TEETH.pinion);
+    // Gear orders 1, 43 (mesh), 86 and 250 (= pinion order 52.3, 0.41 cycles per pinion sample:
+    // the top of the interpolator's flat band); pinion orders 1 and 2 (gear orders 4.78, 9.56).
+    let gear_part = |g: f64| {
+        0.5 * (2.0 * PI * g + 0.3).sin()
+            + (2.0 * PI * 43.0 * g + 0.7).sin()
+            + 0.3 * (2.0 * PI * 86.0 * g).cos()
+            + 0.1 * (2.0 * PI * 250.0 * g + 1.1).sin()
+    };
+    let pinion_part = |p: f64| (2.0 * PI * p + 0.2).sin() + 0.5 * (2.0 * PI * 2.0 * p).sin();
+    let angle = angle_of(spr, revs, |p| gear_part(p / ratio) + pinion_part(p));
+    let t = tsa_gear_shaft(&angle, TEETH)?;
+    let m = gear_shaft_samples_per_rev(spr, TEETH);
+    assert_eq!((t.samples_per_rev, m), (1024, 1024));
+    assert_eq!(
+        t.revs_averaged,
+        gear_shaft_revs(angle.data.len(), spr, TEETH)
+    );
+    let r = t.revs_averaged;
+    assert_eq!(r, 100); // (480·128 − 47) / (128·43/9) = 100.4
+    // Oracle: the gear part sampled on the gear grid, plus the mean of the pinion part over the
+    // averaged gear revolutions, summed directly (the Dirichlet mean of each pinion tone).
+    let mut worst = 0.0_f64;
+    let (mut pin_sq, mut res_sq) = (0.0, 0.0);
+    for (j, &v) in t.signal.iter().enumerate() {
+        let g = gear_angle(spr, m, 0, j);
+        let pin_mean = (0..r)
+            .map(|k| pinion_part(gear_angle(spr, m, k, j) * ratio))
+            .sum::<f64>()
+            / r as f64;
+        worst = worst.max((v - gear_part(g) - pin_mean).abs());
+        res_sq += (v - gear_part(g)).powi(2);
+        pin_sq += pinion_part(g * ratio).powi(2);
+    }
+    // Kernel error ≤ 2e-5 per unit amplitude up to 0.42 cycles/sample (module docs), total
+    // amplitude 3.4 → ≤ 7e-5.
+    assert!(worst < 1e-4, "largest error {worst}");
+    // The pinion tones are suppressed at least as 1/√R (here ≈ 1.6/R: whole cycles of 9 gear revs
+    // cancel exactly, only the incomplete cycle remains).
+    let suppression = (res_sq / pin_sq).sqrt();
+    assert!(
+        suppression < 1.0 / (r as f64).sqrt() && suppression < 2.0 / r as f64,
+        "pinion tones at {suppression} of their level, R = {r}"
+    );
+    Ok(())
+}
+
+#[test]
+fn gear_shaft_tsa_reduces_unlocked_noise_by_sqrt_gear_revs() -> Result<()> {
+    let (spr, revs) = (128, 960);
+    let mut rng = Rng(2024);
+    let angle = angle_of(spr, revs, |_| rng.normal());
+    let t = tsa_gear_shaft(&angle, TEETH)?;
+    let r = t.revs_averaged;
+    assert_eq!(r, 200);
+    // White noise of variance 1 interpolated by a sinc keeps variance ≈ 1 (Σ sinc²(k − μ) = 1);
+    // averaging R independent revolutions divides it by R. 1024 correlated samples: ±15 %.
+    let rms = (t.signal.iter().map(|v| v * v).sum::<f64>() / t.signal.len() as f64).sqrt();
+    assert_relative_eq!(rms * (r as f64).sqrt(), 1.0, max_relative = 0.15);
+    Ok(())
+}
+
+/// Gear mesh tone (pinion order 9 = gear order 43), Gaussian noise, and optionally a gear tooth
+/// spot: a Gaussian bump of `SPOT_WIDTH` pinion samples once per gear revolution at gear angle ½.
+fn spot_angle(spr: usize, revs: usize, spot: f64, seed: u64) -> AngleSignal {
+    let ratio = f64::from(TEETH.gear) / f64::from(TEETH.pinion);
+    let mut rng = Rng(seed);
+    angle_of(spr, revs, |p| {
+        let g = p / ratio;
+        let dist_samples = (g - g.floor() - 0.5) * ratio * spr as f64;
+        (2.0 * PI * 9.0 * p).sin()
+            + SPOT_NOISE * rng.normal()
+            + spot * (-0.5 * (dist_samples / SPOT_WIDTH).powi(2)).exp()
+    })
+}
+
+const SPOT_WIDTH: f64 = 2.0;
+const SPOT_NOISE: f64 = 0.3;
+
+#[test]
+fn gear_tooth_spot_raises_gear_shaft_fm4_to_its_mixture_value_and_leaves_pinion_fm4_unchanged()
+-> Result<()> {
+    // 430 pinion revs = 90 gear revs exactly: each of the 9 pinion positions a gear spot can take
+    // (gear rev r lands at pinion angle r·43/9 mod 1 = r·7/9 mod 1) gets 10 spots. In the pinion
+    // TSA the spot is therefore 9 equal bumps of amplitude 1/43 one pinion tooth apart: pure
+    // mesh harmonics (orders 9h), which the regular signal removes, so the pinion difference
+    // signal and its FM4 are the same with and without the spot.
+    let (spr, revs) = (128, 430);
+    let opts = GearMetricsOptions::default();
+    let clean = spot_angle(spr, revs, 0.0, 77);
+    let spotted = spot_angle(spr, revs, 1.0, 77);
+    let pinion_fm4 = |a: &AngleSignal| -> Result<f64> {
+        Ok(gear_metrics(&tsa_from_angle(a)?, TEETH.pinion, &opts)?
+            .fm4
+            .unwrap_or(f64::NAN))
+    };
+    let (p_clean, p_spot) = (pinion_fm4(&clean)?, pinion_fm4(&spotted)?);
+    // FM4 of 128 Gaussian samples spreads by √(24/128) = 0.43.
+    assert!(
+        (p_clean - 3.0).abs() < 1.5,
+        "pinion FM4 without spot {p_clean}"
+    );
+    assert!(
+        (p_spot - p_clean).abs() < 1e-3,
+        "pinion FM4 {p_spot} with the spot, {p_clean} without"
+    );
+    // Gear shaft: the difference signal is d = b + n, b the spot's own difference signal
+    // (deterministic: the same decomposition of the noise-free spot) and n Gaussian noise. The
+    // noise keeps its variance through the sinc (Σ sinc²(k − μ) = 1), is divided by R by the
+    // average, fills the gear orders below the pinion grid's Nyquist (64 · 43/9 = 305.8) evenly,
+    // and loses the 23 of them the decomposition removes (orders 1, 2, 43h and 43h ± 1 for
+    // h = 1..7): s² = σ²/R · (1 − 23/305.8). For independent b and n,
+    // E[FM4] ≈ (⟨b⁴⟩ + 6⟨b²⟩s² + 3s⁴) / (⟨b²⟩ + s²)².
+    let gear_fm4 = |a: &AngleSignal| -> Result<f64> {
+        Ok(gear_metrics(&tsa_gear_shaft(a, TEETH)?, TEETH.gear, &opts)?
+            .fm4
+            .unwrap_or(f64::NAN))
+    };
+    let (g_clean, g_spot) = (gear_fm4(&clean)?, gear_fm4(&spotted)?);
+    // Over 60 noise seeds the gear FM4 without the spot spreads by 0.17.
+    assert!(
+        (g_clean - 3.0).abs() < 0.6,
+        "gear FM4 without spot {g_clean}"
+    );
+    let spot_only = tsa_gear_shaft(
+        &angle_of(spr, revs, |p| {
+            let ratio = f64::from(TEETH.gear) / f64::from(TEETH.pinion);
+            let g = p / ratio;
+            (-0.5 * ((g - g.floor() - 0.5) * ratio * spr as f64 / SPOT_WIDTH).powi(2)).exp()
+        }),
+        TEETH,
+    )?;
+    let b = gear_signals(&spot_only, TEETH.gear, &opts)?.difference;
+    let n = b.len() as f64;
+    let mean = b.iter().sum::<f64>() / n;
+    let m2 = b.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    let m4 = b.iter().map(|v| (v - mean).powi(4)).sum::<f64>() / n;
+    let s2 = SPOT_NOISE * SPOT_NOISE / spot_only.revs_averaged as f64 * (1.0 - 23.0 / 305.8);
+    let want = (m4 + 6.0 * m2 * s2 + 3.0 * s2 * s2) / (m2 + s2).powi(2);
+    assert!(want > 20.0, "expected gear FM4 {want}");
+    // The cross terms (4⟨b³n⟩, the spread of 6⟨b²n²⟩) sit on the few samples of the bump: over
+    // 60 noise seeds FM4 / expectation − 1 had mean 0.008 and standard deviation 0.034, so 12 %
+    // is 3.5 σ.
+    assert_relative_eq!(g_spot, want, max_relative = 0.12);
+    // The noise-free spot itself comes through the gear TSA as the bump on the gear grid.
+    let ratio = f64::from(TEETH.gear) / f64::from(TEETH.pinion);
+    let worst = spot_only
+        .signal
+        .iter()
+        .enumerate()
+        .map(|(j, v)| {
+            let g = gear_angle(spr, spot_only.samples_per_rev, 0, j);
+            let bump =
+                (-0.5 * ((g - g.floor() - 0.5) * ratio * spr as f64 / SPOT_WIDTH).powi(2)).exp();
+            (v - bump).abs()
+        })
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-4, "spot waveform error {worst}");
+    Ok(())
+}
+
+#[test]
+fn under_2_gear_revs_is_too_few_revolutions_and_2_are_enough() -> Result<()> {
+    let spr = 128;
+    // 9 pinion revs hold 1.88 gear revs (1.80 after the kernel margin); 11 hold 2.3.
+    let short = angle_of(spr, 9, |p| (2.0 * PI * 9.0 * p).sin());
+    match tsa_gear_shaft(&short, TEETH) {
+        Err(Error::TooFewRevolutions { needed: 2, got: 1 }) => {}
+        other => panic!("expected TooFewRevolutions {{ needed: 2, got: 1 }}, got {other:?}"),
+    }
+    let enough = angle_of(spr, 11, |p| (2.0 * PI * 9.0 * p).sin());
+    assert_eq!(tsa_gear_shaft(&enough, TEETH)?.revs_averaged, 2);
+    assert!(matches!(
+        tsa_gear_shaft(&enough, GearTeeth { pinion: 9, gear: 0 }),
+        Err(Error::InvalidArgument { .. })
+    ));
     Ok(())
 }

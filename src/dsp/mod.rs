@@ -1,5 +1,5 @@
 //! Signal processing shared by bench recordings and simulated signals: windows, spectra, Welch PSD,
-//! statistics, envelope analysis and wavelet packets.
+//! statistics, envelope analysis, order tracking, TSA on both shafts and wavelet packets.
 
 pub mod envelope;
 pub mod features;
@@ -10,6 +10,7 @@ pub mod spectrum;
 pub mod stats;
 pub mod tacho;
 pub mod tsa;
+pub mod tsa_gear;
 mod validate;
 pub mod wavelet;
 pub mod wavelet_filters;

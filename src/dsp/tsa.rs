@@ -1,6 +1,7 @@
 //! Time-synchronous average (TSA) on the pinion shaft and the gear condition metrics computed from
 //! it (DESIGN §4, after MATLAB `gearConditionMetrics` / `tsaregular` / `tsadifference` and
-//! Lebold et al. 2000).
+//! Lebold et al. 2000). The metrics apply to any shaft's TSA: the gear-shaft TSA is
+//! [`crate::dsp::tsa_gear::tsa_gear_shaft`] (mesh order Z2 there).
 //!
 //! Decomposition, done on the FFT of the one-revolution TSA (bin k = shaft order k):
 //! - the mean (order 0) is a sensor offset and belongs to none of the signals below;
@@ -23,12 +24,13 @@ use crate::error::{Error, Result};
 /// Relative level (re RMS of the TSA) at or below which a signal counts as exactly zero.
 pub const ZERO_RELATIVE: f64 = 1e-12;
 
-/// A time-synchronous average over whole pinion revolutions.
+/// A time-synchronous average over whole revolutions of one shaft: the pinion for [`tsa`] and
+/// [`tsa_from_angle`], the gear for [`crate::dsp::tsa_gear::tsa_gear_shaft`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Tsa {
-    /// Samples per revolution.
+    /// Samples per revolution of the averaged shaft.
     pub samples_per_rev: usize,
-    /// Revolutions averaged.
+    /// Revolutions of the averaged shaft.
     pub revs_averaged: usize,
     /// One revolution of averaged signal, in the unit of the input (sample j at j / samples_per_rev rev).
     pub signal: Vec<f64>,
@@ -89,7 +91,8 @@ pub struct GearMetricsOptions {
     pub shaft_orders: usize,
     /// Mesh harmonics 1..=n in the regular signal; `None` = all below the TSA's Nyquist order.
     pub mesh_harmonics: Option<usize>,
-    /// Sidebands ±1..=n pinion orders around each mesh harmonic removed for the difference signal.
+    /// Sidebands ±1..=n shaft orders (of the TSA's shaft) around each mesh harmonic removed for the
+    /// difference signal.
     pub sidebands: usize,
 }
 
