@@ -746,7 +746,7 @@ fn gear_shaft_tsa_keeps_the_gear_locked_waveform_and_averages_pinion_tones_to_th
     let angle = angle_of(spr, revs, |p| gear_part(p / ratio) + pinion_part(p));
     let t = tsa_gear_shaft(&angle, TEETH)?;
     let m = gear_shaft_samples_per_rev(spr, TEETH);
-    assert_eq!((t.samples_per_rev, m), (1024, 1024));
+    assert_eq!((t.samples_per_rev, m), (640, 640));
     assert_eq!(
         t.revs_averaged,
         gear_shaft_revs(angle.data.len(), spr, TEETH)
@@ -852,9 +852,9 @@ fn gear_tooth_spot_raises_gear_shaft_fm4_to_its_mixture_value_and_leaves_pinion_
             .unwrap_or(f64::NAN))
     };
     let (g_clean, g_spot) = (gear_fm4(&clean)?, gear_fm4(&spotted)?);
-    // Over 60 noise seeds the gear FM4 without the spot spreads by 0.17.
+    // Over 60 noise seeds the gear FM4 without the spot (640 samples) spreads by 0.22.
     assert!(
-        (g_clean - 3.0).abs() < 0.6,
+        (g_clean - 3.0).abs() < 0.8,
         "gear FM4 without spot {g_clean}"
     );
     let spot_only = tsa_gear_shaft(
@@ -875,7 +875,7 @@ fn gear_tooth_spot_raises_gear_shaft_fm4_to_its_mixture_value_and_leaves_pinion_
     assert!(want > 20.0, "expected gear FM4 {want}");
     // The cross terms (4⟨b³n⟩, the spread of 6⟨b²n²⟩) sit on the few samples of the bump: over
     // 60 noise seeds FM4 / expectation − 1 had mean 0.008 and standard deviation 0.034, so 12 %
-    // is 3.5 σ.
+    // is 3.5 σ (and the difference signal's noise variance over s² had mean 0.97).
     assert_relative_eq!(g_spot, want, max_relative = 0.12);
     // The noise-free spot itself comes through the gear TSA as the bump on the gear grid.
     let ratio = f64::from(TEETH.gear) / f64::from(TEETH.pinion);
@@ -909,5 +909,30 @@ fn under_2_gear_revs_is_too_few_revolutions_and_2_are_enough() -> Result<()> {
         tsa_gear_shaft(&enough, GearTeeth { pinion: 9, gear: 0 }),
         Err(Error::InvalidArgument { .. })
     ));
+    Ok(())
+}
+
+#[test]
+fn gear_shaft_tsa_keeps_the_gear_waveform_on_an_odd_grid_with_another_tooth_ratio() -> Result<()> {
+    // 257 samples per pinion rev and 41/10 teeth: 1093 samples per gear rev, 10 930 distinct
+    // fractional offsets (too many to tabulate: the weights are computed point by point).
+    let teeth = GearTeeth {
+        pinion: 10,
+        gear: 41,
+    };
+    let (spr, revs) = (257, 40);
+    let ratio = 41.0 / 10.0;
+    let gear_part = |g: f64| (2.0 * PI * 41.0 * g).sin() + 0.4 * (2.0 * PI * 3.0 * g + 0.5).cos();
+    let t = tsa_gear_shaft(&angle_of(spr, revs, |p| gear_part(p / ratio)), teeth)?;
+    assert_eq!(t.samples_per_rev, 1093);
+    assert_eq!(t.revs_averaged, 9); // (40·257 − 47) / (257·4.1) = 9.7
+    let origin = (SINC_HALF_WIDTH - 1) as f64 / spr as f64 / ratio;
+    let worst = t
+        .signal
+        .iter()
+        .enumerate()
+        .map(|(j, v)| (v - gear_part(origin + j as f64 / 1093.0)).abs())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-4, "largest error {worst}");
     Ok(())
 }
