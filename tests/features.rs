@@ -548,3 +548,99 @@ fn spectraquest_mesh_family_sits_at_order_32_of_the_input_shaft() -> Result<()> 
     );
     Ok(())
 }
+
+// ------------------------------------------------------------------ gear-shaft TSA metrics
+
+/// One accelerometer and a 1/rev tacho at `rpm`: the mesh tone (order 9), Gaussian noise of
+/// `noise`, and with `spot` a Gaussian bump (σ = 0.5 ms) once per gear revolution (Z2/Z1 = 43/9
+/// pinion revs), half a gear revolution after the first tacho pulse.
+fn gear_spot_recording(rpm: f64, dur_s: f64, spot: f64, noise: f64) -> Recording {
+    let n = (dur_s * FS).round() as usize;
+    let f = rpm / 60.0;
+    let gear_period_s = 43.0 / 9.0 / f;
+    let mut rng = Rng(31);
+    let acc: Vec<f64> = (0..n)
+        .map(|i| {
+            let t = i as f64 / FS;
+            let from_centre = t - ((t / gear_period_s).floor() + 0.5) * gear_period_s;
+            (2.0 * PI * 9.0 * f * t).sin()
+                + noise * rng.normal()
+                + spot * (-0.5 * (from_centre / 0.5e-3).powi(2)).exp()
+        })
+        .collect();
+    let mut tacho = ChannelSpec::new("tacho", ChannelKind::Tacho, "V");
+    tacho.pulses_per_rev = Some(1);
+    Recording {
+        source: PathBuf::from("<gear spot>"),
+        sample_rate_hz: FS,
+        start_time: None,
+        axle_serial: None,
+        layout: LayoutSource::HeaderNames,
+        channels: vec![
+            Channel {
+                spec: ChannelSpec::new("acc", ChannelKind::Acceleration, "m/s^2"),
+                samples: acc,
+            },
+            Channel {
+                spec: tacho,
+                samples: ttl(rpm, FS, n),
+            },
+        ],
+    }
+}
+
+#[test]
+fn gear_tooth_spot_shows_in_gear_shaft_fm4_and_not_in_pinion_fm4() -> Result<()> {
+    // 10 s at 2000 rpm: 333 pinion revs, 69 gear revs. The spot lands at 9 pinion positions one
+    // tooth apart, 7 or 8 times each: in the pinion TSA nearly pure mesh harmonics (removed from
+    // the difference signal); the uneven remainder is ~1/333 of the spot, below the TSA noise.
+    let opts = FeatureOptions::new(Kinematics::paper());
+    let clean = features_of(&gear_spot_recording(2000.0, 10.0, 0.0, 0.2), &opts)?;
+    let spotted = features_of(&gear_spot_recording(2000.0, 10.0, 1.0, 0.2), &opts)?;
+    let (c, s) = (&clean.channels[0], &spotted.channels[0]);
+    let pin = |f: &axlediag::dsp::features::ChannelFeatures| f.gear.fm4.unwrap_or(f64::NAN);
+    let gs = |f: &axlediag::dsp::features::ChannelFeatures| {
+        f.gear_shaft.and_then(|g| g.fm4).unwrap_or(f64::NAN)
+    };
+    assert!(
+        (pin(s) - pin(c)).abs() < 0.1,
+        "pinion FM4 {} with spot, {} without",
+        pin(s),
+        pin(c)
+    );
+    // Gear-shaft FM4 of the noise alone is ≈ 3 (Gaussian; 640 samples per gear rev, spread
+    // ≈ 0.22); with the spot the difference signal is dominated by one bump per gear revolution.
+    assert!(
+        (gs(c) - 3.0).abs() < 0.8,
+        "gear-shaft FM4 without spot {}",
+        gs(c)
+    );
+    assert!(gs(s) > 10.0, "gear-shaft FM4 with spot {}", gs(s));
+    assert!(
+        s.gear_shaft.and_then(|g| g.na4).is_some(),
+        "gear-shaft NA4 over the run"
+    );
+    Ok(())
+}
+
+#[test]
+fn gear_shaft_features_are_none_without_gear_teeth_or_under_2_gear_revs() -> Result<()> {
+    let rec = gear_spot_recording(2000.0, 3.0, 0.0, 0.2);
+    let paper = FeatureOptions::new(Kinematics::paper());
+    let f = features_of(&rec, &paper)?;
+    assert!(f.channels[0].gear_shaft.is_some_and(|g| g.fm4.is_some()));
+    let no_z2 = FeatureOptions::new(Kinematics {
+        z_gear: None,
+        ..Kinematics::paper()
+    });
+    let f = features_of(&rec, &no_z2)?;
+    assert!(f.channels[0].gear_shaft.is_none());
+    assert!(f.channels[0].gear.fm4.is_some());
+    // 0.25 s at 2000 rpm: 7 whole pinion revs = 1.5 gear revs. The pinion TSA still works.
+    let short = gear_spot_recording(2000.0, 0.25, 0.0, 0.2);
+    let an = analyze_recording(&short, &paper, &BlockOptions::default())?;
+    assert!(an.features.channels[0].gear_shaft.is_none());
+    assert!(an.blocks[0].features.channels[0].gear_shaft.is_none());
+    assert!(an.features.channels[0].gear.fm4.is_some());
+    Ok(())
+}

@@ -29,8 +29,11 @@
 //!   measurable range), Hilbert envelope, Hann amplitude spectrum of the mean-removed envelope; the
 //!   feature is its amplitude at pinion order 1 (channel unit).
 //! - **Gear metrics** (FM0, FM4, M6A, M8A, ER, SLF) come from the TSA of the whole block on the
-//!   pinion shaft ([`crate::dsp::tsa`]). NA4 of block k is the kurtosis of block k's residual
-//!   normalized by the mean residual variance of blocks 0..=k (the run's trend, Lebold et al.).
+//!   pinion shaft ([`crate::dsp::tsa`]), mesh order Z1, in `gear`; and, when Z2 is known, from the
+//!   TSA on the gear shaft ([`crate::dsp::tsa_gear`], interpolated from the same pinion-angle
+//!   signal), mesh order Z2, in `gear_shaft` (`None` without Z2 or with fewer than 2 complete gear
+//!   revolutions in the block). NA4 of block k is the kurtosis of block k's residual normalized by
+//!   the mean residual variance of blocks 0..=k (the run's trend, Lebold et al.), on each shaft.
 //! - **Wavelet packets**: `db4`, level 3, periodization, frequency order, on the mean-removed
 //!   channel; energies as fractions of the total, band i covering [i, i+1]·fs/16 Hz.
 //!   `null` for an all-zero (after mean removal) channel.
@@ -40,6 +43,7 @@
 //!   once, merged moments); speed min/max over all blocks and mean weighted by block duration;
 //!   order amplitudes, envelope, gear metrics and wavelet fractions are the means of the block
 //!   values (an order is `above_nyquist` if it is in any block); NA4 is the last block's value.
+//!   Gear-shaft metrics are means over the blocks that have them.
 //!
 //! Division by an RMS, a variance or a total is always guarded: the result is `None`, never NaN.
 
@@ -57,6 +61,7 @@ use crate::dsp::spectrum::{Detrend, SpectrumAnalyzer, SpectrumOptions, amplitude
 use crate::dsp::stats::Stats;
 use crate::dsp::tacho::{TachoOptions, analyze_tacho, estimate_speed_from_vibration};
 use crate::dsp::tsa::{GearMetricsOptions, gear_metrics, gear_signals, na4, tsa_from_angle};
+use crate::dsp::tsa_gear::{GearTeeth, tsa_gear_shaft};
 use crate::dsp::wavelet::{Mode, Order, Wavelet, WaveletPacket, band_edges_hz};
 use crate::dsp::window::Window;
 use crate::error::{Error, Result};
@@ -334,7 +339,8 @@ impl OrderFeature {
     }
 }
 
-/// TSA gear condition metrics on the pinion shaft (dimensionless; `None` where undefined).
+/// TSA gear condition metrics of one shaft (dimensionless; `None` where undefined): the pinion
+/// shaft in [`ChannelFeatures::gear`], the gear shaft in [`ChannelFeatures::gear_shaft`].
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct GearFeatures {
     /// FM0.
@@ -383,8 +389,14 @@ pub struct ChannelFeatures {
     pub envelope_pinion_1x: Option<f64>,
     /// Envelope band (low, high) in orders; `None` when no band fits.
     pub envelope_band_orders: Option<(f64, f64)>,
-    /// TSA gear metrics on the pinion shaft.
+    /// TSA gear metrics on the pinion shaft (mesh order Z1).
     pub gear: GearFeatures,
+    /// TSA gear metrics on the gear shaft (mesh order Z2 there; TSA over gear revolutions,
+    /// [`crate::dsp::tsa_gear::tsa_gear_shaft`]); NA4 over the run's blocks as for `gear`. `None`
+    /// when the gear tooth count is unknown or the block holds fewer than 2 complete gear
+    /// revolutions.
+    #[serde(default)]
+    pub gear_shaft: Option<GearFeatures>,
     /// Wavelet-packet energy fractions (db4, level 3, periodization, frequency order); `None` for a zero signal.
     pub wavelet_bands: Option<Vec<WaveletBand>>,
 }
@@ -462,12 +474,13 @@ impl Features {
                 v.extend(o.amplitude_over_rms);
             }
             v.extend(c.envelope_pinion_1x);
-            let g = &c.gear;
-            v.extend(
-                [g.fm0, g.fm4, g.m6a, g.m8a, g.er, g.slf, g.na4]
-                    .into_iter()
-                    .flatten(),
-            );
+            for g in std::iter::once(&c.gear).chain(&c.gear_shaft) {
+                v.extend(
+                    [g.fm0, g.fm4, g.m6a, g.m8a, g.er, g.slf, g.na4]
+                        .into_iter()
+                        .flatten(),
+                );
+            }
             for b in c.wavelet_bands.iter().flatten() {
                 v.extend([b.low_hz, b.high_hz, b.fraction]);
             }
@@ -854,6 +867,7 @@ fn block_speed(
 struct BlockOut {
     features: Features,
     residuals: Vec<Option<Vec<f64>>>,
+    gear_shaft_residuals: Vec<Option<Vec<f64>>>,
     spectra: Vec<Option<Vec<f64>>>,
     order_spectra: Vec<OrderSpectrum>,
     speed_points: Vec<(f64, f64)>,
@@ -864,6 +878,7 @@ struct BlockOut {
 struct ChannelOut {
     features: ChannelFeatures,
     residual: Option<Vec<f64>>,
+    gear_shaft_residual: Option<Vec<f64>>,
     spectrum: Option<Vec<f64>>,
     order_spectrum: OrderSpectrum,
 }
@@ -989,7 +1004,7 @@ fn analyze_channel(
     let gm = gear_metrics(&tsa, set.z_pinion, &gopts)?;
     let signals = gear_signals(&tsa, set.z_pinion, &gopts)?;
     let fin = |v: Option<f64>| v.filter(|x| x.is_finite());
-    let gear = GearFeatures {
+    let features_of = |gm: &crate::dsp::tsa::GearMetrics| GearFeatures {
         fm0: fin(gm.fm0),
         fm4: fin(gm.fm4),
         m6a: fin(gm.m6a),
@@ -997,6 +1012,28 @@ fn analyze_channel(
         er: fin(gm.er),
         slf: fin(gm.slf),
         na4: None,
+    };
+    let gear = features_of(&gm);
+    // Gear shaft: the same pinion-angle signal interpolated onto gear revolutions (no second
+    // resampling from the time signal); too few gear revolutions is `None`, not a failure.
+    let (gear_shaft, gear_shaft_residual) = match set.z_gear {
+        Some(zg) => match tsa_gear_shaft(
+            &full,
+            GearTeeth {
+                pinion: set.z_pinion,
+                gear: zg,
+            },
+        ) {
+            Ok(t) => {
+                let gm = gear_metrics(&t, zg, &gopts)?;
+                let r = gear_signals(&t, zg, &gopts)?.residual;
+                let has = r.iter().any(|v| *v != 0.0);
+                (Some(features_of(&gm)), has.then_some(r))
+            }
+            Err(Error::TooFewRevolutions { .. }) => (None, None),
+            Err(e) => return Err(e),
+        },
+        None => (None, None),
     };
     let wavelet_bands = if rms_ac > 0.0 {
         let ac: Vec<f64> = x.iter().map(|v| v - stats.mean).collect();
@@ -1052,9 +1089,11 @@ fn analyze_channel(
             envelope_pinion_1x,
             envelope_band_orders,
             gear,
+            gear_shaft,
             wavelet_bands,
         },
         residual: has_residual.then_some(signals.residual),
+        gear_shaft_residual,
         spectrum,
         order_spectrum: ospec,
     })
@@ -1105,11 +1144,13 @@ fn analyze_block(
     let z = f64::from(opts.kinematics.z_pinion);
     let mut channels = Vec::with_capacity(outs.len());
     let mut residuals = Vec::with_capacity(outs.len());
+    let mut gear_shaft_residuals = Vec::with_capacity(outs.len());
     let mut spectra = Vec::with_capacity(outs.len());
     let mut order_spectra = Vec::with_capacity(outs.len());
     for o in outs {
         channels.push(o.features);
         residuals.push(o.residual);
+        gear_shaft_residuals.push(o.gear_shaft_residual);
         spectra.push(o.spectrum);
         order_spectra.push(o.order_spectrum);
     }
@@ -1134,6 +1175,7 @@ fn analyze_block(
             channels,
         },
         residuals,
+        gear_shaft_residuals,
         spectra,
         order_spectra,
         speed_points: speed.per_rev.iter().map(|&(t, r)| (t + t0, r)).collect(),
@@ -1287,6 +1329,7 @@ fn torque_features(
 struct Reducer {
     blocks: Vec<(Features, Option<(String, Moments)>)>,
     residual_hist: Vec<Vec<Vec<f64>>>,
+    gear_shaft_residual_hist: Vec<Vec<Vec<f64>>>,
     spec_sum: Vec<Vec<f64>>,
     spec_cnt: Vec<f64>,
     ord_sum: Vec<(Vec<f64>, Vec<f64>)>,
@@ -1299,6 +1342,7 @@ impl Reducer {
         let n_ch = f.channels.len();
         if self.blocks.is_empty() {
             self.residual_hist = vec![Vec::new(); n_ch];
+            self.gear_shaft_residual_hist = vec![Vec::new(); n_ch];
             self.spec_sum = out
                 .spectra
                 .iter()
@@ -1312,18 +1356,30 @@ impl Reducer {
                 .collect();
         }
         for (c, cf) in f.channels.iter_mut().enumerate() {
-            if let Some(Some(r)) = out.residuals.get(c) {
-                let hist = &mut self.residual_hist[c];
+            let trend = |hist: &mut Vec<Vec<f64>>, r: &Vec<f64>| -> Result<Option<f64>> {
                 if hist.last().is_some_and(|p| p.len() != r.len()) {
                     hist.clear();
                 }
                 hist.push(r.clone());
-                cf.gear.na4 = na4(hist)
+                Ok(na4(hist)
                     .map_err(|e| Error::InChannel {
                         channel: cf.channel.clone(),
                         source: Box::new(e),
                     })?
-                    .filter(|v| v.is_finite());
+                    .filter(|v| v.is_finite()))
+            };
+            if let Some(Some(r)) = out.residuals.get(c) {
+                let v = trend(&mut self.residual_hist[c], r)?;
+                cf.gear.na4 = v;
+            }
+            if let (Some(Some(r)), Some(hist)) = (
+                out.gear_shaft_residuals.get(c),
+                self.gear_shaft_residual_hist.get_mut(c),
+            ) {
+                let v = trend(hist, r)?;
+                if let Some(g) = cf.gear_shaft.as_mut() {
+                    g.na4 = v;
+                }
             }
             if let (Some(Some(sp)), Some(sum)) = (out.spectra.get(c), self.spec_sum.get_mut(c))
                 && sp.len() == sum.len()
@@ -1632,6 +1688,17 @@ fn finish(
             slf: mean_opt(per.iter().map(|p| p.gear.slf).collect()),
             na4: per[per.len() - 1].gear.na4,
         };
+        let with_gs: Vec<&GearFeatures> =
+            per.iter().filter_map(|p| p.gear_shaft.as_ref()).collect();
+        let gear_shaft = (!with_gs.is_empty()).then(|| GearFeatures {
+            fm0: mean_opt(with_gs.iter().map(|g| g.fm0).collect()),
+            fm4: mean_opt(with_gs.iter().map(|g| g.fm4).collect()),
+            m6a: mean_opt(with_gs.iter().map(|g| g.m6a).collect()),
+            m8a: mean_opt(with_gs.iter().map(|g| g.m8a).collect()),
+            er: mean_opt(with_gs.iter().map(|g| g.er).collect()),
+            slf: mean_opt(with_gs.iter().map(|g| g.slf).collect()),
+            na4: per[per.len() - 1].gear_shaft.and_then(|g| g.na4),
+        });
         let wb: Vec<&Vec<WaveletBand>> = per
             .iter()
             .filter_map(|p| p.wavelet_bands.as_ref())
@@ -1660,6 +1727,7 @@ fn finish(
             envelope_pinion_1x: mean_opt(per.iter().map(|p| p.envelope_pinion_1x).collect()),
             envelope_band_orders: per[0].envelope_band_orders,
             gear,
+            gear_shaft,
             wavelet_bands,
         });
     }
