@@ -74,7 +74,7 @@ struct FeaturesFile<'a> {
     features: &'a Features,
 }
 
-const CONVENTIONS: &str = "speed: pinion rpm; orders re pinion (mesh = Z1); order amplitudes and spectra one-sided peak amplitude, Hann, in the channel unit; above_nyquist = order above 0.45 fs at the top speed; kurtosis Pearson (normal 3); wavelet db4 level 3 periodization frequency order, fractions of the total; see docs/analyze.md";
+const CONVENTIONS: &str = "speed: pinion rpm; orders re pinion (mesh = Z1); order amplitudes and spectra one-sided peak amplitude, Hann, in the channel unit; above_nyquist = order above 0.45 fs at the top speed; kurtosis Pearson (normal 3); TSA gear metrics: gear = pinion shaft (mesh order Z1), gear_shaft = gear shaft (mesh order Z2, null without Z2 or under 2 gear revs); wavelet db4 level 3 periodization frequency order, fractions of the total; see docs/analyze.md";
 
 fn bad_flag(name: &str, value: impl ToString, allowed: &str) -> anyhow::Error {
     Error::InvalidArgument {
@@ -267,12 +267,13 @@ fn run_folder(a: &AnalyzeArgs, kin: &Kinematics, hop_s: f64) -> anyhow::Result<E
             "mesh_1x",
             "mesh_2x",
             "fm4",
+            "gear_shaft_fm4",
             "error",
         ],
     )?;
     println!(
-        "{:<38} {:>8} {:>8} {:<8} {:>9} {:>6} {:>6} {:>9} {:>6}",
-        "recording", "rpm", "N·m", "regime", "rms", "kurt", "crest", "mesh_1x", "FM4"
+        "{:<38} {:>8} {:>8} {:<8} {:>9} {:>6} {:>6} {:>9} {:>6} {:>10}",
+        "recording", "rpm", "N·m", "regime", "rms", "kurt", "crest", "mesh_1x", "FM4", "gear FM4"
     );
     let mut failed = 0usize;
     for f in &files {
@@ -312,7 +313,7 @@ fn run_folder(a: &AnalyzeArgs, kin: &Kinematics, hop_s: f64) -> anyhow::Result<E
                 };
                 if let Some(c) = acc {
                     println!(
-                        "{:<38} {:>8.1} {:>8.1} {:<8} {:>9.4} {:>6.2} {:>6.2} {:>9.4} {:>6.2}{}",
+                        "{:<38} {:>8.1} {:>8.1} {:<8} {:>9.4} {:>6.2} {:>6.2} {:>9.4} {:>6.2} {:>10.2}{}",
                         name,
                         op.speed_rpm_mean,
                         tq,
@@ -330,6 +331,7 @@ fn run_folder(a: &AnalyzeArgs, kin: &Kinematics, hop_s: f64) -> anyhow::Result<E
                             _ => f64::NAN,
                         },
                         c.gear.fm4.unwrap_or(f64::NAN),
+                        c.gear_shaft.and_then(|g| g.fm4).unwrap_or(f64::NAN),
                         if an.layout.is_assumed() {
                             "  (layout assumed)"
                         } else {
@@ -359,6 +361,7 @@ fn run_folder(a: &AnalyzeArgs, kin: &Kinematics, hop_s: f64) -> anyhow::Result<E
                         order(c, "mesh_1x"),
                         order(c, "mesh_2x"),
                         num(c.gear.fm4),
+                        num(c.gear_shaft.and_then(|g| g.fm4)),
                         String::new(),
                     ])?;
                 }
@@ -371,6 +374,7 @@ fn run_folder(a: &AnalyzeArgs, kin: &Kinematics, hop_s: f64) -> anyhow::Result<E
                 table.row(&[
                     name.clone(),
                     "failed".into(),
+                    String::new(),
                     String::new(),
                     String::new(),
                     String::new(),
@@ -503,6 +507,8 @@ fn write_blocks(path: &Path, a: &Analysis) -> crate::Result<()> {
         }
         header.push(format!("{n}_fm4"));
         header.push(format!("{n}_na4"));
+        header.push(format!("{n}_gear_shaft_fm4"));
+        header.push(format!("{n}_gear_shaft_na4"));
     }
     let refs: Vec<&str> = header.iter().map(String::as_str).collect();
     let mut t = CsvTable::create(path, &refs)?;
@@ -532,6 +538,8 @@ fn write_blocks(path: &Path, a: &Analysis) -> crate::Result<()> {
             }
             row.push(num(c.gear.fm4));
             row.push(num(c.gear.na4));
+            row.push(num(c.gear_shaft.and_then(|g| g.fm4)));
+            row.push(num(c.gear_shaft.and_then(|g| g.na4)));
         }
         t.row(&row)?;
     }
@@ -811,7 +819,7 @@ fn summary(input: &Path, out: &Path, layout: &LayoutSource, an: &Analysis) {
         };
         let opt = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.2}"));
         println!(
-            "  {:<12} rms {:.4} {}  kurtosis {}  crest {}  mesh_1x {}  FM4 {}  NA4 {}",
+            "  {:<12} rms {:.4} {}  kurtosis {}  crest {}  mesh_1x {}  FM4 {}  NA4 {}  gear shaft FM4 {}  NA4 {}",
             c.channel,
             c.stats.rms,
             c.unit,
@@ -819,7 +827,9 @@ fn summary(input: &Path, out: &Path, layout: &LayoutSource, an: &Analysis) {
             opt(c.stats.crest_factor),
             mesh,
             opt(c.gear.fm4),
-            opt(c.gear.na4)
+            opt(c.gear.na4),
+            opt(c.gear_shaft.and_then(|g| g.fm4)),
+            opt(c.gear_shaft.and_then(|g| g.na4))
         );
     }
     println!("wrote {}", out.display());
