@@ -171,12 +171,14 @@ impl FeatureOptions {
 
 /// What a block-wise analysis computes besides the features.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-enum Products {
-    /// Features, Welch spectra and order spectra averaged over blocks.
+pub enum Products {
+    /// Features, Welch spectra and order spectra averaged over blocks (`analyze`).
     #[default]
     All,
-    /// Features only ([`features_of`]: a signature window needs no spectra, and the Welch
-    /// spectrum and the order-spectrum averaging are a sixth of a channel's analysis).
+    /// Features and order spectra, no Welch spectra (`monitor`: it stores order lines, never
+    /// the Welch spectrum, which is a twentieth of a channel's analysis).
+    NoWelch,
+    /// Features only ([`features_of`]: a signature window needs no spectra).
     FeaturesOnly,
 }
 
@@ -1365,7 +1367,9 @@ impl Reducer {
                 .order_spectra
                 .iter()
                 .map(|o| match self.products {
-                    Products::All => (o.order.clone(), vec![0.0; o.order.len()]),
+                    Products::All | Products::NoWelch => {
+                        (o.order.clone(), vec![0.0; o.order.len()])
+                    }
                     Products::FeaturesOnly => (Vec::new(), Vec::new()),
                 })
                 .collect();
@@ -1519,7 +1523,7 @@ fn run_blocks(
         // No block is as long as usize::MAX frames: no Welch spectrum.
         let block_fl = match products {
             Products::All => fl,
-            Products::FeaturesOnly => usize::MAX,
+            Products::NoWelch | Products::FeaturesOnly => usize::MAX,
         };
         let block: Vec<&[f64]> = buf.iter().map(|c| &c[..take]).collect();
         let t0 = start_frame as f64 / fs;
@@ -1841,6 +1845,20 @@ pub fn analyze_blocks(
     opts: &FeatureOptions,
     blocks: &BlockOptions,
 ) -> Result<Analysis> {
+    analyze_blocks_for(reader, opts, blocks, Products::All)
+}
+
+/// As [`analyze_blocks`], computing only `products` besides the features (the spectra left out
+/// are empty in the result).
+///
+/// # Errors
+/// As [`analyze_blocks`].
+pub fn analyze_blocks_for(
+    reader: &mut RecordingReader,
+    opts: &FeatureOptions,
+    blocks: &BlockOptions,
+    products: Products,
+) -> Result<Analysis> {
     let info = reader.info().clone();
     run_blocks(
         reader,
@@ -1848,7 +1866,7 @@ pub fn analyze_blocks(
         info.sample_rate_hz,
         &info.source,
         opts,
-        (blocks, Products::All),
+        (blocks, products),
     )
 }
 
@@ -1862,6 +1880,19 @@ pub fn analyze_recording(
     blocks: &BlockOptions,
 ) -> Result<Analysis> {
     analyze_in_memory(rec, opts, (blocks, Products::All))
+}
+
+/// As [`analyze_recording`], computing only `products` besides the features.
+///
+/// # Errors
+/// As [`analyze_blocks`].
+pub fn analyze_recording_for(
+    rec: &Recording,
+    opts: &FeatureOptions,
+    blocks: &BlockOptions,
+    products: Products,
+) -> Result<Analysis> {
+    analyze_in_memory(rec, opts, (blocks, products))
 }
 
 fn analyze_in_memory(

@@ -180,12 +180,15 @@ pub fn median(values: &[f64]) -> Option<f64> {
     if v.is_empty() {
         return None;
     }
-    v.sort_by(f64::total_cmp);
+    // Selection, not a sort: the order-line floors take a median of every one-order segment of
+    // every channel, and the single database writer does it.
     let n = v.len();
+    let (below, &mut upper, _) = v.select_nth_unstable_by(n / 2, f64::total_cmp);
     Some(if n % 2 == 1 {
-        v[n / 2]
+        upper
     } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
+        let lower = below.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        0.5 * (lower + upper)
     })
 }
 
@@ -594,6 +597,23 @@ fn check_class(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn median_of_odd_and_even_counts_skips_non_finite_values() {
+        assert_eq!(median(&[3.0, 1.0, 2.0]), Some(2.0));
+        assert_eq!(median(&[4.0, 1.0, 3.0, 2.0]), Some(2.5));
+        assert_eq!(median(&[f64::NAN, 5.0, 1.0, f64::INFINITY]), Some(3.0));
+        assert_eq!(median(&[7.0]), Some(7.0));
+        assert_eq!(median(&[f64::NAN]), None);
+        // Against a sort, on values with ties.
+        let v: Vec<f64> = (0..101).map(|i| f64::from((i * 37) % 17)).collect();
+        let mut s = v.clone();
+        s.sort_by(f64::total_cmp);
+        assert_eq!(median(&v), Some(s[50]));
+        let mut t = v[..100].to_vec();
+        t.sort_by(f64::total_cmp);
+        assert_eq!(median(&v[..100]), Some(0.5 * (t[49] + t[50])));
+    }
 
     #[test]
     fn robust_limit_ignores_one_outlier_in_the_baseline() {

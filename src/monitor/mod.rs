@@ -21,7 +21,7 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant, SystemTime};
 
 use crate::dsp::features::{
-    Analysis, BlockOptions, ChannelFeatures, FeatureOptions, analyze_blocks,
+    Analysis, BlockOptions, ChannelFeatures, FeatureOptions, Products, analyze_blocks_for,
 };
 use crate::dsp::order::OrderValue;
 use crate::error::{Error, Result};
@@ -88,7 +88,7 @@ pub fn analysis_processor(opts: FeatureOptions, blocks: BlockOptions) -> Box<Pro
     Box::new(move |path: &Path| {
         let mut reader = RecordingReader::open(path, &ReadOptions::default())?;
         let layout = reader.info().layout.clone();
-        let analysis = analyze_blocks(&mut reader, &opts, &blocks)?;
+        let analysis = analyze_blocks_for(&mut reader, &opts, &blocks, Products::NoWelch)?;
         Ok(FileOutcome {
             analysis,
             layout,
@@ -110,7 +110,8 @@ pub fn diagnosis_processor(
         let rec = crate::ingest::read_recording(path, &ReadOptions::default())?;
         let layout = rec.layout.clone();
         let fopts = ctx.feature_options();
-        let analysis = crate::dsp::features::analyze_recording(&rec, &fopts, &blocks)?;
+        let analysis =
+            crate::dsp::features::analyze_recording_for(&rec, &fopts, &blocks, Products::NoWelch)?;
         let diagnosis =
             crate::signature::measure_with(&rec, analysis.features.clone(), &fopts, &ctx.config)
                 .and_then(|m| crate::diagnose::diagnose_measured(path, &m, &ctx, &dopts));
