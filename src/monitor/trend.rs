@@ -654,10 +654,11 @@ fn axle_figures(h: &AxleHistory, dir: &Path) -> Result<Vec<(PathBuf, String)>> {
         LinePlot {
             title: format!("{}: backlash estimate versus meshing cycles", h.serial),
             x_label: "meshing cycles".into(),
-            y_label: "total backlash, mm".into(),
+            y_label: "total backlash, mm (log)".into(),
             series,
             markers: transitions.clone(),
-            log_y: false,
+            // The wear grid and the class limits (0.05, 0.3 mm) are log-spaced over 0.01–1 mm.
+            log_y: true,
             log_x: false,
         }
         .write(&stem)?;
