@@ -685,6 +685,31 @@ fn nan_in_float_wav_is_non_finite_sample_with_channel_and_index() -> Result<()> 
 }
 
 #[test]
+fn the_first_bad_float_sample_in_file_order_is_reported() -> Result<()> {
+    // Frames of (acc_pinion, mic_front): an infinity in mic_front at frame 1 comes before a NaN
+    // in acc_pinion at frame 2, although acc_pinion is the first channel.
+    let dir = tmp();
+    let path = dir.path().join("two_bad.wav");
+    let mut data = Vec::new();
+    for x in [0.5f32, 0.25, -0.5, f32::INFINITY, f32::NAN, 0.1] {
+        data.extend_from_slice(&x.to_le_bytes());
+    }
+    write_file(&path, &raw_wav(3, 2, 4000, 32, &data, 24))?;
+    map_of(vec![
+        spec("acc_pinion", ChannelKind::Acceleration, 1.0, 1.0),
+        spec("mic_front", ChannelKind::Sound, 1.0, 1.0),
+    ])
+    .write_sidecar(&path)?;
+    let err = read_err(&path);
+    assert!(
+        matches!(&err, Error::NonFiniteSample { channel, index: 1, value, .. }
+            if channel == "mic_front" && value.is_infinite()),
+        "{err:?}"
+    );
+    Ok(())
+}
+
+#[test]
 fn wav_file_with_map_of_wrong_channel_count_is_count_mismatch() -> Result<()> {
     let dir = tmp();
     let path = dir.path().join("three.wav");

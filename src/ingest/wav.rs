@@ -304,7 +304,7 @@ enum Body {
     /// hound's sample iterator (24-bit samples in 4-byte containers).
     Hound(hound::WavReader<BufReader<File>>),
     /// The data chunk read in bulk and decoded here: sample by sample through hound costs
-    /// ~13 ns a sample, a third of a monitor's time per file. Used where the container is the
+    /// ~13 ns a sample, an eighth of a monitor's time per file. Used where the container is the
     /// sample (16-bit in 2 bytes, 24 in 3, 32 in 4, float in 4), with hound's decoding: signed
     /// little-endian integers, 24-bit sign-extended; IEEE float little-endian.
     Raw {
