@@ -186,6 +186,17 @@ fn each_file_is_stored_once_a_rerun_skips_it_and_a_changed_file_is_new() -> Resu
     assert_eq!((s.found, s.ok, s.failed, s.already_stored), (6, 6, 0, 0));
     // Time order (sidecar start times increase with the index).
     assert_eq!(order, files);
+    // Both shafts' gear metrics are stored (0.5 s at 2304 rpm holds 4 gear revolutions).
+    for name in ["fm4", "gear_shaft_fm4", "gear_shaft_na4"] {
+        let n = count(
+            &db,
+            &format!(
+                "SELECT COUNT(*) FROM features f JOIN channels c ON c.id = f.channel_id
+                 WHERE f.name = '{name}' AND c.name = 'acc_pinion'"
+            ),
+        );
+        assert_eq!(n, 6, "{name} of acc_pinion in each recording");
+    }
     let s2 = monitor::run_batch(&dir, &mut store, &*p, &opts(2), &stop, &mut |_| {})?;
     assert_eq!((s2.ok, s2.already_stored), (0, 6));
     // A changed file is a new recording; a copy of a stored one is not.

@@ -161,9 +161,10 @@ pub const SPL_REFERENCE_PA: f64 = 20e-6;
 /// The named numbers of one channel's features, as stored in the `features` table: statistics
 /// (`rms`, `mean`, `peak`, `peak_to_peak`, `rms_ac`, `crest_factor`, `skewness`, `kurtosis`),
 /// order amplitudes by name (`mesh_1x`, …; `above_nyquist` orders are left out) and
-/// `<order>_over_rms`, `envelope_pinion_1x`, the gear metrics (`fm0`, `fm4`, `m6a`, `m8a`, `er`,
-/// `slf`, `na4`), wavelet fractions `wavelet_band_<i>`, and for microphones `spl_db` (AC RMS re
-/// 20 µPa). Undefined values are left out.
+/// `<order>_over_rms`, `envelope_pinion_1x`, the pinion-shaft gear metrics (`fm0`, `fm4`, `m6a`,
+/// `m8a`, `er`, `slf`, `na4`) and the gear-shaft ones (`gear_shaft_fm0`, …), wavelet fractions
+/// `wavelet_band_<i>`, and for microphones `spl_db` (AC RMS re 20 µPa). Undefined values are left
+/// out.
 pub fn feature_rows(c: &ChannelFeatures) -> Vec<(String, f64)> {
     let s = &c.stats;
     let mut v: Vec<(String, Option<f64>)> = vec![
@@ -183,17 +184,21 @@ pub fn feature_rows(c: &ChannelFeatures) -> Vec<(String, f64)> {
         }
         v.push((format!("{}_over_rms", o.name), o.amplitude_over_rms));
     }
-    let g = &c.gear;
-    for (n, x) in [
-        ("fm0", g.fm0),
-        ("fm4", g.fm4),
-        ("m6a", g.m6a),
-        ("m8a", g.m8a),
-        ("er", g.er),
-        ("slf", g.slf),
-        ("na4", g.na4),
-    ] {
-        v.push((n.into(), x));
+    // Pinion shaft under the plain names, the gear shaft (TSA over gear revolutions) prefixed.
+    for (prefix, g) in
+        std::iter::once(("", &c.gear)).chain(c.gear_shaft.iter().map(|g| ("gear_shaft_", g)))
+    {
+        for (n, x) in [
+            ("fm0", g.fm0),
+            ("fm4", g.fm4),
+            ("m6a", g.m6a),
+            ("m8a", g.m8a),
+            ("er", g.er),
+            ("slf", g.slf),
+            ("na4", g.na4),
+        ] {
+            v.push((format!("{prefix}{n}"), x));
+        }
     }
     for (i, b) in c.wavelet_bands.iter().flatten().enumerate() {
         v.push((format!("wavelet_band_{i}"), Some(b.fraction)));
