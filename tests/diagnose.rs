@@ -358,6 +358,12 @@ fn cli_compare_puts_the_model_beside_the_bench() {
     for ch in ["acc_pinion", "acc_ring", "acc_diff"] {
         assert!(orders.contains(&format!("{ch},mesh_1x,")), "{ch}");
     }
+    // The indicator table has both shafts' gear metrics.
+    let ind = std::fs::read_to_string(out.join("indicators.csv")).unwrap();
+    assert!(
+        ind.contains("acc_pinion,fm4,") && ind.contains("acc_pinion,gear_shaft_fm4,"),
+        "{ind}"
+    );
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert!(html.contains("<svg") && html.contains("model/bench, dB"));
     // A wear level outside the wear file's range is refused with the range.

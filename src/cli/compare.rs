@@ -105,6 +105,8 @@ fn indicators(c: &ChannelFeatures) -> Vec<(&'static str, Option<f64>)> {
         ("m6a", c.gear.m6a),
         ("er", c.gear.er),
         ("slf", c.gear.slf),
+        ("gear_shaft_fm4", c.gear_shaft.and_then(|g| g.fm4)),
+        ("gear_shaft_er", c.gear_shaft.and_then(|g| g.er)),
         ("envelope_pinion_1x", c.envelope_pinion_1x),
     ]
 }
