@@ -440,28 +440,22 @@ impl<T: Clone> Memo<T> {
 static LOO_MEMO: Memo<LooSegment> = Memo::new();
 static STATS_MEMO: Memo<std::sync::Arc<SegmentStats>> = Memo::new();
 
-/// Leave-one-draw-out results of a library segment (memoized).
-fn loo_segment(
+/// The statistics of a library segment with every draw and, when there are any, its
+/// leave-one-draw-out results; both memoized under one [`stats_memo_key`].
+fn segment_memo(
     lib: &Library,
     seg: usize,
     measured: Option<&FeatureVector>,
     tuning: &Tuning,
-) -> Option<LooSegment> {
-    LOO_MEMO.get_or(stats_memo_key(lib, seg, measured, tuning), || {
-        loo_segment_uncached(lib, seg, measured, tuning)
-    })
-}
-
-/// The statistics of a library segment with every draw (memoized).
-fn segment_stats_all(
-    lib: &Library,
-    seg: usize,
-    measured: Option<&FeatureVector>,
-    tuning: &Tuning,
-) -> Option<std::sync::Arc<SegmentStats>> {
-    STATS_MEMO.get_or(stats_memo_key(lib, seg, measured, tuning), || {
+) -> (Option<std::sync::Arc<SegmentStats>>, Option<LooSegment>) {
+    let key = stats_memo_key(lib, seg, measured, tuning);
+    let stats = STATS_MEMO.get_or(key.clone(), || {
         segment_stats(lib, seg, measured, tuning, None).map(std::sync::Arc::new)
-    })
+    });
+    let loo = stats
+        .as_ref()
+        .and_then(|_| LOO_MEMO.get_or(key, || loo_segment_uncached(lib, seg, measured, tuning)));
+    (stats, loo)
 }
 
 fn loo_segment_uncached(
@@ -745,14 +739,15 @@ pub fn compare(
             segments.push(base(Some(format!("window analysis failed: {f}"))));
             continue;
         }
-        let Some(st) = segment_stats_all(lib, i, Some(&m.features), &tuning) else {
+        let (stats, loo) = segment_memo(lib, i, Some(&m.features), &tuning);
+        let Some(st) = stats else {
             segments.push(base(Some(
                 "no feature common to the recording and every signature".into(),
             )));
             continue;
         };
         let x: Vec<f64> = st.names.iter().map(|k| m.features[k]).collect();
-        let Some(loo) = loo_segment(lib, i, Some(&m.features), &tuning) else {
+        let Some(loo) = loo else {
             segments.push(base(Some(
                 "too few complete signatures for the spread".into(),
             )));

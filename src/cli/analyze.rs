@@ -102,16 +102,7 @@ fn kinematics(a: &AnalyzeArgs) -> anyhow::Result<Kinematics> {
         }
         (None, Some(z)) => (z, None),
         (None, None) => {
-            let m = crate::cli::ModelArgs {
-                model: None,
-                backlash_mm: None,
-                error_profile: None,
-                damping: None,
-                stiffness: None,
-                integrator: None,
-                step_us: None,
-            }
-            .load()?;
+            let m = crate::cli::ModelArgs::default().load()?;
             (m.z_pinion, Some(m.z_gear))
         }
     };

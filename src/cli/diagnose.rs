@@ -65,12 +65,7 @@ impl LibraryArgs {
     pub fn context(&self) -> crate::Result<LibraryContext> {
         let model = crate::cli::ModelArgs {
             model: self.model.clone(),
-            backlash_mm: None,
-            error_profile: None,
-            damping: None,
-            stiffness: None,
-            integrator: None,
-            step_us: None,
+            ..crate::cli::ModelArgs::default()
         }
         .load()?;
         let housing = crate::cli::synth::load_housing(self.files.housing.as_deref())?;

@@ -118,8 +118,8 @@ pub enum IntegratorFlag {
     Gill,
 }
 
-/// Flags shared by every command that runs the model.
-#[derive(Debug, Clone, Args)]
+/// Flags shared by every command that runs the model (`Default`: the bundled model, no overrides).
+#[derive(Debug, Clone, Default, Args)]
 pub struct ModelArgs {
     /// Gear model file (TOML). Default: models/hypoid-9x43.toml, or the copy built into the binary.
     #[arg(long)]

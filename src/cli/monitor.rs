@@ -118,16 +118,7 @@ fn seconds(name: &str, v: f64, min: f64) -> anyhow::Result<Duration> {
 fn kinematics(model: Option<&Path>) -> anyhow::Result<Kinematics> {
     let m = match model {
         Some(p) => GearModel::load(p)?,
-        None => crate::cli::ModelArgs {
-            model: None,
-            backlash_mm: None,
-            error_profile: None,
-            damping: None,
-            stiffness: None,
-            integrator: None,
-            step_us: None,
-        }
-        .load()?,
+        None => crate::cli::ModelArgs::default().load()?,
     };
     Ok(Kinematics {
         z_pinion: m.z_pinion,

@@ -949,7 +949,7 @@ fn analyze_channel(
     grid: &AngleGrid,
     spr: usize,
     set: &OrderSet,
-    frame_len: usize,
+    frame_len: Option<usize>,
 ) -> Result<ChannelOut> {
     let stats = Stats::of(x)?;
     let n = x.len() as f64;
@@ -1070,7 +1070,7 @@ fn analyze_channel(
     } else {
         None
     };
-    let spectrum = if x.len() >= frame_len {
+    let spectrum = if let Some(frame_len) = frame_len.filter(|&f| x.len() >= f) {
         let mut an = SpectrumAnalyzer::new(frame_len, fs, SpectrumOptions::default())?;
         let mut acc = vec![0.0; frame_len / 2 + 1];
         let mut tmp = vec![0.0; frame_len / 2 + 1];
@@ -1120,7 +1120,7 @@ fn analyze_block(
     t0: f64,
     hop_s: f64,
     opts: &FeatureOptions,
-    frame_len: usize,
+    frame_len: Option<usize>,
     path: &std::path::Path,
 ) -> Result<BlockOut> {
     let frames = data.first().map_or(0, |c| c.len());
@@ -1366,12 +1366,7 @@ impl Reducer {
             self.ord_sum = out
                 .order_spectra
                 .iter()
-                .map(|o| match self.products {
-                    Products::All | Products::NoWelch => {
-                        (o.order.clone(), vec![0.0; o.order.len()])
-                    }
-                    Products::FeaturesOnly => (Vec::new(), Vec::new()),
-                })
+                .map(|o| (o.order.clone(), vec![0.0; o.order.len()]))
                 .collect();
         }
         for (c, cf) in f.channels.iter_mut().enumerate() {
@@ -1409,9 +1404,11 @@ impl Reducer {
                 }
                 self.spec_cnt[c] += 1.0;
             }
-            if let (Some(os), Some((grid, sum))) =
-                (out.order_spectra.get(c), self.ord_sum.get_mut(c))
-            {
+            if let (Products::All | Products::NoWelch, Some(os), Some((grid, sum))) = (
+                self.products,
+                out.order_spectra.get(c),
+                self.ord_sum.get_mut(c),
+            ) {
                 for (a, &ord) in sum.iter_mut().zip(grid.iter()) {
                     *a += interp_order(os, ord);
                 }
@@ -1520,11 +1517,7 @@ fn run_blocks(
         }
         let take = if eof && len <= limit { len } else { b.min(len) };
         let fl = *frame_len.get_or_insert_with(|| spectrum_frame_len(fs, take));
-        // No block is as long as usize::MAX frames: no Welch spectrum.
-        let block_fl = match products {
-            Products::All => fl,
-            Products::NoWelch | Products::FeaturesOnly => usize::MAX,
-        };
+        let block_fl = (products == Products::All).then_some(fl);
         let block: Vec<&[f64]> = buf.iter().map(|c| &c[..take]).collect();
         let t0 = start_frame as f64 / fs;
         let out = analyze_block(&block, specs, fs, t0, h as f64 / fs, opts, block_fl, path)
@@ -1790,6 +1783,15 @@ fn finish(
             order: grid,
             amplitude: osum.into_iter().map(|a| a / nb).collect(),
         });
+    }
+    // What the caller did not ask for is left out, not filled with zeros.
+    match reducer.products {
+        Products::All => {}
+        Products::NoWelch => spectra.clear(),
+        Products::FeaturesOnly => {
+            spectra.clear();
+            order_spectra.clear();
+        }
     }
     let speed_profile_rpm = reducer.speed;
     debug_assert!(features.numbers().iter().all(|v| v.is_finite()));
