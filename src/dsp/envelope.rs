@@ -232,19 +232,24 @@ pub fn bandpass_fft(x: &[f64], sample_rate_hz: f64, band: Band) -> Result<Vec<f6
     Ok(out)
 }
 
-/// `envelope(&bandpass_fft(x, sample_rate_hz, band))` from the forward real FFT `spec` of the
-/// `n` samples of x (n/2 + 1 bins), with three FFTs fewer: the band-pass output's spectrum is the
-/// band of `spec`, so its analytic signal is one inverse complex FFT of the band (DC and Nyquist
-/// once, positive frequencies doubled). Equal to the two-step result up to round-off.
+/// `envelope(&bandpass_fft(x, sample_rate_hz, band))` at every `step`-th sample (samples 0,
+/// step, 2·step, …; `step` divides `n`), from the forward real FFT `spec` of the `n` samples of x
+/// (n/2 + 1 bins), with three FFTs fewer and one n/step long: the band-pass output's spectrum is
+/// the band of `spec`, so its analytic signal is one inverse complex FFT of the band (DC and
+/// Nyquist once, positive frequencies doubled); and decimation in time is folding in frequency
+/// (the analytic signal at sample j·step is Σ_k Z_k e^{2πi k j/(n/step)}), so the band's bins are
+/// summed modulo n/step. The samples are exact, not interpolated: equal to the two-step result
+/// up to round-off.
 ///
 /// # Errors
 /// As [`bandpass_fft`] for the rate and the band; [`Error::InvalidArgument`] when `spec` does not
-/// have n/2 + 1 bins.
-pub(crate) fn band_envelope_from_fft(
+/// have n/2 + 1 bins, or `step` is 0 or does not divide `n`.
+pub(crate) fn band_envelope_strided(
     spec: &[Complex64],
     n: usize,
     sample_rate_hz: f64,
     band: Band,
+    step: usize,
 ) -> Result<Vec<f64>> {
     validate::sample_rate(sample_rate_hz)?;
     band.check(sample_rate_hz)?;
@@ -255,23 +260,34 @@ pub(crate) fn band_envelope_from_fft(
             allowed: format!("n/2 + 1 = {} bins", n / 2 + 1),
         });
     }
+    if step == 0 || n % step != 0 {
+        return Err(Error::InvalidArgument {
+            name: "envelope sample step".to_string(),
+            value: step.to_string(),
+            allowed: format!("a divisor of the signal length {n}"),
+        });
+    }
+    let len = n / step;
     let df = sample_rate_hz / n as f64;
     let scale = 1.0 / n as f64;
-    let mut full = vec![Complex64::new(0.0, 0.0); n];
-    for (k, (dst, &c)) in full.iter_mut().zip(spec).enumerate() {
+    // Only the band's bins are visited (one bin of margin each side: the test below decides).
+    let k_lo = ((band.low_hz / df).floor().max(0.0) as usize).saturating_sub(1);
+    let k_hi = ((band.high_hz / df).ceil().max(0.0) as usize + 1).min(spec.len() - 1);
+    let mut folded = vec![Complex64::new(0.0, 0.0); len];
+    for (k, &c) in spec.iter().enumerate().take(k_hi + 1).skip(k_lo) {
         let f = k as f64 * df;
         if f >= band.low_hz && f <= band.high_hz {
             let edge = k == 0 || (n % 2 == 0 && k == n / 2);
             let c = if edge { Complex64::new(c.re, 0.0) } else { c };
             // bandpass_fft's 1/n cancels the Hilbert's forward FFT (×n); then its h/n.
             let h = if edge { 1.0 } else { 2.0 };
-            *dst = c * (h * scale);
+            folded[k % len] += c * (h * scale);
         }
     }
-    let inverse = super::fft::complex_inverse(n);
+    let inverse = super::fft::complex_inverse(len);
     let mut scratch = vec![Complex64::new(0.0, 0.0); inverse.get_inplace_scratch_len()];
-    inverse.process_with_scratch(&mut full, &mut scratch);
-    Ok(full.into_iter().map(super::fft::mag).collect())
+    inverse.process_with_scratch(&mut folded, &mut scratch);
+    Ok(folded.into_iter().map(super::fft::mag).collect())
 }
 
 /// Envelope spectrum of `x` (Hz, x's unit): band-pass to `band`, Hilbert envelope, then the
@@ -288,4 +304,60 @@ pub fn envelope_spectrum(
     let filtered = bandpass_fft(x, sample_rate_hz, band)?;
     let env = envelope(&filtered)?;
     amplitude_spectrum(&env, sample_rate_hz, options)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A mesh-like tone with sidebands plus a little broadband content, on 64 revolutions.
+    fn signal(n: usize) -> Vec<f64> {
+        let mut state = 0x2545_F491_4F6C_DD1D_u64;
+        (0..n)
+            .map(|i| {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                let noise = (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+                let t = i as f64 / n as f64 * 64.0;
+                let tau = std::f64::consts::TAU;
+                (tau * 9.0 * t).sin() * (1.0 + 0.3 * (tau * t).cos()) + 0.2 * noise
+            })
+            .collect()
+    }
+
+    #[test]
+    fn strided_envelope_is_every_step_th_sample_of_the_full_one() -> Result<()> {
+        let (spr, revs) = (128usize, 64usize);
+        let n = spr * revs;
+        let x = signal(n);
+        let r2c = crate::dsp::fft::real_forward(n);
+        let (mut input, mut spec) = (x.clone(), r2c.make_output_vec());
+        r2c.process(&mut input, &mut spec)
+            .map_err(|e| fft_failure(&e))?;
+        let band = Band {
+            low_hz: 4.5,
+            high_hz: 13.5,
+        };
+        let full = band_envelope_strided(&spec, n, spr as f64, band, 1)?;
+        // The two-step definition it stands for.
+        let two_step = envelope(&bandpass_fft(&x, spr as f64, band)?)?;
+        let peak = full.iter().fold(0.0f64, |a, &v| a.max(v));
+        for (a, b) in full.iter().zip(&two_step) {
+            assert!((a - b).abs() <= 1e-12 * peak, "{a} vs {b}");
+        }
+        for step in [2usize, 4, 8, 16] {
+            let s = band_envelope_strided(&spec, n, spr as f64, band, step)?;
+            assert_eq!(s.len(), n / step);
+            for (j, v) in s.iter().enumerate() {
+                let want = full[j * step];
+                assert!((v - want).abs() <= 1e-12 * peak, "step {step} j {j}: {v} vs {want}");
+            }
+        }
+        assert!(matches!(
+            band_envelope_strided(&spec, n, spr as f64, band, 3),
+            Err(Error::InvalidArgument { .. })
+        ));
+        Ok(())
+    }
 }

@@ -52,10 +52,10 @@ use std::path::PathBuf;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::dsp::envelope::{Band, band_envelope_from_fft};
+use crate::dsp::envelope::{Band, band_envelope_strided};
 use crate::dsp::order::{
-    AngleGrid, OrderSet, OrderSpectrum, OrderValue, ShaftAngle, hann_order_spectrum_from_fft,
-    min_samples_per_rev, order_amplitudes, real_fft,
+    AngleGrid, AngleSignal, OrderSet, OrderSpectrum, OrderValue, ShaftAngle, check_finite,
+    hann_order_spectrum_from_fft, min_samples_per_rev, order_amplitudes, real_fft,
 };
 use crate::dsp::spectrum::{Detrend, SpectrumAnalyzer, SpectrumOptions, amplitude_at};
 use crate::dsp::stats::Stats;
@@ -698,32 +698,72 @@ impl Moments {
 
 // ---------------------------------------------------------------- frame sources
 
-/// Where blocks come from: a file reader or a recording in memory.
+/// Where blocks come from: a file reader (frames buffered as they are read) or a recording in
+/// memory (blocks are slices of its channels, never copied). Frame indices are absolute.
 trait FrameSource {
-    fn read_into(&mut self, out: &mut [Vec<f64>], max_frames: usize) -> Result<usize>;
+    /// Makes frames up to `end` available, fewer at the end of the data; returns the end of
+    /// what is available.
+    fn fill(&mut self, end: usize) -> Result<usize>;
+    /// Frames `start..end` of every channel; all must be available and not yet released.
+    fn frames(&self, start: usize, end: usize) -> Vec<&[f64]>;
+    /// Frames before `start` are no longer needed.
+    fn release(&mut self, start: usize);
 }
 
-impl FrameSource for RecordingReader {
-    fn read_into(&mut self, out: &mut [Vec<f64>], max_frames: usize) -> Result<usize> {
-        self.next_block_into(out, max_frames)
+/// A file read block by block into one buffer per channel.
+struct Buffered<'a> {
+    reader: &'a mut RecordingReader,
+    buf: Vec<Vec<f64>>,
+    /// Absolute index of `buf[_][0]`.
+    first: usize,
+    eof: bool,
+}
+
+impl FrameSource for Buffered<'_> {
+    fn fill(&mut self, end: usize) -> Result<usize> {
+        while !self.eof && self.first + self.buf[0].len() < end {
+            let want = end - self.first - self.buf[0].len();
+            if self.reader.next_block_into(&mut self.buf, want)? == 0 {
+                self.eof = true;
+            }
+        }
+        Ok(self.first + self.buf[0].len())
+    }
+
+    fn frames(&self, start: usize, end: usize) -> Vec<&[f64]> {
+        self.buf
+            .iter()
+            .map(|c| &c[start - self.first..end - self.first])
+            .collect()
+    }
+
+    fn release(&mut self, start: usize) {
+        let drain = start.saturating_sub(self.first).min(self.buf[0].len());
+        for c in &mut self.buf {
+            c.drain(..drain);
+        }
+        self.first += drain;
     }
 }
 
 struct MemorySource<'a> {
     rec: &'a Recording,
-    pos: usize,
 }
 
 impl FrameSource for MemorySource<'_> {
-    fn read_into(&mut self, out: &mut [Vec<f64>], max_frames: usize) -> Result<usize> {
-        let end = (self.pos + max_frames).min(self.rec.frames());
-        for (o, c) in out.iter_mut().zip(&self.rec.channels) {
-            o.extend_from_slice(c.samples.get(self.pos..end).unwrap_or(&[]));
-        }
-        let n = end - self.pos;
-        self.pos = end;
-        Ok(n)
+    fn fill(&mut self, end: usize) -> Result<usize> {
+        Ok(end.min(self.rec.frames()))
     }
+
+    fn frames(&self, start: usize, end: usize) -> Vec<&[f64]> {
+        self.rec
+            .channels
+            .iter()
+            .map(|c| &c.samples[start..end])
+            .collect()
+    }
+
+    fn release(&mut self, _start: usize) {}
 }
 
 // ---------------------------------------------------------------- per-block analysis
@@ -896,6 +936,25 @@ struct ChannelOut {
     order_spectrum: OrderSpectrum,
 }
 
+/// Samples per revolution at which the mesh-band envelope is evaluated (when the angle signal
+/// has more): the analytic signal is exact at those samples ([`band_envelope_strided`]), but
+/// |z| is not band-limited (it has cusps where z nears 0), so the envelope's order-1 line
+/// computed from fewer samples per revolution picks up |z|'s content at orders m ± 1. Measured
+/// on the 150 channels of the bundled recordings against 128 samples/rev: at 64 the line moves
+/// by a median 5e-4 of itself (at most 3 %, on a line at 1e-3 of the envelope mean, i.e. at its
+/// noise level); at 32 by 3e-3 (at most 13 %). 128 vs 256 differ by a median 9e-5.
+const ENVELOPE_SAMPLES_PER_REV: usize = 64;
+
+/// Sample step of the envelope for an angle signal of `spr` samples per revolution: the largest
+/// divisor of `spr` that keeps at least [`ENVELOPE_SAMPLES_PER_REV`] samples per revolution.
+fn envelope_step(spr: usize) -> usize {
+    let mut step = 1;
+    while spr % (2 * step) == 0 && spr / (2 * step) >= ENVELOPE_SAMPLES_PER_REV {
+        step *= 2;
+    }
+    step
+}
+
 /// Hann amplitude (mean removed, one-sided, peak) of the envelope `env` (`revs` revolutions of
 /// `spr` samples) at pinion order 1: the bin of `amplitude_spectrum(env, spr, Hann, Mean)` nearest
 /// to order 1 (bin `revs`, exactly at order 1), as one DFT sum instead of a whole FFT. Its
@@ -946,7 +1005,7 @@ fn analyze_channel(
     spec: &ChannelSpec,
     fs: f64,
     speed: &BlockSpeed,
-    grid: &AngleGrid,
+    full: &AngleSignal,
     spr: usize,
     set: &OrderSet,
     frame_len: Option<usize>,
@@ -968,7 +1027,6 @@ fn analyze_channel(
         }
         (((acc[0] + acc[1]) + (acc[2] + acc[3])) / n).sqrt()
     };
-    let full = grid.resample(x)?;
     // Spectral work on the first 5-smooth number of revolutions (≥ 86 % of them; ≥ 90 % from 100
     // revolutions, ≥ 93 % from 1000): FFT lengths of
     // 2^a·3^b·5^c × spr are fast, while a prime revolution count would force Bluestein FFTs.
@@ -1004,9 +1062,10 @@ fn analyze_channel(
             low_hz: lo,
             high_hz: hi,
         };
-        let env = band_envelope_from_fft(&angle_fft, angle.len(), spr as f64, band)?;
+        let step = envelope_step(spr);
+        let env = band_envelope_strided(&angle_fft, angle.len(), spr as f64, band, step)?;
         (
-            envelope_order1(&env, spr, keep)?.filter(|v| v.is_finite()),
+            envelope_order1(&env, spr / step, keep)?.filter(|v| v.is_finite()),
             Some((lo, hi)),
         )
     } else {
@@ -1140,16 +1199,28 @@ fn analyze_block(
     let idx: Vec<usize> = (0..specs.len())
         .filter(|&i| specs[i].kind != ChannelKind::Tacho)
         .collect();
-    let outs: Vec<ChannelOut> =
-        idx.par_iter()
-            .map(|&i| {
-                analyze_channel(data[i], &specs[i], fs, &speed, &grid, spr, &set, frame_len)
-                    .map_err(|e| Error::InChannel {
-                        channel: specs[i].name.clone(),
-                        source: Box::new(e),
-                    })
-            })
-            .collect::<Result<_>>()?;
+    let in_channel = |i: usize| {
+        let channel = specs[i].name.clone();
+        move |e: Error| Error::InChannel {
+            channel,
+            source: Box::new(e),
+        }
+    };
+    for &i in &idx {
+        check_finite("signal samples", data[i]).map_err(in_channel(i))?;
+    }
+    // All channels resampled in one pass over the grid's weights.
+    let signals: Vec<&[f64]> = idx.iter().map(|&i| data[i]).collect();
+    let angles = grid.resample_many_finite(&signals);
+    let outs: Vec<ChannelOut> = idx
+        .par_iter()
+        .zip(&angles)
+        .map(|(&i, full)| {
+            analyze_channel(data[i], &specs[i], fs, &speed, full, spr, &set, frame_len)
+                .map_err(in_channel(i))
+        })
+        .collect::<Result<_>>()?;
+    drop(angles);
     let torque = specs
         .iter()
         .position(|s| s.kind == ChannelKind::Torque)
@@ -1346,8 +1417,16 @@ struct Reducer {
     gear_shaft_residual_hist: Vec<Vec<Vec<f64>>>,
     spec_sum: Vec<Vec<f64>>,
     spec_cnt: Vec<f64>,
-    ord_sum: Vec<(Vec<f64>, Vec<f64>)>,
+    ord_sum: Vec<OrderSum>,
     speed: Vec<(f64, f64)>,
+}
+
+/// Running sum of one channel's order spectra on the first block's order grid.
+struct OrderSum {
+    /// Revolutions of the first block (its bins per order).
+    revs: usize,
+    order: Vec<f64>,
+    sum: Vec<f64>,
 }
 
 impl Reducer {
@@ -1363,11 +1442,6 @@ impl Reducer {
                 .map(|s| vec![0.0; s.as_ref().map_or(0, Vec::len)])
                 .collect();
             self.spec_cnt = vec![0.0; n_ch];
-            self.ord_sum = out
-                .order_spectra
-                .iter()
-                .map(|o| (o.order.clone(), vec![0.0; o.order.len()]))
-                .collect();
         }
         for (c, cf) in f.channels.iter_mut().enumerate() {
             let trend = |hist: &mut Vec<Vec<f64>>, r: &Vec<f64>| -> Result<Option<f64>> {
@@ -1404,13 +1478,30 @@ impl Reducer {
                 }
                 self.spec_cnt[c] += 1.0;
             }
-            if let (Products::All | Products::NoWelch, Some(os), Some((grid, sum))) = (
-                self.products,
-                out.order_spectra.get(c),
-                self.ord_sum.get_mut(c),
-            ) {
-                for (a, &ord) in sum.iter_mut().zip(grid.iter()) {
-                    *a += interp_order(os, ord);
+        }
+        if matches!(self.products, Products::All | Products::NoWelch) {
+            if self.ord_sum.is_empty() {
+                // The first block's order spectra become the sums, on their own grids.
+                self.ord_sum = out
+                    .order_spectra
+                    .into_iter()
+                    .map(|o| OrderSum {
+                        revs: o.revs,
+                        order: o.order,
+                        sum: o.amplitude,
+                    })
+                    .collect();
+            } else {
+                for (os, acc) in out.order_spectra.iter().zip(&mut self.ord_sum) {
+                    if os.revs == acc.revs && os.amplitude.len() == acc.sum.len() {
+                        for (a, v) in acc.sum.iter_mut().zip(&os.amplitude) {
+                            *a += v;
+                        }
+                    } else {
+                        for (a, &ord) in acc.sum.iter_mut().zip(&acc.order) {
+                            *a += interp_order(os, ord);
+                        }
+                    }
                 }
             }
         }
@@ -1476,17 +1567,15 @@ fn run_blocks(
     let b = ((bopts.block_s * fs).round() as usize).max(16);
     let h = ((bopts.hop_s * fs).round() as usize).clamp(1, b);
     let limit = b + b / 2;
-    let nch = specs.len();
     let torque_idx = specs.iter().position(|s| s.kind == ChannelKind::Torque);
-    let mut buf: Vec<Vec<f64>> = vec![Vec::with_capacity(limit); nch];
-    let mut moments = vec![Moments::default(); nch];
+    let mut moments = vec![Moments::default(); specs.len()];
     let mut track = TorqueTrack {
         frame: ((opts.regime.smoothing_s * fs).round() as usize).max(1),
         ..TorqueTrack::default()
     };
     let mut start_frame = 0usize;
+    let mut available = 0usize;
     let mut analyzed_until = 0usize;
-    let mut eof = false;
     let mut frame_len: Option<usize> = None;
     let mut reducer = Reducer {
         products,
@@ -1496,29 +1585,27 @@ fn run_blocks(
     let mut cum_cycles = Vec::new();
     let z = f64::from(opts.kinematics.z_pinion);
     loop {
-        while !eof && buf[0].len() < limit {
-            // Frames are appended to the block buffers; the new ones feed the running moments.
-            let before = buf[0].len();
-            let n = src.read_into(&mut buf, limit - before)?;
-            if n == 0 {
-                eof = true;
-                break;
+        let want = start_frame + limit;
+        let now = src.fill(want)?;
+        let eof = now < want;
+        if now > available {
+            // Each frame feeds the running moments and the torque track once, when it arrives.
+            for (c, f) in src.frames(available, now).iter().enumerate() {
+                moments[c] = moments[c].merge(Moments::of(f));
+                if Some(c) == torque_idx {
+                    track.push(f, fs);
+                }
             }
-            for (c, f) in buf.iter().enumerate() {
-                moments[c] = moments[c].merge(Moments::of(&f[before..]));
-            }
-            if let Some(ti) = torque_idx {
-                track.push(&buf[ti][before..], fs);
-            }
+            available = now;
         }
-        let len = buf[0].len();
-        if len == 0 || (eof && start_frame + len <= analyzed_until) {
+        let len = available - start_frame;
+        if len == 0 || (eof && available <= analyzed_until) {
             break;
         }
         let take = if eof && len <= limit { len } else { b.min(len) };
         let fl = *frame_len.get_or_insert_with(|| spectrum_frame_len(fs, take));
         let block_fl = (products == Products::All).then_some(fl);
-        let block: Vec<&[f64]> = buf.iter().map(|c| &c[..take]).collect();
+        let block = src.frames(start_frame, start_frame + take);
         let t0 = start_frame as f64 / fs;
         let out = analyze_block(&block, specs, fs, t0, h as f64 / fs, opts, block_fl, path)
             .map_err(|e| Error::InBlock {
@@ -1534,11 +1621,8 @@ fn run_blocks(
         if take == len && eof {
             break;
         }
-        let drain = h.min(len);
-        for c in buf.iter_mut() {
-            c.drain(..drain);
-        }
-        start_frame += drain;
+        start_frame += h.min(len);
+        src.release(start_frame);
     }
     track.emit(fs);
     finish(
@@ -1761,7 +1845,7 @@ fn finish(
     let mut spectra = Vec::with_capacity(n_ch);
     let mut order_spectra = Vec::with_capacity(n_ch);
     let ord_iter = reducer.ord_sum.into_iter();
-    for (((c, &si), sum), (grid, osum)) in non_tacho
+    for (((c, &si), sum), OrderSum { order: grid, sum: osum, .. }) in non_tacho
         .iter()
         .enumerate()
         .zip(reducer.spec_sum)
@@ -1862,8 +1946,17 @@ pub fn analyze_blocks_for(
     products: Products,
 ) -> Result<Analysis> {
     let info = reader.info().clone();
-    run_blocks(
+    // Room for one block and a half (run_blocks' read limit); the options are checked there, so
+    // the capacity is only a hint, capped.
+    let b = (blocks.block_s.max(0.0) * info.sample_rate_hz).round() as usize;
+    let mut src = Buffered {
         reader,
+        buf: vec![Vec::with_capacity((b + b / 2).clamp(16, 1 << 22)); info.channels.len()],
+        first: 0,
+        eof: false,
+    };
+    run_blocks(
+        &mut src,
         &info.channels,
         info.sample_rate_hz,
         &info.source,
@@ -1903,7 +1996,7 @@ fn analyze_in_memory(
     what: (&BlockOptions, Products),
 ) -> Result<Analysis> {
     let specs: Vec<ChannelSpec> = rec.channels.iter().map(|c| c.spec.clone()).collect();
-    let mut src = MemorySource { rec, pos: 0 };
+    let mut src = MemorySource { rec };
     run_blocks(
         &mut src,
         &specs,

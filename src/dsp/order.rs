@@ -15,6 +15,7 @@
 //! 0.99985, 0.9916, 0.928; computed over 101 fractional offsets), which is why it was preferred
 //! over a cubic.
 
+use rayon::prelude::*;
 use rustfft::num_complex::Complex;
 use serde::{Deserialize, Serialize};
 
@@ -433,15 +434,22 @@ impl AngleGrid {
         }
         let revs = rev_times_s.len() - 1;
         let n = revs * samples_per_rev;
-        let mut base = Vec::with_capacity(n);
-        let mut weights = Vec::with_capacity(n);
-        let mut seg = 0;
-        for j in 0..n {
-            let t = curve.time_at_increasing(j as f64 / samples_per_rev as f64, &mut seg);
-            let (b, w) = lagrange6_weights(t * fs_hz);
-            base.push(b);
-            weights.push(w);
-        }
+        let mut base = vec![0isize; n];
+        let mut weights = vec![[0.0; 6]; n];
+        // Chunks in parallel; each finds its first bracketing revolution, then walks forward.
+        base.par_chunks_mut(GRID_CHUNK)
+            .zip(weights.par_chunks_mut(GRID_CHUNK))
+            .enumerate()
+            .for_each(|(c, (b, w))| {
+                let j0 = c * GRID_CHUNK;
+                let r0 = j0 as f64 / samples_per_rev as f64;
+                let mut seg = curve.revs.partition_point(|&r| r <= r0).saturating_sub(1);
+                for (k, (bk, wk)) in b.iter_mut().zip(w.iter_mut()).enumerate() {
+                    let angle = (j0 + k) as f64 / samples_per_rev as f64;
+                    let t = curve.time_at_increasing(angle, &mut seg);
+                    (*bk, *wk) = lagrange6_weights(t * fs_hz);
+                }
+            });
         Ok(AngleGrid {
             len,
             samples_per_rev,
@@ -456,33 +464,86 @@ impl AngleGrid {
     /// # Errors
     /// [`Error::InvalidArgument`] for another length, [`Error::NonFinite`] for NaN/inf samples.
     pub fn resample(&self, x: &[f64]) -> Result<AngleSignal> {
-        if x.len() != self.len {
-            return Err(Error::InvalidArgument {
-                name: "signal length".into(),
-                value: x.len().to_string(),
-                allowed: format!("{} samples, as the angle grid", self.len),
-            });
+        let mut one = self.resample_many(&[x])?;
+        Ok(one.remove(0))
+    }
+
+    /// Resamples several signals of the grid's record length onto the grid at once, the same
+    /// values as [`AngleGrid::resample`] of each: output chunks in parallel, and within a chunk
+    /// every signal in turn, so each chunk's weights are read from memory once for all signals.
+    ///
+    /// # Errors
+    /// As [`AngleGrid::resample`], for the first signal that fails.
+    pub fn resample_many(&self, xs: &[&[f64]]) -> Result<Vec<AngleSignal>> {
+        for x in xs {
+            if x.len() != self.len {
+                return Err(Error::InvalidArgument {
+                    name: "signal length".into(),
+                    value: x.len().to_string(),
+                    allowed: format!("{} samples, as the angle grid", self.len),
+                });
+            }
+            check_finite("signal samples", x)?;
         }
-        check_finite("signal samples", x)?;
-        let n = x.len() as isize;
-        let data = self
-            .base
-            .iter()
-            .zip(&self.weights)
-            .map(|(&b, w)| {
-                let mut acc = 0.0;
-                for (k, wk) in w.iter().enumerate() {
-                    let idx = (b + k as isize - 2).clamp(0, n - 1) as usize;
-                    acc += wk * x[idx];
-                }
-                acc
-            })
+        Ok(self.resample_many_finite(xs))
+    }
+
+    /// [`AngleGrid::resample_many`] of signals already checked: the grid's length, finite.
+    pub(crate) fn resample_many_finite(&self, xs: &[&[f64]]) -> Vec<AngleSignal> {
+        debug_assert!(xs.iter().all(|x| x.len() == self.len));
+        let n_out = self.base.len();
+        let mut outs: Vec<Vec<f64>> = xs.iter().map(|_| vec![0.0; n_out]).collect();
+        let mut jobs: Vec<Vec<&mut [f64]>> = (0..n_out.div_ceil(GRID_CHUNK))
+            .map(|_| Vec::with_capacity(xs.len()))
             .collect();
-        Ok(AngleSignal {
-            samples_per_rev: self.samples_per_rev,
-            revs: self.revs,
-            data,
-        })
+        for out in &mut outs {
+            for (job, chunk) in jobs.iter_mut().zip(out.chunks_mut(GRID_CHUNK)) {
+                job.push(chunk);
+            }
+        }
+        jobs.into_par_iter().enumerate().for_each(|(c, mut chunks)| {
+            let j0 = c * GRID_CHUNK;
+            for (x, out) in xs.iter().zip(chunks.iter_mut()) {
+                let j1 = j0 + out.len();
+                interpolate(x, &self.base[j0..j1], &self.weights[j0..j1], out);
+            }
+        });
+        outs.into_iter()
+            .map(|data| AngleSignal {
+                samples_per_rev: self.samples_per_rev,
+                revs: self.revs,
+                data,
+            })
+            .collect()
+    }
+}
+
+/// Output points per parallel chunk of the angle grid (its weights, 56 bytes a point, stay in
+/// cache while every channel is interpolated).
+const GRID_CHUNK: usize = 4096;
+
+/// out[j] = Σ_k weights[j][k] · x[base[j] + k − 2], k ascending, indices clamped to the record.
+fn interpolate(x: &[f64], base: &[isize], weights: &[[f64; 6]], out: &mut [f64]) {
+    let n = x.len() as isize;
+    for ((o, &b), w) in out.iter_mut().zip(base).zip(weights) {
+        *o = if b >= 2 && b + 3 < n {
+            // Interior: no clamping; the sum in the same order as the clamped loop below.
+            let s = &x[(b - 2) as usize..(b + 4) as usize];
+            let mut acc = w[0] * s[0];
+            acc += w[1] * s[1];
+            acc += w[2] * s[2];
+            acc += w[3] * s[3];
+            acc += w[4] * s[4];
+            acc += w[5] * s[5];
+            acc
+        } else {
+            let mut acc = 0.0;
+            for (k, wk) in w.iter().enumerate() {
+                let idx = (b + k as isize - 2).clamp(0, n - 1) as usize;
+                acc += wk * x[idx];
+            }
+            acc
+        };
     }
 }
 
