@@ -34,7 +34,7 @@ use crate::model::wear::{WearClass, WearModel};
 
 /// Version of the signature code: part of every cache key; bump it when the synthesis of a
 /// signature or the feature vector changes, so that old cache entries are rebuilt.
-pub const CODE_VERSION: u32 = 7;
+pub const CODE_VERSION: u32 = 8;
 /// Layout version of a cache file.
 pub const CACHE_FORMAT: u32 = 1;
 

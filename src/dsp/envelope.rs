@@ -351,7 +351,10 @@ mod tests {
             assert_eq!(s.len(), n / step);
             for (j, v) in s.iter().enumerate() {
                 let want = full[j * step];
-                assert!((v - want).abs() <= 1e-12 * peak, "step {step} j {j}: {v} vs {want}");
+                assert!(
+                    (v - want).abs() <= 1e-12 * peak,
+                    "step {step} j {j}: {v} vs {want}"
+                );
             }
         }
         assert!(matches!(

@@ -584,8 +584,20 @@ struct Moments {
     max: f64,
 }
 
+/// Samples per chunk of [`Moments::of`]: small enough that a chunk's second pass reads it from
+/// cache, so a long signal is read from memory once.
+const MOMENT_CHUNK: usize = 2048;
+
 impl Moments {
+    /// Moments of `x`, chunk by chunk (two passes over each cached chunk), merged.
     fn of(x: &[f64]) -> Moments {
+        x.chunks(MOMENT_CHUNK)
+            .map(Moments::of_chunk)
+            .fold(Moments::default(), Moments::merge)
+    }
+
+    /// Two-pass moments of one chunk: the mean, then central sums about it.
+    fn of_chunk(x: &[f64]) -> Moments {
         let n = x.len() as f64;
         if x.is_empty() {
             return Moments::default();
@@ -926,6 +938,8 @@ struct BlockOut {
     speed_points: Vec<(f64, f64)>,
     revs_first_hop: f64,
     torque: Option<(String, Moments)>,
+    /// (channel index in the recording, moments of the block) of every analysed channel.
+    moments: Vec<(usize, Moments)>,
 }
 
 struct ChannelOut {
@@ -934,6 +948,7 @@ struct ChannelOut {
     gear_shaft_residual: Option<Vec<f64>>,
     spectrum: Option<Vec<f64>>,
     order_spectrum: OrderSpectrum,
+    moments: Moments,
 }
 
 /// Samples per revolution at which the mesh-band envelope is evaluated (when the angle signal
@@ -1010,23 +1025,10 @@ fn analyze_channel(
     set: &OrderSet,
     frame_len: Option<usize>,
 ) -> Result<ChannelOut> {
-    let stats = Stats::of(x)?;
-    let n = x.len() as f64;
-    let rms_ac = {
-        let mut acc = [0.0f64; 4];
-        let chunks = x.chunks_exact(4);
-        let rest = chunks.remainder();
-        for c in chunks {
-            for l in 0..4 {
-                let d = c[l] - stats.mean;
-                acc[l] += d * d;
-            }
-        }
-        for &v in rest {
-            acc[0] += (v - stats.mean) * (v - stats.mean);
-        }
-        (((acc[0] + acc[1]) + (acc[2] + acc[3])) / n).sqrt()
-    };
+    // One pass over the samples from memory (see Moments::of); the block statistics are
+    // derived from the same mergeable moments as the recording's.
+    let moments = Moments::of(x);
+    let (stats, rms_ac) = moments.stats();
     // Spectral work on the first 5-smooth number of revolutions (≥ 86 % of them; ≥ 90 % from 100
     // revolutions, ≥ 93 % from 1000): FFT lengths of
     // 2^a·3^b·5^c × spr are fast, while a prime revolution count would force Bluestein FFTs.
@@ -1168,6 +1170,7 @@ fn analyze_channel(
         gear_shaft_residual,
         spectrum,
         order_spectrum: ospec,
+        moments,
     })
 }
 
@@ -1221,10 +1224,18 @@ fn analyze_block(
         })
         .collect::<Result<_>>()?;
     drop(angles);
+    let moments: Vec<(usize, Moments)> = idx
+        .iter()
+        .zip(&outs)
+        .map(|(&i, o)| (i, o.moments))
+        .collect();
     let torque = specs
         .iter()
         .position(|s| s.kind == ChannelKind::Torque)
-        .map(|i| (specs[i].name.clone(), Moments::of(data[i])));
+        .and_then(|i| {
+            let m = moments.iter().find(|(j, _)| *j == i)?.1;
+            Some((specs[i].name.clone(), m))
+        });
     let z = f64::from(opts.kinematics.z_pinion);
     let mut channels = Vec::with_capacity(outs.len());
     let mut residuals = Vec::with_capacity(outs.len());
@@ -1265,6 +1276,7 @@ fn analyze_block(
         speed_points: speed.per_rev.iter().map(|&(t, r)| (t + t0, r)).collect(),
         revs_first_hop,
         torque,
+        moments,
     })
 }
 
@@ -1567,6 +1579,9 @@ fn run_blocks(
     let b = ((bopts.block_s * fs).round() as usize).max(16);
     let h = ((bopts.hop_s * fs).round() as usize).clamp(1, b);
     let limit = b + b / 2;
+    // Blocks that neither overlap nor leave gaps: block k is frames [k·b, (k+1)·b), the last
+    // one up to 1.5·b.
+    let partition = h == b;
     let torque_idx = specs.iter().position(|s| s.kind == ChannelKind::Torque);
     let mut moments = vec![Moments::default(); specs.len()];
     let mut track = TorqueTrack {
@@ -1589,9 +1604,12 @@ fn run_blocks(
         let now = src.fill(want)?;
         let eof = now < want;
         if now > available {
-            // Each frame feeds the running moments and the torque track once, when it arrives.
+            // Each frame feeds the running moments (unless the blocks partition the recording:
+            // then the blocks' own moments are merged) and the torque track once, on arrival.
             for (c, f) in src.frames(available, now).iter().enumerate() {
-                moments[c] = moments[c].merge(Moments::of(f));
+                if !partition {
+                    moments[c] = moments[c].merge(Moments::of(f));
+                }
                 if Some(c) == torque_idx {
                     track.push(f, fs);
                 }
@@ -1613,6 +1631,11 @@ fn run_blocks(
                 t_start_s: t0,
                 source: Box::new(e),
             })?;
+        if partition {
+            for &(c, m) in &out.moments {
+                moments[c] = moments[c].merge(m);
+            }
+        }
         let total_revs = out.features.operating_point.pinion_revs;
         cum_cycles.push((revs_before + total_revs) * z);
         revs_before += out.revs_first_hop;
@@ -1845,7 +1868,14 @@ fn finish(
     let mut spectra = Vec::with_capacity(n_ch);
     let mut order_spectra = Vec::with_capacity(n_ch);
     let ord_iter = reducer.ord_sum.into_iter();
-    for (((c, &si), sum), OrderSum { order: grid, sum: osum, .. }) in non_tacho
+    for (
+        ((c, &si), sum),
+        OrderSum {
+            order: grid,
+            sum: osum,
+            ..
+        },
+    ) in non_tacho
         .iter()
         .enumerate()
         .zip(reducer.spec_sum)

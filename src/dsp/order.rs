@@ -501,13 +501,15 @@ impl AngleGrid {
                 job.push(chunk);
             }
         }
-        jobs.into_par_iter().enumerate().for_each(|(c, mut chunks)| {
-            let j0 = c * GRID_CHUNK;
-            for (x, out) in xs.iter().zip(chunks.iter_mut()) {
-                let j1 = j0 + out.len();
-                interpolate(x, &self.base[j0..j1], &self.weights[j0..j1], out);
-            }
-        });
+        jobs.into_par_iter()
+            .enumerate()
+            .for_each(|(c, mut chunks)| {
+                let j0 = c * GRID_CHUNK;
+                for (x, out) in xs.iter().zip(chunks.iter_mut()) {
+                    let j1 = j0 + out.len();
+                    interpolate(x, &self.base[j0..j1], &self.weights[j0..j1], out);
+                }
+            });
         outs.into_iter()
             .map(|data| AngleSignal {
                 samples_per_rev: self.samples_per_rev,

@@ -230,7 +230,7 @@ impl SpectrumAnalyzer {
         validate::finite(x, "signal for amplitude spectrum")?;
         let offset = match self.options.detrend {
             Detrend::None => 0.0,
-            Detrend::Mean => x.iter().sum::<f64>() / n as f64,
+            Detrend::Mean => super::stats::lanes_sum(x, |v| v) / n as f64,
         };
         for ((dst, &v), &w) in self.input.iter_mut().zip(x).zip(self.window.iter()) {
             *dst = (v - offset) * w;
@@ -238,14 +238,13 @@ impl SpectrumAnalyzer {
         self.fft
             .process_with_scratch(&mut self.input, &mut self.output, &mut self.scratch)
             .map_err(|e| fft_failure(&e))?;
-        let nyquist = if n % 2 == 0 { Some(n / 2) } else { None };
-        for (k, (a, c)) in amplitude.iter_mut().zip(&self.output).enumerate() {
-            let single = (c.re * c.re + c.im * c.im).sqrt() / self.window_sum;
-            *a = if k == 0 || Some(k) == nyquist {
-                single
-            } else {
-                2.0 * single
-            };
+        // One-sided: every bin doubled, then DC and (even N) Nyquist undone (branch-free loop).
+        for (a, c) in amplitude.iter_mut().zip(&self.output) {
+            *a = 2.0 * ((c.re * c.re + c.im * c.im).sqrt() / self.window_sum);
+        }
+        amplitude[0] *= 0.5;
+        if n % 2 == 0 {
+            amplitude[n / 2] *= 0.5;
         }
         Ok(())
     }

@@ -147,8 +147,9 @@ impl Stats {
 }
 
 /// Σ f(x_i) in four interleaved lanes (independent add chains), combined pairwise.
+/// Σ f(x) over four interleaved lanes (independent add chains, combined pairwise).
 #[inline]
-fn lanes_sum(x: &[f64], f: impl Fn(f64) -> f64) -> f64 {
+pub(crate) fn lanes_sum(x: &[f64], f: impl Fn(f64) -> f64) -> f64 {
     let mut acc = [0.0f64; 4];
     let chunks = x.chunks_exact(4);
     let rest = chunks.remainder();

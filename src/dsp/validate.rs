@@ -4,7 +4,19 @@ use crate::error::{Error, Result};
 
 /// Error unless every sample of `x` is finite; `what` names the signal in the error.
 pub(crate) fn finite(x: &[f64], what: &str) -> Result<()> {
-    match x.iter().position(|v| !v.is_finite()) {
+    // Chunks tested without an early exit inside (that loop vectorises); then the first bad one.
+    const CHUNK: usize = 64;
+    let first_bad_chunk = x
+        .chunks(CHUNK)
+        .position(|c| c.iter().fold(false, |bad, v| bad | !v.is_finite()));
+    let first_bad = first_bad_chunk.and_then(|k| {
+        let start = k * CHUNK;
+        x[start..]
+            .iter()
+            .position(|v| !v.is_finite())
+            .map(|i| start + i)
+    });
+    match first_bad {
         Some(index) => Err(Error::NonFinite {
             what: what.to_string(),
             index,

@@ -245,27 +245,41 @@ pub fn find_order_lines(
     }
     // Median per one-order segment (segment s covers [s - 0.5, s + 0.5)).
     let seg_of = |o: f64| (o + 0.5).floor().max(0.0) as usize;
-    let segs = seg_of(order[n - 1]) + 1;
-    let mut buckets: Vec<Vec<f64>> = vec![Vec::new(); segs];
-    for i in 0..n {
-        buckets[seg_of(order[i])].push(amplitude[i]);
-    }
-    let floors: Vec<Option<f64>> = buckets.iter().map(|b| median(b)).collect();
+    let segs = order[..n].iter().map(|&o| seg_of(o)).max().unwrap_or(0) + 1;
+    let floors: Vec<Option<f64>> = if order[..n].windows(2).all(|w| w[0] <= w[1]) {
+        // An order grid: each segment is one run of bins, its median taken in place.
+        let mut floors = vec![None; segs];
+        let mut start = 0;
+        while start < n {
+            let s = seg_of(order[start]);
+            let len = order[start..n].partition_point(|&o| seg_of(o) == s);
+            floors[s] = median(&amplitude[start..start + len]);
+            start += len;
+        }
+        floors
+    } else {
+        let mut buckets: Vec<Vec<f64>> = vec![Vec::new(); segs];
+        for i in 0..n {
+            buckets[seg_of(order[i])].push(amplitude[i]);
+        }
+        buckets.iter().map(|b| median(b)).collect()
+    };
     let mut lines = Vec::new();
     for i in 2..n - 2 {
         let (o, a) = (order[i], amplitude[i]);
         if o < opts.min_order || o > max_order || !(a.is_finite() && a > 0.0) {
             continue;
         }
-        let peak =
-            (i - 2..=i + 2).all(|j| j == i || amplitude[j] < a || (j > i && amplitude[j] <= a));
-        if !peak {
+        // The cheap test first: most bins stand nowhere near the prominence above the floor.
+        let Some(Some(floor)) = floors.get(seg_of(o)) else {
+            continue;
+        };
+        if !(*floor > 0.0 && a >= opts.prominence * floor) {
             continue;
         }
-        if let Some(Some(floor)) = floors.get(seg_of(o))
-            && *floor > 0.0
-            && a >= opts.prominence * floor
-        {
+        let peak =
+            (i - 2..=i + 2).all(|j| j == i || amplitude[j] < a || (j > i && amplitude[j] <= a));
+        if peak {
             lines.push(OrderLine {
                 order: o,
                 amplitude: a,
