@@ -55,7 +55,7 @@ use serde::{Deserialize, Serialize};
 use crate::dsp::envelope::{Band, band_envelope_strided};
 use crate::dsp::order::{
     AngleGrid, AngleSignal, OrderSet, OrderSpectrum, OrderValue, ShaftAngle, check_finite,
-    hann_order_spectrum_from_fft, min_samples_per_rev, order_amplitudes, real_fft,
+    hann_order_spectrum_from_fft, min_samples_per_rev, order_amplitudes, real_fft_owned,
 };
 use crate::dsp::spectrum::{Detrend, SpectrumAnalyzer, SpectrumOptions, amplitude_at};
 use crate::dsp::stats::Stats;
@@ -1020,7 +1020,7 @@ fn analyze_channel(
     spec: &ChannelSpec,
     fs: f64,
     speed: &BlockSpeed,
-    full: &AngleSignal,
+    full: AngleSignal,
     spr: usize,
     set: &OrderSet,
     frame_len: Option<usize>,
@@ -1029,50 +1029,6 @@ fn analyze_channel(
     // derived from the same mergeable moments as the recording's.
     let moments = Moments::of(x);
     let (stats, rms_ac) = moments.stats();
-    // Spectral work on the first 5-smooth number of revolutions (≥ 86 % of them; ≥ 90 % from 100
-    // revolutions, ≥ 93 % from 1000): FFT lengths of
-    // 2^a·3^b·5^c × spr are fast, while a prime revolution count would force Bluestein FFTs.
-    let keep = smooth_count(full.revs);
-    let angle = &full.data[..keep * spr];
-    // One FFT of the unwindowed angle signal serves the Hann order spectrum (window applied in
-    // the frequency domain) and the envelope's band-pass and Hilbert transform.
-    let angle_fft = real_fft(angle)?;
-    let ospec = hann_order_spectrum_from_fft(&angle_fft, angle.len(), keep);
-    let orders = order_amplitudes(&ospec, set, speed.max, fs)?
-        .into_iter()
-        .map(|o| {
-            let ratio = match o.value {
-                OrderValue::Amplitude(a) if rms_ac > 0.0 => Some(a / rms_ac),
-                _ => None,
-            };
-            OrderFeature {
-                name: o.name,
-                order: o.order,
-                value: o.value,
-                amplitude_over_rms: ratio.filter(|v| v.is_finite()),
-            }
-        })
-        .collect();
-    // Envelope around the mesh order, on the angle signal (its "rate" is samples per rev, so Hz
-    // of the band-pass are orders here).
-    let z = f64::from(set.z_pinion);
-    let limit_order = (0.45 * fs / (speed.max / 60.0)).min(spr as f64 / 2.0);
-    let half = (0.5 * z).max(2.5);
-    let (lo, hi) = ((z - half).max(0.0), (z + half).min(limit_order));
-    let (envelope_pinion_1x, envelope_band_orders) = if hi > lo + 2.0 && rms_ac > 0.0 {
-        let band = Band {
-            low_hz: lo,
-            high_hz: hi,
-        };
-        let step = envelope_step(spr);
-        let env = band_envelope_strided(&angle_fft, angle.len(), spr as f64, band, step)?;
-        (
-            envelope_order1(&env, spr / step, keep)?.filter(|v| v.is_finite()),
-            Some((lo, hi)),
-        )
-    } else {
-        (None, None)
-    };
     let tsa = tsa_from_angle(&full)?;
     let gopts = GearMetricsOptions::default();
     let gm = gear_metrics(&tsa, set.z_pinion, &gopts)?;
@@ -1108,6 +1064,53 @@ fn analyze_channel(
             Err(e) => return Err(e),
         },
         None => (None, None),
+    };
+    // Spectral work on the first 5-smooth number of revolutions (≥ 86 % of them; ≥ 90 % from 100
+    // revolutions, ≥ 93 % from 1000): FFT lengths of
+    // 2^a·3^b·5^c × spr are fast, while a prime revolution count would force Bluestein FFTs.
+    let keep = smooth_count(full.revs);
+    let angle_len = keep * spr;
+    // One FFT of the unwindowed angle signal serves the Hann order spectrum (window applied in
+    // the frequency domain) and the envelope's band-pass and Hilbert transform. The TSAs above
+    // were the signal's last readers: the FFT works in its buffer.
+    let mut data = full.data;
+    data.truncate(angle_len);
+    let angle_fft = real_fft_owned(data)?;
+    let ospec = hann_order_spectrum_from_fft(&angle_fft, angle_len, keep);
+    let orders = order_amplitudes(&ospec, set, speed.max, fs)?
+        .into_iter()
+        .map(|o| {
+            let ratio = match o.value {
+                OrderValue::Amplitude(a) if rms_ac > 0.0 => Some(a / rms_ac),
+                _ => None,
+            };
+            OrderFeature {
+                name: o.name,
+                order: o.order,
+                value: o.value,
+                amplitude_over_rms: ratio.filter(|v| v.is_finite()),
+            }
+        })
+        .collect();
+    // Envelope around the mesh order, on the angle signal (its "rate" is samples per rev, so Hz
+    // of the band-pass are orders here).
+    let z = f64::from(set.z_pinion);
+    let limit_order = (0.45 * fs / (speed.max / 60.0)).min(spr as f64 / 2.0);
+    let half = (0.5 * z).max(2.5);
+    let (lo, hi) = ((z - half).max(0.0), (z + half).min(limit_order));
+    let (envelope_pinion_1x, envelope_band_orders) = if hi > lo + 2.0 && rms_ac > 0.0 {
+        let band = Band {
+            low_hz: lo,
+            high_hz: hi,
+        };
+        let step = envelope_step(spr);
+        let env = band_envelope_strided(&angle_fft, angle_len, spr as f64, band, step)?;
+        (
+            envelope_order1(&env, spr / step, keep)?.filter(|v| v.is_finite()),
+            Some((lo, hi)),
+        )
+    } else {
+        (None, None)
     };
     let wavelet_bands = if rms_ac > 0.0 {
         let ac: Vec<f64> = x.iter().map(|v| v - stats.mean).collect();
@@ -1217,13 +1220,12 @@ fn analyze_block(
     let angles = grid.resample_many_finite(&signals);
     let outs: Vec<ChannelOut> = idx
         .par_iter()
-        .zip(&angles)
+        .zip(angles)
         .map(|(&i, full)| {
             analyze_channel(data[i], &specs[i], fs, &speed, full, spr, &set, frame_len)
                 .map_err(in_channel(i))
         })
         .collect::<Result<_>>()?;
-    drop(angles);
     let moments: Vec<(usize, Moments)> = idx
         .iter()
         .zip(&outs)

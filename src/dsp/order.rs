@@ -612,10 +612,14 @@ pub(crate) fn hann_periodic(n: usize) -> std::sync::Arc<[f64]> {
 
 /// Forward real FFT (unnormalized) of `x`: `x.len() / 2 + 1` bins.
 pub(crate) fn real_fft(x: &[f64]) -> Result<Vec<Complex<f64>>> {
+    real_fft_owned(x.to_vec())
+}
+
+/// [`real_fft`] of a signal the caller no longer needs: the FFT uses its buffer as scratch.
+pub(crate) fn real_fft_owned(mut x: Vec<f64>) -> Result<Vec<Complex<f64>>> {
     let fft = crate::dsp::fft::real_forward(x.len());
-    let mut input = x.to_vec();
     let mut out = fft.make_output_vec();
-    fft.process(&mut input, &mut out)
+    fft.process(&mut x, &mut out)
         .map_err(|e| Error::InvalidArgument {
             name: "fft length".into(),
             value: x.len().to_string(),
