@@ -5,6 +5,10 @@
 //!
 //! Run: `cargo bench --bench diagnose`.
 
+// The binary's allocator (src/main.rs), so the figures are what the command line gets.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use std::path::Path;
 
 use axlediag::diagnose::{DiagnoseOptions, diagnose};

@@ -1,6 +1,10 @@
 //! Whole feature set of a 60 s, 11-channel, 4 kHz recording (the paper's bench layout):
 //! `cargo bench --bench features`. Peer: `tools/peer_features.py` (numpy + scipy + PyWavelets).
 
+// The binary's allocator (src/main.rs), so the figures are what the command line gets.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use axlediag::dsp::features::{BlockOptions, FeatureOptions, Kinematics, analyze_recording};
 use axlediag::ingest::Recording;
 mod common;

@@ -3,6 +3,10 @@
 //!
 //! Run: `cargo bench --bench model`. Peer: tools/peer_rk4.py (numpy loop, numba, scipy solve_ivp).
 
+// The binary's allocator (src/main.rs), so the figures are what the command line gets.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use std::hint::black_box;
 
 use axlediag::model::OperatingPoint;

@@ -4,6 +4,10 @@
 //! analysis only (`--analysis-only`), and analysis plus diagnosis against a warm signature cache
 //! (the library built once before timing), issue 6's target of ≥ 50 files/s.
 
+// The binary's allocator (src/main.rs), so the figures are what the command line gets.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;

@@ -4,6 +4,10 @@
 //!
 //! Run: `cargo bench --bench synth`.
 
+// The binary's allocator (src/main.rs), so the figures are what the command line gets.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use std::hint::black_box;
 use std::path::Path;
 

@@ -4,6 +4,10 @@ use std::process::ExitCode;
 
 use clap::Parser;
 
+// See Cargo.toml: the analysis allocates and frees multi-megabyte buffers per channel and block.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() -> ExitCode {
     // Rust ignores SIGPIPE, so printing into a closed pipe (`axlediag analyze data/ | head`)
     // would panic; a command-line tool should just stop, as every Unix filter does.
