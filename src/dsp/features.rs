@@ -23,11 +23,14 @@
 //!   (a sine of amplitude A reads A), Hann. An order above 0.45·fs at the block's top speed is
 //!   `above_nyquist` (never a number). `amplitude_over_rms` divides by the AC RMS (standard
 //!   deviation, population) of the channel; it is `null` when that RMS is zero.
-//! - **Statistics** ([`Stats`]) are population moments of the raw channel; kurtosis is Pearson
-//!   (normal = 3); `null` where undefined (zero variance, zero RMS).
+//! - **Statistics** ([`Stats`]) are population moments of the raw channel (two passes per cached
+//!   chunk of 2048 samples, chunks merged — Pébay 2008); kurtosis is Pearson (normal = 3); `null`
+//!   where undefined (zero variance, zero RMS).
 //! - **Envelope**: the angle signal band-passed to orders Z1 ± max(Z1/2, 2.5) (clipped to the
-//!   measurable range), Hilbert envelope, Hann amplitude spectrum of the mean-removed envelope; the
-//!   feature is its amplitude at pinion order 1 (channel unit).
+//!   measurable range), Hilbert envelope (evaluated at 64 samples/rev when the angle grid is finer:
+//!   exact samples of the analytic signal, see [`ENVELOPE_SAMPLES_PER_REV`]), Hann amplitude
+//!   spectrum of the mean-removed envelope; the feature is its amplitude at pinion order 1
+//!   (channel unit).
 //! - **Gear metrics** (FM0, FM4, M6A, M8A, ER, SLF) come from the TSA of the whole block on the
 //!   pinion shaft ([`crate::dsp::tsa`]), mesh order Z1, in `gear`; and, when Z2 is known, from the
 //!   TSA on the gear shaft ([`crate::dsp::tsa_gear`], interpolated from the same pinion-angle
