@@ -198,89 +198,214 @@ pub struct Dwt {
 pub fn dwt(x: &[f64], wavelet: Wavelet, mode: Mode) -> Result<Dwt> {
     validate::min_len(x, 1, "signal for dwt")?;
     validate::finite(x, "signal for dwt")?;
-    let hi = wavelet.dec_hi();
-    Ok(Dwt {
-        approx: convolve_down(x, wavelet.dec_lo(), mode),
-        detail: convolve_down(x, &hi, mode),
-    })
+    let bank = FilterBank::new(wavelet, mode);
+    let out_len = bank.out_len(x.len());
+    let mut approx = vec![0.0; out_len];
+    let mut detail = vec![0.0; out_len];
+    bank.split(x, &mut approx, &mut detail);
+    Ok(Dwt { approx, detail })
 }
 
-/// PyWavelets' downsampling convolution of a non-empty `x` with `h` under `mode`.
-fn convolve_down(x: &[f64], h: &[f64], mode: Mode) -> Vec<f64> {
-    let n = x.len();
-    let taps = h.len();
-    let out_len = dwt_coeff_len(n, taps, mode);
-    // Output o is Σ_j h[j]·x̃[s + 2o − j]; s = 1 (symmetric) or ⌊L/2⌋ (periodization).
-    let s = match mode {
-        Mode::Symmetric => 1,
-        Mode::Periodization => taps / 2,
-    };
-    // x̃ read directly (no extension) for outputs o0..o1: s + 2o + 1 ≥ L and s + 2o < N.
-    let o0 = (taps.saturating_sub(1 + s)).div_ceil(2).min(out_len);
-    let o1 = n.saturating_sub(s).div_ceil(2).clamp(o0, out_len);
-    let mut out = vec![0.0; out_len];
-    let edge = |o: usize| match mode {
-        Mode::Symmetric => {
-            // x̃ has period 2N: x̃[m] = x[r] for r = m mod 2N < N, else x[2N − 1 − r].
-            let period = 2 * n as isize;
-            dot_extended(h, s + 2 * o, |m: isize| {
-                let r = m.rem_euclid(period) as usize;
+/// Outputs computed together by [`FilterBank`]: BLOCK accumulators per filter, i.e. BLOCK/2
+/// SSE2 registers each, which stay in registers while the taps stream past.
+const BLOCK: usize = 8;
+
+/// Samples of x̃ one block reads, 2·(HALF − 1 + BLOCK), at most (db10, HALF = 10).
+const STRETCH_MAX: usize = 2 * (BLOCK + 9);
+
+/// PyWavelets' downsampling convolution of a non-empty signal with `dec_lo` and `dec_hi` at once.
+///
+/// Output o of filter h is Σ_j h[j]·x̃[s + 2o − j], j ascending as in PyWavelets (so the values
+/// are those of the one-sum-at-a-time definition, bit for bit), where x̃ is the extended signal
+/// and s = 1 (symmetric) or ⌊L/2⌋ (periodization). Outputs are computed BLOCK at a time, low-pass
+/// and high-pass in the same pass over the block's stretch of x̃, tap by tap over the even and odd
+/// samples ([`block_products`]). Blocks at the edges first copy their stretch through the
+/// extension rule; all others read it from `x` in place.
+struct FilterBank {
+    wavelet: Wavelet,
+    mode: Mode,
+    /// PyWavelets `dec_lo`, taps in PyWavelets' order.
+    lo: &'static [f64],
+    /// PyWavelets `dec_hi`.
+    hi: Vec<f64>,
+}
+
+/// Receives the outputs of both filters: full blocks o..o + BLOCK, then the last o..o + len.
+trait BlockSink {
+    fn full(&mut self, o: usize, lo: &[f64; BLOCK], hi: &[f64; BLOCK]);
+    fn tail(&mut self, o: usize, lo: &[f64], hi: &[f64]);
+}
+
+/// Stores the outputs.
+struct Store<'a> {
+    lo: &'a mut [f64],
+    hi: &'a mut [f64],
+}
+
+impl BlockSink for Store<'_> {
+    #[inline(always)]
+    fn full(&mut self, o: usize, lo: &[f64; BLOCK], hi: &[f64; BLOCK]) {
+        self.lo[o..o + BLOCK].copy_from_slice(lo);
+        self.hi[o..o + BLOCK].copy_from_slice(hi);
+    }
+
+    fn tail(&mut self, o: usize, lo: &[f64], hi: &[f64]) {
+        self.lo[o..o + lo.len()].copy_from_slice(lo);
+        self.hi[o..o + hi.len()].copy_from_slice(hi);
+    }
+}
+
+impl FilterBank {
+    fn new(wavelet: Wavelet, mode: Mode) -> Self {
+        Self {
+            wavelet,
+            mode,
+            lo: wavelet.dec_lo(),
+            hi: wavelet.dec_hi(),
+        }
+    }
+
+    /// Coefficients per band for an `n`-sample input.
+    fn out_len(&self, n: usize) -> usize {
+        dwt_coeff_len(n, self.lo.len(), self.mode)
+    }
+
+    /// Approximation and detail coefficients of a non-empty `x` into `lo` and `hi` (each exactly
+    /// [`Self::out_len`] long).
+    fn split(&self, x: &[f64], lo: &mut [f64], hi: &mut [f64]) {
+        self.run(x, &mut Store { lo, hi });
+    }
+
+    /// Runs the kernel for this filter length.
+    fn run(&self, x: &[f64], sink: &mut impl BlockSink) {
+        match self.wavelet {
+            Wavelet::Db1 => kernel::<1>(self, x, sink),
+            Wavelet::Db2 => kernel::<2>(self, x, sink),
+            Wavelet::Db3 => kernel::<3>(self, x, sink),
+            Wavelet::Db4 => kernel::<4>(self, x, sink),
+            Wavelet::Db5 => kernel::<5>(self, x, sink),
+            Wavelet::Db6 => kernel::<6>(self, x, sink),
+            Wavelet::Db7 => kernel::<7>(self, x, sink),
+            Wavelet::Db8 => kernel::<8>(self, x, sink),
+            Wavelet::Db9 => kernel::<9>(self, x, sink),
+            Wavelet::Db10 => kernel::<10>(self, x, sink),
+        }
+    }
+
+    /// x̃[m] of a non-empty `x`, for any m.
+    fn extended(&self, x: &[f64], m: isize) -> f64 {
+        let n = x.len();
+        match self.mode {
+            Mode::Symmetric => {
+                // x̃ has period 2N: x̃[m] = x[r] for r = m mod 2N < N, else x[2N − 1 − r].
+                let r = m.rem_euclid(2 * n as isize) as usize;
                 if r < n { x[r] } else { x[2 * n - 1 - r] }
-            })
-        }
-        Mode::Periodization => {
-            // Odd N: append x[N−1]; then periodic with the even period.
-            let padded = (n + n % 2) as isize;
-            dot_extended(h, s + 2 * o, |m: isize| {
-                let r = m.rem_euclid(padded) as usize;
+            }
+            Mode::Periodization => {
+                // Odd N: append x[N−1]; then periodic with the even period.
+                let r = m.rem_euclid((n + n % 2) as isize) as usize;
                 if r < n { x[r] } else { x[n - 1] }
-            })
+            }
         }
-    };
-    for (o, v) in out.iter_mut().enumerate().take(o0) {
-        *v = edge(o);
     }
-    for (o, v) in out.iter_mut().enumerate().skip(o1) {
-        *v = edge(o);
-    }
-    // Interior: four outputs at a time (independent sums, each still j ascending as in
-    // PyWavelets, so the values are those of the one-at-a-time loop).
-    let interior = &mut out[o0..o1];
-    let mut chunks = interior.chunks_exact_mut(4);
-    let mut o = o0;
-    for c in &mut chunks {
-        let i = s + 2 * o;
-        let w = &x[i + 1 - taps..i + 7];
-        let mut acc = [-0.0_f64; 4];
-        for (j, &hj) in h.iter().enumerate() {
-            let b = taps - 1 - j;
-            acc[0] += hj * w[b];
-            acc[1] += hj * w[b + 2];
-            acc[2] += hj * w[b + 4];
-            acc[3] += hj * w[b + 6];
-        }
-        c.copy_from_slice(&acc);
-        o += 4;
-    }
-    for v in chunks.into_remainder() {
-        let i = s + 2 * o;
-        let w = &x[i + 1 - taps..=i];
-        let mut acc = -0.0_f64;
-        for (hj, xv) in h.iter().zip(w.iter().rev()) {
-            acc += hj * xv;
-        }
-        *v = acc;
-        o += 1;
-    }
-    out
 }
 
-/// Σ_j h[j]·x̃[i − j], j ascending as in PyWavelets, with x̃ read through `extended`.
-fn dot_extended(h: &[f64], i: usize, extended: impl Fn(isize) -> f64) -> f64 {
-    h.iter()
-        .enumerate()
-        .map(|(j, &c)| c * extended(i as isize - j as isize))
-        .sum()
+/// The filter pair of `bank` as [taps 2k, taps 2k + 1] of each filter, k < HALF.
+fn tap_pairs<const HALF: usize>(bank: &FilterBank) -> ([[f64; 2]; HALF], [[f64; 2]; HALF]) {
+    assert!(
+        bank.lo.len() == 2 * HALF
+            && bank.hi.len() == 2 * HALF
+            && 2 * (HALF - 1 + BLOCK) <= STRETCH_MAX,
+        "a 2·HALF-tap filter pair, HALF ≤ 10"
+    );
+    let mut lo = [[0.0_f64; 2]; HALF];
+    let mut hi = [[0.0_f64; 2]; HALF];
+    for (k, (l, h)) in lo.iter_mut().zip(&mut hi).enumerate() {
+        *l = [bank.lo[2 * k], bank.lo[2 * k + 1]];
+        *h = [bank.hi[2 * k], bank.hi[2 * k + 1]];
+    }
+    (lo, hi)
+}
+
+/// The outputs of both `2·HALF`-tap filters of `bank` for a non-empty `x`, BLOCK at a time (see
+/// [`block`]).
+#[inline(always)]
+fn kernel<const HALF: usize>(bank: &FilterBank, x: &[f64], sink: &mut impl BlockSink) {
+    let (lo, hi) = tap_pairs::<HALF>(bank);
+    let s = match bank.mode {
+        Mode::Symmetric => 1,
+        Mode::Periodization => HALF,
+    };
+    let base = s as isize - (2 * HALF as isize - 1);
+    let out_len = bank.out_len(x.len());
+    let full = out_len / BLOCK * BLOCK;
+    for o in (0..full).step_by(BLOCK) {
+        let (l, h) = block(bank, x, base + 2 * o as isize, &lo, &hi);
+        sink.full(o, &l, &h);
+    }
+    if full < out_len {
+        let (l, h) = block(bank, x, base + 2 * full as isize, &lo, &hi);
+        sink.tail(full, &l[..out_len - full], &h[..out_len - full]);
+    }
+}
+
+/// One block of outputs o..o + BLOCK of both filters; `start` = base + 2o with
+/// base = s − (2·HALF − 1), `lo[k]`/`hi[k]` = taps [2k, 2k + 1].
+///
+/// The block reads the stretch x̃[start..][..2·(HALF − 1 + BLOCK)]: straight from `x` inside it,
+/// else from a copy extended by the mode's rule (see [`block_products`]).
+#[inline(always)]
+fn block<const HALF: usize>(
+    bank: &FilterBank,
+    x: &[f64],
+    start: isize,
+    lo: &[[f64; 2]; HALF],
+    hi: &[[f64; 2]; HALF],
+) -> ([f64; BLOCK], [f64; BLOCK]) {
+    let len = 2 * (HALF - 1 + BLOCK);
+    let extended: [f64; STRETCH_MAX];
+    let stretch = match usize::try_from(start).ok().and_then(|i| x.get(i..i + len)) {
+        Some(inside) => inside,
+        None => {
+            extended = std::array::from_fn(|m| bank.extended(x, start + m as isize));
+            &extended[..]
+        }
+    };
+    block_products(stretch, lo, hi)
+}
+
+/// Outputs t < BLOCK of both filters from `stretch` (at least 2·(HALF − 1 + BLOCK) samples of
+/// x̃ from the block's start), each summed over j ascending from −0.0.
+///
+/// Output t gets taps 2k and 2k + 1 from stretch[2(r + t) + 1] and stretch[2(r + t)],
+/// r = HALF − 1 − k: the odd and even samples (polyphase), so that each tap's products for the
+/// block are a few SSE2 multiply-adds, low-pass and high-pass sharing the loads. The phases are
+/// read from the stretch in place rather than copied out first, which would make those reads wait
+/// on just-stored, misaligned data (failed store-to-load forwarding). HALF is a constant so that
+/// the tap loop unrolls and the indexing needs no bounds checks.
+#[inline(always)]
+fn block_products<const HALF: usize>(
+    stretch: &[f64],
+    lo: &[[f64; 2]; HALF],
+    hi: &[[f64; 2]; HALF],
+) -> ([f64; BLOCK], [f64; BLOCK]) {
+    let stretch = &stretch[..2 * (HALF - 1 + BLOCK)];
+    let mut acc_lo = [-0.0_f64; BLOCK];
+    let mut acc_hi = [-0.0_f64; BLOCK];
+    for k in 0..HALF {
+        let r = HALF - 1 - k;
+        for t in 0..BLOCK {
+            let v = stretch[2 * (r + t) + 1];
+            acc_lo[t] += lo[k][0] * v;
+            acc_hi[t] += hi[k][0] * v;
+        }
+        for t in 0..BLOCK {
+            let v = stretch[2 * (r + t)];
+            acc_lo[t] += lo[k][1] * v;
+            acc_hi[t] += hi[k][1] * v;
+        }
+    }
+    (acc_lo, acc_hi)
 }
 
 /// Order of the nodes of one packet level.
@@ -372,8 +497,7 @@ impl WaveletPacket {
                 len: x.len(),
             });
         }
-        let hi = wavelet.dec_hi();
-        let lo = wavelet.dec_lo();
+        let bank = FilterBank::new(wavelet, mode);
         let mut levels: Vec<Vec<Vec<f64>>> = vec![vec![x.to_vec()]];
         for _ in 0..max_level {
             let next = levels
@@ -381,7 +505,12 @@ impl WaveletPacket {
                 .map(|parents| {
                     parents
                         .iter()
-                        .flat_map(|p| [convolve_down(p, lo, mode), convolve_down(p, &hi, mode)])
+                        .flat_map(|p| {
+                            let mut lo = vec![0.0; bank.out_len(p.len())];
+                            let mut hi = lo.clone();
+                            bank.split(p, &mut lo, &mut hi);
+                            [lo, hi]
+                        })
                         .collect()
                 })
                 .unwrap_or_default();
@@ -476,5 +605,81 @@ fn natural_indices(level: usize, order: Order) -> Vec<usize> {
     match order {
         Order::Natural => (0..count).collect(),
         Order::Frequency => (0..count).map(gray).collect(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Seeded uniform samples in [−1, 1) (64-bit LCG, 53 high bits).
+    fn noise(n: usize, seed: u64) -> Vec<f64> {
+        let mut state = seed;
+        (0..n)
+            .map(|_| {
+                state = state
+                    .wrapping_mul(6_364_136_223_846_793_005)
+                    .wrapping_add(1_442_695_040_888_963_407);
+                2.0 * ((state >> 11) as f64 / (1u64 << 53) as f64) - 1.0
+            })
+            .collect()
+    }
+
+    /// The definition, one output at a time: Σ_j h[j]·x̃[s + 2o − j], j ascending from −0.0.
+    fn convolve_down_by_definition(x: &[f64], h: &[f64], mode: Mode) -> Vec<f64> {
+        let n = x.len();
+        let s = match mode {
+            Mode::Symmetric => 1,
+            Mode::Periodization => h.len() / 2,
+        };
+        let extended = |m: isize| match mode {
+            Mode::Symmetric => {
+                let r = m.rem_euclid(2 * n as isize) as usize;
+                if r < n { x[r] } else { x[2 * n - 1 - r] }
+            }
+            Mode::Periodization => {
+                let r = m.rem_euclid((n + n % 2) as isize) as usize;
+                if r < n { x[r] } else { x[n - 1] }
+            }
+        };
+        (0..dwt_coeff_len(n, h.len(), mode))
+            .map(|o| {
+                let i = (s + 2 * o) as isize;
+                let mut acc = -0.0_f64;
+                for (j, hj) in h.iter().enumerate() {
+                    acc += hj * extended(i - j as isize);
+                }
+                acc
+            })
+            .collect()
+    }
+
+    fn lengths() -> impl Iterator<Item = usize> {
+        (1..=90).chain([
+            127, 128, 255, 256, 257, 1000, 1001, 4099, 4096, 24_000, 24_576, 100_000,
+        ])
+    }
+
+    fn bits(v: &[f64]) -> Vec<u64> {
+        v.iter().map(|c| c.to_bits()).collect()
+    }
+
+    #[test]
+    fn filter_bank_equals_the_one_sum_at_a_time_definition_bit_for_bit() {
+        for wavelet in Wavelet::ALL {
+            for mode in [Mode::Periodization, Mode::Symmetric] {
+                let bank = FilterBank::new(wavelet, mode);
+                for n in lengths() {
+                    let x = noise(n, n as u64);
+                    let out_len = bank.out_len(n);
+                    let (mut lo, mut hi) = (vec![f64::NAN; out_len], vec![f64::NAN; out_len]);
+                    bank.split(&x, &mut lo, &mut hi);
+                    let want_lo = convolve_down_by_definition(&x, wavelet.dec_lo(), mode);
+                    let want_hi = convolve_down_by_definition(&x, &wavelet.dec_hi(), mode);
+                    assert_eq!(bits(&lo), bits(&want_lo), "{wavelet} {mode:?} N={n} lo");
+                    assert_eq!(bits(&hi), bits(&want_hi), "{wavelet} {mode:?} N={n} hi");
+                }
+            }
+        }
     }
 }
