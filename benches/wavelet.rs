@@ -1,12 +1,12 @@
 //! Wavelet packet energy fractions of one 60 s channel at 4 kHz (240 000 samples), as the
 //! feature pipeline computes them: db4, periodization, level 3, frequency order.
-//! The whole tree ([`WaveletPacket`]) then its energies; and one [`dwt`] level (both filters)
-//! for the convolution alone.
+//! Old path: the whole tree ([`WaveletPacket`]) then its energies; new path:
+//! [`packet_energy_fractions`]; and one [`dwt`] level (both filters) for the convolution alone.
 //! `cargo bench --bench wavelet`.
 
 use std::hint::black_box;
 
-use axlediag::dsp::{Mode, Order, Wavelet, WaveletPacket, dwt};
+use axlediag::dsp::{Mode, Order, Wavelet, WaveletPacket, dwt, packet_energy_fractions};
 
 use criterion::{Criterion, criterion_group, criterion_main};
 
@@ -34,6 +34,17 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             WaveletPacket::new(black_box(&x), Wavelet::Db4, Mode::Periodization, LEVEL)
                 .and_then(|wp| wp.energy_fractions(LEVEL, Order::Frequency))
+        })
+    });
+    g.bench_function("packet_energy_fractions_db4_per_l3_240k", |b| {
+        b.iter(|| {
+            packet_energy_fractions(
+                black_box(&x),
+                Wavelet::Db4,
+                Mode::Periodization,
+                LEVEL,
+                Order::Frequency,
+            )
         })
     });
     g.bench_function("dwt_db4_per_240k", |b| {

@@ -511,6 +511,154 @@ fn all_zero_signal_has_no_energy_fractions() -> TestResult {
     Ok(())
 }
 
+/// `packet_energy_fractions` (or `packet_energies` when `fractions` is false) against the same
+/// level of a `WaveletPacket` tree: worst relative error when both succeed, `None` when both fail
+/// with the same error; panics when only one fails or the errors differ.
+fn packet_vs_tree(
+    x: &[f64],
+    wavelet: Wavelet,
+    mode: Mode,
+    level: usize,
+    order: Order,
+    fractions: bool,
+) -> Option<f64> {
+    let tree = WaveletPacket::new(x, wavelet, mode, level).and_then(|wp| match fractions {
+        true => wp.energy_fractions(level, order),
+        false => wp.energies(level, order),
+    });
+    let fast = match fractions {
+        true => axlediag::dsp::packet_energy_fractions(x, wavelet, mode, level, order),
+        false => axlediag::dsp::packet_energies(x, wavelet, mode, level, order),
+    };
+    let case = format!("{wavelet} {mode:?} {order:?} N={} level {level}", x.len());
+    match (fast, tree) {
+        (Ok(ours), Ok(reference)) => {
+            assert_eq!(ours.len(), 1 << level, "{case}");
+            Some(rel_err(&ours, &reference))
+        }
+        (Err(ours), Err(reference)) => {
+            assert_eq!(format!("{ours:?}"), format!("{reference:?}"), "{case}");
+            None
+        }
+        (ours, reference) => panic!("{case}: {ours:?} vs {reference:?}"),
+    }
+}
+
+#[test]
+fn packet_energy_fractions_equal_the_wavelet_packet_tree_within_1e_12() {
+    // Lengths below every filter (only level 0 exists), odd and even, powers of two and
+    // multiples of 2^level (periodization streams those), one long enough for many chunks.
+    let lengths = [
+        1, 2, 3, 5, 7, 8, 15, 16, 19, 20, 33, 64, 100, 127, 255, 256, 513, 1000, 1001, 4096, 4099,
+        24_000,
+    ];
+    let wavelets = [
+        Wavelet::Db1,
+        Wavelet::Db2,
+        Wavelet::Db4,
+        Wavelet::Db8,
+        Wavelet::Db10,
+    ];
+    let (mut worst, mut compared, mut refused) = (0.0_f64, 0, 0);
+    for n in lengths {
+        let x = gaussian(n, n as u64 + 11);
+        for wavelet in wavelets {
+            for mode in [Mode::Periodization, Mode::Symmetric] {
+                for order in [Order::Natural, Order::Frequency] {
+                    for level in 0..=4 {
+                        for fractions in [true, false] {
+                            match packet_vs_tree(&x, wavelet, mode, level, order, fractions) {
+                                Some(e) => {
+                                    assert!(
+                                        e <= 1e-12,
+                                        "{wavelet} {mode:?} {order:?} N={n} level {level}: {e:e}"
+                                    );
+                                    worst = worst.max(e);
+                                    compared += 1;
+                                }
+                                None => refused += 1,
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    eprintln!(
+        "packet energies vs tree: {compared} cases, worst rel err {worst:e}; {refused} errors alike"
+    );
+    assert!(
+        compared > 1500 && refused > 300,
+        "{compared} compared, {refused} refused"
+    );
+}
+
+#[test]
+fn packet_energy_fractions_of_a_60_s_channel_equal_the_tree_bit_for_bit() -> TestResult {
+    // The feature pipeline's call: 60 s at 4 kHz, db4, periodization, level 3, frequency order.
+    let x = gaussian(240_000, 2024);
+    let tree = WaveletPacket::new(&x, Wavelet::Db4, Mode::Periodization, 3)?
+        .energy_fractions(3, Order::Frequency)?;
+    let fast = axlediag::dsp::packet_energy_fractions(
+        &x,
+        Wavelet::Db4,
+        Mode::Periodization,
+        3,
+        Order::Frequency,
+    )?;
+    assert_eq!(fast, tree);
+    Ok(())
+}
+
+#[test]
+fn packet_energy_fractions_report_the_errors_of_the_wavelet_packet_tree() {
+    use axlediag::dsp::packet_energy_fractions as fractions;
+    let per = Mode::Periodization;
+    assert!(matches!(
+        fractions(&[], Wavelet::Db4, per, 1, Order::Frequency),
+        Err(Error::TooShort {
+            needed: 1,
+            got: 0,
+            ..
+        })
+    ));
+    assert!(matches!(
+        fractions(
+            &[1.0, 2.0, f64::NAN, 4.0],
+            Wavelet::Db1,
+            per,
+            1,
+            Order::Natural
+        ),
+        Err(Error::NonFinite { index: 2, .. })
+    ));
+    let mut x = gaussian(300, 5);
+    x[299] = f64::NEG_INFINITY;
+    assert!(matches!(
+        fractions(&x, Wavelet::Db2, Mode::Symmetric, 2, Order::Natural),
+        Err(Error::NonFinite { index: 299, .. })
+    ));
+    // db4 (8 taps) on 100 samples: pywt.dwt_max_level(100, 8) = 3.
+    assert!(matches!(
+        fractions(&gaussian(100, 3), Wavelet::Db4, per, 4, Order::Frequency),
+        Err(Error::LevelTooDeep {
+            level: 4,
+            max_level: 3,
+            len: 100
+        })
+    ));
+    assert!(matches!(
+        fractions(&[0.0; 64], Wavelet::Db2, per, 2, Order::Frequency),
+        Err(Error::ZeroTotal { .. })
+    ));
+    for level in [0, 2] {
+        assert!(
+            axlediag::dsp::packet_energies(&[0.0; 64], Wavelet::Db2, per, level, Order::Natural)
+                .is_ok_and(|e| e.iter().all(|v| *v == 0.0))
+        );
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // Spectra vs numpy / scipy
 
@@ -1081,6 +1229,32 @@ proptest! {
                 .iter()
                 .sum();
             prop_assert!(rel(total, energy) <= 1e-12, "N={n} {wavelet} level {k}: {total} vs {energy}");
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, failure_persistence: None, ..ProptestConfig::default() })]
+
+    /// Any length (multiples of 2^level or not), level, wavelet and mode: the streamed / depth-first
+    /// packet energies are those of the tree.
+    #[test]
+    fn packet_energies_equal_the_wavelet_packet_tree_for_any_length(
+        n in 1usize..5000,
+        level in 0usize..=5,
+        wavelet_index in 0usize..10,
+        periodization in any::<bool>(),
+        multiple_of_2_pow_level in any::<bool>(),
+        seed in any::<u64>(),
+    ) {
+        let mode = if periodization { Mode::Periodization } else { Mode::Symmetric };
+        // Multiples of 2^level up to 40 000: periodization streams those of 4096 samples or more.
+        let n = if multiple_of_2_pow_level { ((8 * n) >> level).max(1) << level } else { n };
+        let x = gaussian(n, seed);
+        for order in [Order::Natural, Order::Frequency] {
+            if let Some(e) = packet_vs_tree(&x, Wavelet::ALL[wavelet_index], mode, level, order, false) {
+                prop_assert!(e <= 1e-12, "N={n} level {level}: {e:e}");
+            }
         }
     }
 }

@@ -24,6 +24,6 @@ pub use spectrum::{
 pub use stats::{Stats, kurtosis, rms, skewness};
 pub use wavelet::{
     Dwt, Mode, Node, Order, Wavelet, WaveletPacket, band_edges_hz, dwt, dwt_coeff_len,
-    dwt_max_level, frequency_paths, natural_paths,
+    dwt_max_level, frequency_paths, natural_paths, packet_energies, packet_energy_fractions,
 };
 pub use window::Window;

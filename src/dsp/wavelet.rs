@@ -12,6 +12,8 @@
 //!   (approximation, low-pass) and 'd' (detail, high-pass); `Order::Natural` is lexicographic
 //!   (a < d), `Order::Frequency` is PyWavelets' `'freq'` (Gray-code) order, in which node i of level
 //!   k covers about [i, i+1]·fs/2^(k+1) ([`band_edges_hz`]);
+//! - [`packet_energies`], [`packet_energy_fractions`]: the node energies of one packet level,
+//!   bit for bit those of [`WaveletPacket`], without keeping the tree;
 //! - [`dwt_max_level`]: `pywt.dwt_max_level(len, dec_len)`.
 
 use std::fmt;
@@ -255,6 +257,29 @@ impl BlockSink for Store<'_> {
     }
 }
 
+/// Sums the squares of the outputs in output order (as `iter().map(|v| v * v).sum()`).
+struct Energies {
+    lo: f64,
+    hi: f64,
+}
+
+impl BlockSink for Energies {
+    #[inline(always)]
+    fn full(&mut self, _: usize, lo: &[f64; BLOCK], hi: &[f64; BLOCK]) {
+        for (l, h) in lo.iter().zip(hi) {
+            self.lo += l * l;
+            self.hi += h * h;
+        }
+    }
+
+    fn tail(&mut self, _: usize, lo: &[f64], hi: &[f64]) {
+        for (l, h) in lo.iter().zip(hi) {
+            self.lo += l * l;
+            self.hi += h * h;
+        }
+    }
+}
+
 impl FilterBank {
     fn new(wavelet: Wavelet, mode: Mode) -> Self {
         Self {
@@ -274,6 +299,14 @@ impl FilterBank {
     /// [`Self::out_len`] long).
     fn split(&self, x: &[f64], lo: &mut [f64], hi: &mut [f64]) {
         self.run(x, &mut Store { lo, hi });
+    }
+
+    /// Energies Σ c² (signal unit²) of the approximation and detail coefficients of a non-empty
+    /// `x`, summed in coefficient order without storing them.
+    fn split_energies(&self, x: &[f64]) -> (f64, f64) {
+        let mut e = Energies { lo: -0.0, hi: -0.0 };
+        self.run(x, &mut e);
+        (e.lo, e.hi)
     }
 
     /// Runs the kernel for this filter length.
@@ -406,6 +439,133 @@ fn block_products<const HALF: usize>(
         }
     }
     (acc_lo, acc_hi)
+}
+
+/// Outputs 0..`outputs` of both filters when every sample they read is in `parent`, which starts
+/// where output 0's stretch does and holds at least 2·⌈outputs⌉ + 2·HALF − 2 samples, ⌈·⌉
+/// rounding up to a multiple of BLOCK.
+#[inline(always)]
+fn filter_inside<const HALF: usize>(
+    parent: &[f64],
+    outputs: usize,
+    lo: &[[f64; 2]; HALF],
+    hi: &[[f64; 2]; HALF],
+    sink: &mut impl BlockSink,
+) {
+    let full = outputs / BLOCK * BLOCK;
+    for o in (0..full).step_by(BLOCK) {
+        let (l, h) = block_products(&parent[2 * o..], lo, hi);
+        sink.full(o, &l, &h);
+    }
+    if full < outputs {
+        let (l, h) = block_products(&parent[2 * full..], lo, hi);
+        sink.tail(full, &l[..outputs - full], &h[..outputs - full]);
+    }
+}
+
+/// Samples of the whole tree per chunk of [`periodic_energies`]: leaves × outputs per leaf, so
+/// that each level's chunk buffers (≈ this many samples, 32 KiB) stay in the L1 cache.
+const CHUNK_SAMPLES: usize = 4096;
+
+/// Outputs per leaf per chunk of [`periodic_energies`] for a `2·HALF`-tap filter at `level`, when
+/// streaming pays: the leaves are at least a chunk long, and the samples each chunk recomputes
+/// (the filter's reach, about 2·HALF + 6 per node and level, compounded down the tree) stay
+/// within about an eighth of the chunk. None otherwise (deep levels of long filters, short
+/// signals).
+fn periodic_chunk(half: usize, level: usize, n: usize) -> Option<usize> {
+    let reach = (2 * half + 6).checked_mul(1_usize.checked_shl(u32::try_from(level).ok()?)?)?;
+    // reach ≤ CHUNK_SAMPLES / 8 keeps the chunk at 64 outputs or more.
+    let chunk = (CHUNK_SAMPLES >> level).next_multiple_of(BLOCK);
+    (reach <= CHUNK_SAMPLES / 8 && n >> level >= chunk).then_some(chunk)
+}
+
+/// Leaf energies (natural order) of the packet tree of `level` ≥ 1 under periodization when
+/// 2^level divides N, `chunk` outputs per leaf at a time ([`periodic_chunk`]). Then no level pads
+/// an odd length, and every node read periodically is the periodic extension of the same sums
+/// (node k at index i + N/2^k equals node k at i, bit for bit), so the tree can be streamed.
+///
+/// The leaves are computed a chunk of outputs at a time; each level computes, for every node,
+/// just the stretch its children's chunk reads (the chunk plus the filter's reach, so a few
+/// samples per chunk are computed twice). No buffer exceeds a few chunks, all stay in cache,
+/// and the squares are summed in output order as in [`WaveletPacket::energies`].
+fn periodic_energies<const HALF: usize>(
+    x: &[f64],
+    bank: &FilterBank,
+    level: usize,
+    chunk: usize,
+) -> Vec<f64> {
+    let (lo, hi) = tap_pairs::<HALF>(bank);
+    let n = x.len();
+    let leaf_len = n >> level;
+    // base = s − (2·HALF − 1) with s = HALF: output o of a node starts reading its parent at
+    // 2o + base.
+    let base = 1 - HALF as isize;
+    // computed[k] outputs per node of level k per chunk (whole blocks), reading
+    // needed[k − 1] = 2·computed[k] + 2·HALF − 2 samples of its parent.
+    let mut computed = vec![chunk; level + 1];
+    let mut needed = vec![chunk; level + 1];
+    for k in (1..=level).rev() {
+        computed[k] = needed[k].next_multiple_of(BLOCK);
+        needed[k - 1] = 2 * computed[k] + 2 * HALF - 2;
+    }
+    // bufs[k]: the 2^k nodes of level k (1 ≤ k < level), node i at [i·computed[k], …).
+    let mut bufs: Vec<Vec<f64>> = (0..level)
+        .map(|k| match k {
+            0 => Vec::new(),
+            _ => vec![0.0; computed[k] << k],
+        })
+        .collect();
+    let mut wrapped = vec![0.0; needed[0]];
+    let mut energies = vec![-0.0_f64; 1 << level];
+    let mut starts = vec![0_isize; level + 1];
+    for a in (0..leaf_len).step_by(chunk) {
+        // starts[k]: index in node k of the first sample of this chunk's stretch.
+        starts[level] = a as isize;
+        for k in (1..=level).rev() {
+            starts[k - 1] = 2 * starts[k] + base;
+        }
+        let root: &[f64] = match usize::try_from(starts[0])
+            .ok()
+            .and_then(|i| x.get(i..i + needed[0]))
+        {
+            Some(inside) => inside,
+            None => {
+                for (m, v) in wrapped.iter_mut().enumerate() {
+                    *v = x[(starts[0] + m as isize).rem_euclid(n as isize) as usize];
+                }
+                &wrapped
+            }
+        };
+        for k in 1..level {
+            let (done, rest) = bufs.split_at_mut(k);
+            let parents: &[f64] = if k == 1 { root } else { &done[k - 1] };
+            let stride = if k == 1 { needed[0] } else { computed[k - 1] };
+            let width = computed[k];
+            for (p, kids) in parents
+                .chunks_exact(stride)
+                .zip(rest[0].chunks_exact_mut(2 * width))
+            {
+                let (l, h) = kids.split_at_mut(width);
+                filter_inside(p, width, &lo, &hi, &mut Store { lo: l, hi: h });
+            }
+        }
+        let parents: &[f64] = if level == 1 { root } else { &bufs[level - 1] };
+        let stride = if level == 1 {
+            needed[0]
+        } else {
+            computed[level - 1]
+        };
+        let valid = chunk.min(leaf_len - a);
+        for (p, e) in parents
+            .chunks_exact(stride)
+            .zip(energies.chunks_exact_mut(2))
+        {
+            let mut sums = Energies { lo: e[0], hi: e[1] };
+            filter_inside(p, valid, &lo, &hi, &mut sums);
+            e.copy_from_slice(&[sums.lo, sums.hi]);
+        }
+    }
+    energies
 }
 
 /// Order of the nodes of one packet level.
@@ -608,6 +768,121 @@ fn natural_indices(level: usize, order: Order) -> Vec<usize> {
     }
 }
 
+/// Energies Σ c² (signal unit²) of the `2^level` packet nodes of `level` in `order`, exactly
+/// `WaveletPacket::new(x, wavelet, mode, level)?.energies(level, order)` (same sums in the same
+/// order, so the same bits) without keeping the tree: the last level's coefficients are summed as
+/// they are computed. Under [`Mode::Periodization`] with N a multiple of 2^level (the feature
+/// pipeline's case) the tree is streamed in cache-sized chunks, with no buffer of signal size;
+/// otherwise it is walked depth first with one pair of node buffers per intermediate level.
+///
+/// # Errors
+/// As [`WaveletPacket::new`]: [`Error::TooShort`] for an empty `x`; [`Error::NonFinite`];
+/// [`Error::LevelTooDeep`] when `level` exceeds [`dwt_max_level`] for this length and wavelet.
+pub fn packet_energies(
+    x: &[f64],
+    wavelet: Wavelet,
+    mode: Mode,
+    level: usize,
+    order: Order,
+) -> Result<Vec<f64>> {
+    validate::min_len(x, 1, "signal for WaveletPacket")?;
+    // A branch-free pass the compiler vectorises (about a tenth of the whole call otherwise); the
+    // error, with its index, still comes from the shared check.
+    if !x.iter().fold(true, |ok, v| ok & v.is_finite()) {
+        validate::finite(x, "signal for WaveletPacket")?;
+    }
+    let deepest = dwt_max_level(x.len(), wavelet.dec_len());
+    if level > deepest {
+        return Err(Error::LevelTooDeep {
+            level,
+            max_level: deepest,
+            len: x.len(),
+        });
+    }
+    let natural = match level {
+        0 => vec![x.iter().map(|v| v * v).sum()],
+        _ => natural_energies(x, &FilterBank::new(wavelet, mode), level),
+    };
+    Ok(natural_indices(level, order)
+        .into_iter()
+        .map(|i| natural[i])
+        .collect())
+}
+
+/// Node energies of `level` in `order` as fractions of the level's total (dimensionless, sum 1),
+/// exactly `WaveletPacket::new(x, wavelet, mode, level)?.energy_fractions(level, order)`; see
+/// [`packet_energies`].
+///
+/// # Errors
+/// As [`packet_energies`]; [`Error::ZeroTotal`] for an all-zero signal.
+pub fn packet_energy_fractions(
+    x: &[f64],
+    wavelet: Wavelet,
+    mode: Mode,
+    level: usize,
+    order: Order,
+) -> Result<Vec<f64>> {
+    let energies = packet_energies(x, wavelet, mode, level, order)?;
+    let total: f64 = energies.iter().sum();
+    if total <= 0.0 {
+        return Err(Error::ZeroTotal {
+            what: format!("wavelet packet energy fractions at level {level}"),
+        });
+    }
+    Ok(energies.into_iter().map(|e| e / total).collect())
+}
+
+/// Energies of the nodes of `level` ≥ 1 of a non-empty `x`, natural order.
+fn natural_energies(x: &[f64], bank: &FilterBank, level: usize) -> Vec<f64> {
+    let periodic = bank.mode == Mode::Periodization && x.len() % (1 << level) == 0;
+    if let Some(chunk) = periodic_chunk(bank.lo.len() / 2, level, x.len()).filter(|_| periodic) {
+        return match bank.wavelet {
+            Wavelet::Db1 => periodic_energies::<1>(x, bank, level, chunk),
+            Wavelet::Db2 => periodic_energies::<2>(x, bank, level, chunk),
+            Wavelet::Db3 => periodic_energies::<3>(x, bank, level, chunk),
+            Wavelet::Db4 => periodic_energies::<4>(x, bank, level, chunk),
+            Wavelet::Db5 => periodic_energies::<5>(x, bank, level, chunk),
+            Wavelet::Db6 => periodic_energies::<6>(x, bank, level, chunk),
+            Wavelet::Db7 => periodic_energies::<7>(x, bank, level, chunk),
+            Wavelet::Db8 => periodic_energies::<8>(x, bank, level, chunk),
+            Wavelet::Db9 => periodic_energies::<9>(x, bank, level, chunk),
+            Wavelet::Db10 => periodic_energies::<10>(x, bank, level, chunk),
+        };
+    }
+    // Depth first, a before d (so natural order): one (a, d) buffer pair per intermediate depth,
+    // reused by every node at that depth; the last level is only summed.
+    let mut pairs = Vec::with_capacity(level - 1);
+    let mut len = x.len();
+    for _ in 1..level {
+        len = bank.out_len(len);
+        pairs.push((vec![0.0; len], vec![0.0; len]));
+    }
+    let mut energies = Vec::with_capacity(1 << level);
+    descend(x, bank, &mut pairs, &mut energies);
+    energies
+}
+
+/// Appends to `energies` the energies of the leaves below `node`, natural order; `pairs` holds
+/// the children's buffers of each depth below it.
+fn descend(
+    node: &[f64],
+    bank: &FilterBank,
+    pairs: &mut [(Vec<f64>, Vec<f64>)],
+    energies: &mut Vec<f64>,
+) {
+    match pairs.split_first_mut() {
+        None => {
+            let (lo, hi) = bank.split_energies(node);
+            energies.extend([lo, hi]);
+        }
+        Some(((lo, hi), deeper)) => {
+            bank.split(node, lo, hi);
+            descend(lo, bank, deeper, energies);
+            descend(hi, bank, deeper, energies);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -678,8 +953,51 @@ mod tests {
                     let want_hi = convolve_down_by_definition(&x, &wavelet.dec_hi(), mode);
                     assert_eq!(bits(&lo), bits(&want_lo), "{wavelet} {mode:?} N={n} lo");
                     assert_eq!(bits(&hi), bits(&want_hi), "{wavelet} {mode:?} N={n} hi");
+                    let (e_lo, e_hi) = bank.split_energies(&x);
+                    let sq = |v: &[f64]| v.iter().map(|c| c * c).sum::<f64>();
+                    assert_eq!(
+                        e_lo.to_bits(),
+                        sq(&want_lo).to_bits(),
+                        "{wavelet} {mode:?} N={n}"
+                    );
+                    assert_eq!(
+                        e_hi.to_bits(),
+                        sq(&want_hi).to_bits(),
+                        "{wavelet} {mode:?} N={n}"
+                    );
                 }
             }
         }
+    }
+
+    #[test]
+    fn packet_energies_equal_a_tree_of_definition_convolutions_bit_for_bit() -> Result<()> {
+        for wavelet in Wavelet::ALL {
+            for mode in [Mode::Periodization, Mode::Symmetric] {
+                for n in lengths().filter(|n| n % 7 == 0 || *n > 90) {
+                    let x = noise(n, 3 * n as u64 + 1);
+                    let deepest = dwt_max_level(n, wavelet.dec_len()).min(5);
+                    let mut nodes = vec![x.clone()];
+                    for level in 1..=deepest {
+                        nodes = nodes
+                            .iter()
+                            .flat_map(|p| {
+                                [
+                                    convolve_down_by_definition(p, wavelet.dec_lo(), mode),
+                                    convolve_down_by_definition(p, &wavelet.dec_hi(), mode),
+                                ]
+                            })
+                            .collect();
+                        let want: Vec<f64> = nodes
+                            .iter()
+                            .map(|c| c.iter().map(|v| v * v).sum())
+                            .collect();
+                        let got = packet_energies(&x, wavelet, mode, level, Order::Natural)?;
+                        assert_eq!(bits(&got), bits(&want), "{wavelet} {mode:?} N={n} L{level}");
+                    }
+                }
+            }
+        }
+        Ok(())
     }
 }
