@@ -4,6 +4,10 @@
 //! [`packet_energy_fractions`]; and one [`dwt`] level (both filters) for the convolution alone.
 //! `cargo bench --bench wavelet`.
 
+// The binary's allocator (src/main.rs), so the figures are what the command line gets.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use std::hint::black_box;
 
 use axlediag::dsp::{Mode, Order, Wavelet, WaveletPacket, dwt, packet_energy_fractions};

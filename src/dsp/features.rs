@@ -65,7 +65,7 @@ use crate::dsp::stats::Stats;
 use crate::dsp::tacho::{TachoOptions, analyze_tacho, estimate_speed_from_vibration};
 use crate::dsp::tsa::{GearMetricsOptions, gear_metrics, gear_signals, na4, tsa_from_angle};
 use crate::dsp::tsa_gear::{GearTeeth, tsa_gear_shaft};
-use crate::dsp::wavelet::{Mode, Order, Wavelet, WaveletPacket, band_edges_hz};
+use crate::dsp::wavelet::{Mode, Order, Wavelet, band_edges_hz, packet_energy_fractions};
 use crate::dsp::window::Window;
 use crate::error::{Error, Result};
 use crate::ingest::{ChannelKind, ChannelSpec, Recording, RecordingReader, Shaft};
@@ -1117,9 +1117,13 @@ fn analyze_channel(
     };
     let wavelet_bands = if rms_ac > 0.0 {
         let ac: Vec<f64> = x.iter().map(|v| v - stats.mean).collect();
-        match WaveletPacket::new(&ac, WAVELET, Mode::Periodization, WAVELET_LEVEL)
-            .and_then(|wp| wp.energy_fractions(WAVELET_LEVEL, Order::Frequency))
-        {
+        match packet_energy_fractions(
+            &ac,
+            WAVELET,
+            Mode::Periodization,
+            WAVELET_LEVEL,
+            Order::Frequency,
+        ) {
             Ok(fr) => Some(
                 band_edges_hz(WAVELET_LEVEL, fs)
                     .into_iter()
