@@ -660,20 +660,24 @@ fn zero_rate_wav_is_zero_sample_rate() -> Result<()> {
     Ok(())
 }
 
-#[test]
-fn nan_in_float_wav_is_non_finite_sample_with_channel_and_index() -> Result<()> {
-    let dir = tmp();
-    let path = dir.path().join("nan.wav");
-    let mut data = Vec::new();
-    for x in [0.5f32, 0.25, -0.5, f32::NAN] {
-        data.extend_from_slice(&x.to_le_bytes());
-    }
-    write_file(&path, &raw_wav(3, 2, 4000, 32, &data, 16))?;
+/// A 32-bit float WAV of interleaved (acc_pinion, mic_front) frames at 4 kHz, with its sidecar.
+fn write_pinion_mic_float_wav(path: &Path, interleaved: &[f32]) -> Result<()> {
+    let data: Vec<u8> = interleaved.iter().flat_map(|x| x.to_le_bytes()).collect();
+    let data_len = u32::try_from(data.len()).expect("a small test file");
+    write_file(path, &raw_wav(3, 2, 4000, 32, &data, data_len))?;
     map_of(vec![
         spec("acc_pinion", ChannelKind::Acceleration, 1.0, 1.0),
         spec("mic_front", ChannelKind::Sound, 1.0, 1.0),
     ])
-    .write_sidecar(&path)?;
+    .write_sidecar(path)?;
+    Ok(())
+}
+
+#[test]
+fn nan_in_float_wav_is_non_finite_sample_with_channel_and_index() -> Result<()> {
+    let dir = tmp();
+    let path = dir.path().join("nan.wav");
+    write_pinion_mic_float_wav(&path, &[0.5, 0.25, -0.5, f32::NAN])?;
     let err = read_err(&path);
     assert!(
         matches!(&err, Error::NonFiniteSample { channel, index: 1, value, .. }
@@ -690,16 +694,7 @@ fn the_first_bad_float_sample_in_file_order_is_reported() -> Result<()> {
     // in acc_pinion at frame 2, although acc_pinion is the first channel.
     let dir = tmp();
     let path = dir.path().join("two_bad.wav");
-    let mut data = Vec::new();
-    for x in [0.5f32, 0.25, -0.5, f32::INFINITY, f32::NAN, 0.1] {
-        data.extend_from_slice(&x.to_le_bytes());
-    }
-    write_file(&path, &raw_wav(3, 2, 4000, 32, &data, 24))?;
-    map_of(vec![
-        spec("acc_pinion", ChannelKind::Acceleration, 1.0, 1.0),
-        spec("mic_front", ChannelKind::Sound, 1.0, 1.0),
-    ])
-    .write_sidecar(&path)?;
+    write_pinion_mic_float_wav(&path, &[0.5, 0.25, -0.5, f32::INFINITY, f32::NAN, 0.1])?;
     let err = read_err(&path);
     assert!(
         matches!(&err, Error::NonFiniteSample { channel, index: 1, value, .. }

@@ -57,7 +57,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::dsp::envelope::{Band, band_envelope_strided};
 use crate::dsp::order::{
-    AngleGrid, AngleSignal, OrderSet, OrderSpectrum, OrderValue, ShaftAngle, check_finite,
+    AngleGrid, AngleSignal, OrderSet, OrderSpectrum, OrderValue, ShaftAngle,
     hann_order_spectrum_from_fft, min_samples_per_rev, order_amplitudes, real_fft_owned,
 };
 use crate::dsp::spectrum::{Detrend, SpectrumAnalyzer, SpectrumOptions, amplitude_at};
@@ -65,6 +65,7 @@ use crate::dsp::stats::Stats;
 use crate::dsp::tacho::{TachoOptions, analyze_tacho, estimate_speed_from_vibration};
 use crate::dsp::tsa::{GearMetricsOptions, gear_metrics, gear_signals, na4, tsa_from_angle};
 use crate::dsp::tsa_gear::{GearTeeth, tsa_gear_shaft};
+use crate::dsp::validate;
 use crate::dsp::wavelet::{Mode, Order, Wavelet, band_edges_hz, packet_energy_fractions};
 use crate::dsp::window::Window;
 use crate::error::{Error, Result};
@@ -1220,7 +1221,7 @@ fn analyze_block(
         }
     };
     for &i in &idx {
-        check_finite("signal samples", data[i]).map_err(in_channel(i))?;
+        validate::finite(data[i], "signal samples").map_err(in_channel(i))?;
     }
     // All channels resampled in one pass over the grid's weights.
     let signals: Vec<&[f64]> = idx.iter().map(|&i| data[i]).collect();

@@ -19,6 +19,7 @@ use rayon::prelude::*;
 use rustfft::num_complex::Complex;
 use serde::{Deserialize, Serialize};
 
+use crate::dsp::validate;
 use crate::error::{Error, Result};
 
 /// Fraction of the sample rate above which an order is not measurable (DESIGN §4).
@@ -254,17 +255,6 @@ fn check_increasing(name: &str, v: &[f64]) -> Result<()> {
     Ok(())
 }
 
-pub(crate) fn check_finite(what: &str, x: &[f64]) -> Result<()> {
-    match x.iter().position(|v| !v.is_finite()) {
-        Some(index) => Err(Error::NonFinite {
-            what: what.into(),
-            index,
-            value: x[index],
-        }),
-        None => Ok(()),
-    }
-}
-
 pub(crate) fn check_positive(name: &str, v: f64) -> Result<()> {
     if v.is_finite() && v > 0.0 {
         Ok(())
@@ -483,7 +473,7 @@ impl AngleGrid {
                     allowed: format!("{} samples, as the angle grid", self.len),
                 });
             }
-            check_finite("signal samples", x)?;
+            validate::finite(x, "signal samples")?;
         }
         Ok(self.resample_many_finite(xs))
     }
@@ -679,7 +669,7 @@ pub fn order_spectrum(angle: &AngleSignal, window: OrderWindow) -> Result<OrderS
             got: n,
         });
     }
-    check_finite("angle signal samples", &angle.data)?;
+    validate::finite(&angle.data, "angle signal samples")?;
     let (windowed, gain_sum) = match window {
         OrderWindow::Rectangular => (angle.data.clone(), n as f64),
         OrderWindow::Hann => {

@@ -19,7 +19,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::dsp::order::{ShaftAngle, check_finite, check_positive, hann_periodic, real_fft};
+use crate::dsp::order::{ShaftAngle, check_positive, hann_periodic, real_fft};
+use crate::dsp::validate;
 use crate::error::{Error, Result};
 
 /// An edge closer than this fraction of the local median interval is a glitch.
@@ -123,7 +124,7 @@ pub fn detect_edges(samples: &[f64], fs_hz: f64, opts: &TachoOptions) -> Result<
             got: samples.len(),
         });
     }
-    check_finite(&format!("tacho channel `{}`", opts.channel), samples)?;
+    validate::finite(samples, &format!("tacho channel `{}`", opts.channel))?;
     let (low, high) = thresholds(samples, opts)?;
     let mid = 0.5 * (low + high);
     let mut edges = Vec::new();
@@ -459,7 +460,7 @@ pub fn estimate_speed_from_vibration(
             got: x.len(),
         });
     }
-    check_finite("vibration samples", x)?;
+    validate::finite(x, "vibration samples")?;
     let f_c = mesh_order * expected_rpm / 60.0;
     let (lo_hz, hi_hz) = (f_c * (1.0 - search_frac), f_c * (1.0 + search_frac));
     let limit = crate::dsp::order::NYQUIST_FRACTION * fs_hz;

@@ -18,7 +18,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::dsp::order::{AngleSignal, angular_resample, check_finite, real_fft, real_ifft};
+use crate::dsp::order::{AngleSignal, angular_resample, real_fft, real_ifft};
+use crate::dsp::validate;
 use crate::error::{Error, Result};
 
 /// Relative level (re RMS of the TSA) at or below which a signal counts as exactly zero.
@@ -147,7 +148,7 @@ pub fn gear_signals(tsa: &Tsa, z_mesh: u32, opts: &GearMetricsOptions) -> Result
             got: n,
         });
     }
-    check_finite("TSA signal", &tsa.signal)?;
+    validate::finite(&tsa.signal, "TSA signal")?;
     let z = z_mesh as usize;
     let nyq = n / 2; // bins k < nyq are complex pairs; k = nyq (even n) is left to the residual
     let spec = real_fft(&tsa.signal)?;
@@ -334,7 +335,7 @@ pub fn na4(residual_segments: &[Vec<f64>]) -> Result<Option<f64>> {
                 allowed: format!("{n} samples, as the last segment"),
             });
         }
-        check_finite(&format!("residual_segments[{m}]"), seg)?;
+        validate::finite(seg, &format!("residual_segments[{m}]"))?;
         var_sum += central_sums(seg)[0];
     }
     let mean_var = var_sum / residual_segments.len() as f64;

@@ -786,11 +786,7 @@ pub fn packet_energies(
     order: Order,
 ) -> Result<Vec<f64>> {
     validate::min_len(x, 1, "signal for WaveletPacket")?;
-    // A branch-free pass the compiler vectorises (about a tenth of the whole call otherwise); the
-    // error, with its index, still comes from the shared check.
-    if !x.iter().fold(true, |ok, v| ok & v.is_finite()) {
-        validate::finite(x, "signal for WaveletPacket")?;
-    }
+    validate::finite(x, "signal for WaveletPacket")?;
     let deepest = dwt_max_level(x.len(), wavelet.dec_len());
     if level > deepest {
         return Err(Error::LevelTooDeep {
