@@ -2,7 +2,7 @@
 //! made with seeds and parameters it does not use, diagnosed by the library code, scored against
 //! their truth.
 //!
-//!     cargo run --release --example validate_diagnosis [-- --per-cell N --out DIR --signatures FILE --baseline]
+//!     cargo run --release --example validate_diagnosis [-- --per-cell N --out DIR --signatures FILE --baseline --dump-features]
 //!
 //! With `--baseline`, each held-out axle is also recorded when it was good (light wear drawn in
 //! 0.012–0.03 mm, the same stiffness, damping, housing and noise level, its own seed), and the
@@ -17,12 +17,17 @@
 //!
 //! It prints, per cycle type, the confusion matrix (rows: true class; columns: the verdict's
 //! class or `unresolved`), the share of verdicts whose possible classes hold the truth, the
-//! accuracy of the most likely class, and the coverage of the backlash intervals; and writes
-//! `results.csv` into the output folder (default `out/validation`).
+//! accuracy of the most likely class, the coverage of the backlash intervals, and how well the
+//! libraries tell their own signatures apart (the mean leave-one-draw-out accuracy of each pair
+//! of classes at their middle levels, every segment combined: a ceiling for the held-out
+//! accuracy); and writes `results.csv` (and, with `--dump-features`, every window's feature
+//! vector as `features.jsonl`) into the output folder (default `out/validation`).
 
 use std::path::{Path, PathBuf};
 
-use axlediag::diagnose::{Baseline, DiagnoseOptions, diagnose, diagnose_calibrated};
+use std::io::Write;
+
+use axlediag::diagnose::{Baseline, DiagnoseOptions, diagnose_calibrated, diagnose_measured};
 use axlediag::model::params::CycleKind;
 use axlediag::model::synth::{SpeedDrift, SynthConfig, synthesize};
 use axlediag::model::wear::WearClass;
@@ -50,6 +55,14 @@ fn main() -> anyhow::Result<()> {
     let with_baseline = args.iter().any(|a| a == "--baseline");
     let out = PathBuf::from(flag("--out").unwrap_or_else(|| "out/validation".into()));
     std::fs::create_dir_all(&out)?;
+    // `--dump-features`: every held-out window's feature vector, for studying the comparator.
+    let mut dump = if args.iter().any(|a| a == "--dump-features") {
+        Some(std::io::BufWriter::new(std::fs::File::create(
+            out.join("features.jsonl"),
+        )?))
+    } else {
+        None
+    };
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut ctx = LibraryContext::load_dir(&root.join("models"))?;
     if let Some(p) = flag("--signatures") {
@@ -105,6 +118,9 @@ fn main() -> anyhow::Result<()> {
     let mut covered = [0usize; 2];
     let mut n = [0usize; 2];
     let mut drive_ms_unresolvable = 0usize;
+    // [cycle][pair: light–moderate, moderate–severe, light–severe]: sum of the library's own
+    // leave-one-draw-out accuracy with every segment combined (what its features can tell apart).
+    let mut self_accuracy = [[0.0f64; 3]; 2];
     for (i, c) in cases.iter().enumerate() {
         let mut draw = ChaCha8Rng::seed_from_u64(c.seed);
         let k0_factor = 0.9 + 0.2 * draw.random::<f64>();
@@ -154,7 +170,20 @@ fn main() -> anyhow::Result<()> {
             let m = measure(&rec, &ctx.feature_options(), &ctx.config)?;
             diagnose_calibrated(&rec.source, &m, &baseline, &ctx, &opts)?.0
         } else {
-            diagnose(&rec, &ctx, &opts)?
+            let m = measure(&rec, &ctx.feature_options(), &ctx.config)?;
+            let (d, _) = diagnose_measured(&rec.source, &m, &ctx, &opts)?;
+            if let Some(dump) = dump.as_mut() {
+                // One JSON line per held-out recording: its truth, library and window features.
+                let line = serde_json::json!({
+                    "case": i, "speed_rpm": c.speed_rpm, "torque_nm": c.torque_nm,
+                    "cycle": if c.cycle == CycleKind::Constant { "drive" } else { "drive-coast-float" },
+                    "true_class": c.class.as_str(), "true_backlash_mm": c.backlash_mm,
+                    "library": d.library_key.digest(),
+                    "segments": m.segments.iter().map(|s| &s.features).collect::<Vec<_>>(),
+                });
+                writeln!(dump, "{line}")?;
+            }
+            d
         };
         let secs = started.elapsed().as_secs_f64();
         let ci = usize::from(c.cycle == CycleKind::Constant);
@@ -194,6 +223,14 @@ fn main() -> anyhow::Result<()> {
             .is_some_and(|o| o.resolvable);
         if ci == 1 && !ms {
             drive_ms_unresolvable += 1;
+        }
+        for o in &d.observability {
+            let pair = match (o.a, o.b) {
+                (WearClass::Light, WearClass::Moderate) => 0,
+                (WearClass::Moderate, WearClass::Severe) => 1,
+                _ => 2,
+            };
+            self_accuracy[ci][pair] += o.accuracy;
         }
         let cyc = if ci == 0 {
             "drive-coast-float"
@@ -276,6 +313,13 @@ fn main() -> anyhow::Result<()> {
         println!(
             "  truth inside the interval:     {}",
             pct(covered[ci], intervals[ci])
+        );
+        let mean = |pair: usize| 100.0 * self_accuracy[ci][pair] / n[ci].max(1) as f64;
+        println!(
+            "  library's own separation:      light–moderate {:.0} %, moderate–severe {:.0} %, light–severe {:.0} %",
+            mean(0),
+            mean(1),
+            mean(2)
         );
     }
     println!(

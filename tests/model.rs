@@ -482,6 +482,74 @@ mod physics {
             "backlash must matter across a reversal"
         );
     }
+
+    /// DESIGN §7: once the backlash exceeds what the teeth swing through, it shows only while they
+    /// cross it. Between moderate (0.15 mm) and severe (0.6 mm) the steady drive and coast
+    /// responses are the same; what differs is the flight from the drive flank to the back flank
+    /// at the reversal: a few ms, growing about as √b (a flight from rest under a force ramp
+    /// against the damping takes t ≈ √(2 c b / F′)). Measured (RK4, 5 µs, 0.1 s ramp): 1.8, 2.0,
+    /// 3.1, 4.0, 4.9, 6.4 ms at b = 0.1, 0.15, 0.22, 0.4, 0.6, 1.0 mm — one event of a few ms per
+    /// reversal, and its length also depends on where in its mesh-period bounce the flight starts.
+    #[test]
+    fn moderate_and_severe_backlash_differ_only_in_the_flight_across_the_gap() {
+        use axlediag::model::Contact;
+        use axlediag::model::params::{CycleKind, TorqueSchedule};
+        let op = OperatingPoint::new(
+            2304.0,
+            TorqueSchedule::named(CycleKind::DriveCoast, 76.5, 1.2),
+        )
+        .unwrap();
+        let run = |b: f64| {
+            let m = common::paper_model().with_backlash_m(b * 1e-3).unwrap();
+            simulate::simulate(&m, &op, 1.2, 1).unwrap()
+        };
+        let rms_over = |t: &simulate::Trajectory, a: f64, b: f64| {
+            let v: Vec<f64> = t
+                .force_n
+                .iter()
+                .zip(&t.t_s)
+                .filter(|(_, s)| **s >= a && **s < b)
+                .map(|(f, _)| *f)
+                .collect();
+            let m = v.iter().sum::<f64>() / v.len() as f64;
+            (v.iter().map(|f| (f - m).powi(2)).sum::<f64>() / v.len() as f64).sqrt()
+        };
+        // Flight: from the last drive-flank contact to the first back-flank contact after the
+        // start-up (the model starts from static equilibrium; the ramp starts at 0.25 s), s.
+        let flight = |t: &simulate::Trajectory| {
+            let first_back = (0..t.t_s.len())
+                .find(|&i| t.t_s[i] > 0.2 && t.contact[i] == Contact::Back)
+                .unwrap();
+            let last_drive = t.contact[..first_back]
+                .iter()
+                .rposition(|c| *c == Contact::Drive)
+                .unwrap();
+            t.t_s[first_back] - t.t_s[last_drive]
+        };
+        let (moderate, severe) = (run(0.15), run(0.6));
+        for (a, b, phase) in [(0.1, 0.2, "drive"), (0.45, 0.6, "coast")] {
+            let (fm, fs) = (rms_over(&moderate, a, b), rms_over(&severe, a, b));
+            assert!(
+                (fs / fm - 1.0).abs() < 0.01,
+                "steady {phase}: dynamic force RMS {fm:.1} N (0.15 mm) vs {fs:.1} N (0.6 mm)"
+            );
+        }
+        let (tm, ts) = (flight(&moderate), flight(&severe));
+        eprintln!(
+            "flight across the gap: 0.15 mm {:.2} ms, 0.6 mm {:.2} ms",
+            tm * 1e3,
+            ts * 1e3
+        );
+        assert!(tm > 1e-3 && ts < 10e-3, "flights {tm} s, {ts} s");
+        assert!(
+            ts / tm > 1.5 && ts / tm < 3.0,
+            "flight ratio {} (√4 = 2)",
+            ts / tm
+        );
+        // Longer with every step of the gap across the moderate and severe classes.
+        let flights: Vec<f64> = [0.1, 0.22, 0.4, 1.0].map(|b| flight(&run(b))).to_vec();
+        assert!(flights.windows(2).all(|w| w[1] > w[0]), "{flights:?}");
+    }
 }
 
 mod validation {
