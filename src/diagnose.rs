@@ -967,9 +967,27 @@ fn verdict(
         .iter()
         .any(|r| matches!(r, Regime::Float | Regime::Coast));
     let advice = if has_reversal {
-        "the coast/float phases of this cycle do not separate these classes at this speed and load: \
-         run a float phase (≈ 0 N·m) at a higher speed or with a drive→float reversal"
-            .to_string()
+        // Light vs moderate: whether the teeth still touch both flanks while floating.
+        // Moderate vs severe: only the flight across the gap at a drive→coast reversal, a few ms
+        // per reversal (tests/model.rs, `moderate_and_severe_backlash_differ_only_in_the_flight…`).
+        let mut ways = Vec::new();
+        if possible.contains(&WearClass::Light) {
+            ways.push(
+                "run a float phase (≈ 0 N·m) at a higher speed or after a drive→float reversal",
+            );
+        }
+        if possible.contains(&WearClass::Severe) {
+            ways.push(
+                "between moderate and severe the backlash shows only in the teeth's few-ms flight \
+                 across the gap at each drive→coast reversal: run a cycle with several of them, or \
+                 calibrate with a baseline recording of this axle when it was good",
+            );
+        }
+        format!(
+            "the coast/float phases of this cycle do not separate these classes at this speed and \
+             load: {}",
+            ways.join("; ")
+        )
     } else {
         "the teeth stay on the drive flank, where the backlash leaves no trace: run a test cycle \
          with a coast or float phase (torque reversal)"

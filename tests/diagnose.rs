@@ -224,6 +224,27 @@ fn drive_only_at_high_load_does_not_resolve_moderate_from_severe() {
 }
 
 #[test]
+fn severe_wear_with_a_reversal_is_told_what_separates_moderate_from_severe() {
+    // data/severe_2304rpm_76nm_dcf.wav: b = 1.0 mm, drive-coast-float; the verdict leaves moderate
+    // and severe (README table). Between them only the flight across the gap at the drive→coast
+    // reversal differs (tests/model.rs), so the advice names reversals and a baseline.
+    let d = diagnose_bundled("severe_2304rpm_76nm_dcf.wav");
+    let v = &d.verdict;
+    assert_eq!(v.class, None, "{v:?}");
+    assert_eq!(
+        v.possible_classes,
+        [WearClass::Moderate, WearClass::Severe],
+        "{v:?}"
+    );
+    let advice = v.advice.as_deref().unwrap_or("");
+    assert!(
+        advice.contains("drive→coast reversal") && advice.contains("baseline"),
+        "{advice}"
+    );
+    assert!(!advice.contains("float phase (≈ 0 N·m)"), "{advice}");
+}
+
+#[test]
 fn light_wear_with_a_reversal_is_most_likely_light_and_rules_out_severe() {
     // data/light_2304rpm_76nm_dcf.wav: b = 0.02 mm (its .truth.json), drive-coast-float. Six
     // draws cannot vouch for light against moderate here (leave-one-draw-out), so no class is
@@ -235,6 +256,12 @@ fn light_wear_with_a_reversal_is_most_likely_light_and_rules_out_severe() {
     assert!(v.possible_classes.contains(&WearClass::Light), "{v:?}");
     assert!(!v.possible_classes.contains(&WearClass::Severe), "{v:?}");
     assert_eq!(v.bound.as_deref(), Some("b ≤ 0.3 mm"));
+    // Light is still possible: the advice is about the float phase, not the reversal flight.
+    let advice = v.advice.as_deref().unwrap_or("");
+    assert!(
+        advice.contains("float phase") && !advice.contains("flight"),
+        "{advice}"
+    );
     // A claimed class comes with an estimate inside its interval; an unresolved one with none.
     match (v.class, v.backlash_mm, v.backlash_interval_mm) {
         (Some(_), Some(b), Some((lo, hi))) => {
