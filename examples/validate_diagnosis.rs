@@ -2,7 +2,10 @@
 //! made with seeds and parameters it does not use, diagnosed by the library code, scored against
 //! their truth.
 //!
-//!     cargo run --release --example validate_diagnosis [-- --per-cell N --out DIR --signatures FILE --baseline --dump-features]
+//!     cargo run --release --example validate_diagnosis [-- --per-cell N --out DIR --signatures FILE --baseline --dump-features --repeat N]
+//!
+//! With `--repeat N`, each drive-coast-float case runs N such cycles in its 8 s (N drive→coast
+//! reversals; the baseline, if any, keeps one).
 //!
 //! With `--baseline`, each held-out axle is also recorded when it was good (light wear drawn in
 //! 0.012–0.03 mm, the same stiffness, damping, housing and noise level, its own seed), and the
@@ -28,8 +31,8 @@ use std::path::{Path, PathBuf};
 use std::io::Write;
 
 use axlediag::diagnose::{Baseline, DiagnoseOptions, diagnose_calibrated, diagnose_measured};
-use axlediag::model::params::CycleKind;
-use axlediag::model::synth::{SpeedDrift, SynthConfig, synthesize};
+use axlediag::model::params::{CycleKind, TorquePhase, TorqueSchedule};
+use axlediag::model::synth::{Rendered, SpeedDrift, SynthConfig, synthesize, synthesize_schedule};
 use axlediag::model::wear::WearClass;
 use axlediag::signature::{LibraryContext, SignatureConfig, measure};
 use rand::{RngExt, SeedableRng};
@@ -53,6 +56,8 @@ fn main() -> anyhow::Result<()> {
     };
     let per_cell: usize = flag("--per-cell").map_or(Ok(2), |v| v.parse())?;
     let with_baseline = args.iter().any(|a| a == "--baseline");
+    // `--repeat N`: the drive-coast-float cases run N cycles in their 8 s (N drive→coast reversals).
+    let repeat: usize = flag("--repeat").map_or(Ok(1), |v| v.parse())?;
     let out = PathBuf::from(flag("--out").unwrap_or_else(|| "out/validation".into()));
     std::fs::create_dir_all(&out)?;
     // `--dump-features`: every held-out window's feature vector, for studying the comparator.
@@ -152,7 +157,31 @@ fn main() -> anyhow::Result<()> {
             ..SynthConfig::default()
         };
         let started = std::time::Instant::now();
-        let mut rec = synthesize(&model, &housing, Some(&level), &cfg)?.recording;
+        let schedule = match TorqueSchedule::named(cfg.cycle, cfg.torque_nm, cfg.duration_s) {
+            TorqueSchedule::Cycle {
+                phases,
+                transition_s,
+            } if repeat > 1 => TorqueSchedule::Cycle {
+                phases: (0..repeat)
+                    .flat_map(|_| phases.iter())
+                    .map(|p| TorquePhase {
+                        duration_s: p.duration_s / repeat as f64,
+                        ..*p
+                    })
+                    .collect(),
+                transition_s,
+            },
+            other => other,
+        };
+        let mut rec = synthesize_schedule(
+            &model,
+            &housing,
+            Some(&level),
+            &cfg,
+            &schedule,
+            Rendered::All,
+        )?
+        .recording;
         rec.source = PathBuf::from(format!("heldout_{i:03}"));
         let d = if with_baseline {
             // The same axle when it was good: light wear, its own noise and seed.

@@ -977,10 +977,14 @@ fn verdict(
             );
         }
         if possible.contains(&WearClass::Severe) {
+            // More reversals were tried on the held-out set: two cycles instead of one left the
+            // libraries' own moderate/severe separation at 74 % (75 %); a baseline raised the
+            // most likely class from 58 % to 75 % right (README, "Diagnosis: validation").
             ways.push(
                 "between moderate and severe the backlash shows only in the teeth's few-ms flight \
-                 across the gap at each drive→coast reversal: run a cycle with several of them, or \
-                 calibrate with a baseline recording of this axle when it was good",
+                 across the gap at a drive→coast reversal, which the spread of mesh stiffness and \
+                 damping between axles blurs; a baseline recording of this axle when it was good \
+                 (--baseline) is what helps",
             );
         }
         format!(

@@ -227,7 +227,7 @@ fn drive_only_at_high_load_does_not_resolve_moderate_from_severe() {
 fn severe_wear_with_a_reversal_is_told_what_separates_moderate_from_severe() {
     // data/severe_2304rpm_76nm_dcf.wav: b = 1.0 mm, drive-coast-float; the verdict leaves moderate
     // and severe (README table). Between them only the flight across the gap at the drive→coast
-    // reversal differs (tests/model.rs), so the advice names reversals and a baseline.
+    // reversal differs (tests/model.rs), so the advice says so and names the baseline.
     let d = diagnose_bundled("severe_2304rpm_76nm_dcf.wav");
     let v = &d.verdict;
     assert_eq!(v.class, None, "{v:?}");
