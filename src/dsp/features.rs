@@ -66,7 +66,7 @@ use crate::dsp::tacho::{TachoOptions, analyze_tacho, estimate_speed_from_vibrati
 use crate::dsp::tsa::{GearMetricsOptions, gear_metrics, gear_signals, na4, tsa_from_angle};
 use crate::dsp::tsa_gear::{GearTeeth, tsa_gear_shaft};
 use crate::dsp::validate;
-use crate::dsp::wavelet::{Mode, Order, Wavelet, band_edges_hz, packet_energy_fractions};
+use crate::dsp::wavelet::{Mode, Order, Wavelet, band_edges_hz, packet_energy_fractions_finite};
 use crate::dsp::window::Window;
 use crate::error::{Error, Result};
 use crate::ingest::{ChannelKind, ChannelSpec, Recording, RecordingReader, Shaft};
@@ -1118,7 +1118,7 @@ fn analyze_channel(
     };
     let wavelet_bands = if rms_ac > 0.0 {
         let ac: Vec<f64> = x.iter().map(|v| v - stats.mean).collect();
-        match packet_energy_fractions(
+        match packet_energy_fractions_finite(
             &ac,
             WAVELET,
             Mode::Periodization,
@@ -1150,7 +1150,8 @@ fn analyze_channel(
         let mut count = 0usize;
         let mut start = 0usize;
         while start + frame_len <= x.len() {
-            an.process_into(&x[start..start + frame_len], &mut tmp)?;
+            // `x` was checked finite with its block (`analyze_block`).
+            an.process_finite_into(&x[start..start + frame_len], &mut tmp)?;
             for (a, t) in acc.iter_mut().zip(&tmp) {
                 *a += t;
             }

@@ -228,6 +228,15 @@ impl SpectrumAnalyzer {
             });
         }
         validate::finite(x, "signal for amplitude spectrum")?;
+        self.process_finite_into(x, amplitude)
+    }
+
+    /// [`Self::process_into`] for a block the caller has checked: `x.len()` and
+    /// `amplitude.len()` are the planned ones and every sample is finite. Welch frames of an
+    /// analysed channel overlap by half, so checking each frame again would read it twice more.
+    pub(crate) fn process_finite_into(&mut self, x: &[f64], amplitude: &mut [f64]) -> Result<()> {
+        let n = self.len();
+        debug_assert!(x.len() == n && amplitude.len() == n / 2 + 1);
         let offset = match self.options.detrend {
             Detrend::None => 0.0,
             Detrend::Mean => super::stats::lanes_sum(x, |v| v) / n as f64,

@@ -785,8 +785,19 @@ pub fn packet_energies(
     level: usize,
     order: Order,
 ) -> Result<Vec<f64>> {
-    validate::min_len(x, 1, "signal for WaveletPacket")?;
     validate::finite(x, "signal for WaveletPacket")?;
+    packet_energies_finite(x, wavelet, mode, level, order)
+}
+
+/// [`packet_energies`] of a signal the caller has checked finite.
+fn packet_energies_finite(
+    x: &[f64],
+    wavelet: Wavelet,
+    mode: Mode,
+    level: usize,
+    order: Order,
+) -> Result<Vec<f64>> {
+    validate::min_len(x, 1, "signal for WaveletPacket")?;
     let deepest = dwt_max_level(x.len(), wavelet.dec_len());
     if level > deepest {
         return Err(Error::LevelTooDeep {
@@ -818,7 +829,19 @@ pub fn packet_energy_fractions(
     level: usize,
     order: Order,
 ) -> Result<Vec<f64>> {
-    let energies = packet_energies(x, wavelet, mode, level, order)?;
+    validate::finite(x, "signal for WaveletPacket")?;
+    packet_energy_fractions_finite(x, wavelet, mode, level, order)
+}
+
+/// [`packet_energy_fractions`] of a signal the caller has checked finite (an analysed channel).
+pub(crate) fn packet_energy_fractions_finite(
+    x: &[f64],
+    wavelet: Wavelet,
+    mode: Mode,
+    level: usize,
+    order: Order,
+) -> Result<Vec<f64>> {
+    let energies = packet_energies_finite(x, wavelet, mode, level, order)?;
     let total: f64 = energies.iter().sum();
     if total <= 0.0 {
         return Err(Error::ZeroTotal {
