@@ -20,7 +20,9 @@
 //!
 //! It prints, per cycle type, the confusion matrix (rows: true class; columns: the verdict's
 //! class or `unresolved`), the share of verdicts whose possible classes hold the truth, the
-//! accuracy of the most likely class, the coverage of the backlash intervals, and how well the
+//! accuracy of the most likely class, the mean log score of the class probabilities
+//! (−ln P(true class): 1.10 for ⅓ each, 0 for certainty), the coverage of the backlash
+//! intervals, and how well the
 //! libraries tell their own signatures apart (the mean leave-one-draw-out accuracy of each pair
 //! of classes at their middle levels, every segment combined: a ceiling for the held-out
 //! accuracy); and writes `results.csv` (and, with `--dump-features`, every window's feature
@@ -126,6 +128,8 @@ fn main() -> anyhow::Result<()> {
     // [cycle][pair: light–moderate, moderate–severe, light–severe]: sum of the library's own
     // leave-one-draw-out accuracy with every segment combined (what its features can tell apart).
     let mut self_accuracy = [[0.0f64; 3]; 2];
+    // [cycle]: Σ −ln P(true class) (log score; ln 3 = 1.10 for "⅓ each").
+    let mut log_score = [0.0f64; 2];
     for (i, c) in cases.iter().enumerate() {
         let mut draw = ChaCha8Rng::seed_from_u64(c.seed);
         let k0_factor = 0.9 + 0.2 * draw.random::<f64>();
@@ -232,6 +236,7 @@ fn main() -> anyhow::Result<()> {
         if v.most_likely_class == c.class {
             argmax_hits[ci] += 1;
         }
+        log_score[ci] -= v.class_probability[t].max(1e-12).ln();
         if let Some(k) = v.class {
             claimed[ci] += 1;
             if k == c.class {
@@ -342,6 +347,10 @@ fn main() -> anyhow::Result<()> {
         println!(
             "  truth inside the interval:     {}",
             pct(covered[ci], intervals[ci])
+        );
+        println!(
+            "  mean log score −ln P(truth):   {:.2} (⅓ each: 1.10; lower is better)",
+            log_score[ci] / n[ci].max(1) as f64
         );
         let mean = |pair: usize| 100.0 * self_accuracy[ci][pair] / n[ci].max(1) as f64;
         println!(

@@ -95,9 +95,13 @@ pub struct SegmentResult {
     pub effective_features: f64,
     /// Variance inflation of the likelihood, from leave-one-draw-out (≥ 1).
     pub temperature: f64,
+    /// The tempered log-likelihood is divided by this (≥ 1) before this segment's posterior:
+    /// fitted on the library's left-out signatures so that their class probabilities score best
+    /// ([`likelihood_scale`]).
+    pub likelihood_scale: f64,
     /// Squared standardized distance to each wear level's mean (sum over features).
     pub distance2: Vec<f64>,
-    /// Log-likelihood of each wear level (up to a constant).
+    /// Tempered log-likelihood of each wear level (up to a constant), before the likelihood scale.
     pub log_likelihood: Vec<f64>,
     /// Posterior over the grid from this segment alone.
     pub posterior: Vec<f64>,
@@ -160,6 +164,9 @@ pub struct Diagnosis {
     pub segments: Vec<SegmentResult>,
     /// Combined posterior over the grid.
     pub posterior: Vec<f64>,
+    /// The segments' summed tempered log-likelihood is divided by this (≥ 1) before the
+    /// combined posterior ([`likelihood_scale`] of every compared segment together).
+    pub likelihood_scale: f64,
     /// Separability of each pair of classes with every segment combined.
     pub observability: Vec<PairObservability>,
     /// The nearest signature (grid index, draw) of the combined comparison.
@@ -488,18 +495,78 @@ fn loo_segment_uncached(
     Some(LooSegment { ll, temperature })
 }
 
-/// Leave-one-draw-out separability of each class pair, for the segments `loo` combined (each
-/// tempered by its own temperature).
-fn observability(
-    loo: &[&LooSegment],
-    n_g: usize,
-    threshold: f64,
-    classes: &[WearClass],
-) -> Vec<PairObservability> {
+/// The left-out signatures' combined log-likelihood `ll[r][g_true][g]`: each segment's tempered
+/// by its own temperature, summed over the segments `loo`.
+fn combined_loo(loo: &[&LooSegment]) -> Vec<Vec<Vec<f64>>> {
     let Some(first) = loo.first() else {
         return Vec::new();
     };
-    let n_r = first.ll.len();
+    let mut total: Vec<Vec<Vec<f64>>> = first
+        .ll
+        .iter()
+        .map(|per_g| per_g.iter().map(|l| vec![0.0; l.len()]).collect())
+        .collect();
+    for s in loo {
+        for (t_r, s_r) in total.iter_mut().zip(&s.ll) {
+            for (t_g, s_g) in t_r.iter_mut().zip(s_r) {
+                for (a, b) in t_g.iter_mut().zip(s_g) {
+                    *a += b / s.temperature;
+                }
+            }
+        }
+    }
+    total
+}
+
+/// Candidate likelihood scales: 1 to 1000, log-spaced by 10^(1/20) (≈ 12 %).
+const SCALE_STEPS: usize = 61;
+
+/// How much flatter than the tempered likelihood the posterior must be for its class
+/// probabilities to mean what they say: the scale s ≥ 1 (log-likelihood ÷ s) that minimizes the
+/// mean log score −ln P(true class) of the library's own left-out signatures, at every level and
+/// draw. The temperature makes a fresh draw's distance to its own level typical; it does not make
+/// the *differences* between levels, summed over ~90 correlated features, honest — without this,
+/// held-out recordings got P(true class) < 1e-4 in 3 of 48 cycles with a reversal, and a mean log
+/// score worse than saying ⅓ to each class. Fitted on the library alone, as the observability is.
+fn likelihood_scale(loo: &[&LooSegment], classes: &[WearClass]) -> f64 {
+    let total = combined_loo(loo);
+    if total.is_empty() {
+        return 1.0;
+    }
+    let score = |scale: f64| {
+        let mut sum = 0.0;
+        let mut n = 0usize;
+        for per_g in &total {
+            for (g, ll) in per_g.iter().enumerate() {
+                let scaled: Vec<f64> = ll.iter().map(|l| l / scale).collect();
+                let mass = class_mass(&normalize(&scaled), classes);
+                sum -= mass[class_index(classes[g])].max(1e-300).ln();
+                n += 1;
+            }
+        }
+        sum / n.max(1) as f64
+    };
+    (0..SCALE_STEPS)
+        .map(|k| 10f64.powf(k as f64 / 20.0))
+        .map(|s| (s, score(s)))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map_or(1.0, |(s, _)| s)
+}
+
+/// Leave-one-draw-out separability of each class pair, for the segments `loo` combined (each
+/// tempered by its own temperature) with the log-likelihood divided by `scale`, as the
+/// recording's posterior is.
+fn observability(
+    loo: &[&LooSegment],
+    scale: f64,
+    threshold: f64,
+    classes: &[WearClass],
+) -> Vec<PairObservability> {
+    let total = combined_loo(loo);
+    let Some(first) = total.first() else {
+        return Vec::new();
+    };
+    let n_g = first.len();
     // The typical level of each class: its middle grid level. Observability asks whether a
     // typical axle of one class can be told from a typical axle of the other; levels next to a
     // threshold are confusable by construction (nothing separates 0.29 from 0.31 mm).
@@ -512,14 +579,9 @@ fn observability(
         .collect();
     // tally[a][b] = (correct, total) for a true class in {a, b}, decided between a and b.
     let mut tally = [[(0usize, 0usize); 3]; 3];
-    for r in 0..n_r {
+    for per_g in &total {
         for &g in &typical {
-            let mut ll = vec![0.0; n_g];
-            for s in loo {
-                for (a, b) in ll.iter_mut().zip(&s.ll[r][g]) {
-                    *a += b / s.temperature;
-                }
-            }
+            let ll: Vec<f64> = per_g[g].iter().map(|l| l / scale).collect();
             let mass = class_mass(&normalize(&ll), classes);
             let truth = class_index(classes[g]);
             for other in 0..3 {
@@ -727,6 +789,7 @@ pub fn compare(
             features_used: 0,
             effective_features: 0.0,
             temperature: 1.0,
+            likelihood_scale: 1.0,
             distance2: Vec::new(),
             log_likelihood: Vec::new(),
             posterior: Vec::new(),
@@ -759,13 +822,15 @@ pub fn compare(
             *a += b;
         }
         used_segs.push(i);
-        let obs = observability(&[&loo], n_g, cfg.resolvable_accuracy, &classes);
+        let scale = likelihood_scale(&[&loo], &classes);
+        let obs = observability(&[&loo], scale, cfg.resolvable_accuracy, &classes);
         loos.push(loo);
         let mut r = base(None);
         r.features_used = st.names.len();
         r.effective_features = st.p_eff;
         r.temperature = loos.last().map_or(1.0, |l| l.temperature);
-        r.posterior = normalize(&ll);
+        r.likelihood_scale = scale;
+        r.posterior = normalize(&ll.iter().map(|l| l / scale).collect::<Vec<_>>());
         r.distance2 = d2;
         r.log_likelihood = ll;
         r.observability = obs;
@@ -788,9 +853,10 @@ pub fn compare(
                 .join("; "),
         });
     }
-    let posterior = normalize(&total_ll);
     let loo_refs: Vec<&LooSegment> = loos.iter().collect();
-    let obs_all = observability(&loo_refs, n_g, cfg.resolvable_accuracy, &classes);
+    let scale = likelihood_scale(&loo_refs, &classes);
+    let posterior = normalize(&total_ll.iter().map(|l| l / scale).collect::<Vec<_>>());
+    let obs_all = observability(&loo_refs, scale, cfg.resolvable_accuracy, &classes);
     let w = &ctx.wear;
     let mass = PosteriorCdf::new(grid, &posterior)
         .class_mass(w.light_max_backlash_mm, w.moderate_max_backlash_mm);
@@ -856,6 +922,7 @@ pub fn compare(
         grid_class: classes,
         segments,
         posterior,
+        likelihood_scale: scale,
         observability: obs_all,
         nearest: (best_g, nearest_r),
         verdict,
@@ -1205,5 +1272,55 @@ mod tests {
         // Quantiles never leave the grid.
         assert!(quantile_mm(&grid, &[1.0, 0.0, 0.0, 0.0], 0.0001) >= 0.01);
         assert!(quantile_mm(&grid, &[0.0, 0.0, 0.0, 1.0], 0.9999) <= 0.08);
+    }
+
+    /// Left-out comparisons of a one-feature model whose likelihood is exact: level g has mean g
+    /// (unit spread), a signature of level g_true is g_true + N(0, 1), its log-likelihood at g is
+    /// −½ (x − g)² × `overconfidence`.
+    fn gaussian_loo(overconfidence: f64, draws: usize) -> LooSegment {
+        let mut state = 0x2545_F491_4F6C_DD1D_u64;
+        let mut uniform = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        };
+        let ll = (0..draws)
+            .map(|_| {
+                (0..9)
+                    .map(|g_true| {
+                        // Box–Muller.
+                        let z = (-2.0 * uniform().ln()).sqrt()
+                            * (std::f64::consts::TAU * uniform()).cos();
+                        let x = g_true as f64 + z;
+                        (0..9)
+                            .map(|g| -0.5 * (x - g as f64).powi(2) * overconfidence)
+                            .collect()
+                    })
+                    .collect()
+            })
+            .collect();
+        LooSegment {
+            ll,
+            temperature: 1.0,
+        }
+    }
+
+    #[test]
+    fn likelihood_scale_recovers_how_overconfident_a_likelihood_is() {
+        let classes: Vec<WearClass> = (0..9).map(|g| WearClass::ALL[g / 3]).collect();
+        // The exact likelihood needs no flattening: the best scale is 1 (the grid's first step
+        // is 10^(1/20) = 1.12).
+        let exact = likelihood_scale(&[&gaussian_loo(1.0, 400)], &classes);
+        assert!(exact < 1.2, "{exact}");
+        // Ten times too sharp: the scale finds the factor to within the sampling of 400 draws.
+        let sharp = likelihood_scale(&[&gaussian_loo(10.0, 400)], &classes);
+        assert!((sharp / 10.0 - 1.0).abs() < 0.3, "{sharp}");
+        // The same evidence counted twice (two segments that repeat each other) is twice as
+        // sharp again: the scale doubles, so repeating a segment cannot buy confidence.
+        let a = gaussian_loo(10.0, 400);
+        let both = likelihood_scale(&[&a, &a], &classes);
+        assert!((both / sharp - 2.0).abs() < 0.15, "{both} vs {sharp}");
+        eprintln!("likelihood scales: exact {exact:.3}, 10× sharp {sharp:.2}, doubled {both:.2}");
     }
 }

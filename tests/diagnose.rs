@@ -248,11 +248,15 @@ fn severe_wear_with_a_reversal_is_told_what_separates_moderate_from_severe() {
 fn light_wear_with_a_reversal_is_most_likely_light_and_rules_out_severe() {
     // data/light_2304rpm_76nm_dcf.wav: b = 0.02 mm (its .truth.json), drive-coast-float. Six
     // draws cannot vouch for light against moderate here (leave-one-draw-out), so no class is
-    // claimed; severe is ruled out and light is by far the most likely.
+    // claimed; severe is ruled out and light is the most likely. (The class probabilities are
+    // calibrated on the library's left-out signatures; P(light) is 0.80 here, P(severe) 0.01.)
     let d = diagnose_bundled("light_2304rpm_76nm_dcf.wav");
     let v = &d.verdict;
     assert_eq!(v.most_likely_class, WearClass::Light, "{v:?}");
-    assert!(v.class_probability[0] >= 0.8, "{v:?}");
+    assert!(v.class_probability[0] >= 0.7, "{v:?}");
+    assert!(v.class_probability[2] < 0.05, "{v:?}");
+    // The scale that calibrates them flattens the tempered likelihood, never sharpens it.
+    assert!(d.likelihood_scale >= 1.0 && d.segments.iter().all(|s| s.likelihood_scale >= 1.0));
     assert!(v.possible_classes.contains(&WearClass::Light), "{v:?}");
     assert!(!v.possible_classes.contains(&WearClass::Severe), "{v:?}");
     assert_eq!(v.bound.as_deref(), Some("b ≤ 0.3 mm"));
