@@ -353,10 +353,13 @@ pub fn write(
     };
     let stem = dir.join("posterior_vs_wear");
     pplot.write(&stem)?;
-    page.figure(
-        &stem.with_extension("svg"),
-        "Flat prior over the grid; segments multiply.",
-    )?;
+    let caption = format!(
+        "Flat prior over the grid; segments multiply, and their summed log-likelihood is divided \
+         by {:.1}, the scale at which the library's own left-out signatures get honest class \
+         probabilities (best log score).",
+        d.likelihood_scale
+    );
+    page.figure(&stem.with_extension("svg"), &caption)?;
 
     // ---- phase plane and 3-D trajectory of the nearest signature
     page.heading("Nearest simulated signature: phase plane and 3-D trajectory");
