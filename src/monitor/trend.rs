@@ -558,10 +558,18 @@ fn axle_figures(h: &AxleHistory, dir: &Path) -> Result<Vec<(PathBuf, String)>> {
                         .any(|(ch, _)| a.channel.as_deref() == Some(ch.as_str()))
             }) {
                 if let Some(x) = h.x_of(a.recording_id) {
-                    markers.push(Marker {
-                        x,
-                        label: format!("alarm {}", a.channel.as_deref().unwrap_or("")),
-                    });
+                    let ch = a.channel.as_deref().unwrap_or("");
+                    // One marker per recording: its alarms' channels in one label.
+                    match markers
+                        .iter_mut()
+                        .find(|m| m.x == x && m.label.starts_with("alarm "))
+                    {
+                        Some(m) => m.label = format!("{}, {ch}", m.label),
+                        None => markers.push(Marker {
+                            x,
+                            label: format!("alarm {ch}"),
+                        }),
+                    }
                 }
             }
             let (stem, title) = if parts > 1 {

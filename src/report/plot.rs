@@ -29,6 +29,12 @@ fn ensure_font() {
 
 /// Figure size in pixels (PNG) and user units (SVG).
 pub const SIZE: (u32, u32) = (1000, 620);
+/// The plotting area of a line plot inside [`SIZE`], px (margins, axis label areas, caption).
+const PLOT_PX: (f64, f64) = (1000.0 - 2.0 * 16.0 - 84.0, 620.0 - 2.0 * 16.0 - 48.0 - 40.0);
+/// Font size of marker labels, px.
+const MARKER_FONT_PX: f64 = 13.0;
+/// Height of one row of marker labels, px.
+const MARKER_ROW_PX: f64 = 17.0;
 
 /// The series palette (colour-blind-safe Okabe–Ito).
 pub const PALETTE: [RGBColor; 7] = [
@@ -258,12 +264,12 @@ fn draw_line<DB: DrawingBackend>(
         .draw()
         .map_err(|e| plot_err(path, e))?;
     let (ty0, ty1) = (tx(y0, ly), tx(y1, ly));
-    // Marker labels are stacked in rows so close markers (shaft orders near 0 Hz) stay legible.
+    // Marker labels are laid out in rows by their width (`marker_rows`), so that close markers
+    // (shaft orders near 0 Hz, alarms on neighbouring recordings) never overlap; `ranges` left
+    // the head-room the rows need.
     let (tx0, tx1) = (tx(x0, lx), tx(x1, lx));
-    let min_gap = 0.06 * (tx1 - tx0).abs();
-    let row_step = 0.045 * (ty1 - ty0);
-    let mut rows_last: Vec<f64> = Vec::new();
-    for m in &p.markers {
+    let row_step = MARKER_ROW_PX / PLOT_PX.1 * (ty1 - ty0);
+    for (m, (start, row)) in p.markers.iter().zip(p.marker_rows((tx0, tx1))) {
         let x = tx(m.x, lx);
         let grey = RGBColor(150, 150, 150);
         chart
@@ -272,19 +278,13 @@ fn draw_line<DB: DrawingBackend>(
                 grey.stroke_width(1),
             ))
             .map_err(|e| plot_err(path, e))?;
-        let row = match rows_last.iter().position(|&last| x - last >= min_gap) {
-            Some(r) => r,
-            None => {
-                rows_last.push(f64::NEG_INFINITY);
-                rows_last.len() - 1
-            }
-        };
-        rows_last[row] = x;
         chart
             .draw_series(std::iter::once(Text::new(
                 m.label.clone(),
-                (x, ty1 - row as f64 * row_step),
-                (FAMILY, 13).into_font().color(&RGBColor(80, 80, 80)),
+                (start, ty1 - row as f64 * row_step),
+                (FAMILY, MARKER_FONT_PX as u32)
+                    .into_font()
+                    .color(&RGBColor(80, 80, 80)),
             )))
             .map_err(|e| plot_err(path, e))?;
     }
@@ -551,15 +551,48 @@ impl LinePlot {
             .iter()
             .flat_map(|s| s.points.iter().map(|p| p.1));
         let (ylo, yhi) = finite_range(ys, self.log_y);
-        // Head-room for marker labels.
-        let yhi = if self.markers.is_empty() {
-            yhi
-        } else if self.log_y {
-            yhi * 3.0
-        } else {
-            yhi + 0.08 * (yhi - ylo)
-        };
+        // Head-room for the rows of marker labels: they take `rows` × MARKER_ROW_PX (+ a gap)
+        // of the plot's height, the data the rest.
+        let rows = self
+            .marker_rows((tx(xr.0, self.log_x), tx(xr.1, self.log_x)))
+            .iter()
+            .map(|&(_, r)| r + 1)
+            .max()
+            .unwrap_or(0);
+        if rows == 0 {
+            return (xr, (ylo, yhi));
+        }
+        let share = ((rows as f64 * MARKER_ROW_PX + 6.0) / PLOT_PX.1).min(0.6);
+        let (t0, t1) = (tx(ylo, self.log_y), tx(yhi, self.log_y));
+        let top = t1 + (t1 - t0).max(f64::MIN_POSITIVE) * share / (1.0 - share);
+        let yhi = if self.log_y { 10f64.powf(top) } else { top };
         (xr, (ylo, yhi))
+    }
+
+    /// Where each marker's label goes: (its left end on the transformed x axis, its row from the
+    /// top). A label starts at its marker, or ends there when it would run past the right edge;
+    /// it takes the first row where it overlaps no earlier label (widths from DejaVu Sans's
+    /// ~0.55 em average advance).
+    fn marker_rows(&self, (x0, x1): (f64, f64)) -> Vec<(f64, usize)> {
+        let per_px = (x1 - x0) / PLOT_PX.0;
+        let mut rows_end: Vec<f64> = Vec::new();
+        self.markers
+            .iter()
+            .map(|m| {
+                let x = tx(m.x, self.log_x);
+                let width = (0.55 * MARKER_FONT_PX * m.label.chars().count() as f64 + 8.0) * per_px;
+                let start = if x + width > x1 { x - width } else { x };
+                let row = match rows_end.iter().position(|&end| start >= end) {
+                    Some(r) => r,
+                    None => {
+                        rows_end.push(f64::NEG_INFINITY);
+                        rows_end.len() - 1
+                    }
+                };
+                rows_end[row] = start + width;
+                (start, row)
+            })
+            .collect()
     }
 
     /// Draws `<stem>.svg` and `<stem>.png`; returns their paths.
@@ -597,5 +630,57 @@ impl Trajectory3d {
         write_both(stem, &|root| draw_3d(root, self, &svg), &|root| {
             draw_3d(root, self, &png)
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn plot_with(markers: &[(f64, &str)]) -> LinePlot {
+        LinePlot {
+            series: vec![Series {
+                name: String::new(),
+                points: vec![(0.0, 0.0), (100.0, 1.0)],
+            }],
+            markers: markers
+                .iter()
+                .map(|&(x, l)| Marker {
+                    x,
+                    label: l.to_string(),
+                })
+                .collect(),
+            ..LinePlot::default()
+        }
+    }
+
+    #[test]
+    fn marker_labels_never_overlap_and_stay_inside_the_plot() {
+        let long = "alarm acc_diff, acc_pinion, acc_ring";
+        // Three close markers with long labels take three rows; a far one reuses the first.
+        let p = plot_with(&[(10.0, long), (20.0, long), (30.0, "1xP"), (99.0, "5fm")]);
+        let rows = p.marker_rows((0.0, 100.0));
+        assert_eq!(rows.iter().map(|r| r.1).collect::<Vec<_>>(), [0, 1, 2, 0]);
+        // A label that would run past the right edge ends at its marker instead.
+        assert!(rows[3].0 < 99.0, "{rows:?}");
+        // Within a row the labels are disjoint: each starts after the previous one's estimated end.
+        let per_px = 100.0 / PLOT_PX.0;
+        let width = |l: &str| (0.55 * MARKER_FONT_PX * l.chars().count() as f64 + 8.0) * per_px;
+        for (i, (a, ra)) in rows.iter().enumerate() {
+            for (b, rb) in rows.iter().skip(i + 1) {
+                if ra == rb {
+                    let la = &p.markers[i].label;
+                    assert!(b >= &(a + width(la)) || a >= b, "{rows:?}");
+                }
+            }
+        }
+        // The rows get head-room above the data: three rows of 17 px need more than one.
+        let ((_, _), (_, y_three)) = p.ranges();
+        let ((_, _), (_, y_one)) = plot_with(&[(50.0, "1fm")]).ranges();
+        let ((_, _), (_, y_none)) = plot_with(&[]).ranges();
+        assert!(
+            y_three > y_one && y_one > y_none,
+            "{y_three} {y_one} {y_none}"
+        );
     }
 }
