@@ -495,9 +495,17 @@ fn loo_segment_uncached(
     Some(LooSegment { ll, temperature })
 }
 
+/// The left-out signatures' log-likelihood `ll[r][g_true][g]` with some segments combined.
+type CombinedLoo = Vec<Vec<Vec<f64>>>;
+
+/// The posterior of a tempered log-likelihood divided by a likelihood scale.
+fn scaled_posterior(ll: &[f64], scale: f64) -> Vec<f64> {
+    normalize(&ll.iter().map(|l| l / scale).collect::<Vec<_>>())
+}
+
 /// The left-out signatures' combined log-likelihood `ll[r][g_true][g]`: each segment's tempered
 /// by its own temperature, summed over the segments `loo`.
-fn combined_loo(loo: &[&LooSegment]) -> Vec<Vec<Vec<f64>>> {
+fn combined_loo(loo: &[&LooSegment]) -> CombinedLoo {
     let Some(first) = loo.first() else {
         return Vec::new();
     };
@@ -528,18 +536,16 @@ const SCALE_STEPS: usize = 61;
 /// the *differences* between levels, summed over ~90 correlated features, honest — without this,
 /// held-out recordings got P(true class) < 1e-4 in 3 of 48 cycles with a reversal, and a mean log
 /// score worse than saying ⅓ to each class. Fitted on the library alone, as the observability is.
-fn likelihood_scale(loo: &[&LooSegment], classes: &[WearClass]) -> f64 {
-    let total = combined_loo(loo);
+fn likelihood_scale(total: &CombinedLoo, classes: &[WearClass]) -> f64 {
     if total.is_empty() {
         return 1.0;
     }
     let score = |scale: f64| {
         let mut sum = 0.0;
         let mut n = 0usize;
-        for per_g in &total {
+        for per_g in total {
             for (g, ll) in per_g.iter().enumerate() {
-                let scaled: Vec<f64> = ll.iter().map(|l| l / scale).collect();
-                let mass = class_mass(&normalize(&scaled), classes);
+                let mass = class_mass(&scaled_posterior(ll, scale), classes);
                 sum -= mass[class_index(classes[g])].max(1e-300).ln();
                 n += 1;
             }
@@ -557,12 +563,11 @@ fn likelihood_scale(loo: &[&LooSegment], classes: &[WearClass]) -> f64 {
 /// tempered by its own temperature) with the log-likelihood divided by `scale`, as the
 /// recording's posterior is.
 fn observability(
-    loo: &[&LooSegment],
+    total: &CombinedLoo,
     scale: f64,
     threshold: f64,
     classes: &[WearClass],
 ) -> Vec<PairObservability> {
-    let total = combined_loo(loo);
     let Some(first) = total.first() else {
         return Vec::new();
     };
@@ -579,10 +584,9 @@ fn observability(
         .collect();
     // tally[a][b] = (correct, total) for a true class in {a, b}, decided between a and b.
     let mut tally = [[(0usize, 0usize); 3]; 3];
-    for per_g in &total {
+    for per_g in total {
         for &g in &typical {
-            let ll: Vec<f64> = per_g[g].iter().map(|l| l / scale).collect();
-            let mass = class_mass(&normalize(&ll), classes);
+            let mass = class_mass(&scaled_posterior(&per_g[g], scale), classes);
             let truth = class_index(classes[g]);
             for other in 0..3 {
                 if other == truth {
@@ -822,15 +826,16 @@ pub fn compare(
             *a += b;
         }
         used_segs.push(i);
-        let scale = likelihood_scale(&[&loo], &classes);
-        let obs = observability(&[&loo], scale, cfg.resolvable_accuracy, &classes);
+        let own = combined_loo(&[&loo]);
+        let scale = likelihood_scale(&own, &classes);
+        let obs = observability(&own, scale, cfg.resolvable_accuracy, &classes);
         loos.push(loo);
         let mut r = base(None);
         r.features_used = st.names.len();
         r.effective_features = st.p_eff;
         r.temperature = loos.last().map_or(1.0, |l| l.temperature);
         r.likelihood_scale = scale;
-        r.posterior = normalize(&ll.iter().map(|l| l / scale).collect::<Vec<_>>());
+        r.posterior = scaled_posterior(&ll, scale);
         r.distance2 = d2;
         r.log_likelihood = ll;
         r.observability = obs;
@@ -853,10 +858,10 @@ pub fn compare(
                 .join("; "),
         });
     }
-    let loo_refs: Vec<&LooSegment> = loos.iter().collect();
-    let scale = likelihood_scale(&loo_refs, &classes);
-    let posterior = normalize(&total_ll.iter().map(|l| l / scale).collect::<Vec<_>>());
-    let obs_all = observability(&loo_refs, scale, cfg.resolvable_accuracy, &classes);
+    let all = combined_loo(&loos.iter().collect::<Vec<_>>());
+    let scale = likelihood_scale(&all, &classes);
+    let posterior = scaled_posterior(&total_ll, scale);
+    let obs_all = observability(&all, scale, cfg.resolvable_accuracy, &classes);
     let w = &ctx.wear;
     let mass = PosteriorCdf::new(grid, &posterior)
         .class_mass(w.light_max_backlash_mm, w.moderate_max_backlash_mm);
@@ -1044,9 +1049,9 @@ fn verdict(
             );
         }
         if possible.contains(&WearClass::Severe) {
-            // More reversals were tried on the held-out set: two cycles instead of one left the
-            // libraries' own moderate/severe separation at 74 % (75 %); a baseline raised the
-            // most likely class from 58 % to 75 % right (README, "Diagnosis: validation").
+            // More reversals were tried on the held-out set: two cycles instead of one moved the
+            // libraries' own moderate/severe separation from 74 % to 77 %; a baseline raised it
+            // to 87 % (README, "Diagnosis: validation").
             ways.push(
                 "between moderate and severe the backlash shows only in the teeth's few-ms flight \
                  across the gap at a drive→coast reversal, which the spread of mesh stiffness and \
@@ -1311,15 +1316,15 @@ mod tests {
         let classes: Vec<WearClass> = (0..9).map(|g| WearClass::ALL[g / 3]).collect();
         // The exact likelihood needs no flattening: the best scale is 1 (the grid's first step
         // is 10^(1/20) = 1.12).
-        let exact = likelihood_scale(&[&gaussian_loo(1.0, 400)], &classes);
+        let exact = likelihood_scale(&combined_loo(&[&gaussian_loo(1.0, 400)]), &classes);
         assert!(exact < 1.2, "{exact}");
         // Ten times too sharp: the scale finds the factor to within the sampling of 400 draws.
-        let sharp = likelihood_scale(&[&gaussian_loo(10.0, 400)], &classes);
+        let sharp = likelihood_scale(&combined_loo(&[&gaussian_loo(10.0, 400)]), &classes);
         assert!((sharp / 10.0 - 1.0).abs() < 0.3, "{sharp}");
         // The same evidence counted twice (two segments that repeat each other) is twice as
         // sharp again: the scale doubles, so repeating a segment cannot buy confidence.
         let a = gaussian_loo(10.0, 400);
-        let both = likelihood_scale(&[&a, &a], &classes);
+        let both = likelihood_scale(&combined_loo(&[&a, &a]), &classes);
         assert!((both / sharp - 2.0).abs() < 0.15, "{both} vs {sharp}");
         eprintln!("likelihood scales: exact {exact:.3}, 10× sharp {sharp:.2}, doubled {both:.2}");
     }

@@ -550,6 +550,8 @@ fn axle_figures(h: &AxleHistory, dir: &Path) -> Result<Vec<(PathBuf, String)>> {
                     });
                 }
             }
+            // One marker per alarmed recording, its alarmed channels in one label.
+            let mut alarmed: Vec<(f64, Vec<&str>)> = Vec::new();
             for a in h.alarms.iter().filter(|a| {
                 a.kind == "limit"
                     && a.indicator.as_deref() == Some(indicator)
@@ -559,19 +561,16 @@ fn axle_figures(h: &AxleHistory, dir: &Path) -> Result<Vec<(PathBuf, String)>> {
             }) {
                 if let Some(x) = h.x_of(a.recording_id) {
                     let ch = a.channel.as_deref().unwrap_or("");
-                    // One marker per recording: its alarms' channels in one label.
-                    match markers
-                        .iter_mut()
-                        .find(|m| m.x == x && m.label.starts_with("alarm "))
-                    {
-                        Some(m) => m.label = format!("{}, {ch}", m.label),
-                        None => markers.push(Marker {
-                            x,
-                            label: format!("alarm {ch}"),
-                        }),
+                    match alarmed.iter_mut().find(|(ax, _)| *ax == x) {
+                        Some((_, chs)) => chs.push(ch),
+                        None => alarmed.push((x, vec![ch])),
                     }
                 }
             }
+            markers.extend(alarmed.into_iter().map(|(x, chs)| Marker {
+                x,
+                label: format!("alarm {}", chs.join(", ")),
+            }));
             let (stem, title) = if parts > 1 {
                 (
                     dir.join(format!("{stem}_{}", part + 1)),

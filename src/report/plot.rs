@@ -29,8 +29,19 @@ fn ensure_font() {
 
 /// Figure size in pixels (PNG) and user units (SVG).
 pub const SIZE: (u32, u32) = (1000, 620);
-/// The plotting area of a line plot inside [`SIZE`], px (margins, axis label areas, caption).
-const PLOT_PX: (f64, f64) = (1000.0 - 2.0 * 16.0 - 84.0, 620.0 - 2.0 * 16.0 - 48.0 - 40.0);
+/// Margin around every chart, px.
+const MARGIN_PX: u32 = 16;
+/// Height of the x-axis label area, px.
+const X_LABEL_AREA_PX: u32 = 48;
+/// Width of the y-axis label area, px.
+const Y_LABEL_AREA_PX: u32 = 84;
+/// Height of the caption (title) band, px, as plotters lays out a title of up to 24 px.
+const CAPTION_PX: u32 = 40;
+/// The plotting area of a line plot inside [`SIZE`], px.
+const PLOT_PX: (f64, f64) = (
+    (SIZE.0 - 2 * MARGIN_PX - Y_LABEL_AREA_PX) as f64,
+    (SIZE.1 - 2 * MARGIN_PX - X_LABEL_AREA_PX - CAPTION_PX) as f64,
+);
 /// Font size of marker labels, px.
 const MARKER_FONT_PX: f64 = 13.0;
 /// Height of one row of marker labels, px.
@@ -243,9 +254,9 @@ fn draw_line<DB: DrawingBackend>(
     root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
     let mut chart = ChartBuilder::on(&root)
         .caption(&p.title, (FAMILY, title_size(&p.title)))
-        .margin(16)
-        .x_label_area_size(48)
-        .y_label_area_size(84)
+        .margin(MARGIN_PX)
+        .x_label_area_size(X_LABEL_AREA_PX)
+        .y_label_area_size(Y_LABEL_AREA_PX)
         .build_cartesian_2d(
             tx(x0, p.log_x)..tx(x1, p.log_x),
             tx(y0, p.log_y)..tx(y1, p.log_y),
@@ -340,8 +351,8 @@ fn draw_scatter<DB: DrawingBackend>(
     root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
     let mut chart = ChartBuilder::on(&root)
         .caption(&p.title, (FAMILY, title_size(&p.title)))
-        .margin(16)
-        .x_label_area_size(48)
+        .margin(MARGIN_PX)
+        .x_label_area_size(X_LABEL_AREA_PX)
         .y_label_area_size(96)
         .build_cartesian_2d(tx(xr.0, lx)..tx(xr.1, lx), yr.0..yr.1)
         .map_err(|e| plot_err(path, e))?;
@@ -464,9 +475,9 @@ fn draw_bars<DB: DrawingBackend>(
     root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
     let mut chart = ChartBuilder::on(&root)
         .caption(&p.title, (FAMILY, title_size(&p.title)))
-        .margin(16)
+        .margin(MARGIN_PX)
         .x_label_area_size(56)
-        .y_label_area_size(84)
+        .y_label_area_size(Y_LABEL_AREA_PX)
         .build_cartesian_2d(-0.5..(n as f64 - 0.5), 0.0..y1.max(1e-300))
         .map_err(|e| plot_err(path, e))?;
     let cats = p.categories.clone();
