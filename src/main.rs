@@ -4,6 +4,8 @@ use std::process::ExitCode;
 
 use clap::Parser;
 
+mod cli;
+
 // See Cargo.toml: the analysis allocates and frees multi-megabyte buffers per channel and block.
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
@@ -16,11 +18,11 @@ fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
-    let cli = axlediag::cli::Cli::parse();
-    match axlediag::cli::run(cli) {
+    let cli = cli::Cli::parse();
+    match cli::run(cli) {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {}", axlediag::cli::error_text(&e));
+            eprintln!("error: {}", cli::error_text(&e));
             ExitCode::from(2)
         }
     }

@@ -443,7 +443,6 @@ fn bundled_manifest_lists_files_that_exist_and_read() -> Result<()> {
 
 #[test]
 fn synth_command_writes_recording_sidecar_and_truth() {
-    use clap::Parser;
     let d = tmp();
     let out = d.path().join("cli.wav");
     let model = root().join("models/hypoid-9x43.toml");
@@ -473,9 +472,8 @@ fn synth_command_writes_recording_sidecar_and_truth() {
         "--out",
         out.to_str().expect("utf-8 path"),
     ];
-    let cli = axlediag::cli::Cli::try_parse_from(args).expect("flags parse");
-    let code = axlediag::cli::run(cli).expect("synth runs");
-    assert_eq!(code, std::process::ExitCode::SUCCESS);
+    let run = crate::common::axlediag(&args[1..], d.path());
+    assert!(run.status.success(), "{}", crate::common::text(&run));
     assert!(out.is_file() && d.path().join("cli.toml").is_file());
     let truth: serde_json::Value =
         serde_json::from_slice(&bytes(&d.path().join("cli.truth.json"))).expect("truth is JSON");

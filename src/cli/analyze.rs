@@ -8,15 +8,15 @@ use anyhow::Context;
 use clap::Args;
 use serde::Serialize;
 
-use crate::dsp::features::{
+use axlediag::dsp::features::{
     Analysis, BlockOptions, FeatureOptions, Features, Kinematics, SpeedSource, analyze_blocks,
 };
-use crate::dsp::order::OrderValue;
-use crate::error::Error;
-use crate::ingest::{ChannelKind, LayoutSource, ReadOptions, RecordingReader};
-use crate::model::GearModel;
-use crate::report::plot::{BarGroup, BarPlot, LinePlot, Marker, Series};
-use crate::report::write::{self, CsvTable};
+use axlediag::dsp::order::OrderValue;
+use axlediag::error::Error;
+use axlediag::ingest::{ChannelKind, LayoutSource, ReadOptions, RecordingReader};
+use axlediag::model::GearModel;
+use axlediag::report::plot::{BarGroup, BarPlot, LinePlot, Marker, Series};
+use axlediag::report::write::{self, CsvTable};
 
 /// Flags of `analyze`.
 #[derive(Debug, Args)]
@@ -296,7 +296,7 @@ fn run_folder(a: &AnalyzeArgs, kin: &Kinematics, hop_s: f64) -> anyhow::Result<E
                     .channels
                     .iter()
                     .find(|c| c.kind == ChannelKind::Acceleration);
-                let order = |c: &crate::dsp::features::ChannelFeatures, n: &str| {
+                let order = |c: &axlediag::dsp::features::ChannelFeatures, n: &str| {
                     c.orders
                         .iter()
                         .find(|o| o.name == n)
@@ -420,7 +420,7 @@ fn order_cell(v: &OrderValue) -> String {
     }
 }
 
-fn write_orders(path: &Path, f: &Features) -> crate::Result<()> {
+fn write_orders(path: &Path, f: &Features) -> axlediag::Result<()> {
     let mut t = CsvTable::create(
         path,
         &[
@@ -447,7 +447,7 @@ fn write_orders(path: &Path, f: &Features) -> crate::Result<()> {
     t.finish()
 }
 
-fn write_spectrum(path: &Path, a: &Analysis) -> crate::Result<()> {
+fn write_spectrum(path: &Path, a: &Analysis) -> axlediag::Result<()> {
     let mut header = vec!["freq_hz".to_string()];
     for s in &a.spectra {
         header.push(format!(
@@ -472,7 +472,7 @@ fn write_spectrum(path: &Path, a: &Analysis) -> crate::Result<()> {
 
 const BLOCK_ORDERS: [&str; 4] = ["mesh_1x", "mesh_2x", "mesh_3x", "mesh_4x"];
 
-fn write_blocks(path: &Path, a: &Analysis) -> crate::Result<()> {
+fn write_blocks(path: &Path, a: &Analysis) -> axlediag::Result<()> {
     let mut header: Vec<String> = [
         "index",
         "t_start_s",
@@ -537,7 +537,7 @@ fn write_blocks(path: &Path, a: &Analysis) -> crate::Result<()> {
     t.finish()
 }
 
-fn plots(out: &Path, a: &Analysis) -> crate::Result<()> {
+fn plots(out: &Path, a: &Analysis) -> axlediag::Result<()> {
     let f = &a.features;
     let z = f64::from(f.kinematics.z_pinion);
     let shaft_hz = f.operating_point.speed_rpm_mean / 60.0;
@@ -655,7 +655,7 @@ fn plots(out: &Path, a: &Analysis) -> crate::Result<()> {
         ..LinePlot::default()
     }
     .write(&out.join("speed_profile"))?;
-    let with_bands: Vec<&crate::dsp::features::ChannelFeatures> = shown
+    let with_bands: Vec<&axlediag::dsp::features::ChannelFeatures> = shown
         .iter()
         .map(|&i| &f.channels[i])
         .filter(|c| c.wavelet_bands.is_some())
@@ -684,7 +684,7 @@ fn plots(out: &Path, a: &Analysis) -> crate::Result<()> {
         }
         .write(&out.join("wavelet_energy"))?;
     }
-    type Pick = fn(&crate::dsp::features::ChannelFeatures) -> Option<f64>;
+    type Pick = fn(&axlediag::dsp::features::ChannelFeatures) -> Option<f64>;
     let trends: [(&str, &str, Pick); 3] = [
         ("trend_rms", "RMS, channel unit", |c| Some(c.stats.rms)),
         ("trend_kurtosis", "kurtosis (Pearson)", |c| c.stats.kurtosis),

@@ -11,16 +11,16 @@ use serde::Serialize;
 
 use crate::cli::diagnose::LibraryArgs;
 use crate::cli::synth::WearFlag;
-use crate::dsp::features::{Analysis, BlockOptions, ChannelFeatures, analyze_recording};
-use crate::dsp::order::OrderValue;
-use crate::error::Error;
-use crate::ingest::{ChannelKind, ReadOptions, read_recording};
-use crate::model::params::{TorquePhase, TorqueSchedule};
-use crate::model::synth::{Rendered, SynthConfig, synthesize_schedule};
-use crate::report::html::{HtmlPage, Tone};
-use crate::report::plot::{LinePlot, Marker, Series};
-use crate::report::write::{self, CsvTable};
-use crate::signature::{Measured, TRANSITION_S, measure, phase_kind};
+use axlediag::dsp::features::{Analysis, BlockOptions, ChannelFeatures, analyze_recording};
+use axlediag::dsp::order::OrderValue;
+use axlediag::error::Error;
+use axlediag::ingest::{ChannelKind, ReadOptions, read_recording};
+use axlediag::model::params::{TorquePhase, TorqueSchedule};
+use axlediag::model::synth::{Rendered, SynthConfig, synthesize_schedule};
+use axlediag::report::html::{HtmlPage, Tone};
+use axlediag::report::plot::{LinePlot, Marker, Series};
+use axlediag::report::write::{self, CsvTable};
+use axlediag::signature::{Measured, TRANSITION_S, measure, phase_kind};
 
 /// Flags of `compare`.
 #[derive(Debug, Args)]
@@ -84,8 +84,8 @@ struct CompareFile<'a> {
 struct SegmentCompare {
     index: usize,
     regime: String,
-    bench: crate::signature::FeatureVector,
-    model: crate::signature::FeatureVector,
+    bench: axlediag::signature::FeatureVector,
+    model: axlediag::signature::FeatureVector,
 }
 
 fn amp(v: &OrderValue) -> Option<f64> {
@@ -337,7 +337,7 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<ExitCode> {
 fn report(
     a: &CompareArgs,
     z_pinion: u32,
-    level: &crate::model::wear::WearLevel,
+    level: &axlediag::model::wear::WearLevel,
     speed: f64,
     bench: &Analysis,
     model: &Analysis,

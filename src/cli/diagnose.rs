@@ -8,14 +8,14 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::Args;
 
-use crate::diagnose::{
+use axlediag::diagnose::{
     Baseline, DiagnoseOptions, Diagnosis, diagnose_calibrated, diagnose_measured,
 };
-use crate::error::Error;
-use crate::ingest::{ReadOptions, Recording, read_recording};
-use crate::model::wear::WearClass;
-use crate::report::write::{self, CsvTable};
-use crate::signature::{LibraryContext, SignatureConfig, default_cache_dir, measure};
+use axlediag::error::Error;
+use axlediag::ingest::{ReadOptions, Recording, read_recording};
+use axlediag::model::wear::WearClass;
+use axlediag::report::write::{self, CsvTable};
+use axlediag::signature::{LibraryContext, SignatureConfig, default_cache_dir, measure};
 
 /// Where the bundled signature settings live in a checkout.
 pub const DEFAULT_SIGNATURE_PATH: &str = "models/signature.toml";
@@ -62,7 +62,7 @@ impl LibraryArgs {
     ///
     /// # Errors
     /// Each file's load and validation errors, naming the file.
-    pub fn context(&self) -> crate::Result<LibraryContext> {
+    pub fn context(&self) -> axlediag::Result<LibraryContext> {
         let model = crate::cli::ModelArgs {
             model: self.model.clone(),
             ..crate::cli::ModelArgs::default()
@@ -76,7 +76,7 @@ impl LibraryArgs {
                 SignatureConfig::load(Path::new(DEFAULT_SIGNATURE_PATH))?
             }
             None => SignatureConfig::from_toml_str(
-                crate::signature::BUNDLED_CONFIG,
+                axlediag::signature::BUNDLED_CONFIG,
                 Path::new("<built-in signature.toml>"),
             )?,
         };
@@ -181,7 +181,7 @@ fn diagnose_one(
     )?;
     let report = if report {
         Some(
-            crate::report::diagnosis::write(out, &d, &rec, &lib, ctx)
+            axlediag::report::diagnosis::write(out, &d, &rec, &lib, ctx)
                 .with_context(|| format!("writing the report of {}", path.display()))?,
         )
     } else {
@@ -285,8 +285,8 @@ pub fn run(a: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
     println!(
         "  library: {} ({:.2} s)",
         match &d.library_cache {
-            crate::signature::CacheStatus::Hit { path } => format!("cache {}", path.display()),
-            crate::signature::CacheStatus::Built { reason, .. } => format!("built ({reason})"),
+            axlediag::signature::CacheStatus::Hit { path } => format!("cache {}", path.display()),
+            axlediag::signature::CacheStatus::Built { reason, .. } => format!("built ({reason})"),
         },
         d.library_build_s
     );
@@ -303,7 +303,7 @@ pub fn run(a: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
 }
 
 /// `good.wav, reference b = 0.020 mm; segments 0→0, 1→1, 2→— (uncalibrated)`.
-fn baseline_text(b: &crate::diagnose::BaselineUse) -> String {
+fn baseline_text(b: &axlediag::diagnose::BaselineUse) -> String {
     let pairs: Vec<String> = b
         .pairs
         .iter()
@@ -412,8 +412,8 @@ fn run_folder(
                     &format!("{:.1}", d.speed_rpm),
                     &segs.join("-"),
                     match &d.library_cache {
-                        crate::signature::CacheStatus::Hit { .. } => "cache",
-                        crate::signature::CacheStatus::Built { .. } => "built",
+                        axlediag::signature::CacheStatus::Hit { .. } => "cache",
+                        axlediag::signature::CacheStatus::Built { .. } => "built",
                     },
                     &v.summary,
                 ])?;

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
-use crate::model::params::{DampingMode, GearModel, Integrator, StiffnessForm};
+use axlediag::model::params::{DampingMode, GearModel, Integrator, StiffnessForm};
 
 mod analyze;
 mod compare;
@@ -149,7 +149,7 @@ impl ModelArgs {
     ///
     /// # Errors
     /// Model file errors and out-of-range overrides, naming the value and the range.
-    pub fn load(&self) -> crate::Result<GearModel> {
+    pub fn load(&self) -> axlediag::Result<GearModel> {
         let mut model = match &self.model {
             Some(p) => GearModel::load(p)?,
             None if Path::new(DEFAULT_MODEL_PATH).exists() => {
@@ -184,7 +184,7 @@ impl ModelArgs {
         };
         let step_s = match self.step_us {
             Some(us) => {
-                crate::model::params::arg_range("step-us", us, 1e-3, 10_000.0, "µs")?;
+                axlediag::model::params::arg_range("step-us", us, 1e-3, 10_000.0, "µs")?;
                 us * 1e-6
             }
             None => model.step_s,
@@ -196,15 +196,15 @@ impl ModelArgs {
 /// `--transient-s`, defaulting to half of `--duration-s`, checked to lie inside the run.
 ///
 /// # Errors
-/// [`crate::Error::InvalidArgument`] outside [0, duration].
-pub fn transient_s(transient_s: Option<f64>, duration_s: f64) -> crate::Result<f64> {
+/// [`axlediag::Error::InvalidArgument`] outside [0, duration].
+pub fn transient_s(transient_s: Option<f64>, duration_s: f64) -> axlediag::Result<f64> {
     let t = transient_s.unwrap_or(0.5 * duration_s);
-    crate::model::params::arg_range("transient-s", t, 0.0, duration_s, "s (below --duration-s)")
+    axlediag::model::params::arg_range("transient-s", t, 0.0, duration_s, "s (below --duration-s)")
 }
 
 /// Warns on the terminal about model choices that break the mean force balance.
 pub fn warn_about(model: &GearModel) {
-    if model.load == crate::model::params::LoadMode::Fixed {
+    if model.load == axlediag::model::params::LoadMode::Fixed {
         eprintln!(
             "warning: load.mode = \"fixed\" (Tg = {} N·m) does not balance the input torque: the pair accelerates (DESIGN §6)",
             model.load_torque_nm

@@ -10,10 +10,10 @@ use std::time::Duration;
 
 use clap::{Args, ValueEnum};
 
-use crate::dsp::features::{BlockOptions, FeatureOptions, Kinematics};
-use crate::error::Error;
-use crate::model::GearModel;
-use crate::monitor::{
+use axlediag::dsp::features::{BlockOptions, FeatureOptions, Kinematics};
+use axlediag::error::Error;
+use axlediag::model::GearModel;
+use axlediag::monitor::{
     self, AlarmOptions, BatchSummary, Event, FileStatus, LimitScope, MonitorOptions, SerialPattern,
     SettleOptions, Store,
 };

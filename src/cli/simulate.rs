@@ -8,11 +8,11 @@ use clap::{Args, ValueEnum};
 use serde::Serialize;
 
 use crate::cli::ModelArgs;
-use crate::model::chaos::{self, Descriptors};
-use crate::model::params::{CycleKind, GearModel, OperatingPoint, TorqueSchedule};
-use crate::model::simulate;
-use crate::report::figures::{self, Case};
-use crate::report::write::{self, CsvTable};
+use axlediag::model::chaos::{self, Descriptors};
+use axlediag::model::params::{CycleKind, GearModel, OperatingPoint, TorqueSchedule};
+use axlediag::model::simulate;
+use axlediag::report::figures::{self, Case};
+use axlediag::report::write::{self, CsvTable};
 
 /// Test cycle flag.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -118,7 +118,7 @@ pub fn run_case(
     duration_s: f64,
     transient_s: f64,
     lyapunov: bool,
-) -> crate::Result<CaseRun> {
+) -> axlediag::Result<CaseRun> {
     let traj = simulate::simulate(model, op, duration_s, 1)?;
     let mut desc = chaos::descriptors_of(&traj, model, op, transient_s);
     if lyapunov {
@@ -143,8 +143,8 @@ pub fn case_title(model: &GearModel, op: &OperatingPoint) -> String {
         ),
     };
     let damping = match model.damping.mode {
-        crate::model::params::DampingMode::Always => "",
-        crate::model::params::DampingMode::ContactOnly => ", contact-only damping",
+        axlediag::model::params::DampingMode::Always => "",
+        axlediag::model::params::DampingMode::ContactOnly => ", contact-only damping",
     };
     format!(
         "n = {} rpm, {tq}, b = {} mm{damping}",
@@ -161,8 +161,8 @@ fn trim(v: f64) -> String {
 /// Writes the time-history CSV with unit-carrying column names.
 ///
 /// # Errors
-/// [`crate::Error::Io`] naming the file.
-pub fn write_timeseries(path: &std::path::Path, traj: &simulate::Trajectory) -> crate::Result<()> {
+/// [`axlediag::Error::Io`] naming the file.
+pub fn write_timeseries(path: &std::path::Path, traj: &simulate::Trajectory) -> axlediag::Result<()> {
     let mut t = CsvTable::create(
         path,
         &[
@@ -243,8 +243,8 @@ pub fn run(a: &SimulateArgs) -> anyhow::Result<ExitCode> {
 /// Decimation factor that reaches `rate_hz` from the integration rate (0 → 1).
 ///
 /// # Errors
-/// [`crate::Error::InvalidArgument`] when the rate is not an integer divisor of 1/step.
-pub fn decimation_factor(rate_hz: f64, step_s: f64) -> crate::Result<usize> {
+/// [`axlediag::Error::InvalidArgument`] when the rate is not an integer divisor of 1/step.
+pub fn decimation_factor(rate_hz: f64, step_s: f64) -> axlediag::Result<usize> {
     if rate_hz == 0.0 {
         return Ok(1);
     }
@@ -255,7 +255,7 @@ pub fn decimation_factor(rate_hz: f64, step_s: f64) -> crate::Result<usize> {
         && f >= 1.0
         && (full / f - rate_hz).abs() <= 1e-6 * rate_hz)
     {
-        return Err(crate::Error::InvalidArgument {
+        return Err(axlediag::Error::InvalidArgument {
             name: "sample-rate-hz".into(),
             value: format!("{rate_hz}"),
             allowed: format!(

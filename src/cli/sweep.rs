@@ -6,10 +6,10 @@ use std::process::ExitCode;
 use clap::{Args, ValueEnum};
 
 use crate::cli::ModelArgs;
-use crate::model::chaos::{self, AnalysisOptions, SweepParam};
-use crate::model::params::OperatingPoint;
-use crate::report::plot::{ScatterPlot, Series};
-use crate::report::write::CsvTable;
+use axlediag::model::chaos::{self, AnalysisOptions, SweepParam};
+use axlediag::model::params::OperatingPoint;
+use axlediag::report::plot::{ScatterPlot, Series};
+use axlediag::report::write::CsvTable;
 
 /// Parameter flag.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -95,7 +95,7 @@ pub fn run(a: &SweepArgs) -> anyhow::Result<ExitCode> {
     });
     bar.finish_and_clear();
 
-    std::fs::create_dir_all(&a.out).map_err(|e| crate::Error::io(&a.out, e))?;
+    std::fs::create_dir_all(&a.out).map_err(|e| axlediag::Error::io(&a.out, e))?;
     let csv = a.out.join("regimes.csv");
     let mut t = CsvTable::create(
         &csv,

@@ -9,12 +9,12 @@ use clap::{Args, ValueEnum};
 
 use crate::cli::ModelArgs;
 use crate::cli::simulate::CycleFlag;
-use crate::model::dataset::DatasetSpec;
-use crate::model::endurance::EnduranceSpec;
-use crate::model::synth::{
+use axlediag::model::dataset::DatasetSpec;
+use axlediag::model::endurance::EnduranceSpec;
+use axlediag::model::synth::{
     Housing, Sidecar, SpeedDrift, SynthConfig, SynthFormat, real_time_factor, synthesize,
 };
-use crate::model::wear::{WearClass, WearModel};
+use axlediag::model::wear::{WearClass, WearModel};
 
 /// The bundled housing model, used when `--housing` is not given and the default path is absent.
 const BUNDLED_HOUSING: &str = include_str!("../../models/housing-9x43.toml");
@@ -126,7 +126,7 @@ pub struct SynthArgs {
     pub out: PathBuf,
 }
 
-pub(crate) fn load_housing(p: Option<&Path>) -> crate::Result<Housing> {
+pub(crate) fn load_housing(p: Option<&Path>) -> axlediag::Result<Housing> {
     match p {
         Some(p) => Housing::load(p),
         None if Path::new(DEFAULT_HOUSING_PATH).exists() => {
@@ -136,7 +136,7 @@ pub(crate) fn load_housing(p: Option<&Path>) -> crate::Result<Housing> {
     }
 }
 
-pub(crate) fn load_wear(p: Option<&Path>) -> crate::Result<WearModel> {
+pub(crate) fn load_wear(p: Option<&Path>) -> axlediag::Result<WearModel> {
     match p {
         Some(p) => WearModel::load(p),
         None if Path::new(DEFAULT_WEAR_PATH).exists() => {

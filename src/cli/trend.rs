@@ -7,8 +7,8 @@ use std::process::ExitCode;
 
 use clap::Args;
 
-use crate::monitor::store::Store;
-use crate::monitor::trend::write_trend;
+use axlediag::monitor::store::Store;
+use axlediag::monitor::trend::write_trend;
 
 /// Flags of `trend`.
 #[derive(Debug, Args)]
