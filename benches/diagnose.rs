@@ -11,11 +11,11 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 use std::path::Path;
 
+use axlediag::diagnose::LibraryContext;
 use axlediag::diagnose::{DiagnoseOptions, diagnose};
 use axlediag::model::params::CycleKind;
 use axlediag::model::synth::{SynthConfig, synthesize};
 use axlediag::model::wear::WearClass;
-use axlediag::signature::LibraryContext;
 use criterion::{Criterion, criterion_group, criterion_main};
 
 fn context() -> LibraryContext {

@@ -100,7 +100,7 @@ fn bench(c: &mut Criterion) {
     batch("40_files_10s_11ch_jobs2", &*processor);
     // The same batch diagnosed against a warm signature library (built once before timing).
     let ctx = std::sync::Arc::new(
-        axlediag::signature::LibraryContext::load_dir(
+        axlediag::diagnose::LibraryContext::load_dir(
             &Path::new(env!("CARGO_MANIFEST_DIR")).join("models"),
         )
         .expect("bundled model files"),

@@ -33,10 +33,10 @@ use std::path::{Path, PathBuf};
 use std::io::Write;
 
 use axlediag::diagnose::{Baseline, DiagnoseOptions, diagnose_calibrated, diagnose_measured};
+use axlediag::diagnose::{LibraryContext, SignatureConfig, measure};
 use axlediag::model::params::{CycleKind, TorquePhase, TorqueSchedule};
 use axlediag::model::synth::{Rendered, SpeedDrift, SynthConfig, synthesize, synthesize_schedule};
 use axlediag::model::wear::WearClass;
-use axlediag::signature::{LibraryContext, SignatureConfig, measure};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 

@@ -24,6 +24,5 @@ pub mod model;
 pub mod monitor;
 pub mod paper;
 pub mod report;
-pub mod signature;
 
 pub use error::{Error, Result};

@@ -4,12 +4,12 @@
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
+use axlediag::diagnose::{
+    CacheStatus, LibraryContext, LibraryKey, SignatureConfig, library, measure,
+};
 use axlediag::diagnose::{DiagnoseOptions, diagnose_measured};
 use axlediag::ingest::{ChannelKind, ReadOptions, read_recording};
 use axlediag::model::wear::WearClass;
-use axlediag::signature::{
-    CacheStatus, LibraryContext, LibraryKey, SignatureConfig, library, measure,
-};
 
 use crate::common::{axlediag, root, text};
 
@@ -169,7 +169,7 @@ fn cache_hits_and_rebuilds_stale_or_corrupt_entries() {
     }
     // Stale: an entry written by another code version.
     let text = std::fs::read_to_string(&path).unwrap();
-    let old = format!("\"code_version\":{}", axlediag::signature::CODE_VERSION);
+    let old = format!("\"code_version\":{}", axlediag::diagnose::CODE_VERSION);
     assert!(text.contains(&old));
     std::fs::write(&path, text.replacen(&old, "\"code_version\":0", 1)).unwrap();
     let (_, s5) = library(&ctx, &key, Some(dir.path()), false).expect("rebuild");
@@ -409,7 +409,7 @@ fn a_baseline_recording_keeps_the_axle_and_renews_noise_and_timing() {
     let cfg = bundled_config();
     let ctx = context(cfg.clone());
     for r in 0..cfg.realizations {
-        let d = axlediag::signature::Draw::new(&cfg, &ctx.housing, r);
+        let d = axlediag::diagnose::Draw::new(&cfg, &ctx.housing, r);
         let again = d.recorded_again(&cfg);
         assert_eq!(again.index, d.index);
         assert_eq!(again.k0_factor, d.k0_factor);

@@ -11,6 +11,7 @@ use serde::Serialize;
 
 use crate::cli::diagnose::LibraryArgs;
 use crate::cli::synth::WearFlag;
+use axlediag::diagnose::{Measured, TRANSITION_S, measure, phase_kind};
 use axlediag::dsp::features::{Analysis, BlockOptions, ChannelFeatures, analyze_recording};
 use axlediag::dsp::order::OrderValue;
 use axlediag::error::Error;
@@ -20,7 +21,6 @@ use axlediag::model::synth::{Rendered, SynthConfig, synthesize_schedule};
 use axlediag::report::html::{HtmlPage, Tone};
 use axlediag::report::plot::{LinePlot, Marker, Series};
 use axlediag::report::write::{self, CsvTable};
-use axlediag::signature::{Measured, TRANSITION_S, measure, phase_kind};
 
 /// Flags of `compare`.
 #[derive(Debug, Args)]
@@ -84,8 +84,8 @@ struct CompareFile<'a> {
 struct SegmentCompare {
     index: usize,
     regime: String,
-    bench: axlediag::signature::FeatureVector,
-    model: axlediag::signature::FeatureVector,
+    bench: axlediag::diagnose::FeatureVector,
+    model: axlediag::diagnose::FeatureVector,
 }
 
 fn amp(v: &OrderValue) -> Option<f64> {

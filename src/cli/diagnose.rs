@@ -11,11 +11,11 @@ use clap::Args;
 use axlediag::diagnose::{
     Baseline, DiagnoseOptions, Diagnosis, diagnose_calibrated, diagnose_measured,
 };
+use axlediag::diagnose::{LibraryContext, SignatureConfig, default_cache_dir, measure};
 use axlediag::error::Error;
 use axlediag::ingest::{ReadOptions, Recording, read_recording};
 use axlediag::model::wear::WearClass;
 use axlediag::report::write::{self, CsvTable};
-use axlediag::signature::{LibraryContext, SignatureConfig, default_cache_dir, measure};
 
 /// Where the bundled signature settings live in a checkout.
 pub const DEFAULT_SIGNATURE_PATH: &str = "models/signature.toml";
@@ -76,7 +76,7 @@ impl LibraryArgs {
                 SignatureConfig::load(Path::new(DEFAULT_SIGNATURE_PATH))?
             }
             None => SignatureConfig::from_toml_str(
-                axlediag::signature::BUNDLED_CONFIG,
+                axlediag::diagnose::BUNDLED_CONFIG,
                 Path::new("<built-in signature.toml>"),
             )?,
         };
@@ -285,8 +285,8 @@ pub fn run(a: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
     println!(
         "  library: {} ({:.2} s)",
         match &d.library_cache {
-            axlediag::signature::CacheStatus::Hit { path } => format!("cache {}", path.display()),
-            axlediag::signature::CacheStatus::Built { reason, .. } => format!("built ({reason})"),
+            axlediag::diagnose::CacheStatus::Hit { path } => format!("cache {}", path.display()),
+            axlediag::diagnose::CacheStatus::Built { reason, .. } => format!("built ({reason})"),
         },
         d.library_build_s
     );
@@ -412,8 +412,8 @@ fn run_folder(
                     &format!("{:.1}", d.speed_rpm),
                     &segs.join("-"),
                     match &d.library_cache {
-                        axlediag::signature::CacheStatus::Hit { .. } => "cache",
-                        axlediag::signature::CacheStatus::Built { .. } => "built",
+                        axlediag::diagnose::CacheStatus::Hit { .. } => "cache",
+                        axlediag::diagnose::CacheStatus::Built { .. } => "built",
                     },
                     &v.summary,
                 ])?;

@@ -162,7 +162,10 @@ fn trim(v: f64) -> String {
 ///
 /// # Errors
 /// [`axlediag::Error::Io`] naming the file.
-pub fn write_timeseries(path: &std::path::Path, traj: &simulate::Trajectory) -> axlediag::Result<()> {
+pub fn write_timeseries(
+    path: &std::path::Path,
+    traj: &simulate::Trajectory,
+) -> axlediag::Result<()> {
     let mut t = CsvTable::create(
         path,
         &[

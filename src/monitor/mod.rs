@@ -102,7 +102,7 @@ pub fn analysis_processor(opts: FeatureOptions, blocks: BlockOptions) -> Box<Pro
 /// A recording that can be analysed but not diagnosed (e.g. no torque channel) is stored with a
 /// diagnosis row that says why and holds no numbers.
 pub fn diagnosis_processor(
-    ctx: std::sync::Arc<crate::signature::LibraryContext>,
+    ctx: std::sync::Arc<crate::diagnose::LibraryContext>,
     dopts: crate::diagnose::DiagnoseOptions,
     blocks: BlockOptions,
 ) -> Box<Processor> {
@@ -113,7 +113,7 @@ pub fn diagnosis_processor(
         let analysis =
             crate::dsp::features::analyze_recording_for(&rec, &fopts, &blocks, Products::NoWelch)?;
         let diagnosis =
-            crate::signature::measure_with(&rec, analysis.features.clone(), &fopts, &ctx.config)
+            crate::diagnose::measure_with(&rec, analysis.features.clone(), &fopts, &ctx.config)
                 .and_then(|m| crate::diagnose::diagnose_measured(path, &m, &ctx, &dopts));
         let row = match diagnosis {
             Ok((d, _)) => {

@@ -7,6 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::diagnose::Diagnosis;
+use crate::diagnose::{Library, LibraryContext};
 use crate::dsp::features::{BlockOptions, analyze_recording};
 use crate::error::Result;
 use crate::ingest::{ChannelKind, Recording};
@@ -15,7 +16,6 @@ use crate::model::simulate;
 use crate::model::wear::WearClass;
 use crate::report::html::{HtmlPage, Tone};
 use crate::report::plot::{LinePlot, Marker, Series, Trajectory3d};
-use crate::signature::{Library, LibraryContext};
 
 /// Longest stretch of trajectory drawn in the phase plane and 3-D plots, s.
 const TRAJECTORY_S: f64 = 0.05;
@@ -107,8 +107,8 @@ pub fn write(
         lib.grid_backlash_mm.len(),
         lib.draws.len(),
         match &d.library_cache {
-            crate::signature::CacheStatus::Hit { .. } => "from the cache".to_string(),
-            crate::signature::CacheStatus::Built { reason, .. } => format!("built: {reason}"),
+            crate::diagnose::CacheStatus::Hit { .. } => "from the cache".to_string(),
+            crate::diagnose::CacheStatus::Built { reason, .. } => format!("built: {reason}"),
         },
         d.library_build_s,
         d.axlediag_version

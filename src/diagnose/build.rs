@@ -1,0 +1,227 @@
+//! Building a signature library: the model at each wear level × nuisance draw, synthesized through
+//! the virtual bench and measured by the same code as the bench recording.
+
+use std::path::Path;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::cache::Library;
+use super::draws::Draw;
+use super::key::LibraryKey;
+use super::measure::FeatureVector;
+use super::measure::measure;
+use super::settings::SignatureConfig;
+use crate::dsp::features::{FeatureOptions, Kinematics, Regime};
+use crate::error::{Error, Result};
+use crate::ingest::Recording;
+use crate::model::params::{GearModel, TorqueSchedule};
+use crate::model::synth::{Housing, Rendered, SynthConfig, synthesize_schedule};
+use crate::model::wear::{WearClass, WearModel};
+
+/// Everything a library is built from.
+#[derive(Debug, Clone)]
+pub struct LibraryContext {
+    /// The gear model (wear not applied).
+    pub model: GearModel,
+    /// The housing and sensors.
+    pub housing: Housing,
+    /// The wear path.
+    pub wear: WearModel,
+    /// The library settings.
+    pub config: SignatureConfig,
+}
+
+impl LibraryContext {
+    /// The bundled files of a `models/` folder: `hypoid-9x43.toml`, `housing-9x43.toml`,
+    /// `wear.toml` and `signature.toml`.
+    ///
+    /// # Errors
+    /// Each file's load and validation errors, naming the file.
+    pub fn load_dir(models: &Path) -> Result<LibraryContext> {
+        Ok(LibraryContext {
+            model: GearModel::load(&models.join("hypoid-9x43.toml"))?,
+            housing: Housing::load(&models.join("housing-9x43.toml"))?,
+            wear: WearModel::load(&models.join("wear.toml"))?,
+            config: SignatureConfig::load(&models.join("signature.toml"))?,
+        })
+    }
+
+    /// Feature options of the signatures (the model's teeth; pulses per rev from the channel map).
+    pub fn feature_options(&self) -> FeatureOptions {
+        FeatureOptions::new(Kinematics {
+            z_pinion: self.model.z_pinion,
+            z_gear: Some(self.model.z_gear),
+            pulses_per_rev: None,
+        })
+    }
+
+    /// Synthesizes the signature recording of wear level `backlash_mm` and draw `draw` for `key`,
+    /// `extra_s` longer in its last phase, with the contact statistics of each phase.
+    ///
+    /// # Errors
+    /// The model's and the synthesis's errors.
+    pub fn synthesize(
+        &self,
+        key: &LibraryKey,
+        backlash_mm: f64,
+        draw: &Draw,
+        extra_s: f64,
+    ) -> Result<(Recording, crate::model::synth::GroundTruth)> {
+        let model = draw.model(&self.model, &self.wear, backlash_mm, self.config.step_s)?;
+        let housing = draw.housing(&self.housing);
+        let mut schedule = key.schedule();
+        let mut duration_s = 0.0;
+        if let TorqueSchedule::Cycle { phases, .. } = &mut schedule {
+            let n = phases.len();
+            for (i, p) in phases.iter_mut().enumerate() {
+                // The state at a reversal depends on how long the phase before it ran (impact
+                // regimes at large backlash are history-sensitive): each draw varies it.
+                if i + 1 < n {
+                    p.duration_s += draw.phase_extra_s[i % draw.phase_extra_s.len()];
+                } else {
+                    p.duration_s += extra_s;
+                }
+                duration_s += p.duration_s;
+            }
+        }
+        let cfg = SynthConfig {
+            speed_rpm: key.speed_rpm,
+            torque_nm: key.segments[0].torque_nm,
+            duration_s,
+            seed: draw.synth_seed,
+            sample_rate_hz: key.sample_rate_hz,
+            noise_scale: draw.noise_factor,
+            ..SynthConfig::default()
+        };
+        let s = synthesize_schedule(&model, &housing, None, &cfg, &schedule, Rendered::Lean)?;
+        Ok((s.recording, s.truth))
+    }
+}
+
+/// One segment of a signature.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SignatureSegment {
+    /// Regime found in the signature recording.
+    pub regime: Regime,
+    /// Feature vector of the window (empty if the segment did not match the key's or failed).
+    pub features: FeatureVector,
+    /// Share of the phase's time with the teeth apart inside the backlash (model truth).
+    pub separated_fraction: f64,
+    /// Share of the phase's time on the back flank (model truth).
+    pub back_flank_fraction: f64,
+}
+
+/// One signature: a wear level × a draw.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Signature {
+    /// Index into the grid.
+    pub grid_index: usize,
+    /// Total backlash, mm.
+    pub backlash_mm: f64,
+    /// Class of the backlash.
+    pub class: WearClass,
+    /// Draw index.
+    pub realization: usize,
+    /// One entry per segment of the key.
+    pub segments: Vec<SignatureSegment>,
+}
+
+fn make_signature(
+    ctx: &LibraryContext,
+    key: &LibraryKey,
+    grid_index: usize,
+    b: f64,
+    draw: &Draw,
+) -> Result<Signature> {
+    let wrap = |e: Error| Error::Signature {
+        backlash_mm: b,
+        realization: draw.index,
+        source: Box::new(e),
+    };
+    let (rec, truth) = ctx.synthesize(key, b, draw, 0.0).map_err(wrap)?;
+    let measured = measure(&rec, &ctx.feature_options(), &ctx.config).map_err(wrap)?;
+    let matched = measured.segments.len() == key.segments.len()
+        && measured
+            .segments
+            .iter()
+            .zip(&key.segments)
+            .all(|(m, k)| m.regime == k.regime);
+    let segments = key
+        .segments
+        .iter()
+        .enumerate()
+        .map(|(i, k)| {
+            let phase = truth.phases.get(i);
+            let features = if matched {
+                measured.segments[i].features.clone()
+            } else {
+                FeatureVector::new()
+            };
+            SignatureSegment {
+                regime: k.regime,
+                features,
+                separated_fraction: phase.map_or(0.0, |p| p.separated_fraction),
+                back_flank_fraction: phase.map_or(0.0, |p| p.back_flank_fraction),
+            }
+        })
+        .collect();
+    Ok(Signature {
+        grid_index,
+        backlash_mm: b,
+        class: ctx.wear.classify(b),
+        realization: draw.index,
+        segments,
+    })
+}
+
+/// Builds the library for `key` (parallel over wear levels × draws), with a progress bar on
+/// stderr when `progress`.
+///
+/// # Errors
+/// [`Error::Signature`] naming the first signature that failed.
+pub fn build(ctx: &LibraryContext, key: &LibraryKey, progress: bool) -> Result<Library> {
+    let started = std::time::Instant::now();
+    let cfg = &ctx.config;
+    let draws: Vec<Draw> = (0..cfg.realizations)
+        .map(|r| {
+            let d = Draw::new(cfg, &ctx.housing, r);
+            if key.baseline_reference_mm.is_some() {
+                d.recorded_again(cfg)
+            } else {
+                d
+            }
+        })
+        .collect();
+    let levels = key.levels_mm(cfg);
+    let jobs: Vec<(usize, usize)> = (0..levels.len())
+        .flat_map(|g| (0..draws.len()).map(move |r| (g, r)))
+        .collect();
+    let bar = if progress {
+        indicatif::ProgressBar::new(jobs.len() as u64)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "signatures {bar:30} {pos}/{len} [{elapsed_precise} < {eta}]",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let signatures = jobs
+        .par_iter()
+        .map(|&(g, r)| {
+            let s = make_signature(ctx, key, g, levels[g], &draws[r]);
+            bar.inc(1);
+            s
+        })
+        .collect::<Result<Vec<_>>>()?;
+    bar.finish_and_clear();
+    Ok(Library {
+        key: key.clone(),
+        grid_backlash_mm: levels,
+        draws,
+        signatures,
+        build_s: started.elapsed().as_secs_f64(),
+    })
+}

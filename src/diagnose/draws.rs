@@ -1,0 +1,151 @@
+//! Nuisance draws: the axle-to-axle spread (stiffness, damping, error, run-out, housing, sensors,
+//! phase lengths) that each wear level of a library is simulated over.
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use super::key::PHASE_EXTRAS;
+use super::settings::SignatureConfig;
+use crate::error::Result;
+use crate::model::params::GearModel;
+use crate::model::synth::Housing;
+use crate::model::wear::WearModel;
+
+// ---------------------------------------------------------------------------------------------
+// Nuisance draws and one signature
+// ---------------------------------------------------------------------------------------------
+
+/// One draw of the nuisance parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Draw {
+    /// Index of the draw.
+    pub index: usize,
+    /// Factor on k0.
+    pub k0_factor: f64,
+    /// Mesh damping ratio.
+    pub zeta: f64,
+    /// Factor on the composite error amplitudes.
+    pub error_factor: f64,
+    /// Factor on the run-out.
+    pub runout_factor: f64,
+    /// Factor on γ.
+    pub gamma_factor: f64,
+    /// Factor on each housing mode's frequency.
+    pub mode_frequency_factor: Vec<f64>,
+    /// Factor on each housing mode's damping ratio.
+    pub mode_damping_factor: Vec<f64>,
+    /// Factor on each (sensor, mode) gain: accelerometers then microphones, row per sensor.
+    pub mode_gain_factor: Vec<Vec<f64>>,
+    /// Factor on the sensor noise.
+    pub noise_factor: f64,
+    /// Extra time in phase i (cycled) before the next ramp, s.
+    pub phase_extra_s: Vec<f64>,
+    /// Seed of the synthesis (sensor noise, tacho jitter).
+    pub synth_seed: u64,
+}
+
+impl Draw {
+    /// Draw `index` of the nuisance ranges for `housing` (same index → same draw).
+    pub fn new(cfg: &SignatureConfig, housing: &Housing, index: usize) -> Draw {
+        let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+        rng.set_stream(index as u64 + 1);
+        let mut u = |r: [f64; 2]| r[0] + (r[1] - r[0]) * rng.random::<f64>();
+        let n = cfg.nuisance;
+        let k0_factor = u(n.k0_factor);
+        let zeta = u(n.zeta);
+        let error_factor = u(n.error_factor);
+        let runout_factor = u(n.runout_factor);
+        let gamma_factor = u(n.gamma_factor);
+        let noise_factor = u(n.noise_factor);
+        let modes = housing.modes.len();
+        let mode_frequency_factor = (0..modes).map(|_| u(n.mode_frequency_factor)).collect();
+        let mode_damping_factor = (0..modes).map(|_| u(n.mode_damping_factor)).collect();
+        let sensors = housing.accelerometers.len() + housing.microphones.len();
+        let mode_gain_factor = (0..sensors)
+            .map(|_| (0..modes).map(|_| u(n.mode_gain_factor)).collect())
+            .collect();
+        let phase_extra_s = (0..PHASE_EXTRAS).map(|_| u(n.phase_extra_s)).collect();
+        Draw {
+            index,
+            k0_factor,
+            zeta,
+            error_factor,
+            runout_factor,
+            gamma_factor,
+            mode_frequency_factor,
+            mode_damping_factor,
+            mode_gain_factor,
+            noise_factor,
+            phase_extra_s,
+            synth_seed: cfg.seed.wrapping_add(1000 + index as u64),
+        }
+    }
+
+    /// The same axle recorded again: the axle's draws kept, the sensor noise and the phase
+    /// timing drawn afresh (from a stream of their own).
+    pub fn recorded_again(&self, cfg: &SignatureConfig) -> Draw {
+        let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ 0xBA5E_11E5);
+        rng.set_stream(self.index as u64 + 1);
+        let r = cfg.nuisance.phase_extra_s;
+        Draw {
+            phase_extra_s: (0..PHASE_EXTRAS)
+                .map(|_| r[0] + (r[1] - r[0]) * rng.random::<f64>())
+                .collect(),
+            synth_seed: rng.random(),
+            ..self.clone()
+        }
+    }
+
+    /// The housing with this draw's modes and gains.
+    pub fn housing(&self, h: &Housing) -> Housing {
+        let mut h = h.clone();
+        for (i, m) in h.modes.iter_mut().enumerate() {
+            m.frequency_hz *= self.mode_frequency_factor[i];
+            m.damping_ratio = (m.damping_ratio * self.mode_damping_factor[i]).min(0.5);
+        }
+        let n_acc = h.accelerometers.len();
+        for (s, a) in h.accelerometers.iter_mut().enumerate() {
+            for (g, f) in a.mode_gains.iter_mut().zip(&self.mode_gain_factor[s]) {
+                *g *= f;
+            }
+        }
+        for (s, m) in h.microphones.iter_mut().enumerate() {
+            for (g, f) in m
+                .mode_gains
+                .iter_mut()
+                .zip(&self.mode_gain_factor[n_acc + s])
+            {
+                *g *= f;
+            }
+        }
+        h
+    }
+
+    /// The gear model at `backlash_mm` of the wear path with this draw applied, stepped at `step_s`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] for a backlash outside the wear range; [`Error::UnstableStep`].
+    pub fn model(
+        &self,
+        base: &GearModel,
+        wear: &WearModel,
+        backlash_mm: f64,
+        step_s: f64,
+    ) -> Result<GearModel> {
+        let level = wear.level(None, Some(backlash_mm))?;
+        let mut m = level.apply(base, &wear.base_error_profile)?;
+        m.stiffness.k0_n_per_m *= self.k0_factor;
+        m.damping.zeta = self.zeta;
+        for a in &mut m.error.amplitudes_m {
+            *a *= self.error_factor;
+        }
+        for r in &mut m.shaft_terms.runout_m {
+            *r *= self.runout_factor;
+        }
+        m.shaft_terms.stiffness_mod_gamma *= self.gamma_factor;
+        m.step_s = step_s;
+        m.check_step()?;
+        Ok(m)
+    }
+}
