@@ -49,13 +49,13 @@ fn diagnose_10s(c: &mut Criterion) {
     g.bench_function("cold (library built, no cache)", |b| {
         let opts = DiagnoseOptions {
             cache_dir: None,
-            progress: false,
+            progress: axlediag::progress::Progress::none(),
         };
         b.iter(|| diagnose(&rec, &ctx, &opts).expect("diagnosis"))
     });
     let warm = DiagnoseOptions {
         cache_dir: Some(cache.path().to_path_buf()),
-        progress: false,
+        progress: axlediag::progress::Progress::none(),
     };
     diagnose(&rec, &ctx, &warm).expect("fills the cache");
     g.bench_function("warm (library from the cache)", |b| {

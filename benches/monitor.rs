@@ -107,7 +107,7 @@ fn bench(c: &mut Criterion) {
     );
     let dopts = axlediag::diagnose::DiagnoseOptions {
         cache_dir: Some(tmp.path().join("cache")),
-        progress: false,
+        progress: axlediag::progress::Progress::none(),
     };
     let diagnosing = monitor::diagnosis_processor(ctx, dopts, BlockOptions::default());
     // Warm the cache: one file through the processor.

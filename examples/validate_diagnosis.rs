@@ -77,7 +77,7 @@ fn main() -> anyhow::Result<()> {
     }
     let opts = DiagnoseOptions {
         cache_dir: Some(out.join("cache")),
-        progress: false,
+        progress: axlediag::progress::Progress::none(),
     };
     let ops = [
         (1311.0, 284.0),

@@ -23,6 +23,7 @@ pub mod ingest;
 pub mod model;
 pub mod monitor;
 pub mod paper;
+pub mod progress;
 pub mod report;
 
 pub use error::{Error, Result};

@@ -131,7 +131,13 @@ fn cache_hits_and_rebuilds_stale_or_corrupt_entries() {
     let m = measure(&rec, &ctx.feature_options(), &cfg).expect("measure");
     let key = LibraryKey::for_recording(&rec.source, &m, &ctx).expect("key");
     let dir = tempfile::tempdir().unwrap();
-    let (lib, s1) = library(&ctx, &key, Some(dir.path()), false).expect("build");
+    let (lib, s1) = library(
+        &ctx,
+        &key,
+        Some(dir.path()),
+        &axlediag::progress::Progress::none(),
+    )
+    .expect("build");
     assert_eq!(lib.signatures.len(), 3 * 2);
     let path = match &s1 {
         CacheStatus::Built {
@@ -143,14 +149,26 @@ fn cache_hits_and_rebuilds_stale_or_corrupt_entries() {
         }
         other => panic!("first call builds and stores: {other:?}"),
     };
-    let (again, s2) = library(&ctx, &key, Some(dir.path()), false).expect("read");
+    let (again, s2) = library(
+        &ctx,
+        &key,
+        Some(dir.path()),
+        &axlediag::progress::Progress::none(),
+    )
+    .expect("read");
     assert!(matches!(s2, CacheStatus::Hit { .. }), "{s2:?}");
     assert_eq!(again, lib, "the cached library is the one built");
 
     // Corrupt: cut the file.
     let bytes = std::fs::read(&path).unwrap();
     std::fs::write(&path, &bytes[..bytes.len() / 2]).unwrap();
-    let (_, s3) = library(&ctx, &key, Some(dir.path()), false).expect("rebuild");
+    let (_, s3) = library(
+        &ctx,
+        &key,
+        Some(dir.path()),
+        &axlediag::progress::Progress::none(),
+    )
+    .expect("rebuild");
     match s3 {
         CacheStatus::Built { reason, .. } => assert!(reason.contains("corrupt"), "{reason}"),
         other => panic!("a cut file is rebuilt: {other:?}"),
@@ -160,7 +178,13 @@ fn cache_hits_and_rebuilds_stale_or_corrupt_entries() {
     let tampered = text.replacen("\"backlash_mm\":0.13", "\"backlash_mm\":0.14", 1);
     assert_ne!(tampered, text, "fixture: the cache file names b = 0.13 mm");
     std::fs::write(&path, tampered).unwrap();
-    let (_, s4) = library(&ctx, &key, Some(dir.path()), false).expect("rebuild");
+    let (_, s4) = library(
+        &ctx,
+        &key,
+        Some(dir.path()),
+        &axlediag::progress::Progress::none(),
+    )
+    .expect("rebuild");
     match s4 {
         CacheStatus::Built { reason, .. } => {
             assert!(reason.contains("payload hash mismatch"), "{reason}")
@@ -172,7 +196,13 @@ fn cache_hits_and_rebuilds_stale_or_corrupt_entries() {
     let old = format!("\"code_version\":{}", axlediag::diagnose::CODE_VERSION);
     assert!(text.contains(&old));
     std::fs::write(&path, text.replacen(&old, "\"code_version\":0", 1)).unwrap();
-    let (_, s5) = library(&ctx, &key, Some(dir.path()), false).expect("rebuild");
+    let (_, s5) = library(
+        &ctx,
+        &key,
+        Some(dir.path()),
+        &axlediag::progress::Progress::none(),
+    )
+    .expect("rebuild");
     match s5 {
         CacheStatus::Built { reason, .. } => assert!(reason.contains("stale"), "{reason}"),
         other => panic!("an old code version is rebuilt: {other:?}"),
@@ -192,7 +222,7 @@ fn diagnose_bundled(name: &str) -> axlediag::diagnose::Diagnosis {
     let m = measure(&rec, &ctx.feature_options(), &ctx.config).expect("measure");
     let opts = DiagnoseOptions {
         cache_dir: Some(shared_cache().to_path_buf()),
-        progress: false,
+        progress: axlediag::progress::Progress::none(),
     };
     diagnose_measured(&rec.source, &m, &ctx, &opts)
         .expect("diagnosis")
@@ -442,7 +472,7 @@ fn a_baseline_of_the_same_cycle_calibrates_every_segment() -> axlediag::Result<(
     let ctx = context(bundled_config());
     let opts = DiagnoseOptions {
         cache_dir: Some(shared_cache().to_path_buf()),
-        progress: false,
+        progress: axlediag::progress::Progress::none(),
     };
     let read = |n: &str| read_recording(&data(n), &ReadOptions::default());
     let rec = read("severe_2304rpm_76nm_dcf.wav")?;

@@ -96,7 +96,11 @@ impl LibraryArgs {
             } else {
                 Some(self.files.cache.clone().unwrap_or_else(default_cache_dir))
             },
-            progress: std::io::stderr().is_terminal(),
+            progress: if std::io::stderr().is_terminal() {
+                crate::cli::progress_bar("{what} {bar:30} {pos}/{len} [{elapsed_precise} < {eta}]")
+            } else {
+                axlediag::progress::Progress::none()
+            },
         }
     }
 }

@@ -211,3 +211,35 @@ pub fn warn_about(model: &GearModel) {
         );
     }
 }
+
+/// A progress bar on stderr for the library's progress events; `template` is an indicatif
+/// template, where `{what}` becomes the name the library gives the work.
+pub fn progress_bar(template: &'static str) -> axlediag::progress::Progress {
+    use axlediag::progress::{Progress, ProgressEvent};
+    let slot: std::sync::Mutex<Option<indicatif::ProgressBar>> = std::sync::Mutex::new(None);
+    Progress::new(move |event| {
+        let Ok(mut bar) = slot.lock() else {
+            return;
+        };
+        match event {
+            ProgressEvent::Start { what, total } => {
+                let b = indicatif::ProgressBar::new(total);
+                b.set_style(
+                    indicatif::ProgressStyle::with_template(&template.replace("{what}", what))
+                        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+                );
+                *bar = Some(b);
+            }
+            ProgressEvent::Advance => {
+                if let Some(b) = bar.as_ref() {
+                    b.inc(1);
+                }
+            }
+            ProgressEvent::Finish => {
+                if let Some(b) = bar.take() {
+                    b.finish_and_clear();
+                }
+            }
+        }
+    })
+}

@@ -186,7 +186,7 @@ pub fn run(a: &MonitorArgs) -> anyhow::Result<ExitCode> {
         };
         let mut dopts = lib.options();
         // The monitor draws its own progress bar.
-        dopts.progress = false;
+        dopts.progress = axlediag::progress::Progress::none();
         monitor::diagnosis_processor(std::sync::Arc::new(lib.context()?), dopts, blocks)
     };
     let mut store = Store::open(&a.db)?;

@@ -56,12 +56,12 @@ pub fn diagnose_calibrated(
     opts: &DiagnoseOptions,
 ) -> Result<(Diagnosis, std::sync::Arc<Library>)> {
     let key = LibraryKey::for_recording(source, measured, ctx)?;
-    let (lib, status) = library(ctx, &key, opts.cache_dir.as_deref(), opts.progress)?;
+    let (lib, status) = library(ctx, &key, opts.cache_dir.as_deref(), &opts.progress)?;
     let b = ctx.config.baseline_backlash_mm;
     let base_key =
         LibraryKey::for_recording(&baseline.source, &baseline.measured, ctx)?.baseline_reference(b);
     let (reference, ref_status) =
-        library(ctx, &base_key, opts.cache_dir.as_deref(), opts.progress)?;
+        library(ctx, &base_key, opts.cache_dir.as_deref(), &opts.progress)?;
     let pairs = pair_segments(measured, &baseline.measured, &reference);
     let (cal_lib, cal_measured) = calibrate(&lib, measured, &reference, &baseline.measured, &pairs);
     let mut d = compare(source, &cal_measured, &cal_lib, ctx, status)?;

@@ -18,6 +18,7 @@ use crate::ingest::Recording;
 use crate::model::params::{GearModel, TorqueSchedule};
 use crate::model::synth::{Housing, Rendered, SynthConfig, synthesize_schedule};
 use crate::model::wear::{WearClass, WearModel};
+use crate::progress::{Progress, ProgressEvent};
 
 /// Everything a library is built from.
 #[derive(Debug, Clone)]
@@ -175,12 +176,12 @@ fn make_signature(
     })
 }
 
-/// Builds the library for `key` (parallel over wear levels × draws), with a progress bar on
-/// stderr when `progress`.
+/// Builds the library for `key` (parallel over wear levels × draws), reporting each signature to
+/// `progress`.
 ///
 /// # Errors
 /// [`Error::Signature`] naming the first signature that failed.
-pub fn build(ctx: &LibraryContext, key: &LibraryKey, progress: bool) -> Result<Library> {
+pub fn build(ctx: &LibraryContext, key: &LibraryKey, progress: &Progress) -> Result<Library> {
     let started = std::time::Instant::now();
     let cfg = &ctx.config;
     let draws: Vec<Draw> = (0..cfg.realizations)
@@ -197,26 +198,19 @@ pub fn build(ctx: &LibraryContext, key: &LibraryKey, progress: bool) -> Result<L
     let jobs: Vec<(usize, usize)> = (0..levels.len())
         .flat_map(|g| (0..draws.len()).map(move |r| (g, r)))
         .collect();
-    let bar = if progress {
-        indicatif::ProgressBar::new(jobs.len() as u64)
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "signatures {bar:30} {pos}/{len} [{elapsed_precise} < {eta}]",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
+    progress.emit(ProgressEvent::Start {
+        what: "signatures",
+        total: jobs.len() as u64,
+    });
     let signatures = jobs
         .par_iter()
         .map(|&(g, r)| {
             let s = make_signature(ctx, key, g, levels[g], &draws[r]);
-            bar.inc(1);
+            progress.emit(ProgressEvent::Advance);
             s
         })
         .collect::<Result<Vec<_>>>()?;
-    bar.finish_and_clear();
+    progress.emit(ProgressEvent::Finish);
     Ok(Library {
         key: key.clone(),
         grid_backlash_mm: levels,

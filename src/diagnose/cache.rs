@@ -13,6 +13,7 @@ use super::key::CODE_VERSION;
 use super::key::LibraryKey;
 use crate::error::{Error, Result};
 use crate::model::params::fnv1a64;
+use crate::progress::Progress;
 
 /// Layout version of a cache file.
 pub const CACHE_FORMAT: u32 = 1;
@@ -181,7 +182,7 @@ pub fn library(
     ctx: &LibraryContext,
     key: &LibraryKey,
     cache_dir: Option<&Path>,
-    progress: bool,
+    progress: &Progress,
 ) -> Result<(std::sync::Arc<Library>, CacheStatus)> {
     let Some(dir) = cache_dir else {
         let lib = std::sync::Arc::new(build(ctx, key, progress)?);

@@ -48,8 +48,10 @@
 //! | `verdict.rs` | class, bound, advice |
 //! | `run.rs` | measure → library → compare |
 //! | `baseline.rs` | diagnosis against a baseline recording |
+//! | `bench_compare.rs` | the model at a recording's operating point beside the bench |
 
 mod baseline;
+mod bench_compare;
 mod build;
 mod cache;
 mod compare;
@@ -67,6 +69,7 @@ mod tests;
 mod verdict;
 
 pub use baseline::{Baseline, diagnose_calibrated};
+pub use bench_compare::{Comparison, IndicatorRow, OrderRow, SegmentCompare, compare_to_model};
 pub use build::{LibraryContext, Signature, SignatureSegment, build};
 pub use cache::{CACHE_FORMAT, CacheStatus, Library, default_cache_dir, library};
 pub use compare::compare;

@@ -13,8 +13,8 @@ use crate::model::wear::WearClass;
 pub struct DiagnoseOptions {
     /// Cache folder of signature libraries (`None`: build every time, store nothing).
     pub cache_dir: Option<PathBuf>,
-    /// Progress bar while a library is built.
-    pub progress: bool,
+    /// Told of each signature while a library is built.
+    pub progress: crate::progress::Progress,
 }
 
 /// Separability of two classes in the library.

@@ -33,7 +33,7 @@ pub fn diagnose_measured(
     opts: &DiagnoseOptions,
 ) -> Result<(Diagnosis, std::sync::Arc<Library>)> {
     let key = LibraryKey::for_recording(source, measured, ctx)?;
-    let (lib, status) = library(ctx, &key, opts.cache_dir.as_deref(), opts.progress)?;
+    let (lib, status) = library(ctx, &key, opts.cache_dir.as_deref(), &opts.progress)?;
     let d = compare(source, measured, &lib, ctx, status)?;
     Ok((d, lib))
 }

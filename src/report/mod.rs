@@ -1,5 +1,18 @@
-//! Outputs: plots (SVG + PNG with an embedded font), JSON and CSV writers, self-contained HTML pages.
+//! Presentation only: plots (SVG + PNG with an embedded font), JSON and CSV writers,
+//! self-contained HTML pages. Everything here gets computed results and writes them.
+//!
+//! | file | owns |
+//! |---|---|
+//! | `analysis.rs` | what `analyze` writes for one recording |
+//! | `compare.rs` | what `compare` writes: tables, JSON, report.html |
+//! | `diagnosis.rs` | a diagnosis's report.html and its figures |
+//! | `figures.rs` | the model's figures: time history, phase plane, 3-D trajectory, spectra |
+//! | `html.rs` | self-contained HTML pages |
+//! | `plot.rs` | line, scatter and bar plots (plotters, embedded font) |
+//! | `write.rs` | JSON and CSV writers |
 
+pub mod analysis;
+pub mod compare;
 pub mod diagnosis;
 pub mod figures;
 pub mod html;

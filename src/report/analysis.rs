@@ -1,0 +1,500 @@
+//! What `analyze` writes for one recording: features.json, orders.csv, spectrum.csv, blocks.csv
+//! and the spectrum, order-spectrum, speed and indicator plots (presentation only: the analysis is
+//! computed by [`crate::features`] before it comes here).
+
+use std::path::Path;
+
+use serde::Serialize;
+
+use crate::dsp::features::{Analysis, Features};
+use crate::dsp::order::OrderValue;
+use crate::error::Result;
+use crate::ingest::{ChannelKind, LayoutSource};
+use crate::report::plot::{BarGroup, BarPlot, LinePlot, Marker, Series};
+use crate::report::write::{self, CsvTable};
+
+/// Writes everything `analyze` writes for one analysed recording into `out` (which must exist):
+/// features.json, orders.csv, spectrum.csv, blocks.csv and, when `plots`, the plots.
+///
+/// # Errors
+/// [`crate::Error::Io`], [`crate::Error::Serialize`] and [`crate::Error::Plot`] naming the file.
+pub fn write_analysis(
+    out: &Path,
+    input: &Path,
+    layout: &LayoutSource,
+    analysis: &Analysis,
+    block_s: f64,
+    hop_s: f64,
+    plots: bool,
+) -> Result<()> {
+    let file = FeaturesFile {
+        axlediag_version: env!("CARGO_PKG_VERSION"),
+        recording: input.display().to_string(),
+        layout: layout_text(layout),
+        layout_assumed: layout.is_assumed(),
+        block_s,
+        hop_s,
+        blocks: analysis.blocks.len(),
+        conventions: CONVENTIONS,
+        features: &analysis.features,
+    };
+    write::json(&out.join("features.json"), &file, "features")?;
+    write_orders(&out.join("orders.csv"), &analysis.features)?;
+    write_spectrum(&out.join("spectrum.csv"), analysis)?;
+    write_blocks(&out.join("blocks.csv"), analysis)?;
+    if plots {
+        write_plots(out, analysis)?;
+    }
+    Ok(())
+}
+
+/// features.json.
+#[derive(Debug, Serialize)]
+struct FeaturesFile<'a> {
+    axlediag_version: &'static str,
+    recording: String,
+    layout: String,
+    layout_assumed: bool,
+    block_s: f64,
+    hop_s: f64,
+    blocks: usize,
+    conventions: &'static str,
+    features: &'a Features,
+}
+
+const CONVENTIONS: &str = "speed: pinion rpm; orders re pinion (mesh = Z1); order amplitudes and spectra one-sided peak amplitude, Hann, in the channel unit; above_nyquist = order above 0.45 fs at the top speed; kurtosis Pearson (normal 3); TSA gear metrics: gear = pinion shaft (mesh order Z1), gear_shaft = gear shaft (mesh order Z2, null without Z2 or under 2 gear revs); wavelet db4 level 3 periodization frequency order, fractions of the total; see docs/analyze.md";
+
+/// How the channel layout was found, in words.
+pub fn layout_text(l: &LayoutSource) -> String {
+    match l {
+        LayoutSource::Sidecar(p) => format!("sidecar {}", p.display()),
+        LayoutSource::Explicit(p) => format!("channel map {}", p.display()),
+        LayoutSource::AssumedPaperBench => {
+            "assumed: the paper's 11-channel bench (3 acc, 3 torque, 4 mic, 1 tacho 1 pulse/rev)"
+                .into()
+        }
+        LayoutSource::HeaderNames => "assumed: kinds guessed from CSV header names".into(),
+    }
+}
+
+fn num(v: Option<f64>) -> String {
+    v.map_or(String::new(), |x| format!("{x:.9e}"))
+}
+
+fn order_cell(v: &OrderValue) -> String {
+    match v {
+        OrderValue::Amplitude(a) => format!("{a:.9e}"),
+        OrderValue::AboveNyquist { .. } => "above_nyquist".into(),
+    }
+}
+
+fn write_orders(path: &Path, f: &Features) -> Result<()> {
+    let mut t = CsvTable::create(
+        path,
+        &[
+            "channel",
+            "unit",
+            "order_name",
+            "order",
+            "amplitude",
+            "amplitude_over_rms",
+        ],
+    )?;
+    for c in &f.channels {
+        for o in &c.orders {
+            t.row(&[
+                c.channel.clone(),
+                c.unit.clone(),
+                o.name.clone(),
+                format!("{:.6}", o.order),
+                order_cell(&o.value),
+                num(o.amplitude_over_rms),
+            ])?;
+        }
+    }
+    t.finish()
+}
+
+fn write_spectrum(path: &Path, a: &Analysis) -> Result<()> {
+    let mut header = vec!["freq_hz".to_string()];
+    for s in &a.spectra {
+        header.push(format!(
+            "{} [{}] one-sided amplitude Hann",
+            s.channel, s.unit
+        ));
+    }
+    let refs: Vec<&str> = header.iter().map(String::as_str).collect();
+    let mut t = CsvTable::create(path, &refs)?;
+    for (k, f) in a.spectrum_freq_hz.iter().enumerate() {
+        let mut row = vec![format!("{f:.6}")];
+        for s in &a.spectra {
+            row.push(format!(
+                "{:.6e}",
+                s.amplitude.get(k).copied().unwrap_or(0.0)
+            ));
+        }
+        t.row(&row)?;
+    }
+    t.finish()
+}
+
+const BLOCK_ORDERS: [&str; 4] = ["mesh_1x", "mesh_2x", "mesh_3x", "mesh_4x"];
+
+fn write_blocks(path: &Path, a: &Analysis) -> Result<()> {
+    let mut header: Vec<String> = [
+        "index",
+        "t_start_s",
+        "duration_s",
+        "meshing_cycles",
+        "speed_rpm_mean",
+        "speed_rpm_min",
+        "speed_rpm_max",
+        "speed_estimated",
+        "torque_nm_mean",
+        "regime",
+    ]
+    .iter()
+    .map(|s| (*s).to_string())
+    .collect();
+    for c in &a.features.channels {
+        let (n, u) = (&c.channel, &c.unit);
+        header.push(format!("{n}_rms_{u}"));
+        header.push(format!("{n}_kurtosis"));
+        header.push(format!("{n}_crest_factor"));
+        for o in BLOCK_ORDERS {
+            header.push(format!("{n}_{o}_{u}"));
+        }
+        header.push(format!("{n}_fm4"));
+        header.push(format!("{n}_na4"));
+        header.push(format!("{n}_gear_shaft_fm4"));
+        header.push(format!("{n}_gear_shaft_na4"));
+    }
+    let refs: Vec<&str> = header.iter().map(String::as_str).collect();
+    let mut t = CsvTable::create(path, &refs)?;
+    for b in &a.blocks {
+        let f = &b.features;
+        let op = &f.operating_point;
+        let mut row = vec![
+            b.index.to_string(),
+            format!("{:.6}", b.t_start_s),
+            format!("{:.6}", f.duration_s),
+            format!("{:.3}", b.meshing_cycles),
+            format!("{:.4}", op.speed_rpm_mean),
+            format!("{:.4}", op.speed_rpm_min),
+            format!("{:.4}", op.speed_rpm_max),
+            op.speed_estimated.to_string(),
+            num(op.torque.as_ref().map(|t| t.torque_nm_mean)),
+            op.torque
+                .as_ref()
+                .map_or(String::new(), |t| t.regime.as_str().to_string()),
+        ];
+        for c in &f.channels {
+            row.push(num(Some(c.stats.rms)));
+            row.push(num(c.stats.kurtosis));
+            row.push(num(c.stats.crest_factor));
+            for o in BLOCK_ORDERS {
+                row.push(c.order(o).map_or(String::new(), |o| order_cell(&o.value)));
+            }
+            row.push(num(c.gear.fm4));
+            row.push(num(c.gear.na4));
+            row.push(num(c.gear_shaft.and_then(|g| g.fm4)));
+            row.push(num(c.gear_shaft.and_then(|g| g.na4)));
+        }
+        t.row(&row)?;
+    }
+    t.finish()
+}
+
+fn write_plots(out: &Path, a: &Analysis) -> Result<()> {
+    let f = &a.features;
+    let z = f64::from(f.kinematics.z_pinion);
+    let shaft_hz = f.operating_point.speed_rpm_mean / 60.0;
+    let fs = f.sample_rate_hz;
+    let accel: Vec<usize> = f
+        .channels
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| c.kind == ChannelKind::Acceleration)
+        .map(|(i, _)| i)
+        .collect();
+    let shown: Vec<usize> = if accel.is_empty() {
+        (0..f.channels.len().min(3)).collect()
+    } else {
+        accel
+    };
+    // Spectrum with mesh harmonics and shaft orders marked (paper Fig. 18-19).
+    let mut markers = Vec::new();
+    for h in 1..=8 {
+        let x = f64::from(h) * z * shaft_hz;
+        if x < fs / 2.0 {
+            markers.push(Marker {
+                x,
+                label: format!("{h}fm"),
+            });
+        }
+    }
+    markers.push(Marker {
+        x: shaft_hz,
+        label: "1xP".into(),
+    });
+    markers.push(Marker {
+        x: 2.0 * shaft_hz,
+        label: "2xP".into(),
+    });
+    if let Some(zg) = f.kinematics.z_gear {
+        markers.push(Marker {
+            x: z / f64::from(zg) * shaft_hz,
+            label: "1xG".into(),
+        });
+    }
+    for &i in &shown {
+        let s = &a.spectra[i];
+        LinePlot {
+            title: format!(
+                "{}: spectrum at {:.0} rpm (fm = {:.1} Hz)",
+                s.channel,
+                f.operating_point.speed_rpm_mean,
+                z * shaft_hz
+            ),
+            x_label: "frequency, Hz".into(),
+            y_label: format!("amplitude (one-sided, Hann), {}", s.unit),
+            series: vec![Series {
+                name: String::new(),
+                points: a
+                    .spectrum_freq_hz
+                    .iter()
+                    .copied()
+                    .zip(s.amplitude.iter().copied())
+                    .skip(1)
+                    .collect(),
+            }],
+            markers: markers.clone(),
+            log_y: true,
+            log_x: false,
+        }
+        .write(&out.join(format!("spectrum_{}", s.channel)))?;
+        let os = &a.order_spectra[i];
+        let top = 4.5 * z;
+        let mut om: Vec<Marker> = (1..=4)
+            .map(|h| Marker {
+                x: f64::from(h) * z,
+                label: format!("{h}x mesh"),
+            })
+            .collect();
+        om.push(Marker {
+            x: 1.0,
+            label: "1xP".into(),
+        });
+        LinePlot {
+            title: format!("{}: order spectrum (re pinion)", os.channel),
+            x_label: "order (re pinion shaft)".into(),
+            y_label: format!("amplitude (one-sided, Hann), {}", s.unit),
+            series: vec![Series {
+                name: String::new(),
+                points: os
+                    .order
+                    .iter()
+                    .copied()
+                    .zip(os.amplitude.iter().copied())
+                    .filter(|(o, _)| *o > 0.0 && *o <= top)
+                    .collect(),
+            }],
+            markers: om,
+            log_y: true,
+            log_x: false,
+        }
+        .write(&out.join(format!("order_spectrum_{}", os.channel)))?;
+    }
+    LinePlot {
+        title: format!(
+            "pinion speed{}",
+            if f.operating_point.speed_estimated {
+                " (estimated)"
+            } else {
+                ""
+            }
+        ),
+        x_label: "time, s".into(),
+        y_label: "speed, rpm".into(),
+        series: vec![Series {
+            name: String::new(),
+            points: a.speed_profile_rpm.clone(),
+        }],
+        ..LinePlot::default()
+    }
+    .write(&out.join("speed_profile"))?;
+    let with_bands: Vec<&crate::dsp::features::ChannelFeatures> = shown
+        .iter()
+        .map(|&i| &f.channels[i])
+        .filter(|c| c.wavelet_bands.is_some())
+        .collect();
+    if let Some(first) = with_bands.first().and_then(|c| c.wavelet_bands.as_ref()) {
+        BarPlot {
+            title: "wavelet-packet energy (db4, level 3)".into(),
+            x_label: "band, Hz".into(),
+            y_label: "energy fraction".into(),
+            categories: first
+                .iter()
+                .map(|b| format!("{:.0}-{:.0}", b.low_hz, b.high_hz))
+                .collect(),
+            groups: with_bands
+                .iter()
+                .map(|c| BarGroup {
+                    name: c.channel.clone(),
+                    values: c
+                        .wavelet_bands
+                        .iter()
+                        .flatten()
+                        .map(|b| b.fraction)
+                        .collect(),
+                })
+                .collect(),
+        }
+        .write(&out.join("wavelet_energy"))?;
+    }
+    type Pick = fn(&crate::dsp::features::ChannelFeatures) -> Option<f64>;
+    let trends: [(&str, &str, Pick); 3] = [
+        ("trend_rms", "RMS, channel unit", |c| Some(c.stats.rms)),
+        ("trend_kurtosis", "kurtosis (Pearson)", |c| c.stats.kurtosis),
+        ("trend_fm4", "FM4", |c| c.gear.fm4),
+    ];
+    for (stem, label, pick) in trends {
+        LinePlot {
+            title: format!("{label} over the run"),
+            x_label: "meshing cycles".into(),
+            y_label: label.into(),
+            series: shown
+                .iter()
+                .map(|&i| Series {
+                    name: f.channels[i].channel.clone(),
+                    points: a
+                        .blocks
+                        .iter()
+                        .filter_map(|b| {
+                            b.features
+                                .channels
+                                .get(i)
+                                .and_then(pick)
+                                .map(|v| (b.meshing_cycles, v))
+                        })
+                        .collect(),
+                })
+                .collect(),
+            ..LinePlot::default()
+        }
+        .write(&out.join(stem))?;
+    }
+    Ok(())
+}
+
+/// summary.csv of `analyze` on a folder: one row per acceleration channel of each recording, one
+/// row with the reason for each recording that failed.
+pub struct SummaryTable {
+    table: CsvTable,
+}
+
+impl SummaryTable {
+    /// Creates the file and writes the header.
+    ///
+    /// # Errors
+    /// [`crate::Error::Io`] naming the file.
+    pub fn create(path: &Path) -> Result<SummaryTable> {
+        let table = CsvTable::create(
+            path,
+            &[
+                "file",
+                "status",
+                "layout",
+                "duration_s",
+                "speed_rpm_mean",
+                "torque_nm_mean",
+                "regime",
+                "channel",
+                "rms",
+                "kurtosis",
+                "crest_factor",
+                "mesh_1x",
+                "mesh_2x",
+                "fm4",
+                "gear_shaft_fm4",
+                "error",
+            ],
+        )?;
+        Ok(SummaryTable { table })
+    }
+
+    /// The rows of a recording analysed.
+    ///
+    /// # Errors
+    /// [`crate::Error::Io`] naming the file.
+    pub fn ok(&mut self, name: &str, layout: &LayoutSource, an: &Analysis) -> Result<()> {
+        let op = &an.features.operating_point;
+        let (tq, regime) = op.torque.as_ref().map_or((f64::NAN, "—".to_string()), |t| {
+            let share = t
+                .regime_fractions
+                .drive
+                .max(t.regime_fractions.coast)
+                .max(t.regime_fractions.float);
+            (
+                t.torque_nm_mean,
+                if share < 0.8 {
+                    "mixed".into()
+                } else {
+                    t.regime.as_str().to_string()
+                },
+            )
+        });
+        let order = |c: &crate::dsp::features::ChannelFeatures, n: &str| {
+            c.orders
+                .iter()
+                .find(|o| o.name == n)
+                .map_or(String::new(), |o| order_cell(&o.value))
+        };
+        for c in an
+            .features
+            .channels
+            .iter()
+            .filter(|c| c.kind == ChannelKind::Acceleration)
+        {
+            self.table.row(&[
+                name.to_string(),
+                "ok".into(),
+                format!("\"{}\"", layout_text(layout)),
+                format!("{:.3}", an.features.duration_s),
+                format!("{:.3}", op.speed_rpm_mean),
+                format!("{tq:.3}"),
+                regime.clone(),
+                c.channel.clone(),
+                format!("{:.6e}", c.stats.rms),
+                num(c.stats.kurtosis),
+                num(c.stats.crest_factor),
+                order(c, "mesh_1x"),
+                order(c, "mesh_2x"),
+                num(c.gear.fm4),
+                num(c.gear_shaft.and_then(|g| g.fm4)),
+                String::new(),
+            ])?;
+        }
+        Ok(())
+    }
+
+    /// The row of a recording that failed, with the reason.
+    ///
+    /// # Errors
+    /// [`crate::Error::Io`] naming the file.
+    pub fn failed(&mut self, name: &str, reason: &str) -> Result<()> {
+        let msg = reason.replace('"', "'");
+        let mut row = vec![name.to_string(), "failed".into()];
+        row.extend(std::iter::repeat_n(String::new(), 13));
+        row.push(format!("\"{msg}\""));
+        self.table.row(&row)
+    }
+
+    /// Flushes the file.
+    ///
+    /// # Errors
+    /// [`crate::Error::Io`] naming the file.
+    pub fn finish(self) -> Result<()> {
+        self.table.finish()
+    }
+}
