@@ -185,7 +185,8 @@ fn diagnose_one(
     )?;
     let report = if report {
         Some(
-            axlediag::report::diagnosis::write(out, &d, &rec, &lib, ctx)
+            axlediag::diagnose::report_evidence(&d, &rec, &lib, ctx)
+                .and_then(|ev| axlediag::report::diagnosis::write(out, &d, &rec, &ev))
                 .with_context(|| format!("writing the report of {}", path.display()))?,
         )
     } else {

@@ -153,7 +153,7 @@ fn read_cache(path: &Path, key: &LibraryKey) -> std::result::Result<Library, Str
 }
 
 fn write_cache(path: &Path, lib: &Library) -> Result<()> {
-    crate::report::write::ensure_parent(path)?;
+    crate::files::ensure_parent(path)?;
     let file = CacheFile {
         format: CACHE_FORMAT,
         code_version: CODE_VERSION,

@@ -48,6 +48,7 @@
 //! | `verdict.rs` | class, bound, advice |
 //! | `run.rs` | measure → library → compare |
 //! | `baseline.rs` | diagnosis against a baseline recording |
+//! | `evidence.rs` | what a report shows of the nearest signature (re-synthesized, analysed) |
 //! | `bench_compare.rs` | the model at a recording's operating point beside the bench |
 
 mod baseline;
@@ -56,6 +57,7 @@ mod build;
 mod cache;
 mod compare;
 mod draws;
+mod evidence;
 mod key;
 mod measure;
 mod observability;
@@ -74,6 +76,7 @@ pub use build::{LibraryContext, Signature, SignatureSegment, build};
 pub use cache::{CACHE_FORMAT, CacheStatus, Library, default_cache_dir, library};
 pub use compare::compare;
 pub use draws::Draw;
+pub use evidence::{ReportEvidence, TrajectoryStretch, report_evidence};
 pub use key::{CODE_VERSION, LibraryKey, SegmentPlan, TRANSITION_S, phase_kind};
 pub use measure::{
     FeatureVector, Measured, MeasuredSegment, feature_vector, measure, measure_with, slice,

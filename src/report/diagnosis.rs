@@ -6,19 +6,12 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::diagnose::Diagnosis;
-use crate::diagnose::{Library, LibraryContext};
-use crate::dsp::features::{BlockOptions, analyze_recording};
+use crate::diagnose::{Diagnosis, ReportEvidence};
 use crate::error::Result;
 use crate::ingest::{ChannelKind, Recording};
-use crate::model::OperatingPoint;
-use crate::model::simulate;
 use crate::model::wear::WearClass;
 use crate::report::html::{HtmlPage, Tone};
 use crate::report::plot::{LinePlot, Marker, Series, Trajectory3d};
-
-/// Longest stretch of trajectory drawn in the phase plane and 3-D plots, s.
-const TRAJECTORY_S: f64 = 0.05;
 
 fn tone(d: &Diagnosis) -> Tone {
     match d.verdict.class {
@@ -37,37 +30,17 @@ fn f3(x: f64) -> String {
     }
 }
 
-/// The nearest signature, re-synthesized (the library keeps features, not signals): its
-/// recording and the gear model it ran.
-fn nearest_signature(
-    d: &Diagnosis,
-    lib: &Library,
-    ctx: &LibraryContext,
-) -> Result<(Recording, crate::model::GearModel)> {
-    let (g, r) = d.nearest;
-    let b = lib.grid_backlash_mm[g];
-    let draw = &lib.draws[r];
-    let (rec, _) = ctx.synthesize(&lib.key, b, draw, 0.0)?;
-    let model = draw.model(&ctx.model, &ctx.wear, b, ctx.config.step_s)?;
-    Ok((rec, model))
-}
-
 fn first_acc(rec: &Recording) -> Option<String> {
     rec.first_of_kind(ChannelKind::Acceleration)
         .map(|c| c.spec.name.clone())
 }
 
-/// Writes `report.html` and its figures into `dir`; returns the page's path.
+/// Writes `report.html` and its figures into `dir`; returns the page's path. `ev` is the nearest
+/// signature's evidence, computed by [`crate::diagnose::report_evidence`].
 ///
 /// # Errors
-/// Plot, I/O and re-synthesis errors, naming the file.
-pub fn write(
-    dir: &Path,
-    d: &Diagnosis,
-    rec: &Recording,
-    lib: &Library,
-    ctx: &LibraryContext,
-) -> Result<PathBuf> {
+/// Plot and I/O errors, naming the file.
+pub fn write(dir: &Path, d: &Diagnosis, rec: &Recording, ev: &ReportEvidence) -> Result<PathBuf> {
     std::fs::create_dir_all(dir).map_err(|e| crate::Error::io(dir, e))?;
     let name = d
         .source
@@ -104,8 +77,8 @@ pub fn write(
         "Recording {} · pinion {:.0} rpm · signature library of {} wear levels × {} nuisance draws ({}; built in {:.1} s) · axlediag {}",
         d.source.display(),
         d.speed_rpm,
-        lib.grid_backlash_mm.len(),
-        lib.draws.len(),
+        ev.grid_levels,
+        ev.draws,
         match &d.library_cache {
             crate::diagnose::CacheStatus::Hit { .. } => "from the cache".to_string(),
             crate::diagnose::CacheStatus::Built { reason, .. } => format!("built: {reason}"),
@@ -209,12 +182,8 @@ pub fn write(
     page.table(&["pair", "accuracy", "resolvable"], &obs_rows);
 
     // ---- spectra: measured vs nearest signature
-    let (sig_rec, sig_model) = nearest_signature(d, lib, ctx)?;
-    let (g, r) = d.nearest;
+    let (meas_an, sig_an, r) = (&ev.measured, &ev.signature, d.nearest.1);
     page.heading("Measured and nearest-signature spectra");
-    let opts = ctx.feature_options();
-    let meas_an = analyze_recording(rec, &opts, &BlockOptions::default())?;
-    let sig_an = analyze_recording(&sig_rec, &opts, &BlockOptions::default())?;
     if let Some(ch) = first_acc(rec) {
         let series = |an: &crate::dsp::features::Analysis, label: &str| {
             an.spectra.iter().find(|s| s.channel == ch).map(|s| Series {
@@ -227,7 +196,7 @@ pub fn write(
                     .collect(),
             })
         };
-        let mesh_hz = f64::from(ctx.model.z_pinion) * d.speed_rpm / 60.0;
+        let mesh_hz = f64::from(ev.z_pinion) * d.speed_rpm / 60.0;
         let nyq = 0.5 * rec.sample_rate_hz;
         let markers = (1..=4)
             .map(|h| h as f64 * mesh_hz)
@@ -241,7 +210,7 @@ pub fn write(
         let plot = LinePlot {
             title: format!(
                 "{ch}: measured vs nearest signature (b = {} mm, draw {r})",
-                lib.grid_backlash_mm[g]
+                ev.backlash_mm
             ),
             x_label: "frequency, Hz".into(),
             y_label: "amplitude (one-sided peak, Hann), m/s²".into(),
@@ -312,11 +281,11 @@ pub fn write(
         .collect();
     let thresholds = vec![
         Marker {
-            x: ctx.wear.light_max_backlash_mm,
+            x: ev.light_max_backlash_mm,
             label: "light | moderate".into(),
         },
         Marker {
-            x: ctx.wear.moderate_max_backlash_mm,
+            x: ev.moderate_max_backlash_mm,
             label: "moderate | severe".into(),
         },
     ];
@@ -363,45 +332,13 @@ pub fn write(
 
     // ---- phase plane and 3-D trajectory of the nearest signature
     page.heading("Nearest simulated signature: phase plane and 3-D trajectory");
-    let seg = d
-        .segments
-        .iter()
-        .filter(|s| s.skipped.is_none())
-        .max_by(|a, b| {
-            let spread = |s: &crate::diagnose::SegmentResult| {
-                let lo = s
-                    .log_likelihood
-                    .iter()
-                    .copied()
-                    .fold(f64::INFINITY, f64::min);
-                let hi = s
-                    .log_likelihood
-                    .iter()
-                    .copied()
-                    .fold(f64::NEG_INFINITY, f64::max);
-                hi - lo
-            };
-            spread(a).total_cmp(&spread(b))
-        });
-    if let Some(seg) = seg {
-        // Simulate the same schedule up to the end of this segment's window.
-        let op = OperatingPoint::new(lib.key.speed_rpm, lib.key.schedule())?;
-        let t0 = seg.window_s.0;
-        let t1 = (t0 + TRAJECTORY_S).min(seg.window_s.1.max(t0 + 0.01));
-        let traj = simulate::simulate(&sig_model, &op, t1 + 0.001, 1)?;
-        let pts: Vec<(f64, f64, f64)> = traj
-            .t_s
-            .iter()
-            .zip(&traj.x_m)
-            .zip(&traj.xdot_m_s)
-            .filter(|((t, _), _)| **t >= t0 && **t <= t1)
-            .map(|((t, x), v)| (x * 1e3, *v, *t))
-            .collect();
-        let b = lib.grid_backlash_mm[g];
+    if let Some(tr) = &ev.trajectory {
+        let (seg, t0, t1, pts) = (tr, tr.t0_s, tr.t1_s, tr.points.clone());
+        let b = ev.backlash_mm;
         let phase = LinePlot {
             title: format!(
                 "Phase plane, segment {} ({}), b = {b} mm, {:.0} ms from its start",
-                seg.index,
+                seg.segment,
                 seg.regime.as_str(),
                 1e3 * (t1 - t0)
             ),
@@ -433,7 +370,7 @@ pub fn write(
         let t3 = Trajectory3d {
             title: format!(
                 "3-D trajectory (x, ẋ, t), segment {}, b = {b} mm",
-                seg.index
+                seg.segment
             ),
             labels: ["x, mm".into(), "ẋ, m/s".into(), "t, s".into()],
             points: pts,

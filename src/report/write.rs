@@ -6,6 +6,7 @@ use std::path::Path;
 use serde::Serialize;
 
 use crate::error::{Error, Result};
+pub use crate::files::ensure_parent;
 
 /// Writes `value` as pretty JSON to `path` (creating the folder).
 ///
@@ -19,19 +20,6 @@ pub fn json(path: &Path, value: &impl Serialize, what: &str) -> Result<()> {
         detail: e.to_string(),
     })?;
     std::fs::write(path, text + "\n").map_err(|e| Error::io(path, e))
-}
-
-/// Creates the folder that will hold `path`.
-///
-/// # Errors
-/// [`Error::Io`] naming the folder.
-pub fn ensure_parent(path: &Path) -> Result<()> {
-    match path.parent() {
-        Some(dir) if !dir.as_os_str().is_empty() => {
-            std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))
-        }
-        _ => Ok(()),
-    }
 }
 
 /// A CSV table written row by row; the header names carry units.
