@@ -415,7 +415,7 @@ fn stats_memo_key(
         "{}/{}/{:016x}/{}/{}",
         lib.key.digest(),
         seg,
-        crate::model::params::fnv1a64(names.join("|").as_bytes()),
+        crate::hash::fnv1a64(names.join("|").as_bytes()),
         tuning.floor,
         tuning.shrinkage
     ))

@@ -20,6 +20,7 @@ pub mod dsp;
 pub mod error;
 #[doc(hidden)]
 pub mod fuzzing;
+mod hash;
 pub mod ingest;
 pub mod model;
 pub mod monitor;

@@ -27,8 +27,9 @@ use crate::dsp::features::{
     FeatureOptions, Features, Kinematics, Regime, RegimeSegment, features_of,
 };
 use crate::error::{Error, Result};
+use crate::hash::fnv1a64;
 use crate::ingest::{Channel, ChannelKind, Recording};
-use crate::model::params::{GearModel, PhaseKind, TorquePhase, TorqueSchedule, fnv1a64};
+use crate::model::params::{GearModel, PhaseKind, TorquePhase, TorqueSchedule};
 use crate::model::synth::{Housing, Rendered, SynthConfig, synthesize_schedule};
 use crate::model::wear::{WearClass, WearModel};
 

@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::hash::fnv1a64;
 
 // ---------------------------------------------------------------------------------------------
 // File format (what the TOML says, in the file's units)
@@ -342,16 +343,6 @@ fn check_open_low(path: &Path, key: &str, value: f64, lo: f64, hi: f64, unit: &s
             allowed: format!("{lo} < value ≤ {hi} {unit}"),
         })
     }
-}
-
-/// 64-bit FNV-1a hash: a stable content key for caches (not cryptographic).
-pub fn fnv1a64(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
 }
 
 impl GearModel {

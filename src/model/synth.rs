@@ -43,13 +43,14 @@ use serde::{Deserialize, Serialize};
 
 use crate::dsp::resample::{AntiAliasFir, TwoStageFir};
 use crate::error::{Error, Result};
+use crate::hash::fnv1a64;
 use crate::ingest::{
     Channel, ChannelKind, ChannelMap, LayoutSource, Recording, Shaft, WavSampleFormat, write_csv,
     write_wav,
 };
 use crate::model::params::check as hparam;
 use crate::model::params::{
-    CycleKind, GearModel, OperatingPoint, PhaseKind, TorqueSchedule, arg_range, fnv1a64,
+    CycleKind, GearModel, OperatingPoint, PhaseKind, TorqueSchedule, arg_range,
 };
 use crate::model::simulate::{mean_mesh_force_n, run_with};
 use crate::model::wear::WearLevel;

@@ -17,8 +17,9 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::hash::fnv1a64;
 use crate::model::params::check as param;
-use crate::model::params::{GearModel, arg_range, fnv1a64};
+use crate::model::params::{GearModel, arg_range};
 
 /// A wear class (DESIGN §7 item 5).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
