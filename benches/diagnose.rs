@@ -11,9 +11,9 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 use std::path::Path;
 
+use axlediag::bench::synth::{SynthConfig, synthesize};
 use axlediag::diagnose::{DiagnoseOptions, diagnose};
 use axlediag::model::params::CycleKind;
-use axlediag::model::synth::{SynthConfig, synthesize};
 use axlediag::model::wear::WearClass;
 use axlediag::signature::LibraryContext;
 use criterion::{Criterion, criterion_group, criterion_main};

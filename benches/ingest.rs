@@ -11,12 +11,12 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 use std::path::Path;
 
+use axlediag::bench::synth::{Housing, SynthConfig, synthesize};
 use axlediag::ingest::{
     LayoutSource, ReadOptions, Recording, RecordingReader, WavSampleFormat, read_recording,
     write_csv, write_wav,
 };
 use axlediag::model::params::{CycleKind, GearModel};
-use axlediag::model::synth::{Housing, SynthConfig, synthesize};
 use axlediag::model::wear::{WearClass, WearModel};
 mod common;
 use common::FS;

@@ -12,10 +12,10 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
+use axlediag::bench::synth::{Housing, SynthConfig, synthesize};
 use axlediag::dsp::features::{BlockOptions, FeatureOptions, Kinematics};
 use axlediag::ingest::{WavSampleFormat, write_wav};
 use axlediag::model::GearModel;
-use axlediag::model::synth::{Housing, SynthConfig, synthesize};
 use axlediag::model::wear::{WearClass, WearModel};
 use axlediag::monitor::{self, MonitorOptions, SettleOptions, Store, analysis_processor};
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};

@@ -11,8 +11,8 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 use std::hint::black_box;
 use std::path::Path;
 
+use axlediag::bench::synth::{Housing, Rendered, SynthConfig, synthesize_schedule};
 use axlediag::model::params::{CycleKind, GearModel, TorqueSchedule};
-use axlediag::model::synth::{Housing, Rendered, SynthConfig, synthesize_schedule};
 use criterion::{Criterion, criterion_group, criterion_main};
 
 const DUR_S: f64 = 4.0;

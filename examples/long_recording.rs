@@ -4,9 +4,9 @@
 //! `cargo run --release --example long_recording -- OUT.wav SECONDS`
 use std::path::PathBuf;
 
+use axlediag::bench::synth::{Housing, SynthConfig, synthesize};
 use axlediag::model::GearModel;
 use axlediag::model::params::CycleKind;
-use axlediag::model::synth::{Housing, SynthConfig, synthesize};
 use axlediag::model::wear::{WearClass, WearModel};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

@@ -14,6 +14,7 @@
 //! - The model's x is the dynamic transmission error λp θp − λg θg − e(t); b is the **total**
 //!   backlash (dead zone ±b/2).
 
+pub mod bench;
 pub mod cli;
 pub mod diagnose;
 pub mod dsp;

@@ -23,6 +23,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::bench::synth::{Housing, Rendered, SynthConfig, synthesize_schedule};
 use crate::dsp::features::{
     FeatureOptions, Features, Kinematics, Regime, RegimeSegment, features_of,
 };
@@ -30,7 +31,6 @@ use crate::error::{Error, Result};
 use crate::hash::fnv1a64;
 use crate::ingest::{Channel, ChannelKind, Recording};
 use crate::model::params::{GearModel, PhaseKind, TorquePhase, TorqueSchedule};
-use crate::model::synth::{Housing, Rendered, SynthConfig, synthesize_schedule};
 use crate::model::wear::{WearClass, WearModel};
 
 /// Version of the signature code: part of every cache key; bump it when the synthesis of a
@@ -1036,7 +1036,7 @@ impl LibraryContext {
         backlash_mm: f64,
         draw: &Draw,
         extra_s: f64,
-    ) -> Result<(Recording, crate::model::synth::GroundTruth)> {
+    ) -> Result<(Recording, crate::bench::synth::GroundTruth)> {
         let model = draw.model(&self.model, &self.wear, backlash_mm, self.config.step_s)?;
         let housing = draw.housing(&self.housing);
         let mut schedule = key.schedule();

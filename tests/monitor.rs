@@ -7,9 +7,9 @@ use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 use axlediag::Result;
+use axlediag::bench::synth::{Housing, SynthConfig, synthesize};
 use axlediag::dsp::features::{BlockOptions, FeatureOptions, Kinematics};
 use axlediag::ingest::{Recording, WavSampleFormat, write_wav};
-use axlediag::model::synth::{Housing, SynthConfig, synthesize};
 use axlediag::model::wear::{WearClass, WearModel};
 use axlediag::monitor::store::{Store, schema_version};
 use axlediag::monitor::trend::write_trend;

@@ -1,18 +1,18 @@
-//! Integration tests of `axlediag::model::synth`, `wear` and `dataset`: the synthesized bench
+//! Integration tests of `axlediag::bench::synth`, `model::wear` and `bench::dataset`: the synthesized bench
 //! recording carries the mesh tones, the commanded speed and torques, reproduces from its seed,
 //! reads back through ingest; the bundled data set lists files that exist and read.
 
 use std::path::{Path, PathBuf};
 
+use axlediag::bench::dataset::read_manifest;
+use axlediag::bench::synth::{
+    Housing, Sidecar, SpeedDrift, SynthConfig, SynthFormat, Synthesis, synthesize,
+};
 use axlediag::dsp::spectrum::{SpectrumOptions, amplitude_spectrum, peak_near};
 use axlediag::dsp::tacho::{TachoOptions, analyze_tacho, mean_speed_rpm};
 use axlediag::error::{Error, Result};
 use axlediag::ingest::{ChannelKind, LayoutSource, ReadOptions, Recording, read_recording};
-use axlediag::model::dataset::read_manifest;
 use axlediag::model::params::{CycleKind, PhaseKind};
-use axlediag::model::synth::{
-    Housing, Sidecar, SpeedDrift, SynthConfig, SynthFormat, Synthesis, synthesize,
-};
 use axlediag::model::wear::{WearClass, WearModel};
 use tempfile::TempDir;
 
@@ -486,7 +486,7 @@ fn synth_command_writes_recording_sidecar_and_truth() {
 
 #[test]
 fn dataset_spec_rejects_files_whose_sidecars_would_collide() {
-    use axlediag::model::dataset::DatasetSpec;
+    use axlediag::bench::dataset::DatasetSpec;
     let d = tmp();
     let models = root().join("models");
     let spec = format!(
@@ -560,8 +560,8 @@ fn lean_error_over_rms(lean: &[f64], all: &[f64]) -> f64 {
 /// same draw in both. The tacho takes the single stage in both: identical.
 #[test]
 fn lean_render_matches_all_channels_through_the_two_stage_filter() -> Result<()> {
+    use axlediag::bench::synth::{Rendered, synthesize_schedule};
     use axlediag::model::params::TorqueSchedule;
-    use axlediag::model::synth::{Rendered, synthesize_schedule};
     let wear = wear_model();
     for (class, step_s) in [(WearClass::Severe, 10e-6), (WearClass::Moderate, 5e-6)] {
         let level = wear.level(Some(class), None)?;
@@ -604,7 +604,7 @@ fn bundled_recordings_are_what_the_code_makes_now() {
     // holds two of its entries (the 3 s CSV and the drive-only WAV) to it, so a change to the
     // model or the synthesis that alters the bundled data fails here until data/ is regenerated.
     let root = crate::common::root();
-    let mut spec = axlediag::model::dataset::DatasetSpec::load(&root.join("data/dataset.toml"))
+    let mut spec = axlediag::bench::dataset::DatasetSpec::load(&root.join("data/dataset.toml"))
         .expect("bundled spec");
     spec.entries.retain(|e| {
         e.file == "moderate_1311rpm_284nm_b025_dcf.csv"

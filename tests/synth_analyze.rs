@@ -1,10 +1,11 @@
-//! End to end: a recording synthesized by `axlediag::model::synth`, written as PCM16 WAV with its
+//! End to end: a recording synthesized by `axlediag::bench::synth`, written as PCM16 WAV with its
 //! sidecar, read back block by block and analysed by `axlediag::dsp::features::analyze_blocks`
 //! (as `axlediag analyze` does) gives back the ground truth: the commanded speed, the cycle's
 //! torque phases and their torques, mesh orders where the mesh harmonics are.
 
 use std::path::Path;
 
+use axlediag::bench::synth::{Housing, Sidecar, SynthConfig, SynthFormat, Synthesis, synthesize};
 use axlediag::dsp::features::{
     Analysis, BlockOptions, FeatureOptions, Kinematics, Regime, analyze_blocks,
 };
@@ -12,7 +13,6 @@ use axlediag::dsp::order::OrderValue;
 use axlediag::error::Result;
 use axlediag::ingest::{ChannelKind, ReadOptions, RecordingReader, read_recording};
 use axlediag::model::params::{CycleKind, PhaseKind};
-use axlediag::model::synth::{Housing, Sidecar, SynthConfig, SynthFormat, Synthesis, synthesize};
 use axlediag::model::wear::{WearClass, WearModel};
 use tempfile::TempDir;
 

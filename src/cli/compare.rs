@@ -9,6 +9,7 @@ use anyhow::Context;
 use clap::Args;
 use serde::Serialize;
 
+use crate::bench::synth::{Rendered, SynthConfig, synthesize_schedule};
 use crate::cli::diagnose::LibraryArgs;
 use crate::cli::synth::WearFlag;
 use crate::dsp::features::{Analysis, BlockOptions, ChannelFeatures, analyze_recording};
@@ -16,7 +17,6 @@ use crate::dsp::order::OrderValue;
 use crate::error::Error;
 use crate::ingest::{ChannelKind, ReadOptions, read_recording};
 use crate::model::params::{TorquePhase, TorqueSchedule};
-use crate::model::synth::{Rendered, SynthConfig, synthesize_schedule};
 use crate::report::html::{HtmlPage, Tone};
 use crate::report::plot::{LinePlot, Marker, Series};
 use crate::report::write::{self, CsvTable};

@@ -7,13 +7,13 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::{Args, ValueEnum};
 
-use crate::cli::ModelArgs;
-use crate::cli::simulate::CycleFlag;
-use crate::model::dataset::DatasetSpec;
-use crate::model::endurance::EnduranceSpec;
-use crate::model::synth::{
+use crate::bench::dataset::DatasetSpec;
+use crate::bench::endurance::EnduranceSpec;
+use crate::bench::synth::{
     Housing, Sidecar, SpeedDrift, SynthConfig, SynthFormat, real_time_factor, synthesize,
 };
+use crate::cli::ModelArgs;
+use crate::cli::simulate::CycleFlag;
 use crate::model::wear::{WearClass, WearModel};
 
 /// The bundled housing model, used when `--housing` is not given and the default path is absent.

@@ -2,18 +2,14 @@
 //! integrators, runs and nonlinear-dynamics descriptors.
 
 pub mod chaos;
-pub mod dataset;
-pub mod endurance;
 pub mod integrate;
 pub mod mesh;
 pub mod params;
 pub mod simulate;
-pub mod synth;
 pub mod wear;
 
 pub use chaos::{AnalysisOptions, Descriptors, Regime, SweepParam};
 pub use mesh::{Contact, Excitation, Mesh};
 pub use params::{CycleKind, GearModel, Integrator, OperatingPoint, PhaseKind, TorqueSchedule};
 pub use simulate::{Sample, Trajectory, simulate};
-pub use synth::{GroundTruth, Housing, SynthConfig, SynthFormat, Synthesis, synthesize};
 pub use wear::{WearClass, WearEffects, WearLevel, WearModel};

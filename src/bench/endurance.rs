@@ -15,10 +15,10 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::bench::synth::{Housing, Sidecar, SynthConfig, SynthFormat, synthesize};
 use crate::error::{Error, Result};
 use crate::ingest::time::format_rfc3339;
 use crate::model::params::{CycleKind, GearModel, arg_range};
-use crate::model::synth::{Housing, Sidecar, SynthConfig, SynthFormat, synthesize};
 use crate::model::wear::{WearClass, WearLevel, WearModel};
 
 /// An endurance run to generate.

@@ -29,13 +29,13 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result};
-use crate::ingest::ChannelMap;
-use crate::model::params::{CycleKind, GearModel};
-use crate::model::synth::{
+use crate::bench::synth::{
     Housing, Sidecar, SpeedDrift, SynthConfig, SynthFormat, WrittenFiles, real_time_factor,
     synthesize,
 };
+use crate::error::{Error, Result};
+use crate::ingest::ChannelMap;
+use crate::model::params::{CycleKind, GearModel};
 use crate::model::wear::{WearClass, WearModel};
 
 #[derive(Debug, Deserialize)]
