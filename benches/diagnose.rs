@@ -11,7 +11,7 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 use std::path::Path;
 
-use axlediag::bench::synth::{SynthConfig, synthesize};
+use axlediag::bench::{SynthConfig, synthesize};
 use axlediag::diagnose::{DiagnoseOptions, diagnose};
 use axlediag::model::params::CycleKind;
 use axlediag::model::wear::WearClass;

@@ -11,7 +11,7 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 use std::path::Path;
 
-use axlediag::bench::synth::{Housing, SynthConfig, synthesize};
+use axlediag::bench::{Housing, SynthConfig, synthesize};
 use axlediag::ingest::{
     LayoutSource, ReadOptions, Recording, RecordingReader, WavSampleFormat, read_recording,
     write_csv, write_wav,

@@ -11,7 +11,7 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 use std::hint::black_box;
 use std::path::Path;
 
-use axlediag::bench::synth::{Housing, Rendered, SynthConfig, synthesize_schedule};
+use axlediag::bench::{Housing, Rendered, SynthConfig, synthesize_schedule};
 use axlediag::model::params::{CycleKind, GearModel, TorqueSchedule};
 use criterion::{Criterion, criterion_group, criterion_main};
 

@@ -4,7 +4,7 @@
 //! `cargo run --release --example long_recording -- OUT.wav SECONDS`
 use std::path::PathBuf;
 
-use axlediag::bench::synth::{Housing, SynthConfig, synthesize};
+use axlediag::bench::{Housing, SynthConfig, synthesize};
 use axlediag::model::GearModel;
 use axlediag::model::params::CycleKind;
 use axlediag::model::wear::{WearClass, WearModel};

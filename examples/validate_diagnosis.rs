@@ -32,7 +32,7 @@ use std::path::{Path, PathBuf};
 
 use std::io::Write;
 
-use axlediag::bench::synth::{Rendered, SpeedDrift, SynthConfig, synthesize, synthesize_schedule};
+use axlediag::bench::{Rendered, SpeedDrift, SynthConfig, synthesize, synthesize_schedule};
 use axlediag::diagnose::{Baseline, DiagnoseOptions, diagnose_calibrated, diagnose_measured};
 use axlediag::model::params::{CycleKind, TorquePhase, TorqueSchedule};
 use axlediag::model::wear::WearClass;

@@ -23,7 +23,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::bench::synth::{Housing, Rendered, SynthConfig, synthesize_schedule};
+use crate::bench::{Housing, Rendered, SynthConfig, synthesize_schedule};
 use crate::dsp::features::{
     FeatureOptions, Features, Kinematics, Regime, RegimeSegment, features_of,
 };
@@ -1036,7 +1036,7 @@ impl LibraryContext {
         backlash_mm: f64,
         draw: &Draw,
         extra_s: f64,
-    ) -> Result<(Recording, crate::bench::synth::GroundTruth)> {
+    ) -> Result<(Recording, crate::bench::GroundTruth)> {
         let model = draw.model(&self.model, &self.wear, backlash_mm, self.config.step_s)?;
         let housing = draw.housing(&self.housing);
         let mut schedule = key.schedule();

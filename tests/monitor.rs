@@ -7,7 +7,7 @@ use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 use axlediag::Result;
-use axlediag::bench::synth::{Housing, SynthConfig, synthesize};
+use axlediag::bench::{Housing, SynthConfig, synthesize};
 use axlediag::dsp::features::{BlockOptions, FeatureOptions, Kinematics};
 use axlediag::ingest::{Recording, WavSampleFormat, write_wav};
 use axlediag::model::wear::{WearClass, WearModel};

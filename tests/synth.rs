@@ -1,11 +1,11 @@
-//! Integration tests of `axlediag::bench::synth`, `model::wear` and `bench::dataset`: the synthesized bench
-//! recording carries the mesh tones, the commanded speed and torques, reproduces from its seed,
-//! reads back through ingest; the bundled data set lists files that exist and read.
+//! Integration tests of `axlediag::bench::synth`, `model::wear` and `bench::dataset`: the
+//! synthesized bench recording carries the mesh tones, the commanded speed and torques, reproduces
+//! from its seed, reads back through ingest; the bundled data set lists files that exist and read.
 
 use std::path::{Path, PathBuf};
 
 use axlediag::bench::dataset::read_manifest;
-use axlediag::bench::synth::{
+use axlediag::bench::{
     Housing, Sidecar, SpeedDrift, SynthConfig, SynthFormat, Synthesis, synthesize,
 };
 use axlediag::dsp::spectrum::{SpectrumOptions, amplitude_spectrum, peak_near};
@@ -560,7 +560,7 @@ fn lean_error_over_rms(lean: &[f64], all: &[f64]) -> f64 {
 /// same draw in both. The tacho takes the single stage in both: identical.
 #[test]
 fn lean_render_matches_all_channels_through_the_two_stage_filter() -> Result<()> {
-    use axlediag::bench::synth::{Rendered, synthesize_schedule};
+    use axlediag::bench::{Rendered, synthesize_schedule};
     use axlediag::model::params::TorqueSchedule;
     let wear = wear_model();
     for (class, step_s) in [(WearClass::Severe, 10e-6), (WearClass::Moderate, 5e-6)] {

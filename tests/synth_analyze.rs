@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use axlediag::bench::synth::{Housing, Sidecar, SynthConfig, SynthFormat, Synthesis, synthesize};
+use axlediag::bench::{Housing, Sidecar, SynthConfig, SynthFormat, Synthesis, synthesize};
 use axlediag::dsp::features::{
     Analysis, BlockOptions, FeatureOptions, Kinematics, Regime, analyze_blocks,
 };

@@ -29,7 +29,7 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::bench::synth::{
+use crate::bench::{
     Housing, Sidecar, SpeedDrift, SynthConfig, SynthFormat, WrittenFiles, real_time_factor,
     synthesize,
 };

@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::bench::synth::{Housing, Sidecar, SynthConfig, SynthFormat, synthesize};
+use crate::bench::{Housing, Sidecar, SynthConfig, SynthFormat, synthesize};
 use crate::error::{Error, Result};
 use crate::ingest::time::format_rfc3339;
 use crate::model::params::{CycleKind, GearModel, arg_range};

@@ -9,7 +9,7 @@ use anyhow::Context;
 use clap::Args;
 use serde::Serialize;
 
-use crate::bench::synth::{Rendered, SynthConfig, synthesize_schedule};
+use crate::bench::{Rendered, SynthConfig, synthesize_schedule};
 use crate::cli::diagnose::LibraryArgs;
 use crate::cli::synth::WearFlag;
 use crate::dsp::features::{Analysis, BlockOptions, ChannelFeatures, analyze_recording};

@@ -9,7 +9,7 @@ use clap::{Args, ValueEnum};
 
 use crate::bench::dataset::DatasetSpec;
 use crate::bench::endurance::EnduranceSpec;
-use crate::bench::synth::{
+use crate::bench::{
     Housing, Sidecar, SpeedDrift, SynthConfig, SynthFormat, real_time_factor, synthesize,
 };
 use crate::cli::ModelArgs;

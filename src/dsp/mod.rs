@@ -4,6 +4,7 @@
 pub mod envelope;
 pub mod features;
 mod fft;
+pub(crate) mod filter;
 pub mod order;
 pub mod resample;
 pub mod spectrum;
