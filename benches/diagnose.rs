@@ -13,7 +13,7 @@ use std::path::Path;
 
 use axlediag::bench::{SynthConfig, synthesize};
 use axlediag::diagnose::{DiagnoseOptions, diagnose};
-use axlediag::model::params::CycleKind;
+use axlediag::model::schedule::CycleKind;
 use axlediag::model::wear::WearClass;
 use axlediag::signature::LibraryContext;
 use criterion::{Criterion, criterion_group, criterion_main};

@@ -16,7 +16,8 @@ use axlediag::ingest::{
     LayoutSource, ReadOptions, Recording, RecordingReader, WavSampleFormat, read_recording,
     write_csv, write_wav,
 };
-use axlediag::model::params::{CycleKind, GearModel};
+use axlediag::model::params::GearModel;
+use axlediag::model::schedule::CycleKind;
 use axlediag::model::wear::{WearClass, WearModel};
 mod common;
 use common::FS;

@@ -12,7 +12,8 @@ use std::hint::black_box;
 use std::path::Path;
 
 use axlediag::bench::{Housing, Rendered, SynthConfig, synthesize_schedule};
-use axlediag::model::params::{CycleKind, GearModel, TorqueSchedule};
+use axlediag::model::params::GearModel;
+use axlediag::model::schedule::{CycleKind, TorqueSchedule};
 use criterion::{Criterion, criterion_group, criterion_main};
 
 const DUR_S: f64 = 4.0;

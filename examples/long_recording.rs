@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use axlediag::bench::{Housing, SynthConfig, synthesize};
 use axlediag::model::GearModel;
-use axlediag::model::params::CycleKind;
+use axlediag::model::schedule::CycleKind;
 use axlediag::model::wear::{WearClass, WearModel};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

@@ -34,7 +34,7 @@ use std::io::Write;
 
 use axlediag::bench::{Rendered, SpeedDrift, SynthConfig, synthesize, synthesize_schedule};
 use axlediag::diagnose::{Baseline, DiagnoseOptions, diagnose_calibrated, diagnose_measured};
-use axlediag::model::params::{CycleKind, TorquePhase, TorqueSchedule};
+use axlediag::model::schedule::{CycleKind, TorquePhase, TorqueSchedule};
 use axlediag::model::wear::WearClass;
 use axlediag::signature::{LibraryContext, SignatureConfig, measure};
 use rand::{RngExt, SeedableRng};

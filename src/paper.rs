@@ -12,7 +12,8 @@ use serde::Serialize;
 
 use crate::error::{Error, Result};
 use crate::model::chaos::{self, Descriptors, Regime};
-use crate::model::params::{CycleKind, DampingMode, GearModel, OperatingPoint, TorqueSchedule};
+use crate::model::params::{DampingMode, GearModel};
+use crate::model::schedule::{CycleKind, OperatingPoint, TorqueSchedule};
 use crate::model::simulate::{self, Trajectory};
 use crate::report::figures::{self, Case};
 use crate::report::write::{self, CsvTable};

@@ -30,7 +30,8 @@ use crate::dsp::features::{
 use crate::error::{Error, Result};
 use crate::hash::fnv1a64;
 use crate::ingest::{Channel, ChannelKind, Recording};
-use crate::model::params::{GearModel, PhaseKind, TorquePhase, TorqueSchedule};
+use crate::model::params::GearModel;
+use crate::model::schedule::{PhaseKind, TorquePhase, TorqueSchedule};
 use crate::model::wear::{WearClass, WearModel};
 
 /// Version of the signature code: part of every cache key; bump it when the synthesis of a
@@ -40,7 +41,7 @@ pub const CODE_VERSION: u32 = 8;
 pub const CACHE_FORMAT: u32 = 1;
 
 /// Ramp between the phases of a signature's torque schedule, s (a dynamometer torque step).
-pub const TRANSITION_S: f64 = crate::model::params::CYCLE_TRANSITION_S;
+pub const TRANSITION_S: f64 = crate::model::schedule::CYCLE_TRANSITION_S;
 /// Simulated time kept after a segment's window before the next phase's ramp begins, s.
 const WINDOW_MARGIN_S: f64 = 0.25;
 /// Number of phase-length draws per nuisance draw (cycled over a longer schedule).
@@ -186,7 +187,7 @@ impl SignatureConfig {
     /// # Errors
     /// As [`SignatureConfig::load`], without the I/O error.
     pub fn from_toml_str(text: &str, path: &Path) -> Result<SignatureConfig> {
-        use crate::model::params::check as param;
+        use crate::model::params::file::check as param;
         let f: SignatureFile = toml::from_str(text).map_err(|e| Error::ModelSyntax {
             path: path.to_path_buf(),
             detail: e.to_string(),

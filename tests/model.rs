@@ -443,7 +443,7 @@ mod physics {
 
     #[test]
     fn with_torque_reversal_at_2304_rpm_backlash_changes_the_response() {
-        use axlediag::model::params::{CycleKind, TorqueSchedule};
+        use axlediag::model::schedule::{CycleKind, TorqueSchedule};
         let op = OperatingPoint::new(
             2304.0,
             TorqueSchedule::named(CycleKind::DriveCoast, 76.5, 0.6),
@@ -493,7 +493,7 @@ mod physics {
     #[test]
     fn moderate_and_severe_backlash_differ_only_in_the_flight_across_the_gap() {
         use axlediag::model::Contact;
-        use axlediag::model::params::{CycleKind, TorqueSchedule};
+        use axlediag::model::schedule::{CycleKind, TorqueSchedule};
         let op = OperatingPoint::new(
             2304.0,
             TorqueSchedule::named(CycleKind::DriveCoast, 76.5, 1.2),
@@ -557,7 +557,7 @@ mod validation {
 
     use axlediag::Error;
     use axlediag::model::GearModel;
-    use axlediag::model::params::{CycleKind, TorqueSchedule};
+    use axlediag::model::schedule::{CycleKind, TorqueSchedule};
 
     fn bundled_text() -> String {
         std::fs::read_to_string(crate::common::root().join("models/hypoid-9x43.toml")).unwrap()

@@ -12,7 +12,7 @@ use axlediag::dsp::spectrum::{SpectrumOptions, amplitude_spectrum, peak_near};
 use axlediag::dsp::tacho::{TachoOptions, analyze_tacho, mean_speed_rpm};
 use axlediag::error::{Error, Result};
 use axlediag::ingest::{ChannelKind, LayoutSource, ReadOptions, Recording, read_recording};
-use axlediag::model::params::{CycleKind, PhaseKind};
+use axlediag::model::schedule::{CycleKind, PhaseKind};
 use axlediag::model::wear::{WearClass, WearModel};
 use tempfile::TempDir;
 
@@ -561,7 +561,7 @@ fn lean_error_over_rms(lean: &[f64], all: &[f64]) -> f64 {
 #[test]
 fn lean_render_matches_all_channels_through_the_two_stage_filter() -> Result<()> {
     use axlediag::bench::{Rendered, synthesize_schedule};
-    use axlediag::model::params::TorqueSchedule;
+    use axlediag::model::schedule::TorqueSchedule;
     let wear = wear_model();
     for (class, step_s) in [(WearClass::Severe, 10e-6), (WearClass::Moderate, 5e-6)] {
         let level = wear.level(Some(class), None)?;

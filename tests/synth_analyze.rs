@@ -12,7 +12,7 @@ use axlediag::dsp::features::{
 use axlediag::dsp::order::OrderValue;
 use axlediag::error::Result;
 use axlediag::ingest::{ChannelKind, ReadOptions, RecordingReader, read_recording};
-use axlediag::model::params::{CycleKind, PhaseKind};
+use axlediag::model::schedule::{CycleKind, PhaseKind};
 use axlediag::model::wear::{WearClass, WearModel};
 use tempfile::TempDir;
 

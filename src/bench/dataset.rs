@@ -35,7 +35,8 @@ use crate::bench::{
 };
 use crate::error::{Error, Result};
 use crate::ingest::ChannelMap;
-use crate::model::params::{CycleKind, GearModel};
+use crate::model::params::GearModel;
+use crate::model::schedule::CycleKind;
 use crate::model::wear::{WearClass, WearModel};
 
 #[derive(Debug, Deserialize)]

@@ -18,7 +18,8 @@ use serde::Serialize;
 use crate::bench::{Housing, Sidecar, SynthConfig, SynthFormat, synthesize};
 use crate::error::{Error, Result};
 use crate::ingest::time::format_rfc3339;
-use crate::model::params::{CycleKind, GearModel, arg_range};
+use crate::model::params::{GearModel, arg_range};
+use crate::model::schedule::CycleKind;
 use crate::model::wear::{WearClass, WearLevel, WearModel};
 
 /// An endurance run to generate.

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::hash::fnv1a64;
 use crate::ingest::{ChannelKind, ChannelMap};
-use crate::model::params::check as hparam;
+use crate::model::params::file::check as hparam;
 
 /// Speed of sound in air at 20 °C, m/s.
 pub const SPEED_OF_SOUND_M_S: f64 = 343.0;

@@ -50,9 +50,8 @@ use crate::dsp::filter::{
 use crate::dsp::resample::{AntiAliasFir, TwoStageFir};
 use crate::error::{Error, Result};
 use crate::ingest::{Channel, ChannelKind, ChannelMap, LayoutSource, Recording, Shaft};
-use crate::model::params::{
-    CycleKind, GearModel, OperatingPoint, PhaseKind, TorqueSchedule, arg_range,
-};
+use crate::model::params::{GearModel, arg_range};
+use crate::model::schedule::{CycleKind, OperatingPoint, PhaseKind, TorqueSchedule};
 use crate::model::simulate::{mean_mesh_force_n, run_with};
 use crate::model::wear::WearLevel;
 

@@ -16,7 +16,7 @@ use crate::dsp::features::{Analysis, BlockOptions, ChannelFeatures, analyze_reco
 use crate::dsp::order::OrderValue;
 use crate::error::Error;
 use crate::ingest::{ChannelKind, ReadOptions, read_recording};
-use crate::model::params::{TorquePhase, TorqueSchedule};
+use crate::model::schedule::{TorquePhase, TorqueSchedule};
 use crate::report::html::{HtmlPage, Tone};
 use crate::report::plot::{LinePlot, Marker, Series};
 use crate::report::write::{self, CsvTable};

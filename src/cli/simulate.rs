@@ -9,7 +9,8 @@ use serde::Serialize;
 
 use crate::cli::ModelArgs;
 use crate::model::chaos::{self, Descriptors};
-use crate::model::params::{CycleKind, GearModel, OperatingPoint, TorqueSchedule};
+use crate::model::params::GearModel;
+use crate::model::schedule::{CycleKind, OperatingPoint, TorqueSchedule};
 use crate::model::simulate;
 use crate::report::figures::{self, Case};
 use crate::report::write::{self, CsvTable};

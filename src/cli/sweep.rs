@@ -7,7 +7,7 @@ use clap::{Args, ValueEnum};
 
 use crate::cli::ModelArgs;
 use crate::model::chaos::{self, AnalysisOptions, SweepParam};
-use crate::model::params::OperatingPoint;
+use crate::model::schedule::OperatingPoint;
 use crate::report::plot::{ScatterPlot, Series};
 use crate::report::write::CsvTable;
 

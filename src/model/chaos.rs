@@ -10,7 +10,8 @@ use serde::Serialize;
 use crate::error::Result;
 use crate::model::integrate::{self, ForcedSystem};
 use crate::model::mesh::{Contact, Mesh};
-use crate::model::params::{GearModel, OperatingPoint, TorqueSchedule};
+use crate::model::params::GearModel;
+use crate::model::schedule::{OperatingPoint, TorqueSchedule};
 use crate::model::simulate::{self, PairSystem, ReducedSystem};
 
 /// Longest period the regime classifier looks for, forcing periods.

@@ -5,9 +5,8 @@ use std::f64::consts::PI;
 
 use serde::Serialize;
 
-use crate::model::params::{
-    DampingMode, GearModel, LoadMode, OperatingPoint, StiffnessForm, TorqueSchedule,
-};
+use crate::model::params::{DampingMode, GearModel, LoadMode, StiffnessForm};
+use crate::model::schedule::{OperatingPoint, TorqueSchedule};
 
 /// The forcing of Eq. 4 at one instant.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

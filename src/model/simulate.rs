@@ -9,7 +9,8 @@ use crate::dsp::resample;
 use crate::error::{Error, Result};
 use crate::model::integrate::{self, ForcedSystem};
 use crate::model::mesh::{Contact, Excitation, Mesh};
-use crate::model::params::{GearModel, OperatingPoint};
+use crate::model::params::GearModel;
+use crate::model::schedule::OperatingPoint;
 
 /// The 4-state model: Y = (θp, θ̇p, θg, θ̇g), total angles (nominal rotation included).
 #[derive(Debug, Clone)]

@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::hash::fnv1a64;
-use crate::model::params::check as param;
+use crate::model::params::file::check as param;
 use crate::model::params::{GearModel, arg_range};
 
 /// A wear class (DESIGN §7 item 5).
