@@ -27,11 +27,13 @@ fn model() -> GearModel {
 
 fn reference_like() -> GearModel {
     // The peer script's configuration: sine stiffness, 4 error harmonics (../shared/reference).
-    let mut m = model();
-    m.stiffness.form = axlediag::model::params::StiffnessForm::Sine;
-    m.error.amplitudes_m.truncate(4);
-    m.error.phases_rad.truncate(4);
-    m
+    let m = model()
+        .with_stiffness_form(axlediag::model::params::StiffnessForm::Sine)
+        .expect("stable with the sine form");
+    let mut error = m.error().clone();
+    error.amplitudes_m.truncate(4);
+    error.phases_rad.truncate(4);
+    m.with_error(error).expect("4 harmonics")
 }
 
 fn rk4_steps(c: &mut Criterion) {
@@ -51,11 +53,11 @@ fn rk4_steps(c: &mut Criterion) {
         g.bench_function(name, |b| {
             b.iter(|| {
                 integrate::integrate(
-                    m.integrator,
+                    m.integrator(),
                     &sys,
                     0.0,
                     black_box(y0),
-                    m.step_s,
+                    m.step_s(),
                     STEPS,
                     |_, _, _, _| true,
                 )
@@ -68,11 +70,11 @@ fn rk4_steps(c: &mut Criterion) {
     g.bench_function("reduced 2-state", |b| {
         b.iter(|| {
             integrate::integrate(
-                m.integrator,
+                m.integrator(),
                 &sys,
                 0.0,
                 black_box(y0),
-                m.step_s,
+                m.step_s(),
                 STEPS,
                 |_, _, _, _| true,
             )

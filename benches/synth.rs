@@ -20,8 +20,10 @@ const DUR_S: f64 = 4.0;
 
 fn bench(c: &mut Criterion) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let mut model = GearModel::load(&root.join("models/hypoid-9x43.toml")).expect("bundled model");
-    model.step_s = 10e-6;
+    let model = GearModel::load(&root.join("models/hypoid-9x43.toml")).expect("bundled model");
+    let model = model
+        .with_integrator(model.integrator(), 10e-6)
+        .expect("stable at 10 µs");
     let housing = Housing::load(&root.join("models/housing-9x43.toml")).expect("bundled housing");
     let cfg = SynthConfig {
         cycle: CycleKind::DriveCoastFloat,

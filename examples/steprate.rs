@@ -9,7 +9,15 @@ fn main() {
     let y0 = simulate::equilibrium_state(&m, &op, &sys);
     let n = 20_000_000;
     let t = std::time::Instant::now();
-    let y = integrate::integrate(m.integrator, &sys, 0.0, y0, m.step_s, n, |_, _, _, _| true);
+    let y = integrate::integrate(
+        m.integrator(),
+        &sys,
+        0.0,
+        y0,
+        m.step_s(),
+        n,
+        |_, _, _, _| true,
+    );
     let dt = t.elapsed().as_secs_f64();
     println!(
         "{n} steps in {dt:.3} s wall: {:.2} M steps/s (final θp {:.3})",

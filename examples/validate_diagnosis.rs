@@ -34,6 +34,7 @@ use std::io::Write;
 
 use axlediag::bench::{Rendered, SpeedDrift, SynthConfig, synthesize, synthesize_schedule};
 use axlediag::diagnose::{Baseline, DiagnoseOptions, diagnose_calibrated, diagnose_measured};
+use axlediag::model::params::{Damping, Stiffness};
 use axlediag::model::schedule::{CycleKind, TorquePhase, TorqueSchedule};
 use axlediag::model::wear::WearClass;
 use axlediag::signature::{LibraryContext, SignatureConfig, measure};
@@ -137,9 +138,17 @@ fn main() -> anyhow::Result<()> {
         // The held-out axle at wear level `b`.
         let axle = |b: f64| -> anyhow::Result<_> {
             let level = ctx.wear.level(None, Some(b))?;
-            let mut model = level.apply(&ctx.model, &ctx.wear.base_error_profile)?;
-            model.stiffness.k0_n_per_m *= k0_factor;
-            model.damping.zeta = zeta;
+            let worn = level.apply(&ctx.model, &ctx.wear.base_error_profile)?;
+            let stiffness = Stiffness {
+                k0_n_per_m: worn.stiffness().k0_n_per_m * k0_factor,
+                ..*worn.stiffness()
+            };
+            let damping = Damping {
+                zeta,
+                ..*worn.damping()
+            };
+            let model =
+                worn.with_dynamics(stiffness, damping, *worn.shaft_terms(), worn.step_s())?;
             Ok((level, model))
         };
         let (level, model) = axle(c.backlash_mm)?;

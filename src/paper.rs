@@ -220,8 +220,9 @@ pub fn run_case(
     opts: &PaperOptions,
     out: &Path,
 ) -> Result<CaseResult> {
-    let mut model = base.with_backlash_m(pc.backlash_mm * 1e-3)?;
-    model.damping.mode = pc.damping;
+    let model = base
+        .with_backlash_m(pc.backlash_mm * 1e-3)?
+        .with_damping_mode(pc.damping);
     let op = OperatingPoint::new(
         pc.speed_rpm,
         TorqueSchedule::named(pc.cycle, pc.torque_nm, opts.duration_s),
@@ -244,7 +245,7 @@ pub fn run_case(
             points: desc.poincare.len(),
         };
     }
-    let mesh_hz = f64::from(model.z_pinion) * op.pinion_hz();
+    let mesh_hz = f64::from(model.z_pinion()) * op.pinion_hz();
     let mut files = Vec::new();
     if opts.figures {
         let damping = match pc.damping {
@@ -629,17 +630,17 @@ fn markdown(model: &GearModel, opts: &PaperOptions, rs: &[CaseResult], claims: &
         "Model `{}` ({}): λp = {:.3} mm, λg = {:.3} mm ({:?} radii), me = {:.3} kg, k0 = {:.2e} N/m ({:?}), ζ = {}, \
          error profile `{}`, RK4 step {} µs; {} s per case, descriptors after {} s (torque-reversal cases: after {} s, so the reversal is inside the window). \
          Regenerate with `axlediag paper --out paper/`.\n",
-        model.name,
-        model.source.display(),
-        model.lambda_p_m * 1e3,
-        model.lambda_g_m * 1e3,
-        model.radii,
+        model.name(),
+        model.source().display(),
+        model.lambda_p_m() * 1e3,
+        model.lambda_g_m() * 1e3,
+        model.radii(),
         model.equivalent_mass_kg(),
-        model.stiffness.k0_n_per_m,
-        model.stiffness.form,
-        model.damping.zeta,
-        model.error.name,
-        model.step_s * 1e6,
+        model.stiffness().k0_n_per_m,
+        model.stiffness().form,
+        model.damping().zeta,
+        model.error().name,
+        model.step_s() * 1e6,
         opts.duration_s,
         opts.transient_s,
         0.1 * opts.duration_s

@@ -30,7 +30,7 @@ use crate::dsp::features::{
 use crate::error::{Error, Result};
 use crate::hash::fnv1a64;
 use crate::ingest::{Channel, ChannelKind, Recording};
-use crate::model::params::GearModel;
+use crate::model::params::{Damping, GearModel, Stiffness};
 use crate::model::schedule::{PhaseKind, TorquePhase, TorqueSchedule};
 use crate::model::wear::{WearClass, WearModel};
 
@@ -799,7 +799,7 @@ impl LibraryKey {
         }
         Ok(LibraryKey {
             code_version: CODE_VERSION,
-            model_hash: ctx.model.file_hash,
+            model_hash: ctx.model.file_hash(),
             housing_hash: ctx.housing.file_hash,
             wear_hash: ctx.wear.file_hash,
             config_hash: ctx.config.file_hash,
@@ -973,19 +973,26 @@ impl Draw {
         step_s: f64,
     ) -> Result<GearModel> {
         let level = wear.level(None, Some(backlash_mm))?;
-        let mut m = level.apply(base, &wear.base_error_profile)?;
-        m.stiffness.k0_n_per_m *= self.k0_factor;
-        m.damping.zeta = self.zeta;
-        for a in &mut m.error.amplitudes_m {
+        let m = level.apply(base, &wear.base_error_profile)?;
+        let stiffness = Stiffness {
+            k0_n_per_m: m.stiffness().k0_n_per_m * self.k0_factor,
+            ..*m.stiffness()
+        };
+        let damping = Damping {
+            zeta: self.zeta,
+            ..*m.damping()
+        };
+        let mut error = m.error().clone();
+        for a in &mut error.amplitudes_m {
             *a *= self.error_factor;
         }
-        for r in &mut m.shaft_terms.runout_m {
+        let mut shaft_terms = *m.shaft_terms();
+        for r in &mut shaft_terms.runout_m {
             *r *= self.runout_factor;
         }
-        m.shaft_terms.stiffness_mod_gamma *= self.gamma_factor;
-        m.step_s = step_s;
-        m.check_step()?;
-        Ok(m)
+        shaft_terms.stiffness_mod_gamma *= self.gamma_factor;
+        m.with_error(error)?
+            .with_dynamics(stiffness, damping, shaft_terms, step_s)
     }
 }
 
@@ -1020,8 +1027,8 @@ impl LibraryContext {
     /// Feature options of the signatures (the model's teeth; pulses per rev from the channel map).
     pub fn feature_options(&self) -> FeatureOptions {
         FeatureOptions::new(Kinematics {
-            z_pinion: self.model.z_pinion,
-            z_gear: Some(self.model.z_gear),
+            z_pinion: self.model.z_pinion(),
+            z_gear: Some(self.model.z_gear()),
             pulses_per_rev: None,
         })
     }

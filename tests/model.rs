@@ -85,20 +85,20 @@ fn bundled_model_has_design_radii_and_mass() {
     let m: GearModel = common::paper_model();
     // DESIGN §6: λp = 13.029 mm, λg = 62.248 mm, ratio 4.7778, me = 1.540 kg, fn = 1814 Hz.
     assert!(
-        (m.lambda_p_m * 1e3 - 13.029).abs() < 0.0015,
+        (m.lambda_p_m() * 1e3 - 13.029).abs() < 0.0015,
         "λp = {}",
-        m.lambda_p_m
+        m.lambda_p_m()
     );
     assert!(
-        (m.lambda_g_m * 1e3 - 62.248).abs() < 0.0015,
+        (m.lambda_g_m() * 1e3 - 62.248).abs() < 0.0015,
         "λg = {}",
-        m.lambda_g_m
+        m.lambda_g_m()
     );
-    assert!((m.lambda_g_m / m.lambda_p_m - 43.0 / 9.0).abs() < 1e-12);
+    assert!((m.lambda_g_m() / m.lambda_p_m() - 43.0 / 9.0).abs() < 1e-12);
     assert!((m.equivalent_mass_kg() - 1.540).abs() < 0.0005);
     assert!((m.mesh_natural_hz() - 1814.0).abs() < 0.5);
-    assert!((m.spiral_pinion_rad.unwrap().to_degrees() - 48.25).abs() < 0.005);
-    assert!((m.spiral_gear_rad.unwrap().to_degrees() - 23.77).abs() < 0.01);
+    assert!((m.spiral_pinion_rad().unwrap().to_degrees() - 48.25).abs() < 0.005);
+    assert!((m.spiral_gear_rad().unwrap().to_degrees() - 23.77).abs() < 0.01);
 }
 
 mod closed_forms {
@@ -175,7 +175,9 @@ mod closed_forms {
 
 mod physics {
     use axlediag::model::integrate;
-    use axlediag::model::params::{GearModel, StiffnessForm};
+    use axlediag::model::params::{
+        Damping, ErrorProfile, GearModel, ShaftTerms, Stiffness, StiffnessForm,
+    };
     use axlediag::model::simulate::{self, PairSystem};
     use axlediag::model::{OperatingPoint, chaos};
     use nalgebra::Vector4;
@@ -185,15 +187,27 @@ mod physics {
 
     /// The bundled model with constant stiffness and one error harmonic.
     fn linear_model(backlash_mm: f64, zeta: f64, error_um: f64) -> GearModel {
-        let mut m = common::paper_model()
+        let m = common::paper_model()
             .with_backlash_m(backlash_mm * 1e-3)
             .unwrap();
-        m.stiffness.form = StiffnessForm::Sine;
-        m.stiffness.sine_alpha = 0.0;
-        m.damping.zeta = zeta;
-        m.error.amplitudes_m = vec![error_um * 1e-6];
-        m.error.phases_rad = vec![0.0];
-        m
+        let stiffness = Stiffness {
+            form: StiffnessForm::Sine,
+            sine_alpha: 0.0,
+            ..*m.stiffness()
+        };
+        let damping = Damping {
+            zeta,
+            ..*m.damping()
+        };
+        let error = ErrorProfile {
+            amplitudes_m: vec![error_um * 1e-6],
+            phases_rad: vec![0.0],
+            ..m.error().clone()
+        };
+        m.with_dynamics(stiffness, damping, *m.shaft_terms(), m.step_s())
+            .unwrap()
+            .with_error(error)
+            .unwrap()
     }
 
     #[test]
@@ -205,7 +219,7 @@ mod physics {
         let w = 9.0 * op.pinion_rad_s();
         let (me, k, c, a) = (
             m.equivalent_mass_kg(),
-            m.stiffness.k0_n_per_m,
+            m.stiffness().k0_n_per_m,
             m.damping_n_s_per_m(),
             10e-6,
         );
@@ -229,7 +243,7 @@ mod physics {
         let (s0, ac, as_) = (sol[0], sol[1], sol[2]);
         let got_amp = (ac * ac + as_ * as_).sqrt();
         let got_phase = (-as_).atan2(ac);
-        let fm = 284.0 / m.lambda_p_m;
+        let fm = 284.0 / m.lambda_p_m();
         eprintln!("amplitude {got_amp:.6e} vs {amp:.6e}, phase {got_phase:.6} vs {phase:.6}");
         // RK4 at 5 µs resolves the forced line to far better than these tolerances.
         assert!(
@@ -251,26 +265,34 @@ mod physics {
         // Start 0.15 mm into the drive flank: the teeth fly across the 0.1 mm gap and back.
         let x0 = 0.05e-3 + 0.15e-3;
         let y0 = Vector4::new(
-            x0 / m.lambda_p_m,
+            x0 / m.lambda_p_m(),
             100.0,
             0.0,
-            100.0 * m.lambda_p_m / m.lambda_g_m,
+            100.0 * m.lambda_p_m() / m.lambda_g_m(),
         );
         let energy = |y: &Vector4<f64>| {
-            let x = m.lambda_p_m * y[0] - m.lambda_g_m * y[2];
+            let x = m.lambda_p_m() * y[0] - m.lambda_g_m() * y[2];
             let f = sys.mesh.dead_zone(x);
-            0.5 * m.j_p_kg_m2 * y[1] * y[1]
-                + 0.5 * m.j_g_kg_m2 * y[3] * y[3]
-                + 0.5 * m.stiffness.k0_n_per_m * f * f
+            0.5 * m.j_p_kg_m2() * y[1] * y[1]
+                + 0.5 * m.j_g_kg_m2() * y[3] * y[3]
+                + 0.5 * m.stiffness().k0_n_per_m * f * f
         };
         let e0 = energy(&y0);
         let mut worst: f64 = 0.0;
         let mut back = false;
-        integrate::integrate(m.integrator, &sys, 0.0, y0, 1e-6, 200_000, |_, _, y, _| {
-            worst = worst.max((energy(y) / e0 - 1.0).abs());
-            back |= m.lambda_p_m * y[0] - m.lambda_g_m * y[2] < -0.05e-3;
-            true
-        });
+        integrate::integrate(
+            m.integrator(),
+            &sys,
+            0.0,
+            y0,
+            1e-6,
+            200_000,
+            |_, _, y, _| {
+                worst = worst.max((energy(y) / e0 - 1.0).abs());
+                back |= m.lambda_p_m() * y[0] - m.lambda_g_m() * y[2] < -0.05e-3;
+                true
+            },
+        );
         eprintln!("energy drift over 0.2 s: {worst:.2e}");
         assert!(back, "the motion must reach the back flank");
         // RK4 drops to order ~1.5 across the kinks; 1 µs steps keep the drift near 1e-5.
@@ -397,9 +419,14 @@ mod physics {
 
     #[test]
     fn shaft_order_terms_strobe_once_per_pinion_revolution() {
-        let mut m = common::paper_model();
-        m.shaft_terms.runout_m = [5e-6, 2e-6];
-        m.shaft_terms.stiffness_mod_gamma = 0.05;
+        let base = common::paper_model();
+        let m = base
+            .with_shaft_terms(ShaftTerms {
+                runout_m: [5e-6, 2e-6],
+                stiffness_mod_gamma: 0.05,
+                ..*base.shaft_terms()
+            })
+            .unwrap();
         let op = OperatingPoint::constant(1311.0, 284.0).unwrap();
         let d = chaos::analyse(
             &m,
@@ -420,8 +447,7 @@ mod physics {
         // that is why the section must wait a whole revolution.
         let traj = simulate::simulate(&m, &op, 1.0, 1).unwrap();
         let per_mesh = {
-            let mut mm = m.clone();
-            mm.shaft_terms = Default::default();
+            let mm = m.with_shaft_terms(ShaftTerms::default()).unwrap();
             let mesh = axlediag::model::Mesh::new(&mm, &op);
             mesh.forcing_period_s()
         };
@@ -653,28 +679,6 @@ mod validation {
                 "stopband {f} Hz: {} dB",
                 20.0 * g.log10()
             );
-        }
-    }
-}
-
-mod guards {
-    use axlediag::Error;
-    use axlediag::model::{OperatingPoint, simulate};
-
-    #[test]
-    fn a_diverging_integration_is_an_error_naming_the_time() {
-        // Bypass the load-time step check on purpose: 400 µs is twice RK4's stability limit here.
-        let mut m = crate::common::paper_model();
-        m.step_s = 400e-6;
-        let op = OperatingPoint::constant(1311.0, 284.0).unwrap();
-        let e = simulate::simulate(&m, &op, 1.0, 1).unwrap_err();
-        match &e {
-            Error::Diverged { t_s, detail } => {
-                assert!(*t_s > 0.0 && *t_s < 1.0, "t = {t_s}");
-                assert!(detail.contains("x ="), "{detail}");
-                assert!(e.to_string().contains("diverged at t ="), "{e}");
-            }
-            other => panic!("expected Diverged, got {other}"),
         }
     }
 }

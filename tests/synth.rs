@@ -370,10 +370,10 @@ fn wear_classes_follow_the_backlash_thresholds() -> Result<()> {
     let sev = w
         .level(Some(WearClass::Severe), None)?
         .apply(&base, "worn")?;
-    assert!((sev.backlash_m - 0.6e-3).abs() < 1e-15);
-    assert!((sev.error.amplitudes_m[0] - 1.6 * 24e-6).abs() < 1e-15);
-    assert!((sev.stiffness.k0_n_per_m - 0.85 * base.stiffness.k0_n_per_m).abs() < 1.0);
-    assert!(sev.shaft_terms.stiffness_mod_gamma > 0.0);
+    assert!((sev.backlash_m() - 0.6e-3).abs() < 1e-15);
+    assert!((sev.error().amplitudes_m[0] - 1.6 * 24e-6).abs() < 1e-15);
+    assert!((sev.stiffness().k0_n_per_m - 0.85 * base.stiffness().k0_n_per_m).abs() < 1.0);
+    assert!(sev.shaft_terms().stiffness_mod_gamma > 0.0);
     Ok(())
 }
 
@@ -565,8 +565,8 @@ fn lean_render_matches_all_channels_through_the_two_stage_filter() -> Result<()>
     let wear = wear_model();
     for (class, step_s) in [(WearClass::Severe, 10e-6), (WearClass::Moderate, 5e-6)] {
         let level = wear.level(Some(class), None)?;
-        let mut model = level.apply(&paper_model(), &wear.base_error_profile)?;
-        model.step_s = step_s;
+        let worn = level.apply(&paper_model(), &wear.base_error_profile)?;
+        let model = worn.with_integrator(worn.integrator(), step_s)?;
         let c = cfg(CycleKind::DriveCoastFloat, 0.6, 11);
         let schedule = TorqueSchedule::named(c.cycle, c.torque_nm, c.duration_s);
         let run = |r| synthesize_schedule(&model, &housing(), None, &c, &schedule, r);

@@ -64,8 +64,8 @@ fn write_and_analyze(
     assert!(files.sidecar.as_deref().is_some_and(Path::is_file));
     let model = paper_model();
     let kin = Kinematics {
-        z_pinion: model.z_pinion,
-        z_gear: Some(model.z_gear),
+        z_pinion: model.z_pinion(),
+        z_gear: Some(model.z_gear()),
         pulses_per_rev: None,
     };
     let mut reader = RecordingReader::open(&path, &ReadOptions::default())?;
@@ -157,7 +157,7 @@ fn synthesized_drive_coast_float_run_analyzes_back_to_its_ground_truth() -> Resu
 
     // Mesh orders 1×–3× are numbers on every accelerometer, and the accelerometer spectra peak at
     // h·Z1·n/60 (within one bin) in the band ±fm/4 around each harmonic.
-    let mesh_hz = f64::from(truth.model.z_pinion) * rpm / 60.0;
+    let mesh_hz = f64::from(truth.model.z_pinion()) * rpm / 60.0;
     assert!((truth.mesh_hz - mesh_hz).abs() < 1e-9);
     let df = an.spectrum_freq_hz[1] - an.spectrum_freq_hz[0];
     let accs: Vec<_> = f

@@ -50,7 +50,7 @@ use crate::dsp::filter::{
 use crate::dsp::resample::{AntiAliasFir, TwoStageFir};
 use crate::error::{Error, Result};
 use crate::ingest::{Channel, ChannelKind, ChannelMap, LayoutSource, Recording, Shaft};
-use crate::model::params::{GearModel, arg_range};
+use crate::model::params::{GearModel, ShaftTerms, arg_range};
 use crate::model::schedule::{CycleKind, OperatingPoint, PhaseKind, TorqueSchedule};
 use crate::model::simulate::{mean_mesh_force_n, run_with};
 use crate::model::wear::WearLevel;
@@ -294,7 +294,7 @@ pub fn synthesize_schedule(
     arg_range("sample-rate-hz", cfg.sample_rate_hz, 100.0, 1e5, "Hz")?;
     let beta = cfg.torque_ripple_beta.unwrap_or(housing.torque_ripple_beta);
     arg_range("torque-ripple-beta", beta, 0.0, 0.5, "")?;
-    let h = model.step_s;
+    let h = model.step_s();
     let ratio = 1.0 / (h * cfg.sample_rate_hz);
     let factor = ratio.round();
     if !(factor >= 2.0 && (ratio - factor).abs() < 1e-6 * factor) {
@@ -309,9 +309,10 @@ pub fn synthesize_schedule(
     // torque ripple would swing its free rigid-body rotation by ~7 % of the speed per 1 % of
     // ripple (effective inertia ≈ 1e-3 kg·m² at the pinion), which a speed-controlled bench
     // (motor inertia 0.1–1 kg·m²) does not do.
-    let mut model = model.clone();
-    model.shaft_terms.torque_ripple_beta = 0.0;
-    model.check_step()?;
+    let model = model.with_shaft_terms(ShaftTerms {
+        torque_ripple_beta: 0.0,
+        ..*model.shaft_terms()
+    })?;
     let op = OperatingPoint::new(cfg.speed_rpm, schedule.clone())?;
 
     let n_out_frames = (cfg.duration_s * cfg.sample_rate_hz).round() as usize;
@@ -334,14 +335,14 @@ pub fn synthesize_schedule(
     let phases = phase_list(schedule, cfg.duration_s);
 
     let tp0 = schedule.torque_nm(0.0);
-    let tg_ratio = match model.load {
-        crate::model::params::LoadMode::Balanced => model.lambda_g_m / model.lambda_p_m,
+    let tg_ratio = match model.load_mode() {
+        crate::model::params::LoadMode::Balanced => model.lambda_g_m() / model.lambda_p_m(),
         crate::model::params::LoadMode::Fixed => f64::NAN,
     };
     let tg0 = if tg_ratio.is_finite() {
         tp0 * tg_ratio
     } else {
-        model.load_torque_nm
+        model.load_torque_nm()
     };
     let ti = &housing.torque_input;
     let to = &housing.torque_output;
@@ -349,8 +350,8 @@ pub fn synthesize_schedule(
     let mut chain = Chain {
         housing,
         h,
-        lambda_p: model.lambda_p_m,
-        lambda_g: model.lambda_g_m,
+        lambda_p: model.lambda_p_m(),
+        lambda_g: model.lambda_g_m(),
         modes: housing
             .modes
             .iter()
@@ -401,8 +402,8 @@ pub fn synthesize_schedule(
     // mean speed its initial state gives (Jp θ̇p/λp + Jg θ̇g/λg is conserved under a balanced load),
     // which differs from Ωp by ~Jg ė(0)/λg² / (Jp/λp + Jg λp/λg²). The tacho reads the nominal
     // rotation Ωp τ plus the pinion's vibration about the rigid-body rotation.
-    let (lp, lg) = (model.lambda_p_m, model.lambda_g_m);
-    let (jp, jg) = (model.j_p_kg_m2, model.j_g_kg_m2);
+    let (lp, lg) = (model.lambda_p_m(), model.lambda_g_m());
+    let (jp, jg) = (model.j_p_kg_m2(), model.j_g_kg_m2());
     let omega_p = op.pinion_rad_s();
     let wp2 = 2.0 * omega_p;
     let mut rigid: Option<(f64, f64)> = None;
@@ -533,7 +534,7 @@ pub fn synthesize_schedule(
                 torque_out_each_nm: if load_ratio.is_finite() {
                     0.5 * tq * load_ratio
                 } else {
-                    0.5 * model.load_torque_nm
+                    0.5 * model.load_torque_nm()
                 },
                 separated_fraction: sep as f64 / nf,
                 back_flank_fraction: back as f64 / nf,
@@ -545,10 +546,10 @@ pub fn synthesize_schedule(
         config: cfg.clone(),
         wear: wear.copied(),
         wear_class: wear.map(|w| w.class.as_str().to_string()),
-        backlash_mm: model.backlash_m * 1e3,
+        backlash_mm: model.backlash_m() * 1e3,
         torque_ripple_beta: beta,
         drift_phase_rad: drift_phi,
-        mesh_hz: f64::from(model.z_pinion) * cfg.speed_rpm / 60.0,
+        mesh_hz: f64::from(model.z_pinion()) * cfg.speed_rpm / 60.0,
         load_ratio,
         phases,
         channels: channel_truth,

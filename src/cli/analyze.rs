@@ -98,12 +98,12 @@ fn kinematics(a: &AnalyzeArgs) -> anyhow::Result<Kinematics> {
     let (zp, zg) = match (&a.model, a.pinion_teeth) {
         (Some(p), _) => {
             let m = GearModel::load(p)?;
-            (m.z_pinion, Some(m.z_gear))
+            (m.z_pinion(), Some(m.z_gear()))
         }
         (None, Some(z)) => (z, None),
         (None, None) => {
             let m = crate::cli::ModelArgs::default().load()?;
-            (m.z_pinion, Some(m.z_gear))
+            (m.z_pinion(), Some(m.z_gear()))
         }
     };
     Ok(Kinematics {

@@ -281,7 +281,7 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<ExitCode> {
     )?;
     let report = report(
         a,
-        model.z_pinion,
+        model.z_pinion(),
         &level,
         speed,
         &bench_an,

@@ -166,28 +166,28 @@ impl ModelArgs {
             model = model.with_error_profile(p)?;
         }
         if let Some(d) = self.damping {
-            model.damping.mode = match d {
+            model = model.with_damping_mode(match d {
                 DampingFlag::Always => DampingMode::Always,
                 DampingFlag::ContactOnly => DampingMode::ContactOnly,
-            };
+            });
         }
         if let Some(s) = self.stiffness {
-            model.stiffness.form = match s {
+            model = model.with_stiffness_form(match s {
                 StiffnessFlag::Rectangular => StiffnessForm::Rectangular,
                 StiffnessFlag::Sine => StiffnessForm::Sine,
-            };
+            })?;
         }
         let method = match self.integrator {
             Some(IntegratorFlag::Rk4) => Integrator::Rk4,
             Some(IntegratorFlag::Gill) => Integrator::Gill,
-            None => model.integrator,
+            None => model.integrator(),
         };
         let step_s = match self.step_us {
             Some(us) => {
                 crate::model::params::arg_range("step-us", us, 1e-3, 10_000.0, "µs")?;
                 us * 1e-6
             }
-            None => model.step_s,
+            None => model.step_s(),
         };
         model.with_integrator(method, step_s)
     }
@@ -204,10 +204,10 @@ pub fn transient_s(transient_s: Option<f64>, duration_s: f64) -> crate::Result<f
 
 /// Warns on the terminal about model choices that break the mean force balance.
 pub fn warn_about(model: &GearModel) {
-    if model.load == crate::model::params::LoadMode::Fixed {
+    if model.load_mode() == crate::model::params::LoadMode::Fixed {
         eprintln!(
             "warning: load.mode = \"fixed\" (Tg = {} N·m) does not balance the input torque: the pair accelerates (DESIGN §6)",
-            model.load_torque_nm
+            model.load_torque_nm()
         );
     }
 }

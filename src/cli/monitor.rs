@@ -121,8 +121,8 @@ fn kinematics(model: Option<&Path>) -> anyhow::Result<Kinematics> {
         None => crate::cli::ModelArgs::default().load()?,
     };
     Ok(Kinematics {
-        z_pinion: m.z_pinion,
-        z_gear: Some(m.z_gear),
+        z_pinion: m.z_pinion(),
+        z_gear: Some(m.z_gear()),
         pulses_per_rev: None,
     })
 }

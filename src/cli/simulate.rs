@@ -128,7 +128,7 @@ pub fn run_case(
     }
     let case = Case {
         title: case_title(model, op),
-        mesh_hz: f64::from(model.z_pinion) * op.pinion_hz(),
+        mesh_hz: f64::from(model.z_pinion()) * op.pinion_hz(),
         transient_s,
     };
     Ok(CaseRun { traj, desc, case })
@@ -143,14 +143,14 @@ pub fn case_title(model: &GearModel, op: &OperatingPoint) -> String {
             trim(phases.first().map_or(0.0, |p| p.torque_nm))
         ),
     };
-    let damping = match model.damping.mode {
+    let damping = match model.damping().mode {
         crate::model::params::DampingMode::Always => "",
         crate::model::params::DampingMode::ContactOnly => ", contact-only damping",
     };
     format!(
         "n = {} rpm, {tq}, b = {} mm{damping}",
         trim(op.speed_rpm),
-        trim(model.backlash_m * 1e3)
+        trim(model.backlash_m() * 1e3)
     )
 }
 
@@ -210,7 +210,7 @@ pub fn run(a: &SimulateArgs) -> anyhow::Result<ExitCode> {
         TorqueSchedule::named(a.cycle.kind(), a.torque_nm, a.duration_s),
     )?;
     let transient_s = crate::cli::transient_s(a.transient_s, a.duration_s)?;
-    let factor = decimation_factor(a.sample_rate_hz, model.step_s)?;
+    let factor = decimation_factor(a.sample_rate_hz, model.step_s())?;
     let run = run_case(&model, &op, a.duration_s, transient_s, !a.no_lyapunov)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let csv = a.out.join("timeseries.csv");
@@ -234,7 +234,7 @@ pub fn run(a: &SimulateArgs) -> anyhow::Result<ExitCode> {
         "wrote {} ({} rows at {:.0} Hz), summary.json and {} plot files to {}",
         csv.display(),
         run.traj.len().div_ceil(factor),
-        1.0 / model.step_s / factor as f64,
+        1.0 / model.step_s() / factor as f64,
         files.len(),
         a.out.display()
     );

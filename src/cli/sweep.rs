@@ -141,7 +141,7 @@ pub fn run(a: &SweepArgs) -> anyhow::Result<ExitCode> {
                     * if param == SweepParam::BacklashMm {
                         p.value * 1e-3
                     } else {
-                        model.backlash_m
+                        model.backlash_m()
                     };
                 scatter.extend(d.poincare.iter().map(|q| (p.value, (q[0] - half_b) * 1e6)));
             }
@@ -169,10 +169,14 @@ pub fn run(a: &SweepArgs) -> anyhow::Result<ExitCode> {
         SweepParam::SpeedRpm => format!(
             "Tp = {} N·m, b = {} mm",
             a.torque_nm,
-            model.backlash_m * 1e3
+            model.backlash_m() * 1e3
         ),
         SweepParam::TorqueNm => {
-            format!("n = {} rpm, b = {} mm", a.speed_rpm, model.backlash_m * 1e3)
+            format!(
+                "n = {} rpm, b = {} mm",
+                a.speed_rpm,
+                model.backlash_m() * 1e3
+            )
         }
     };
     let files = ScatterPlot {

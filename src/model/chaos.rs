@@ -356,13 +356,13 @@ pub fn largest_lyapunov_per_s(
 ) -> Result<f64> {
     let sys = ReducedSystem::new(model, op);
     let period = sys.mesh.forcing_period_s();
-    let h = model.step_s;
+    let h = model.step_s();
     // Settle on the attractor first.
     let mut y = simulate::equilibrium_reduced(model, &sys);
     let n_tr = simulate::steps_for(transient_s, h);
     let mut ok = true;
     y = integrate::integrate(
-        model.integrator,
+        model.integrator(),
         &sys,
         0.0,
         y,
@@ -379,7 +379,7 @@ pub fn largest_lyapunov_per_s(
             detail: "reduced model state non-finite during the Lyapunov transient".into(),
         });
     }
-    let x_s = (model.backlash_m + model.error.amplitudes_m.iter().sum::<f64>()).max(1e-9);
+    let x_s = (model.backlash_m() + model.error().amplitudes_m.iter().sum::<f64>()).max(1e-9);
     let v_s = x_s * 2.0 * std::f64::consts::PI * model.mesh_natural_hz();
     let d0 = 1e-8;
     let norm = |d: &Vector2<f64>| ((d[0] / x_s).powi(2) + (d[1] / v_s).powi(2)).sqrt();
@@ -395,9 +395,15 @@ pub fn largest_lyapunov_per_s(
     let mut sum_log = 0.0;
     for r in 0..n_renorm {
         let t = (n_tr + r * steps_per) as f64 * h;
-        z = integrate::integrate(model.integrator, &twin, t, z, h, steps_per, |_, _, _, _| {
-            true
-        });
+        z = integrate::integrate(
+            model.integrator(),
+            &twin,
+            t,
+            z,
+            h,
+            steps_per,
+            |_, _, _, _| true,
+        );
         let d = Vector2::new(z[2] - z[0], z[3] - z[1]);
         let dn = norm(&d);
         if !(dn.is_finite() && dn > 0.0) {
@@ -456,7 +462,7 @@ fn reference_mesh_force(model: &GearModel, mesh: &Mesh, op: &OperatingPoint) -> 
         ..Default::default()
     };
     let f = simulate::mean_mesh_force_n(model, &exc);
-    if f != 0.0 { f } else { tp / model.lambda_p_m }
+    if f != 0.0 { f } else { tp / model.lambda_p_m() }
 }
 
 /// Runs the 4-state model and computes the descriptors of its steady state.
@@ -482,7 +488,7 @@ pub fn analyse(
     simulate::run_with(model, op, duration_s, |sys, t, y, exc| {
         let (x, xd) = sys.relative(y, exc);
         let force = sys.mesh.force_n(x, xd, exc);
-        let mut strobe = |ts: f64| exact_point(sys, model.integrator, prev, ts, (x, xd));
+        let mut strobe = |ts: f64| exact_point(sys, model.integrator(), prev, ts, (x, xd));
         acc.push(t, x, xd, force, &mut strobe);
         prev = Some((t, *y));
     })?;
@@ -548,7 +554,7 @@ pub fn descriptors_of(
     let mut prev: Option<(f64, Vector4<f64>)> = None;
     for i in 0..traj.len() {
         let (x, xd) = (traj.x_m[i], traj.xdot_m_s[i]);
-        let mut strobe = |ts: f64| exact_point(&sys, model.integrator, prev, ts, (x, xd));
+        let mut strobe = |ts: f64| exact_point(&sys, model.integrator(), prev, ts, (x, xd));
         acc.push(traj.t_s[i], x, xd, traj.force_n[i], &mut strobe);
         prev = Some((
             traj.t_s[i],

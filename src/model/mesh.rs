@@ -98,8 +98,8 @@ impl Mesh {
     /// Precomputes the mesh terms of `model` at `op`.
     pub fn new(model: &GearModel, op: &OperatingPoint) -> Mesh {
         let wp = op.pinion_rad_s();
-        let wm = f64::from(model.z_pinion) * wp;
-        let p = &model.error;
+        let wm = f64::from(model.z_pinion()) * wp;
+        let p = model.error();
         let harm_cos = p
             .amplitudes_m
             .iter()
@@ -112,12 +112,12 @@ impl Mesh {
             .zip(&p.phases_rad)
             .map(|(a, ph)| a * ph.sin())
             .collect();
-        let s = &model.stiffness;
-        let st = &model.shaft_terms;
+        let s = model.stiffness();
+        let st = model.shaft_terms();
         Mesh {
             omega_mesh_rad_s: wm,
             omega_pinion_rad_s: wp,
-            half_backlash_m: 0.5 * model.backlash_m,
+            half_backlash_m: 0.5 * model.backlash_m(),
             k0_n_per_m: s.k0_n_per_m,
             c_n_s_per_m: model.damping_n_s_per_m(),
             harm_cos,
@@ -142,13 +142,13 @@ impl Mesh {
             ],
             shaft_on: st.any(),
             schedule: op.torque.clone(),
-            load_ratio: match model.load {
-                LoadMode::Balanced => Some(model.lambda_g_m / model.lambda_p_m),
+            load_ratio: match model.load_mode() {
+                LoadMode::Balanced => Some(model.lambda_g_m() / model.lambda_p_m()),
                 LoadMode::Fixed => None,
             },
-            load_fixed_nm: model.load_torque_nm,
-            contact_only: model.damping.mode == DampingMode::ContactOnly,
-            smoothing_m: model.damping.contact_smoothing_m,
+            load_fixed_nm: model.load_torque_nm(),
+            contact_only: model.damping().mode == DampingMode::ContactOnly,
+            smoothing_m: model.damping().contact_smoothing_m,
         }
     }
 

@@ -1,5 +1,14 @@
 //! The nonlinear hypoid-gear vibration model of the paper (Eq. 1–4): parameters, mesh terms,
-//! integrators, runs and nonlinear-dynamics descriptors.
+//! integrators, runs and nonlinear-dynamics descriptors. The gear dynamics only: the virtual
+//! bench that turns a run into a recording is [`crate::bench`].
+//!
+//! - `params.rs`: the validated gear-pair model [`GearModel`]; `params/file.rs` its model file.
+//! - `schedule.rs`: the operating point, torque schedules and test cycles.
+//! - `mesh.rs`: the mesh terms Eq. 4 evaluates per instant (stiffness, error, backlash, torques).
+//! - `integrate.rs`: fixed-step RK4 and Runge–Kutta–Gill.
+//! - `simulate.rs`: Eq. 4 in state space, its initial state, and runs.
+//! - `chaos.rs`: nonlinear-dynamics descriptors of a run and parameter sweeps.
+//! - `wear.rs`: wear classes and what a wear level does to the model.
 
 pub mod chaos;
 pub mod integrate;

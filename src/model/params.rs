@@ -137,52 +137,169 @@ impl ShaftTerms {
 }
 
 /// A validated hypoid gear-pair model, all in SI units.
+///
+/// Its fields are private: a model comes from a model file ([`GearModel::load`],
+/// [`GearModel::from_toml_str`]) and changes only through the checked `with_…` methods, so its
+/// integration step stays inside the stability region of its mesh terms. The accessors are
+/// named as the fields (the load mode is [`GearModel::load_mode`]).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct GearModel {
     /// Name from the file.
-    pub name: String,
+    name: String,
     /// File it was read from (`<built-in>` when constructed in code).
-    pub source: PathBuf,
+    source: PathBuf,
     /// Pinion (driving) teeth Z1.
-    pub z_pinion: u32,
+    z_pinion: u32,
     /// Gear (driven) teeth Z2.
-    pub z_gear: u32,
+    z_gear: u32,
     /// How λ was obtained.
-    pub radii: RadiiMode,
+    radii: RadiiMode,
     /// Pinion directional rotation radius λp, m.
-    pub lambda_p_m: f64,
+    lambda_p_m: f64,
     /// Gear directional rotation radius λg, m.
-    pub lambda_g_m: f64,
+    lambda_g_m: f64,
     /// Pinion spiral angle β1 (projected radii), rad.
-    pub spiral_pinion_rad: Option<f64>,
+    spiral_pinion_rad: Option<f64>,
     /// Gear spiral angle β2 (projected radii), rad.
-    pub spiral_gear_rad: Option<f64>,
+    spiral_gear_rad: Option<f64>,
     /// Pinion moment of inertia Jp, kg·m².
-    pub j_p_kg_m2: f64,
+    j_p_kg_m2: f64,
     /// Gear moment of inertia Jg, kg·m².
-    pub j_g_kg_m2: f64,
+    j_g_kg_m2: f64,
     /// Mesh stiffness.
-    pub stiffness: Stiffness,
+    stiffness: Stiffness,
     /// Mesh damping.
-    pub damping: Damping,
+    damping: Damping,
     /// The error profile used by a run.
-    pub error: ErrorProfile,
+    error: ErrorProfile,
     /// Every error profile the file defines, by name.
-    pub error_profiles: BTreeMap<String, ErrorProfile>,
+    error_profiles: BTreeMap<String, ErrorProfile>,
     /// Total backlash b, m (dead zone ±b/2).
-    pub backlash_m: f64,
+    backlash_m: f64,
     /// Load torque mode.
-    pub load: LoadMode,
+    load: LoadMode,
     /// Fixed load torque (used when `load` is `Fixed`), N·m.
-    pub load_torque_nm: f64,
+    load_torque_nm: f64,
     /// Optional shaft-order terms.
-    pub shaft_terms: ShaftTerms,
+    shaft_terms: ShaftTerms,
     /// Integration method.
-    pub integrator: Integrator,
+    integrator: Integrator,
     /// Fixed integration step, s.
-    pub step_s: f64,
+    step_s: f64,
     /// FNV-1a hash of the model file's bytes (0 when built in code): keys caches.
-    pub file_hash: u64,
+    file_hash: u64,
+}
+
+impl GearModel {
+    /// Name from the file.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// File it was read from (`<built-in>` when constructed in code).
+    pub fn source(&self) -> &Path {
+        &self.source
+    }
+
+    /// Pinion (driving) teeth Z1.
+    pub fn z_pinion(&self) -> u32 {
+        self.z_pinion
+    }
+
+    /// Gear (driven) teeth Z2.
+    pub fn z_gear(&self) -> u32 {
+        self.z_gear
+    }
+
+    /// How λ was obtained.
+    pub fn radii(&self) -> RadiiMode {
+        self.radii
+    }
+
+    /// Pinion directional rotation radius λp, m.
+    pub fn lambda_p_m(&self) -> f64 {
+        self.lambda_p_m
+    }
+
+    /// Gear directional rotation radius λg, m.
+    pub fn lambda_g_m(&self) -> f64 {
+        self.lambda_g_m
+    }
+
+    /// Pinion spiral angle β1 (projected radii), rad.
+    pub fn spiral_pinion_rad(&self) -> Option<f64> {
+        self.spiral_pinion_rad
+    }
+
+    /// Gear spiral angle β2 (projected radii), rad.
+    pub fn spiral_gear_rad(&self) -> Option<f64> {
+        self.spiral_gear_rad
+    }
+
+    /// Pinion moment of inertia Jp, kg·m².
+    pub fn j_p_kg_m2(&self) -> f64 {
+        self.j_p_kg_m2
+    }
+
+    /// Gear moment of inertia Jg, kg·m².
+    pub fn j_g_kg_m2(&self) -> f64 {
+        self.j_g_kg_m2
+    }
+
+    /// Mesh stiffness.
+    pub fn stiffness(&self) -> &Stiffness {
+        &self.stiffness
+    }
+
+    /// Mesh damping.
+    pub fn damping(&self) -> &Damping {
+        &self.damping
+    }
+
+    /// The error profile used by a run.
+    pub fn error(&self) -> &ErrorProfile {
+        &self.error
+    }
+
+    /// Every error profile the file defines, by name.
+    pub fn error_profiles(&self) -> &BTreeMap<String, ErrorProfile> {
+        &self.error_profiles
+    }
+
+    /// Total backlash b, m (dead zone ±b/2).
+    pub fn backlash_m(&self) -> f64 {
+        self.backlash_m
+    }
+
+    /// Load torque mode (the field `load`; [`GearModel::load`] reads a model file).
+    pub fn load_mode(&self) -> LoadMode {
+        self.load
+    }
+
+    /// Fixed load torque (used when the load mode is `Fixed`), N·m.
+    pub fn load_torque_nm(&self) -> f64 {
+        self.load_torque_nm
+    }
+
+    /// Optional shaft-order terms.
+    pub fn shaft_terms(&self) -> &ShaftTerms {
+        &self.shaft_terms
+    }
+
+    /// Integration method.
+    pub fn integrator(&self) -> Integrator {
+        self.integrator
+    }
+
+    /// Fixed integration step, s.
+    pub fn step_s(&self) -> f64 {
+        self.step_s
+    }
+
+    /// FNV-1a hash of the model file's bytes (0 when built in code): keys caches.
+    pub fn file_hash(&self) -> u64 {
+        self.file_hash
+    }
 }
 
 impl GearModel {
@@ -293,6 +410,120 @@ impl GearModel {
         };
         m.check_step()?;
         Ok(m)
+    }
+
+    /// The same model with another error profile (e.g. a file's profile scaled by wear).
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] unless there is one phase per amplitude and at most 32
+    /// harmonics (as in a model file).
+    pub fn with_error(&self, error: ErrorProfile) -> Result<GearModel> {
+        if error.amplitudes_m.len() != error.phases_rad.len() || error.amplitudes_m.len() > 32 {
+            return Err(Error::InvalidArgument {
+                name: format!("error profile {}", error.name),
+                value: format!(
+                    "{} phases for {} amplitudes",
+                    error.phases_rad.len(),
+                    error.amplitudes_m.len()
+                ),
+                allowed: "one phase per amplitude, at most 32 harmonics".into(),
+            });
+        }
+        Ok(GearModel {
+            error,
+            ..self.clone()
+        })
+    }
+
+    /// The same model with damping acting in another mode (the mode does not enter the stable
+    /// step).
+    pub fn with_damping_mode(&self, mode: DampingMode) -> GearModel {
+        GearModel {
+            damping: Damping {
+                mode,
+                ..self.damping
+            },
+            ..self.clone()
+        }
+    }
+
+    /// The same model with another shape of the mesh stiffness k_m(t).
+    ///
+    /// # Errors
+    /// As [`GearModel::with_dynamics`]: the rectangular form's contact ratio and ramp, and the
+    /// step's stability at the new peak stiffness.
+    pub fn with_stiffness_form(&self, form: StiffnessForm) -> Result<GearModel> {
+        let stiffness = Stiffness {
+            form,
+            ..self.stiffness
+        };
+        self.with_dynamics(stiffness, self.damping, self.shaft_terms, self.step_s)
+    }
+
+    /// The same model with other shaft-order terms.
+    ///
+    /// # Errors
+    /// [`Error::UnstableStep`] when the once-per-rev stiffness modulation leaves the step
+    /// unstable.
+    pub fn with_shaft_terms(&self, shaft_terms: ShaftTerms) -> Result<GearModel> {
+        self.with_dynamics(self.stiffness, self.damping, shaft_terms, self.step_s)
+    }
+
+    /// The same model with other mesh stiffness, mesh damping, shaft-order terms and integration
+    /// step — everything the largest stable step depends on — checked once, together. The values
+    /// are taken as given (they come from a validated file: model, wear, signature settings);
+    /// what is checked is what the model needs to hang together.
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] for the rectangular form with an integer contact ratio (constant
+    /// stiffness) or a ramp longer than the shorter of the ⌈ε⌉- and ⌊ε⌋-pair intervals;
+    /// [`Error::UnstableStep`] when the step is not stable.
+    pub fn with_dynamics(
+        &self,
+        stiffness: Stiffness,
+        damping: Damping,
+        shaft_terms: ShaftTerms,
+        step_s: f64,
+    ) -> Result<GearModel> {
+        if stiffness.form == StiffnessForm::Rectangular {
+            let eps_c = stiffness.contact_ratio;
+            if eps_c.fract() == 0.0 {
+                return Err(Error::InvalidArgument {
+                    name: "stiffness.contact_ratio".into(),
+                    value: format!("{eps_c}"),
+                    allowed: "a non-integer ratio for the rectangular form (an integer gives constant stiffness: use the sine form with sine_alpha = 0)".into(),
+                });
+            }
+            let ramp_max = (eps_c.fract()).min(1.0 - eps_c.fract());
+            if stiffness.ramp_fraction > ramp_max {
+                return Err(Error::InvalidArgument {
+                    name: "stiffness.ramp_fraction".into(),
+                    value: format!("{}", stiffness.ramp_fraction),
+                    allowed: format!(
+                        "≤ {ramp_max:.3} (the shorter of the ⌈ε⌉- and ⌊ε⌋-pair intervals)"
+                    ),
+                });
+            }
+        }
+        let m = GearModel {
+            stiffness,
+            damping,
+            shaft_terms,
+            step_s,
+            ..self.clone()
+        };
+        m.check_step()?;
+        Ok(m)
+    }
+
+    /// The same model with an integration step that need not be stable, for tests of the
+    /// divergence guard.
+    #[cfg(test)]
+    pub(crate) fn with_step_unchecked(&self, step_s: f64) -> GearModel {
+        GearModel {
+            step_s,
+            ..self.clone()
+        }
     }
 }
 

@@ -28,10 +28,10 @@ impl PairSystem {
     pub fn new(model: &GearModel, op: &OperatingPoint) -> PairSystem {
         PairSystem {
             mesh: Mesh::new(model, op),
-            lambda_p: model.lambda_p_m,
-            lambda_g: model.lambda_g_m,
-            inv_jp: 1.0 / model.j_p_kg_m2,
-            inv_jg: 1.0 / model.j_g_kg_m2,
+            lambda_p: model.lambda_p_m(),
+            lambda_g: model.lambda_g_m(),
+            inv_jp: 1.0 / model.j_p_kg_m2(),
+            inv_jg: 1.0 / model.j_g_kg_m2(),
         }
     }
 
@@ -106,8 +106,8 @@ impl ReducedSystem {
         ReducedSystem {
             mesh: Mesh::new(model, op),
             me: model.equivalent_mass_kg(),
-            lp_over_jp: model.lambda_p_m / model.j_p_kg_m2,
-            lg_over_jg: model.lambda_g_m / model.j_g_kg_m2,
+            lp_over_jp: model.lambda_p_m() / model.j_p_kg_m2(),
+            lg_over_jg: model.lambda_g_m() / model.j_g_kg_m2(),
         }
     }
 }
@@ -162,8 +162,8 @@ pub struct Sample {
 /// Mean mesh force Fm_eff = me (λp Tp/Jp + λg Tg/Jg) at time t, N.
 pub fn mean_mesh_force_n(model: &GearModel, exc: &Excitation) -> f64 {
     model.equivalent_mass_kg()
-        * (model.lambda_p_m * exc.tp_nm / model.j_p_kg_m2
-            + model.lambda_g_m * exc.tg_nm / model.j_g_kg_m2)
+        * (model.lambda_p_m() * exc.tp_nm / model.j_p_kg_m2()
+            + model.lambda_g_m() * exc.tg_nm / model.j_g_kg_m2())
 }
 
 /// Static equilibrium at t = 0: x0 = ±b/2 + Fm/k0 on the loaded flank, ẋ0 = 0, θg = 0,
@@ -173,16 +173,16 @@ pub fn equilibrium_state(model: &GearModel, op: &OperatingPoint, sys: &PairSyste
     let x0 = equilibrium_x(model, &exc, sys.mesh.half_backlash_m);
     let wp = op.pinion_rad_s();
     Vector4::new(
-        (x0 + exc.e_m) / model.lambda_p_m,
+        (x0 + exc.e_m) / model.lambda_p_m(),
         wp,
         0.0,
-        (model.lambda_p_m * wp - exc.edot_m_s) / model.lambda_g_m,
+        (model.lambda_p_m() * wp - exc.edot_m_s) / model.lambda_g_m(),
     )
 }
 
 fn equilibrium_x(model: &GearModel, exc: &Excitation, half_b: f64) -> f64 {
     let fm = mean_mesh_force_n(model, exc);
-    let k0 = model.stiffness.k0_n_per_m;
+    let k0 = model.stiffness().k0_n_per_m;
     if fm > 0.0 {
         half_b + fm / k0
     } else if fm < 0.0 {
@@ -201,11 +201,11 @@ pub fn equilibrium_reduced(model: &GearModel, sys: &ReducedSystem) -> Vector2<f6
 /// Bound on |x| beyond which a run is declared diverged: a hundred times every length the model
 /// knows (backlash, static deflection, error amplitudes), m.
 fn divergence_limit_m(model: &GearModel, op: &OperatingPoint) -> f64 {
-    let fm = op.torque.peak_abs_nm() / model.lambda_p_m;
-    let k_min = model.stiffness.k0_n_per_m * 0.1;
-    let e: f64 = model.error.amplitudes_m.iter().sum::<f64>()
-        + model.shaft_terms.runout_m.iter().sum::<f64>();
-    100.0 * (model.backlash_m + fm / k_min + e) + 1e-3
+    let fm = op.torque.peak_abs_nm() / model.lambda_p_m();
+    let k_min = model.stiffness().k0_n_per_m * 0.1;
+    let e: f64 = model.error().amplitudes_m.iter().sum::<f64>()
+        + model.shaft_terms().runout_m.iter().sum::<f64>();
+    100.0 * (model.backlash_m() + fm / k_min + e) + 1e-3
 }
 
 /// Number of steps of size h that cover `duration_s`.
@@ -231,12 +231,12 @@ pub fn run_with(
     let limit = divergence_limit_m(model, op);
     let mut failure: Option<Error> = None;
     integrate::integrate(
-        model.integrator,
+        model.integrator(),
         &sys,
         0.0,
         y0,
-        model.step_s,
-        steps_for(duration_s, model.step_s),
+        model.step_s(),
+        steps_for(duration_s, model.step_s()),
         |_, t, y, exc| {
             let (x, xd) = sys.relative(y, exc);
             if !(x.is_finite() && xd.is_finite() && y[1].is_finite() && y[3].is_finite())
@@ -274,12 +274,12 @@ pub fn run_reduced_with(
     let limit = divergence_limit_m(model, op);
     let mut failure: Option<Error> = None;
     integrate::integrate(
-        model.integrator,
+        model.integrator(),
         &sys,
         0.0,
         y0,
-        model.step_s,
-        steps_for(duration_s, model.step_s),
+        model.step_s(),
+        steps_for(duration_s, model.step_s()),
         |_, t, y: &SVector<f64, 2>, exc| {
             if !(y[0].is_finite() && y[1].is_finite()) || y[0].abs() > limit {
                 failure = Some(Error::Diverged {
@@ -392,10 +392,10 @@ pub fn simulate(
     decimate: usize,
 ) -> Result<Trajectory> {
     let mut traj = Trajectory {
-        sample_rate_hz: 1.0 / model.step_s,
+        sample_rate_hz: 1.0 / model.step_s(),
         ..Trajectory::default()
     };
-    let n = steps_for(duration_s, model.step_s) + 1;
+    let n = steps_for(duration_s, model.step_s()) + 1;
     for v in [
         &mut traj.t_s,
         &mut traj.theta_p_rad,
@@ -415,4 +415,33 @@ pub fn simulate(
         traj.push(&sys.sample(t, y, exc))
     })?;
     Ok(traj.decimated(decimate))
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use super::*;
+
+    #[test]
+    fn a_diverging_integration_is_an_error_naming_the_time() {
+        // Bypass the load-time step check on purpose: 400 µs is twice RK4's stability limit here
+        // (a model with an unstable step can only be built inside the crate's own tests).
+        let m = GearModel::load(Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/models/hypoid-9x43.toml"
+        )))
+        .expect("bundled model loads")
+        .with_step_unchecked(400e-6);
+        let op = OperatingPoint::constant(1311.0, 284.0).expect("paper operating point");
+        let e = simulate(&m, &op, 1.0, 1).expect_err("diverges");
+        match &e {
+            Error::Diverged { t_s, detail } => {
+                assert!(*t_s > 0.0 && *t_s < 1.0, "t = {t_s}");
+                assert!(detail.contains("x ="), "{detail}");
+                assert!(e.to_string().contains("diverged at t ="), "{e}");
+            }
+            other => panic!("expected Diverged, got {other}"),
+        }
+    }
 }

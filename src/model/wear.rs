@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::hash::fnv1a64;
 use crate::model::params::file::check as param;
-use crate::model::params::{GearModel, arg_range};
+use crate::model::params::{GearModel, ShaftTerms, Stiffness, arg_range};
 
 /// A wear class (DESIGN §7 item 5).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -354,21 +354,26 @@ impl WearLevel {
     /// stiffer (γ) model no longer suits the integration step.
     pub fn apply(&self, model: &GearModel, base_profile: &str) -> Result<GearModel> {
         let e = &self.effects;
-        let mut m = model.with_backlash_m(e.backlash_mm * 1e-3)?;
+        let m = model.with_backlash_m(e.backlash_mm * 1e-3)?;
         let mut profile = model
-            .error_profiles
+            .error_profiles()
             .get(base_profile)
             .cloned()
-            .unwrap_or_else(|| model.error.clone());
+            .unwrap_or_else(|| model.error().clone());
         for a in &mut profile.amplitudes_m {
             *a *= e.error_scale;
         }
         profile.name = format!("{}×{}", profile.name, e.error_scale);
-        m.error = profile;
-        m.stiffness.k0_n_per_m *= e.k0_factor;
-        m.shaft_terms.runout_m = [e.runout_um[0] * 1e-6, e.runout_um[1] * 1e-6];
-        m.shaft_terms.stiffness_mod_gamma = e.stiffness_mod_gamma;
-        m.check_step()?;
-        Ok(m)
+        let stiffness = Stiffness {
+            k0_n_per_m: m.stiffness().k0_n_per_m * e.k0_factor,
+            ..*m.stiffness()
+        };
+        let shaft_terms = ShaftTerms {
+            runout_m: [e.runout_um[0] * 1e-6, e.runout_um[1] * 1e-6],
+            stiffness_mod_gamma: e.stiffness_mod_gamma,
+            ..*m.shaft_terms()
+        };
+        m.with_error(profile)?
+            .with_dynamics(stiffness, *m.damping(), shaft_terms, m.step_s())
     }
 }

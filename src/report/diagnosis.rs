@@ -227,7 +227,7 @@ pub fn write(
                     .collect(),
             })
         };
-        let mesh_hz = f64::from(ctx.model.z_pinion) * d.speed_rpm / 60.0;
+        let mesh_hz = f64::from(ctx.model.z_pinion()) * d.speed_rpm / 60.0;
         let nyq = 0.5 * rec.sample_rate_hz;
         let markers = (1..=4)
             .map(|h| h as f64 * mesh_hz)
