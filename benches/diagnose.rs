@@ -11,10 +11,10 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 use std::path::Path;
 
+use axlediag::bench::{SynthConfig, synthesize};
 use axlediag::diagnose::LibraryContext;
 use axlediag::diagnose::{DiagnoseOptions, diagnose};
-use axlediag::model::params::CycleKind;
-use axlediag::model::synth::{SynthConfig, synthesize};
+use axlediag::model::schedule::CycleKind;
 use axlediag::model::wear::WearClass;
 use criterion::{Criterion, criterion_group, criterion_main};
 

@@ -11,12 +11,13 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 use std::path::Path;
 
+use axlediag::bench::{Housing, SynthConfig, synthesize};
 use axlediag::ingest::{
     LayoutSource, ReadOptions, Recording, RecordingReader, WavSampleFormat, read_recording,
     write_csv, write_wav,
 };
-use axlediag::model::params::{CycleKind, GearModel};
-use axlediag::model::synth::{Housing, SynthConfig, synthesize};
+use axlediag::model::params::GearModel;
+use axlediag::model::schedule::CycleKind;
 use axlediag::model::wear::{WearClass, WearModel};
 mod common;
 use common::FS;

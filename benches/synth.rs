@@ -11,16 +11,19 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 use std::hint::black_box;
 use std::path::Path;
 
-use axlediag::model::params::{CycleKind, GearModel, TorqueSchedule};
-use axlediag::model::synth::{Housing, Rendered, SynthConfig, synthesize_schedule};
+use axlediag::bench::{Housing, Rendered, SynthConfig, synthesize_schedule};
+use axlediag::model::params::GearModel;
+use axlediag::model::schedule::{CycleKind, TorqueSchedule};
 use criterion::{Criterion, criterion_group, criterion_main};
 
 const DUR_S: f64 = 4.0;
 
 fn bench(c: &mut Criterion) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let mut model = GearModel::load(&root.join("models/hypoid-9x43.toml")).expect("bundled model");
-    model.step_s = 10e-6;
+    let model = GearModel::load(&root.join("models/hypoid-9x43.toml")).expect("bundled model");
+    let model = model
+        .with_integrator(model.integrator(), 10e-6)
+        .expect("stable at 10 µs");
     let housing = Housing::load(&root.join("models/housing-9x43.toml")).expect("bundled housing");
     let cfg = SynthConfig {
         cycle: CycleKind::DriveCoastFloat,

@@ -14,12 +14,14 @@
 //! - The model's x is the dynamic transmission error λp θp − λg θg − e(t); b is the **total**
 //!   backlash (dead zone ±b/2).
 
+pub mod bench;
 pub mod diagnose;
 pub mod dsp;
 pub mod error;
 pub(crate) mod files;
 #[doc(hidden)]
 pub mod fuzzing;
+mod hash;
 pub mod ingest;
 pub mod model;
 pub mod monitor;

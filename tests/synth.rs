@@ -1,18 +1,18 @@
-//! Integration tests of `axlediag::model::synth`, `wear` and `dataset`: the synthesized bench
-//! recording carries the mesh tones, the commanded speed and torques, reproduces from its seed,
-//! reads back through ingest; the bundled data set lists files that exist and read.
+//! Integration tests of `axlediag::bench::synth`, `model::wear` and `bench::dataset`: the
+//! synthesized bench recording carries the mesh tones, the commanded speed and torques, reproduces
+//! from its seed, reads back through ingest; the bundled data set lists files that exist and read.
 
 use std::path::{Path, PathBuf};
 
+use axlediag::bench::dataset::read_manifest;
+use axlediag::bench::{
+    Housing, Sidecar, SpeedDrift, SynthConfig, SynthFormat, Synthesis, synthesize,
+};
 use axlediag::dsp::spectrum::{SpectrumOptions, amplitude_spectrum, peak_near};
 use axlediag::dsp::tacho::{TachoOptions, analyze_tacho, mean_speed_rpm};
 use axlediag::error::{Error, Result};
 use axlediag::ingest::{ChannelKind, LayoutSource, ReadOptions, Recording, read_recording};
-use axlediag::model::dataset::read_manifest;
-use axlediag::model::params::{CycleKind, PhaseKind};
-use axlediag::model::synth::{
-    Housing, Sidecar, SpeedDrift, SynthConfig, SynthFormat, Synthesis, synthesize,
-};
+use axlediag::model::schedule::{CycleKind, PhaseKind};
 use axlediag::model::wear::{WearClass, WearModel};
 use tempfile::TempDir;
 
@@ -370,10 +370,10 @@ fn wear_classes_follow_the_backlash_thresholds() -> Result<()> {
     let sev = w
         .level(Some(WearClass::Severe), None)?
         .apply(&base, "worn")?;
-    assert!((sev.backlash_m - 0.6e-3).abs() < 1e-15);
-    assert!((sev.error.amplitudes_m[0] - 1.6 * 24e-6).abs() < 1e-15);
-    assert!((sev.stiffness.k0_n_per_m - 0.85 * base.stiffness.k0_n_per_m).abs() < 1.0);
-    assert!(sev.shaft_terms.stiffness_mod_gamma > 0.0);
+    assert!((sev.backlash_m() - 0.6e-3).abs() < 1e-15);
+    assert!((sev.error().amplitudes_m[0] - 1.6 * 24e-6).abs() < 1e-15);
+    assert!((sev.stiffness().k0_n_per_m - 0.85 * base.stiffness().k0_n_per_m).abs() < 1.0);
+    assert!(sev.shaft_terms().stiffness_mod_gamma > 0.0);
     Ok(())
 }
 
@@ -484,7 +484,7 @@ fn synth_command_writes_recording_sidecar_and_truth() {
 
 #[test]
 fn dataset_spec_rejects_files_whose_sidecars_would_collide() {
-    use axlediag::model::dataset::DatasetSpec;
+    use axlediag::bench::dataset::DatasetSpec;
     let d = tmp();
     let models = root().join("models");
     let spec = format!(
@@ -558,13 +558,13 @@ fn lean_error_over_rms(lean: &[f64], all: &[f64]) -> f64 {
 /// same draw in both. The tacho takes the single stage in both: identical.
 #[test]
 fn lean_render_matches_all_channels_through_the_two_stage_filter() -> Result<()> {
-    use axlediag::model::params::TorqueSchedule;
-    use axlediag::model::synth::{Rendered, synthesize_schedule};
+    use axlediag::bench::{Rendered, synthesize_schedule};
+    use axlediag::model::schedule::TorqueSchedule;
     let wear = wear_model();
     for (class, step_s) in [(WearClass::Severe, 10e-6), (WearClass::Moderate, 5e-6)] {
         let level = wear.level(Some(class), None)?;
-        let mut model = level.apply(&paper_model(), &wear.base_error_profile)?;
-        model.step_s = step_s;
+        let worn = level.apply(&paper_model(), &wear.base_error_profile)?;
+        let model = worn.with_integrator(worn.integrator(), step_s)?;
         let c = cfg(CycleKind::DriveCoastFloat, 0.6, 11);
         let schedule = TorqueSchedule::named(c.cycle, c.torque_nm, c.duration_s);
         let run = |r| synthesize_schedule(&model, &housing(), None, &c, &schedule, r);
@@ -602,7 +602,7 @@ fn bundled_recordings_are_what_the_code_makes_now() {
     // holds two of its entries (the 3 s CSV and the drive-only WAV) to it, so a change to the
     // model or the synthesis that alters the bundled data fails here until data/ is regenerated.
     let root = crate::common::root();
-    let mut spec = axlediag::model::dataset::DatasetSpec::load(&root.join("data/dataset.toml"))
+    let mut spec = axlediag::bench::dataset::DatasetSpec::load(&root.join("data/dataset.toml"))
         .expect("bundled spec");
     spec.entries.retain(|e| {
         e.file == "moderate_1311rpm_284nm_b025_dcf.csv"

@@ -9,9 +9,9 @@ use clap::{Args, ValueEnum};
 
 use crate::cli::ModelArgs;
 use crate::cli::simulate::CycleFlag;
-use axlediag::model::dataset::DatasetSpec;
-use axlediag::model::endurance::EnduranceSpec;
-use axlediag::model::synth::{
+use axlediag::bench::dataset::DatasetSpec;
+use axlediag::bench::endurance::EnduranceSpec;
+use axlediag::bench::{
     Housing, Sidecar, SpeedDrift, SynthConfig, SynthFormat, real_time_factor, synthesize,
 };
 use axlediag::model::wear::{WearClass, WearModel};

@@ -4,13 +4,13 @@
 
 use serde::Serialize;
 
+use crate::bench::{Rendered, SynthConfig, synthesize_schedule};
 use crate::diagnose::{FeatureVector, LibraryContext, Measured, TRANSITION_S, measure, phase_kind};
 use crate::dsp::features::{Analysis, BlockOptions, ChannelFeatures, analyze_recording};
 use crate::dsp::order::OrderValue;
 use crate::error::{Error, Result};
 use crate::ingest::Recording;
-use crate::model::params::{TorquePhase, TorqueSchedule};
-use crate::model::synth::{Rendered, SynthConfig, synthesize_schedule};
+use crate::model::schedule::{TorquePhase, TorqueSchedule};
 use crate::model::wear::WearLevel;
 
 /// One row of the order table.
@@ -177,7 +177,7 @@ pub fn compare_to_model(
         .collect();
     Ok(Comparison {
         level: level.clone(),
-        z_pinion: model.z_pinion,
+        z_pinion: model.z_pinion(),
         speed_rpm: speed,
         schedule,
         orders,

@@ -12,11 +12,12 @@ use super::key::LibraryKey;
 use super::measure::FeatureVector;
 use super::measure::measure;
 use super::settings::SignatureConfig;
+use crate::bench::{Housing, Rendered, SynthConfig, synthesize_schedule};
 use crate::dsp::features::{FeatureOptions, Kinematics, Regime};
 use crate::error::{Error, Result};
 use crate::ingest::Recording;
-use crate::model::params::{GearModel, TorqueSchedule};
-use crate::model::synth::{Housing, Rendered, SynthConfig, synthesize_schedule};
+use crate::model::params::GearModel;
+use crate::model::schedule::TorqueSchedule;
 use crate::model::wear::{WearClass, WearModel};
 use crate::progress::{Progress, ProgressEvent};
 
@@ -51,8 +52,8 @@ impl LibraryContext {
     /// Feature options of the signatures (the model's teeth; pulses per rev from the channel map).
     pub fn feature_options(&self) -> FeatureOptions {
         FeatureOptions::new(Kinematics {
-            z_pinion: self.model.z_pinion,
-            z_gear: Some(self.model.z_gear),
+            z_pinion: self.model.z_pinion(),
+            z_gear: Some(self.model.z_gear()),
             pulses_per_rev: None,
         })
     }
@@ -68,7 +69,7 @@ impl LibraryContext {
         backlash_mm: f64,
         draw: &Draw,
         extra_s: f64,
-    ) -> Result<(Recording, crate::model::synth::GroundTruth)> {
+    ) -> Result<(Recording, crate::bench::GroundTruth)> {
         let model = draw.model(&self.model, &self.wear, backlash_mm, self.config.step_s)?;
         let housing = draw.housing(&self.housing);
         let mut schedule = key.schedule();

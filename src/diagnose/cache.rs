@@ -12,7 +12,7 @@ use super::draws::Draw;
 use super::key::CODE_VERSION;
 use super::key::LibraryKey;
 use crate::error::{Error, Result};
-use crate::model::params::fnv1a64;
+use crate::hash::fnv1a64;
 use crate::progress::Progress;
 
 /// Layout version of a cache file.

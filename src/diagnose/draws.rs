@@ -7,9 +7,9 @@ use serde::{Deserialize, Serialize};
 
 use super::key::PHASE_EXTRAS;
 use super::settings::SignatureConfig;
+use crate::bench::Housing;
 use crate::error::Result;
-use crate::model::params::GearModel;
-use crate::model::synth::Housing;
+use crate::model::params::{Damping, GearModel, Stiffness};
 use crate::model::wear::WearModel;
 
 // ---------------------------------------------------------------------------------------------
@@ -134,18 +134,25 @@ impl Draw {
         step_s: f64,
     ) -> Result<GearModel> {
         let level = wear.level(None, Some(backlash_mm))?;
-        let mut m = level.apply(base, &wear.base_error_profile)?;
-        m.stiffness.k0_n_per_m *= self.k0_factor;
-        m.damping.zeta = self.zeta;
-        for a in &mut m.error.amplitudes_m {
+        let m = level.apply(base, &wear.base_error_profile)?;
+        let stiffness = Stiffness {
+            k0_n_per_m: m.stiffness().k0_n_per_m * self.k0_factor,
+            ..*m.stiffness()
+        };
+        let damping = Damping {
+            zeta: self.zeta,
+            ..*m.damping()
+        };
+        let mut error = m.error().clone();
+        for a in &mut error.amplitudes_m {
             *a *= self.error_factor;
         }
-        for r in &mut m.shaft_terms.runout_m {
+        let mut shaft_terms = *m.shaft_terms();
+        for r in &mut shaft_terms.runout_m {
             *r *= self.runout_factor;
         }
-        m.shaft_terms.stiffness_mod_gamma *= self.gamma_factor;
-        m.step_s = step_s;
-        m.check_step()?;
-        Ok(m)
+        shaft_terms.stiffness_mod_gamma *= self.gamma_factor;
+        m.with_error(error)?
+            .with_dynamics(stiffness, damping, shaft_terms, step_s)
     }
 }

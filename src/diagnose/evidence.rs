@@ -118,7 +118,7 @@ pub fn report_evidence(
         backlash_mm: b,
         grid_levels: lib.grid_backlash_mm.len(),
         draws: lib.draws.len(),
-        z_pinion: ctx.model.z_pinion,
+        z_pinion: ctx.model.z_pinion(),
         light_max_backlash_mm: ctx.wear.light_max_backlash_mm,
         moderate_max_backlash_mm: ctx.wear.moderate_max_backlash_mm,
         measured,

@@ -10,13 +10,14 @@ use super::measure::Measured;
 use super::settings::SignatureConfig;
 use crate::dsp::features::Regime;
 use crate::error::{Error, Result};
-use crate::model::params::{PhaseKind, TorquePhase, TorqueSchedule, fnv1a64};
+use crate::hash::fnv1a64;
+use crate::model::schedule::{PhaseKind, TorquePhase, TorqueSchedule};
 
 /// Version of the signature code: part of every cache key; bump it when the synthesis of a
 /// signature or the feature vector changes, so that old cache entries are rebuilt.
 pub const CODE_VERSION: u32 = 8;
 /// Ramp between the phases of a signature's torque schedule, s (a dynamometer torque step).
-pub const TRANSITION_S: f64 = crate::model::params::CYCLE_TRANSITION_S;
+pub const TRANSITION_S: f64 = crate::model::schedule::CYCLE_TRANSITION_S;
 /// Simulated time kept after a segment's window before the next phase's ramp begins, s.
 const WINDOW_MARGIN_S: f64 = 0.25;
 /// Number of phase-length draws per nuisance draw (cycled over a longer schedule).
@@ -117,7 +118,7 @@ impl LibraryKey {
         }
         Ok(LibraryKey {
             code_version: CODE_VERSION,
-            model_hash: ctx.model.file_hash,
+            model_hash: ctx.model.file_hash(),
             housing_hash: ctx.housing.file_hash,
             wear_hash: ctx.wear.file_hash,
             config_hash: ctx.config.file_hash,

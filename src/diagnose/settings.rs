@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::model::params::fnv1a64;
+use crate::hash::fnv1a64;
 
 // ---------------------------------------------------------------------------------------------
 // Configuration (models/signature.toml)
@@ -144,7 +144,7 @@ impl SignatureConfig {
     /// # Errors
     /// As [`SignatureConfig::load`], without the I/O error.
     pub fn from_toml_str(text: &str, path: &Path) -> Result<SignatureConfig> {
-        use crate::model::params::check as param;
+        use crate::model::params::file::check as param;
         let f: SignatureFile = toml::from_str(text).map_err(|e| Error::ModelSyntax {
             path: path.to_path_buf(),
             detail: e.to_string(),

@@ -12,7 +12,8 @@ use super::page::markdown;
 use super::page::write_table;
 use crate::error::{Error, Result};
 use crate::model::chaos::{self, Descriptors, Regime};
-use crate::model::params::{CycleKind, DampingMode, GearModel, OperatingPoint, TorqueSchedule};
+use crate::model::params::{DampingMode, GearModel};
+use crate::model::schedule::{CycleKind, OperatingPoint, TorqueSchedule};
 use crate::model::simulate::{self, Trajectory};
 use crate::report::figures::{self, Case};
 use crate::report::write::{self};
@@ -219,8 +220,9 @@ pub fn run_case(
     opts: &PaperOptions,
     out: &Path,
 ) -> Result<CaseResult> {
-    let mut model = base.with_backlash_m(pc.backlash_mm * 1e-3)?;
-    model.damping.mode = pc.damping;
+    let model = base
+        .with_backlash_m(pc.backlash_mm * 1e-3)?
+        .with_damping_mode(pc.damping);
     let op = OperatingPoint::new(
         pc.speed_rpm,
         TorqueSchedule::named(pc.cycle, pc.torque_nm, opts.duration_s),
@@ -243,7 +245,7 @@ pub fn run_case(
             points: desc.poincare.len(),
         };
     }
-    let mesh_hz = f64::from(model.z_pinion) * op.pinion_hz();
+    let mesh_hz = f64::from(model.z_pinion()) * op.pinion_hz();
     let mut files = Vec::new();
     if opts.figures {
         let damping = match pc.damping {

@@ -9,7 +9,7 @@ use crate::diagnose::{Comparison, IndicatorRow, OrderRow, SegmentCompare};
 use crate::dsp::features::Analysis;
 use crate::error::{Error, Result};
 use crate::ingest::ChannelKind;
-use crate::model::params::TorqueSchedule;
+use crate::model::schedule::TorqueSchedule;
 use crate::report::html::{HtmlPage, Tone};
 use crate::report::plot::{LinePlot, Marker, Series};
 use crate::report::write::{self, CsvTable};

@@ -1,0 +1,585 @@
+//! Bench-like recordings from the gear model: the dynamic mesh force through housing transfer
+//! modes to accelerometers and microphones, torque sensors, a TTL tachometer, sensor noise, and
+//! the DAQ's anti-alias + decimate chain — an 11-channel [`Recording`] in the paper bench layout
+//! ([`ChannelMap::paper_bench`]) with its [`GroundTruth`].
+//!
+//! # Signal chain (every step of the model, 5 µs by default)
+//!
+//! | channel | signal at the model rate | source of the numbers |
+//! |---|---|---|
+//! | `acc_*` | Σ_r φ_sr · H_r(τ_b (F − F̄)), τ_b the bearing transmissibility, H_r = s²/(m_r(s² + 2ζ_rω_r s + ω_r²)) | `models/housing-9x43.toml` `[[mode]]`, `[[accelerometer]]` |
+//! | `mic_*` | g · v(t − r/c), v = Σ_r ψ_mr · s/(m_r(…)) (F − F̄), c = 343 m/s | `[[microphone]]` |
+//! | `torque_in` | LP₂(Tp(t)(1 + β sin 2Ωp t) + κ (F − F̄) λp) | `[torque_input]` |
+//! | `torque_out_*` | LP₂(Tg(t)/2 + κ (F − F̄) λg / 2) | `[torque_output]` |
+//! | `tacho` | 0/5 V pulses at `pulses_per_rev` per revolution of Ωp t + the pinion's vibration in θp, edge jitter | `[tacho]` |
+//!
+//! F is the mesh force, F̄ = Fm_eff(t) = me(λp Tp/Jp + λg Tg/Jg) its quasi-static part (Tp/λp for the
+//! balanced load). Modes and the torque low-pass are biquads discretized by the bilinear transform
+//! pre-warped at their characteristic frequency; the tacho is rendered as the box average of the
+//! ideal pulse train over each step (so sub-step edge times survive). Every channel then goes
+//! through [`AntiAliasFir`] and 50:1 decimation, streamed (nothing is kept at the model rate), and
+//! white sensor noise is added at the output rate (white noise after the DAQ filter). A
+//! [`Rendered::Lean`] synthesis decimates its accelerometers and input torque through the
+//! cheaper [`TwoStageFir`] (gain within 1e-7 of the single stage in the kept band); its tacho,
+//! and every channel of [`Rendered::All`], take the single stage.
+//!
+//! # Speed drift
+//! A slow sinusoidal drift n(t) = n₀(1 + A sin(2πt/P + φ)) is a time warp: the model runs at the
+//! constant nominal speed in model time τ, and the bench sample at time t reads the model at
+//! τ(t) = ∫₀ᵗ (1 + A sin(2πu/P + φ)) du (linear interpolation between model steps). Kinematics —
+//! shaft angle, mesh phase, tacho — follow the drifting speed exactly; the mesh dynamics are those of
+//! the nominal speed (a ±1 % drift moves the mesh resonance relative to the orders by ±1 %, which the
+//! warp also does, while the housing modes stay fixed in bench time as they should).
+
+use std::collections::VecDeque;
+use std::f64::consts::PI;
+use std::path::PathBuf;
+use std::rc::Rc;
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+use serde::{Deserialize, Serialize};
+
+use crate::bench::chain::{CH_ACC, CH_MIC, CH_TACHO, CH_TORQUE, Chain, N_CH, Quantities};
+use crate::bench::housing::{Housing, SPEED_OF_SOUND_M_S};
+use crate::bench::tacho::TachoRenderer;
+use crate::dsp::filter::{
+    CascadeDecimator, Decimator, DelayLine, StreamDecimator, butterworth_lowpass, mode_filter,
+};
+use crate::dsp::resample::{AntiAliasFir, TwoStageFir};
+use crate::error::{Error, Result};
+use crate::ingest::{Channel, ChannelKind, ChannelMap, LayoutSource, Recording, Shaft};
+use crate::model::params::{GearModel, ShaftTerms, arg_range};
+use crate::model::schedule::{CycleKind, OperatingPoint, PhaseKind, TorqueSchedule};
+use crate::model::simulate::{mean_mesh_force_n, run_with};
+use crate::model::wear::WearLevel;
+
+/// Output sample rate of the paper's bench, Hz (paper §7: 4 kHz sampling).
+pub const BENCH_RATE_HZ: f64 = 4000.0;
+
+/// Slow sinusoidal speed drift n(t) = n₀ (1 + A sin(2πt/P + φ)), φ drawn from the seed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SpeedDrift {
+    /// Amplitude A, % of the nominal speed (0 = no drift).
+    pub amplitude_percent: f64,
+    /// Period P, s.
+    pub period_s: f64,
+}
+
+impl Default for SpeedDrift {
+    fn default() -> Self {
+        SpeedDrift {
+            amplitude_percent: 0.0,
+            period_s: 4.0,
+        }
+    }
+}
+
+/// What to synthesize.
+///
+/// | field | default | purpose | range |
+/// |---|---|---|---|
+/// | `speed_rpm` | 2304 | nominal pinion speed | (0, 20000] rpm |
+/// | `torque_nm` | 153 | drive input torque (coast −0.4×, float 0) | ≤ 1e5 N·m |
+/// | `cycle` | drive-coast-float | test cycle | |
+/// | `duration_s` | 10 | recording length | 0.05–3600 s |
+/// | `seed` | 7 | every random draw (noise, jitter, drift phase) | |
+/// | `sample_rate_hz` | 4000 | output rate; model rate / output rate must be an integer | |
+/// | `drift` | none | slow speed drift | A 0–10 % |
+/// | `noise_scale` | 1 | factor on every sensor noise level | 0–100 |
+/// | `torque_ripple_beta` | housing `[bench]` (0.01) | 2× input torque ripple in the model | 0–0.5 |
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SynthConfig {
+    /// Nominal pinion speed, rpm.
+    pub speed_rpm: f64,
+    /// Drive input torque, N·m.
+    pub torque_nm: f64,
+    /// Test cycle.
+    pub cycle: CycleKind,
+    /// Recording length, s.
+    pub duration_s: f64,
+    /// Seed of the ChaCha8 generator.
+    pub seed: u64,
+    /// Output sample rate, Hz.
+    pub sample_rate_hz: f64,
+    /// Speed drift.
+    pub drift: SpeedDrift,
+    /// Factor on every sensor noise level, dimensionless.
+    pub noise_scale: f64,
+    /// Input torque ripple β at 2× shaft speed, seen by the input torque sensor (not fed into the
+    /// model, whose rigid-body rotation has no motor inertia); `None` = the housing's bench value.
+    pub torque_ripple_beta: Option<f64>,
+}
+
+impl Default for SynthConfig {
+    fn default() -> Self {
+        SynthConfig {
+            speed_rpm: 2304.0,
+            torque_nm: 153.0,
+            cycle: CycleKind::DriveCoastFloat,
+            duration_s: 10.0,
+            seed: 7,
+            sample_rate_hz: BENCH_RATE_HZ,
+            drift: SpeedDrift::default(),
+            noise_scale: 1.0,
+            torque_ripple_beta: None,
+        }
+    }
+}
+
+/// One phase of the cycle as it appears in the recording.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PhaseTruth {
+    /// Kind of phase.
+    pub kind: PhaseKind,
+    /// Start, s.
+    pub start_s: f64,
+    /// End, s.
+    pub end_s: f64,
+    /// Commanded input torque, N·m.
+    pub torque_in_nm: f64,
+    /// Commanded torque per half-shaft, N·m.
+    pub torque_out_each_nm: f64,
+    /// Fraction of the phase's samples with the teeth separated inside the backlash.
+    pub separated_fraction: f64,
+    /// Fraction of the phase's samples on the back (coast) flank.
+    pub back_flank_fraction: f64,
+}
+
+/// Per-channel scaling as written.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ChannelTruth {
+    /// Channel name.
+    pub name: String,
+    /// Physical unit.
+    pub unit: String,
+    /// Raw units per physical unit.
+    pub sensitivity: f64,
+    /// Raw units at digital full scale.
+    pub full_scale: f64,
+    /// Largest |sample| before quantization, physical unit.
+    pub peak: f64,
+    /// RMS about the mean, physical unit.
+    pub rms: f64,
+}
+
+/// Everything that made a synthesized recording: parameters, the worn model, the seed.
+#[derive(Debug, Clone, Serialize)]
+pub struct GroundTruth {
+    /// Tool version that wrote it.
+    pub axlediag_version: String,
+    /// The request.
+    pub config: SynthConfig,
+    /// Wear level applied, if it came from a wear model.
+    pub wear: Option<WearLevel>,
+    /// Wear class label (from the wear level; absent without one).
+    pub wear_class: Option<String>,
+    /// Total backlash of the run, mm.
+    pub backlash_mm: f64,
+    /// Input torque ripple β used, dimensionless.
+    pub torque_ripple_beta: f64,
+    /// Drift phase φ, rad.
+    pub drift_phase_rad: f64,
+    /// Nominal mesh frequency Z1·n/60, Hz.
+    pub mesh_hz: f64,
+    /// Ring-gear torque per input torque (model load), dimensionless.
+    pub load_ratio: f64,
+    /// Phases with their contact statistics.
+    pub phases: Vec<PhaseTruth>,
+    /// Channel scaling.
+    pub channels: Vec<ChannelTruth>,
+    /// The model as run (wear applied), SI.
+    pub model: GearModel,
+    /// The housing and sensor model.
+    pub housing: Housing,
+    /// Wall-clock time of the synthesis, s (not part of the reproducible content).
+    #[serde(skip)]
+    pub elapsed_s: f64,
+}
+
+/// A synthesized recording and its ground truth.
+#[derive(Debug, Clone)]
+pub struct Synthesis {
+    /// The 11-channel recording, physical units.
+    pub recording: Recording,
+    /// Its ground truth.
+    pub truth: GroundTruth,
+}
+
+/// Rounds up to 1, 2 or 5 × 10^k.
+fn nice_ceil(x: f64) -> f64 {
+    if !(x.is_finite() && x > 0.0) {
+        return 1.0;
+    }
+    let e = x.log10().floor();
+    let base = 10f64.powf(e);
+    for m in [1.0, 2.0, 5.0, 10.0] {
+        if m * base >= x * (1.0 - 1e-12) {
+            return m * base;
+        }
+    }
+    10.0 * base
+}
+
+fn phase_list(schedule: &TorqueSchedule, duration_s: f64) -> Vec<(PhaseKind, f64, f64, f64)> {
+    match schedule {
+        TorqueSchedule::Constant(tq) => vec![(schedule.phase_at(0.0), 0.0, duration_s, *tq)],
+        TorqueSchedule::Cycle { phases, .. } => {
+            let mut t = 0.0;
+            let n = phases.len();
+            phases
+                .iter()
+                .enumerate()
+                .map(|(i, p)| {
+                    let end = if i + 1 == n {
+                        duration_s
+                    } else {
+                        t + p.duration_s
+                    };
+                    let r = (p.kind, t, end, p.torque_nm);
+                    t += p.duration_s;
+                    r
+                })
+                .collect()
+        }
+    }
+}
+
+/// Synthesizes a bench recording of `model` (wear already applied, see [`WearLevel::apply`])
+/// through `housing`; `wear` is recorded in the ground truth.
+///
+/// # Errors
+/// [`Error::InvalidArgument`] for a configuration out of range or a model step that is not an
+/// integer fraction of the output period; [`Error::Diverged`] and the model's own errors.
+pub fn synthesize(
+    model: &GearModel,
+    housing: &Housing,
+    wear: Option<&WearLevel>,
+    cfg: &SynthConfig,
+) -> Result<Synthesis> {
+    let schedule = TorqueSchedule::named(cfg.cycle, cfg.torque_nm, cfg.duration_s);
+    synthesize_schedule(model, housing, wear, cfg, &schedule, Rendered::All)
+}
+
+/// Which channels a synthesis renders.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Rendered {
+    /// All 11 channels.
+    All,
+    /// Accelerometers, input torque and tacho only; the microphones and output torques are zero.
+    /// For signatures, whose features read only those channels (about 0.6 × the cost of `All`).
+    Lean,
+}
+
+/// As [`synthesize`], with an explicit input-torque schedule in place of `cfg.cycle` and
+/// `cfg.torque_nm` (e.g. a recording's own drive/coast/float sequence, for its signatures), and
+/// a choice of the channels rendered.
+///
+/// # Errors
+/// As [`synthesize`].
+pub fn synthesize_schedule(
+    model: &GearModel,
+    housing: &Housing,
+    wear: Option<&WearLevel>,
+    cfg: &SynthConfig,
+    schedule: &TorqueSchedule,
+    rendered: Rendered,
+) -> Result<Synthesis> {
+    let started = std::time::Instant::now();
+    arg_range("duration-s", cfg.duration_s, 0.05, 3600.0, "s")?;
+    arg_range("noise-scale", cfg.noise_scale, 0.0, 100.0, "")?;
+    arg_range("drift-percent", cfg.drift.amplitude_percent, 0.0, 10.0, "%")?;
+    arg_range("drift-period-s", cfg.drift.period_s, 0.1, 1e4, "s")?;
+    arg_range("sample-rate-hz", cfg.sample_rate_hz, 100.0, 1e5, "Hz")?;
+    let beta = cfg.torque_ripple_beta.unwrap_or(housing.torque_ripple_beta);
+    arg_range("torque-ripple-beta", beta, 0.0, 0.5, "")?;
+    let h = model.step_s();
+    let ratio = 1.0 / (h * cfg.sample_rate_hz);
+    let factor = ratio.round();
+    if !(factor >= 2.0 && (ratio - factor).abs() < 1e-6 * factor) {
+        return Err(Error::SynthRate {
+            step_us: h * 1e6,
+            sample_rate_hz: cfg.sample_rate_hz,
+            ratio,
+        });
+    }
+    let factor = factor as usize;
+    // The ripple is measured, not fed into Eq. 4: the model has no drive-motor inertia, so a 2×
+    // torque ripple would swing its free rigid-body rotation by ~7 % of the speed per 1 % of
+    // ripple (effective inertia ≈ 1e-3 kg·m² at the pinion), which a speed-controlled bench
+    // (motor inertia 0.1–1 kg·m²) does not do.
+    let model = model.with_shaft_terms(ShaftTerms {
+        torque_ripple_beta: 0.0,
+        ..*model.shaft_terms()
+    })?;
+    let op = OperatingPoint::new(cfg.speed_rpm, schedule.clone())?;
+
+    let n_out_frames = (cfg.duration_s * cfg.sample_rate_hz).round() as usize;
+    let n_bench = n_out_frames * factor;
+    let fir = AntiAliasFir::for_factor(factor);
+    let taps: Rc<[f64]> = fir.taps.as_slice().into();
+    // Lean renders go through the two-stage filter; `All` stays on the single stage bit for bit.
+    let cascade = match rendered {
+        Rendered::Lean => TwoStageFir::for_factor(factor),
+        Rendered::All => None,
+    };
+    let mut rng_drift = ChaCha8Rng::seed_from_u64(cfg.seed);
+    rng_drift.set_stream(1);
+    let mut rng_tacho = ChaCha8Rng::seed_from_u64(cfg.seed);
+    rng_tacho.set_stream(2);
+    let mut rng_noise = ChaCha8Rng::seed_from_u64(cfg.seed);
+    rng_noise.set_stream(3);
+    let drift_phi = rng_drift.random::<f64>() * 2.0 * PI;
+    let tacho_phase0 = rng_drift.random::<f64>();
+    let phases = phase_list(schedule, cfg.duration_s);
+
+    let tp0 = schedule.torque_nm(0.0);
+    let tg_ratio = match model.load_mode() {
+        crate::model::params::LoadMode::Balanced => model.lambda_g_m() / model.lambda_p_m(),
+        crate::model::params::LoadMode::Fixed => f64::NAN,
+    };
+    let tg0 = if tg_ratio.is_finite() {
+        tp0 * tg_ratio
+    } else {
+        model.load_torque_nm()
+    };
+    let ti = &housing.torque_input;
+    let to = &housing.torque_output;
+    let t = &housing.tacho;
+    let mut chain = Chain {
+        housing,
+        h,
+        lambda_p: model.lambda_p_m(),
+        lambda_g: model.lambda_g_m(),
+        modes: housing
+            .modes
+            .iter()
+            .map(|m| mode_filter(m.frequency_hz, m.damping_ratio, m.modal_mass_kg, h))
+            .collect(),
+        torque_lp: [
+            butterworth_lowpass(ti.bandwidth_hz, h, tp0),
+            butterworth_lowpass(to.bandwidth_hz, h, 0.5 * tg0),
+            butterworth_lowpass(to.bandwidth_hz, h, 0.5 * tg0),
+        ],
+        mic_delay: housing
+            .microphones
+            .iter()
+            .map(|m| DelayLine::new(m.distance_m / SPEED_OF_SOUND_M_S / h))
+            .collect(),
+        tacho: TachoRenderer::new(t, h, tacho_phase0, rng_tacho),
+        dec: (0..N_CH)
+            .map(|ch| match &cascade {
+                // The tacho stays on the single stage in both modes (its edges are read to
+                // sub-sample precision, and it must not depend on the channel set).
+                Some(c) if ch != CH_TACHO => {
+                    Decimator::Cascade(Box::new(CascadeDecimator::new(c, n_out_frames + 1)))
+                }
+                _ => {
+                    let mut d = StreamDecimator::new(taps.clone(), fir.factor, 0, n_out_frames + 1);
+                    if ch == CH_TACHO {
+                        // The low half of the pulse train is exactly 0 V: skip its zero chunks.
+                        d.nonzero = Some(VecDeque::new());
+                    }
+                    Decimator::Single(d)
+                }
+            })
+            .collect(),
+        phase_bounds: phases.iter().map(|p| (p.1, p.2)).collect(),
+        contacts: vec![(0, 0, 0); phases.len()],
+        n_out: n_bench,
+        next_j: 0,
+        drift_a: cfg.drift.amplitude_percent / 100.0,
+        drift_w: 2.0 * PI / cfg.drift.period_s,
+        drift_phi,
+        prev: None,
+        acc_r: vec![0.0; housing.modes.len()],
+        vel_r: vec![0.0; housing.modes.len()],
+        lean: rendered == Rendered::Lean,
+    };
+    let tau_end = chain.tau(n_bench.saturating_sub(1) as f64 * h) + 3.0 * h;
+    // The bench motor holds the pinion speed; the model's free rigid-body rotation keeps the
+    // mean speed its initial state gives (Jp θ̇p/λp + Jg θ̇g/λg is conserved under a balanced load),
+    // which differs from Ωp by ~Jg ė(0)/λg² / (Jp/λp + Jg λp/λg²). The tacho reads the nominal
+    // rotation Ωp τ plus the pinion's vibration about the rigid-body rotation.
+    let (lp, lg) = (model.lambda_p_m(), model.lambda_g_m());
+    let (jp, jg) = (model.j_p_kg_m2(), model.j_g_kg_m2());
+    let omega_p = op.pinion_rad_s();
+    let wp2 = 2.0 * omega_p;
+    let mut rigid: Option<(f64, f64)> = None;
+    run_with(&model, &op, tau_end, |sys, tk, y, exc| {
+        let (x, xd) = sys.relative(y, exc);
+        let f = sys.mesh.force_n(x, xd, exc);
+        let (th0, w_mean) = *rigid.get_or_insert_with(|| {
+            let c = jp * y[1] / lp + jg * y[3] / lg;
+            (y[0], c / (jp / lp + jg * lp / (lg * lg)))
+        });
+        let q = Quantities {
+            f_dyn_n: f - mean_mesh_force_n(&model, exc),
+            tp_nm: exc.tp_nm * (1.0 + beta * (wp2 * tk).sin()),
+            tg_nm: exc.tg_nm,
+            theta_rel_rad: y[0] - th0 - (w_mean - omega_p) * tk,
+            contact: f64::from(sys.mesh.contact(x).code()),
+        };
+        chain.on_model(tk, q);
+    })?;
+    // Flush the tacho's last rendered samples.
+    while chain.tacho.rendered() < chain.next_j {
+        let v = chain.tacho.render_next();
+        chain.dec[CH_TACHO].push(v);
+    }
+    let contacts = chain.contacts.clone();
+    let mut data: Vec<Vec<f64>> = chain
+        .dec
+        .into_iter()
+        .map(|d| {
+            let mut v = d.finish();
+            // A channel not rendered (lean) finishes empty: it reads as zero.
+            v.resize(n_out_frames, 0.0);
+            v
+        })
+        .collect();
+
+    // Sensor noise at the output rate.
+    let mut noise_rms = [0.0; N_CH];
+    for (i, a) in housing.accelerometers.iter().enumerate() {
+        noise_rms[CH_ACC + i] = a.noise_rms;
+    }
+    noise_rms[CH_TORQUE] = ti.noise_rms;
+    noise_rms[CH_TORQUE + 1] = to.noise_rms;
+    noise_rms[CH_TORQUE + 2] = to.noise_rms;
+    for (i, m) in housing.microphones.iter().enumerate() {
+        noise_rms[CH_MIC + i] = m.noise_rms;
+    }
+    noise_rms[CH_TACHO] = t.noise_rms_v;
+    for (ch, v) in data.iter_mut().enumerate() {
+        let s = noise_rms[ch] * cfg.noise_scale;
+        if s > 0.0 {
+            for x in v.iter_mut() {
+                let z: f64 = rng_noise.sample(StandardNormal);
+                *x += s * z;
+            }
+        }
+    }
+
+    // Channel specs: paper bench names and kinds, the housing's positions and sensitivities,
+    // full scale from the peak with headroom.
+    let bench = ChannelMap::paper_bench();
+    let mut sens = [1.0; N_CH];
+    let mut positions: Vec<String> = vec![String::new(); N_CH];
+    for (i, a) in housing.accelerometers.iter().enumerate() {
+        sens[CH_ACC + i] = a.sensitivity;
+        positions[CH_ACC + i] = a.position.clone();
+    }
+    sens[CH_TORQUE] = ti.sensitivity;
+    positions[CH_TORQUE] = ti.position.clone();
+    for k in 0..2 {
+        sens[CH_TORQUE + 1 + k] = to.sensitivity;
+        positions[CH_TORQUE + 1 + k] = to.positions[k].clone();
+    }
+    for (i, m) in housing.microphones.iter().enumerate() {
+        sens[CH_MIC + i] = m.sensitivity;
+        positions[CH_MIC + i] = m.position.clone();
+    }
+    positions[CH_TACHO] = t.position.clone();
+    let mut channels = Vec::with_capacity(N_CH);
+    let mut channel_truth = Vec::with_capacity(N_CH);
+    for (ch, (spec0, samples)) in bench.channels.iter().zip(data).enumerate() {
+        let peak = samples.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let mean = samples.iter().sum::<f64>() / samples.len().max(1) as f64;
+        let rms = (samples.iter().map(|x| (x - mean).powi(2)).sum::<f64>()
+            / samples.len().max(1) as f64)
+            .sqrt();
+        let mut spec = spec0.clone();
+        spec.sensitivity = sens[ch];
+        spec.full_scale = nice_ceil(peak * housing.headroom * sens[ch]);
+        spec.position = Some(positions[ch].clone());
+        if spec.kind == ChannelKind::Tacho {
+            spec.pulses_per_rev = Some(t.pulses_per_rev);
+            spec.shaft = Some(Shaft::Pinion);
+        }
+        channel_truth.push(ChannelTruth {
+            name: spec.name.clone(),
+            unit: spec.unit.clone(),
+            sensitivity: spec.sensitivity,
+            full_scale: spec.full_scale,
+            peak,
+            rms,
+        });
+        channels.push(Channel { spec, samples });
+    }
+    let recording = Recording {
+        source: PathBuf::new(),
+        sample_rate_hz: cfg.sample_rate_hz,
+        start_time: None,
+        axle_serial: None,
+        layout: LayoutSource::Explicit(PathBuf::from("<synth>")),
+        channels,
+    };
+    let load_ratio = if tg_ratio.is_finite() {
+        tg_ratio
+    } else {
+        f64::NAN
+    };
+    let phases = phases
+        .iter()
+        .zip(&contacts)
+        .map(|(&(kind, start_s, end_s, tq), &(n, sep, back))| {
+            let nf = n.max(1) as f64;
+            PhaseTruth {
+                kind,
+                start_s,
+                end_s,
+                torque_in_nm: tq,
+                torque_out_each_nm: if load_ratio.is_finite() {
+                    0.5 * tq * load_ratio
+                } else {
+                    0.5 * model.load_torque_nm()
+                },
+                separated_fraction: sep as f64 / nf,
+                back_flank_fraction: back as f64 / nf,
+            }
+        })
+        .collect();
+    let truth = GroundTruth {
+        axlediag_version: env!("CARGO_PKG_VERSION").to_string(),
+        config: cfg.clone(),
+        wear: wear.copied(),
+        wear_class: wear.map(|w| w.class.as_str().to_string()),
+        backlash_mm: model.backlash_m() * 1e3,
+        torque_ripple_beta: beta,
+        drift_phase_rad: drift_phi,
+        mesh_hz: f64::from(model.z_pinion()) * cfg.speed_rpm / 60.0,
+        load_ratio,
+        phases,
+        channels: channel_truth,
+        model,
+        housing: housing.clone(),
+        elapsed_s: started.elapsed().as_secs_f64(),
+    };
+    Ok(Synthesis { recording, truth })
+}
+
+/// Real-time factor of a synthesis: recorded seconds per wall-clock second.
+pub fn real_time_factor(truth: &GroundTruth) -> f64 {
+    if truth.elapsed_s > 0.0 {
+        truth.config.duration_s / truth.elapsed_s
+    } else {
+        f64::INFINITY
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nice_ceil_rounds_up_to_1_2_5() {
+        assert_eq!(nice_ceil(0.9), 1.0);
+        assert_eq!(nice_ceil(1.0), 1.0);
+        assert_eq!(nice_ceil(1.01), 2.0);
+        assert_eq!(nice_ceil(3.0), 5.0);
+        assert_eq!(nice_ceil(7.0), 10.0);
+        assert_eq!(nice_ceil(0.012), 0.02);
+    }
+}
