@@ -632,6 +632,23 @@ impl Error {
     }
 }
 
+/// Checks a parameter against a closed range; `name` is the parameter's name in the API (the
+/// field or argument), which the binary maps to its flag.
+///
+/// # Errors
+/// [`Error::InvalidArgument`] naming the parameter, the value and the range.
+pub(crate) fn check_range(name: &str, value: f64, lo: f64, hi: f64, unit: &str) -> Result<f64> {
+    if value.is_finite() && value >= lo && value <= hi {
+        Ok(value)
+    } else {
+        Err(Error::InvalidArgument {
+            name: name.to_string(),
+            value: format!("{value}"),
+            allowed: format!("{lo} ≤ {name} ≤ {hi} {unit}"),
+        })
+    }
+}
+
 /// `x` rounded to 12 significant digits, so that messages show `0.0004`, not `0.00039999999999999996`.
 fn sig12(x: f64) -> f64 {
     format!("{x:.11e}").parse().unwrap_or(x)

@@ -179,7 +179,43 @@ fn bad_flag_names_the_value_and_the_range() {
         dir.path(),
     );
     assert_eq!(o.status.code(), Some(2));
-    assert!(text(&o).contains("backlash_mm"), "{}", text(&o));
+    // The library names its parameter (`backlash_mm`); the binary names the flag the user typed.
+    assert!(
+        text(&o).contains("invalid backlash-mm = 50: expected 0 ≤ backlash-mm ≤ 10 mm"),
+        "{}",
+        text(&o)
+    );
+
+    let o = axlediag(
+        &["synth", "--drift-percent", "50", "--out", "x.wav"],
+        dir.path(),
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        text(&o).contains("invalid drift-percent = 50: expected 0 ≤ drift-percent ≤ 10 %"),
+        "{}",
+        text(&o)
+    );
+}
+
+#[test]
+fn library_range_errors_name_the_parameter_not_a_flag() {
+    let model = crate::common::paper_model();
+    match model.with_backlash_m(50e-3) {
+        Err(axlediag::Error::InvalidArgument { name, .. }) => assert_eq!(name, "backlash_mm"),
+        other => panic!("expected InvalidArgument, got {other:?}"),
+    }
+    let cfg = axlediag::bench::SynthConfig {
+        noise_scale: 1000.0,
+        ..axlediag::bench::SynthConfig::default()
+    };
+    let housing =
+        axlediag::bench::Housing::load(&crate::common::root().join("models/housing-9x43.toml"))
+            .expect("bundled housing loads");
+    match axlediag::bench::synthesize(&model, &housing, None, &cfg) {
+        Err(axlediag::Error::InvalidArgument { name, .. }) => assert_eq!(name, "noise_scale"),
+        other => panic!("expected InvalidArgument, got {:?}", other.map(|_| ())),
+    }
 }
 
 #[test]

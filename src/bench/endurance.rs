@@ -16,9 +16,10 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::bench::{Housing, Sidecar, SynthConfig, SynthFormat, synthesize};
+use crate::error::check_range;
 use crate::error::{Error, Result};
 use crate::ingest::time::format_rfc3339;
-use crate::model::params::{GearModel, arg_range};
+use crate::model::params::GearModel;
 use crate::model::schedule::CycleKind;
 use crate::model::wear::{WearClass, WearLevel, WearModel};
 
@@ -113,15 +114,15 @@ pub fn backlash_mm_at(wear: &WearModel, a: usize, i: usize, n: usize) -> f64 {
 
 impl EnduranceSpec {
     fn check(&self) -> Result<()> {
-        arg_range("axles", self.axles as f64, 1.0, 100.0, "axles")?;
-        arg_range(
+        check_range("axles", self.axles as f64, 1.0, 100.0, "axles")?;
+        check_range(
             "recordings",
             self.recordings as f64,
             2.0,
             10_000.0,
             "per axle",
         )?;
-        arg_range("interval-s", self.interval_s, 1.0, 1e7, "s")?;
+        check_range("interval_s", self.interval_s, 1.0, 1e7, "s")?;
         Ok(())
     }
 

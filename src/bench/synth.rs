@@ -48,9 +48,10 @@ use crate::dsp::filter::{
     CascadeDecimator, Decimator, DelayLine, StreamDecimator, butterworth_lowpass, mode_filter,
 };
 use crate::dsp::resample::{AntiAliasFir, TwoStageFir};
+use crate::error::check_range;
 use crate::error::{Error, Result};
 use crate::ingest::{Channel, ChannelKind, ChannelMap, LayoutSource, Recording, Shaft};
-use crate::model::params::{GearModel, ShaftTerms, arg_range};
+use crate::model::params::{GearModel, ShaftTerms};
 use crate::model::schedule::{CycleKind, OperatingPoint, PhaseKind, TorqueSchedule};
 use crate::model::simulate::{mean_mesh_force_n, run_with};
 use crate::model::wear::WearLevel;
@@ -287,13 +288,19 @@ pub fn synthesize_schedule(
     rendered: Rendered,
 ) -> Result<Synthesis> {
     let started = std::time::Instant::now();
-    arg_range("duration-s", cfg.duration_s, 0.05, 3600.0, "s")?;
-    arg_range("noise-scale", cfg.noise_scale, 0.0, 100.0, "")?;
-    arg_range("drift-percent", cfg.drift.amplitude_percent, 0.0, 10.0, "%")?;
-    arg_range("drift-period-s", cfg.drift.period_s, 0.1, 1e4, "s")?;
-    arg_range("sample-rate-hz", cfg.sample_rate_hz, 100.0, 1e5, "Hz")?;
+    check_range("duration_s", cfg.duration_s, 0.05, 3600.0, "s")?;
+    check_range("noise_scale", cfg.noise_scale, 0.0, 100.0, "")?;
+    check_range(
+        "drift.amplitude_percent",
+        cfg.drift.amplitude_percent,
+        0.0,
+        10.0,
+        "%",
+    )?;
+    check_range("drift.period_s", cfg.drift.period_s, 0.1, 1e4, "s")?;
+    check_range("sample_rate_hz", cfg.sample_rate_hz, 100.0, 1e5, "Hz")?;
     let beta = cfg.torque_ripple_beta.unwrap_or(housing.torque_ripple_beta);
-    arg_range("torque-ripple-beta", beta, 0.0, 0.5, "")?;
+    check_range("torque_ripple_beta", beta, 0.0, 0.5, "")?;
     let h = model.step_s();
     let ratio = 1.0 / (h * cfg.sample_rate_hz);
     let factor = ratio.round();

@@ -74,12 +74,60 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     }
 }
 
+/// The flag that sets each library parameter whose range the library checks, so that an
+/// out-of-range message names what the user typed (the library names its own fields).
+const FLAG_OF: &[(&str, &str)] = &[
+    ("speed_rpm", "speed-rpm"),
+    ("torque_nm", "torque-nm"),
+    ("duration_s", "duration-s"),
+    ("backlash_mm", "backlash-mm"),
+    ("noise_scale", "noise-scale"),
+    ("drift.amplitude_percent", "drift-percent"),
+    ("drift.period_s", "drift-period-s"),
+    ("sample_rate_hz", "sample-rate-hz"),
+    ("torque_ripple_beta", "torque-ripple-beta"),
+    ("interval_s", "interval-s"),
+];
+
+/// A library error's text, with a parameter named by its flag.
+fn cause_text(cause: &(dyn std::error::Error + 'static)) -> String {
+    if let Some(axlediag::Error::InvalidArgument {
+        name,
+        value,
+        allowed,
+    }) = cause.downcast_ref::<axlediag::Error>()
+        && let Some((_, flag)) = FLAG_OF.iter().find(|(field, _)| field == name)
+    {
+        return format!(
+            "invalid {flag} = {value}: expected {}",
+            allowed.replace(name.as_str(), flag)
+        );
+    }
+    cause.to_string()
+}
+
+/// Checks a flag's value against a closed range.
+///
+/// # Errors
+/// [`axlediag::Error::InvalidArgument`] naming the flag, the value and the range.
+pub fn arg_range(flag: &str, value: f64, lo: f64, hi: f64, unit: &str) -> axlediag::Result<f64> {
+    if value.is_finite() && value >= lo && value <= hi {
+        Ok(value)
+    } else {
+        Err(axlediag::Error::InvalidArgument {
+            name: flag.to_string(),
+            value: format!("{value}"),
+            allowed: format!("{lo} ≤ {flag} ≤ {hi} {unit}"),
+        })
+    }
+}
+
 /// The whole error chain on one line, `outer: inner: …`, leaving out a cause whose text the line
 /// already ends with (library errors that wrap another print it in their own message).
 pub fn error_text(e: &anyhow::Error) -> String {
     let mut out = String::new();
     for cause in e.chain() {
-        let s = cause.to_string();
+        let s = cause_text(cause);
         if out.ends_with(&s) {
             continue;
         }
@@ -184,7 +232,7 @@ impl ModelArgs {
         };
         let step_s = match self.step_us {
             Some(us) => {
-                axlediag::model::params::arg_range("step-us", us, 1e-3, 10_000.0, "µs")?;
+                arg_range("step-us", us, 1e-3, 10_000.0, "µs")?;
                 us * 1e-6
             }
             None => model.step_s(),
@@ -199,7 +247,7 @@ impl ModelArgs {
 /// [`axlediag::Error::InvalidArgument`] outside [0, duration].
 pub fn transient_s(transient_s: Option<f64>, duration_s: f64) -> axlediag::Result<f64> {
     let t = transient_s.unwrap_or(0.5 * duration_s);
-    axlediag::model::params::arg_range("transient-s", t, 0.0, duration_s, "s (below --duration-s)")
+    arg_range("transient-s", t, 0.0, duration_s, "s (below --duration-s)")
 }
 
 /// Warns on the terminal about model choices that break the mean force balance.

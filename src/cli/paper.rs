@@ -34,7 +34,7 @@ pub struct PaperArgs {
 /// Bad flags, model errors, output errors.
 pub fn run(a: &PaperArgs) -> anyhow::Result<ExitCode> {
     let model = a.model.load()?;
-    axlediag::model::params::arg_range("duration-s", a.duration_s, 0.01, 100.0, "s")?;
+    crate::cli::arg_range("duration-s", a.duration_s, 0.01, 100.0, "s")?;
     let transient_s = crate::cli::transient_s(a.transient_s, a.duration_s)?;
     let opts = PaperOptions {
         duration_s: a.duration_s,

@@ -364,7 +364,7 @@ impl GearModel {
     /// # Errors
     /// [`Error::InvalidArgument`] outside 0–10 mm.
     pub fn with_backlash_m(&self, backlash_m: f64) -> Result<GearModel> {
-        arg_range("backlash_mm", backlash_m * 1e3, 0.0, 10.0, "mm")?;
+        crate::error::check_range("backlash_mm", backlash_m * 1e3, 0.0, 10.0, "mm")?;
         Ok(GearModel {
             backlash_m,
             ..self.clone()
@@ -524,21 +524,5 @@ impl GearModel {
             step_s,
             ..self.clone()
         }
-    }
-}
-
-/// Checks a CLI/API argument against a closed range.
-///
-/// # Errors
-/// [`Error::InvalidArgument`] naming the argument, the value and the range.
-pub fn arg_range(name: &str, value: f64, lo: f64, hi: f64, unit: &str) -> Result<f64> {
-    if value.is_finite() && value >= lo && value <= hi {
-        Ok(value)
-    } else {
-        Err(Error::InvalidArgument {
-            name: name.to_string(),
-            value: format!("{value}"),
-            allowed: format!("{lo} ≤ {name} ≤ {hi} {unit}"),
-        })
     }
 }

@@ -5,8 +5,8 @@ use std::f64::consts::PI;
 
 use serde::{Deserialize, Serialize};
 
+use crate::error::check_range;
 use crate::error::{Error, Result};
-use crate::model::params::arg_range;
 
 /// Kind of a test-cycle phase, by the sign of the input torque.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -221,12 +221,12 @@ impl OperatingPoint {
     pub fn new(speed_rpm: f64, torque: TorqueSchedule) -> Result<OperatingPoint> {
         if !(speed_rpm.is_finite() && speed_rpm > 0.0 && speed_rpm <= 20_000.0) {
             return Err(Error::InvalidArgument {
-                name: "speed-rpm".into(),
+                name: "speed_rpm".into(),
                 value: format!("{speed_rpm}"),
-                allowed: "0 < speed-rpm ≤ 20000 rpm".into(),
+                allowed: "0 < speed_rpm ≤ 20000 rpm".into(),
             });
         }
-        arg_range("torque-nm", torque.peak_abs_nm(), 0.0, 1e5, "N·m")?;
+        check_range("torque_nm", torque.peak_abs_nm(), 0.0, 1e5, "N·m")?;
         Ok(OperatingPoint { speed_rpm, torque })
     }
 

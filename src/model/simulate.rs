@@ -225,7 +225,7 @@ pub fn run_with(
     duration_s: f64,
     mut observe: impl FnMut(&PairSystem, f64, &Vector4<f64>, &Excitation),
 ) -> Result<()> {
-    crate::model::params::arg_range("duration-s", duration_s, 1e-6, 3600.0, "s")?;
+    crate::error::check_range("duration_s", duration_s, 1e-6, 3600.0, "s")?;
     let sys = PairSystem::new(model, op);
     let y0 = equilibrium_state(model, op, &sys);
     let limit = divergence_limit_m(model, op);
@@ -268,7 +268,7 @@ pub fn run_reduced_with(
     duration_s: f64,
     mut observe: impl FnMut(f64, &Vector2<f64>, &Excitation),
 ) -> Result<()> {
-    crate::model::params::arg_range("duration-s", duration_s, 1e-6, 3600.0, "s")?;
+    crate::error::check_range("duration_s", duration_s, 1e-6, 3600.0, "s")?;
     let sys = ReducedSystem::new(model, op);
     let y0 = equilibrium_reduced(model, &sys);
     let limit = divergence_limit_m(model, op);

@@ -16,10 +16,11 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::error::check_range;
 use crate::error::{Error, Result};
 use crate::hash::fnv1a64;
 use crate::model::params::file::check as param;
-use crate::model::params::{GearModel, ShaftTerms, Stiffness, arg_range};
+use crate::model::params::{GearModel, ShaftTerms, Stiffness};
 
 /// A wear class (DESIGN §7 item 5).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -286,8 +287,8 @@ impl WearModel {
     /// # Errors
     /// [`Error::InvalidArgument`] outside the file's backlash range.
     pub fn effects_at_backlash_mm(&self, backlash_mm: f64) -> Result<WearEffects> {
-        arg_range(
-            "backlash-mm",
+        check_range(
+            "backlash_mm",
             backlash_mm,
             self.min_backlash_mm,
             self.max_backlash_mm,
@@ -321,8 +322,8 @@ impl WearModel {
         let effects = match (class, backlash_mm) {
             (Some(c), None) => self.effects(c),
             (Some(c), Some(b)) => {
-                arg_range(
-                    "backlash-mm",
+                check_range(
+                    "backlash_mm",
                     b,
                     self.min_backlash_mm,
                     self.max_backlash_mm,
