@@ -2,54 +2,30 @@
 //! (`tests/fuzz_replay.rs`): each takes arbitrary bytes and must return, never panic.
 //! Not part of the public API.
 
-use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::path::Path;
 
 use crate::dsp::features::{BlockOptions, FeatureOptions, Kinematics, analyze_recording};
 use crate::error::Result;
-use crate::ingest::{ChannelMap, ReadOptions, Recording, read_recording};
+use crate::ingest::{ChannelMap, ReadOptions, Recording, read_recording_from};
 use crate::model::GearModel;
 
-/// A fresh folder under the system temp dir, removed on drop.
-struct Scratch(PathBuf);
-
-impl Scratch {
-    fn new() -> Option<Self> {
-        static NEXT: AtomicU64 = AtomicU64::new(0);
-        let n = NEXT.fetch_add(1, Ordering::Relaxed);
-        let dir = std::env::temp_dir().join(format!("axlediag-fuzz-{}-{n}", std::process::id()));
-        std::fs::create_dir_all(&dir).ok()?;
-        Some(Scratch(dir))
-    }
-}
-
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        // Best effort: a left-over scratch folder is harmless.
-        std::fs::remove_dir_all(&self.0).ok();
-    }
-}
-
-/// Writes `bytes` as `<scratch>/<name>` and reads it as a recording (CSV: 100 Hz if no `time_s`).
-fn read_as(bytes: &[u8], name: &str) -> Option<Result<Recording>> {
-    let dir = Scratch::new()?;
-    let path = dir.0.join(name);
-    std::fs::write(&path, bytes).ok()?;
+/// Reads `bytes` as a recording named `name` (CSV: 100 Hz if no `time_s`), from memory.
+fn read_as(bytes: &[u8], name: &str) -> Result<Recording> {
     let opts = ReadOptions {
         channel_map: None,
         rate_hz: name.ends_with(".csv").then_some(100.0),
     };
-    Some(read_recording(&path, &opts))
+    read_recording_from(std::io::Cursor::new(bytes.to_vec()), Path::new(name), &opts)
 }
 
 /// WAV parsing of arbitrary bytes.
 pub fn wav(bytes: &[u8]) {
-    let _outcome: Option<Result<Recording>> = read_as(bytes, "f.wav");
+    let _outcome: Result<Recording> = read_as(bytes, "f.wav");
 }
 
 /// CSV parsing of arbitrary bytes.
 pub fn csv(bytes: &[u8]) {
-    let _outcome: Option<Result<Recording>> = read_as(bytes, "f.csv");
+    let _outcome: Result<Recording> = read_as(bytes, "f.csv");
 }
 
 /// Channel-map TOML parsing and validation of arbitrary text.
@@ -74,7 +50,7 @@ pub fn analyze(bytes: &[u8]) {
     } else {
         "f.csv"
     };
-    let Some(Ok(rec)) = read_as(bytes.get(1..).unwrap_or(&[]), name) else {
+    let Ok(rec) = read_as(bytes.get(1..).unwrap_or(&[]), name) else {
         return;
     };
     let opts = FeatureOptions {

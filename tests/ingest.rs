@@ -1184,3 +1184,43 @@ fn wav_over_4_gib_is_file_too_large() -> Result<()> {
     assert_names(&err, "huge.wav", &["4294967297", "4294967296"]);
     Ok(())
 }
+
+#[test]
+fn readers_over_io_read_give_what_the_file_readers_give() -> Result<()> {
+    use axlediag::ingest::read_recording_from;
+    for name in [
+        "data/moderate_2304rpm_76nm_dcf.wav",
+        "data/moderate_1311rpm_284nm_b025_dcf.csv",
+    ] {
+        let path = crate::common::root().join(name);
+        let opts = ReadOptions::default();
+        let from_file = read_recording(&path, &opts)?;
+        let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
+        // Named by its real path, the in-memory copy finds the same sidecar.
+        let from_bytes = read_recording_from(std::io::Cursor::new(bytes.clone()), &path, &opts)?;
+        assert_eq!(
+            from_bytes.sample_rate_hz, from_file.sample_rate_hz,
+            "{name}"
+        );
+        assert_eq!(
+            from_bytes.channels.len(),
+            from_file.channels.len(),
+            "{name}"
+        );
+        for (a, b) in from_bytes.channels.iter().zip(&from_file.channels) {
+            assert_eq!(a.spec.name, b.spec.name, "{name}");
+            assert_eq!(a.samples, b.samples, "{name}: channel {}", a.spec.name);
+        }
+        // A truncated copy fails the same way from memory as from disk.
+        let cut = &bytes[..bytes.len() / 2];
+        let dir = tempfile::tempdir().map_err(|e| Error::io("tempdir", e))?;
+        let on_disk = dir.path().join(path.file_name().expect("file name"));
+        std::fs::write(&on_disk, cut).map_err(|e| Error::io(&on_disk, e))?;
+        let disk_err = read_recording(&on_disk, &opts).err().map(|e| e.to_string());
+        let mem_err = read_recording_from(std::io::Cursor::new(cut.to_vec()), &on_disk, &opts)
+            .err()
+            .map(|e| e.to_string());
+        assert_eq!(mem_err, disk_err, "{name}");
+    }
+    Ok(())
+}

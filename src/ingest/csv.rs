@@ -71,10 +71,16 @@ impl CsvSource {
     /// Opens the file, detects the delimiter and reads the header.
     pub(crate) fn open(path: &Path, gz: bool) -> Result<Self> {
         let file = File::open(path).map_err(io_err(path))?;
+        Self::from_reader(Box::new(file), path, gz)
+    }
+
+    /// As [`Self::open`], over any byte source (gzip-compressed when `gz`); `path` names it in
+    /// messages.
+    pub(crate) fn from_reader(source: Box<dyn Read>, path: &Path, gz: bool) -> Result<Self> {
         let raw: Box<dyn Read> = if gz {
-            Box::new(flate2::read::MultiGzDecoder::new(BufReader::new(file)))
+            Box::new(flate2::read::MultiGzDecoder::new(BufReader::new(source)))
         } else {
-            Box::new(file)
+            source
         };
         let mut buffered = BufReader::with_capacity(1 << 16, raw);
         let mut first = Vec::new();

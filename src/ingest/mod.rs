@@ -13,8 +13,10 @@ pub mod time;
 pub mod wav;
 
 pub use self::csv::write_csv;
-pub use recording::{ReadOptions, RecordingInfo, RecordingReader, read_recording};
-pub use wav::{WavSampleFormat, write_wav};
+pub use recording::{
+    ReadOptions, RecordingInfo, RecordingReader, read_recording, read_recording_from,
+};
+pub use wav::{ReadSeek, WavSampleFormat, write_wav};
 
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;

@@ -3,9 +3,10 @@
 
 use super::channel_map::resolve;
 use super::csv::CsvSource;
-use super::wav::WavSource;
+use super::wav::{ReadSeek, WavSource};
 use super::{Channel, ChannelKind, ChannelMap, ChannelSpec, LayoutSource, Recording};
 use crate::error::{Error, Result};
+use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
 /// Frames per block used by [`read_recording`].
@@ -123,68 +124,100 @@ impl RecordingReader {
     /// # Errors
     /// Any [`Error`] variant about the file, its map or its rate; see the format modules.
     pub fn open(path: &Path, opts: &ReadOptions) -> Result<Self> {
-        let explicit = opts.channel_map.as_deref();
         match format_of(path)? {
-            Format::Wav => {
-                let mut wav = WavSource::open(path)?;
-                let (map, layout) = resolve(path, explicit, wav.channel_count(), None)?;
-                if map.channels.len() != wav.channel_count() {
-                    return Err(Error::ChannelCountMismatch {
-                        path: path.to_path_buf(),
-                        expected: map.channels.len(),
-                        actual: wav.channel_count(),
-                    });
-                }
-                given_rate(opts, &map)?;
-                let own = f64::from(wav.sample_rate_hz());
-                check_rate(path, own, 0.0, opts, &map)?;
-                wav.set_specs(&map.channels);
-                let total_frames = Some(wav.total_frames());
-                Ok(RecordingReader {
-                    info: RecordingInfo {
-                        source: path.to_path_buf(),
-                        sample_rate_hz: own,
-                        channels: map.channels,
-                        total_frames,
-                        layout,
-                        start_time: map.start_time,
-                        axle_serial: map.axle_serial,
-                    },
-                    source: Source::Wav(wav),
-                    frames_read: 0,
-                })
-            }
-            Format::Csv { gz } => {
-                let mut csv = CsvSource::open(path, gz)?;
-                let names = csv.channel_names().to_vec();
-                let (map, layout) = resolve(path, explicit, names.len(), Some(&names))?;
-                csv.set_specs(&map.channels)?;
-                let given = given_rate(opts, &map)?;
-                let rate = match csv.measure_rate()? {
-                    Some((own, rel_tol)) => {
-                        check_rate(path, own, rel_tol, opts, &map)?;
-                        // A given rate that agrees is exact where the printed times are not.
-                        given.unwrap_or(own)
-                    }
-                    None => given.ok_or_else(|| Error::MissingSampleRate {
-                        path: path.to_path_buf(),
-                    })?,
-                };
-                Ok(RecordingReader {
-                    info: RecordingInfo {
-                        source: path.to_path_buf(),
-                        sample_rate_hz: rate,
-                        channels: map.channels,
-                        total_frames: None,
-                        layout,
-                        start_time: map.start_time,
-                        axle_serial: map.axle_serial,
-                    },
-                    source: Source::Csv(csv),
-                    frames_read: 0,
-                })
-            }
+            Format::Wav => Self::from_wav(WavSource::open(path)?, path, opts),
+            Format::Csv { gz } => Self::from_csv(CsvSource::open(path, gz)?, path, opts),
         }
+    }
+
+    /// As [`RecordingReader::open`], over bytes from any seekable source (a file, an
+    /// `io::Cursor`); `name` gives the format by its extension, names the source in messages, and
+    /// locates a sidecar `<stem>.toml` beside it when one exists on disk.
+    ///
+    /// # Errors
+    /// As [`RecordingReader::open`].
+    pub fn from_reader(
+        source: impl Read + Seek + Send + 'static,
+        name: &Path,
+        opts: &ReadOptions,
+    ) -> Result<Self> {
+        let mut source: Box<dyn ReadSeek> = Box::new(source);
+        let file_bytes = source
+            .seek(SeekFrom::End(0))
+            .and_then(|n| source.seek(SeekFrom::Start(0)).map(|_| n))
+            .map_err(|e| Error::io(name, e))?;
+        match format_of(name)? {
+            Format::Wav => {
+                let wav = WavSource::from_reader(source, file_bytes, name)?;
+                Self::from_wav(wav, name, opts)
+            }
+            Format::Csv { gz } => Self::from_csv(
+                CsvSource::from_reader(Box::new(source), name, gz)?,
+                name,
+                opts,
+            ),
+        }
+    }
+
+    fn from_wav(mut wav: WavSource, path: &Path, opts: &ReadOptions) -> Result<Self> {
+        let explicit = opts.channel_map.as_deref();
+        let (map, layout) = resolve(path, explicit, wav.channel_count(), None)?;
+        if map.channels.len() != wav.channel_count() {
+            return Err(Error::ChannelCountMismatch {
+                path: path.to_path_buf(),
+                expected: map.channels.len(),
+                actual: wav.channel_count(),
+            });
+        }
+        given_rate(opts, &map)?;
+        let own = f64::from(wav.sample_rate_hz());
+        check_rate(path, own, 0.0, opts, &map)?;
+        wav.set_specs(&map.channels);
+        let total_frames = Some(wav.total_frames());
+        Ok(RecordingReader {
+            info: RecordingInfo {
+                source: path.to_path_buf(),
+                sample_rate_hz: own,
+                channels: map.channels,
+                total_frames,
+                layout,
+                start_time: map.start_time,
+                axle_serial: map.axle_serial,
+            },
+            source: Source::Wav(wav),
+            frames_read: 0,
+        })
+    }
+
+    fn from_csv(mut csv: CsvSource, path: &Path, opts: &ReadOptions) -> Result<Self> {
+        let explicit = opts.channel_map.as_deref();
+        let names = csv.channel_names().to_vec();
+        let (map, layout) = resolve(path, explicit, names.len(), Some(&names))?;
+        csv.set_specs(&map.channels)?;
+        let given = given_rate(opts, &map)?;
+        let rate = match csv.measure_rate()? {
+            Some((own, rel_tol)) => {
+                check_rate(path, own, rel_tol, opts, &map)?;
+                // A given rate that agrees is exact where the printed times are not.
+                given.unwrap_or(own)
+            }
+            None => given.ok_or_else(|| Error::MissingSampleRate {
+                path: path.to_path_buf(),
+            })?,
+        };
+        Ok(RecordingReader {
+            info: RecordingInfo {
+                source: path.to_path_buf(),
+                sample_rate_hz: rate,
+                channels: map.channels,
+                total_frames: None,
+                layout,
+                start_time: map.start_time,
+                axle_serial: map.axle_serial,
+            },
+            source: Source::Csv(csv),
+            frames_read: 0,
+        })
     }
 
     /// Rate, channel descriptions, frame count (if known) and layout source.
@@ -245,7 +278,22 @@ impl RecordingReader {
 /// # Errors
 /// As [`RecordingReader::open`] and [`RecordingReader::next_block`].
 pub fn read_recording(path: &Path, opts: &ReadOptions) -> Result<Recording> {
-    let mut reader = RecordingReader::open(path, opts)?;
+    read_all(RecordingReader::open(path, opts)?)
+}
+
+/// Reads a whole recording from any seekable byte source; see [`RecordingReader::from_reader`].
+///
+/// # Errors
+/// As [`RecordingReader::from_reader`] and [`RecordingReader::next_block`].
+pub fn read_recording_from(
+    source: impl Read + Seek + Send + 'static,
+    name: &Path,
+    opts: &ReadOptions,
+) -> Result<Recording> {
+    read_all(RecordingReader::from_reader(source, name, opts)?)
+}
+
+fn read_all(mut reader: RecordingReader) -> Result<Recording> {
     let reserve = reader
         .info
         .total_frames

@@ -104,10 +104,14 @@ fn u32_at(b: &[u8], i: usize) -> u32 {
     u32::from_le_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]])
 }
 
+/// A byte source a WAV reader can seek in (a file, an `io::Cursor` over bytes).
+pub trait ReadSeek: Read + Seek + Send {}
+
+impl<T: Read + Seek + Send> ReadSeek for T {}
+
 /// Walks RIFF → fmt → data the way hound does and checks what hound would not report clearly.
-fn probe(path: &Path) -> Result<Header> {
-    let file = File::open(path).map_err(io_err(path))?;
-    let file_bytes = file.metadata().map_err(io_err(path))?.len();
+/// `path` names the source in messages; `file_bytes` is its length.
+fn probe(source: &mut dyn ReadSeek, file_bytes: u64, path: &Path) -> Result<Header> {
     if file_bytes > WAV_LIMIT_BYTES {
         return Err(Error::FileTooLarge {
             path: path.to_path_buf(),
@@ -115,7 +119,7 @@ fn probe(path: &Path) -> Result<Header> {
             limit_bytes: WAV_LIMIT_BYTES,
         });
     }
-    let mut r = BufReader::new(file);
+    let mut r = BufReader::new(source);
     let mut riff = [0u8; 12];
     read_part(
         &mut r,
@@ -302,13 +306,13 @@ fn hound_err(path: &Path, e: hound::Error) -> Error {
 /// Where the samples come from.
 enum Body {
     /// hound's sample iterator (24-bit samples in 4-byte containers).
-    Hound(hound::WavReader<BufReader<File>>),
+    Hound(hound::WavReader<BufReader<Box<dyn ReadSeek>>>),
     /// The data chunk read in bulk and decoded here: sample by sample through hound costs
     /// ~13 ns a sample, an eighth of a monitor's time per file. Used where the container is the
     /// sample (16-bit in 2 bytes, 24 in 3, 32 in 4, float in 4), with hound's decoding: signed
     /// little-endian integers, 24-bit sign-extended; IEEE float little-endian.
     Raw {
-        reader: BufReader<File>,
+        reader: BufReader<Box<dyn ReadSeek>>,
         scratch: Vec<u8>,
     },
 }
@@ -327,8 +331,22 @@ pub(crate) struct WavSource {
 impl WavSource {
     /// Probes the header and opens the file with hound; gains are 1 until [`Self::set_specs`].
     pub(crate) fn open(path: &Path) -> Result<Self> {
-        let header = probe(path)?;
-        let reader = hound::WavReader::open(path).map_err(|e| hound_err(path, e))?;
+        let file = File::open(path).map_err(io_err(path))?;
+        let file_bytes = file.metadata().map_err(io_err(path))?.len();
+        Self::from_reader(Box::new(file), file_bytes, path)
+    }
+
+    /// As [`Self::open`], over any seekable byte source of `file_bytes` bytes, positioned at its
+    /// start; `path` names it in messages.
+    pub(crate) fn from_reader(
+        mut source: Box<dyn ReadSeek>,
+        file_bytes: u64,
+        path: &Path,
+    ) -> Result<Self> {
+        let header = probe(&mut source, file_bytes, path)?;
+        source.seek(SeekFrom::Start(0)).map_err(io_err(path))?;
+        let reader =
+            hound::WavReader::new(BufReader::new(source)).map_err(|e| hound_err(path, e))?;
         let spec = reader.spec();
         if spec.channels != header.channels || spec.sample_rate != header.sample_rate {
             return Err(wav_err(
