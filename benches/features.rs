@@ -5,7 +5,7 @@
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
-use axlediag::dsp::features::{BlockOptions, FeatureOptions, Kinematics, analyze_recording};
+use axlediag::features::{BlockOptions, FeatureOptions, Kinematics, analyze_recording};
 use axlediag::ingest::Recording;
 mod common;
 

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
-use axlediag::dsp::features::{BlockOptions, FeatureOptions, Kinematics};
+use axlediag::features::{BlockOptions, FeatureOptions, Kinematics};
 use axlediag::ingest::{WavSampleFormat, write_wav};
 use axlediag::model::GearModel;
 use axlediag::model::synth::{Housing, SynthConfig, synthesize};

@@ -5,8 +5,8 @@
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use crate::dsp::features::{BlockOptions, FeatureOptions, Kinematics, analyze_recording};
 use crate::error::Result;
+use crate::features::{BlockOptions, FeatureOptions, Kinematics, analyze_recording};
 use crate::ingest::{ChannelMap, ReadOptions, Recording, read_recording};
 use crate::model::GearModel;
 

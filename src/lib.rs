@@ -17,6 +17,7 @@
 pub mod diagnose;
 pub mod dsp;
 pub mod error;
+pub mod features;
 #[doc(hidden)]
 pub mod fuzzing;
 pub mod ingest;

@@ -7,8 +7,8 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use axlediag::dsp::features::{BlockOptions, FeatureOptions, Kinematics, analyze_recording};
 use axlediag::error::Error;
+use axlediag::features::{BlockOptions, FeatureOptions, Kinematics, analyze_recording};
 use axlediag::ingest::{ReadOptions, read_recording};
 use axlediag::model::GearModel;
 

@@ -5,10 +5,10 @@ use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use axlediag::dsp::features::{
+use axlediag::dsp::order::OrderValue;
+use axlediag::features::{
     BlockOptions, FeatureOptions, Kinematics, Regime, SpeedSource, analyze_recording, features_of,
 };
-use axlediag::dsp::order::OrderValue;
 use axlediag::ingest::{
     Channel, ChannelKind, ChannelMap, ChannelSpec, LayoutSource, ReadOptions, Recording,
     WavSampleFormat, read_recording, write_wav,
@@ -598,8 +598,8 @@ fn gear_tooth_spot_shows_in_gear_shaft_fm4_and_not_in_pinion_fm4() -> Result<()>
     let clean = features_of(&gear_spot_recording(2000.0, 10.0, 0.0, 0.2), &opts)?;
     let spotted = features_of(&gear_spot_recording(2000.0, 10.0, 1.0, 0.2), &opts)?;
     let (c, s) = (&clean.channels[0], &spotted.channels[0]);
-    let pin = |f: &axlediag::dsp::features::ChannelFeatures| f.gear.fm4.unwrap_or(f64::NAN);
-    let gs = |f: &axlediag::dsp::features::ChannelFeatures| {
+    let pin = |f: &axlediag::features::ChannelFeatures| f.gear.fm4.unwrap_or(f64::NAN);
+    let gs = |f: &axlediag::features::ChannelFeatures| {
         f.gear_shaft.and_then(|g| g.fm4).unwrap_or(f64::NAN)
     };
     assert!(

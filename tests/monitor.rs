@@ -7,7 +7,7 @@ use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 use axlediag::Result;
-use axlediag::dsp::features::{BlockOptions, FeatureOptions, Kinematics};
+use axlediag::features::{BlockOptions, FeatureOptions, Kinematics};
 use axlediag::ingest::{Recording, WavSampleFormat, write_wav};
 use axlediag::model::synth::{Housing, SynthConfig, synthesize};
 use axlediag::model::wear::{WearClass, WearModel};

@@ -1,15 +1,15 @@
 //! End to end: a recording synthesized by `axlediag::model::synth`, written as PCM16 WAV with its
-//! sidecar, read back block by block and analysed by `axlediag::dsp::features::analyze_blocks`
+//! sidecar, read back block by block and analysed by `axlediag::features::analyze_blocks`
 //! (as `axlediag analyze` does) gives back the ground truth: the commanded speed, the cycle's
 //! torque phases and their torques, mesh orders where the mesh harmonics are.
 
 use std::path::Path;
 
-use axlediag::dsp::features::{
-    Analysis, BlockOptions, FeatureOptions, Kinematics, Regime, analyze_blocks,
-};
 use axlediag::dsp::order::OrderValue;
 use axlediag::error::Result;
+use axlediag::features::{
+    Analysis, BlockOptions, FeatureOptions, Kinematics, Regime, analyze_blocks,
+};
 use axlediag::ingest::{ChannelKind, ReadOptions, RecordingReader, read_recording};
 use axlediag::model::params::{CycleKind, PhaseKind};
 use axlediag::model::synth::{Housing, Sidecar, SynthConfig, SynthFormat, Synthesis, synthesize};

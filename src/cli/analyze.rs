@@ -7,11 +7,11 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::Args;
 
-use axlediag::dsp::features::{
-    Analysis, BlockOptions, FeatureOptions, Kinematics, SpeedSource, analyze_blocks,
-};
 use axlediag::dsp::order::OrderValue;
 use axlediag::error::Error;
+use axlediag::features::{
+    Analysis, BlockOptions, FeatureOptions, Kinematics, SpeedSource, analyze_blocks,
+};
 use axlediag::ingest::{ChannelKind, LayoutSource, ReadOptions, RecordingReader};
 use axlediag::model::GearModel;
 use axlediag::report::analysis::{SummaryTable, layout_text};

@@ -10,8 +10,8 @@ use std::time::Duration;
 
 use clap::{Args, ValueEnum};
 
-use axlediag::dsp::features::{BlockOptions, FeatureOptions, Kinematics};
 use axlediag::error::Error;
+use axlediag::features::{BlockOptions, FeatureOptions, Kinematics};
 use axlediag::model::GearModel;
 use axlediag::monitor::{
     self, AlarmOptions, BatchSummary, Event, FileStatus, LimitScope, MonitorOptions, SerialPattern,

@@ -5,9 +5,9 @@
 use serde::Serialize;
 
 use crate::diagnose::{FeatureVector, LibraryContext, Measured, TRANSITION_S, measure, phase_kind};
-use crate::dsp::features::{Analysis, BlockOptions, ChannelFeatures, analyze_recording};
 use crate::dsp::order::OrderValue;
 use crate::error::{Error, Result};
+use crate::features::{Analysis, BlockOptions, ChannelFeatures, analyze_recording};
 use crate::ingest::Recording;
 use crate::model::params::{TorquePhase, TorqueSchedule};
 use crate::model::synth::{Rendered, SynthConfig, synthesize_schedule};
@@ -176,7 +176,7 @@ pub fn compare_to_model(
         })
         .collect();
     Ok(Comparison {
-        level: level.clone(),
+        level: *level,
         z_pinion: model.z_pinion,
         speed_rpm: speed,
         schedule,

@@ -8,8 +8,8 @@ use serde::{Deserialize, Serialize};
 use super::build::LibraryContext;
 use super::measure::Measured;
 use super::settings::SignatureConfig;
-use crate::dsp::features::Regime;
 use crate::error::{Error, Result};
+use crate::features::Regime;
 use crate::model::params::{PhaseKind, TorquePhase, TorqueSchedule, fnv1a64};
 
 /// Version of the signature code: part of every cache key; bump it when the synthesis of a

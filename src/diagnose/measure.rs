@@ -6,8 +6,8 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use super::settings::SignatureConfig;
-use crate::dsp::features::{FeatureOptions, Features, Regime, RegimeSegment, features_of};
 use crate::error::{Error, Result};
+use crate::features::{FeatureOptions, Features, Regime, RegimeSegment, features_of};
 use crate::ingest::{Channel, ChannelKind, Recording};
 
 /// Shortest window compared, s.

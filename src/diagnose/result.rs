@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use serde::Serialize;
 
 use crate::diagnose::{CacheStatus, LibraryKey};
-use crate::dsp::features::Regime;
+use crate::features::Regime;
 use crate::model::wear::WearClass;
 
 /// Options of a diagnosis.

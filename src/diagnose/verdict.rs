@@ -8,7 +8,7 @@ use super::posterior::class_range_text;
 use super::result::PairObservability;
 use super::result::Verdict;
 use crate::diagnose::{LibraryContext, Measured};
-use crate::dsp::features::Regime;
+use crate::features::Regime;
 use crate::model::wear::WearClass;
 
 pub(super) fn verdict(

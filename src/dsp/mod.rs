@@ -2,7 +2,6 @@
 //! statistics, envelope analysis, order tracking, TSA on both shafts and wavelet packets.
 
 pub mod envelope;
-pub mod features;
 mod fft;
 pub mod order;
 pub mod resample;
@@ -11,7 +10,7 @@ pub mod stats;
 pub mod tacho;
 pub mod tsa;
 pub mod tsa_gear;
-mod validate;
+pub(crate) mod validate;
 pub mod wavelet;
 pub mod wavelet_filters;
 pub mod window;

@@ -9,6 +9,9 @@
 //! Undefined values are `None`, never NaN: skewness and kurtosis are `None` when the variance is zero
 //! (scipy's test: m2 ≤ (1e-15·|mean|)², which a constant signal meets even after round-off), and
 //! the crest factor is `None` when the RMS is zero (an all-zero signal).
+//!
+//! Also the chunked, mergeable streaming moments (`Moments`) the feature extraction's block and
+//! recording statistics come from (see the note above them).
 
 use serde::{Deserialize, Serialize};
 
@@ -188,4 +191,151 @@ pub fn rms(x: &[f64]) -> Result<f64> {
     validate::min_len(x, 1, "signal for rms")?;
     validate::finite(x, "signal for rms")?;
     Ok((x.iter().map(|v| v * v).sum::<f64>() / x.len() as f64).sqrt())
+}
+
+// ---------------------------------------------------------------- streaming moments
+
+// The feature extraction's statistics come from these mergeable moments, not from [`Stats::of`]:
+// a block's moments are merged into the recording's (each sample read once, even for a recording
+// read block by block), which `Stats::of`'s three passes over the whole slice (compensated mean,
+// then central sums scaled by the spread) cannot do. The two round differently, so moving the
+// features to `Stats::of` would change their last digits: both stay, side by side.
+
+/// Central moments merged chunk by chunk (Pébay 2008), each sample seen once.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Moments {
+    n: f64,
+    mean: f64,
+    m2: f64,
+    m3: f64,
+    m4: f64,
+    /// Smallest sample.
+    pub(crate) min: f64,
+    /// Largest sample.
+    pub(crate) max: f64,
+}
+
+/// Samples per chunk of [`Moments::of`]: small enough that a chunk's second pass reads it from
+/// cache, so a long signal is read from memory once.
+pub(crate) const MOMENT_CHUNK: usize = 2048;
+
+impl Moments {
+    /// Moments of `x`, chunk by chunk (two passes over each cached chunk), merged.
+    pub(crate) fn of(x: &[f64]) -> Moments {
+        x.chunks(MOMENT_CHUNK)
+            .map(Moments::of_chunk)
+            .fold(Moments::default(), Moments::merge)
+    }
+
+    /// Two-pass moments of one chunk: the mean, then central sums about it.
+    fn of_chunk(x: &[f64]) -> Moments {
+        let n = x.len() as f64;
+        if x.is_empty() {
+            return Moments::default();
+        }
+        // Four interleaved lanes: independent add chains, combined pairwise.
+        let chunks = x.chunks_exact(4);
+        let rest = chunks.remainder();
+        let mut s = [0.0f64; 4];
+        for c in chunks.clone() {
+            for l in 0..4 {
+                s[l] += c[l];
+            }
+        }
+        for &v in rest {
+            s[0] += v;
+        }
+        let mean = ((s[0] + s[1]) + (s[2] + s[3])) / n;
+        let mut acc = [[0.0f64; 3]; 4];
+        let (mut lo, mut hi) = ([f64::INFINITY; 4], [f64::NEG_INFINITY; 4]);
+        let mut add = |l: usize, v: f64| {
+            let d = v - mean;
+            let d2 = d * d;
+            acc[l][0] += d2;
+            acc[l][1] += d2 * d;
+            acc[l][2] += d2 * d2;
+            lo[l] = lo[l].min(v);
+            hi[l] = hi[l].max(v);
+        };
+        for c in chunks {
+            for (l, &v) in c.iter().enumerate() {
+                add(l, v);
+            }
+        }
+        for &v in rest {
+            add(0, v);
+        }
+        let f = |k: usize| (acc[0][k] + acc[1][k]) + (acc[2][k] + acc[3][k]);
+        Moments {
+            n,
+            mean,
+            m2: f(0),
+            m3: f(1),
+            m4: f(2),
+            min: lo.iter().fold(f64::INFINITY, |a, &b| a.min(b)),
+            max: hi.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b)),
+        }
+    }
+
+    /// The moments of the two sample sets together (Pébay 2008, eqs. 3.1–3.3).
+    pub(crate) fn merge(self, b: Moments) -> Moments {
+        if self.n == 0.0 {
+            return b;
+        }
+        if b.n == 0.0 {
+            return self;
+        }
+        let (na, nb) = (self.n, b.n);
+        let n = na + nb;
+        let d = b.mean - self.mean;
+        let d2 = d * d;
+        let mean = self.mean + d * nb / n;
+        let m2 = self.m2 + b.m2 + d2 * na * nb / n;
+        let m3 = self.m3
+            + b.m3
+            + d2 * d * na * nb * (na - nb) / (n * n)
+            + 3.0 * d * (na * b.m2 - nb * self.m2) / n;
+        let m4 = self.m4
+            + b.m4
+            + d2 * d2 * na * nb * (na * na - na * nb + nb * nb) / (n * n * n)
+            + 6.0 * d2 * (na * na * b.m2 + nb * nb * self.m2) / (n * n)
+            + 4.0 * d * (na * b.m3 - nb * self.m3) / n;
+        Moments {
+            n,
+            mean,
+            m2,
+            m3,
+            m4,
+            min: self.min.min(b.min),
+            max: self.max.max(b.max),
+        }
+    }
+
+    /// (Stats, AC RMS); the same zero-variance rule as [`Stats::of`].
+    pub(crate) fn stats(&self) -> (Stats, f64) {
+        let n = self.n.max(1.0);
+        let var = (self.m2 / n).max(0.0);
+        let rms = (var + self.mean * self.mean).sqrt();
+        let peak = self.min.abs().max(self.max.abs());
+        let zero_var = var <= (1e-15 * self.mean.abs()).powi(2) || var == 0.0;
+        let skewness = (!zero_var)
+            .then(|| (self.m3 / n) / var.powf(1.5))
+            .filter(|v| v.is_finite());
+        let kurtosis = (!zero_var)
+            .then(|| (self.m4 / n) / (var * var))
+            .filter(|v| v.is_finite());
+        let crest_factor = (rms > 0.0).then(|| peak / rms).filter(|v| v.is_finite());
+        (
+            Stats {
+                mean: self.mean,
+                rms,
+                peak,
+                peak_to_peak: self.max - self.min,
+                crest_factor,
+                skewness,
+                kurtosis,
+            },
+            var.sqrt(),
+        )
+    }
 }

@@ -20,11 +20,11 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::mpsc;
 use std::time::{Duration, Instant, SystemTime};
 
-use crate::dsp::features::{
-    Analysis, BlockOptions, ChannelFeatures, FeatureOptions, Products, analyze_blocks_for,
-};
 use crate::dsp::order::OrderValue;
 use crate::error::{Error, Result};
+use crate::features::{
+    Analysis, BlockOptions, ChannelFeatures, FeatureOptions, Products, analyze_blocks_for,
+};
 use crate::ingest::{ChannelKind, LayoutSource, ReadOptions, RecordingReader};
 
 pub use alarms::{Alarm, AlarmKind, AlarmOptions, LimitScope};
@@ -111,7 +111,7 @@ pub fn diagnosis_processor(
         let layout = rec.layout.clone();
         let fopts = ctx.feature_options();
         let analysis =
-            crate::dsp::features::analyze_recording_for(&rec, &fopts, &blocks, Products::NoWelch)?;
+            crate::features::analyze_recording_for(&rec, &fopts, &blocks, Products::NoWelch)?;
         let diagnosis =
             crate::diagnose::measure_with(&rec, analysis.features.clone(), &fopts, &ctx.config)
                 .and_then(|m| crate::diagnose::diagnose_measured(path, &m, &ctx, &dopts));

@@ -6,9 +6,9 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use crate::dsp::features::{Analysis, Features};
 use crate::dsp::order::OrderValue;
 use crate::error::Result;
+use crate::features::{Analysis, Features};
 use crate::ingest::{ChannelKind, LayoutSource};
 use crate::report::plot::{BarGroup, BarPlot, LinePlot, Marker, Series};
 use crate::report::write::{self, CsvTable};
@@ -323,7 +323,7 @@ fn write_plots(out: &Path, a: &Analysis) -> Result<()> {
         ..LinePlot::default()
     }
     .write(&out.join("speed_profile"))?;
-    let with_bands: Vec<&crate::dsp::features::ChannelFeatures> = shown
+    let with_bands: Vec<&crate::features::ChannelFeatures> = shown
         .iter()
         .map(|&i| &f.channels[i])
         .filter(|c| c.wavelet_bands.is_some())
@@ -352,7 +352,7 @@ fn write_plots(out: &Path, a: &Analysis) -> Result<()> {
         }
         .write(&out.join("wavelet_energy"))?;
     }
-    type Pick = fn(&crate::dsp::features::ChannelFeatures) -> Option<f64>;
+    type Pick = fn(&crate::features::ChannelFeatures) -> Option<f64>;
     let trends: [(&str, &str, Pick); 3] = [
         ("trend_rms", "RMS, channel unit", |c| Some(c.stats.rms)),
         ("trend_kurtosis", "kurtosis (Pearson)", |c| c.stats.kurtosis),
@@ -444,7 +444,7 @@ impl SummaryTable {
                 },
             )
         });
-        let order = |c: &crate::dsp::features::ChannelFeatures, n: &str| {
+        let order = |c: &crate::features::ChannelFeatures, n: &str| {
             c.orders
                 .iter()
                 .find(|o| o.name == n)

@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use crate::diagnose::{Comparison, IndicatorRow, OrderRow, SegmentCompare};
-use crate::dsp::features::Analysis;
 use crate::error::{Error, Result};
+use crate::features::Analysis;
 use crate::ingest::ChannelKind;
 use crate::model::params::TorqueSchedule;
 use crate::report::html::{HtmlPage, Tone};

@@ -8,8 +8,8 @@ use std::path::{Path, PathBuf};
 
 use crate::diagnose::Diagnosis;
 use crate::diagnose::{Library, LibraryContext};
-use crate::dsp::features::{BlockOptions, analyze_recording};
 use crate::error::Result;
+use crate::features::{BlockOptions, analyze_recording};
 use crate::ingest::{ChannelKind, Recording};
 use crate::model::OperatingPoint;
 use crate::model::simulate;
@@ -216,7 +216,7 @@ pub fn write(
     let meas_an = analyze_recording(rec, &opts, &BlockOptions::default())?;
     let sig_an = analyze_recording(&sig_rec, &opts, &BlockOptions::default())?;
     if let Some(ch) = first_acc(rec) {
-        let series = |an: &crate::dsp::features::Analysis, label: &str| {
+        let series = |an: &crate::features::Analysis, label: &str| {
             an.spectra.iter().find(|s| s.channel == ch).map(|s| Series {
                 name: label.to_string(),
                 points: an
