@@ -13,7 +13,7 @@ use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
 use axlediag::bench::{Housing, SynthConfig, synthesize};
-use axlediag::dsp::features::{BlockOptions, FeatureOptions, Kinematics};
+use axlediag::features::{BlockOptions, FeatureOptions, Kinematics};
 use axlediag::ingest::{WavSampleFormat, write_wav};
 use axlediag::model::GearModel;
 use axlediag::model::wear::{WearClass, WearModel};

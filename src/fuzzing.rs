@@ -4,8 +4,8 @@
 
 use std::path::Path;
 
-use crate::dsp::features::{BlockOptions, FeatureOptions, Kinematics, analyze_recording};
 use crate::error::Result;
+use crate::features::{BlockOptions, FeatureOptions, Kinematics, analyze_recording};
 use crate::ingest::{ChannelMap, ReadOptions, Recording, read_recording_from};
 use crate::model::GearModel;
 

@@ -18,6 +18,7 @@ pub mod bench;
 pub mod diagnose;
 pub mod dsp;
 pub mod error;
+pub mod features;
 pub(crate) mod files;
 #[doc(hidden)]
 pub mod fuzzing;

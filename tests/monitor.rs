@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use axlediag::Result;
 use axlediag::bench::{Housing, SynthConfig, synthesize};
-use axlediag::dsp::features::{BlockOptions, FeatureOptions, Kinematics};
+use axlediag::features::{BlockOptions, FeatureOptions, Kinematics};
 use axlediag::ingest::{Recording, WavSampleFormat, write_wav};
 use axlediag::model::wear::{WearClass, WearModel};
 use axlediag::monitor::store::{Store, schema_version};

@@ -6,9 +6,9 @@ use serde::Serialize;
 
 use crate::bench::{Rendered, SynthConfig, synthesize_schedule};
 use crate::diagnose::{FeatureVector, LibraryContext, Measured, TRANSITION_S, measure, phase_kind};
-use crate::dsp::features::{Analysis, BlockOptions, ChannelFeatures, analyze_recording};
 use crate::dsp::order::OrderValue;
 use crate::error::{Error, Result};
+use crate::features::{Analysis, BlockOptions, ChannelFeatures, analyze_recording};
 use crate::ingest::Recording;
 use crate::model::schedule::{TorquePhase, TorqueSchedule};
 use crate::model::wear::WearLevel;

@@ -3,8 +3,8 @@
 //! and a stretch of its model trajectory. Computed here so that `report` only presents.
 
 use crate::diagnose::{Diagnosis, Library, LibraryContext, SegmentResult};
-use crate::dsp::features::{Analysis, BlockOptions, Regime, analyze_recording};
 use crate::error::Result;
+use crate::features::{Analysis, BlockOptions, Regime, analyze_recording};
 use crate::ingest::Recording;
 use crate::model::OperatingPoint;
 use crate::model::simulate;

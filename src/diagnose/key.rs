@@ -8,8 +8,8 @@ use serde::{Deserialize, Serialize};
 use super::build::LibraryContext;
 use super::measure::Measured;
 use super::settings::SignatureConfig;
-use crate::dsp::features::Regime;
 use crate::error::{Error, Result};
+use crate::features::Regime;
 use crate::hash::fnv1a64;
 use crate::model::schedule::{PhaseKind, TorquePhase, TorqueSchedule};
 

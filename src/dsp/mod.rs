@@ -2,7 +2,6 @@
 //! statistics, envelope analysis, order tracking, TSA on both shafts and wavelet packets.
 
 pub mod envelope;
-pub mod features;
 mod fft;
 pub(crate) mod filter;
 pub mod order;
@@ -12,7 +11,7 @@ pub mod stats;
 pub mod tacho;
 pub mod tsa;
 pub mod tsa_gear;
-mod validate;
+pub(crate) mod validate;
 pub mod wavelet;
 pub mod wavelet_filters;
 pub mod window;

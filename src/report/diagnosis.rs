@@ -185,7 +185,7 @@ pub fn write(dir: &Path, d: &Diagnosis, rec: &Recording, ev: &ReportEvidence) ->
     let (meas_an, sig_an, r) = (&ev.measured, &ev.signature, d.nearest.1);
     page.heading("Measured and nearest-signature spectra");
     if let Some(ch) = first_acc(rec) {
-        let series = |an: &crate::dsp::features::Analysis, label: &str| {
+        let series = |an: &crate::features::Analysis, label: &str| {
             an.spectra.iter().find(|s| s.channel == ch).map(|s| Series {
                 name: label.to_string(),
                 points: an
