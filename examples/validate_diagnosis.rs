@@ -131,6 +131,8 @@ fn main() -> anyhow::Result<()> {
     let mut self_accuracy = [[0.0f64; 3]; 2];
     // [cycle]: Σ −ln P(true class) (log score; ln 3 = 1.10 for "⅓ each").
     let mut log_score = [0.0f64; 2];
+    // [cycle]: recordings the fit check says the model does not explain.
+    let mut not_explained = [0usize; 2];
     for (i, c) in cases.iter().enumerate() {
         let mut draw = ChaCha8Rng::seed_from_u64(c.seed);
         let k0_factor = 0.9 + 0.2 * draw.random::<f64>();
@@ -242,10 +244,18 @@ fn main() -> anyhow::Result<()> {
         if v.possible_classes.contains(&c.class) {
             set_hits[ci] += 1;
         }
-        if v.most_likely_class == c.class {
+        if v.most_likely_class == Some(c.class) {
             argmax_hits[ci] += 1;
         }
-        log_score[ci] -= v.class_probability[t].max(1e-12).ln();
+        if !v.fit.explained {
+            not_explained[ci] += 1;
+        }
+        // A recording the model does not explain gets no probabilities: it scores as "⅓ each".
+        log_score[ci] -= v
+            .class_probability
+            .map_or(1.0 / 3.0, |p| p[t])
+            .max(1e-12)
+            .ln();
         if let Some(k) = v.class {
             claimed[ci] += 1;
             if k == c.class {
@@ -281,11 +291,21 @@ fn main() -> anyhow::Result<()> {
             "drive"
         };
         println!(
-            "{i:3} {cyc:17} {:5.0} rpm {:6.1} N·m  true {:8} b={:.3}  → {}  ({secs:.1} s)",
+            "{i:3} {cyc:17} {:5.0} rpm {:6.1} N·m  true {:8} b={:.3}  fit p {:.2e} reach {:.2} level {:.2} swap {}  → {}  ({secs:.1} s)",
             c.speed_rpm,
             c.torque_nm,
             c.class.as_str(),
             c.backlash_mm,
+            v.fit.p_value,
+            v.fit.range_excursion_max,
+            v.fit.level_excursion_max,
+            v.fit
+                .swapped_channels
+                .as_ref()
+                .map_or("no".to_string(), |s| format!(
+                    "{:.2}",
+                    s.distance_reassigned / s.distance_as_mapped
+                )),
             v.summary
         );
         csv.push_str(&format!(
@@ -301,8 +321,8 @@ fn main() -> anyhow::Result<()> {
                 .map(|k| k.as_str())
                 .collect::<Vec<_>>()
                 .join("/"),
-            v.most_likely_class.as_str(),
-            v.class_probability[t],
+            v.most_likely_class.map_or("none", |k| k.as_str()),
+            v.class_probability.map_or(f64::NAN, |p| p[t]),
             v.backlash_mm.map_or(String::new(), |b| format!("{b:.4}")),
             v.backlash_interval_mm
                 .map_or(String::new(), |i| format!("{:.4}", i.0)),
@@ -337,6 +357,10 @@ fn main() -> anyhow::Result<()> {
                 format!("{:.0} % ({a}/{b})", 100.0 * a as f64 / b as f64)
             }
         };
+        println!(
+            "  explained by the model:        {}",
+            pct(n[ci] - not_explained[ci], n[ci])
+        );
         println!(
             "  classes claimed:               {}",
             pct(claimed[ci], n[ci])

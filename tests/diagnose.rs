@@ -282,9 +282,13 @@ fn light_wear_with_a_reversal_is_most_likely_light_and_rules_out_severe() {
     // calibrated on the library's left-out signatures; P(light) is 0.80 here, P(severe) 0.01.)
     let d = diagnose_bundled("light_2304rpm_76nm_dcf.wav");
     let v = &d.verdict;
-    assert_eq!(v.most_likely_class, WearClass::Light, "{v:?}");
-    assert!(v.class_probability[0] >= 0.7, "{v:?}");
-    assert!(v.class_probability[2] < 0.05, "{v:?}");
+    assert!(v.fit.explained, "{:?}", v.fit);
+    assert_eq!(v.most_likely_class, Some(WearClass::Light), "{v:?}");
+    let p = v
+        .class_probability
+        .expect("an explained recording has class probabilities");
+    assert!(p[0] >= 0.7, "{v:?}");
+    assert!(p[2] < 0.05, "{v:?}");
     // The scale that calibrates them flattens the tempered likelihood, never sharpens it.
     assert!(d.likelihood_scale >= 1.0 && d.segments.iter().all(|s| s.likelihood_scale >= 1.0));
     assert!(v.possible_classes.contains(&WearClass::Light), "{v:?}");
@@ -492,7 +496,7 @@ fn a_baseline_of_the_same_cycle_calibrates_every_segment() -> axlediag::Result<(
     );
     assert_eq!(
         d.verdict.most_likely_class,
-        WearClass::Severe,
+        Some(WearClass::Severe),
         "{:?}",
         d.verdict
     );

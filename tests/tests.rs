@@ -6,6 +6,7 @@ mod common;
 mod diagnose;
 mod dsp;
 mod features;
+mod fit;
 mod fuzz_replay;
 mod ingest;
 mod model;

@@ -24,6 +24,8 @@ pub const DEFAULT_SIGNATURE_PATH: &str = "models/signature.toml";
 pub const EXIT_FAILED: u8 = 1;
 /// Exit-code bit: a recording was diagnosed severe.
 pub const EXIT_SEVERE: u8 = 4;
+/// Exit-code bit: a recording is not explained by the model (the fit check failed).
+pub const EXIT_NOT_EXPLAINED: u8 = 8;
 
 /// The housing, wear and signature files and the cache of a diagnosis (shared by `diagnose`,
 /// `compare` and `monitor`; the gear model comes with each command's own `--model`).
@@ -199,6 +201,9 @@ fn diagnose_one(
 }
 
 fn class_cell(d: &Diagnosis) -> String {
+    if !d.verdict.fit.explained {
+        return "NOT EXPLAINED".to_string();
+    }
     match d.verdict.class {
         Some(c) => c.as_str().to_string(),
         None => format!(
@@ -284,8 +289,49 @@ pub fn run(a: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
                 .unwrap_or_default()
         );
     }
+    let fit = &d.verdict.fit;
+    println!(
+        "  fit check: {} (distance {:.1}, p = {:.2e}, threshold {:.0e}; the library's own reach {:.1})",
+        if fit.explained {
+            "explained"
+        } else {
+            "NOT EXPLAINED by the model"
+        },
+        fit.statistic,
+        fit.p_value,
+        fit.threshold,
+        fit.reference_max
+    );
+    if !fit.explained {
+        for dev in fit
+            .level_excursions
+            .iter()
+            .chain(&fit.worst_features)
+            .take(6)
+        {
+            println!(
+                "    segment {} {:<40} {:>9.3}  library {:.3} … {:.3}  ({:+.2})",
+                dev.segment,
+                dev.feature,
+                dev.measured,
+                dev.library_low,
+                dev.library_high,
+                dev.deviation
+            );
+        }
+    }
+    if let Some(p) = d.verdict.class_probability {
+        println!(
+            "  class probabilities: light {:.2}, moderate {:.2}, severe {:.2}",
+            p[0], p[1], p[2]
+        );
+    }
     if let Some(adv) = &d.verdict.advice {
-        println!("  advice: {adv}");
+        if fit.explained {
+            println!("  advice: {adv}");
+        } else {
+            println!("  likely causes: {adv}");
+        }
     }
     println!(
         "  library: {} ({:.2} s)",
@@ -301,6 +347,8 @@ pub fn run(a: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
     }
     let code = if d.verdict.class == Some(WearClass::Severe) {
         EXIT_SEVERE
+    } else if !d.verdict.fit.explained {
+        EXIT_NOT_EXPLAINED
     } else {
         0
     };
@@ -383,13 +431,17 @@ fn run_folder(
                 let d = &done.diagnosis;
                 let v = &d.verdict;
                 let segs: Vec<&str> = d.segments.iter().map(|s| s.regime.as_str()).collect();
+                let p = |i: usize| {
+                    v.class_probability
+                        .map_or("—".to_string(), |p| format!("{:.2}", p[i]))
+                };
                 println!(
-                    "{:<40} {:<26} {:>5.2} {:>5.2} {:>5.2}  {:<24} {:>6.0}  {}",
+                    "{:<40} {:<26} {:>5} {:>5} {:>5}  {:<24} {:>6.0}  {}",
                     name,
                     class_cell(d),
-                    v.class_probability[0],
-                    v.class_probability[1],
-                    v.class_probability[2],
+                    p(0),
+                    p(1),
+                    p(2),
                     estimate_cell(d),
                     d.speed_rpm,
                     segs.join("-")
@@ -397,6 +449,13 @@ fn run_folder(
                 if v.class == Some(WearClass::Severe) {
                     code |= EXIT_SEVERE;
                 }
+                if !v.fit.explained {
+                    code |= EXIT_NOT_EXPLAINED;
+                }
+                let prob = |i: usize| {
+                    v.class_probability
+                        .map_or(String::new(), |p| format!("{:.4}", p[i]))
+                };
                 let opt = |x: Option<f64>| x.map_or(String::new(), |v| format!("{v:.4}"));
                 table.row_str(&[
                     &name,
@@ -407,9 +466,9 @@ fn run_folder(
                         .map(|c| c.as_str())
                         .collect::<Vec<_>>()
                         .join("/"),
-                    &format!("{:.4}", v.class_probability[0]),
-                    &format!("{:.4}", v.class_probability[1]),
-                    &format!("{:.4}", v.class_probability[2]),
+                    &prob(0),
+                    &prob(1),
+                    &prob(2),
                     &opt(v.backlash_mm),
                     &opt(v.backlash_interval_mm.map(|i| i.0)),
                     &opt(v.backlash_interval_mm.map(|i| i.1)),

@@ -1,6 +1,7 @@
 //! Building a signature library: the model at each wear level × nuisance draw, synthesized through
 //! the virtual bench and measured by the same code as the bench recording.
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use rayon::prelude::*;
@@ -112,6 +113,10 @@ pub struct SignatureSegment {
     pub separated_fraction: f64,
     /// Share of the phase's time on the back flank (model truth).
     pub back_flank_fraction: f64,
+    /// ln of each accelerometer's AC RMS over the window, in its unit (for the fit check's
+    /// level test; the compared features are transfer-invariant and cannot see levels).
+    #[serde(default)]
+    pub levels_ln: BTreeMap<String, f64>,
 }
 
 /// One signature: a wear level × a draw.
@@ -155,16 +160,24 @@ fn make_signature(
         .enumerate()
         .map(|(i, k)| {
             let phase = truth.phases.get(i);
-            let features = if matched {
-                measured.segments[i].features.clone()
+            let (features, levels_ln) = if matched {
+                let m = &measured.segments[i];
+                let levels = m
+                    .rms
+                    .iter()
+                    .filter(|(_, r)| **r > 0.0)
+                    .map(|(c, r)| (c.clone(), r.ln()))
+                    .collect();
+                (m.features.clone(), levels)
             } else {
-                FeatureVector::new()
+                (FeatureVector::new(), BTreeMap::new())
             };
             SignatureSegment {
                 regime: k.regime,
                 features,
                 separated_fraction: phase.map_or(0.0, |p| p.separated_fraction),
                 back_flank_fraction: phase.map_or(0.0, |p| p.back_flank_fraction),
+                levels_ln,
             }
         })
         .collect();

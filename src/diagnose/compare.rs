@@ -2,6 +2,7 @@
 
 use std::path::Path;
 
+use super::fit::{FitInput, fit_check};
 use super::observability::LooSegment;
 use super::observability::combined_loo;
 use super::observability::likelihood_scale;
@@ -34,6 +35,24 @@ pub fn compare(
     ctx: &LibraryContext,
     cache: CacheStatus,
 ) -> Result<Diagnosis> {
+    if let Some(m) = measured.mesh_order.filter(|m| !m.matches) {
+        return Err(Error::NotDiagnosable {
+            path: source.to_path_buf(),
+            what: "mesh order".into(),
+            expected: format!(
+                "the strongest order line at a multiple of the model's mesh order {} (its pinion \
+                 teeth)",
+                m.model_mesh_order
+            ),
+            got: format!(
+                "order {} at {:.1}× the strongest mesh harmonic: another gear pair, or a wrong \
+                 tacho pulses-per-revolution; diagnose it against a model of its own gear pair \
+                 (--model)",
+                m.strongest_order,
+                m.strongest_amplitude / m.mesh_amplitude.max(f64::MIN_POSITIVE)
+            ),
+        });
+    }
     let cfg = &ctx.config;
     let tuning = Tuning::of(cfg);
     let grid = &lib.grid_backlash_mm;
@@ -176,7 +195,24 @@ pub fn compare(
                 .total_cmp(&draw_distance(lib, best_g, b, &compared))
         })
         .unwrap_or(0);
-    let verdict = verdict(ctx, grid, &posterior, &obs_all, best_class, measured);
+    let inputs: Vec<FitInput<'_>> = compared
+        .iter()
+        .zip(&loos)
+        .map(|(c, loo)| FitInput {
+            seg: c.seg,
+            names: &c.stats.names,
+            x: &c.x,
+            distance2: segments
+                .iter()
+                .find(|s| s.index == c.seg)
+                .map_or(&[][..], |s| &s.distance2[..]),
+            loo_ll: &loo.ll,
+            means: (0..n_g).map(|g| c.stats.mean(g)).collect(),
+            spread: &c.stats.spread,
+        })
+        .collect();
+    let fit = fit_check(&inputs, measured, lib);
+    let verdict = verdict(ctx, grid, &posterior, &obs_all, best_class, measured, fit);
     Ok(Diagnosis {
         source: source.to_path_buf(),
         axlediag_version: env!("CARGO_PKG_VERSION").to_string(),

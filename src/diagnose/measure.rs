@@ -5,6 +5,7 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
+use super::mesh_order::{MeshOrderCheck, mesh_order_check};
 use super::settings::SignatureConfig;
 use crate::error::{Error, Result};
 use crate::features::{FeatureOptions, Features, Regime, RegimeSegment, features_of};
@@ -57,6 +58,10 @@ pub struct Measured {
     pub features: Features,
     /// The segments, in time order.
     pub segments: Vec<MeasuredSegment>,
+    /// The strongest integer-order line against the model's mesh order (`None` without an
+    /// accelerometer or a speed).
+    #[serde(default)]
+    pub mesh_order: Option<MeshOrderCheck>,
 }
 
 /// The part `[t0_s, t1_s)` of a recording (all channels).
@@ -292,7 +297,16 @@ fn segments_of(
         });
     }
     add_level_ratios(&mut segments);
-    Ok(Measured { features, segments })
+    let mesh_order = mesh_order_check(
+        rec,
+        features.operating_point.speed_rpm_mean,
+        opts.kinematics.z_pinion,
+    );
+    Ok(Measured {
+        features,
+        segments,
+        mesh_order,
+    })
 }
 
 fn ac_peak(x: &[f64]) -> f64 {

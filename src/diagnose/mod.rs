@@ -48,6 +48,8 @@
 //! | `verdict.rs` | class, bound, advice |
 //! | `run.rs` | measure → library → compare |
 //! | `baseline.rs` | diagnosis against a baseline recording |
+//! | `fit.rs` | the fit check: is the recording inside what the library can produce? |
+//! | `mesh_order.rs` | does the recording mesh at the model's mesh order? |
 //! | `evidence.rs` | what a report shows of the nearest signature (re-synthesized, analysed) |
 //! | `bench_compare.rs` | the model at a recording's operating point beside the bench |
 
@@ -58,8 +60,10 @@ mod cache;
 mod compare;
 mod draws;
 mod evidence;
+mod fit;
 mod key;
 mod measure;
+mod mesh_order;
 mod observability;
 mod posterior;
 mod result;
@@ -77,10 +81,14 @@ pub use cache::{CACHE_FORMAT, CacheStatus, Library, default_cache_dir, library};
 pub use compare::compare;
 pub use draws::Draw;
 pub use evidence::{ReportEvidence, TrajectoryStretch, report_evidence};
+pub use fit::{
+    ChannelSwap, Deviation, FIT_P_MIN, FitCheck, LEVEL_MARGIN, RANGE_MARGIN_SPREADS, SegmentFit,
+};
 pub use key::{CODE_VERSION, LibraryKey, SegmentPlan, TRANSITION_S, phase_kind};
 pub use measure::{
     FeatureVector, Measured, MeasuredSegment, feature_vector, measure, measure_with, slice,
 };
+pub use mesh_order::{MeshOrderCheck, mesh_order_check};
 pub use result::{
     BaselineUse, DiagnoseOptions, Diagnosis, FeatureEvidence, PairObservability, SegmentResult,
     Verdict,

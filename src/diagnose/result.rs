@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use serde::Serialize;
 
-use crate::diagnose::{CacheStatus, LibraryKey};
+use crate::diagnose::{CacheStatus, FitCheck, LibraryKey};
 use crate::features::Regime;
 use crate::model::wear::WearClass;
 
@@ -97,21 +97,25 @@ pub struct SegmentResult {
 /// The verdict.
 #[derive(Debug, Clone, Serialize)]
 pub struct Verdict {
-    /// Wear class; `None` when the recording cannot resolve it.
+    /// The fit check: whether the library can produce this recording at all. When it cannot,
+    /// the verdict is "not explained by the model": no class, no probabilities, no bound.
+    pub fit: FitCheck,
+    /// Wear class; `None` when the recording cannot resolve it or the model does not explain it.
     pub class: Option<WearClass>,
-    /// The class the posterior favours (also when not resolvable).
-    pub most_likely_class: WearClass,
-    /// Posterior mass of each class: light, moderate, severe.
-    pub class_probability: [f64; 3],
-    /// Posterior mass of the verdict's class (or of the still-possible classes when unresolved).
-    pub confidence: f64,
+    /// The class the posterior favours (also when not resolvable); `None` when not explained.
+    pub most_likely_class: Option<WearClass>,
+    /// Posterior mass of each class: light, moderate, severe; `None` when not explained.
+    pub class_probability: Option<[f64; 3]>,
+    /// Posterior mass of the verdict's class (or of the still-possible classes when
+    /// unresolved); `None` when not explained.
+    pub confidence: Option<f64>,
     /// Backlash estimate (posterior median), mm; `None` when not resolvable.
     pub backlash_mm: Option<f64>,
     /// Central posterior interval of the backlash, mm; `None` when not resolvable.
     pub backlash_interval_mm: Option<(f64, f64)>,
     /// The bound the recording can state when it cannot resolve the class (e.g. `b > 0.05 mm`).
     pub bound: Option<String>,
-    /// Classes still possible (all three = nothing known).
+    /// Classes still possible (all three = nothing known; none when not explained).
     pub possible_classes: Vec<WearClass>,
     /// One-line summary for the terminal and the report.
     pub summary: String,

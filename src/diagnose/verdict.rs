@@ -7,6 +7,7 @@ use super::posterior::class_index;
 use super::posterior::class_range_text;
 use super::result::PairObservability;
 use super::result::Verdict;
+use crate::diagnose::FitCheck;
 use crate::diagnose::{LibraryContext, Measured};
 use crate::features::Regime;
 use crate::model::wear::WearClass;
@@ -18,7 +19,11 @@ pub(super) fn verdict(
     obs: &[PairObservability],
     best: WearClass,
     measured: &Measured,
+    fit: FitCheck,
 ) -> Verdict {
+    if !fit.explained {
+        return not_explained(fit);
+    }
     let w = &ctx.wear;
     let pc = PosteriorCdf::new(grid, post);
     let mass = pc.class_mass(w.light_max_backlash_mm, w.moderate_max_backlash_mm);
@@ -49,10 +54,11 @@ pub(super) fn verdict(
         let est = pc.quantile_mm(0.5);
         let conf = mass[class_index(best)];
         return Verdict {
+            fit,
             class: Some(best),
-            most_likely_class: best,
-            class_probability: mass,
-            confidence: conf,
+            most_likely_class: Some(best),
+            class_probability: Some(mass),
+            confidence: Some(conf),
             backlash_mm: Some(est),
             backlash_interval_mm: Some((lo, hi)),
             bound: None,
@@ -106,10 +112,11 @@ pub(super) fn verdict(
             .to_string()
     };
     Verdict {
+        fit,
         class: None,
-        most_likely_class: best,
-        class_probability: mass,
-        confidence: conf,
+        most_likely_class: Some(best),
+        class_probability: Some(mass),
+        confidence: Some(conf),
         backlash_mm: None,
         backlash_interval_mm: None,
         summary: format!(
@@ -120,5 +127,49 @@ pub(super) fn verdict(
         bound,
         possible_classes: possible,
         advice: Some(advice),
+    }
+}
+
+/// The verdict on a recording the library cannot produce: what deviates and what it likely
+/// means, never a class.
+fn not_explained(fit: FitCheck) -> Verdict {
+    let what = if let Some(d) = fit.level_excursions.first() {
+        format!(
+            "{} is {:.1}× outside the library's range",
+            d.feature,
+            d.deviation.abs().exp()
+        )
+    } else if let Some(sw) = &fit.swapped_channels {
+        format!(
+            "the accelerometers look swapped ({})",
+            sw.looks_like
+                .iter()
+                .map(|(a, b)| format!("{a} reads like {b}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    } else {
+        let worst = fit
+            .worst_features
+            .first()
+            .map(|d| format!("; most off: {} ({:+.1} spreads)", d.feature, d.deviation))
+            .unwrap_or_default();
+        format!(
+            "distance {:.0} to the nearest wear level where the library's own reach {:.0} (p = {:.1e}){worst}",
+            fit.statistic, fit.reference_max, fit.p_value
+        )
+    };
+    Verdict {
+        summary: format!("not explained by the model: {what}"),
+        advice: Some(fit.likely_causes.join("; ")),
+        fit,
+        class: None,
+        most_likely_class: None,
+        class_probability: None,
+        confidence: None,
+        backlash_mm: None,
+        backlash_interval_mm: None,
+        bound: None,
+        possible_classes: Vec::new(),
     }
 }

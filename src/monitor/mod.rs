@@ -132,7 +132,7 @@ pub fn diagnosis_processor(
                     backlash_mm: v.backlash_mm,
                     backlash_low_mm: range.map(|i| i.0),
                     backlash_high_mm: range.map(|i| i.1),
-                    confidence: Some(v.confidence),
+                    confidence: v.confidence,
                     resolvable: v.class.is_some(),
                     summary: v.summary.clone(),
                 }

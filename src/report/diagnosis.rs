@@ -6,7 +6,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::diagnose::{Diagnosis, ReportEvidence};
+use crate::diagnose::{Diagnosis, FitCheck, ReportEvidence};
 use crate::error::Result;
 use crate::ingest::{ChannelKind, Recording};
 use crate::model::wear::WearClass;
@@ -14,6 +14,9 @@ use crate::report::html::{HtmlPage, Tone};
 use crate::report::plot::{LinePlot, Marker, Series, Trajectory3d};
 
 fn tone(d: &Diagnosis) -> Tone {
+    if !d.verdict.fit.explained {
+        return Tone::Bad;
+    }
     match d.verdict.class {
         Some(WearClass::Light) => Tone::Good,
         Some(WearClass::Moderate) => Tone::Warn,
@@ -49,30 +52,38 @@ pub fn write(dir: &Path, d: &Diagnosis, rec: &Recording, ev: &ReportEvidence) ->
         .unwrap_or_default();
     let mut page = HtmlPage::new(&format!("axlediag diagnosis — {name}"));
     let v = &d.verdict;
-    let headline = match v.class {
-        Some(c) => format!("{} wear", c.as_str().to_uppercase()),
-        None => format!(
+    let headline = match (v.class, v.most_likely_class) {
+        (Some(c), _) => format!("{} wear", c.as_str().to_uppercase()),
+        (None, None) => "NOT EXPLAINED BY THE MODEL: no wear class can be given".to_string(),
+        (None, Some(most_likely)) => format!(
             "WEAR CLASS NOT RESOLVABLE: {} possible, most likely {}",
             v.possible_classes
                 .iter()
                 .map(|c| c.as_str())
                 .collect::<Vec<_>>()
                 .join(" or "),
-            v.most_likely_class.as_str()
+            most_likely.as_str()
         ),
     };
     let mut lines = vec![v.summary.clone()];
-    lines.push(format!(
-        "class probabilities: light {:.2}, moderate {:.2}, severe {:.2}",
-        v.class_probability[0], v.class_probability[1], v.class_probability[2]
-    ));
+    if let Some(p) = v.class_probability {
+        lines.push(format!(
+            "class probabilities: light {:.2}, moderate {:.2}, severe {:.2}",
+            p[0], p[1], p[2]
+        ));
+    }
     if let Some(b) = &v.bound {
         lines.push(format!("what this recording can state: {b}"));
     }
     if let Some(a) = &v.advice {
-        lines.push(format!("to resolve it: {a}"));
+        if v.fit.explained {
+            lines.push(format!("to resolve it: {a}"));
+        } else {
+            lines.push(format!("likely causes: {a}"));
+        }
     }
     page.verdict(tone(d), &headline, &lines);
+    fit_section(&mut page, &v.fit);
     page.note(&format!(
         "Recording {} · pinion {:.0} rpm · signature library of {} wear levels × {} nuisance draws ({}; built in {:.1} s) · axlediag {}",
         d.source.display(),
@@ -386,4 +397,53 @@ pub fn write(dir: &Path, d: &Diagnosis, rec: &Recording, ev: &ReportEvidence) ->
     let path = dir.join("report.html");
     page.write(&path)?;
     Ok(path)
+}
+
+/// The fit check, shown before anything that depends on it.
+fn fit_section(page: &mut HtmlPage, fit: &FitCheck) {
+    page.heading("Fit check: can the model produce this recording?");
+    page.paragraph(&format!(
+        "{}: distance to the nearest wear level {:.1}, p = {:.2e} against the library's own \
+         left-out signatures (scaled χ² with ν = {:.1} effective features, fitted on {}; their \
+         largest distance {:.1}); a recording is not explained below p = {:.0e} or with a level \
+         more than 2× outside the library's range.",
+        if fit.explained {
+            "Explained"
+        } else {
+            "NOT EXPLAINED"
+        },
+        fit.statistic,
+        fit.p_value,
+        fit.effective_features,
+        fit.reference_signatures,
+        fit.reference_max,
+        fit.threshold
+    ));
+    let rows: Vec<Vec<String>> = fit
+        .level_excursions
+        .iter()
+        .chain(&fit.worst_features)
+        .map(|d| {
+            vec![
+                d.segment.to_string(),
+                d.feature.clone(),
+                format!("{:.3}", d.measured),
+                format!("{:.3} … {:.3}", d.library_low, d.library_high),
+                format!("{:+.2}", d.deviation),
+            ]
+        })
+        .collect();
+    page.table(
+        &[
+            "segment",
+            "feature (natural log)",
+            "recording",
+            "library range",
+            "deviation (spreads; levels: ln outside the range)",
+        ],
+        &rows,
+    );
+    if !fit.likely_causes.is_empty() {
+        page.paragraph(&format!("Likely causes: {}.", fit.likely_causes.join("; ")));
+    }
 }
