@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::Args;
 
-use axlediag::dsp::order::OrderValue;
+use axlediag::dsp::order::{OrderName, OrderValue};
 use axlediag::error::Error;
 use axlediag::features::{
     Analysis, BlockOptions, FeatureOptions, Kinematics, SpeedSource, analyze_blocks,
@@ -262,7 +262,7 @@ fn run_folder(a: &AnalyzeArgs, kin: &Kinematics, hop_s: f64) -> anyhow::Result<E
                         match c
                             .orders
                             .iter()
-                            .find(|o| o.name == "mesh_1x")
+                            .find(|o| o.name == OrderName::Mesh1x.as_str())
                             .map(|o| &o.value)
                         {
                             Some(OrderValue::Amplitude(v)) => *v,
@@ -385,7 +385,7 @@ fn summary(input: &Path, out: &Path, layout: &LayoutSource, an: &Analysis) {
         .iter()
         .filter(|c| c.kind == ChannelKind::Acceleration)
     {
-        let mesh = match c.order("mesh_1x").map(|o| o.value) {
+        let mesh = match c.order(OrderName::Mesh1x.as_str()).map(|o| o.value) {
             Some(OrderValue::Amplitude(a)) => format!("{a:.4} {}", c.unit),
             Some(OrderValue::AboveNyquist { .. }) => "above_nyquist".into(),
             None => "-".into(),

@@ -11,6 +11,7 @@ use clap::Args;
 use crate::cli::diagnose::LibraryArgs;
 use crate::cli::synth::WearFlag;
 use axlediag::diagnose::compare_to_model;
+use axlediag::dsp::order::OrderName;
 use axlediag::ingest::{ChannelKind, ReadOptions, read_recording};
 use axlediag::report::compare::write_comparison;
 
@@ -80,10 +81,10 @@ pub fn run(a: &CompareArgs) -> anyhow::Result<ExitCode> {
         .iter()
         .find(|c| c.kind == ChannelKind::Acceleration)
     {
-        for n in ["mesh_1x", "mesh_2x", "mesh_0.5x"] {
+        for n in [OrderName::Mesh1x, OrderName::Mesh2x, OrderName::Mesh0_5x] {
             if let Some(r) = orders
                 .iter()
-                .find(|r| r.channel == c.channel && r.order_name == n)
+                .find(|r| r.channel == c.channel && r.order_name == n.as_str())
             {
                 println!(
                     "  {} {:<10} bench {:>11}  model {:>11}  model/bench {}",

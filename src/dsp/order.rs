@@ -794,6 +794,139 @@ pub struct OrderSet {
     pub z_gear: Option<u32>,
 }
 
+/// The named orders of a gear pair: one spelling of each (`mesh_1x`, …, as [`NamedOrder::name`],
+/// `orders[].name` in features.json and the history's feature names) and where it lies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum OrderName {
+    /// `pinion_1x`: pinion shaft order 1.
+    Pinion1x,
+    /// `pinion_2x`: pinion shaft order 2.
+    Pinion2x,
+    /// `gear_1x`: gear shaft order 1 (Z1/Z2; only when Z2 is known).
+    Gear1x,
+    /// `mesh_0.5x`: half the mesh order (Z1/2).
+    Mesh0_5x,
+    /// `mesh_1x`: the mesh order Z1.
+    Mesh1x,
+    /// `mesh_2x`: 2·Z1.
+    Mesh2x,
+    /// `mesh_3x`: 3·Z1.
+    Mesh3x,
+    /// `mesh_4x`: 4·Z1.
+    Mesh4x,
+    /// `mesh_1x_sb-2`: Z1 − 2 (left out when ≤ 0).
+    Mesh1xSbMinus2,
+    /// `mesh_1x_sb-1`: Z1 − 1 (left out when ≤ 0).
+    Mesh1xSbMinus1,
+    /// `mesh_1x_sb+1`: Z1 + 1.
+    Mesh1xSbPlus1,
+    /// `mesh_1x_sb+2`: Z1 + 2.
+    Mesh1xSbPlus2,
+}
+
+impl OrderName {
+    /// Every named order, in the order of [`OrderSet::named_orders`].
+    pub const ALL: [OrderName; 12] = [
+        OrderName::Pinion1x,
+        OrderName::Pinion2x,
+        OrderName::Gear1x,
+        OrderName::Mesh0_5x,
+        OrderName::Mesh1x,
+        OrderName::Mesh2x,
+        OrderName::Mesh3x,
+        OrderName::Mesh4x,
+        OrderName::Mesh1xSbMinus2,
+        OrderName::Mesh1xSbMinus1,
+        OrderName::Mesh1xSbPlus1,
+        OrderName::Mesh1xSbPlus2,
+    ];
+
+    /// The first mesh harmonic's sidebands, ±1 and ±2 pinion orders.
+    pub const MESH_1X_SIDEBANDS: [OrderName; 4] = [
+        OrderName::Mesh1xSbMinus2,
+        OrderName::Mesh1xSbMinus1,
+        OrderName::Mesh1xSbPlus1,
+        OrderName::Mesh1xSbPlus2,
+    ];
+
+    /// The name (`mesh_1x`, `mesh_1x_sb-1`, `gear_1x`, …).
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            OrderName::Pinion1x => "pinion_1x",
+            OrderName::Pinion2x => "pinion_2x",
+            OrderName::Gear1x => "gear_1x",
+            OrderName::Mesh0_5x => "mesh_0.5x",
+            OrderName::Mesh1x => "mesh_1x",
+            OrderName::Mesh2x => "mesh_2x",
+            OrderName::Mesh3x => "mesh_3x",
+            OrderName::Mesh4x => "mesh_4x",
+            OrderName::Mesh1xSbMinus2 => "mesh_1x_sb-2",
+            OrderName::Mesh1xSbMinus1 => "mesh_1x_sb-1",
+            OrderName::Mesh1xSbPlus1 => "mesh_1x_sb+1",
+            OrderName::Mesh1xSbPlus2 => "mesh_1x_sb+2",
+        }
+    }
+
+    /// For people: `mesh 1×`, `pinion 2×`, `mesh 1× sideband −1`, ….
+    pub const fn label(self) -> &'static str {
+        match self {
+            OrderName::Pinion1x => "pinion 1×",
+            OrderName::Pinion2x => "pinion 2×",
+            OrderName::Gear1x => "gear 1×",
+            OrderName::Mesh0_5x => "mesh 0.5×",
+            OrderName::Mesh1x => "mesh 1×",
+            OrderName::Mesh2x => "mesh 2×",
+            OrderName::Mesh3x => "mesh 3×",
+            OrderName::Mesh4x => "mesh 4×",
+            OrderName::Mesh1xSbMinus2 => "mesh 1× sideband −2",
+            OrderName::Mesh1xSbMinus1 => "mesh 1× sideband −1",
+            OrderName::Mesh1xSbPlus1 => "mesh 1× sideband +1",
+            OrderName::Mesh1xSbPlus2 => "mesh 1× sideband +2",
+        }
+    }
+
+    /// The order re pinion for a pair of `z_pinion` and `z_gear` teeth; `None` for `gear_1x`
+    /// without Z2. (Not checked for being > 0: [`OrderSet::named_orders`] leaves those out.)
+    pub fn order(self, z_pinion: u32, z_gear: Option<u32>) -> Option<f64> {
+        let z = f64::from(z_pinion);
+        Some(match self {
+            OrderName::Pinion1x => 1.0,
+            OrderName::Pinion2x => 2.0,
+            OrderName::Gear1x => z / f64::from(z_gear?),
+            OrderName::Mesh0_5x => 0.5 * z,
+            OrderName::Mesh1x => z,
+            OrderName::Mesh2x => 2.0 * z,
+            OrderName::Mesh3x => 3.0 * z,
+            OrderName::Mesh4x => 4.0 * z,
+            OrderName::Mesh1xSbMinus2 => z - 2.0,
+            OrderName::Mesh1xSbMinus1 => z - 1.0,
+            OrderName::Mesh1xSbPlus1 => z + 1.0,
+            OrderName::Mesh1xSbPlus2 => z + 2.0,
+        })
+    }
+}
+
+impl std::fmt::Display for OrderName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.pad(self.as_str())
+    }
+}
+
+impl std::str::FromStr for OrderName {
+    type Err = Error;
+
+    fn from_str(s: &str) -> Result<OrderName> {
+        OrderName::ALL
+            .into_iter()
+            .find(|n| n.as_str() == s)
+            .ok_or_else(|| Error::InvalidArgument {
+                name: "order name".into(),
+                value: s.into(),
+                allowed: OrderName::ALL.map(OrderName::as_str).join(", "),
+            })
+    }
+}
+
 /// A named order (in multiples of pinion shaft speed).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct NamedOrder {
@@ -825,43 +958,16 @@ impl OrderSet {
                 allowed: ">= 1 teeth".into(),
             });
         }
-        let z = f64::from(self.z_pinion);
-        let mut v = vec![
-            NamedOrder {
-                name: "pinion_1x".into(),
-                order: 1.0,
-            },
-            NamedOrder {
-                name: "pinion_2x".into(),
-                order: 2.0,
-            },
-        ];
-        if let Some(zg) = self.z_gear {
-            v.push(NamedOrder {
-                name: "gear_1x".into(),
-                order: z / f64::from(zg),
-            });
-        }
-        v.push(NamedOrder {
-            name: "mesh_0.5x".into(),
-            order: 0.5 * z,
-        });
-        for h in 1..=4u32 {
-            v.push(NamedOrder {
-                name: format!("mesh_{h}x"),
-                order: f64::from(h) * z,
-            });
-        }
-        for sb in [-2_i32, -1, 1, 2] {
-            let order = z + f64::from(sb);
-            if order > 0.0 {
-                v.push(NamedOrder {
-                    name: format!("mesh_1x_sb{sb:+}"),
+        Ok(OrderName::ALL
+            .into_iter()
+            .filter_map(|name| {
+                let order = name.order(self.z_pinion, self.z_gear)?;
+                (order > 0.0).then(|| NamedOrder {
+                    name: name.as_str().into(),
                     order,
-                });
-            }
-        }
-        Ok(v)
+                })
+            })
+            .collect())
     }
 }
 
