@@ -7,7 +7,7 @@ use serde::Serialize;
 use crate::diagnose::{FeatureVector, LibraryContext, Measured, TRANSITION_S, measure, phase_kind};
 use crate::dsp::order::OrderValue;
 use crate::error::{Error, Result};
-use crate::features::{Analysis, BlockOptions, ChannelFeatures, analyze_recording};
+use crate::features::{Analysis, BlockOptions, FeatureId, GearMetric, analyze_recording};
 use crate::ingest::Recording;
 use crate::model::params::{TorquePhase, TorqueSchedule};
 use crate::model::synth::{Rendered, SynthConfig, synthesize_schedule};
@@ -151,12 +151,12 @@ pub fn compare_to_model(
                 },
             });
         }
-        for ((name, b), (_, m)) in indicators(bc).into_iter().zip(indicators(mc)) {
+        for id in INDICATORS {
             inds.push(IndicatorRow {
                 channel: bc.channel.clone(),
-                indicator: name.to_string(),
-                bench: b,
-                model: m,
+                indicator: id.key().into_owned(),
+                bench: id.value(bc),
+                model: id.value(mc),
             });
         }
     }
@@ -197,21 +197,20 @@ fn amp(v: &OrderValue) -> Option<f64> {
     }
 }
 
-fn indicators(c: &ChannelFeatures) -> Vec<(&'static str, Option<f64>)> {
-    vec![
-        ("rms_ac", Some(c.rms_ac)),
-        ("kurtosis", c.stats.kurtosis),
-        ("crest_factor", c.stats.crest_factor),
-        ("fm0", c.gear.fm0),
-        ("fm4", c.gear.fm4),
-        ("m6a", c.gear.m6a),
-        ("er", c.gear.er),
-        ("slf", c.gear.slf),
-        ("gear_shaft_fm4", c.gear_shaft.and_then(|g| g.fm4)),
-        ("gear_shaft_er", c.gear_shaft.and_then(|g| g.er)),
-        ("envelope_pinion_1x", c.envelope_pinion_1x),
-    ]
-}
+/// The indicators tabulated (`indicators.csv`, compare.json), under their [`FeatureId::key`].
+const INDICATORS: [FeatureId; 11] = [
+    FeatureId::RmsAc,
+    FeatureId::Kurtosis,
+    FeatureId::CrestFactor,
+    FeatureId::Gear(GearMetric::Fm0),
+    FeatureId::Gear(GearMetric::Fm4),
+    FeatureId::Gear(GearMetric::M6a),
+    FeatureId::Gear(GearMetric::Er),
+    FeatureId::Gear(GearMetric::Slf),
+    FeatureId::GearShaft(GearMetric::Fm4),
+    FeatureId::GearShaft(GearMetric::Er),
+    FeatureId::EnvelopePinion1x,
+];
 
 /// The recording's own torque sequence: one phase per measured segment, its mean torque, its
 /// full length (the last phase to the end of the recording).

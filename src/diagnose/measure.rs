@@ -7,7 +7,10 @@ use serde::{Deserialize, Serialize};
 
 use super::settings::SignatureConfig;
 use crate::error::{Error, Result};
-use crate::features::{FeatureOptions, Features, Regime, RegimeSegment, features_of};
+use crate::features::{
+    ChannelFeatures, FeatureId, FeatureOptions, Features, GearMetric, Regime, RegimeSegment,
+    features_of,
+};
 use crate::ingest::{Channel, ChannelKind, Recording};
 
 /// Shortest window compared, s.
@@ -100,8 +103,6 @@ fn ln_floor(v: f64) -> f64 {
     v.max(1e-6).ln()
 }
 
-/// The feature vector of a window's features: every acceleration channel's transfer-invariant
-/// quantities, natural-log units (module docs).
 /// Floor of the order-line features (amplitude over the window's AC RMS). A line below 1 % of the
 /// RMS (−40 dB) is not a measurement of that line: in a 1 s window its value is set by leakage
 /// and by what the library does not model (a 1 % speed drift lifts a buried pinion line from
@@ -109,58 +110,77 @@ fn ln_floor(v: f64) -> f64 {
 /// 1e-4 to 1e-2 took the held-out truth-among-possible-classes from 23/24 to 24/24 per cycle type.
 const ORDER_FLOOR: f64 = 1e-2;
 
+/// The channel features of a window's [`Features`] in the feature vector, per acceleration
+/// channel, in order.
+fn window_channel_features() -> Vec<FeatureId> {
+    use crate::dsp::order::OrderName as O;
+    let mut v = vec![FeatureId::Kurtosis, FeatureId::CrestFactor];
+    v.extend(
+        [
+            O::Mesh0_5x,
+            O::Mesh1x,
+            O::Mesh2x,
+            O::Mesh3x,
+            O::Mesh4x,
+            O::Pinion1x,
+            O::Pinion2x,
+        ]
+        .map(FeatureId::OrderOverRms),
+    );
+    v.extend([
+        FeatureId::MeshSidebandsOverRms,
+        FeatureId::EnvelopePinion1xOverRms,
+        FeatureId::Gear(GearMetric::Fm4),
+        FeatureId::Gear(GearMetric::M6a),
+        FeatureId::Gear(GearMetric::Er),
+    ]);
+    v.extend(FeatureId::wavelet_bands());
+    v
+}
+
+/// Every feature of the feature vector, per acceleration channel, in the order they are computed:
+/// the window's channel features ([`feature_vector`]), its level profile and bursts (from the
+/// window's samples), and the level ratios to the first segment (every later segment). The
+/// vector's names are their [`FeatureId::vector_name`]s.
+pub fn vector_schema() -> Vec<FeatureId> {
+    let mut v = window_channel_features();
+    v.extend((0..PROFILE_PARTS).map(FeatureId::LevelPart));
+    v.extend([
+        FeatureId::BurstRate,
+        FeatureId::BurstOccupancy,
+        FeatureId::RmsOverSegment0,
+        FeatureId::PeakOverSegment0,
+    ]);
+    v
+}
+
+/// The value a channel feature enters the vector with, before its log: order lines and the
+/// envelope line floored at [`ORDER_FLOOR`] (a line buried under the floor reads as the floor, not
+/// as -∞), wavelet fractions at 1e-6.
+fn vector_value(id: FeatureId, c: &ChannelFeatures) -> Option<f64> {
+    match id {
+        FeatureId::OrderOverRms(_)
+        | FeatureId::MeshSidebandsOverRms
+        | FeatureId::EnvelopePinion1xOverRms => id.value(c).map(|x| x.max(ORDER_FLOOR)),
+        FeatureId::WaveletBand(_) => id.value(c).map(|x| x.max(1e-6)),
+        _ => id.value(c),
+    }
+}
+
+/// The feature vector of a window's features: every acceleration channel's transfer-invariant
+/// quantities, natural-log units (module docs).
 pub fn feature_vector(f: &Features) -> FeatureVector {
+    let ids = window_channel_features();
     let mut v = FeatureVector::new();
     for c in f
         .channels
         .iter()
         .filter(|c| c.kind == ChannelKind::Acceleration)
     {
-        let mut put = |name: &str, x: Option<f64>| {
-            if let Some(x) = x.filter(|x| x.is_finite() && *x > 0.0) {
-                v.insert(format!("{}.{name}", c.channel), ln_floor(x));
+        for &id in &ids {
+            if let Some(x) = vector_value(id, c).filter(|x| x.is_finite() && *x > 0.0) {
+                v.insert(id.vector_name(&c.channel), ln_floor(x));
             }
-        };
-        put("kurtosis", c.stats.kurtosis);
-        put("crest", c.stats.crest_factor);
-        for name in [
-            "mesh_0.5x",
-            "mesh_1x",
-            "mesh_2x",
-            "mesh_3x",
-            "mesh_4x",
-            "pinion_1x",
-            "pinion_2x",
-        ] {
-            // A line buried under the floor reads as the floor, not as -∞.
-            let x = c
-                .order(name)
-                .and_then(|o| o.amplitude_over_rms)
-                .map(|x| x.max(ORDER_FLOOR));
-            put(&format!("{name}/rms"), x);
-        }
-        let sb: Option<f64> = [
-            "mesh_1x_sb-2",
-            "mesh_1x_sb-1",
-            "mesh_1x_sb+1",
-            "mesh_1x_sb+2",
-        ]
-        .iter()
-        .map(|n| c.order(n).and_then(|o| o.amplitude_over_rms))
-        .sum();
-        put("mesh_1x_sidebands/rms", sb.map(|x| x.max(ORDER_FLOOR)));
-        if c.rms_ac > 0.0 {
-            put(
-                "envelope_pinion_1x/rms",
-                c.envelope_pinion_1x
-                    .map(|x| (x / c.rms_ac).max(ORDER_FLOOR)),
-            );
-        }
-        put("fm4", c.gear.fm4);
-        put("m6a", c.gear.m6a);
-        put("er", c.gear.er);
-        for (i, b) in c.wavelet_bands.iter().flatten().enumerate() {
-            put(&format!("wp3_band{i}"), Some(b.fraction.max(1e-6)));
         }
     }
     v
@@ -304,7 +324,7 @@ fn ac_peak(x: &[f64]) -> f64 {
 }
 
 /// Sub-windows of the level profile.
-const PROFILE_PARTS: usize = 5;
+const PROFILE_PARTS: u8 = 5;
 
 fn ac_rms(x: &[f64]) -> f64 {
     if x.is_empty() {
@@ -322,13 +342,15 @@ fn add_level_profile(window: &Recording, v: &mut FeatureVector) {
     for c in window.channels_of_kind(ChannelKind::Acceleration) {
         let total = ac_rms(&c.samples);
         let n = c.samples.len();
-        if total <= 0.0 || n < PROFILE_PARTS * 4 {
+        let parts = usize::from(PROFILE_PARTS);
+        if total <= 0.0 || n < parts * 4 {
             continue;
         }
         for k in 0..PROFILE_PARTS {
-            let part = &c.samples[k * n / PROFILE_PARTS..(k + 1) * n / PROFILE_PARTS];
+            let i = usize::from(k);
+            let part = &c.samples[i * n / parts..(i + 1) * n / parts];
             let r = (ac_rms(part) / total).max(1e-4);
-            v.insert(format!("{}.rms_part{k}/rms", c.spec.name), r.ln());
+            v.insert(FeatureId::LevelPart(k).vector_name(&c.spec.name), r.ln());
         }
     }
 }
@@ -376,11 +398,11 @@ fn add_bursts(window: &Recording, v: &mut FeatureVector) {
         }
         let name = &c.spec.name;
         v.insert(
-            format!("{name}.burst_rate_per_s"),
+            FeatureId::BurstRate.vector_name(name),
             (crossings as f64 / dur + 1.0).ln(),
         );
         v.insert(
-            format!("{name}.burst_occupancy"),
+            FeatureId::BurstOccupancy.vector_name(name),
             (occupied as f64 / env.len() as f64 + 0.01).ln(),
         );
     }
@@ -401,12 +423,12 @@ fn add_level_ratios(segments: &mut [MeasuredSegment]) {
             }
             if let Some(r) = s.rms.get(ch).filter(|r| **r > 0.0) {
                 s.features
-                    .insert(format!("{ch}.rms/rms_segment0"), (r / r0).ln());
+                    .insert(FeatureId::RmsOverSegment0.vector_name(ch), (r / r0).ln());
             }
             // The clunk of the reversal that opens the segment against the first segment's level.
             if let Some(p) = s.peak.get(ch).filter(|p| **p > 0.0) {
                 s.features
-                    .insert(format!("{ch}.peak/rms_segment0"), (p / r0).ln());
+                    .insert(FeatureId::PeakOverSegment0.vector_name(ch), (p / r0).ln());
             }
         }
     }

@@ -77,6 +77,7 @@ pub use draws::Draw;
 pub use key::{CODE_VERSION, LibraryKey, SegmentPlan, TRANSITION_S, phase_kind};
 pub use measure::{
     FeatureVector, Measured, MeasuredSegment, feature_vector, measure, measure_with, slice,
+    vector_schema,
 };
 pub use result::{
     BaselineUse, DiagnoseOptions, Diagnosis, FeatureEvidence, PairObservability, SegmentResult,

@@ -53,6 +53,7 @@
 //!
 //! | file | owns |
 //! |---|---|
+//! | `schema.rs` | the feature schema: [`FeatureId`], one stable name per feature, labels, units, values |
 //! | `types.rs` | the result and option types ([`Features`], [`ChannelFeatures`], [`Analysis`], [`FeatureOptions`], …) and the feature constants |
 //! | `source.rs` | frame sources: a file read block by block, or a recording in memory |
 //! | `speed.rs` | the pinion speed of a block (tacho, vibration estimate, hint) |
@@ -69,6 +70,7 @@ mod block;
 mod channel;
 mod regime;
 mod run;
+mod schema;
 mod source;
 mod speed;
 mod types;
@@ -76,6 +78,7 @@ mod types;
 pub use run::{
     analyze_blocks, analyze_blocks_for, analyze_recording, analyze_recording_for, features_of,
 };
+pub use schema::{FeatureId, GearMetric, SPL_REFERENCE_PA, Unit, WAVELET_BANDS};
 pub use types::{
     Analysis, BlockOptions, BlockRow, ChannelFeatures, ChannelOrderSpectrum, ChannelSpectrum,
     FeatureOptions, Features, GearFeatures, Kinematics, MIN_SAMPLES_PER_REV,

@@ -16,6 +16,8 @@
 
 use rusqlite::{OptionalExtension, Transaction, params};
 
+use crate::dsp::order::OrderName;
+use crate::features::{FeatureId, GearMetric};
 use crate::ingest::ChannelKind;
 use crate::monitor::FileOutcome;
 
@@ -107,21 +109,21 @@ impl Default for AlarmOptions {
     }
 }
 
-/// The indicators that get limits, per channel kind.
-pub const LIMIT_INDICATORS: &[(ChannelKind, &[&str])] = &[
+/// The indicators that get limits, per channel kind (stored under their [`FeatureId::key`]).
+pub const LIMIT_INDICATORS: &[(ChannelKind, &[FeatureId])] = &[
     (
         ChannelKind::Acceleration,
         &[
-            "rms",
-            "kurtosis",
-            "crest_factor",
-            "mesh_1x",
-            "mesh_2x",
-            "envelope_pinion_1x",
-            "fm4",
+            FeatureId::Rms,
+            FeatureId::Kurtosis,
+            FeatureId::CrestFactor,
+            FeatureId::Order(OrderName::Mesh1x),
+            FeatureId::Order(OrderName::Mesh2x),
+            FeatureId::EnvelopePinion1x,
+            FeatureId::Gear(GearMetric::Fm4),
         ],
     ),
-    (ChannelKind::Sound, &["spl_db"]),
+    (ChannelKind::Sound, &[FeatureId::SplDb]),
 ];
 
 /// What raised an alarm.
@@ -352,7 +354,7 @@ pub fn evaluate(
 fn monitored(kind: &str, indicator: &str) -> bool {
     LIMIT_INDICATORS
         .iter()
-        .any(|(k, names)| k.as_str() == kind && names.contains(&indicator))
+        .any(|(k, ids)| k.as_str() == kind && ids.iter().any(|id| id.key() == indicator))
 }
 
 fn learn_limits(

@@ -20,10 +20,11 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::mpsc;
 use std::time::{Duration, Instant, SystemTime};
 
-use crate::dsp::order::OrderValue;
+use crate::dsp::order::OrderName;
 use crate::error::{Error, Result};
 use crate::features::{
-    Analysis, BlockOptions, ChannelFeatures, FeatureOptions, Products, analyze_blocks_for,
+    Analysis, BlockOptions, ChannelFeatures, FeatureId, FeatureOptions, GearMetric, Products,
+    analyze_blocks_for,
 };
 use crate::ingest::{ChannelKind, LayoutSource, ReadOptions, RecordingReader};
 
@@ -155,60 +156,58 @@ pub fn diagnosis_processor(
     })
 }
 
-/// Sound pressure level reference, Pa (20 µPa, ISO 1683).
-pub const SPL_REFERENCE_PA: f64 = 20e-6;
+pub use crate::features::SPL_REFERENCE_PA;
 
-/// The named numbers of one channel's features, as stored in the `features` table: statistics
-/// (`rms`, `mean`, `peak`, `peak_to_peak`, `rms_ac`, `crest_factor`, `skewness`, `kurtosis`),
-/// order amplitudes by name (`mesh_1x`, …; `above_nyquist` orders are left out) and
-/// `<order>_over_rms`, `envelope_pinion_1x`, the pinion-shaft gear metrics (`fm0`, `fm4`, `m6a`,
-/// `m8a`, `er`, `slf`, `na4`) and the gear-shaft ones (`gear_shaft_fm0`, …), wavelet fractions
-/// `wavelet_band_<i>`, and for microphones `spl_db` (AC RMS re 20 µPa). Undefined values are left
-/// out.
+/// The named numbers of one channel's features, as stored in the `features` table, each under
+/// its [`FeatureId::key`]: statistics (`rms`, `mean`, `peak`, `peak_to_peak`, `rms_ac`,
+/// `crest_factor`, `skewness`, `kurtosis`), `envelope_pinion_1x`, order amplitudes by name
+/// (`mesh_1x`, …; `above_nyquist` orders are left out) and `<order>_over_rms`, the pinion-shaft
+/// gear metrics (`fm0`, `fm4`, `m6a`, `m8a`, `er`, `slf`, `na4`) and the gear-shaft ones
+/// (`gear_shaft_fm0`, …), wavelet fractions `wavelet_band_<i>`, and for microphones `spl_db` (AC
+/// RMS re 20 µPa). Undefined values are left out.
 pub fn feature_rows(c: &ChannelFeatures) -> Vec<(String, f64)> {
-    let s = &c.stats;
-    let mut v: Vec<(String, Option<f64>)> = vec![
-        ("rms".into(), Some(s.rms)),
-        ("mean".into(), Some(s.mean)),
-        ("peak".into(), Some(s.peak)),
-        ("peak_to_peak".into(), Some(s.peak_to_peak)),
-        ("rms_ac".into(), Some(c.rms_ac)),
-        ("crest_factor".into(), s.crest_factor),
-        ("skewness".into(), s.skewness),
-        ("kurtosis".into(), s.kurtosis),
-        ("envelope_pinion_1x".into(), c.envelope_pinion_1x),
-    ];
+    let row = |id: FeatureId| (id.key().into_owned(), id.value(c));
+    let mut v: Vec<(String, Option<f64>)> = Vec::new();
+    for id in [
+        FeatureId::Rms,
+        FeatureId::Mean,
+        FeatureId::Peak,
+        FeatureId::PeakToPeak,
+        FeatureId::RmsAc,
+        FeatureId::CrestFactor,
+        FeatureId::Skewness,
+        FeatureId::Kurtosis,
+        FeatureId::EnvelopePinion1x,
+    ] {
+        v.push(row(id));
+    }
+    // The channel's own orders, in its order.
     for o in &c.orders {
-        if let OrderValue::Amplitude(a) = o.value {
-            v.push((o.name.clone(), Some(a)));
+        match o.name.parse::<OrderName>() {
+            Ok(n) => {
+                v.push(row(FeatureId::Order(n)));
+                v.push(row(FeatureId::OrderOverRms(n)));
+            }
+            // Not one of the named orders (features built by hand): stored under its own name.
+            Err(_) => {
+                v.push((o.name.clone(), o.amplitude()));
+                v.push((format!("{}_over_rms", o.name), o.amplitude_over_rms));
+            }
         }
-        v.push((format!("{}_over_rms", o.name), o.amplitude_over_rms));
     }
     // Pinion shaft under the plain names, the gear shaft (TSA over gear revolutions) prefixed.
-    for (prefix, g) in
-        std::iter::once(("", &c.gear)).chain(c.gear_shaft.iter().map(|g| ("gear_shaft_", g)))
-    {
-        for (n, x) in [
-            ("fm0", g.fm0),
-            ("fm4", g.fm4),
-            ("m6a", g.m6a),
-            ("m8a", g.m8a),
-            ("er", g.er),
-            ("slf", g.slf),
-            ("na4", g.na4),
-        ] {
-            v.push((format!("{prefix}{n}"), x));
+    for m in GearMetric::ALL {
+        v.push(row(FeatureId::Gear(m)));
+    }
+    if c.gear_shaft.is_some() {
+        for m in GearMetric::ALL {
+            v.push(row(FeatureId::GearShaft(m)));
         }
     }
-    for (i, b) in c.wavelet_bands.iter().flatten().enumerate() {
-        v.push((format!("wavelet_band_{i}"), Some(b.fraction)));
+    for id in FeatureId::wavelet_bands() {
+        v.push(row(id));
     }
-    if c.kind == ChannelKind::Sound && c.rms_ac > 0.0 {
-        v.push((
-            "spl_db".into(),
-            Some(20.0 * (c.rms_ac / SPL_REFERENCE_PA).log10()),
-        ));
-    }
+    v.push(row(FeatureId::SplDb));
     v.into_iter()
         .filter_map(|(n, x)| x.filter(|x| x.is_finite()).map(|x| (n, x)))
         .collect()

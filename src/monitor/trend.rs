@@ -9,7 +9,9 @@ use std::path::{Path, PathBuf};
 
 use rusqlite::params;
 
+use crate::dsp::order::OrderName;
 use crate::error::{Error, Result};
+use crate::features::{FeatureId, GearMetric, Unit};
 use crate::monitor::store::Store;
 use crate::report::html::{HtmlPage, Tone};
 use crate::report::plot::{LinePlot, Marker, Series};
@@ -374,16 +376,17 @@ pub struct TrendReport {
     pub has_diagnoses: bool,
 }
 
-/// Indicators of accelerometers exported and plotted.
-const ACC_INDICATORS: [(&str, &str); 8] = [
-    ("rms", "RMS"),
-    ("kurtosis", "kurtosis (Pearson)"),
-    ("crest_factor", "crest factor"),
-    ("mesh_1x", "mesh 1× amplitude"),
-    ("mesh_2x", "mesh 2× amplitude"),
-    ("envelope_pinion_1x", "envelope at pinion 1×"),
-    ("fm4", "FM4"),
-    ("na4", "NA4"),
+/// Indicators of accelerometers exported (columns `<channel>_<key>`) and plotted
+/// (`trend_<key>`, titled by the label).
+const ACC_INDICATORS: [FeatureId; 8] = [
+    FeatureId::Rms,
+    FeatureId::Kurtosis,
+    FeatureId::CrestFactor,
+    FeatureId::Order(OrderName::Mesh1x),
+    FeatureId::Order(OrderName::Mesh2x),
+    FeatureId::EnvelopePinion1x,
+    FeatureId::Gear(GearMetric::Fm4),
+    FeatureId::Gear(GearMetric::Na4),
 ];
 
 fn file_safe(s: &str) -> String {
@@ -601,7 +604,7 @@ fn axle_figures(h: &AxleHistory, dir: &Path) -> Result<Vec<(PathBuf, String)>> {
         format!("{}: vibration level versus meshing cycles", h.serial),
         format!("acceleration RMS, {acc_unit}"),
         &acc,
-        "rms",
+        &FeatureId::Rms.key(),
         "Vibration level (RMS of each accelerometer) versus meshing cycles, as paper Fig. 17; horizontal lines are the learned limits, vertical lines alarms and class transitions.",
     )?;
     plot(
@@ -609,23 +612,27 @@ fn axle_figures(h: &AxleHistory, dir: &Path) -> Result<Vec<(PathBuf, String)>> {
         format!("{}: noise level versus meshing cycles", h.serial),
         "sound pressure level, dB re 20 µPa".into(),
         &mic,
-        "spl_db",
+        &FeatureId::SplDb.key(),
         "Noise level (SPL of each microphone) versus meshing cycles, as paper Fig. 17.",
     )?;
-    for (ind, label) in ACC_INDICATORS.iter().skip(1) {
-        if matches!(*ind, "crest_factor" | "na4") {
+    for id in ACC_INDICATORS.iter().skip(1) {
+        if matches!(
+            id,
+            FeatureId::CrestFactor | FeatureId::Gear(GearMetric::Na4)
+        ) {
             continue;
         }
+        let (ind, label) = (id.key(), id.label());
         plot(
             &format!("trend_{ind}"),
             format!("{}: {label} versus meshing cycles", h.serial),
-            if ind.starts_with("mesh") || ind.starts_with("envelope") {
+            if id.unit() == Unit::Channel {
                 format!("{label}, {acc_unit}")
             } else {
-                (*label).to_string()
+                label.clone()
             },
             &acc,
-            ind,
+            &ind,
             &format!("{label} of each accelerometer with its limit."),
         )?;
     }
@@ -789,9 +796,9 @@ fn write_csv(histories: &[AxleHistory], path: &Path) -> Result<PathBuf> {
     let mut cols: Vec<(String, String)> = Vec::new();
     for h in histories {
         for (ch, kind, _) in &h.channels {
-            let inds: Vec<&str> = match kind.as_str() {
-                "acceleration" => ACC_INDICATORS.iter().map(|i| i.0).collect(),
-                "sound" => vec!["spl_db", "rms"],
+            let inds: Vec<FeatureId> = match kind.as_str() {
+                "acceleration" => ACC_INDICATORS.to_vec(),
+                "sound" => vec![FeatureId::SplDb, FeatureId::Rms],
                 _ => continue,
             };
             for i in inds {

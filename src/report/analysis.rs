@@ -6,9 +6,10 @@ use std::path::Path;
 
 use serde::Serialize;
 
+use crate::dsp::order::OrderName;
 use crate::dsp::order::OrderValue;
 use crate::error::Result;
-use crate::features::{Analysis, Features};
+use crate::features::{Analysis, ChannelFeatures, FeatureId, Features, GearMetric, Unit};
 use crate::ingest::{ChannelKind, LayoutSource};
 use crate::report::plot::{BarGroup, BarPlot, LinePlot, Marker, Series};
 use crate::report::write::{self, CsvTable};
@@ -138,7 +139,32 @@ fn write_spectrum(path: &Path, a: &Analysis) -> Result<()> {
     t.finish()
 }
 
-const BLOCK_ORDERS: [&str; 4] = ["mesh_1x", "mesh_2x", "mesh_3x", "mesh_4x"];
+/// Per-channel columns of blocks.csv: `<channel>_<key>`, `_<unit>` appended for the features in
+/// the channel's unit.
+const BLOCK_COLUMNS: [FeatureId; 11] = [
+    FeatureId::Rms,
+    FeatureId::Kurtosis,
+    FeatureId::CrestFactor,
+    FeatureId::Order(OrderName::Mesh1x),
+    FeatureId::Order(OrderName::Mesh2x),
+    FeatureId::Order(OrderName::Mesh3x),
+    FeatureId::Order(OrderName::Mesh4x),
+    FeatureId::Gear(GearMetric::Fm4),
+    FeatureId::Gear(GearMetric::Na4),
+    FeatureId::GearShaft(GearMetric::Fm4),
+    FeatureId::GearShaft(GearMetric::Na4),
+];
+
+/// The CSV cell of feature `id` of channel `c`: an order's amplitude or `above_nyquist`, else
+/// the value (empty where undefined).
+fn feature_cell(id: FeatureId, c: &ChannelFeatures) -> String {
+    match id {
+        FeatureId::Order(o) => c
+            .order(o.as_str())
+            .map_or(String::new(), |o| order_cell(&o.value)),
+        _ => num(id.value(c)),
+    }
+}
 
 fn write_blocks(path: &Path, a: &Analysis) -> Result<()> {
     let mut header: Vec<String> = [
@@ -158,16 +184,13 @@ fn write_blocks(path: &Path, a: &Analysis) -> Result<()> {
     .collect();
     for c in &a.features.channels {
         let (n, u) = (&c.channel, &c.unit);
-        header.push(format!("{n}_rms_{u}"));
-        header.push(format!("{n}_kurtosis"));
-        header.push(format!("{n}_crest_factor"));
-        for o in BLOCK_ORDERS {
-            header.push(format!("{n}_{o}_{u}"));
+        for id in BLOCK_COLUMNS {
+            header.push(if id.unit() == Unit::Channel {
+                format!("{n}_{id}_{u}")
+            } else {
+                format!("{n}_{id}")
+            });
         }
-        header.push(format!("{n}_fm4"));
-        header.push(format!("{n}_na4"));
-        header.push(format!("{n}_gear_shaft_fm4"));
-        header.push(format!("{n}_gear_shaft_na4"));
     }
     let refs: Vec<&str> = header.iter().map(String::as_str).collect();
     let mut t = CsvTable::create(path, &refs)?;
@@ -189,16 +212,7 @@ fn write_blocks(path: &Path, a: &Analysis) -> Result<()> {
                 .map_or(String::new(), |t| t.regime.as_str().to_string()),
         ];
         for c in &f.channels {
-            row.push(num(Some(c.stats.rms)));
-            row.push(num(c.stats.kurtosis));
-            row.push(num(c.stats.crest_factor));
-            for o in BLOCK_ORDERS {
-                row.push(c.order(o).map_or(String::new(), |o| order_cell(&o.value)));
-            }
-            row.push(num(c.gear.fm4));
-            row.push(num(c.gear.na4));
-            row.push(num(c.gear_shaft.and_then(|g| g.fm4)));
-            row.push(num(c.gear_shaft.and_then(|g| g.na4)));
+            row.extend(BLOCK_COLUMNS.map(|id| feature_cell(id, c)));
         }
         t.row(&row)?;
     }
@@ -323,7 +337,7 @@ fn write_plots(out: &Path, a: &Analysis) -> Result<()> {
         ..LinePlot::default()
     }
     .write(&out.join("speed_profile"))?;
-    let with_bands: Vec<&crate::features::ChannelFeatures> = shown
+    let with_bands: Vec<&ChannelFeatures> = shown
         .iter()
         .map(|&i| &f.channels[i])
         .filter(|c| c.wavelet_bands.is_some())
@@ -352,17 +366,12 @@ fn write_plots(out: &Path, a: &Analysis) -> Result<()> {
         }
         .write(&out.join("wavelet_energy"))?;
     }
-    type Pick = fn(&crate::features::ChannelFeatures) -> Option<f64>;
-    let trends: [(&str, &str, Pick); 3] = [
-        ("trend_rms", "RMS, channel unit", |c| Some(c.stats.rms)),
-        ("trend_kurtosis", "kurtosis (Pearson)", |c| c.stats.kurtosis),
-        ("trend_fm4", "FM4", |c| c.gear.fm4),
-    ];
-    for (stem, label, pick) in trends {
+    for id in TREND_FEATURES {
+        let label = axis_label(id);
         LinePlot {
             title: format!("{label} over the run"),
             x_label: "meshing cycles".into(),
-            y_label: label.into(),
+            y_label: label,
             series: shown
                 .iter()
                 .map(|&i| Series {
@@ -374,7 +383,7 @@ fn write_plots(out: &Path, a: &Analysis) -> Result<()> {
                             b.features
                                 .channels
                                 .get(i)
-                                .and_then(pick)
+                                .and_then(|c| id.value(c))
                                 .map(|v| (b.meshing_cycles, v))
                         })
                         .collect(),
@@ -382,10 +391,48 @@ fn write_plots(out: &Path, a: &Analysis) -> Result<()> {
                 .collect(),
             ..LinePlot::default()
         }
-        .write(&out.join(stem))?;
+        .write(&out.join(format!("trend_{id}")))?;
     }
     Ok(())
 }
+
+/// The per-block indicators plotted over the run, `trend_<key>`.
+const TREND_FEATURES: [FeatureId; 3] = [
+    FeatureId::Rms,
+    FeatureId::Kurtosis,
+    FeatureId::Gear(GearMetric::Fm4),
+];
+
+/// A feature's label with its unit where it has one (`RMS, channel unit`, `FM4`).
+fn axis_label(id: FeatureId) -> String {
+    match id.unit() {
+        Unit::Dimensionless => id.label(),
+        unit => format!("{}, {}", id.label(), unit.as_str()),
+    }
+}
+
+/// The feature columns of summary.csv, under their keys.
+const SUMMARY_COLUMNS: [FeatureId; 7] = [
+    FeatureId::Rms,
+    FeatureId::Kurtosis,
+    FeatureId::CrestFactor,
+    FeatureId::Order(OrderName::Mesh1x),
+    FeatureId::Order(OrderName::Mesh2x),
+    FeatureId::Gear(GearMetric::Fm4),
+    FeatureId::GearShaft(GearMetric::Fm4),
+];
+
+/// The columns of summary.csv before the features.
+const SUMMARY_LEAD: [&str; 8] = [
+    "file",
+    "status",
+    "layout",
+    "duration_s",
+    "speed_rpm_mean",
+    "torque_nm_mean",
+    "regime",
+    "channel",
+];
 
 /// summary.csv of `analyze` on a folder: one row per acceleration channel of each recording, one
 /// row with the reason for each recording that failed.
@@ -399,27 +446,13 @@ impl SummaryTable {
     /// # Errors
     /// [`crate::Error::Io`] naming the file.
     pub fn create(path: &Path) -> Result<SummaryTable> {
-        let table = CsvTable::create(
-            path,
-            &[
-                "file",
-                "status",
-                "layout",
-                "duration_s",
-                "speed_rpm_mean",
-                "torque_nm_mean",
-                "regime",
-                "channel",
-                "rms",
-                "kurtosis",
-                "crest_factor",
-                "mesh_1x",
-                "mesh_2x",
-                "fm4",
-                "gear_shaft_fm4",
-                "error",
-            ],
-        )?;
+        let keys = SUMMARY_COLUMNS.map(|id| id.key());
+        let header: Vec<&str> = SUMMARY_LEAD
+            .into_iter()
+            .chain(keys.iter().map(|k| k.as_ref()))
+            .chain(["error"])
+            .collect();
+        let table = CsvTable::create(path, &header)?;
         Ok(SummaryTable { table })
     }
 
@@ -444,19 +477,13 @@ impl SummaryTable {
                 },
             )
         });
-        let order = |c: &crate::features::ChannelFeatures, n: &str| {
-            c.orders
-                .iter()
-                .find(|o| o.name == n)
-                .map_or(String::new(), |o| order_cell(&o.value))
-        };
         for c in an
             .features
             .channels
             .iter()
             .filter(|c| c.kind == ChannelKind::Acceleration)
         {
-            self.table.row(&[
+            let mut row = vec![
                 name.to_string(),
                 "ok".into(),
                 format!("\"{}\"", layout_text(layout)),
@@ -465,15 +492,14 @@ impl SummaryTable {
                 format!("{tq:.3}"),
                 regime.clone(),
                 c.channel.clone(),
-                format!("{:.6e}", c.stats.rms),
-                num(c.stats.kurtosis),
-                num(c.stats.crest_factor),
-                order(c, "mesh_1x"),
-                order(c, "mesh_2x"),
-                num(c.gear.fm4),
-                num(c.gear_shaft.and_then(|g| g.fm4)),
-                String::new(),
-            ])?;
+            ];
+            row.extend(SUMMARY_COLUMNS.map(|id| match id {
+                // The level with 7 significant digits, as summary.csv always gave it.
+                FeatureId::Rms => format!("{:.6e}", c.stats.rms),
+                _ => feature_cell(id, c),
+            }));
+            row.push(String::new());
+            self.table.row(&row)?;
         }
         Ok(())
     }
@@ -485,7 +511,10 @@ impl SummaryTable {
     pub fn failed(&mut self, name: &str, reason: &str) -> Result<()> {
         let msg = reason.replace('"', "'");
         let mut row = vec![name.to_string(), "failed".into()];
-        row.extend(std::iter::repeat_n(String::new(), 13));
+        row.extend(std::iter::repeat_n(
+            String::new(),
+            SUMMARY_LEAD.len() - 2 + SUMMARY_COLUMNS.len(),
+        ));
         row.push(format!("\"{msg}\""));
         self.table.row(&row)
     }
