@@ -134,7 +134,7 @@ fn read_cache(path: &Path, key: &LibraryKey) -> std::result::Result<Library, Str
     };
     let f: CacheFile = serde_json::from_str(&text)
         .map_err(|e| format!("corrupt cache entry {} ({e})", path.display()))?;
-    if f.format != CACHE_FORMAT || f.code_version != CODE_VERSION {
+    if f.format != CACHE_FORMAT || f.code_version != CODE_VERSION.get() {
         return Err(format!(
             "stale cache entry (format {}, code version {}; expected {CACHE_FORMAT}, {CODE_VERSION})",
             f.format, f.code_version
@@ -156,7 +156,7 @@ fn write_cache(path: &Path, lib: &Library) -> Result<()> {
     crate::report::write::ensure_parent(path)?;
     let file = CacheFile {
         format: CACHE_FORMAT,
-        code_version: CODE_VERSION,
+        code_version: CODE_VERSION.get(),
         axlediag_version: env!("CARGO_PKG_VERSION").to_string(),
         key: lib.key.clone(),
         payload_hash: payload_hash(lib),

@@ -1,20 +1,86 @@
-//! What a signature library depends on ([`LibraryKey`]): the files by hash, the code version, the
-//! speed and the recording's segment sequence, rounded so that runs of one test cycle share a library.
+//! What a signature library depends on ([`LibraryKey`]): the files by hash, the code version
+//! (derived from the feature schema and constants, [`CODE_VERSION`]), the speed and the
+//! recording's segment sequence, rounded so that runs of one test cycle share a library.
 
+use std::fmt;
 use std::path::Path;
+use std::sync::OnceLock;
 
 use serde::{Deserialize, Serialize};
 
 use super::build::LibraryContext;
-use super::measure::Measured;
+use super::measure::{Measured, vector_schema};
 use super::settings::SignatureConfig;
 use crate::error::{Error, Result};
 use crate::features::Regime;
 use crate::model::params::{PhaseKind, TorquePhase, TorqueSchedule, fnv1a64};
 
-/// Version of the signature code: part of every cache key; bump it when the synthesis of a
-/// signature or the feature vector changes, so that old cache entries are rebuilt.
-pub const CODE_VERSION: u32 = 8;
+/// Version of the signature code: part of every library key ([`LibraryKey::code_version`]) and
+/// cache file, so that an entry built by other code is rebuilt, never trusted. Derived, never
+/// bumped by hand: [`CodeVersion::get`] (its `Display` prints it).
+pub const CODE_VERSION: CodeVersion = CodeVersion;
+
+/// The derived code version ([`CODE_VERSION`]): the FNV-1a hash, folded to 32 bits, of
+/// [`CodeVersion::inputs`] — the text of what a signature's feature vector depends on besides the
+/// model, housing, wear and settings files (those are in the key by their own hashes):
+/// - the crate version (`CARGO_PKG_VERSION`): each release rebuilds the caches once;
+/// - the feature vector's schema, [`vector_schema`]: the comparator's feature names
+///   ([`crate::features::FeatureId::vector_key`]) in order, so a feature added, dropped, renamed
+///   or moved changes it;
+/// - the feature constants (wavelet and level, angle grid, speed search, envelope rate, moment
+///   chunk, Nyquist fraction, the default regime, block and TSA-metric options the signatures
+///   are analysed with, where each named order lies);
+/// - the comparator's window constants (shortest window, torque settling, floors, level-profile
+///   parts, burst frame and thresholds);
+/// - the signature schedule's constants outside the model (transition ramp, window margin,
+///   phase-length draws).
+///
+/// The old hand-bumped number was meant to change with the synthesis of a signature or the
+/// feature vector; this one changes by itself whenever such a change shows in a feature name or
+/// order, a constant or an option default, and with every version. A change inside an algorithm
+/// that keeps all of them (another formula, another rounding), or inside the model's synthesis
+/// code, is caught by the version bump of the release that carries it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CodeVersion;
+
+impl CodeVersion {
+    /// The version (computed once per process).
+    pub fn get(self) -> u32 {
+        static VERSION: OnceLock<u32> = OnceLock::new();
+        *VERSION.get_or_init(|| {
+            let h = fnv1a64(self.inputs().as_bytes());
+            (h ^ (h >> 32)) as u32
+        })
+    }
+
+    /// What the version is the hash of, one item a line (the type's docs).
+    pub fn inputs(self) -> String {
+        let vector: Vec<String> = vector_schema()
+            .iter()
+            .map(|id| id.vector_key().into_owned())
+            .collect();
+        format!(
+            "axlediag {}\nvector={}\n{}{}TRANSITION_S={TRANSITION_S:?}\n\
+             WINDOW_MARGIN_S={WINDOW_MARGIN_S:?}\nPHASE_EXTRAS={PHASE_EXTRAS}\n",
+            env!("CARGO_PKG_VERSION"),
+            vector.join(" "),
+            crate::features::constants_text(),
+            super::measure::constants_text(),
+        )
+    }
+}
+
+impl fmt::Display for CodeVersion {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Display::fmt(&self.get(), f)
+    }
+}
+
+impl From<CodeVersion> for u32 {
+    fn from(v: CodeVersion) -> u32 {
+        v.get()
+    }
+}
 /// Ramp between the phases of a signature's torque schedule, s (a dynamometer torque step).
 pub const TRANSITION_S: f64 = crate::model::params::CYCLE_TRANSITION_S;
 /// Simulated time kept after a segment's window before the next phase's ramp begins, s.
@@ -39,7 +105,7 @@ pub struct SegmentPlan {
 /// What a library depends on; equal keys give identical libraries.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LibraryKey {
-    /// [`CODE_VERSION`].
+    /// [`CODE_VERSION`]: derived from the feature schema and constants ([`CodeVersion`]).
     pub code_version: u32,
     /// Gear model file hash (FNV-1a of its bytes).
     pub model_hash: u64,
@@ -116,7 +182,7 @@ impl LibraryKey {
             });
         }
         Ok(LibraryKey {
-            code_version: CODE_VERSION,
+            code_version: CODE_VERSION.get(),
             model_hash: ctx.model.file_hash,
             housing_hash: ctx.housing.file_hash,
             wear_hash: ctx.wear.file_hash,

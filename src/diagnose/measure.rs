@@ -99,8 +99,13 @@ fn compared_channels(mut rec: Recording) -> Recording {
     rec
 }
 
+/// Smallest value whose log enters the vector.
+const LOG_FLOOR: f64 = 1e-6;
+/// Floor of the wavelet-band energy fractions.
+const FRACTION_FLOOR: f64 = 1e-6;
+
 fn ln_floor(v: f64) -> f64 {
-    v.max(1e-6).ln()
+    v.max(LOG_FLOOR).ln()
 }
 
 /// Floor of the order-line features (amplitude over the window's AC RMS). A line below 1 % of the
@@ -154,15 +159,37 @@ pub fn vector_schema() -> Vec<FeatureId> {
     v
 }
 
+/// The comparator's constants, one `name=value` line each: part of the derived code version
+/// ([`super::CODE_VERSION`]).
+pub(super) fn constants_text() -> String {
+    [
+        ("MIN_WINDOW_S", MIN_WINDOW_S),
+        ("TORQUE_SETTLE_S", TORQUE_SETTLE_S),
+        ("ORDER_FLOOR", ORDER_FLOOR),
+        ("LOG_FLOOR", LOG_FLOOR),
+        ("FRACTION_FLOOR", FRACTION_FLOOR),
+        ("PROFILE_PARTS", f64::from(PROFILE_PARTS)),
+        ("PROFILE_FLOOR", PROFILE_FLOOR),
+        ("BURST_FRAME_S", BURST_FRAME_S),
+        ("BURST_RISE", BURST_RISE),
+        ("BURST_OCCUPIED", BURST_OCCUPIED),
+        ("BURST_RATE_OFFSET", BURST_RATE_OFFSET),
+        ("BURST_OCCUPANCY_OFFSET", BURST_OCCUPANCY_OFFSET),
+    ]
+    .iter()
+    .map(|(name, v)| format!("{name}={v:?}\n"))
+    .collect()
+}
+
 /// The value a channel feature enters the vector with, before its log: order lines and the
 /// envelope line floored at [`ORDER_FLOOR`] (a line buried under the floor reads as the floor, not
-/// as -∞), wavelet fractions at 1e-6.
+/// as -∞), wavelet fractions at [`FRACTION_FLOOR`].
 fn vector_value(id: FeatureId, c: &ChannelFeatures) -> Option<f64> {
     match id {
         FeatureId::OrderOverRms(_)
         | FeatureId::MeshSidebandsOverRms
         | FeatureId::EnvelopePinion1xOverRms => id.value(c).map(|x| x.max(ORDER_FLOOR)),
-        FeatureId::WaveletBand(_) => id.value(c).map(|x| x.max(1e-6)),
+        FeatureId::WaveletBand(_) => id.value(c).map(|x| x.max(FRACTION_FLOOR)),
         _ => id.value(c),
     }
 }
@@ -325,6 +352,8 @@ fn ac_peak(x: &[f64]) -> f64 {
 
 /// Sub-windows of the level profile.
 const PROFILE_PARTS: u8 = 5;
+/// Floor of a sub-window's level over the window's.
+const PROFILE_FLOOR: f64 = 1e-4;
 
 fn ac_rms(x: &[f64]) -> f64 {
     if x.is_empty() {
@@ -349,7 +378,7 @@ fn add_level_profile(window: &Recording, v: &mut FeatureVector) {
         for k in 0..PROFILE_PARTS {
             let i = usize::from(k);
             let part = &c.samples[i * n / parts..(i + 1) * n / parts];
-            let r = (ac_rms(part) / total).max(1e-4);
+            let r = (ac_rms(part) / total).max(PROFILE_FLOOR);
             v.insert(FeatureId::LevelPart(k).vector_name(&c.spec.name), r.ln());
         }
     }
@@ -357,6 +386,14 @@ fn add_level_profile(window: &Recording, v: &mut FeatureVector) {
 
 /// Envelope frame of the burst statistics, samples at the recording rate (5 ms at 4 kHz).
 const BURST_FRAME_S: f64 = 0.005;
+/// A burst starts where the frame envelope rises above this × its median.
+const BURST_RISE: f64 = 3.0;
+/// A frame is occupied above this × the median.
+const BURST_OCCUPIED: f64 = 2.0;
+/// Added to the burst rate (1/s) before its log.
+const BURST_RATE_OFFSET: f64 = 1.0;
+/// Added to the occupancy before its log.
+const BURST_OCCUPANCY_OFFSET: f64 = 0.01;
 
 /// Burst statistics of a window, per accelerometer: the moving RMS over 5 ms frames of the
 /// first difference (a high-pass that keeps the impact-excited housing modes), and
@@ -387,23 +424,23 @@ fn add_bursts(window: &Recording, v: &mut FeatureVector) {
         let mut above = false;
         let mut occupied = 0usize;
         for &e in &env {
-            let now = e > 3.0 * median;
+            let now = e > BURST_RISE * median;
             if now && !above {
                 crossings += 1;
             }
             above = now;
-            if e > 2.0 * median {
+            if e > BURST_OCCUPIED * median {
                 occupied += 1;
             }
         }
         let name = &c.spec.name;
         v.insert(
             FeatureId::BurstRate.vector_name(name),
-            (crossings as f64 / dur + 1.0).ln(),
+            (crossings as f64 / dur + BURST_RATE_OFFSET).ln(),
         );
         v.insert(
             FeatureId::BurstOccupancy.vector_name(name),
-            (occupied as f64 / env.len() as f64 + 0.01).ln(),
+            (occupied as f64 / env.len() as f64 + BURST_OCCUPANCY_OFFSET).ln(),
         );
     }
 }

@@ -7,8 +7,9 @@
 //! - [`measure`] turns any recording (bench or synthesized) into regime segments, each with the
 //!   feature vector of its first `window.length_s`. It is the one path both sides take.
 //! - [`LibraryKey::for_recording`] fixes what a library depends on: the model, housing, wear and
-//!   signature files (by hash), the code version, the speed and the segment sequence (rounded so
-//!   that recordings of the same test cycle share a library).
+//!   signature files (by hash), the code version (derived from the feature schema and constants,
+//!   [`CODE_VERSION`]), the speed and the segment sequence (rounded so that recordings of the
+//!   same test cycle share a library).
 //! - [`library`] returns the library for a key, from the on-disk cache when a valid entry exists,
 //!   else built in parallel (rayon) and stored. A cache entry that is stale (other key or code
 //!   version) or corrupt (unparseable, payload hash mismatch) is rebuilt, never trusted.
@@ -74,7 +75,7 @@ pub use build::{LibraryContext, Signature, SignatureSegment, build};
 pub use cache::{CACHE_FORMAT, CacheStatus, Library, default_cache_dir, library};
 pub use compare::compare;
 pub use draws::Draw;
-pub use key::{CODE_VERSION, LibraryKey, SegmentPlan, TRANSITION_S, phase_kind};
+pub use key::{CODE_VERSION, CodeVersion, LibraryKey, SegmentPlan, TRANSITION_S, phase_kind};
 pub use measure::{
     FeatureVector, Measured, MeasuredSegment, feature_vector, measure, measure_with, slice,
     vector_schema,

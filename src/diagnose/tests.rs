@@ -91,3 +91,35 @@ fn likelihood_scale_recovers_how_overconfident_a_likelihood_is() {
     assert!((both / sharp - 2.0).abs() < 0.15, "{both} vs {sharp}");
     eprintln!("likelihood scales: exact {exact:.3}, 10× sharp {sharp:.2}, doubled {both:.2}");
 }
+
+#[test]
+fn code_version_is_derived_from_the_schema_constants_and_crate_version() {
+    use super::CODE_VERSION;
+    let text = CODE_VERSION.inputs();
+    assert!(text.starts_with(&format!("axlediag {}\n", env!("CARGO_PKG_VERSION"))));
+    // The vector's names in order, the comparator's spelling.
+    let vector = text
+        .lines()
+        .find_map(|l| l.strip_prefix("vector="))
+        .expect("the schema line");
+    let names: Vec<&str> = vector.split(' ').collect();
+    assert_eq!(names.first(), Some(&"kurtosis"));
+    assert!(
+        names.contains(&"crest") && names.contains(&"wp3_band7"),
+        "{vector}"
+    );
+    assert_eq!(names.len(), super::vector_schema().len());
+    for c in [
+        "WAVELET=Db4",
+        "WAVELET_LEVEL=3",
+        "ENVELOPE_SAMPLES_PER_REV=64",
+        "MOMENT_CHUNK=2048",
+        "ORDER_FLOOR=0.01",
+        "PHASE_EXTRAS=16",
+    ] {
+        assert!(text.lines().any(|l| l == c), "{c} in\n{text}");
+    }
+    // Stable within a process; what the cache files and keys carry.
+    assert_eq!(CODE_VERSION.get(), CODE_VERSION.get());
+    assert_eq!(CODE_VERSION.to_string(), CODE_VERSION.get().to_string());
+}

@@ -37,7 +37,7 @@ pub(super) struct ChannelOut {
 /// on the 150 channels of the bundled recordings against 128 samples/rev: at 64 the line moves
 /// by a median 5e-4 of itself (at most 3 %, on a line at 1e-3 of the envelope mean, i.e. at its
 /// noise level); at 32 by 3e-3 (at most 13 %). 128 vs 256 differ by a median 9e-5.
-const ENVELOPE_SAMPLES_PER_REV: usize = 64;
+pub(super) const ENVELOPE_SAMPLES_PER_REV: usize = 64;
 
 /// Sample step of the envelope for an angle signal of `spr` samples per revolution: the largest
 /// divisor of `spr` that keeps at least [`ENVELOPE_SAMPLES_PER_REV`] samples per revolution.

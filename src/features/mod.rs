@@ -78,6 +78,7 @@ mod types;
 pub use run::{
     analyze_blocks, analyze_blocks_for, analyze_recording, analyze_recording_for, features_of,
 };
+pub(crate) use schema::constants_text;
 pub use schema::{FeatureId, GearMetric, SPL_REFERENCE_PA, Unit, WAVELET_BANDS};
 pub use types::{
     Analysis, BlockOptions, BlockRow, ChannelFeatures, ChannelOrderSpectrum, ChannelSpectrum,

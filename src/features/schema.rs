@@ -21,7 +21,10 @@ use std::str::FromStr;
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
-use super::types::{ChannelFeatures, GearFeatures, WAVELET_LEVEL};
+use super::types::{
+    BlockOptions, ChannelFeatures, GearFeatures, MIN_SAMPLES_PER_REV, RegimeOptions,
+    SPEED_SEARCH_FRACTION, WAVELET, WAVELET_LEVEL,
+};
 use crate::dsp::order::OrderName;
 use crate::dsp::wavelet::band_edges_hz;
 use crate::error::{Error, Result};
@@ -467,6 +470,58 @@ impl<'de> Deserialize<'de> for FeatureId {
         let s = Cow::<str>::deserialize(de)?;
         s.parse().map_err(serde::de::Error::custom)
     }
+}
+
+/// The constants the features depend on, one `name=value` line each: part of the signature
+/// cache's derived code version ([`crate::diagnose::CODE_VERSION`]).
+pub(crate) fn constants_text() -> String {
+    let mut lines: Vec<(String, String)> = vec![
+        ("WAVELET".into(), format!("{:?}", WAVELET)),
+        ("WAVELET_LEVEL".into(), WAVELET_LEVEL.to_string()),
+        (
+            "MIN_SAMPLES_PER_REV".into(),
+            MIN_SAMPLES_PER_REV.to_string(),
+        ),
+        (
+            "SPEED_SEARCH_FRACTION".into(),
+            format!("{SPEED_SEARCH_FRACTION:?}"),
+        ),
+        (
+            "ENVELOPE_SAMPLES_PER_REV".into(),
+            super::channel::ENVELOPE_SAMPLES_PER_REV.to_string(),
+        ),
+        (
+            "MOMENT_CHUNK".into(),
+            crate::dsp::stats::MOMENT_CHUNK.to_string(),
+        ),
+        (
+            "NYQUIST_FRACTION".into(),
+            format!("{:?}", crate::dsp::order::NYQUIST_FRACTION),
+        ),
+        (
+            "RegimeOptions".into(),
+            format!("{:?}", RegimeOptions::default()),
+        ),
+        (
+            "BlockOptions".into(),
+            format!("{:?}", BlockOptions::default()),
+        ),
+        (
+            "GearMetricsOptions".into(),
+            format!("{:?}", crate::dsp::tsa::GearMetricsOptions::default()),
+        ),
+    ];
+    // Where each named order lies, at the paper's pair (9 × 43 teeth).
+    lines.extend(OrderName::ALL.map(|o| {
+        (
+            o.as_str().to_string(),
+            format!("{:?}", o.order(9, Some(43))),
+        )
+    }));
+    lines
+        .into_iter()
+        .map(|(name, value)| format!("{name}={value}\n"))
+        .collect()
 }
 
 #[cfg(test)]
