@@ -124,7 +124,7 @@ pub enum Products {
     /// Features and order spectra, no Welch spectra (`monitor`: it stores order lines, never
     /// the Welch spectrum, which is a twentieth of a channel's analysis).
     NoWelch,
-    /// Features only ([`features_of`]: a signature window needs no spectra).
+    /// Features only ([`super::features_of`]: a signature window needs no spectra).
     FeaturesOnly,
 }
 
