@@ -1,5 +1,20 @@
-//! The crate's one error type: every variant names what went wrong, where, and the expected vs
-//! actual value, so a message alone is enough to fix the input.
+//! The crate's one error type, [`Error`], with one enum per layer under it: every variant names
+//! what went wrong, where, and the expected vs actual value, so a message alone is enough to fix
+//! the input.
+//!
+//! | enum | layer |
+//! |---|---|
+//! | [`Error`] | I/O, arguments out of range, too-short inputs, plots, serialization; wraps the rest |
+//! | [`ModelError`] | the gear model: model files, parameters, the integrator |
+//! | [`BenchError`] | the virtual bench: housing files, synthesis rates, data-set specs |
+//! | [`IngestError`] | recordings and channel maps |
+//! | [`DspError`] | signal processing: spectra, wavelets, tacho, order tracking, TSA |
+//! | [`FeatureError`] | a recording's features: speed source, channel and block context |
+//! | [`DiagnoseError`] | signature libraries and diagnosis |
+//! | [`MonitorError`] | the monitor's history |
+//!
+//! A layer's enum converts into [`Error`] (`?` works across layers) and prints the same message;
+//! match a layer's errors as `Error::Ingest(IngestError::Truncated { .. })`.
 
 use std::path::PathBuf;
 
@@ -27,6 +42,69 @@ pub enum Error {
         allowed: String,
     },
 
+    /// An input is too short for the requested analysis.
+    #[error("{what}: need at least {needed}, got {got}")]
+    TooShort {
+        /// What is too short, with its unit (e.g. `Poincaré points after transient`).
+        what: String,
+        /// The minimum needed.
+        needed: usize,
+        /// What was there.
+        got: usize,
+    },
+
+    /// A plot could not be drawn or encoded.
+    #[error("{}: plotting failed: {detail}", path.display())]
+    Plot {
+        /// The plot file.
+        path: PathBuf,
+        /// The backend's message.
+        detail: String,
+    },
+
+    /// A JSON or CSV output could not be serialized.
+    #[error("{}: could not write {what}: {detail}", path.display())]
+    Serialize {
+        /// The output file.
+        path: PathBuf,
+        /// What was being written.
+        what: String,
+        /// The serializer's message.
+        detail: String,
+    },
+
+    /// An error of the gear model: model files, parameters, the integrator.
+    #[error(transparent)]
+    Model(#[from] ModelError),
+
+    /// An error of the virtual bench: housing files, synthesis rates, data-set specs.
+    #[error(transparent)]
+    Bench(#[from] BenchError),
+
+    /// An error of reading recordings and channel maps.
+    #[error(transparent)]
+    Ingest(#[from] IngestError),
+
+    /// An error of signal processing: spectra, wavelets, tacho, order tracking, TSA.
+    #[error(transparent)]
+    Dsp(#[from] DspError),
+
+    /// An error of a recording's features: speed source, channel and block context.
+    #[error(transparent)]
+    Features(#[from] FeatureError),
+
+    /// An error of signature libraries and diagnosis.
+    #[error(transparent)]
+    Diagnose(#[from] DiagnoseError),
+
+    /// An error of the monitor's history.
+    #[error(transparent)]
+    Monitor(#[from] MonitorError),
+}
+
+/// Errors of the gear model: model files, parameters, the integrator.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
     /// A model file could not be parsed as TOML or has an unknown key.
     #[error("{}: {detail}", path.display())]
     ModelSyntax {
@@ -75,39 +153,11 @@ pub enum Error {
         /// What was seen (which state, which value).
         detail: String,
     },
+}
 
-    /// An input is too short for the requested analysis.
-    #[error("{what}: need at least {needed}, got {got}")]
-    TooShort {
-        /// What is too short, with its unit (e.g. `Poincaré points after transient`).
-        what: String,
-        /// The minimum needed.
-        needed: usize,
-        /// What was there.
-        got: usize,
-    },
-
-    /// A plot could not be drawn or encoded.
-    #[error("{}: plotting failed: {detail}", path.display())]
-    Plot {
-        /// The plot file.
-        path: PathBuf,
-        /// The backend's message.
-        detail: String,
-    },
-
-    /// A JSON or CSV output could not be serialized.
-    #[error("{}: could not write {what}: {detail}", path.display())]
-    Serialize {
-        /// The output file.
-        path: PathBuf,
-        /// What was being written.
-        what: String,
-        /// The serializer's message.
-        detail: String,
-    },
-
-    // ---- synth ----
+/// Errors of the virtual bench: housing files, synthesis rates, data-set specs.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
     /// A housing file's sensors do not match the paper bench layout.
     #[error("{}: {what}: expected {expected}, got {got}", path.display())]
     HousingLayout {
@@ -144,8 +194,11 @@ pub enum Error {
         /// What is wrong, with the value.
         detail: String,
     },
+}
 
-    // ---- ingest: recordings and channel maps ----
+/// Errors of reading recordings and channel maps.
+#[derive(Debug, thiserror::Error)]
+pub enum IngestError {
     /// A WAV file is structurally malformed (detail says how).
     #[error("{}: malformed WAV file: {detail}", path.display())]
     WavFormat {
@@ -377,8 +430,11 @@ pub enum Error {
         /// Rate found in the file, in Hz.
         actual_hz: f64,
     },
+}
 
-    // ---- dsp ----
+/// Errors of signal processing: spectra, wavelets, tacho, order tracking, TSA.
+#[derive(Debug, thiserror::Error)]
+pub enum DspError {
     /// An input sample is NaN or infinite.
     #[error("{what} has a non-finite sample at index {index}: {value}")]
     NonFinite {
@@ -430,7 +486,6 @@ pub enum Error {
         max_hz: f64,
     },
 
-    // ---- dsp: tacho, order tracking, TSA ----
     /// The tacho channel never crosses its Schmitt-trigger thresholds (signal range `min`..`max`).
     #[error(
         "no tacho pulses on channel `{channel}`: thresholds low {threshold_low} / high {threshold_high} \
@@ -506,8 +561,11 @@ pub enum Error {
         /// Why the band has no usable peak.
         reason: String,
     },
+}
 
-    // ---- features / analyze ----
+/// Errors of a recording's features: speed source, channel and block context.
+#[derive(Debug, thiserror::Error)]
+pub enum FeatureError {
     /// Neither a tacho channel nor a speed estimate is available for order analysis.
     #[error(
         "{}: no speed source: {detail}; give a tacho channel in the channel map or pass --speed-rpm",
@@ -541,8 +599,11 @@ pub enum Error {
         #[source]
         source: Box<Error>,
     },
+}
 
-    // ---- signature library and diagnosis ----
+/// Errors of signature libraries and diagnosis.
+#[derive(Debug, thiserror::Error)]
+pub enum DiagnoseError {
     /// One signature of the library could not be made (the model diverged, the analysis failed).
     #[error("signature at b = {backlash_mm} mm, draw {realization}: {source}")]
     Signature {
@@ -567,8 +628,11 @@ pub enum Error {
         /// What the recording has.
         got: String,
     },
+}
 
-    // ---- monitor ----
+/// Errors of the monitor's history.
+#[derive(Debug, thiserror::Error)]
+pub enum MonitorError {
     /// The history database could not be opened, read or written.
     #[error("{}: {what}: {detail}", path.display())]
     Database {

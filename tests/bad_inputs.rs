@@ -4,6 +4,7 @@
 //! Detailed library checks of each format live in `ingest.rs` and `model.rs`; this file pins the
 //! committed files and the command line.
 
+use axlediag::error::{DspError, FeatureError, IngestError, ModelError};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -34,10 +35,11 @@ fn library_error(name: &str) -> Error {
     }
 }
 
-/// The error inside any [`Error::InBlock`] / [`Error::InChannel`] wrappers.
+/// The error inside any [`FeatureError::InBlock`] / [`FeatureError::InChannel`] wrappers.
 fn innermost(e: &Error) -> &Error {
     match e {
-        Error::InBlock { source, .. } | Error::InChannel { source, .. } => innermost(source),
+        Error::Features(FeatureError::InBlock { source, .. })
+        | Error::Features(FeatureError::InChannel { source, .. }) => innermost(source),
         other => other,
     }
 }
@@ -125,11 +127,11 @@ fn truncated_wav_header_names_file_length_and_the_bytes_needed() {
         |e| {
             matches!(
                 e,
-                Error::WavHeaderTruncated {
+                Error::Ingest(IngestError::WavHeaderTruncated {
                     file_bytes: 20,
                     needed_bytes: 36,
                     ..
-                }
+                })
             )
         },
         &["20 bytes", "fmt chunk", "needs 36 bytes"],
@@ -143,11 +145,11 @@ fn data_chunk_longer_than_file_names_promised_and_present_frames() {
         |e| {
             matches!(
                 e,
-                Error::Truncated {
+                Error::Ingest(IngestError::Truncated {
                     expected_frames: 1000,
                     actual_frames: 4,
                     ..
-                }
+                })
             )
         },
         &["promises 1000 frames", "holds 4"],
@@ -158,7 +160,12 @@ fn data_chunk_longer_than_file_names_promised_and_present_frames() {
 fn eight_bit_wav_is_an_unsupported_sample_format() {
     check_recording(
         "pcm8.wav",
-        |e| matches!(e, Error::UnsupportedSampleFormat { bits: 8, .. }),
+        |e| {
+            matches!(
+                e,
+                Error::Ingest(IngestError::UnsupportedSampleFormat { bits: 8, .. })
+            )
+        },
         &["8-bit integer PCM", "supported: 16-, 24-, 32-bit"],
     );
 }
@@ -167,7 +174,12 @@ fn eight_bit_wav_is_an_unsupported_sample_format() {
 fn sixty_four_bit_float_wav_is_an_unsupported_sample_format() {
     check_recording(
         "float64.wav",
-        |e| matches!(e, Error::UnsupportedSampleFormat { bits: 64, .. }),
+        |e| {
+            matches!(
+                e,
+                Error::Ingest(IngestError::UnsupportedSampleFormat { bits: 64, .. })
+            )
+        },
         &["64-bit IEEE float", "32-bit IEEE float"],
     );
 }
@@ -176,7 +188,7 @@ fn sixty_four_bit_float_wav_is_an_unsupported_sample_format() {
 fn zero_channel_wav_says_expected_at_least_one() {
     check_recording(
         "zero_channels.wav",
-        |e| matches!(e, Error::ZeroChannels { .. }),
+        |e| matches!(e, Error::Ingest(IngestError::ZeroChannels { .. })),
         &["0 channels", "expected at least 1"],
     );
 }
@@ -185,7 +197,7 @@ fn zero_channel_wav_says_expected_at_least_one() {
 fn zero_rate_wav_says_expected_above_zero() {
     check_recording(
         "zero_rate.wav",
-        |e| matches!(e, Error::ZeroSampleRate { .. }),
+        |e| matches!(e, Error::Ingest(IngestError::ZeroSampleRate { .. })),
         &["0 Hz", "expected > 0"],
     );
 }
@@ -197,7 +209,7 @@ fn nan_in_float_wav_names_channel_and_sample() {
     check_recording(
         "nan.wav",
         |e| {
-            matches!(e, Error::NonFiniteSample { channel, index: 1, value, .. }
+            matches!(e, Error::Ingest(IngestError::NonFiniteSample { channel, index: 1, value, .. })
                 if channel == "mic_front" && value.is_nan())
         },
         &["`mic_front`", "sample 1", "NaN", "expected a finite number"],
@@ -209,7 +221,7 @@ fn inf_in_float_wav_names_channel_and_sample() {
     check_recording(
         "inf.wav",
         |e| {
-            matches!(e, Error::NonFiniteSample { channel, index: 1, value, .. }
+            matches!(e, Error::Ingest(IngestError::NonFiniteSample { channel, index: 1, value, .. })
                 if channel == "acc_pinion" && *value == f64::INFINITY)
         },
         &[
@@ -226,7 +238,7 @@ fn nan_csv_cell_names_channel_and_sample() {
     check_recording(
         "nan_cell.csv",
         |e| {
-            matches!(e, Error::NonFiniteSample { channel, index: 2, value, .. }
+            matches!(e, Error::Ingest(IngestError::NonFiniteSample { channel, index: 2, value, .. })
                 if channel == "acc_x" && value.is_nan())
         },
         &["`acc_x`", "sample 2", "NaN", "expected a finite number"],
@@ -238,7 +250,7 @@ fn inf_csv_cell_names_channel_and_sample() {
     check_recording(
         "inf_cell.csv",
         |e| {
-            matches!(e, Error::NonFiniteSample { channel, index: 1, value, .. }
+            matches!(e, Error::Ingest(IngestError::NonFiniteSample { channel, index: 1, value, .. })
                 if channel == "acc_x" && *value == f64::NEG_INFINITY)
         },
         &["`acc_x`", "sample 1", "-inf", "expected a finite number"],
@@ -254,12 +266,12 @@ fn ragged_csv_row_names_line_and_field_counts() {
         |e| {
             matches!(
                 e,
-                Error::CsvRagged {
+                Error::Ingest(IngestError::CsvRagged {
                     line: 3,
                     expected_fields: 3,
                     actual_fields: 2,
                     ..
-                }
+                })
             )
         },
         &["line 3", "has 2 fields", "expected 3"],
@@ -271,7 +283,7 @@ fn non_numeric_csv_cell_names_line_column_and_text() {
     check_recording(
         "non_numeric.csv",
         |e| {
-            matches!(e, Error::CsvNonNumeric { line: 3, column, value, .. }
+            matches!(e, Error::Ingest(IngestError::CsvNonNumeric { line: 3, column, value, .. })
                 if column == "acc_x" && value == "abc")
         },
         &["line 3", "column `acc_x`", "`abc` is not a number"],
@@ -282,7 +294,12 @@ fn non_numeric_csv_cell_names_line_column_and_text() {
 fn non_uniform_time_column_names_line_and_both_steps() {
     check_recording(
         "non_uniform_time.csv",
-        |e| matches!(e, Error::NonUniformTime { line: 5, .. }),
+        |e| {
+            matches!(
+                e,
+                Error::Ingest(IngestError::NonUniformTime { line: 5, .. })
+            )
+        },
         &["line 5", "`time_s`", "0.005 s", "expected 0.001 s"],
     );
 }
@@ -291,7 +308,7 @@ fn non_uniform_time_column_names_line_and_both_steps() {
 fn duplicate_csv_header_name_is_duplicate_channel() {
     check_recording(
         "duplicate_header.csv",
-        |e| matches!(e, Error::DuplicateChannel { name, .. } if name == "acc_x"),
+        |e| matches!(e, Error::Ingest(IngestError::DuplicateChannel { name, .. }) if name == "acc_x"),
         &["`acc_x`", "more than once", "expected unique names"],
     );
 }
@@ -302,7 +319,7 @@ fn duplicate_csv_header_name_is_duplicate_channel() {
 fn sidecar_naming_a_missing_channel_lists_what_the_file_has() {
     check_recording(
         "sidecar_missing_channel.csv",
-        |e| matches!(e, Error::MapChannelMissing { channel, .. } if channel == "acc_pinion"),
+        |e| matches!(e, Error::Ingest(IngestError::MapChannelMissing { channel, .. }) if channel == "acc_pinion"),
         &["`acc_pinion`", "available: acc_x"],
     );
 }
@@ -312,7 +329,7 @@ fn duplicate_names_in_a_sidecar_name_the_sidecar_and_the_name() {
     check_recording(
         "duplicate_map_names.csv",
         |e| {
-            matches!(e, Error::DuplicateChannel { path, name }
+            matches!(e, Error::Ingest(IngestError::DuplicateChannel { path, name })
                 if name == "acc_a" && path.ends_with("duplicate_map_names.toml"))
         },
         &[
@@ -331,7 +348,7 @@ fn flat_tacho_channel_is_no_tacho_pulses_with_its_signal_range() {
     check_recording(
         "flat_tacho.wav",
         |e| {
-            matches!(e, Error::NoTachoPulses { channel, min, max, .. }
+            matches!(e, Error::Dsp(DspError::NoTachoPulses { channel, min, max, .. })
             if channel == "tacho" && min == max)
         },
         &[
@@ -386,7 +403,7 @@ fn tacho_faster_than_the_sample_rate_allows_is_speed_too_high() {
     check_recording(
         "speed_too_high.wav",
         |e| {
-            matches!(e, Error::SpeedTooHigh { speed_rpm, max_rpm, sample_rate_hz, .. }
+            matches!(e, Error::Dsp(DspError::SpeedTooHigh { speed_rpm, max_rpm, sample_rate_hz, .. })
                 if (speed_rpm - 120_000.0).abs() < 1e-6 && *max_rpm == 60_000.0 && *sample_rate_hz == 4000.0)
         },
         &[
@@ -404,7 +421,7 @@ fn tacho_faster_than_the_sample_rate_allows_is_speed_too_high() {
 fn negative_inertia_model_names_key_value_and_range() {
     check_model(
         "model/negative_inertia.toml",
-        |e| matches!(e, Error::ModelParam { key, .. } if key == "inertia.j_pinion_kg_m2"),
+        |e| matches!(e, Error::Model(ModelError::ModelParam { key, .. }) if key == "inertia.j_pinion_kg_m2"),
         &["inertia.j_pinion_kg_m2", "-0.0005", "expected", "kg·m²"],
     );
 }
@@ -413,7 +430,7 @@ fn negative_inertia_model_names_key_value_and_range() {
 fn zero_stiffness_model_names_key_value_and_range() {
     check_model(
         "model/zero_stiffness.toml",
-        |e| matches!(e, Error::ModelParam { key, value, .. } if key == "mesh.k0_n_per_m" && value == "0"),
+        |e| matches!(e, Error::Model(ModelError::ModelParam { key, value, .. }) if key == "mesh.k0_n_per_m" && value == "0"),
         &["mesh.k0_n_per_m = 0", "expected", "N/m"],
     );
 }
@@ -423,7 +440,7 @@ fn rk4_unstable_step_model_names_key_step_and_stable_limit() {
     check_model(
         "model/unstable_step.toml",
         |e| {
-            matches!(e, Error::UnstableStep { step_us, max_stable_us, .. }
+            matches!(e, Error::Model(ModelError::UnstableStep { step_us, max_stable_us, .. })
                 if *step_us == 300.0 && *max_stable_us < 300.0)
         },
         &[

@@ -5,6 +5,7 @@
 //! Peer comparisons use the relative error max|ours − ref| / max|ref| over one array (one node,
 //! one spectrum); each test prints its worst value (`cargo test -- --nocapture`).
 
+use axlediag::error::DspError;
 use std::collections::HashMap;
 use std::f64::consts::{PI, SQRT_2};
 use std::sync::OnceLock;
@@ -469,21 +470,21 @@ fn too_deep_levels_are_level_too_deep_errors() -> TestResult {
     // db4 (8 taps) on 100 samples: pywt.dwt_max_level(100, 8) = floor(log2(100 / 7)) = 3.
     let x = gaussian(100, 3);
     match WaveletPacket::new(&x, Wavelet::Db4, Mode::Periodization, 4) {
-        Err(Error::LevelTooDeep {
+        Err(Error::Dsp(DspError::LevelTooDeep {
             level: 4,
             max_level: 3,
             len: 100,
-        }) => {}
+        })) => {}
         other => panic!("expected LevelTooDeep, got {other:?}"),
     }
     let wp = WaveletPacket::new(&x, Wavelet::Db4, Mode::Periodization, 2)?;
     assert!(matches!(
         wp.get_level(3, Order::Natural),
-        Err(Error::LevelTooDeep {
+        Err(Error::Dsp(DspError::LevelTooDeep {
             level: 3,
             max_level: 2,
             len: 100
-        })
+        }))
     ));
     Ok(())
 }
@@ -492,11 +493,11 @@ fn too_deep_levels_are_level_too_deep_errors() -> TestResult {
 fn unknown_wavelet_names_are_unsupported_wavelet_errors() {
     assert!(matches!(
         "db11".parse::<Wavelet>(),
-        Err(Error::UnsupportedWavelet { .. })
+        Err(Error::Dsp(DspError::UnsupportedWavelet { .. }))
     ));
     assert!(matches!(
         "sym4".parse::<Wavelet>(),
-        Err(Error::UnsupportedWavelet { .. })
+        Err(Error::Dsp(DspError::UnsupportedWavelet { .. }))
     ));
     assert!(matches!("DB4".parse::<Wavelet>(), Ok(Wavelet::Db4)));
 }
@@ -506,7 +507,7 @@ fn all_zero_signal_has_no_energy_fractions() -> TestResult {
     let wp = WaveletPacket::new(&[0.0; 64], Wavelet::Db2, Mode::Periodization, 2)?;
     assert!(matches!(
         wp.energy_fractions(2, Order::Frequency),
-        Err(Error::ZeroTotal { .. })
+        Err(Error::Dsp(DspError::ZeroTotal { .. }))
     ));
     Ok(())
 }
@@ -630,26 +631,26 @@ fn packet_energy_fractions_report_the_errors_of_the_wavelet_packet_tree() {
             1,
             Order::Natural
         ),
-        Err(Error::NonFinite { index: 2, .. })
+        Err(Error::Dsp(DspError::NonFinite { index: 2, .. }))
     ));
     let mut x = gaussian(300, 5);
     x[299] = f64::NEG_INFINITY;
     assert!(matches!(
         fractions(&x, Wavelet::Db2, Mode::Symmetric, 2, Order::Natural),
-        Err(Error::NonFinite { index: 299, .. })
+        Err(Error::Dsp(DspError::NonFinite { index: 299, .. }))
     ));
     // db4 (8 taps) on 100 samples: pywt.dwt_max_level(100, 8) = 3.
     assert!(matches!(
         fractions(&gaussian(100, 3), Wavelet::Db4, per, 4, Order::Frequency),
-        Err(Error::LevelTooDeep {
+        Err(Error::Dsp(DspError::LevelTooDeep {
             level: 4,
             max_level: 3,
             len: 100
-        })
+        }))
     ));
     assert!(matches!(
         fractions(&[0.0; 64], Wavelet::Db2, per, 2, Order::Frequency),
-        Err(Error::ZeroTotal { .. })
+        Err(Error::Dsp(DspError::ZeroTotal { .. }))
     ));
     for level in [0, 2] {
         assert!(
@@ -984,11 +985,11 @@ fn peak_near_finds_the_largest_bin_and_reports_empty_ranges() -> TestResult {
     assert_relative_eq!(amplitude_at(&raw, 0.0)?, r.dc, max_relative = 1e-9);
     assert!(matches!(
         peak_near(&s, 2500.0, 10.0),
-        Err(Error::NoBinInRange { .. })
+        Err(Error::Dsp(DspError::NoBinInRange { .. }))
     ));
     assert!(matches!(
         amplitude_at(&s, -30.0),
-        Err(Error::NoBinInRange { .. })
+        Err(Error::Dsp(DspError::NoBinInRange { .. }))
     ));
     assert!(matches!(
         peak_near(&s, 100.0, -1.0),
@@ -1129,16 +1130,16 @@ fn non_finite_samples_are_reported_with_their_index() {
     let x = [1.0, 2.0, f64::NAN, 4.0];
     assert!(matches!(
         Stats::of(&x),
-        Err(Error::NonFinite { index: 2, .. })
+        Err(Error::Dsp(DspError::NonFinite { index: 2, .. }))
     ));
     let y = [0.0, f64::INFINITY];
     assert!(matches!(
         amplitude_spectrum(&y, FS_HZ, SpectrumOptions::default()),
-        Err(Error::NonFinite { index: 1, .. })
+        Err(Error::Dsp(DspError::NonFinite { index: 1, .. }))
     ));
     assert!(matches!(
         envelope(&y),
-        Err(Error::NonFinite { index: 1, .. })
+        Err(Error::Dsp(DspError::NonFinite { index: 1, .. }))
     ));
 }
 

@@ -1,6 +1,7 @@
 //! Features and the `analyze` command on synthetic recordings with known content, and on the
 //! SpectraQuest real-rig data when it is present.
 
+use axlediag::error::FeatureError;
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -322,7 +323,7 @@ fn speed_is_estimated_from_vibration_without_a_tacho() -> Result<()> {
     let mut opts = FeatureOptions::new(Kinematics::paper());
     assert!(matches!(
         features_of(&rec, &opts),
-        Err(Error::NoSpeedSource { .. })
+        Err(Error::Features(FeatureError::NoSpeedSource { .. }))
     ));
     opts.speed_rpm_hint = Some(1900.0);
     let f = features_of(&rec, &opts)?;

@@ -2,6 +2,7 @@
 //! plus noise, two channels swapped, a 10× sensitivity error, another gear pair — are not, and get
 //! no class probabilities.
 
+use axlediag::error::DiagnoseError;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
@@ -213,7 +214,7 @@ fn another_gear_pair_is_an_error_naming_its_mesh_order() -> Result<()> {
     assert!(!check.matches, "{check:?}");
     assert_eq!(check.strongest_order % 23, 0, "{check:?}");
     match diagnose_measured(&syn.recording.source, &m, &ctx, &opts()) {
-        Err(Error::NotDiagnosable { what, got, .. }) => {
+        Err(Error::Diagnose(DiagnoseError::NotDiagnosable { what, got, .. })) => {
             assert_eq!(what, "mesh order");
             let named = format!("order {} at", check.strongest_order);
             assert!(got.contains(&named), "{got}");

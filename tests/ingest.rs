@@ -1,6 +1,7 @@
 //! Integration tests of `axlediag::ingest`: round trips, scaling, map lookup, block reading,
 //! one test per bad input, fuzzing with arbitrary bytes, and the SpectraQuest real data.
 
+use axlediag::error::IngestError;
 use axlediag::error::{Error, Result};
 use axlediag::ingest::{
     Channel, ChannelKind, ChannelMap, ChannelSpec, LayoutSource, ReadOptions, Recording,
@@ -512,7 +513,10 @@ fn csv_header_without_known_prefixes_needs_a_map() -> Result<()> {
         },
     )
     .expect_err("a map is needed");
-    assert!(matches!(err, Error::ChannelMap { .. }), "{err:?}");
+    assert!(
+        matches!(err, Error::Ingest(IngestError::ChannelMap { .. })),
+        "{err:?}"
+    );
     assert_names(&err, "anon.csv", &["a1, a2", "channel map is needed"]);
     Ok(())
 }
@@ -526,7 +530,10 @@ fn map_rate_disagreeing_with_wav_header_is_rate_mismatch() -> Result<()> {
     map.sample_rate_hz = Some(48000.0);
     map.write_sidecar(&path)?;
     let err = read_recording(&path, &opts()).expect_err("mismatch");
-    assert!(matches!(err, Error::SampleRateMismatch { .. }), "{err:?}");
+    assert!(
+        matches!(err, Error::Ingest(IngestError::SampleRateMismatch { .. })),
+        "{err:?}"
+    );
     assert_names(&err, "rate.wav", &["48000", "4000"]);
     Ok(())
 }
@@ -580,7 +587,10 @@ fn truncated_wav_header_is_wav_header_truncated() -> Result<()> {
     write_file(&path, &full[..20])?;
     let err = read_err(&path);
     assert!(
-        matches!(err, Error::WavHeaderTruncated { file_bytes: 20, .. }),
+        matches!(
+            err,
+            Error::Ingest(IngestError::WavHeaderTruncated { file_bytes: 20, .. })
+        ),
         "{err:?}"
     );
     assert_names(&err, "cut.wav", &["20 bytes", "fmt chunk"]);
@@ -598,11 +608,11 @@ fn data_chunk_longer_than_file_is_truncated() -> Result<()> {
     assert!(
         matches!(
             err,
-            Error::Truncated {
+            Error::Ingest(IngestError::Truncated {
                 expected_frames: 1000,
                 actual_frames: 4,
                 ..
-            }
+            })
         ),
         "{err:?}"
     );
@@ -617,7 +627,10 @@ fn eight_bit_pcm_is_unsupported_sample_format() -> Result<()> {
     write_file(&path, &raw_wav(1, 1, 4000, 8, &[128; 4], 4))?;
     let err = read_err(&path);
     assert!(
-        matches!(err, Error::UnsupportedSampleFormat { bits: 8, .. }),
+        matches!(
+            err,
+            Error::Ingest(IngestError::UnsupportedSampleFormat { bits: 8, .. })
+        ),
         "{err:?}"
     );
     assert_names(&err, "u8.wav", &["8-bit integer PCM"]);
@@ -631,7 +644,10 @@ fn float64_wav_is_unsupported_sample_format() -> Result<()> {
     write_file(&path, &raw_wav(3, 1, 4000, 64, &[0; 16], 16))?;
     let err = read_err(&path);
     assert!(
-        matches!(err, Error::UnsupportedSampleFormat { bits: 64, .. }),
+        matches!(
+            err,
+            Error::Ingest(IngestError::UnsupportedSampleFormat { bits: 64, .. })
+        ),
         "{err:?}"
     );
     assert_names(&err, "f64.wav", &["64-bit IEEE float"]);
@@ -644,7 +660,10 @@ fn zero_channel_wav_is_zero_channels() -> Result<()> {
     let path = dir.path().join("noch.wav");
     write_file(&path, &raw_wav(1, 0, 4000, 16, &[0; 4], 4))?;
     let err = read_err(&path);
-    assert!(matches!(err, Error::ZeroChannels { .. }), "{err:?}");
+    assert!(
+        matches!(err, Error::Ingest(IngestError::ZeroChannels { .. })),
+        "{err:?}"
+    );
     assert_names(&err, "noch.wav", &["0 channels"]);
     Ok(())
 }
@@ -655,7 +674,10 @@ fn zero_rate_wav_is_zero_sample_rate() -> Result<()> {
     let path = dir.path().join("norate.wav");
     write_file(&path, &raw_wav(1, 1, 0, 16, &[0; 4], 4))?;
     let err = read_err(&path);
-    assert!(matches!(err, Error::ZeroSampleRate { .. }), "{err:?}");
+    assert!(
+        matches!(err, Error::Ingest(IngestError::ZeroSampleRate { .. })),
+        "{err:?}"
+    );
     assert_names(&err, "norate.wav", &["0 Hz"]);
     Ok(())
 }
@@ -680,7 +702,7 @@ fn nan_in_float_wav_is_non_finite_sample_with_channel_and_index() -> Result<()> 
     write_pinion_mic_float_wav(&path, &[0.5, 0.25, -0.5, f32::NAN])?;
     let err = read_err(&path);
     assert!(
-        matches!(&err, Error::NonFiniteSample { channel, index: 1, value, .. }
+        matches!(&err, Error::Ingest(IngestError::NonFiniteSample { channel, index: 1, value, .. })
             if channel == "mic_front" && value.is_nan()),
         "{err:?}"
     );
@@ -697,7 +719,7 @@ fn the_first_bad_float_sample_in_file_order_is_reported() -> Result<()> {
     write_pinion_mic_float_wav(&path, &[0.5, 0.25, -0.5, f32::INFINITY, f32::NAN, 0.1])?;
     let err = read_err(&path);
     assert!(
-        matches!(&err, Error::NonFiniteSample { channel, index: 1, value, .. }
+        matches!(&err, Error::Ingest(IngestError::NonFiniteSample { channel, index: 1, value, .. })
             if channel == "mic_front" && value.is_infinite()),
         "{err:?}"
     );
@@ -718,11 +740,11 @@ fn wav_file_with_map_of_wrong_channel_count_is_count_mismatch() -> Result<()> {
     assert!(
         matches!(
             err,
-            Error::ChannelCountMismatch {
+            Error::Ingest(IngestError::ChannelCountMismatch {
                 expected: 2,
                 actual: 3,
                 ..
-            }
+            })
         ),
         "{err:?}"
     );
@@ -736,7 +758,10 @@ fn non_wav_bytes_are_wav_format_error() -> Result<()> {
     let path = dir.path().join("text.wav");
     write_file(&path, b"this is not a wave file at all")?;
     let err = read_err(&path);
-    assert!(matches!(err, Error::WavFormat { .. }), "{err:?}");
+    assert!(
+        matches!(err, Error::Ingest(IngestError::WavFormat { .. })),
+        "{err:?}"
+    );
     assert_names(&err, "text.wav", &["RIFF"]);
     Ok(())
 }
@@ -757,12 +782,12 @@ fn ragged_csv_row_is_csv_ragged_with_line() -> Result<()> {
     assert!(
         matches!(
             err,
-            Error::CsvRagged {
+            Error::Ingest(IngestError::CsvRagged {
                 line: 3,
                 expected_fields: 2,
                 actual_fields: 3,
                 ..
-            }
+            })
         ),
         "{err:?}"
     );
@@ -776,7 +801,7 @@ fn non_numeric_csv_cell_is_named_with_line_and_column() -> Result<()> {
     let path = write_csv_text(&dir, "text.csv", "time_s,acc_x,mic_1\n0,1,2\n0.5,abc,3\n")?;
     let err = read_err(&path);
     assert!(
-        matches!(&err, Error::CsvNonNumeric { line: 3, column, value, .. }
+        matches!(&err, Error::Ingest(IngestError::CsvNonNumeric { line: 3, column, value, .. })
         if column == "acc_x" && value == "abc"),
         "{err:?}"
     );
@@ -797,7 +822,10 @@ fn infinite_csv_value_is_non_finite_sample() -> Result<()> {
     )
     .expect_err("inf");
     assert!(
-        matches!(err, Error::NonFiniteSample { index: 2, .. }),
+        matches!(
+            err,
+            Error::Ingest(IngestError::NonFiniteSample { index: 2, .. })
+        ),
         "{err:?}"
     );
     assert_names(&err, "inf.csv", &["acc_x", "sample 2", "inf"]);
@@ -814,7 +842,10 @@ fn non_uniform_time_column_is_rejected_with_line() -> Result<()> {
     )?;
     let err = read_err(&path);
     assert!(
-        matches!(err, Error::NonUniformTime { line: 5, .. }),
+        matches!(
+            err,
+            Error::Ingest(IngestError::NonUniformTime { line: 5, .. })
+        ),
         "{err:?}"
     );
     assert_names(&err, "jitter.csv", &["line 5", "0.0004", "0.00025"]);
@@ -826,7 +857,10 @@ fn csv_without_time_column_or_rate_is_missing_sample_rate() -> Result<()> {
     let dir = tmp();
     let path = write_csv_text(&dir, "norate.csv", "acc_x,mic_1\n1,2\n")?;
     let err = read_err(&path);
-    assert!(matches!(err, Error::MissingSampleRate { .. }), "{err:?}");
+    assert!(
+        matches!(err, Error::Ingest(IngestError::MissingSampleRate { .. })),
+        "{err:?}"
+    );
     assert_names(&err, "norate.csv", &["time_s", "--rate"]);
     Ok(())
 }
@@ -837,7 +871,7 @@ fn duplicate_csv_header_name_is_duplicate_channel() -> Result<()> {
     let path = write_csv_text(&dir, "dup.csv", "acc_x,acc_x\n1,2\n")?;
     let err = read_err(&path);
     assert!(
-        matches!(&err, Error::DuplicateChannel { name, .. } if name == "acc_x"),
+        matches!(&err, Error::Ingest(IngestError::DuplicateChannel { name, .. }) if name == "acc_x"),
         "{err:?}"
     );
     assert_names(&err, "dup.csv", &["acc_x"]);
@@ -849,7 +883,10 @@ fn empty_csv_file_is_csv_format_error() -> Result<()> {
     let dir = tmp();
     let path = write_csv_text(&dir, "empty.csv", "")?;
     let err = read_err(&path);
-    assert!(matches!(err, Error::CsvFormat { line: 1, .. }), "{err:?}");
+    assert!(
+        matches!(err, Error::Ingest(IngestError::CsvFormat { line: 1, .. })),
+        "{err:?}"
+    );
     assert_names(&err, "empty.csv", &["header"]);
     Ok(())
 }
@@ -896,7 +933,7 @@ fn sidecar_naming_a_missing_channel_is_map_channel_missing() -> Result<()> {
     let toml = format!("[[channel]]\nname = \"acc_z\"\nkind = \"acceleration\"\n{GOOD_B}");
     let err = map_err_for(&dir, "miss.csv", &toml)?;
     assert!(
-        matches!(&err, Error::MapChannelMissing { channel, .. } if channel == "acc_z"),
+        matches!(&err, Error::Ingest(IngestError::MapChannelMissing { channel, .. }) if channel == "acc_z"),
         "{err:?}"
     );
     assert_names(&err, "miss.csv", &["acc_z", "available: acc_a, acc_b"]);
@@ -908,7 +945,7 @@ fn duplicate_names_in_map_are_duplicate_channel() -> Result<()> {
     let dir = tmp();
     let err = map_err_for(&dir, "dupmap.csv", &format!("{GOOD_B}{GOOD_B}"))?;
     assert!(
-        matches!(&err, Error::DuplicateChannel { name, .. } if name == "acc_b"),
+        matches!(&err, Error::Ingest(IngestError::DuplicateChannel { name, .. }) if name == "acc_b"),
         "{err:?}"
     );
     assert_names(&err, "dupmap.toml", &["acc_b"]);
@@ -922,11 +959,11 @@ fn csv_map_with_fewer_channels_than_file_is_count_mismatch() -> Result<()> {
     assert!(
         matches!(
             err,
-            Error::ChannelCountMismatch {
+            Error::Ingest(IngestError::ChannelCountMismatch {
                 expected: 1,
                 actual: 2,
                 ..
-            }
+            })
         ),
         "{err:?}"
     );
@@ -940,7 +977,7 @@ fn misspelt_kind_lists_the_allowed_kinds() -> Result<()> {
     let toml = format!("[[channel]]\nname = \"acc_a\"\nkind = \"accel\"\n{GOOD_B}");
     let err = map_err_for(&dir, "kind.csv", &toml)?;
     assert!(
-        matches!(&err, Error::ChannelMap { key, .. } if key == "channel[0].kind"),
+        matches!(&err, Error::Ingest(IngestError::ChannelMap { key, .. }) if key == "channel[0].kind"),
         "{err:?}"
     );
     assert_names(
@@ -959,7 +996,7 @@ fn non_positive_sensitivity_is_rejected() -> Result<()> {
     );
     let err = map_err_for(&dir, "sens.csv", &toml)?;
     assert!(
-        matches!(&err, Error::ChannelMap { key, .. } if key == "channel[0].sensitivity"),
+        matches!(&err, Error::Ingest(IngestError::ChannelMap { key, .. }) if key == "channel[0].sensitivity"),
         "{err:?}"
     );
     assert_names(&err, "sens.toml", &["-10", "acc_a", "> 0"]);
@@ -972,7 +1009,7 @@ fn unknown_key_in_map_is_named() -> Result<()> {
     let toml = format!("{GOOD_B}sensitivty = 2.0\n");
     let err = map_err_for(&dir, "typo.csv", &toml)?;
     assert!(
-        matches!(&err, Error::ChannelMap { key, .. } if key == "channel[0].sensitivty"),
+        matches!(&err, Error::Ingest(IngestError::ChannelMap { key, .. }) if key == "channel[0].sensitivty"),
         "{err:?}"
     );
     assert_names(&err, "typo.toml", &["sensitivty"]);
@@ -985,7 +1022,7 @@ fn tacho_without_pulses_per_rev_is_rejected() -> Result<()> {
     let toml = format!("[[channel]]\nname = \"acc_a\"\nkind = \"tacho\"\n{GOOD_B}");
     let err = map_err_for(&dir, "tacho.csv", &toml)?;
     assert!(
-        matches!(&err, Error::ChannelMap { key, .. } if key == "channel[0].pulses_per_rev"),
+        matches!(&err, Error::Ingest(IngestError::ChannelMap { key, .. }) if key == "channel[0].pulses_per_rev"),
         "{err:?}"
     );
     assert_names(&err, "tacho.toml", &["acc_a", "pulses_per_rev"]);
@@ -998,7 +1035,7 @@ fn bad_start_time_is_rejected() -> Result<()> {
     let toml = format!("start_time = \"yesterday\"\n{GOOD_B}");
     let err = map_err_for(&dir, "when.csv", &toml)?;
     assert!(
-        matches!(&err, Error::ChannelMap { key, .. } if key == "start_time"),
+        matches!(&err, Error::Ingest(IngestError::ChannelMap { key, .. }) if key == "start_time"),
         "{err:?}"
     );
     assert_names(&err, "when.toml", &["yesterday"]);
@@ -1174,10 +1211,10 @@ fn wav_over_4_gib_is_file_too_large() -> Result<()> {
     assert!(
         matches!(
             err,
-            Error::FileTooLarge {
+            Error::Ingest(IngestError::FileTooLarge {
                 bytes: 4_294_967_297,
                 ..
-            }
+            })
         ),
         "{err:?}"
     );

@@ -579,6 +579,7 @@ mod physics {
 }
 
 mod validation {
+    use axlediag::error::ModelError;
     use std::path::Path;
 
     use axlediag::Error;
@@ -594,7 +595,7 @@ mod validation {
         let text = bundled_text().replace("j_pinion_kg_m2 = 0.0005", "j_pinion_kg_m2 = -0.0005");
         let e = GearModel::from_toml_str(&text, Path::new("bad.toml")).unwrap_err();
         assert!(
-            matches!(e, Error::ModelParam { ref key, .. } if key == "inertia.j_pinion_kg_m2"),
+            matches!(e, Error::Model(ModelError::ModelParam { ref key, .. }) if key == "inertia.j_pinion_kg_m2"),
             "{e}"
         );
         let msg = e.to_string();
@@ -609,7 +610,7 @@ mod validation {
         let text = bundled_text().replace("k0_n_per_m = 2.0e8", "k0_n_per_m = 0.0");
         let e = GearModel::from_toml_str(&text, Path::new("bad.toml")).unwrap_err();
         assert!(
-            matches!(e, Error::ModelParam { ref key, .. } if key == "mesh.k0_n_per_m"),
+            matches!(e, Error::Model(ModelError::ModelParam { ref key, .. }) if key == "mesh.k0_n_per_m"),
             "{e}"
         );
     }
@@ -619,7 +620,8 @@ mod validation {
         let text = bundled_text().replace("zeta = 0.05", "zeta = 0.05\nzetta = 0.1");
         let e = GearModel::from_toml_str(&text, Path::new("bad.toml")).unwrap_err();
         assert!(
-            matches!(e, Error::ModelSyntax { .. }) && e.to_string().contains("zetta"),
+            matches!(e, Error::Model(ModelError::ModelSyntax { .. }))
+                && e.to_string().contains("zetta"),
             "{e}"
         );
     }
@@ -629,11 +631,11 @@ mod validation {
         let text = bundled_text().replace("step_us = 5.0", "step_us = 300.0");
         let e = GearModel::from_toml_str(&text, Path::new("bad.toml")).unwrap_err();
         match e {
-            Error::UnstableStep {
+            Error::Model(ModelError::UnstableStep {
                 step_us,
                 max_stable_us,
                 ..
-            } => {
+            }) => {
                 assert_eq!(step_us, 300.0);
                 // 2√2 / ω at peak stiffness 1.25 k0: ≈ 198 µs with ζ = 0.05.
                 assert!((150.0..250.0).contains(&max_stable_us), "{max_stable_us}");

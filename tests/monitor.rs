@@ -1,6 +1,7 @@
 //! Monitoring (issue 6): the SQLite history, crash safety, bad files in a batch, watching,
 //! readers beside a writer, a 500-file batch, alarm limits, and the diagnosis interface.
 
+use axlediag::error::MonitorError;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::AtomicBool;
@@ -644,7 +645,10 @@ fn a_history_from_a_newer_axlediag_is_refused_by_its_version() -> Result<()> {
         .unwrap();
     let e = Store::open(&db).unwrap_err();
     assert!(
-        matches!(e, axlediag::Error::SchemaVersion { got: 99, .. }),
+        matches!(
+            e,
+            axlediag::Error::Monitor(MonitorError::SchemaVersion { got: 99, .. })
+        ),
         "{e}"
     );
     assert!(e.to_string().contains("h.sqlite"));

@@ -1,6 +1,7 @@
 //! Tacho, angular resampling, order spectrum and TSA gear metrics, checked against closed forms
 //! and synthetic signals with known answers.
 
+use axlediag::error::DspError;
 use std::f64::consts::PI;
 
 use approx::assert_relative_eq;
@@ -216,9 +217,9 @@ fn sixty_pulses_per_rev_at_1600_rpm_and_4_khz_is_speed_too_high() {
         ..TachoOptions::default()
     };
     match analyze_tacho(&x, FS, &opts) {
-        Err(Error::SpeedTooHigh {
+        Err(Error::Dsp(DspError::SpeedTooHigh {
             speed_rpm, max_rpm, ..
-        }) => {
+        })) => {
             assert_relative_eq!(speed_rpm, 1600.0, max_relative = 0.25);
             assert_relative_eq!(max_rpm, 1000.0, epsilon = 1e-9);
         }
@@ -246,7 +247,7 @@ fn flat_tacho_channel_is_no_tacho_pulses() {
     let x = vec![1.0; 4000];
     assert!(matches!(
         detect_edges(&x, FS, &TachoOptions::default()),
-        Err(Error::NoTachoPulses { .. })
+        Err(Error::Dsp(DspError::NoTachoPulses { .. }))
     ));
     let opts = TachoOptions {
         threshold_low: Some(2.0),
@@ -256,7 +257,9 @@ fn flat_tacho_channel_is_no_tacho_pulses() {
     };
     let noise: Vec<f64> = (0..4000).map(|i| (i as f64 * 0.37).sin()).collect();
     match detect_edges(&noise, FS, &opts) {
-        Err(Error::NoTachoPulses { channel, .. }) => assert_eq!(channel, "tacho1"),
+        Err(Error::Dsp(DspError::NoTachoPulses { channel, .. })) => {
+            assert_eq!(channel, "tacho1")
+        }
         other => panic!("expected NoTachoPulses, got {other:?}"),
     }
 }
@@ -266,7 +269,7 @@ fn two_pulses_are_too_few_revolutions() {
     let x = render_tacho(&[0.1, 0.2], 4000);
     assert!(matches!(
         analyze_tacho(&x, FS, &TachoOptions::default()),
-        Err(Error::TooFewRevolutions { needed: 2, .. })
+        Err(Error::Dsp(DspError::TooFewRevolutions { needed: 2, .. }))
     ));
 }
 
@@ -302,7 +305,7 @@ fn speed_from_mesh_tone_is_within_0p1_percent() -> Result<()> {
     );
     assert!(matches!(
         estimate_speed_from_vibration(&x, FS, 36.0, 3686.0, 0.05),
-        Err(Error::SpeedTooHigh { .. })
+        Err(Error::Dsp(DspError::SpeedTooHigh { .. }))
     ));
     Ok(())
 }
@@ -408,15 +411,18 @@ fn too_coarse_angle_grid_is_angular_aliasing() -> Result<()> {
     let ramp = Ramp::new(1311.0, 1311.0, 2.0);
     let (x, rev_times) = ramp_signal(ramp, 2.0, 9.0, 1.0);
     match angular_resample(&x, FS, &rev_times, 64) {
-        Err(Error::AngularAliasing {
+        Err(Error::Dsp(DspError::AngularAliasing {
             needed_samples_per_rev,
             ..
-        }) => assert_eq!(needed_samples_per_rev, 184), // 4000 / 21.85 Hz = 183.07
+        })) => assert_eq!(needed_samples_per_rev, 184), // 4000 / 21.85 Hz = 183.07
         other => panic!("expected AngularAliasing, got {other:?}"),
     }
     assert!(matches!(
         angular_resample(&x, FS, &rev_times[..2], 256),
-        Err(Error::TooFewRevolutions { needed: 2, got: 1 })
+        Err(Error::Dsp(DspError::TooFewRevolutions {
+            needed: 2,
+            got: 1
+        }))
     ));
     Ok(())
 }
@@ -900,7 +906,7 @@ fn under_2_gear_revs_is_too_few_revolutions_and_2_are_enough() -> Result<()> {
     // 9 pinion revs hold 1.88 gear revs (1.80 after the kernel margin); 11 hold 2.3.
     let short = angle_of(spr, 9, |p| (2.0 * PI * 9.0 * p).sin());
     match tsa_gear_shaft(&short, TEETH) {
-        Err(Error::TooFewRevolutions { needed: 2, got: 1 }) => {}
+        Err(Error::Dsp(DspError::TooFewRevolutions { needed: 2, got: 1 })) => {}
         other => panic!("expected TooFewRevolutions {{ needed: 2, got: 1 }}, got {other:?}"),
     }
     let enough = angle_of(spr, 11, |p| (2.0 * PI * 9.0 * p).sin());

@@ -2,6 +2,7 @@
 //! synthesized bench recording carries the mesh tones, the commanded speed and torques, reproduces
 //! from its seed, reads back through ingest; the bundled data set lists files that exist and read.
 
+use axlediag::error::{BenchError, ModelError};
 use std::path::{Path, PathBuf};
 
 use axlediag::bench::dataset::read_manifest;
@@ -385,7 +386,10 @@ fn housing_with_wrong_sensor_names_is_rejected_naming_them() {
     let err = Housing::from_toml_str(&text, Path::new("bad-housing.toml"))
         .expect_err("wrong names rejected");
     let msg = err.to_string();
-    assert!(matches!(err, Error::HousingLayout { .. }), "{msg}");
+    assert!(
+        matches!(err, Error::Bench(BenchError::HousingLayout { .. })),
+        "{msg}"
+    );
     assert!(
         msg.contains("bad-housing.toml") && msg.contains("acc_gear"),
         "{msg}"
@@ -514,7 +518,10 @@ seed = 2
     std::fs::write(&p, spec).expect("write spec");
     let err = DatasetSpec::load(&p).expect_err("same stem rejected");
     let msg = err.to_string();
-    assert!(matches!(err, Error::DatasetSpec { .. }), "{msg}");
+    assert!(
+        matches!(err, Error::Bench(BenchError::DatasetSpec { .. })),
+        "{msg}"
+    );
     assert!(
         msg.contains("recording[1].file") && msg.contains("a.csv"),
         "{msg}"
@@ -529,7 +536,10 @@ fn wear_file_with_a_class_anchor_outside_its_class_is_rejected_naming_the_key() 
     let err = WearModel::from_toml_str(&text, Path::new("bad-wear.toml"))
         .expect_err("moderate anchor at 0.45 mm rejected");
     let msg = err.to_string();
-    assert!(matches!(err, Error::ModelParam { .. }), "{msg}");
+    assert!(
+        matches!(err, Error::Model(ModelError::ModelParam { .. })),
+        "{msg}"
+    );
     assert!(
         msg.contains("bad-wear.toml")
             && msg.contains("class.moderate.backlash_mm")

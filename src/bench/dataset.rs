@@ -24,6 +24,7 @@
 //! The manifest has one row per recording: `file, wear_class, backlash_mm, speed_rpm, torque_nm,
 //! cycle, seed, duration_s, format, sidecar`.
 
+use crate::error::BenchError;
 use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
@@ -145,18 +146,18 @@ pub struct Generated {
 }
 
 fn spec_err(path: &Path, key: impl Into<String>, detail: impl Into<String>) -> Error {
-    Error::DatasetSpec {
+    Error::Bench(BenchError::DatasetSpec {
         path: path.to_path_buf(),
         key: key.into(),
         detail: detail.into(),
-    }
+    })
 }
 
 impl DatasetSpec {
     /// Reads a spec and the model, housing and wear files it names (relative to the spec).
     ///
     /// # Errors
-    /// [`Error::Io`], [`Error::DatasetSpec`] for bad TOML, a duplicate or unsafe file name, a file
+    /// [`Error::Io`], [`BenchError::DatasetSpec`] for bad TOML, a duplicate or unsafe file name, a file
     /// extension that does not fit the format, an entry with neither wear nor backlash; the model,
     /// housing and wear loaders' errors.
     pub fn load(path: &Path) -> Result<DatasetSpec> {
@@ -327,7 +328,7 @@ pub fn write_manifest<'a>(
 /// Reads `manifest.csv`.
 ///
 /// # Errors
-/// [`Error::Io`] when unreadable, [`Error::DatasetSpec`] naming the row for a bad row.
+/// [`Error::Io`] when unreadable, [`BenchError::DatasetSpec`] naming the row for a bad row.
 pub fn read_manifest(path: &Path) -> Result<Vec<ManifestRow>> {
     let mut r = csv::Reader::from_path(path).map_err(|e| spec_err(path, "file", e.to_string()))?;
     let mut rows = Vec::new();

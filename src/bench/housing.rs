@@ -2,6 +2,7 @@
 //! modes and transfer path, the accelerometers, microphones, torque flanges and tachometer in the
 //! paper bench layout; the file schema and its validation.
 
+use crate::error::{BenchError, ModelError};
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -179,12 +180,12 @@ pub struct Housing {
 /// One modal gain per housing mode, each within ±100 (dimensionless).
 fn check_mode_gains(path: &Path, key: &str, gains: &[f64], modes: usize) -> Result<()> {
     if gains.len() != modes {
-        return Err(Error::ModelParam {
+        return Err(Error::Model(ModelError::ModelParam {
             path: path.to_path_buf(),
             key: key.to_string(),
             value: format!("{} values", gains.len()),
             allowed: format!("{modes} values, one per [[mode]]"),
-        });
+        }));
     }
     for (j, &g) in gains.iter().enumerate() {
         hparam(path, &format!("{key}[{j}]"), g, -100.0, 100.0, "")?;
@@ -196,8 +197,8 @@ impl Housing {
     /// Reads and validates a housing file.
     ///
     /// # Errors
-    /// [`Error::Io`], [`Error::ModelSyntax`] for bad TOML or unknown keys, [`Error::ModelParam`]
-    /// for a value out of range, [`Error::HousingLayout`] when the sensors do not match the paper
+    /// [`Error::Io`], [`ModelError::ModelSyntax`] for bad TOML or unknown keys, [`ModelError::ModelParam`]
+    /// for a value out of range, [`BenchError::HousingLayout`] when the sensors do not match the paper
     /// bench layout.
     pub fn load(path: &Path) -> Result<Housing> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
@@ -209,17 +210,19 @@ impl Housing {
     /// # Errors
     /// As [`Housing::load`], without the I/O error.
     pub fn from_toml_str(text: &str, path: &Path) -> Result<Housing> {
-        let f: HousingFile = toml::from_str(text).map_err(|e| Error::ModelSyntax {
-            path: path.to_path_buf(),
-            detail: e.to_string(),
+        let f: HousingFile = toml::from_str(text).map_err(|e| {
+            Error::Model(ModelError::ModelSyntax {
+                path: path.to_path_buf(),
+                detail: e.to_string(),
+            })
         })?;
         if f.mode.is_empty() || f.mode.len() > 16 {
-            return Err(Error::ModelParam {
+            return Err(Error::Model(ModelError::ModelParam {
                 path: path.to_path_buf(),
                 key: "mode".into(),
                 value: format!("{} modes", f.mode.len()),
                 allowed: "1 to 16 [[mode]] tables".into(),
-            });
+            }));
         }
         for (i, m) in f.mode.iter().enumerate() {
             hparam(
@@ -260,12 +263,12 @@ impl Housing {
             if expected == got {
                 Ok(())
             } else {
-                Err(Error::HousingLayout {
+                Err(Error::Bench(BenchError::HousingLayout {
                     path: path.to_path_buf(),
                     what: what.to_string(),
                     expected: expected.join(", "),
                     got: got.join(", "),
-                })
+                }))
             }
         };
         layout(

@@ -31,6 +31,7 @@
 //! the nominal speed (a ±1 % drift moves the mesh resonance relative to the orders by ±1 %, which the
 //! warp also does, while the housing modes stay fixed in bench time as they should).
 
+use crate::error::BenchError;
 use std::collections::VecDeque;
 use std::f64::consts::PI;
 use std::path::PathBuf;
@@ -252,7 +253,7 @@ fn phase_list(schedule: &TorqueSchedule, duration_s: f64) -> Vec<(PhaseKind, f64
 ///
 /// # Errors
 /// [`Error::InvalidArgument`] for a configuration out of range or a model step that is not an
-/// integer fraction of the output period; [`Error::Diverged`] and the model's own errors.
+/// integer fraction of the output period; [`ModelError::Diverged`] and the model's own errors.
 pub fn synthesize(
     model: &GearModel,
     housing: &Housing,
@@ -305,11 +306,11 @@ pub fn synthesize_schedule(
     let ratio = 1.0 / (h * cfg.sample_rate_hz);
     let factor = ratio.round();
     if !(factor >= 2.0 && (ratio - factor).abs() < 1e-6 * factor) {
-        return Err(Error::SynthRate {
+        return Err(Error::Bench(BenchError::SynthRate {
             step_us: h * 1e6,
             sample_rate_hz: cfg.sample_rate_hz,
             ratio,
-        });
+        }));
     }
     let factor = factor as usize;
     // The ripple is measured, not fed into Eq. 4: the model has no drive-motor inertia, so a 2×

@@ -2,6 +2,7 @@
 //! at a chosen wear level, synthesized through the virtual bench and analysed by the same code as
 //! the recording, then tabulated side by side (orders, indicators, segment features).
 
+use crate::error::DiagnoseError;
 use serde::Serialize;
 
 use crate::bench::{Rendered, SynthConfig, synthesize_schedule};
@@ -87,7 +88,7 @@ pub struct Comparison {
 /// noise seed `seed`, through the virtual bench of `ctx`, and tabulates it beside `rec`.
 ///
 /// # Errors
-/// [`Error::NotDiagnosable`] when a segment has no finite mean torque; the measurement's, the
+/// [`DiagnoseError::NotDiagnosable`] when a segment has no finite mean torque; the measurement's, the
 /// model's and the synthesis's errors.
 pub fn compare_to_model(
     rec: &Recording,
@@ -99,12 +100,12 @@ pub fn compare_to_model(
     let fopts = ctx.feature_options();
     let bench_m = measure(rec, &fopts, &ctx.config)?;
     if bench_m.segments.iter().any(|s| !s.torque_nm.is_finite()) {
-        return Err(Error::NotDiagnosable {
+        return Err(Error::Diagnose(DiagnoseError::NotDiagnosable {
             path: rec.source.clone(),
             what: "segment torque".into(),
             expected: "a finite mean torque in every segment".into(),
             got: "a segment without one".into(),
-        });
+        }));
     }
     let speed = bench_m.features.operating_point.speed_rpm_mean;
     let schedule = own_schedule(&bench_m);
@@ -176,7 +177,7 @@ pub fn compare_to_model(
         })
         .collect();
     Ok(Comparison {
-        level: level.clone(),
+        level: *level,
         z_pinion: model.z_pinion(),
         speed_rpm: speed,
         schedule,

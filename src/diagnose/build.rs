@@ -1,6 +1,7 @@
 //! Building a signature library: the model at each wear level × nuisance draw, synthesized through
 //! the virtual bench and measured by the same code as the bench recording.
 
+use crate::error::DiagnoseError;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -141,10 +142,12 @@ fn make_signature(
     b: f64,
     draw: &Draw,
 ) -> Result<Signature> {
-    let wrap = |e: Error| Error::Signature {
-        backlash_mm: b,
-        realization: draw.index,
-        source: Box::new(e),
+    let wrap = |e: Error| {
+        Error::Diagnose(DiagnoseError::Signature {
+            backlash_mm: b,
+            realization: draw.index,
+            source: Box::new(e),
+        })
     };
     let (rec, truth) = ctx.synthesize(key, b, draw, 0.0).map_err(wrap)?;
     let measured = measure(&rec, &ctx.feature_options(), &ctx.config).map_err(wrap)?;
@@ -194,7 +197,7 @@ fn make_signature(
 /// `progress`.
 ///
 /// # Errors
-/// [`Error::Signature`] naming the first signature that failed.
+/// [`DiagnoseError::Signature`] naming the first signature that failed.
 pub fn build(ctx: &LibraryContext, key: &LibraryKey, progress: &Progress) -> Result<Library> {
     let started = std::time::Instant::now();
     let cfg = &ctx.config;

@@ -1,5 +1,6 @@
 //! The comparator: a measured recording against its signature library, segment by segment.
 
+use crate::error::DiagnoseError;
 use std::path::Path;
 
 use super::fit::{FitInput, fit_check};
@@ -27,7 +28,7 @@ const EVIDENCE_FEATURES: usize = 5;
 /// Compares a measured recording with its library.
 ///
 /// # Errors
-/// [`Error::NotDiagnosable`] when no segment can be compared.
+/// [`DiagnoseError::NotDiagnosable`] when no segment can be compared.
 pub fn compare(
     source: &Path,
     measured: &Measured,
@@ -36,7 +37,7 @@ pub fn compare(
     cache: CacheStatus,
 ) -> Result<Diagnosis> {
     if let Some(m) = measured.mesh_order.filter(|m| !m.matches) {
-        return Err(Error::NotDiagnosable {
+        return Err(Error::Diagnose(DiagnoseError::NotDiagnosable {
             path: source.to_path_buf(),
             what: "mesh order".into(),
             expected: format!(
@@ -51,7 +52,7 @@ pub fn compare(
                 m.strongest_order,
                 m.strongest_amplitude / m.mesh_amplitude.max(f64::MIN_POSITIVE)
             ),
-        });
+        }));
     }
     let cfg = &ctx.config;
     let tuning = Tuning::of(cfg);
@@ -130,7 +131,7 @@ pub fn compare(
         segments.push(r);
     }
     if used_segs.is_empty() {
-        return Err(Error::NotDiagnosable {
+        return Err(Error::Diagnose(DiagnoseError::NotDiagnosable {
             path: source.to_path_buf(),
             what: "comparable segments".into(),
             expected: "at least one segment whose window could be analysed".into(),
@@ -139,7 +140,7 @@ pub fn compare(
                 .filter_map(|s| s.skipped.clone())
                 .collect::<Vec<_>>()
                 .join("; "),
-        });
+        }));
     }
     let all = combined_loo(&loos.iter().collect::<Vec<_>>());
     let scale = likelihood_scale(&all, &classes);

@@ -125,7 +125,7 @@ impl Draw {
     /// The gear model at `backlash_mm` of the wear path with this draw applied, stepped at `step_s`.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] for a backlash outside the wear range; [`Error::UnstableStep`].
+    /// [`Error::InvalidArgument`] for a backlash outside the wear range; [`ModelError::UnstableStep`].
     pub fn model(
         &self,
         base: &GearModel,

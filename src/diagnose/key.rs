@@ -2,6 +2,7 @@
 //! (derived from the feature schema and constants, [`CODE_VERSION`]), the speed and the
 //! recording's segment sequence, rounded so that runs of one test cycle share a library.
 
+use crate::error::DiagnoseError;
 use std::fmt;
 use std::path::Path;
 use std::sync::OnceLock;
@@ -150,27 +151,27 @@ impl LibraryKey {
     /// The key for a measured recording: its mean speed and its segment sequence, rounded.
     ///
     /// # Errors
-    /// [`Error::NotDiagnosable`] when the recording has no segment or no finite torque/speed.
+    /// [`DiagnoseError::NotDiagnosable`] when the recording has no segment or no finite torque/speed.
     pub fn for_recording(rec_path: &Path, m: &Measured, ctx: &LibraryContext) -> Result<Self> {
         let speed = m.features.operating_point.speed_rpm_mean;
         if m.segments.is_empty() || !speed.is_finite() || speed <= 0.0 {
-            return Err(Error::NotDiagnosable {
+            return Err(Error::Diagnose(DiagnoseError::NotDiagnosable {
                 path: rec_path.to_path_buf(),
                 what: "regime segments".into(),
                 expected: "at least one drive, coast or float segment and a finite speed".into(),
                 got: format!("{} segments, speed {speed} rpm", m.segments.len()),
-            });
+            }));
         }
         let last = m.segments.len() - 1;
         let mut segments = Vec::with_capacity(m.segments.len());
         for (i, s) in m.segments.iter().enumerate() {
             if !s.torque_nm.is_finite() {
-                return Err(Error::NotDiagnosable {
+                return Err(Error::Diagnose(DiagnoseError::NotDiagnosable {
                     path: rec_path.to_path_buf(),
                     what: format!("torque of segment {i} ({})", s.regime.as_str()),
                     expected: "a finite mean torque".into(),
                     got: format!("{}", s.torque_nm),
-                });
+                }));
             }
             let len = s.t_end_s - s.t_start_s;
             // Simulate up to the window's end (plus a margin before the next ramp).

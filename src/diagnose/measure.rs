@@ -1,6 +1,7 @@
 //! Measuring a recording for the comparator: regime segments and the transfer-invariant feature
 //! vector of each segment's window. The one path bench recordings and signatures both take.
 
+use crate::error::DiagnoseError;
 use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
@@ -242,7 +243,7 @@ fn mean_torque(rec: &Recording, t0: f64, t1: f64) -> Option<f64> {
 /// (the window is the first `cfg.window_s` of the segment).
 ///
 /// # Errors
-/// The whole-recording analysis's errors; [`Error::NotDiagnosable`] without a torque channel.
+/// The whole-recording analysis's errors; [`DiagnoseError::NotDiagnosable`] without a torque channel.
 /// A window whose own analysis fails is kept with its `failure` set.
 pub fn measure(rec: &Recording, opts: &FeatureOptions, cfg: &SignatureConfig) -> Result<Measured> {
     // Checked before the whole analysis, so a recording without torque fails fast.
@@ -253,12 +254,12 @@ pub fn measure(rec: &Recording, opts: &FeatureOptions, cfg: &SignatureConfig) ->
 
 fn check_torque(rec: &Recording) -> Result<()> {
     if rec.first_of_kind(ChannelKind::Torque).is_none() {
-        return Err(Error::NotDiagnosable {
+        return Err(Error::Diagnose(DiagnoseError::NotDiagnosable {
             path: rec.source.clone(),
             what: "torque channel".into(),
             expected: "a channel of kind `torque` (the input torque splits the run into drive/coast/float)".into(),
             got: "none in the channel map".into(),
-        });
+        }));
     }
     Ok(())
 }

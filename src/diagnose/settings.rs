@@ -1,6 +1,7 @@
 //! The signature library's settings (`models/signature.toml`): wear grid, nuisance ranges, windows,
 //! comparator tuning, baseline reference; loaded and validated once.
 
+use crate::error::ModelError;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -132,7 +133,7 @@ impl SignatureConfig {
     /// Reads and validates a signature settings file.
     ///
     /// # Errors
-    /// [`Error::Io`], [`Error::ModelSyntax`] for bad TOML or unknown keys, [`Error::ModelParam`]
+    /// [`Error::Io`], [`ModelError::ModelSyntax`] for bad TOML or unknown keys, [`ModelError::ModelParam`]
     /// for a value out of range.
     pub fn load(path: &Path) -> Result<SignatureConfig> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
@@ -145,15 +146,19 @@ impl SignatureConfig {
     /// As [`SignatureConfig::load`], without the I/O error.
     pub fn from_toml_str(text: &str, path: &Path) -> Result<SignatureConfig> {
         use crate::model::params::file::check as param;
-        let f: SignatureFile = toml::from_str(text).map_err(|e| Error::ModelSyntax {
-            path: path.to_path_buf(),
-            detail: e.to_string(),
+        let f: SignatureFile = toml::from_str(text).map_err(|e| {
+            Error::Model(ModelError::ModelSyntax {
+                path: path.to_path_buf(),
+                detail: e.to_string(),
+            })
         })?;
-        let bad = |key: &str, value: String, allowed: &str| Error::ModelParam {
-            path: path.to_path_buf(),
-            key: key.to_string(),
-            value,
-            allowed: allowed.to_string(),
+        let bad = |key: &str, value: String, allowed: &str| {
+            Error::Model(ModelError::ModelParam {
+                path: path.to_path_buf(),
+                key: key.to_string(),
+                value,
+                allowed: allowed.to_string(),
+            })
         };
         let g = &f.grid.backlash_mm;
         if g.len() < 3 {

@@ -109,7 +109,7 @@ impl Hilbert {
     /// Analytic signal x + i·H{x} of one block (x's unit), as `scipy.signal.hilbert`.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] when `x.len()` differs from the planned length; [`Error::NonFinite`].
+    /// [`Error::InvalidArgument`] when `x.len()` differs from the planned length; [`DspError::NonFinite`].
     pub fn analytic(&mut self, x: &[f64]) -> Result<Vec<Complex64>> {
         self.run(x)?;
         Ok(self.full.clone())
@@ -118,7 +118,7 @@ impl Hilbert {
     /// Envelope |x + i·H{x}| of one block (x's unit), written into `out` (same length as `x`).
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] on a length mismatch; [`Error::NonFinite`].
+    /// [`Error::InvalidArgument`] on a length mismatch; [`DspError::NonFinite`].
     pub fn envelope_into(&mut self, x: &[f64], out: &mut [f64]) -> Result<()> {
         if out.len() != self.len() {
             return Err(Error::InvalidArgument {
@@ -177,7 +177,7 @@ fn fft_failure(e: &dyn std::fmt::Display) -> Error {
 /// Analytic signal of `x` (x's unit), `scipy.signal.hilbert(x)`.
 ///
 /// # Errors
-/// [`Error::TooShort`] for an empty `x`; [`Error::NonFinite`].
+/// [`Error::TooShort`] for an empty `x`; [`DspError::NonFinite`].
 pub fn analytic_signal(x: &[f64]) -> Result<Vec<Complex64>> {
     validate::min_len(x, 1, "signal for analytic_signal")?;
     Hilbert::new(x.len())?.analytic(x)
@@ -186,7 +186,7 @@ pub fn analytic_signal(x: &[f64]) -> Result<Vec<Complex64>> {
 /// Hilbert envelope |analytic signal| of `x` (x's unit), `np.abs(scipy.signal.hilbert(x))`.
 ///
 /// # Errors
-/// [`Error::TooShort`] for an empty `x`; [`Error::NonFinite`].
+/// [`Error::TooShort`] for an empty `x`; [`DspError::NonFinite`].
 pub fn envelope(x: &[f64]) -> Result<Vec<f64>> {
     validate::min_len(x, 1, "signal for envelope")?;
     let mut out = vec![0.0; x.len()];
@@ -197,7 +197,7 @@ pub fn envelope(x: &[f64]) -> Result<Vec<f64>> {
 /// Zero-phase brick-wall band-pass of `x` sampled at `sample_rate_hz` (Hz) keeping `band` (x's unit).
 ///
 /// # Errors
-/// [`Error::TooShort`] for an empty `x`; [`Error::NonFinite`]; [`Error::InvalidArgument`] for a bad
+/// [`Error::TooShort`] for an empty `x`; [`DspError::NonFinite`]; [`Error::InvalidArgument`] for a bad
 /// rate or a band outside 0 <= low < high <= fs/2.
 pub fn bandpass_fft(x: &[f64], sample_rate_hz: f64, band: Band) -> Result<Vec<f64>> {
     validate::min_len(x, 1, "signal for bandpass_fft")?;

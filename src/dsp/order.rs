@@ -15,6 +15,7 @@
 //! 0.99985, 0.9916, 0.928; computed over 101 fractional offsets), which is why it was preferred
 //! over a cubic.
 
+use crate::error::DspError;
 use rayon::prelude::*;
 use rustfft::num_complex::Complex;
 use serde::{Deserialize, Serialize};
@@ -239,11 +240,11 @@ impl ShaftAngle {
 
 fn check_increasing(name: &str, v: &[f64]) -> Result<()> {
     if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-        return Err(Error::NonFinite {
+        return Err(Error::Dsp(DspError::NonFinite {
             what: name.into(),
             index: i,
             value: v[i],
-        });
+        }));
     }
     if let Some(i) = v.windows(2).position(|w| w[1] <= w[0]) {
         return Err(Error::InvalidArgument {
@@ -345,9 +346,9 @@ fn needed_spr(fs_hz: f64, min_rate_hz: f64) -> usize {
 /// [`order_amplitudes`] reports them as [`OrderValue::AboveNyquist`].
 ///
 /// # Errors
-/// [`Error::TooFewRevolutions`] for fewer than 2 revolutions, [`Error::AngularAliasing`],
+/// [`DspError::TooFewRevolutions`] for fewer than 2 revolutions, [`DspError::AngularAliasing`],
 /// [`Error::InvalidArgument`] for bad rates, grids or revolution times outside the record,
-/// [`Error::NonFinite`] for NaN/inf samples.
+/// [`DspError::NonFinite`] for NaN/inf samples.
 pub fn angular_resample(
     x: &[f64],
     fs_hz: f64,
@@ -397,10 +398,10 @@ impl AngleGrid {
             });
         }
         if rev_times_s.len() < 3 {
-            return Err(Error::TooFewRevolutions {
+            return Err(Error::Dsp(DspError::TooFewRevolutions {
                 needed: 2,
                 got: rev_times_s.len().saturating_sub(1),
-            });
+            }));
         }
         let curve = ShaftAngle::from_rev_times(rev_times_s)?;
         let t_last = (len - 1) as f64 / fs_hz;
@@ -414,13 +415,13 @@ impl AngleGrid {
         let min_rate = curve.min_rate_hz();
         let angular_rate_hz = samples_per_rev as f64 * min_rate;
         if angular_rate_hz < fs_hz {
-            return Err(Error::AngularAliasing {
+            return Err(Error::Dsp(DspError::AngularAliasing {
                 samples_per_rev,
                 needed_samples_per_rev: needed_spr(fs_hz, min_rate),
                 min_speed_rpm: min_rate * 60.0,
                 angular_rate_hz,
                 sample_rate_hz: fs_hz,
-            });
+            }));
         }
         let revs = rev_times_s.len() - 1;
         let n = revs * samples_per_rev;
@@ -452,7 +453,7 @@ impl AngleGrid {
     /// Resamples `x` (which must have the grid's record length) onto the grid.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] for another length, [`Error::NonFinite`] for NaN/inf samples.
+    /// [`Error::InvalidArgument`] for another length, [`DspError::NonFinite`] for NaN/inf samples.
     pub fn resample(&self, x: &[f64]) -> Result<AngleSignal> {
         let mut one = self.resample_many(&[x])?;
         Ok(one.remove(0))

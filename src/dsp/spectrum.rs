@@ -9,6 +9,7 @@
 //!   |rfft(detrend(x)·w)|² / (fs·Σw²), doubled except DC and Nyquist, averaged over segments.
 //! - Any length works (realfft handles non-powers of two); windows are periodic ([`Window`]).
 
+use crate::error::DspError;
 use std::sync::Arc;
 
 use realfft::RealToComplex;
@@ -195,7 +196,7 @@ impl SpectrumAnalyzer {
     /// Amplitude spectrum of one block (see the module docs for the calibration).
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] when `x.len()` differs from the planned length; [`Error::NonFinite`].
+    /// [`Error::InvalidArgument`] when `x.len()` differs from the planned length; [`DspError::NonFinite`].
     pub fn process(&mut self, x: &[f64]) -> Result<Spectrum> {
         let mut amplitude = vec![0.0; self.len() / 2 + 1];
         self.process_into(x, &mut amplitude)?;
@@ -210,7 +211,7 @@ impl SpectrumAnalyzer {
     /// Allocation-free twin of [`Self::process`]: writes the N/2 + 1 amplitudes (input unit) into `amplitude`.
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] on a length mismatch of `x` or `amplitude`; [`Error::NonFinite`].
+    /// [`Error::InvalidArgument`] on a length mismatch of `x` or `amplitude`; [`DspError::NonFinite`].
     pub fn process_into(&mut self, x: &[f64], amplitude: &mut [f64]) -> Result<()> {
         let n = self.len();
         if x.len() != n {
@@ -271,7 +272,7 @@ fn fft_failure(e: &dyn std::fmt::Display) -> Error {
 /// One-sided amplitude spectrum of the whole of `x` sampled at `sample_rate_hz` (Hz); amplitude in x's unit.
 ///
 /// # Errors
-/// [`Error::TooShort`] for an empty `x`; [`Error::NonFinite`]; [`Error::InvalidArgument`] for a bad rate.
+/// [`Error::TooShort`] for an empty `x`; [`DspError::NonFinite`]; [`Error::InvalidArgument`] for a bad rate.
 pub fn amplitude_spectrum(
     x: &[f64],
     sample_rate_hz: f64,
@@ -319,7 +320,7 @@ impl Default for WelchOptions {
 ///
 /// # Errors
 /// [`Error::InvalidArgument`] for `segment_len == 0`, `overlap >= segment_len` or a bad rate;
-/// [`Error::TooShort`] when `x` is shorter than one segment; [`Error::NonFinite`].
+/// [`Error::TooShort`] when `x` is shorter than one segment; [`DspError::NonFinite`].
 pub fn welch_psd(x: &[f64], sample_rate_hz: f64, options: WelchOptions) -> Result<Psd> {
     let WelchOptions {
         segment_len,
@@ -396,7 +397,7 @@ pub fn welch_psd(x: &[f64], sample_rate_hz: f64, options: WelchOptions) -> Resul
 /// The largest bin within `tol_hz` of `f_hz`: (its frequency in Hz, its amplitude in the spectrum's unit).
 ///
 /// # Errors
-/// [`Error::NoBinInRange`] when no bin lies in [f_hz − tol_hz, f_hz + tol_hz];
+/// [`DspError::NoBinInRange`] when no bin lies in [f_hz − tol_hz, f_hz + tol_hz];
 /// [`Error::InvalidArgument`] for a non-finite `f_hz` or a negative/non-finite `tol_hz`.
 pub fn peak_near(spectrum: &Spectrum, f_hz: f64, tol_hz: f64) -> Result<(f64, f64)> {
     if !f_hz.is_finite() {
@@ -428,7 +429,7 @@ pub fn peak_near(spectrum: &Spectrum, f_hz: f64, tol_hz: f64) -> Result<(f64, f6
 /// Amplitude (spectrum's unit) of the bin nearest to `f_hz` (Hz).
 ///
 /// # Errors
-/// [`Error::NoBinInRange`] when `f_hz` lies more than half a bin outside the spectrum's range.
+/// [`DspError::NoBinInRange`] when `f_hz` lies more than half a bin outside the spectrum's range.
 pub fn amplitude_at(spectrum: &Spectrum, f_hz: f64) -> Result<f64> {
     let half_bin = spectrum.resolution_hz() / 2.0;
     peak_near(spectrum, f_hz, half_bin).and_then(|_| {
@@ -444,10 +445,10 @@ pub fn amplitude_at(spectrum: &Spectrum, f_hz: f64) -> Result<f64> {
 }
 
 fn no_bin(spectrum: &Spectrum, f_hz: f64, tol_hz: f64) -> Error {
-    Error::NoBinInRange {
+    Error::Dsp(DspError::NoBinInRange {
         center_hz: f_hz,
         tol_hz,
         min_hz: spectrum.freq_hz.first().copied().unwrap_or(f64::NAN),
         max_hz: spectrum.freq_hz.last().copied().unwrap_or(f64::NAN),
-    }
+    })
 }

@@ -44,7 +44,7 @@ impl Stats {
     /// Statistics of `x` (any unit).
     ///
     /// # Errors
-    /// [`crate::error::Error::TooShort`] for an empty `x`; [`crate::error::Error::NonFinite`].
+    /// [`crate::error::Error::TooShort`] for an empty `x`; [`DspError::NonFinite`].
     pub fn of(x: &[f64]) -> Result<Stats> {
         validate::min_len(x, 1, "signal for stats")?;
         let n = x.len() as f64;

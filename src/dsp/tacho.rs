@@ -8,7 +8,7 @@
 //! | [`GLITCH_FRACTION`] | 0.5 | an edge closer than 0.5 × the local median interval to its neighbour is a glitch and is removed |
 //! | [`GAP_MIN_RATIO`] | 1.5 | an interval longer than 1.5 × the local median is a gap (missing pulses) |
 //! | [`GAP_INTEGER_TOLERANCE`] | 0.15 | a gap within 15 % of k × the local median (k ≥ 2) is repaired with k − 1 pulses |
-//! | [`MIN_SAMPLES_PER_PULSE`] | 4 | a median pulse period shorter than 4 samples cannot be timed: [`Error::SpeedTooHigh`] |
+//! | [`MIN_SAMPLES_PER_PULSE`] | 4 | a median pulse period shorter than 4 samples cannot be timed: [`DspError::SpeedTooHigh`] |
 //! | [`MEDIAN_HALF_WINDOW`] | 4 | the local median is taken over 2·4 + 1 neighbouring intervals |
 //!
 //! Repaired pulses are placed on the shaft-angle curve (a monotone cubic through the surviving
@@ -17,6 +17,7 @@
 //! A gap that is not near an integer multiple is reported but not repaired: it stays one long
 //! interval (a real speed dip and a dropout cannot be told apart).
 
+use crate::error::DspError;
 use serde::{Deserialize, Serialize};
 
 use crate::dsp::order::{ShaftAngle, check_positive, hann_periodic, real_fft};
@@ -29,7 +30,7 @@ pub const GLITCH_FRACTION: f64 = 0.5;
 pub const GAP_MIN_RATIO: f64 = 1.5;
 /// Relative tolerance for a gap to count as an integer multiple k of the local median.
 pub const GAP_INTEGER_TOLERANCE: f64 = 0.15;
-/// Fewest samples per tacho pulse period that can be timed (median interval); fewer is [`Error::SpeedTooHigh`].
+/// Fewest samples per tacho pulse period that can be timed (median interval); fewer is [`DspError::SpeedTooHigh`].
 pub const MIN_SAMPLES_PER_PULSE: f64 = 4.0;
 /// Half-width (in intervals) of the local-median window.
 pub const MEDIAN_HALF_WINDOW: usize = 4;
@@ -88,13 +89,13 @@ fn thresholds(samples: &[f64], opts: &TachoOptions) -> Result<(f64, f64)> {
     let high = opts.threshold_high.unwrap_or(lo + 0.7 * (hi - lo));
     if max <= min {
         // A flat channel has no edges whatever the thresholds.
-        return Err(Error::NoTachoPulses {
+        return Err(Error::Dsp(DspError::NoTachoPulses {
             channel: opts.channel.clone(),
             threshold_low: low,
             threshold_high: high,
             min,
             max,
-        });
+        }));
     }
     if !(low.is_finite() && high.is_finite() && low < high) {
         return Err(Error::InvalidArgument {
@@ -113,7 +114,7 @@ fn thresholds(samples: &[f64], opts: &TachoOptions) -> Result<(f64, f64)> {
 /// level (low + high) / 2 between the two samples around it.
 ///
 /// # Errors
-/// [`Error::NoTachoPulses`] when no rising edge is found, [`Error::NonFinite`],
+/// [`DspError::NoTachoPulses`] when no rising edge is found, [`DspError::NonFinite`],
 /// [`Error::TooShort`] for fewer than 2 samples, [`Error::InvalidArgument`] for bad thresholds or rate.
 pub fn detect_edges(samples: &[f64], fs_hz: f64, opts: &TachoOptions) -> Result<Vec<f64>> {
     check_positive("fs_hz", fs_hz)?;
@@ -156,13 +157,13 @@ pub fn detect_edges(samples: &[f64], fs_hz: f64, opts: &TachoOptions) -> Result<
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
                 (a.min(v), b.max(v))
             });
-        return Err(Error::NoTachoPulses {
+        return Err(Error::Dsp(DspError::NoTachoPulses {
             channel: opts.channel.clone(),
             threshold_low: low,
             threshold_high: high,
             min,
             max,
-        });
+        }));
     }
     Ok(edges)
 }
@@ -200,7 +201,7 @@ pub struct TachoResult {
 /// Detect edges on a tacho channel and analyse them ([`detect_edges`] + [`analyze_pulse_times`]).
 ///
 /// # Errors
-/// As [`detect_edges`] and [`analyze_pulse_times`]; [`Error::SpeedTooHigh`] when the median pulse
+/// As [`detect_edges`] and [`analyze_pulse_times`]; [`DspError::SpeedTooHigh`] when the median pulse
 /// interval is shorter than [`MIN_SAMPLES_PER_PULSE`] samples (e.g. 60 pulses/rev at 3000 rpm and 4 kHz).
 pub fn analyze_tacho(samples: &[f64], fs_hz: f64, opts: &TachoOptions) -> Result<TachoResult> {
     let edges = detect_edges(samples, fs_hz, opts)?;
@@ -210,7 +211,7 @@ pub fn analyze_tacho(samples: &[f64], fs_hz: f64, opts: &TachoOptions) -> Result
         let median_s = d[d.len() / 2];
         if median_s * fs_hz < MIN_SAMPLES_PER_PULSE {
             let per_rev = f64::from(opts.pulses_per_rev);
-            return Err(Error::SpeedTooHigh {
+            return Err(Error::Dsp(DspError::SpeedTooHigh {
                 speed_rpm: 60.0 / (median_s * per_rev),
                 max_rpm: 60.0 * fs_hz / (MIN_SAMPLES_PER_PULSE * per_rev),
                 sample_rate_hz: fs_hz,
@@ -221,7 +222,7 @@ pub fn analyze_tacho(samples: &[f64], fs_hz: f64, opts: &TachoOptions) -> Result
                     opts.pulses_per_rev,
                     median_s * fs_hz
                 ),
-            });
+            }));
         }
     }
     analyze_pulse_times(&edges, opts.pulses_per_rev)
@@ -286,7 +287,7 @@ fn remove_glitches(t: &[f64]) -> (Vec<f64>, Vec<f64>) {
 /// times and per-revolution speed. `pulses_per_rev` pulses per pinion revolution.
 ///
 /// # Errors
-/// [`Error::TooFewRevolutions`] when fewer than 2 complete revolutions remain,
+/// [`DspError::TooFewRevolutions`] when fewer than 2 complete revolutions remain,
 /// [`Error::InvalidArgument`] for `pulses_per_rev` = 0 or times not strictly increasing.
 pub fn analyze_pulse_times(pulse_times_s: &[f64], pulses_per_rev: u32) -> Result<TachoResult> {
     if pulses_per_rev == 0 {
@@ -297,9 +298,11 @@ pub fn analyze_pulse_times(pulse_times_s: &[f64], pulses_per_rev: u32) -> Result
         });
     }
     let ppr = pulses_per_rev as usize;
-    let too_few = |pulses: usize| Error::TooFewRevolutions {
-        needed: 2,
-        got: pulses.saturating_sub(1) / ppr,
+    let too_few = |pulses: usize| {
+        Error::Dsp(DspError::TooFewRevolutions {
+            needed: 2,
+            got: pulses.saturating_sub(1) / ppr,
+        })
     };
     if pulse_times_s.len() < 3 {
         return Err(too_few(pulse_times_s.len()));
@@ -367,15 +370,21 @@ pub fn analyze_pulse_times(pulse_times_s: &[f64], pulses_per_rev: u32) -> Result
 /// (t in s, rpm), linear between per-revolution speeds (held beyond the first/last mid-time).
 ///
 /// # Errors
-/// [`Error::TooFewRevolutions`] when the result holds no speed, [`Error::InvalidArgument`] for a bad rate.
+/// [`DspError::TooFewRevolutions`] when the result holds no speed, [`Error::InvalidArgument`] for a bad rate.
 pub fn speed_profile(tacho: &TachoResult, fs_out_hz: f64) -> Result<Vec<(f64, f64)>> {
     check_positive("fs_out_hz", fs_out_hz)?;
     let sp = &tacho.speed_rpm_per_rev;
     let (Some(&(t_first, rpm_first)), Some(&(t_last, rpm_last))) = (sp.first(), sp.last()) else {
-        return Err(Error::TooFewRevolutions { needed: 1, got: 0 });
+        return Err(Error::Dsp(DspError::TooFewRevolutions {
+            needed: 1,
+            got: 0,
+        }));
     };
     let (Some(&t0), Some(&t1)) = (tacho.rev_times_s.first(), tacho.rev_times_s.last()) else {
-        return Err(Error::TooFewRevolutions { needed: 1, got: 0 });
+        return Err(Error::Dsp(DspError::TooFewRevolutions {
+            needed: 1,
+            got: 0,
+        }));
     };
     let n = ((t1 - t0) * fs_out_hz).floor() as usize + 1;
     let mut out = Vec::with_capacity(n);
@@ -402,15 +411,15 @@ pub fn speed_profile(tacho: &TachoResult, fs_out_hz: f64) -> Result<Vec<(f64, f6
 /// Mean pinion speed over all complete revolutions, in rpm (revolutions / elapsed time).
 ///
 /// # Errors
-/// [`Error::TooFewRevolutions`] when fewer than 1 revolution is recorded.
+/// [`DspError::TooFewRevolutions`] when fewer than 1 revolution is recorded.
 pub fn mean_speed_rpm(tacho: &TachoResult) -> Result<f64> {
     let r = &tacho.rev_times_s;
     match (r.first(), r.last()) {
         (Some(&a), Some(&b)) if r.len() >= 2 && b > a => Ok(60.0 * (r.len() - 1) as f64 / (b - a)),
-        _ => Err(Error::TooFewRevolutions {
+        _ => Err(Error::Dsp(DspError::TooFewRevolutions {
             needed: 1,
             got: r.len().saturating_sub(1),
-        }),
+        })),
     }
 }
 
@@ -433,9 +442,9 @@ pub struct SpeedEstimate {
 /// divided by the order. The fallback when there is no tacho; flagged `estimated`.
 ///
 /// # Errors
-/// [`Error::SpeedTooHigh`] when the search band reaches above 0.45·fs,
-/// [`Error::NoSpectralPeak`] when the band maximum sits on its edge or the band is silent,
-/// [`Error::InvalidArgument`], [`Error::TooShort`] (< 16 samples), [`Error::NonFinite`].
+/// [`DspError::SpeedTooHigh`] when the search band reaches above 0.45·fs,
+/// [`DspError::NoSpectralPeak`] when the band maximum sits on its edge or the band is silent,
+/// [`Error::InvalidArgument`], [`Error::TooShort`] (< 16 samples), [`DspError::NonFinite`].
 pub fn estimate_speed_from_vibration(
     x: &[f64],
     fs_hz: f64,
@@ -465,14 +474,14 @@ pub fn estimate_speed_from_vibration(
     let (lo_hz, hi_hz) = (f_c * (1.0 - search_frac), f_c * (1.0 + search_frac));
     let limit = crate::dsp::order::NYQUIST_FRACTION * fs_hz;
     if hi_hz > limit {
-        return Err(Error::SpeedTooHigh {
+        return Err(Error::Dsp(DspError::SpeedTooHigh {
             speed_rpm: expected_rpm * (1.0 + search_frac),
             max_rpm: limit * 60.0 / mesh_order,
             sample_rate_hz: fs_hz,
             reason: format!(
                 "mesh order {mesh_order} search band reaches {hi_hz} Hz above 0.45·fs = {limit} Hz"
             ),
-        });
+        }));
     }
     let n = x.len();
     let mean = x.iter().sum::<f64>() / n as f64;
@@ -489,11 +498,13 @@ pub fn estimate_speed_from_vibration(
     let df = fs_hz / nfft as f64;
     let k_lo = (lo_hz / df).ceil() as usize;
     let k_hi = ((hi_hz / df).floor() as usize).min(mag.len() - 1);
-    let no_peak = |reason: &str| Error::NoSpectralPeak {
-        what: format!("mesh order {mesh_order}"),
-        low_hz: lo_hz,
-        high_hz: hi_hz,
-        reason: reason.into(),
+    let no_peak = |reason: &str| {
+        Error::Dsp(DspError::NoSpectralPeak {
+            what: format!("mesh order {mesh_order}"),
+            low_hz: lo_hz,
+            high_hz: hi_hz,
+            reason: reason.into(),
+        })
     };
     if k_hi < k_lo + 2 {
         return Err(no_peak("band narrower than 3 FFT bins"));

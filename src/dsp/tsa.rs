@@ -16,6 +16,7 @@
 //! counts as zero; a metric whose denominator is zero is `None` (never NaN or inf); ER with a zero
 //! difference signal is `Some(0.0)`.
 
+use crate::error::DspError;
 use serde::{Deserialize, Serialize};
 
 use crate::dsp::order::{AngleSignal, angular_resample, real_fft, real_ifft};
@@ -50,12 +51,15 @@ pub fn tsa(x: &[f64], fs_hz: f64, rev_times_s: &[f64], samples_per_rev: usize) -
 /// TSA of an angle signal: the mean of its revolutions.
 ///
 /// # Errors
-/// [`Error::TooFewRevolutions`] for no revolution, [`Error::InvalidArgument`] when the data length
+/// [`DspError::TooFewRevolutions`] for no revolution, [`Error::InvalidArgument`] when the data length
 /// is not `revs × samples_per_rev`.
 pub fn tsa_from_angle(angle: &AngleSignal) -> Result<Tsa> {
     let spr = angle.samples_per_rev;
     if angle.revs == 0 || spr == 0 {
-        return Err(Error::TooFewRevolutions { needed: 1, got: 0 });
+        return Err(Error::Dsp(DspError::TooFewRevolutions {
+            needed: 1,
+            got: 0,
+        }));
     }
     if angle.data.len() != angle.revs * spr {
         return Err(Error::InvalidArgument {
@@ -131,7 +135,7 @@ pub struct GearSignals {
 ///
 /// # Errors
 /// [`Error::InvalidArgument`] for `z_mesh` = 0, [`Error::TooShort`] for fewer than 8 samples per
-/// revolution, [`Error::NonFinite`].
+/// revolution, [`DspError::NonFinite`].
 pub fn gear_signals(tsa: &Tsa, z_mesh: u32, opts: &GearMetricsOptions) -> Result<GearSignals> {
     let n = tsa.signal.len();
     if z_mesh == 0 {
@@ -309,7 +313,7 @@ pub fn gear_metrics(tsa: &Tsa, z_mesh: u32, opts: &GearMetricsOptions) -> Result
 ///
 /// # Errors
 /// [`Error::TooShort`] for no segment or segments shorter than 4 samples,
-/// [`Error::InvalidArgument`] for unequal lengths, [`Error::NonFinite`].
+/// [`Error::InvalidArgument`] for unequal lengths, [`DspError::NonFinite`].
 pub fn na4(residual_segments: &[Vec<f64>]) -> Result<Option<f64>> {
     let Some(last) = residual_segments.last() else {
         return Err(Error::TooShort {

@@ -44,6 +44,7 @@
 //! the kernel never reads outside the data; revolutions are counted while the kernel of their last
 //! sample stays inside it. Without a gear tacho the gear phase is arbitrary anyway.
 
+use crate::error::DspError;
 use std::sync::{Arc, Mutex};
 
 use serde::{Deserialize, Serialize};
@@ -205,7 +206,7 @@ fn revs_fitting(n: usize, m: usize, a: u128, d: u128) -> usize {
 ///
 /// # Errors
 /// [`Error::InvalidArgument`] for a zero tooth count, fewer than 4 samples per pinion revolution
-/// or data whose length is not `revs × samples_per_rev`; [`Error::TooFewRevolutions`] (counted
+/// or data whose length is not `revs × samples_per_rev`; [`DspError::TooFewRevolutions`] (counted
 /// in gear revolutions, `needed` = [`MIN_GEAR_REVS`]) when fewer than 2 complete gear
 /// revolutions fit.
 pub fn tsa_gear_shaft(angle: &AngleSignal, teeth: GearTeeth) -> Result<Tsa> {
@@ -241,10 +242,10 @@ pub fn tsa_gear_shaft(angle: &AngleSignal, teeth: GearTeeth) -> Result<Tsa> {
     let (a, d) = step(spr, teeth, m);
     let revs = revs_fitting(x.len(), m, a, d);
     if revs < MIN_GEAR_REVS {
-        return Err(Error::TooFewRevolutions {
+        return Err(Error::Dsp(DspError::TooFewRevolutions {
             needed: MIN_GEAR_REVS,
             got: revs,
-        });
+        }));
     }
     let w = SINC_HALF_WIDTH;
     let p0 = (w - 1) as u128;

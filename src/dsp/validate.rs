@@ -1,5 +1,6 @@
 //! Input checks shared by the dsp modules (crate-private): finiteness, lengths, rates.
 
+use crate::error::DspError;
 use crate::error::{Error, Result};
 
 /// Error unless every sample of `x` is finite; `what` names the signal in the error.
@@ -17,11 +18,11 @@ pub(crate) fn finite(x: &[f64], what: &str) -> Result<()> {
             .map(|i| start + i)
     });
     match first_bad {
-        Some(index) => Err(Error::NonFinite {
+        Some(index) => Err(Error::Dsp(DspError::NonFinite {
             what: what.to_string(),
             index,
             value: x[index],
-        }),
+        })),
         None => Ok(()),
     }
 }

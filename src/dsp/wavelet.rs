@@ -16,6 +16,7 @@
 //!   bit for bit those of [`WaveletPacket`], without keeping the tree;
 //! - [`dwt_max_level`]: `pywt.dwt_max_level(len, dec_len)`.
 
+use crate::error::DspError;
 use std::fmt;
 use std::str::FromStr;
 
@@ -139,9 +140,11 @@ impl FromStr for Wavelet {
         Wavelet::ALL
             .into_iter()
             .find(|w| w.name() == lower)
-            .ok_or_else(|| Error::UnsupportedWavelet {
-                name: name.to_string(),
-                allowed: ALLOWED.to_string(),
+            .ok_or_else(|| {
+                Error::Dsp(DspError::UnsupportedWavelet {
+                    name: name.to_string(),
+                    allowed: ALLOWED.to_string(),
+                })
             })
     }
 }
@@ -196,7 +199,7 @@ pub struct Dwt {
 /// One DWT level of `x`, exactly `pywt.dwt(x, wavelet, mode)`.
 ///
 /// # Errors
-/// [`Error::TooShort`] for an empty `x`; [`Error::NonFinite`].
+/// [`Error::TooShort`] for an empty `x`; [`DspError::NonFinite`].
 pub fn dwt(x: &[f64], wavelet: Wavelet, mode: Mode) -> Result<Dwt> {
     validate::min_len(x, 1, "signal for dwt")?;
     validate::finite(x, "signal for dwt")?;
@@ -643,7 +646,7 @@ impl WaveletPacket {
     /// Decompose `x` (any unit) into all packet nodes of levels 1..=`max_level`.
     ///
     /// # Errors
-    /// [`Error::TooShort`] for an empty `x`; [`Error::NonFinite`]; [`Error::LevelTooDeep`] when
+    /// [`Error::TooShort`] for an empty `x`; [`DspError::NonFinite`]; [`DspError::LevelTooDeep`] when
     /// `max_level` exceeds [`dwt_max_level`] for this length and wavelet (PyWavelets' default
     /// `maxlevel`).
     pub fn new(x: &[f64], wavelet: Wavelet, mode: Mode, max_level: usize) -> Result<Self> {
@@ -651,11 +654,11 @@ impl WaveletPacket {
         validate::finite(x, "signal for WaveletPacket")?;
         let deepest = dwt_max_level(x.len(), wavelet.dec_len());
         if max_level > deepest {
-            return Err(Error::LevelTooDeep {
+            return Err(Error::Dsp(DspError::LevelTooDeep {
                 level: max_level,
                 max_level: deepest,
                 len: x.len(),
-            });
+            }));
         }
         let bank = FilterBank::new(wavelet, mode);
         let mut levels: Vec<Vec<Vec<f64>>> = vec![vec![x.to_vec()]];
@@ -708,7 +711,7 @@ impl WaveletPacket {
     /// Nodes of `level` in `order` (`pywt.WaveletPacket.get_level(level, order)`); level 0 is the signal.
     ///
     /// # Errors
-    /// [`Error::LevelTooDeep`] when `level > self.max_level()`.
+    /// [`DspError::LevelTooDeep`] when `level > self.max_level()`.
     pub fn get_level(&self, level: usize, order: Order) -> Result<Vec<Node>> {
         let nodes = self.level(level)?;
         Ok(natural_indices(level, order)
@@ -725,7 +728,7 @@ impl WaveletPacket {
     /// Energies Σ c² (signal unit²) of the nodes of `level` in `order`.
     ///
     /// # Errors
-    /// [`Error::LevelTooDeep`] when `level > self.max_level()`.
+    /// [`DspError::LevelTooDeep`] when `level > self.max_level()`.
     pub fn energies(&self, level: usize, order: Order) -> Result<Vec<f64>> {
         let nodes = self.level(level)?;
         Ok(natural_indices(level, order)
@@ -737,25 +740,27 @@ impl WaveletPacket {
     /// Node energies of `level` in `order` as fractions of the level's total (dimensionless, sum 1).
     ///
     /// # Errors
-    /// [`Error::LevelTooDeep`] when `level > self.max_level()`; [`Error::ZeroTotal`] for an all-zero signal.
+    /// [`DspError::LevelTooDeep`] when `level > self.max_level()`; [`DspError::ZeroTotal`] for an all-zero signal.
     pub fn energy_fractions(&self, level: usize, order: Order) -> Result<Vec<f64>> {
         let energies = self.energies(level, order)?;
         let total: f64 = energies.iter().sum();
         if total <= 0.0 {
-            return Err(Error::ZeroTotal {
+            return Err(Error::Dsp(DspError::ZeroTotal {
                 what: format!("wavelet packet energy fractions at level {level}"),
-            });
+            }));
         }
         Ok(energies.into_iter().map(|e| e / total).collect())
     }
 
     /// Coefficients of all nodes of `level`, natural order.
     fn level(&self, level: usize) -> Result<&Vec<Vec<f64>>> {
-        self.levels.get(level).ok_or(Error::LevelTooDeep {
-            level,
-            max_level: self.max_level,
-            len: self.len,
-        })
+        self.levels
+            .get(level)
+            .ok_or(Error::Dsp(DspError::LevelTooDeep {
+                level,
+                max_level: self.max_level,
+                len: self.len,
+            }))
     }
 }
 
@@ -776,8 +781,8 @@ fn natural_indices(level: usize, order: Order) -> Vec<usize> {
 /// otherwise it is walked depth first with one pair of node buffers per intermediate level.
 ///
 /// # Errors
-/// As [`WaveletPacket::new`]: [`Error::TooShort`] for an empty `x`; [`Error::NonFinite`];
-/// [`Error::LevelTooDeep`] when `level` exceeds [`dwt_max_level`] for this length and wavelet.
+/// As [`WaveletPacket::new`]: [`Error::TooShort`] for an empty `x`; [`DspError::NonFinite`];
+/// [`DspError::LevelTooDeep`] when `level` exceeds [`dwt_max_level`] for this length and wavelet.
 pub fn packet_energies(
     x: &[f64],
     wavelet: Wavelet,
@@ -800,11 +805,11 @@ fn packet_energies_finite(
     validate::min_len(x, 1, "signal for WaveletPacket")?;
     let deepest = dwt_max_level(x.len(), wavelet.dec_len());
     if level > deepest {
-        return Err(Error::LevelTooDeep {
+        return Err(Error::Dsp(DspError::LevelTooDeep {
             level,
             max_level: deepest,
             len: x.len(),
-        });
+        }));
     }
     let natural = match level {
         0 => vec![x.iter().map(|v| v * v).sum()],
@@ -821,7 +826,7 @@ fn packet_energies_finite(
 /// [`packet_energies`].
 ///
 /// # Errors
-/// As [`packet_energies`]; [`Error::ZeroTotal`] for an all-zero signal.
+/// As [`packet_energies`]; [`DspError::ZeroTotal`] for an all-zero signal.
 pub fn packet_energy_fractions(
     x: &[f64],
     wavelet: Wavelet,
@@ -844,9 +849,9 @@ pub(crate) fn packet_energy_fractions_finite(
     let energies = packet_energies_finite(x, wavelet, mode, level, order)?;
     let total: f64 = energies.iter().sum();
     if total <= 0.0 {
-        return Err(Error::ZeroTotal {
+        return Err(Error::Dsp(DspError::ZeroTotal {
             what: format!("wavelet packet energy fractions at level {level}"),
-        });
+        }));
     }
     Ok(energies.into_iter().map(|e| e / total).collect())
 }

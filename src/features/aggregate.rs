@@ -11,6 +11,7 @@ use super::types::{
 use crate::dsp::order::{OrderSpectrum, OrderValue};
 use crate::dsp::stats::Moments;
 use crate::dsp::tsa::na4;
+use crate::error::FeatureError;
 use crate::error::{Error, Result};
 use crate::ingest::{ChannelKind, ChannelSpec};
 
@@ -66,9 +67,11 @@ impl Reducer {
                 }
                 hist.push(r.clone());
                 Ok(na4(hist)
-                    .map_err(|e| Error::InChannel {
-                        channel: cf.channel.clone(),
-                        source: Box::new(e),
+                    .map_err(|e| {
+                        Error::Features(FeatureError::InChannel {
+                            channel: cf.channel.clone(),
+                            source: Box::new(e),
+                        })
                     })?
                     .filter(|v| v.is_finite()))
             };

@@ -2,6 +2,7 @@
 //! onto in one pass, the channels analysed in parallel, and what the block yields for the drivers
 //! ([`BlockOut`]).
 
+use crate::error::FeatureError;
 use rayon::prelude::*;
 
 use super::channel::{ChannelOut, analyze_channel};
@@ -60,9 +61,11 @@ pub(super) fn analyze_block(
         .collect();
     let in_channel = |i: usize| {
         let channel = specs[i].name.clone();
-        move |e: Error| Error::InChannel {
-            channel,
-            source: Box::new(e),
+        move |e: Error| {
+            Error::Features(FeatureError::InChannel {
+                channel,
+                source: Box::new(e),
+            })
         }
     };
     for &i in &idx {

@@ -17,6 +17,7 @@ use crate::dsp::tsa::{GearMetricsOptions, gear_metrics, gear_signals, tsa_from_a
 use crate::dsp::tsa_gear::{GearTeeth, tsa_gear_shaft};
 use crate::dsp::wavelet::{Mode, Order, band_edges_hz, packet_energy_fractions_finite};
 use crate::dsp::window::Window;
+use crate::error::DspError;
 use crate::error::{Error, Result};
 use crate::ingest::ChannelSpec;
 
@@ -142,7 +143,7 @@ pub(super) fn analyze_channel(
                 let has = r.iter().any(|v| *v != 0.0);
                 (Some(features_of(&gm)), has.then_some(r))
             }
-            Err(Error::TooFewRevolutions { .. }) => (None, None),
+            Err(Error::Dsp(DspError::TooFewRevolutions { .. })) => (None, None),
             Err(e) => return Err(e),
         },
         None => (None, None),
@@ -214,7 +215,9 @@ pub(super) fn analyze_channel(
                     })
                     .collect(),
             ),
-            Err(Error::ZeroTotal { .. } | Error::LevelTooDeep { .. }) => None,
+            Err(
+                Error::Dsp(DspError::ZeroTotal { .. }) | Error::Dsp(DspError::LevelTooDeep { .. }),
+            ) => None,
             Err(e) => return Err(e),
         }
     } else {

@@ -11,6 +11,7 @@ use super::types::{
 };
 use crate::dsp::stats::Moments;
 use crate::error::{Error, Result};
+use crate::error::{FeatureError, IngestError};
 use crate::ingest::{ChannelKind, ChannelSpec, Recording, RecordingReader};
 
 fn check_block_options(b: &BlockOptions) -> Result<()> {
@@ -54,15 +55,15 @@ fn run_blocks(
         });
     }
     if specs.is_empty() {
-        return Err(Error::ZeroChannels {
+        return Err(Error::Ingest(IngestError::ZeroChannels {
             path: path.to_path_buf(),
-        });
+        }));
     }
     if opts.speed_rpm_hint.is_none() && !specs.iter().any(|s| s.kind == ChannelKind::Tacho) {
-        return Err(Error::NoSpeedSource {
+        return Err(Error::Features(FeatureError::NoSpeedSource {
             path: path.to_path_buf(),
             detail: "the channel map has no tacho channel and no speed hint was given".into(),
-        });
+        }));
     }
     let b = ((bopts.block_s * fs).round() as usize).max(16);
     let h = ((bopts.hop_s * fs).round() as usize).clamp(1, b);
@@ -108,10 +109,12 @@ fn run_blocks(
         let block = src.frames(start_frame, start_frame + take);
         let t0 = start_frame as f64 / fs;
         let out = analyze_block(&block, specs, fs, t0, h as f64 / fs, opts, block_fl, path)
-            .map_err(|e| Error::InBlock {
-                path: path.to_path_buf(),
-                t_start_s: t0,
-                source: Box::new(e),
+            .map_err(|e| {
+                Error::Features(FeatureError::InBlock {
+                    path: path.to_path_buf(),
+                    t_start_s: t0,
+                    source: Box::new(e),
+                })
             })?;
         if partition {
             for &(c, m) in &out.moments {
@@ -140,8 +143,8 @@ fn run_blocks(
 ///
 /// # Errors
 /// Reader errors; [`Error::InvalidArgument`] for bad kinematics or block options;
-/// [`Error::InBlock`] wrapping any analysis failure, with [`Error::InChannel`] inside naming the
-/// channel; [`Error::NoSpeedSource`] when there is neither a tacho nor a speed hint.
+/// [`FeatureError::InBlock`] wrapping any analysis failure, with [`FeatureError::InChannel`] inside naming the
+/// channel; [`FeatureError::NoSpeedSource`] when there is neither a tacho nor a speed hint.
 pub fn analyze_blocks(
     reader: &mut RecordingReader,
     opts: &FeatureOptions,

@@ -4,6 +4,7 @@
 use super::types::{FeatureOptions, SPEED_SEARCH_FRACTION, SpeedSource};
 use crate::dsp::order::ShaftAngle;
 use crate::dsp::tacho::{TachoOptions, analyze_tacho, estimate_speed_from_vibration};
+use crate::error::{DspError, FeatureError};
 use crate::error::{Error, Result};
 use crate::ingest::{ChannelKind, ChannelSpec, Shaft};
 
@@ -47,15 +48,18 @@ pub(super) fn block_speed(
                 channel: spec.name.clone(),
                 ..TachoOptions::default()
             };
-            let wrap = |e| Error::InChannel {
-                channel: spec.name.clone(),
-                source: Box::new(e),
+            let wrap = |e| {
+                Error::Features(FeatureError::InChannel {
+                    channel: spec.name.clone(),
+                    source: Box::new(e),
+                })
             };
             let t = match analyze_tacho(data[i], fs, &topts) {
                 Ok(t) => t,
-                Err(e @ (Error::NoTachoPulses { .. } | Error::TooFewRevolutions { .. }))
-                    if opts.speed_rpm_hint.is_some() =>
-                {
+                Err(
+                    e @ (Error::Dsp(DspError::NoTachoPulses { .. })
+                    | Error::Dsp(DspError::TooFewRevolutions { .. })),
+                ) if opts.speed_rpm_hint.is_some() => {
                     tacho_unusable = Some(format!("tacho `{}`: {e}", spec.name));
                     break 'tacho;
                 }
@@ -88,10 +92,10 @@ pub(super) fn block_speed(
                     60.0 * (rev_times_s.len() - 1) as f64 / (b - a)
                 }
                 _ => {
-                    return Err(wrap(Error::TooFewRevolutions {
+                    return Err(wrap(Error::Dsp(DspError::TooFewRevolutions {
                         needed: 2,
                         got: rev_times_s.len().saturating_sub(1),
-                    }));
+                    })));
                 }
             };
             let min = per_rev.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
@@ -112,10 +116,10 @@ pub(super) fn block_speed(
         }
     }
     let Some(hint) = opts.speed_rpm_hint else {
-        return Err(Error::NoSpeedSource {
+        return Err(Error::Features(FeatureError::NoSpeedSource {
             path: path.to_path_buf(),
             detail: "the channel map has no tacho channel and no speed hint was given".into(),
-        });
+        }));
     };
     let vib = specs
         .iter()
@@ -132,12 +136,12 @@ pub(super) fn block_speed(
                         tacho_unusable: tacho_unusable.clone(),
                     },
                 ),
-                Err(Error::NoSpectralPeak { .. }) => (hint, SpeedSource::Given),
+                Err(Error::Dsp(DspError::NoSpectralPeak { .. })) => (hint, SpeedSource::Given),
                 Err(e) => {
-                    return Err(Error::InChannel {
+                    return Err(Error::Features(FeatureError::InChannel {
                         channel: specs[i].name.clone(),
                         source: Box::new(e),
-                    });
+                    }));
                 }
             }
         }

@@ -39,9 +39,10 @@
 //!    [`LayoutSource::AssumedPaperBench`];
 //! 4. for CSV, the header names with kinds guessed from the prefixes `acc`, `torque`, `mic`, `tacho`
 //!    (unit as for the kind, sensitivity 1): [`LayoutSource::HeaderNames`];
-//! 5. otherwise an [`Error::ChannelMap`] saying that a map is needed.
+//! 5. otherwise an [`IngestError::ChannelMap`] saying that a map is needed.
 
 use super::{ChannelKind, ChannelMap, ChannelSpec, LayoutSource, Shaft};
+use crate::error::IngestError;
 use crate::error::{Error, Result};
 use serde::Deserialize;
 use std::collections::HashSet;
@@ -73,11 +74,11 @@ struct RawChannel {
 const KIND_LIST: &str = "acceleration, torque, sound, tacho";
 
 fn map_err(path: &Path, key: impl Into<String>, detail: impl Into<String>) -> Error {
-    Error::ChannelMap {
+    Error::Ingest(IngestError::ChannelMap {
         path: path.to_path_buf(),
         key: key.into(),
         detail: detail.into(),
-    }
+    })
 }
 
 /// Finds the key a TOML error is about: the `key = ` on the error's line, else a back-quoted name.
@@ -200,8 +201,8 @@ impl ChannelMap {
     /// Reads and validates a channel map TOML file (format in the [module docs](self)).
     ///
     /// # Errors
-    /// [`Error::Io`] if unreadable; [`Error::ChannelMap`] for bad syntax, unknown keys, bad values;
-    /// [`Error::DuplicateChannel`] for a repeated name.
+    /// [`Error::Io`] if unreadable; [`IngestError::ChannelMap`] for bad syntax, unknown keys, bad values;
+    /// [`IngestError::DuplicateChannel`] for a repeated name.
     pub fn load(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
             path: path.to_path_buf(),
@@ -284,9 +285,9 @@ impl ChannelMap {
     /// Checks the map's values; `path` is only used in error messages.
     ///
     /// # Errors
-    /// [`Error::ChannelMap`] naming the key (sensitivity/full_scale not finite > 0, empty or
+    /// [`IngestError::ChannelMap`] naming the key (sensitivity/full_scale not finite > 0, empty or
     /// reserved name, tacho without `pulses_per_rev` ≥ 1, bad rate or start time);
-    /// [`Error::DuplicateChannel`] for a repeated name.
+    /// [`IngestError::DuplicateChannel`] for a repeated name.
     pub fn validate(&self, path: &Path) -> Result<()> {
         if let Some(rate) = self.sample_rate_hz
             && !(rate.is_finite() && rate > 0.0)
@@ -320,10 +321,10 @@ impl ChannelMap {
                 ));
             }
             if !seen.insert(c.name.as_str()) {
-                return Err(Error::DuplicateChannel {
+                return Err(Error::Ingest(IngestError::DuplicateChannel {
                     path: path.to_path_buf(),
                     name: c.name.clone(),
-                });
+                }));
             }
             for (field, value) in [("sensitivity", c.sensitivity), ("full_scale", c.full_scale)] {
                 if !(value.is_finite() && value > 0.0) {
@@ -511,7 +512,7 @@ impl ChannelMap {
 /// Finds the channel map for a recording with `file_channels` channels (CSV: `header` names).
 ///
 /// Order: explicit map, sidecar, paper bench (11 channels; for CSV only if the names match),
-/// CSV header names; else [`Error::ChannelMap`].
+/// CSV header names; else [`IngestError::ChannelMap`].
 pub(crate) fn resolve(
     recording: &Path,
     explicit: Option<&Path>,

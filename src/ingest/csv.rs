@@ -8,6 +8,7 @@
 //! Stored values are raw units: `physical = raw / sensitivity` (`full_scale` does not apply).
 
 use super::{ChannelSpec, Recording};
+use crate::error::IngestError;
 use crate::error::{Error, Result};
 use std::collections::{HashSet, VecDeque};
 use std::fs::File;
@@ -91,11 +92,11 @@ impl CsvSource {
             first.drain(..3);
         }
         if first.iter().all(u8::is_ascii_whitespace) {
-            return Err(Error::CsvFormat {
+            return Err(Error::Ingest(IngestError::CsvFormat {
                 path: path.to_path_buf(),
                 line: 1,
                 detail: "empty header line, expected channel names".to_string(),
-            });
+            }));
         }
         let delimiter = detect_delimiter(&first);
         let chained: Box<dyn Read> = Box::new(Cursor::new(first).chain(buffered));
@@ -109,29 +110,31 @@ impl CsvSource {
         let mut header = Vec::with_capacity(header_rec.len());
         for (i, field) in header_rec.iter().enumerate() {
             let name = std::str::from_utf8(field)
-                .map_err(|_| Error::CsvFormat {
-                    path: path.to_path_buf(),
-                    line: 1,
-                    detail: format!("header column {} is not UTF-8", i + 1),
+                .map_err(|_| {
+                    Error::Ingest(IngestError::CsvFormat {
+                        path: path.to_path_buf(),
+                        line: 1,
+                        detail: format!("header column {} is not UTF-8", i + 1),
+                    })
                 })?
                 .trim()
                 .to_string();
             if name.is_empty() {
-                return Err(Error::CsvFormat {
+                return Err(Error::Ingest(IngestError::CsvFormat {
                     path: path.to_path_buf(),
                     line: 1,
                     detail: format!("header column {} has an empty name", i + 1),
-                });
+                }));
             }
             header.push(name);
         }
         let mut seen = HashSet::new();
         for name in &header {
             if !seen.insert(name.as_str()) {
-                return Err(Error::DuplicateChannel {
+                return Err(Error::Ingest(IngestError::DuplicateChannel {
                     path: path.to_path_buf(),
                     name: name.clone(),
-                });
+                }));
             }
         }
         let time_col = header.iter().position(|h| h == TIME_COLUMN);
@@ -141,9 +144,9 @@ impl CsvSource {
             .cloned()
             .collect();
         if names.is_empty() {
-            return Err(Error::ZeroChannels {
+            return Err(Error::Ingest(IngestError::ZeroChannels {
                 path: path.to_path_buf(),
-            });
+            }));
         }
         let columns = (0..header.len()).filter(|&i| Some(i) != time_col).collect();
         let gains = vec![1.0; names.len()];
@@ -177,19 +180,21 @@ impl CsvSource {
                 .header
                 .iter()
                 .position(|h| *h == s.name && h != TIME_COLUMN)
-                .ok_or_else(|| Error::MapChannelMissing {
-                    path: self.path.clone(),
-                    channel: s.name.clone(),
-                    available: self.names.join(", "),
+                .ok_or_else(|| {
+                    Error::Ingest(IngestError::MapChannelMissing {
+                        path: self.path.clone(),
+                        channel: s.name.clone(),
+                        available: self.names.join(", "),
+                    })
                 })?;
             columns.push(col);
         }
         if specs.len() != self.names.len() {
-            return Err(Error::ChannelCountMismatch {
+            return Err(Error::Ingest(IngestError::ChannelCountMismatch {
                 path: self.path.clone(),
                 expected: specs.len(),
                 actual: self.names.len(),
-            });
+            }));
         }
         self.columns = columns;
         self.names = specs.iter().map(|s| s.name.clone()).collect();
@@ -226,12 +231,12 @@ impl CsvSource {
                 .find(|(a, b)| b.time.map_or(0.0, |t| t.0) <= a.time.map_or(0.0, |t| t.0))
                 .map_or(0, |(_, b)| b.line);
             let positive: Vec<f64> = dts.iter().copied().filter(|d| *d > 0.0).collect();
-            return Err(Error::NonUniformTime {
+            return Err(Error::Ingest(IngestError::NonUniformTime {
                 path: self.path.clone(),
                 line,
                 expected_dt_s: positive.get(positive.len() / 2).copied().unwrap_or(0.0),
                 actual_dt_s: median,
-            });
+            }));
         }
         self.dt_ref = Some(median);
         for i in 0..self.pending.len() {
@@ -250,12 +255,12 @@ impl CsvSource {
             let dt = t - t0;
             let tol = DT_REL_TOL * dt_ref + res + res0 + 4.0 * f64::EPSILON * t.abs().max(t0.abs());
             if (dt - dt_ref).abs() > tol || dt.is_nan() {
-                return Err(Error::NonUniformTime {
+                return Err(Error::Ingest(IngestError::NonUniformTime {
                     path: self.path.clone(),
                     line,
                     expected_dt_s: dt_ref,
                     actual_dt_s: dt,
-                });
+                }));
             }
         }
         self.prev_time = Some((t, res));
@@ -264,11 +269,13 @@ impl CsvSource {
 
     fn parse_cell(&self, line: u64, col: usize, index: u64, name: &str) -> Result<(f64, f64)> {
         let bytes = self.record.get(col).unwrap_or(&[]);
-        let non_numeric = || Error::CsvNonNumeric {
-            path: self.path.clone(),
-            line,
-            column: self.header.get(col).cloned().unwrap_or_default(),
-            value: String::from_utf8_lossy(bytes).into_owned(),
+        let non_numeric = || {
+            Error::Ingest(IngestError::CsvNonNumeric {
+                path: self.path.clone(),
+                line,
+                column: self.header.get(col).cloned().unwrap_or_default(),
+                value: String::from_utf8_lossy(bytes).into_owned(),
+            })
         };
         let text = std::str::from_utf8(bytes)
             .map_err(|_| non_numeric())?
@@ -282,12 +289,12 @@ impl CsvSource {
             Err(_) => return Err(non_numeric()),
         };
         if !value.is_finite() {
-            return Err(Error::NonFiniteSample {
+            return Err(Error::Ingest(IngestError::NonFiniteSample {
                 path: self.path.clone(),
                 channel: name.to_string(),
                 index,
                 value,
-            });
+            }));
         }
         Ok((value, print_resolution(text)))
     }
@@ -303,12 +310,12 @@ impl CsvSource {
         }
         let line = self.record.position().map_or(0, |p| p.line());
         if self.record.len() != self.header.len() {
-            return Err(Error::CsvRagged {
+            return Err(Error::Ingest(IngestError::CsvRagged {
                 path: self.path.clone(),
                 line,
                 expected_fields: self.header.len(),
                 actual_fields: self.record.len(),
-            });
+            }));
         }
         let index = self.frame + self.pending.len() as u64;
         let mut values = Vec::with_capacity(self.columns.len());
@@ -356,17 +363,17 @@ fn csv_err(path: &Path, e: ::csv::Error) -> Error {
                 source,
             };
         }
-        return Error::CsvFormat {
+        return Error::Ingest(IngestError::CsvFormat {
             path: path.to_path_buf(),
             line,
             detail: "I/O error".to_string(),
-        };
+        });
     }
-    Error::CsvFormat {
+    Error::Ingest(IngestError::CsvFormat {
         path: path.to_path_buf(),
         line,
         detail: e.to_string(),
-    }
+    })
 }
 
 /// The delimiter among `,` `;` tab occurring most in the header line (outside quotes); `,` if none.
@@ -396,7 +403,7 @@ fn detect_delimiter(line: &[u8]) -> u8 {
 /// Values are raw units, `physical × sensitivity`, printed with the shortest exact digits.
 ///
 /// # Errors
-/// [`Error::ZeroChannels`], [`Error::InvalidArgument`] for unequal lengths or a bad rate,
+/// [`IngestError::ZeroChannels`], [`Error::InvalidArgument`] for unequal lengths or a bad rate,
 /// [`Error::Io`] when writing fails.
 pub fn write_csv(path: &Path, rec: &Recording, with_time: bool) -> Result<()> {
     rec.check_writable(path)?;

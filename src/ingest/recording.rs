@@ -5,6 +5,7 @@ use super::channel_map::resolve;
 use super::csv::CsvSource;
 use super::wav::{ReadSeek, WavSource};
 use super::{Channel, ChannelKind, ChannelMap, ChannelSpec, LayoutSource, Recording};
+use crate::error::IngestError;
 use crate::error::{Error, Result};
 use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
@@ -107,11 +108,11 @@ fn check_rate(
 ) -> Result<()> {
     for given in [opts.rate_hz, map.sample_rate_hz].into_iter().flatten() {
         if (given - own_hz).abs() > (own_rel_tol + RATE_REL_TOL) * own_hz {
-            return Err(Error::SampleRateMismatch {
+            return Err(Error::Ingest(IngestError::SampleRateMismatch {
                 path: path.to_path_buf(),
                 expected_hz: given,
                 actual_hz: own_hz,
-            });
+            }));
         }
     }
     Ok(())
@@ -163,11 +164,11 @@ impl RecordingReader {
         let explicit = opts.channel_map.as_deref();
         let (map, layout) = resolve(path, explicit, wav.channel_count(), None)?;
         if map.channels.len() != wav.channel_count() {
-            return Err(Error::ChannelCountMismatch {
+            return Err(Error::Ingest(IngestError::ChannelCountMismatch {
                 path: path.to_path_buf(),
                 expected: map.channels.len(),
                 actual: wav.channel_count(),
-            });
+            }));
         }
         given_rate(opts, &map)?;
         let own = f64::from(wav.sample_rate_hz());
@@ -201,8 +202,10 @@ impl RecordingReader {
                 // A given rate that agrees is exact where the printed times are not.
                 given.unwrap_or(own)
             }
-            None => given.ok_or_else(|| Error::MissingSampleRate {
-                path: path.to_path_buf(),
+            None => given.ok_or_else(|| {
+                Error::Ingest(IngestError::MissingSampleRate {
+                    path: path.to_path_buf(),
+                })
             })?,
         };
         Ok(RecordingReader {
@@ -362,9 +365,9 @@ impl Recording {
     /// Checks that the recording can be written: ≥ 1 channel, equal lengths, rate finite > 0.
     pub(crate) fn check_writable(&self, path: &Path) -> Result<()> {
         if self.channels.is_empty() {
-            return Err(Error::ZeroChannels {
+            return Err(Error::Ingest(IngestError::ZeroChannels {
                 path: path.to_path_buf(),
-            });
+            }));
         }
         if !(self.sample_rate_hz.is_finite() && self.sample_rate_hz > 0.0) {
             return Err(Error::InvalidArgument {

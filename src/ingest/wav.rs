@@ -9,6 +9,7 @@
 //! than the file, a file over 4 GiB.
 
 use super::{ChannelSpec, Recording};
+use crate::error::IngestError;
 use crate::error::{Error, Result};
 use std::fs::File;
 use std::io::{BufReader, Read, Seek, SeekFrom};
@@ -58,10 +59,10 @@ struct Header {
 }
 
 fn wav_err(path: &Path, detail: impl Into<String>) -> Error {
-    Error::WavFormat {
+    Error::Ingest(IngestError::WavFormat {
         path: path.to_path_buf(),
         detail: detail.into(),
-    }
+    })
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
@@ -81,12 +82,12 @@ fn read_part(
 ) -> Result<()> {
     r.read_exact(buf).map_err(|e| {
         if e.kind() == std::io::ErrorKind::UnexpectedEof {
-            Error::WavHeaderTruncated {
+            Error::Ingest(IngestError::WavHeaderTruncated {
                 path: path.to_path_buf(),
                 file_bytes,
                 needed_bytes: at + buf.len() as u64,
                 missing: what.to_string(),
-            }
+            })
         } else {
             Error::Io {
                 path: path.to_path_buf(),
@@ -113,11 +114,11 @@ impl<T: Read + Seek + Send> ReadSeek for T {}
 /// `path` names the source in messages; `file_bytes` is its length.
 fn probe(source: &mut dyn ReadSeek, file_bytes: u64, path: &Path) -> Result<Header> {
     if file_bytes > WAV_LIMIT_BYTES {
-        return Err(Error::FileTooLarge {
+        return Err(Error::Ingest(IngestError::FileTooLarge {
             path: path.to_path_buf(),
             bytes: file_bytes,
             limit_bytes: WAV_LIMIT_BYTES,
-        });
+        }));
     }
     let mut r = BufReader::new(source);
     let mut riff = [0u8; 12];
@@ -172,14 +173,14 @@ fn probe(source: &mut dyn ReadSeek, file_bytes: u64, path: &Path) -> Result<Head
                 let block_align = u16_at(&body, 12);
                 let mut bits = u16_at(&body, 14);
                 if channels == 0 {
-                    return Err(Error::ZeroChannels {
+                    return Err(Error::Ingest(IngestError::ZeroChannels {
                         path: path.to_path_buf(),
-                    });
+                    }));
                 }
                 if sample_rate == 0 {
-                    return Err(Error::ZeroSampleRate {
+                    return Err(Error::Ingest(IngestError::ZeroSampleRate {
                         path: path.to_path_buf(),
-                    });
+                    }));
                 }
                 let mut code = tag;
                 if tag == 0xFFFE {
@@ -200,25 +201,25 @@ fn probe(source: &mut dyn ReadSeek, file_bytes: u64, path: &Path) -> Result<Head
                     (1, 16 | 24 | 32) => Encoding::Int { bits },
                     (3, 32) => Encoding::Float,
                     (1, _) => {
-                        return Err(Error::UnsupportedSampleFormat {
+                        return Err(Error::Ingest(IngestError::UnsupportedSampleFormat {
                             path: path.to_path_buf(),
                             bits,
                             format: "integer PCM".to_string(),
-                        });
+                        }));
                     }
                     (3, _) => {
-                        return Err(Error::UnsupportedSampleFormat {
+                        return Err(Error::Ingest(IngestError::UnsupportedSampleFormat {
                             path: path.to_path_buf(),
                             bits,
                             format: "IEEE float".to_string(),
-                        });
+                        }));
                     }
                     (c, _) => {
-                        return Err(Error::UnsupportedSampleFormat {
+                        return Err(Error::Ingest(IngestError::UnsupportedSampleFormat {
                             path: path.to_path_buf(),
                             bits,
                             format: format!("format tag 0x{c:04x}"),
-                        });
+                        }));
                     }
                 };
                 let container_ok = matches!(
@@ -254,11 +255,11 @@ fn probe(source: &mut dyn ReadSeek, file_bytes: u64, path: &Path) -> Result<Head
                 let available = file_bytes.saturating_sub(pos);
                 let block = u64::from(block_align);
                 if u64::from(len) > available {
-                    return Err(Error::Truncated {
+                    return Err(Error::Ingest(IngestError::Truncated {
                         path: path.to_path_buf(),
                         expected_frames: u64::from(len) / block,
                         actual_frames: available / block,
-                    });
+                    }));
                 }
                 return Ok(header);
             }
@@ -266,7 +267,7 @@ fn probe(source: &mut dyn ReadSeek, file_bytes: u64, path: &Path) -> Result<Head
                 // Unknown chunk (LIST, fact, …): skip it, as hound does.
                 let end = pos + u64::from(len);
                 if end > file_bytes {
-                    return Err(Error::WavHeaderTruncated {
+                    return Err(Error::Ingest(IngestError::WavHeaderTruncated {
                         path: path.to_path_buf(),
                         file_bytes,
                         needed_bytes: end,
@@ -274,7 +275,7 @@ fn probe(source: &mut dyn ReadSeek, file_bytes: u64, path: &Path) -> Result<Head
                             "`{}` chunk of {len} bytes before the data chunk",
                             String::from_utf8_lossy(&ch[0..4])
                         ),
-                    });
+                    }));
                 }
                 r.seek(SeekFrom::Start(end)).map_err(io_err(path))?;
                 pos = end;
@@ -409,11 +410,11 @@ impl WavSource {
     }
 
     fn truncated(&self, frames: u64) -> Error {
-        Error::Truncated {
+        Error::Ingest(IngestError::Truncated {
             path: self.path.clone(),
             expected_frames: self.total_frames,
             actual_frames: frames,
-        }
+        })
     }
 
     /// Appends up to `max_frames` frames to `out`; returns the frames appended.
@@ -442,12 +443,12 @@ impl WavSource {
                     ch,
                 );
                 if let Err((f, c, value)) = decoded {
-                    return Err(Error::NonFiniteSample {
+                    return Err(Error::Ingest(IngestError::NonFiniteSample {
                         path: self.path.clone(),
                         channel: self.names[c].clone(),
                         index: start + f as u64,
                         value,
-                    });
+                    }));
                 }
                 if frames < n {
                     return Err(self.truncated(start + frames as u64));
@@ -480,12 +481,12 @@ impl WavSource {
                         match it.next() {
                             Some(Ok(x)) if x.is_finite() => o.push(f64::from(x) * self.gains[c]),
                             Some(Ok(x)) => {
-                                return Err(Error::NonFiniteSample {
+                                return Err(Error::Ingest(IngestError::NonFiniteSample {
                                     path: self.path.clone(),
                                     channel: self.names[c].clone(),
                                     index: start + f as u64,
                                     value: f64::from(x),
-                                });
+                                }));
                             }
                             Some(Err(hound::Error::IoError(e))) if is_end_of_data(&e) => {
                                 return Err(self.truncated(start + f as u64));
@@ -571,8 +572,8 @@ fn decode_frames(
 ///
 /// # Errors
 /// [`Error::InvalidArgument`] for a non-integer rate, unequal channel lengths or more than
-/// 65535 channels; [`Error::ZeroChannels`]; [`Error::NonFiniteSample`]; [`Error::FileTooLarge`]
-/// past 4 GiB; [`Error::Io`] / [`Error::WavFormat`] from writing.
+/// 65535 channels; [`IngestError::ZeroChannels`]; [`IngestError::NonFiniteSample`]; [`IngestError::FileTooLarge`]
+/// past 4 GiB; [`Error::Io`] / [`IngestError::WavFormat`] from writing.
 pub fn write_wav(path: &Path, rec: &Recording, format: WavSampleFormat) -> Result<()> {
     rec.check_writable(path)?;
     let rate = rec.sample_rate_hz;
@@ -592,20 +593,20 @@ pub fn write_wav(path: &Path, rec: &Recording, format: WavSampleFormat) -> Resul
     let frames = rec.frames() as u64;
     let bytes = frames * u64::from(channels) * u64::from(bits / 8) + 80;
     if bytes > WAV_LIMIT_BYTES - 1 {
-        return Err(Error::FileTooLarge {
+        return Err(Error::Ingest(IngestError::FileTooLarge {
             path: path.to_path_buf(),
             bytes,
             limit_bytes: WAV_LIMIT_BYTES,
-        });
+        }));
     }
     for c in &rec.channels {
         if let Some((i, &x)) = c.samples.iter().enumerate().find(|(_, x)| !x.is_finite()) {
-            return Err(Error::NonFiniteSample {
+            return Err(Error::Ingest(IngestError::NonFiniteSample {
                 path: path.to_path_buf(),
                 channel: c.spec.name.clone(),
                 index: i as u64,
                 value: x,
-            });
+            }));
         }
     }
     let spec = hound::WavSpec {

@@ -3,6 +3,7 @@
 //! flank, the largest Lyapunov exponent, and RMS/peak levels; plus parameter sweeps
 //! (bifurcation diagrams) run in parallel.
 
+use crate::error::ModelError;
 use nalgebra::{Vector2, Vector4};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -347,7 +348,7 @@ pub fn classify(points: &[[f64; 2]], x_extent_m: f64, v_extent_m_s: f64) -> (Reg
 /// across the dead zone's kinks.
 ///
 /// # Errors
-/// [`crate::Error::Diverged`] when either trajectory diverges.
+/// [`ModelError::Diverged`] when either trajectory diverges.
 pub fn largest_lyapunov_per_s(
     model: &GearModel,
     op: &OperatingPoint,
@@ -374,10 +375,10 @@ pub fn largest_lyapunov_per_s(
         },
     );
     if !ok {
-        return Err(crate::error::Error::Diverged {
+        return Err(crate::error::Error::Model(ModelError::Diverged {
             t_s: transient_s,
             detail: "reduced model state non-finite during the Lyapunov transient".into(),
-        });
+        }));
     }
     let x_s = (model.backlash_m() + model.error().amplitudes_m.iter().sum::<f64>()).max(1e-9);
     let v_s = x_s * 2.0 * std::f64::consts::PI * model.mesh_natural_hz();
@@ -407,10 +408,10 @@ pub fn largest_lyapunov_per_s(
         let d = Vector2::new(z[2] - z[0], z[3] - z[1]);
         let dn = norm(&d);
         if !(dn.is_finite() && dn > 0.0) {
-            return Err(crate::error::Error::Diverged {
+            return Err(crate::error::Error::Model(ModelError::Diverged {
                 t_s: t + renorm_dt,
                 detail: format!("Lyapunov separation became {dn}"),
-            });
+            }));
         }
         sum_log += (dn / d0).ln();
         let back = d * (d0 / dn);

@@ -3,6 +3,7 @@
 //! frequencies, largest stable step) and the checked variants of a model (`with_…`). It is read
 //! from a model file once (`params/file.rs`); mm, µm and rpm never travel further than that file.
 
+use crate::error::ModelError;
 use std::collections::BTreeMap;
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
@@ -339,7 +340,7 @@ impl GearModel {
     /// Rejects a step outside RK4's stability region.
     ///
     /// # Errors
-    /// [`Error::UnstableStep`] with the largest stable step.
+    /// [`ModelError::UnstableStep`] with the largest stable step.
     pub fn check_step(&self) -> Result<()> {
         self.check_step_in(Path::new("<overrides>"))
     }
@@ -350,12 +351,12 @@ impl GearModel {
         if self.step_s.is_finite() && self.step_s > 0.0 && self.step_s < max {
             Ok(())
         } else {
-            Err(Error::UnstableStep {
+            Err(Error::Model(ModelError::UnstableStep {
                 path: path.to_path_buf(),
                 step_us: self.step_s * 1e6,
                 max_stable_us: max * 1e6,
                 natural_hz: self.peak_natural_hz(),
-            })
+            }))
         }
     }
 
@@ -401,7 +402,7 @@ impl GearModel {
     /// The same model with another integration step and method.
     ///
     /// # Errors
-    /// [`Error::UnstableStep`] when the step is not stable.
+    /// [`ModelError::UnstableStep`] when the step is not stable.
     pub fn with_integrator(&self, integrator: Integrator, step_s: f64) -> Result<GearModel> {
         let m = GearModel {
             integrator,
@@ -463,7 +464,7 @@ impl GearModel {
     /// The same model with other shaft-order terms.
     ///
     /// # Errors
-    /// [`Error::UnstableStep`] when the once-per-rev stiffness modulation leaves the step
+    /// [`ModelError::UnstableStep`] when the once-per-rev stiffness modulation leaves the step
     /// unstable.
     pub fn with_shaft_terms(&self, shaft_terms: ShaftTerms) -> Result<GearModel> {
         self.with_dynamics(self.stiffness, self.damping, shaft_terms, self.step_s)
@@ -477,7 +478,7 @@ impl GearModel {
     /// # Errors
     /// [`Error::InvalidArgument`] for the rectangular form with an integer contact ratio (constant
     /// stiffness) or a ramp longer than the shorter of the ⌈ε⌉- and ⌊ε⌋-pair intervals;
-    /// [`Error::UnstableStep`] when the step is not stable.
+    /// [`ModelError::UnstableStep`] when the step is not stable.
     pub fn with_dynamics(
         &self,
         stiffness: Stiffness,

@@ -2,6 +2,7 @@
 //! reduced 2-state form (x, ẋ), the static-equilibrium initial state, and runs that stream
 //! every step to an observer or collect a (decimated) trajectory.
 
+use crate::error::ModelError;
 use nalgebra::{SVector, Vector2, Vector4};
 use serde::Serialize;
 
@@ -217,7 +218,7 @@ pub fn steps_for(duration_s: f64, step_s: f64) -> usize {
 /// system, time, state and excitation at every step (t = 0 included).
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] for a non-positive or absurd duration, [`Error::Diverged`] naming
+/// [`Error::InvalidArgument`] for a non-positive or absurd duration, [`ModelError::Diverged`] naming
 /// the time when the state becomes non-finite or |x| leaves every physical bound.
 pub fn run_with(
     model: &GearModel,
@@ -242,10 +243,10 @@ pub fn run_with(
             if !(x.is_finite() && xd.is_finite() && y[1].is_finite() && y[3].is_finite())
                 || x.abs() > limit
             {
-                failure = Some(Error::Diverged {
+                failure = Some(Error::Model(ModelError::Diverged {
                     t_s: t,
                     detail: format!("x = {x:e} m, ẋ = {xd:e} m/s (bound |x| ≤ {limit:e} m)"),
-                });
+                }));
                 return false;
             }
             observe(&sys, t, y, exc);
@@ -282,13 +283,13 @@ pub fn run_reduced_with(
         steps_for(duration_s, model.step_s()),
         |_, t, y: &SVector<f64, 2>, exc| {
             if !(y[0].is_finite() && y[1].is_finite()) || y[0].abs() > limit {
-                failure = Some(Error::Diverged {
+                failure = Some(Error::Model(ModelError::Diverged {
                     t_s: t,
                     detail: format!(
                         "x = {:e} m, ẋ = {:e} m/s (bound |x| ≤ {limit:e} m)",
                         y[0], y[1]
                     ),
-                });
+                }));
                 return false;
             }
             observe(t, y, exc);
@@ -436,7 +437,7 @@ mod tests {
         let op = OperatingPoint::constant(1311.0, 284.0).expect("paper operating point");
         let e = simulate(&m, &op, 1.0, 1).expect_err("diverges");
         match &e {
-            Error::Diverged { t_s, detail } => {
+            Error::Model(ModelError::Diverged { t_s, detail }) => {
                 assert!(*t_s > 0.0 && *t_s < 1.0, "t = {t_s}");
                 assert!(detail.contains("x ="), "{detail}");
                 assert!(e.to_string().contains("diverged at t ="), "{e}");

@@ -12,6 +12,7 @@
 //! | moderate | 0.05 < b ≤ 0.3 mm | `thresholds.moderate_max_backlash_mm` |
 //! | severe | b > 0.3 mm | |
 
+use crate::error::ModelError;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -164,8 +165,8 @@ impl WearModel {
     /// Reads and validates a wear file.
     ///
     /// # Errors
-    /// [`Error::Io`] when unreadable, [`Error::ModelSyntax`] for bad TOML or unknown keys,
-    /// [`Error::ModelParam`] for a value outside its range or a class anchor outside its class.
+    /// [`Error::Io`] when unreadable, [`ModelError::ModelSyntax`] for bad TOML or unknown keys,
+    /// [`ModelError::ModelParam`] for a value outside its range or a class anchor outside its class.
     pub fn load(path: &Path) -> Result<WearModel> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
         Self::from_toml_str(&text, path)
@@ -176,9 +177,11 @@ impl WearModel {
     /// # Errors
     /// As [`WearModel::load`], without the I/O error.
     pub fn from_toml_str(text: &str, path: &Path) -> Result<WearModel> {
-        let f: WearFile = toml::from_str(text).map_err(|e| Error::ModelSyntax {
-            path: path.to_path_buf(),
-            detail: e.to_string(),
+        let f: WearFile = toml::from_str(text).map_err(|e| {
+            Error::Model(ModelError::ModelSyntax {
+                path: path.to_path_buf(),
+                detail: e.to_string(),
+            })
         })?;
         let min_b = param(
             path,
@@ -223,12 +226,12 @@ impl WearModel {
             let key = |k: &str| format!("class.{name}.{k}");
             param(path, &key("backlash_mm"), c.backlash_mm, lo, hi, "mm")?;
             if i > 0 && c.backlash_mm <= lo {
-                return Err(Error::ModelParam {
+                return Err(Error::Model(ModelError::ModelParam {
                     path: path.to_path_buf(),
                     key: key("backlash_mm"),
                     value: format!("{}", c.backlash_mm),
                     allowed: format!("{lo} < value ≤ {hi} mm (inside the {name} class)"),
-                });
+                }));
             }
             param(path, &key("error_scale"), c.error_scale, 0.0, 10.0, "")?;
             param(path, &key("k0_factor"), c.k0_factor, 0.3, 1.2, "")?;
@@ -351,7 +354,7 @@ impl WearLevel {
     /// once-per-rev stiffness modulation set (run-out phases kept from the model).
     ///
     /// # Errors
-    /// [`Error::InvalidArgument`] for a backlash out of range, [`Error::UnstableStep`] when the
+    /// [`Error::InvalidArgument`] for a backlash out of range, [`ModelError::UnstableStep`] when the
     /// stiffer (γ) model no longer suits the integration step.
     pub fn apply(&self, model: &GearModel, base_profile: &str) -> Result<GearModel> {
         let e = &self.effects;

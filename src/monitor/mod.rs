@@ -14,6 +14,7 @@ pub mod scan;
 pub mod store;
 pub mod trend;
 
+use crate::error::MonitorError;
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -356,7 +357,7 @@ pub struct BatchSummary {
 ///
 /// # Errors
 /// [`Error::Io`] when the folder cannot be listed, [`Error::InvalidArgument`] for `jobs` = 0,
-/// [`Error::Database`] when the history cannot be written (what was committed stays).
+/// [`MonitorError::Database`] when the history cannot be written (what was committed stays).
 pub fn run_batch(
     dir: &Path,
     store: &mut Store,
@@ -724,7 +725,7 @@ fn commit_one(
             Ok(s) => (s, FileStatus::Ok),
             // The outcome itself could not be stored (e.g. a diagnosis field out of range): the
             // file is stored as failed with that reason, and the batch goes on.
-            Err(e @ Error::Database { .. }) => {
+            Err(e @ Error::Monitor(MonitorError::Database { .. })) => {
                 let msg = format!("could not store the result: {e}");
                 let s = store.store_recording(cand, hash, Err(&msg), &opts.alarms)?;
                 (s, FileStatus::Failed(msg))

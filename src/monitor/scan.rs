@@ -3,6 +3,7 @@
 //! `axle_serial`, else a file-name pattern), its content hash (its identity in the history), and
 //! whether it is complete enough to read (a file still being written is left alone).
 
+use crate::error::MonitorError;
 use std::collections::HashMap;
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -126,13 +127,16 @@ impl SerialPattern {
     /// Parses a pattern.
     ///
     /// # Errors
-    /// [`Error::SerialPattern`] when the pattern does not hold exactly one `{serial}`.
+    /// [`MonitorError::SerialPattern`] when the pattern does not hold exactly one `{serial}`.
     pub fn parse(text: &str) -> Result<SerialPattern> {
-        let bad = |got: String| Error::SerialPattern {
-            pattern: text.to_string(),
-            expected: "text with `*` wildcards and exactly one `{serial}`, e.g. `{serial}_*.wav`"
-                .into(),
-            got,
+        let bad = |got: String| {
+            Error::Monitor(MonitorError::SerialPattern {
+                pattern: text.to_string(),
+                expected:
+                    "text with `*` wildcards and exactly one `{serial}`, e.g. `{serial}_*.wav`"
+                        .into(),
+                got,
+            })
         };
         let mut tokens = Vec::new();
         let mut rest = text;

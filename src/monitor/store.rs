@@ -10,6 +10,7 @@
 //! `synchronous = NORMAL` in WAL mode: a committed recording survives a crash of the process; a
 //! power cut may lose the last few commits (never the file's consistency) and a rerun redoes them.
 
+use crate::error::MonitorError;
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -165,7 +166,7 @@ impl Store {
     /// Opens (or creates) the history at `path` and migrates it to the current schema.
     ///
     /// # Errors
-    /// [`Error::Database`] when SQLite fails, [`Error::SchemaVersion`] for a newer schema.
+    /// [`MonitorError::Database`] when SQLite fails, [`MonitorError::SchemaVersion`] for a newer schema.
     pub fn open(path: &Path) -> Result<Store> {
         if let Some(dir) = path.parent()
             && !dir.as_os_str().is_empty()
@@ -185,15 +186,15 @@ impl Store {
     /// Opens an existing history for reading (trend); it must exist.
     ///
     /// # Errors
-    /// [`Error::HistoryQuery`] when the file does not exist; as [`Store::open`].
+    /// [`MonitorError::HistoryQuery`] when the file does not exist; as [`Store::open`].
     pub fn open_existing(path: &Path) -> Result<Store> {
         if !path.is_file() {
-            return Err(Error::HistoryQuery {
+            return Err(Error::Monitor(MonitorError::HistoryQuery {
                 path: path.to_path_buf(),
                 what: "history database".into(),
                 expected: "an existing file written by `axlediag monitor`".into(),
                 got: "no such file".into(),
-            });
+            }));
         }
         Store::open(path)
     }
@@ -208,11 +209,11 @@ impl Store {
             .query_row("PRAGMA journal_mode = WAL", [], |r| r.get(0))
             .map_err(|e| db_err(&path, "switching to WAL", e))?;
         if !mode.eq_ignore_ascii_case("wal") {
-            return Err(Error::Database {
+            return Err(Error::Monitor(MonitorError::Database {
                 path,
                 what: "switching to WAL".into(),
                 detail: format!("journal mode is `{mode}`, expected `wal`"),
-            });
+            }));
         }
         self.conn
             .execute_batch("PRAGMA synchronous = NORMAL; PRAGMA foreign_keys = ON;")
@@ -233,11 +234,11 @@ impl Store {
             .query_row("PRAGMA user_version", [], |r| r.get(0))
             .map_err(|e| db_err(&path, "reading the schema version", e))?;
         if v > schema_version() {
-            return Err(Error::SchemaVersion {
+            return Err(Error::Monitor(MonitorError::SchemaVersion {
                 path,
                 expected: schema_version(),
                 got: v,
-            });
+            }));
         }
         for (i, sql) in MIGRATIONS.iter().enumerate().skip(v as usize) {
             tx.execute_batch(sql)
@@ -262,7 +263,7 @@ impl Store {
     /// The schema version of the open file.
     ///
     /// # Errors
-    /// [`Error::Database`].
+    /// [`MonitorError::Database`].
     pub fn user_version(&self) -> Result<i64> {
         self.conn
             .query_row("PRAGMA user_version", [], |r| r.get(0))
@@ -272,7 +273,7 @@ impl Store {
     /// Every content hash stored (ok and failed).
     ///
     /// # Errors
-    /// [`Error::Database`].
+    /// [`MonitorError::Database`].
     pub fn stored_hashes(&self) -> Result<HashSet<String>> {
         let mut st = self
             .conn
@@ -288,7 +289,7 @@ impl Store {
     /// `PRAGMA integrity_check`: `ok`, or SQLite's list of problems.
     ///
     /// # Errors
-    /// [`Error::Database`].
+    /// [`MonitorError::Database`].
     pub fn integrity_check(&self) -> Result<String> {
         let mut st = self
             .conn
@@ -308,7 +309,7 @@ impl Store {
     /// result, or the failure's text.
     ///
     /// # Errors
-    /// [`Error::Database`] (the transaction is rolled back: nothing of this recording is kept).
+    /// [`MonitorError::Database`] (the transaction is rolled back: nothing of this recording is kept).
     pub fn store_recording(
         &mut self,
         cand: &Candidate,
@@ -400,11 +401,11 @@ fn layout_text(l: &crate::ingest::LayoutSource) -> &'static str {
 }
 
 fn db_err(path: &Path, what: &str, e: rusqlite::Error) -> Error {
-    Error::Database {
+    Error::Monitor(MonitorError::Database {
         path: path.to_path_buf(),
         what: what.to_string(),
         detail: e.to_string(),
-    }
+    })
 }
 
 /// The axle's row id, inserting the axle on first sight.

@@ -4,6 +4,7 @@
 //!
 //! Read-only: it runs beside a monitor that is writing (WAL lets readers see the last commit).
 
+use crate::error::MonitorError;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -125,17 +126,19 @@ pub struct AxleHistory {
 fn q(store: &Store, what: &str) -> impl Fn(rusqlite::Error) -> Error + use<> {
     let path = store.path().to_path_buf();
     let what = what.to_string();
-    move |e| Error::Database {
-        path: path.clone(),
-        what: what.clone(),
-        detail: e.to_string(),
+    move |e| {
+        Error::Monitor(MonitorError::Database {
+            path: path.clone(),
+            what: what.clone(),
+            detail: e.to_string(),
+        })
     }
 }
 
 /// The serials in the history, with their row ids, by serial.
 ///
 /// # Errors
-/// [`Error::Database`].
+/// [`MonitorError::Database`].
 pub fn serials(store: &Store) -> Result<Vec<(i64, String)>> {
     let e = q(store, "listing axles");
     let mut st = store
@@ -151,7 +154,7 @@ pub fn serials(store: &Store) -> Result<Vec<(i64, String)>> {
 /// Reads one axle's history.
 ///
 /// # Errors
-/// [`Error::Database`].
+/// [`MonitorError::Database`].
 pub fn axle_history(store: &Store, axle_id: i64, serial: &str) -> Result<AxleHistory> {
     // One read transaction: every query sees the same commit, even while a monitor writes.
     let e = q(store, &format!("reading the history of axle {serial}"));
@@ -417,7 +420,7 @@ fn num(v: Option<f64>) -> String {
 /// recording), `alarms.csv`, `limits.csv`, per axle `<serial>/…{svg,png}` and `trend.html`.
 ///
 /// # Errors
-/// [`Error::HistoryQuery`] for an unknown serial or an empty history; [`Error::Database`],
+/// [`MonitorError::HistoryQuery`] for an unknown serial or an empty history; [`MonitorError::Database`],
 /// [`Error::Io`], [`Error::Plot`].
 pub fn write_trend(store: &Store, serial: Option<&str>, out: &Path) -> Result<TrendReport> {
     let all = serials(store)?;
@@ -425,7 +428,7 @@ pub fn write_trend(store: &Store, serial: Option<&str>, out: &Path) -> Result<Tr
         Some(s) => {
             let v: Vec<_> = all.iter().filter(|a| a.1 == s).cloned().collect();
             if v.is_empty() {
-                return Err(Error::HistoryQuery {
+                return Err(Error::Monitor(MonitorError::HistoryQuery {
                     path: store.path().to_path_buf(),
                     what: "axle serial".into(),
                     expected: if all.is_empty() {
@@ -440,17 +443,17 @@ pub fn write_trend(store: &Store, serial: Option<&str>, out: &Path) -> Result<Tr
                         )
                     },
                     got: s.to_string(),
-                });
+                }));
             }
             v
         }
         None if all.is_empty() => {
-            return Err(Error::HistoryQuery {
+            return Err(Error::Monitor(MonitorError::HistoryQuery {
                 path: store.path().to_path_buf(),
                 what: "recordings".into(),
                 expected: "at least one stored recording".into(),
                 got: "an empty history".into(),
-            });
+            }));
         }
         None => all,
     };

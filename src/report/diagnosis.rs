@@ -226,8 +226,8 @@ pub fn write(dir: &Path, d: &Diagnosis, rec: &Recording, ev: &ReportEvidence) ->
             x_label: "frequency, Hz".into(),
             y_label: "amplitude (one-sided peak, Hann), m/s²".into(),
             series: [
-                series(&meas_an, "measured"),
-                series(&sig_an, "nearest signature"),
+                series(meas_an, "measured"),
+                series(sig_an, "nearest signature"),
             ]
             .into_iter()
             .flatten()

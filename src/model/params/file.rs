@@ -2,6 +2,7 @@
 //! its validation into a [`GearModel`] in SI units (mm, µm and rpm stop here); and the range
 //! check every model-file loader shares (gear pair, housing, wear, signature settings).
 
+use crate::error::ModelError;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -131,7 +132,7 @@ struct IntegratorFile {
     step_us: f64,
 }
 
-/// A model-file value inside the closed range [lo, hi], else [`Error::ModelParam`] naming the
+/// A model-file value inside the closed range [lo, hi], else [`ModelError::ModelParam`] naming the
 /// file, key, value and range. Shared by every model-file loader (gear pair, housing, wear).
 pub(crate) fn check(
     path: &Path,
@@ -144,12 +145,12 @@ pub(crate) fn check(
     if value.is_finite() && value >= lo && value <= hi {
         Ok(value)
     } else {
-        Err(Error::ModelParam {
+        Err(Error::Model(ModelError::ModelParam {
             path: path.to_path_buf(),
             key: key.to_string(),
             value: format!("{value}"),
             allowed: format!("{lo} ≤ value ≤ {hi} {unit}"),
-        })
+        }))
     }
 }
 
@@ -157,12 +158,12 @@ fn check_open_low(path: &Path, key: &str, value: f64, lo: f64, hi: f64, unit: &s
     if value.is_finite() && value > lo && value <= hi {
         Ok(value)
     } else {
-        Err(Error::ModelParam {
+        Err(Error::Model(ModelError::ModelParam {
             path: path.to_path_buf(),
             key: key.to_string(),
             value: format!("{value}"),
             allowed: format!("{lo} < value ≤ {hi} {unit}"),
-        })
+        }))
     }
 }
 
@@ -170,14 +171,16 @@ impl GearModel {
     /// Reads and validates a model file.
     ///
     /// # Errors
-    /// [`Error::Io`] when unreadable, [`Error::ModelSyntax`] for bad TOML or unknown keys,
-    /// [`Error::ModelParam`] for a value outside its physical range, [`Error::UnstableStep`] when
+    /// [`Error::Io`] when unreadable, [`ModelError::ModelSyntax`] for bad TOML or unknown keys,
+    /// [`ModelError::ModelParam`] for a value outside its physical range, [`ModelError::UnstableStep`] when
     /// the integration step is outside RK4's stability region.
     pub fn load(path: &Path) -> Result<GearModel> {
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-        let text = String::from_utf8(bytes.clone()).map_err(|e| Error::ModelSyntax {
-            path: path.to_path_buf(),
-            detail: format!("not UTF-8 text: {e}"),
+        let text = String::from_utf8(bytes.clone()).map_err(|e| {
+            Error::Model(ModelError::ModelSyntax {
+                path: path.to_path_buf(),
+                detail: format!("not UTF-8 text: {e}"),
+            })
         })?;
         let mut model = Self::from_toml_str(&text, path)?;
         model.file_hash = fnv1a64(&bytes);
@@ -189,9 +192,11 @@ impl GearModel {
     /// # Errors
     /// As [`GearModel::load`], without the I/O error.
     pub fn from_toml_str(text: &str, path: &Path) -> Result<GearModel> {
-        let file: ModelFile = toml::from_str(text).map_err(|e| Error::ModelSyntax {
-            path: path.to_path_buf(),
-            detail: e.to_string(),
+        let file: ModelFile = toml::from_str(text).map_err(|e| {
+            Error::Model(ModelError::ModelSyntax {
+                path: path.to_path_buf(),
+                detail: e.to_string(),
+            })
         })?;
         let mut model = Self::from_file(file, path)?;
         model.file_hash = fnv1a64(text.as_bytes());
@@ -273,12 +278,12 @@ impl GearModel {
                 let need = |key: &str, v: Option<f64>| -> Result<f64> {
                     match v {
                         Some(v) => Ok(check_open_low(path, key, v, 0.0, 2000.0, "mm")? * 1e-3),
-                        None => Err(Error::ModelParam {
+                        None => Err(Error::Model(ModelError::ModelParam {
                             path: path.to_path_buf(),
                             key: key.to_string(),
                             value: "missing".into(),
                             allowed: "a radius in mm when geometry.radii = \"explicit\"".into(),
-                        }),
+                        })),
                     }
                 };
                 (
@@ -294,18 +299,18 @@ impl GearModel {
                 let eps = (offset / r2).asin();
                 let target = ratio * r1 / r2;
                 if eps <= 0.0 {
-                    return Err(Error::ModelParam {
+                    return Err(Error::Model(ModelError::ModelParam {
                         path: path.to_path_buf(),
                         key: "geometry.offset_mm".into(),
                         value: format!("{}", g.offset_mm),
                         allowed: "> 0 mm for radii = \"projected\" (use \"pitch\" or \"explicit\" for a zero-offset bevel pair)".into(),
-                    });
+                    }));
                 }
                 let tan_b1 = (target - eps.cos()) / eps.sin();
                 let b1 = tan_b1.atan();
                 let b2 = b1 - eps;
                 if !(b1 > 0.0 && b1 < 80f64.to_radians() && b2.abs() < 80f64.to_radians()) {
-                    return Err(Error::ModelParam {
+                    return Err(Error::Model(ModelError::ModelParam {
                         path: path.to_path_buf(),
                         key: "geometry.radii".into(),
                         value: "projected".into(),
@@ -314,7 +319,7 @@ impl GearModel {
                             b1.to_degrees(),
                             b2.to_degrees()
                         ),
-                    });
+                    }));
                 }
                 (
                     r1 * b1.cos() * alpha_n.cos(),
@@ -345,12 +350,12 @@ impl GearModel {
         let k0 = check(path, "mesh.k0_n_per_m", m.k0_n_per_m, 1e6, 1e11, "N/m")?;
         let eps_c = check_open_low(path, "mesh.contact_ratio", m.contact_ratio, 1.0, 5.0, "")?;
         if m.stiffness_form == StiffnessForm::Rectangular && eps_c.fract() == 0.0 {
-            return Err(Error::ModelParam {
+            return Err(Error::Model(ModelError::ModelParam {
                 path: path.to_path_buf(),
                 key: "mesh.contact_ratio".into(),
                 value: format!("{eps_c}"),
                 allowed: "a non-integer ratio for the rectangular form (an integer gives constant stiffness: use stiffness_form = \"sine\" with sine_alpha = 0)".into(),
-            });
+            }));
         }
         let ramp = check_open_low(
             path,
@@ -362,14 +367,14 @@ impl GearModel {
         )?;
         let ramp_max = (eps_c.fract()).min(1.0 - eps_c.fract());
         if m.stiffness_form == StiffnessForm::Rectangular && ramp > ramp_max {
-            return Err(Error::ModelParam {
+            return Err(Error::Model(ModelError::ModelParam {
                 path: path.to_path_buf(),
                 key: "mesh.ramp_fraction".into(),
                 value: format!("{ramp}"),
                 allowed: format!(
                     "≤ {ramp_max:.3} (the shorter of the ⌈ε⌉- and ⌊ε⌋-pair intervals)"
                 ),
-            });
+            }));
         }
         let alpha = check(path, "mesh.sine_alpha", m.sine_alpha, 0.0, 0.9, "")?;
         let zeta = check(path, "damping.zeta", f.damping.zeta, 0.0, 1.0, "")?;
@@ -386,7 +391,7 @@ impl GearModel {
         for (name, p) in &f.error.profiles {
             let key = format!("error.profiles.{name}");
             if p.amplitudes_um.len() != p.phases_rad.len() || p.amplitudes_um.len() > 32 {
-                return Err(Error::ModelParam {
+                return Err(Error::Model(ModelError::ModelParam {
                     path: path.to_path_buf(),
                     key: format!("{key}.phases_rad"),
                     value: format!(
@@ -395,7 +400,7 @@ impl GearModel {
                         p.amplitudes_um.len()
                     ),
                     allowed: "one phase per amplitude, at most 32 harmonics".into(),
-                });
+                }));
             }
             let mut amps = Vec::with_capacity(p.amplitudes_um.len());
             for (i, &a) in p.amplitudes_um.iter().enumerate() {
@@ -429,10 +434,8 @@ impl GearModel {
                 },
             );
         }
-        let error = profiles
-            .get(&f.error.profile)
-            .cloned()
-            .ok_or_else(|| Error::ModelParam {
+        let error = profiles.get(&f.error.profile).cloned().ok_or_else(|| {
+            Error::Model(ModelError::ModelParam {
                 path: path.to_path_buf(),
                 key: "error.profile".into(),
                 value: f.error.profile.clone(),
@@ -440,7 +443,8 @@ impl GearModel {
                     "one of the profiles defined: {}",
                     profiles.keys().cloned().collect::<Vec<_>>().join(", ")
                 ),
-            })?;
+            })
+        })?;
 
         let backlash = check(
             path,
@@ -452,12 +456,12 @@ impl GearModel {
         )? * 1e-3;
         let load_torque = match (f.load.mode, f.load.load_torque_nm) {
             (LoadMode::Fixed, None) => {
-                return Err(Error::ModelParam {
+                return Err(Error::Model(ModelError::ModelParam {
                     path: path.to_path_buf(),
                     key: "load.load_torque_nm".into(),
                     value: "missing".into(),
                     allowed: "a torque in N·m when load.mode = \"fixed\"".into(),
-                });
+                }));
             }
             (_, Some(t)) => check(path, "load.load_torque_nm", t, -1e5, 1e5, "N·m")?,
             (_, None) => 0.0,
