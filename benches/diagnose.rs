@@ -9,13 +9,11 @@
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
+use axlediag::{
+    CycleKind, DiagnoseOptions, LibraryContext, SynthConfig, WearClass, diagnose, synthesize,
+};
 use std::path::Path;
 
-use axlediag::bench::{SynthConfig, synthesize};
-use axlediag::diagnose::LibraryContext;
-use axlediag::diagnose::{DiagnoseOptions, diagnose};
-use axlediag::model::schedule::CycleKind;
-use axlediag::model::wear::WearClass;
 use criterion::{Criterion, criterion_group, criterion_main};
 
 fn context() -> LibraryContext {

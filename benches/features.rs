@@ -5,10 +5,9 @@
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
-use axlediag::features::{BlockOptions, FeatureOptions, Kinematics, analyze_recording};
-use axlediag::ingest::Recording;
 mod common;
 
+use axlediag::{BlockOptions, FeatureOptions, Kinematics, Recording, analyze_recording};
 use criterion::{Criterion, criterion_group, criterion_main};
 
 const DUR_S: f64 = 60.0;

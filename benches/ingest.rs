@@ -9,16 +9,14 @@
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
+use axlediag::{
+    CycleKind, GearModel, Housing, ReadOptions, Recording, RecordingReader, SynthConfig, WearClass,
+    WearModel, read_recording, synthesize,
+};
 use std::path::Path;
 
-use axlediag::bench::{Housing, SynthConfig, synthesize};
-use axlediag::ingest::{
-    LayoutSource, ReadOptions, Recording, RecordingReader, WavSampleFormat, read_recording,
-    write_csv, write_wav,
-};
-use axlediag::model::params::GearModel;
-use axlediag::model::schedule::CycleKind;
-use axlediag::model::wear::{WearClass, WearModel};
+use axlediag::ingest::{LayoutSource, WavSampleFormat, write_csv, write_wav};
+
 mod common;
 use common::FS;
 

@@ -7,11 +7,11 @@
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
+use axlediag::{GearModel, OperatingPoint};
 use std::hint::black_box;
 
-use axlediag::model::OperatingPoint;
 use axlediag::model::integrate;
-use axlediag::model::params::GearModel;
+
 use axlediag::model::simulate::{self, PairSystem, ReducedSystem};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 

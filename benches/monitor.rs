@@ -8,16 +8,17 @@
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
+use axlediag::{
+    BlockOptions, FeatureOptions, GearModel, Housing, Kinematics, Store, SynthConfig, WearClass,
+    WearModel, synthesize,
+};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
-use axlediag::bench::{Housing, SynthConfig, synthesize};
-use axlediag::features::{BlockOptions, FeatureOptions, Kinematics};
 use axlediag::ingest::{WavSampleFormat, write_wav};
-use axlediag::model::GearModel;
-use axlediag::model::wear::{WearClass, WearModel};
-use axlediag::monitor::{self, MonitorOptions, SettleOptions, Store, analysis_processor};
+
+use axlediag::monitor::{self, MonitorOptions, SettleOptions, analysis_processor};
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 
 const FILES: usize = 40;

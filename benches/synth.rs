@@ -8,12 +8,12 @@
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
+use axlediag::{CycleKind, GearModel, Housing, SynthConfig, TorqueSchedule, synthesize_schedule};
 use std::hint::black_box;
 use std::path::Path;
 
-use axlediag::bench::{Housing, Rendered, SynthConfig, synthesize_schedule};
-use axlediag::model::params::GearModel;
-use axlediag::model::schedule::{CycleKind, TorqueSchedule};
+use axlediag::bench::Rendered;
+
 use criterion::{Criterion, criterion_group, criterion_main};
 
 const DUR_S: f64 = 4.0;

@@ -2,12 +2,8 @@
 //! drive-coast-float recording — the input of the 1-hour memory check (tools/memory_1h.sh).
 //!
 //! `cargo run --release --example long_recording -- OUT.wav SECONDS`
+use axlediag::{CycleKind, GearModel, Housing, SynthConfig, WearClass, WearModel, synthesize};
 use std::path::PathBuf;
-
-use axlediag::bench::{Housing, SynthConfig, synthesize};
-use axlediag::model::GearModel;
-use axlediag::model::schedule::CycleKind;
-use axlediag::model::wear::{WearClass, WearModel};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();

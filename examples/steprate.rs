@@ -1,7 +1,8 @@
 //! Prints the RK4 step rate of the 4-state model (one core): `cargo run --release --example steprate`.
 use axlediag::model::integrate;
 use axlediag::model::simulate::{self, PairSystem};
-use axlediag::model::{GearModel, OperatingPoint};
+use axlediag::{GearModel, OperatingPoint};
+
 fn main() {
     let m = GearModel::load(std::path::Path::new("models/hypoid-9x43.toml")).expect("model");
     let op = OperatingPoint::constant(2304.0, 76.5).expect("op");

@@ -28,16 +28,21 @@
 //! accuracy); and writes `results.csv` (and, with `--dump-features`, every window's feature
 //! vector as `features.jsonl`) into the output folder (default `out/validation`).
 
+use axlediag::{
+    Baseline, CycleKind, DiagnoseOptions, LibraryContext, SignatureConfig, SynthConfig,
+    TorqueSchedule, WearClass, diagnose_calibrated, diagnose_measured, synthesize,
+    synthesize_schedule,
+};
 use std::path::{Path, PathBuf};
 
 use std::io::Write;
 
-use axlediag::bench::{Rendered, SpeedDrift, SynthConfig, synthesize, synthesize_schedule};
-use axlediag::diagnose::{Baseline, DiagnoseOptions, diagnose_calibrated, diagnose_measured};
-use axlediag::diagnose::{LibraryContext, SignatureConfig, measure};
+use axlediag::bench::{Rendered, SpeedDrift};
+
+use axlediag::diagnose::measure;
 use axlediag::model::params::{Damping, Stiffness};
-use axlediag::model::schedule::{CycleKind, TorquePhase, TorqueSchedule};
-use axlediag::model::wear::WearClass;
+use axlediag::model::schedule::TorquePhase;
+
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 

@@ -5,13 +5,12 @@
 //! committed files and the command line.
 
 use axlediag::error::{DspError, FeatureError, IngestError, ModelError};
+use axlediag::{
+    BlockOptions, Error, FeatureOptions, GearModel, Kinematics, ReadOptions, analyze_recording,
+    read_recording,
+};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-
-use axlediag::error::Error;
-use axlediag::features::{BlockOptions, FeatureOptions, Kinematics, analyze_recording};
-use axlediag::ingest::{ReadOptions, read_recording};
-use axlediag::model::GearModel;
 
 /// `tests/fixtures/bad/<name>`.
 fn bad(name: &str) -> PathBuf {

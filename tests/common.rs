@@ -1,9 +1,8 @@
 //! Helpers shared by the integration tests.
 
+use axlediag::GearModel;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-
-use axlediag::model::GearModel;
 
 /// The crate root.
 pub fn root() -> PathBuf {

@@ -1,15 +1,14 @@
 //! Signature library and comparator: configuration checks, transfer invariance of the compared
 //! features, the cache (hit, stale, corrupt), the diagnosis of bundled recordings, and the CLI.
 
+use axlediag::{
+    ChannelKind, DiagnoseOptions, LibraryContext, ReadOptions, SignatureConfig, WearClass,
+    diagnose_measured, read_recording,
+};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use axlediag::diagnose::{
-    CacheStatus, LibraryContext, LibraryKey, SignatureConfig, library, measure,
-};
-use axlediag::diagnose::{DiagnoseOptions, diagnose_measured};
-use axlediag::ingest::{ChannelKind, ReadOptions, read_recording};
-use axlediag::model::wear::WearClass;
+use axlediag::diagnose::{CacheStatus, LibraryKey, library, measure};
 
 use crate::common::{axlediag, root, text};
 

@@ -5,6 +5,7 @@
 //! Peer comparisons use the relative error max|ours − ref| / max|ref| over one array (one node,
 //! one spectrum); each test prints its worst value (`cargo test -- --nocapture`).
 
+use axlediag::Error;
 use axlediag::error::DspError;
 use std::collections::HashMap;
 use std::f64::consts::{PI, SQRT_2};
@@ -17,7 +18,7 @@ use axlediag::dsp::{
     bandpass_fft, dwt, dwt_max_level, envelope, envelope_spectrum, frequency_paths, kurtosis,
     natural_paths, peak_near, welch_psd,
 };
-use axlediag::error::Error;
+
 use proptest::prelude::*;
 use serde::Deserialize;
 

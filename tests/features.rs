@@ -2,18 +2,17 @@
 //! SpectraQuest real-rig data when it is present.
 
 use axlediag::error::FeatureError;
+use axlediag::{
+    BlockOptions, Channel, ChannelKind, ChannelMap, FeatureOptions, Kinematics, ReadOptions,
+    Recording, Regime, analyze_recording, features_of, read_recording,
+};
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use axlediag::dsp::order::OrderValue;
-use axlediag::features::{
-    BlockOptions, FeatureOptions, Kinematics, Regime, SpeedSource, analyze_recording, features_of,
-};
-use axlediag::ingest::{
-    Channel, ChannelKind, ChannelMap, ChannelSpec, LayoutSource, ReadOptions, Recording,
-    WavSampleFormat, read_recording, write_wav,
-};
+use axlediag::features::SpeedSource;
+use axlediag::ingest::{ChannelSpec, LayoutSource, WavSampleFormat, write_wav};
 use axlediag::{Error, Result};
 use proptest::prelude::*;
 

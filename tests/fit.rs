@@ -3,17 +3,16 @@
 //! no class probabilities.
 
 use axlediag::error::DiagnoseError;
+use axlediag::{
+    ChannelKind, CycleKind, DiagnoseOptions, Diagnosis, Error, GearModel, LibraryContext,
+    ReadOptions, Recording, Result, SynthConfig, diagnose, diagnose_measured, read_recording,
+    synthesize,
+};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use axlediag::bench::{SynthConfig, synthesize};
-use axlediag::diagnose::{
-    DiagnoseOptions, Diagnosis, LibraryContext, diagnose, diagnose_measured, measure,
-};
-use axlediag::error::{Error, Result};
-use axlediag::ingest::{ChannelKind, ReadOptions, Recording, read_recording};
-use axlediag::model::GearModel;
-use axlediag::model::schedule::CycleKind;
+use axlediag::diagnose::measure;
+
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 

@@ -2,11 +2,12 @@
 //! one test per bad input, fuzzing with arbitrary bytes, and the SpectraQuest real data.
 
 use axlediag::error::IngestError;
-use axlediag::error::{Error, Result};
-use axlediag::ingest::{
-    Channel, ChannelKind, ChannelMap, ChannelSpec, LayoutSource, ReadOptions, Recording,
-    RecordingReader, Shaft, WavSampleFormat, read_recording, write_csv, write_wav,
+use axlediag::{
+    Channel, ChannelKind, ChannelMap, Error, ReadOptions, Recording, RecordingReader, Result,
+    read_recording, read_recording_from,
 };
+
+use axlediag::ingest::{ChannelSpec, LayoutSource, Shaft, WavSampleFormat, write_csv, write_wav};
 use proptest::prelude::*;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -1224,7 +1225,6 @@ fn wav_over_4_gib_is_file_too_large() -> Result<()> {
 
 #[test]
 fn readers_over_io_read_give_what_the_file_readers_give() -> Result<()> {
-    use axlediag::ingest::read_recording_from;
     for name in [
         "data/moderate_2304rpm_76nm_dcf.wav",
         "data/moderate_1311rpm_284nm_b025_dcf.csv",

@@ -2,17 +2,20 @@
 //! readers beside a writer, a 500-file batch, alarm limits, and the diagnosis interface.
 
 use axlediag::error::MonitorError;
+use axlediag::{
+    BlockOptions, FeatureOptions, Housing, Kinematics, Recording, Store, SynthConfig, WearClass,
+    WearModel, synthesize,
+};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 use axlediag::Result;
-use axlediag::bench::{Housing, SynthConfig, synthesize};
-use axlediag::features::{BlockOptions, FeatureOptions, Kinematics};
-use axlediag::ingest::{Recording, WavSampleFormat, write_wav};
-use axlediag::model::wear::{WearClass, WearModel};
-use axlediag::monitor::store::{Store, schema_version};
+
+use axlediag::ingest::{WavSampleFormat, write_wav};
+
+use axlediag::monitor::store::schema_version;
 use axlediag::monitor::trend::write_trend;
 use axlediag::monitor::{
     self, AlarmKind, DiagnosisRow, Event, FileOutcome, MonitorOptions, Processor, SettleOptions,

@@ -2,6 +2,7 @@
 //! and synthetic signals with known answers.
 
 use axlediag::error::DspError;
+use axlediag::{Error, Result};
 use std::f64::consts::PI;
 
 use approx::assert_relative_eq;
@@ -19,7 +20,7 @@ use axlediag::dsp::tsa::{
 use axlediag::dsp::tsa_gear::{
     GearTeeth, SINC_HALF_WIDTH, gear_shaft_revs, gear_shaft_samples_per_rev, tsa_gear_shaft,
 };
-use axlediag::error::{Error, Result};
+
 use proptest::prelude::*;
 
 const FS: f64 = 4000.0;

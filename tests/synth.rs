@@ -3,18 +3,20 @@
 //! from its seed, reads back through ingest; the bundled data set lists files that exist and read.
 
 use axlediag::error::{BenchError, ModelError};
+use axlediag::{
+    ChannelKind, CycleKind, Error, Housing, ReadOptions, Recording, Result, SynthConfig, Synthesis,
+    TorqueSchedule, WearClass, WearModel, read_recording, synthesize, synthesize_schedule,
+};
 use std::path::{Path, PathBuf};
 
 use axlediag::bench::dataset::read_manifest;
-use axlediag::bench::{
-    Housing, Sidecar, SpeedDrift, SynthConfig, SynthFormat, Synthesis, synthesize,
-};
+use axlediag::bench::{Sidecar, SpeedDrift, SynthFormat};
 use axlediag::dsp::spectrum::{SpectrumOptions, amplitude_spectrum, peak_near};
 use axlediag::dsp::tacho::{TachoOptions, analyze_tacho, mean_speed_rpm};
-use axlediag::error::{Error, Result};
-use axlediag::ingest::{ChannelKind, LayoutSource, ReadOptions, Recording, read_recording};
-use axlediag::model::schedule::{CycleKind, PhaseKind};
-use axlediag::model::wear::{WearClass, WearModel};
+
+use axlediag::ingest::LayoutSource;
+use axlediag::model::schedule::PhaseKind;
+
 use tempfile::TempDir;
 
 use crate::common::{paper_model, root};
@@ -568,8 +570,8 @@ fn lean_error_over_rms(lean: &[f64], all: &[f64]) -> f64 {
 /// same draw in both. The tacho takes the single stage in both: identical.
 #[test]
 fn lean_render_matches_all_channels_through_the_two_stage_filter() -> Result<()> {
-    use axlediag::bench::{Rendered, synthesize_schedule};
-    use axlediag::model::schedule::TorqueSchedule;
+    use axlediag::bench::Rendered;
+
     let wear = wear_model();
     for (class, step_s) in [(WearClass::Severe, 10e-6), (WearClass::Moderate, 5e-6)] {
         let level = wear.level(Some(class), None)?;

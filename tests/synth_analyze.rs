@@ -3,17 +3,18 @@
 //! (as `axlediag analyze` does) gives back the ground truth: the commanded speed, the cycle's
 //! torque phases and their torques, mesh orders where the mesh harmonics are.
 
+use axlediag::{
+    Analysis, BlockOptions, ChannelKind, CycleKind, FeatureOptions, Housing, Kinematics,
+    ReadOptions, RecordingReader, Regime, Result, SynthConfig, Synthesis, WearClass, WearModel,
+    analyze_blocks, read_recording, synthesize,
+};
 use std::path::Path;
 
-use axlediag::bench::{Housing, Sidecar, SynthConfig, SynthFormat, Synthesis, synthesize};
+use axlediag::bench::{Sidecar, SynthFormat};
 use axlediag::dsp::order::OrderValue;
-use axlediag::error::Result;
-use axlediag::features::{
-    Analysis, BlockOptions, FeatureOptions, Kinematics, Regime, analyze_blocks,
-};
-use axlediag::ingest::{ChannelKind, ReadOptions, RecordingReader, read_recording};
-use axlediag::model::schedule::{CycleKind, PhaseKind};
-use axlediag::model::wear::{WearClass, WearModel};
+
+use axlediag::model::schedule::PhaseKind;
+
 use tempfile::TempDir;
 
 use crate::common::{paper_model, root};

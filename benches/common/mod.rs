@@ -1,9 +1,10 @@
 //! The synthetic bench recording shared by the `features` and `ingest` benches.
 
+use axlediag::{Channel, ChannelKind, ChannelMap, Recording};
 use std::f64::consts::PI;
 use std::path::PathBuf;
 
-use axlediag::ingest::{Channel, ChannelKind, ChannelMap, LayoutSource, Recording};
+use axlediag::ingest::LayoutSource;
 
 /// Sample rate of the bench recordings, Hz.
 pub const FS: f64 = 4000.0;
