@@ -277,7 +277,8 @@ pub(super) fn fit_check(inputs: &[FitInput<'_>], measured: &Measured, lib: &Libr
     worst.sort_by(|a, b| b.deviation.abs().total_cmp(&a.deviation.abs()));
     worst.truncate(WORST);
     let (p_value, nu, c) = scaled_chi2_p(statistic, &combined_ref);
-    let (level_excursions, level_excursion_max) = level_excursions(measured, lib);
+    let (mut level_excursions, level_excursion_max) = level_excursions(measured, lib);
+    level_excursions.sort_by(|a, b| b.deviation.abs().total_cmp(&a.deviation.abs()));
     range_excursions.sort_by(|a, b| b.deviation.abs().total_cmp(&a.deviation.abs()));
     let (swapped_channels, reassignment_share) = channel_swap(inputs);
     let explained = p_value >= FIT_P_MIN
