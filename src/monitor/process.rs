@@ -1,0 +1,221 @@
+//! What is done to each file of a monitored folder: the pluggable [`Processor`] (analysis only, or
+//! analysis and diagnosis), the diagnosis summary it stores, and the named feature rows and order
+//! lines the history keeps of each channel.
+
+use super::alarms;
+use std::path::Path;
+
+use crate::dsp::order::OrderName;
+use crate::error::Result;
+use crate::features::{
+    Analysis, BlockOptions, ChannelFeatures, FeatureId, FeatureOptions, GearMetric, Products,
+    analyze_blocks_for,
+};
+use crate::ingest::{ChannelKind, LayoutSource, ReadOptions, RecordingReader};
+
+/// The diagnosis summary the history stores (filled by the diagnosis, when one is plugged in).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DiagnosisRow {
+    /// Wear class `light`, `moderate` or `severe`; `None` when not resolvable.
+    pub class: Option<String>,
+    /// Backlash estimate, mm.
+    pub backlash_mm: Option<f64>,
+    /// Lower end of the backlash interval, mm.
+    pub backlash_low_mm: Option<f64>,
+    /// Upper end of the backlash interval, mm.
+    pub backlash_high_mm: Option<f64>,
+    /// Confidence of the class, 0..1.
+    pub confidence: Option<f64>,
+    /// Whether the recording could resolve the wear level at all.
+    pub resolvable: bool,
+    /// One-line summary (evidence, or which test phase would resolve it).
+    pub summary: String,
+}
+
+impl DiagnosisRow {
+    /// A few words for a log line: `moderate 0.120 mm (0.080–0.190)`, `unresolved: 0.050–1.000 mm`
+    /// (the range the possible classes span), `unresolved` or `not diagnosed`.
+    pub fn label(&self) -> String {
+        let range = match (self.backlash_low_mm, self.backlash_high_mm) {
+            (Some(lo), Some(hi)) => Some(format!("{lo:.3}–{hi:.3}")),
+            _ => None,
+        };
+        match (&self.class, self.backlash_mm, range) {
+            (Some(c), Some(b), Some(r)) => format!("{c} {b:.3} mm ({r})"),
+            (Some(c), _, _) => c.clone(),
+            (None, _, Some(r)) => format!("unresolved: {r} mm"),
+            (None, _, None) if self.summary.starts_with("not diagnosed") => "not diagnosed".into(),
+            (None, _, None) => "unresolved".into(),
+        }
+    }
+}
+
+/// What processing one recording produced.
+#[derive(Debug, Clone)]
+pub struct FileOutcome {
+    /// The block-wise analysis (aggregate features, blocks, order spectra).
+    pub analysis: Analysis,
+    /// Where the channel layout came from (sidecar, map, or assumed).
+    pub layout: LayoutSource,
+    /// The diagnosis, when a diagnosing processor produced one.
+    pub diagnosis: Option<DiagnosisRow>,
+}
+
+/// Turns one recording into a [`FileOutcome`].
+pub type Processor = dyn Fn(&Path) -> Result<FileOutcome> + Send + Sync;
+
+/// The analysis-only processor: reads the recording block by block (sidecar or assumed layout)
+/// and analyses it; no diagnosis.
+pub fn analysis_processor(opts: FeatureOptions, blocks: BlockOptions) -> Box<Processor> {
+    Box::new(move |path: &Path| {
+        let mut reader = RecordingReader::open(path, &ReadOptions::default())?;
+        let layout = reader.info().layout.clone();
+        let analysis = analyze_blocks_for(&mut reader, &opts, &blocks, Products::NoWelch)?;
+        Ok(FileOutcome {
+            analysis,
+            layout,
+            diagnosis: None,
+        })
+    })
+}
+
+/// The diagnosing processor: reads the recording, analyses it block-wise (`blocks`), cuts it into
+/// regime segments and diagnoses it against its signature library (cached in `dopts.cache_dir`).
+/// A recording that can be analysed but not diagnosed (e.g. no torque channel) is stored with a
+/// diagnosis row that says why and holds no numbers.
+pub fn diagnosis_processor(
+    ctx: std::sync::Arc<crate::diagnose::LibraryContext>,
+    dopts: crate::diagnose::DiagnoseOptions,
+    blocks: BlockOptions,
+) -> Box<Processor> {
+    Box::new(move |path: &Path| {
+        let rec = crate::ingest::read_recording(path, &ReadOptions::default())?;
+        let layout = rec.layout.clone();
+        let fopts = ctx.feature_options();
+        let analysis =
+            crate::features::analyze_recording_for(&rec, &fopts, &blocks, Products::NoWelch)?;
+        let diagnosis =
+            crate::diagnose::measure_with(&rec, analysis.features.clone(), &fopts, &ctx.config)
+                .and_then(|m| crate::diagnose::diagnose_measured(path, &m, &ctx, &dopts));
+        let row = match diagnosis {
+            Ok((d, _)) => {
+                let v = &d.verdict;
+                // Unresolved: the interval is the backlash range of the classes still possible
+                // (what the recording can state), with no point estimate.
+                let range = v.backlash_interval_mm.or_else(|| {
+                    let ranges = v
+                        .possible_classes
+                        .iter()
+                        .map(|c| ctx.wear.class_range_mm(*c));
+                    ranges.reduce(|a, b| (a.0.min(b.0), a.1.max(b.1)))
+                });
+                DiagnosisRow {
+                    class: v.class.map(|c| c.as_str().to_string()),
+                    backlash_mm: v.backlash_mm,
+                    backlash_low_mm: range.map(|i| i.0),
+                    backlash_high_mm: range.map(|i| i.1),
+                    confidence: v.confidence,
+                    resolvable: v.class.is_some(),
+                    summary: v.summary.clone(),
+                }
+            }
+            Err(e) => DiagnosisRow {
+                class: None,
+                backlash_mm: None,
+                backlash_low_mm: None,
+                backlash_high_mm: None,
+                confidence: None,
+                resolvable: false,
+                summary: format!("not diagnosed: {e}"),
+            },
+        };
+        Ok(FileOutcome {
+            analysis,
+            layout,
+            diagnosis: Some(row),
+        })
+    })
+}
+
+/// The named numbers of one channel's features, as stored in the `features` table, each under
+/// its [`FeatureId::key`]: statistics (`rms`, `mean`, `peak`, `peak_to_peak`, `rms_ac`,
+/// `crest_factor`, `skewness`, `kurtosis`), `envelope_pinion_1x`, order amplitudes by name
+/// (`mesh_1x`, …; `above_nyquist` orders are left out) and `<order>_over_rms`, the pinion-shaft
+/// gear metrics (`fm0`, `fm4`, `m6a`, `m8a`, `er`, `slf`, `na4`) and the gear-shaft ones
+/// (`gear_shaft_fm0`, …), wavelet fractions `wavelet_band_<i>`, and for microphones `spl_db` (AC
+/// RMS re 20 µPa). Undefined values are left out.
+pub fn feature_rows(c: &ChannelFeatures) -> Vec<(String, f64)> {
+    let row = |id: FeatureId| (id.key().into_owned(), id.value(c));
+    let mut v: Vec<(String, Option<f64>)> = Vec::new();
+    for id in [
+        FeatureId::Rms,
+        FeatureId::Mean,
+        FeatureId::Peak,
+        FeatureId::PeakToPeak,
+        FeatureId::RmsAc,
+        FeatureId::CrestFactor,
+        FeatureId::Skewness,
+        FeatureId::Kurtosis,
+        FeatureId::EnvelopePinion1x,
+    ] {
+        v.push(row(id));
+    }
+    // The channel's own orders, in its order.
+    for o in &c.orders {
+        match o.name.parse::<OrderName>() {
+            Ok(n) => {
+                v.push(row(FeatureId::Order(n)));
+                v.push(row(FeatureId::OrderOverRms(n)));
+            }
+            // Not one of the named orders (features built by hand): stored under its own name.
+            Err(_) => {
+                v.push((o.name.clone(), o.amplitude()));
+                v.push((format!("{}_over_rms", o.name), o.amplitude_over_rms));
+            }
+        }
+    }
+    // Pinion shaft under the plain names, the gear shaft (TSA over gear revolutions) prefixed.
+    for m in GearMetric::ALL {
+        v.push(row(FeatureId::Gear(m)));
+    }
+    if c.gear_shaft.is_some() {
+        for m in GearMetric::ALL {
+            v.push(row(FeatureId::GearShaft(m)));
+        }
+    }
+    for id in FeatureId::wavelet_bands() {
+        v.push(row(id));
+    }
+    v.push(row(FeatureId::SplDb));
+    v.into_iter()
+        .filter_map(|(n, x)| x.filter(|x| x.is_finite()).map(|x| (n, x)))
+        .collect()
+}
+
+/// Prominent order lines of each accelerometer and microphone (channel name, lines), up to the
+/// highest order measurable at the recording's top speed (0.45 fs).
+pub fn order_lines_of(
+    a: &Analysis,
+    opts: &alarms::OrderLineOptions,
+) -> Vec<(String, Vec<alarms::OrderLine>)> {
+    let f = &a.features;
+    let top_hz = f.operating_point.speed_rpm_max / 60.0;
+    let max_order = if top_hz > 0.0 {
+        0.45 * f.sample_rate_hz / top_hz
+    } else {
+        0.0
+    };
+    a.order_spectra
+        .iter()
+        .filter(|s| {
+            f.channel(&s.channel)
+                .is_some_and(|c| matches!(c.kind, ChannelKind::Acceleration | ChannelKind::Sound))
+        })
+        .map(|s| {
+            (
+                s.channel.clone(),
+                alarms::find_order_lines(&s.order, &s.amplitude, max_order, opts),
+            )
+        })
+        .collect()
+}
