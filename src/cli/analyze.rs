@@ -228,21 +228,7 @@ fn run_folder(a: &AnalyzeArgs, kin: &Kinematics, hop_s: f64) -> anyhow::Result<E
         match analyze_one(a, f, &a.out.join(stem_of(f)), kin, hop_s) {
             Ok(an) => {
                 let op = &an.analysis.features.operating_point;
-                let (tq, regime) = op.torque.as_ref().map_or((f64::NAN, "—".to_string()), |t| {
-                    let share = t
-                        .regime_fractions
-                        .drive
-                        .max(t.regime_fractions.coast)
-                        .max(t.regime_fractions.float);
-                    (
-                        t.torque_nm_mean,
-                        if share < 0.8 {
-                            "mixed".into()
-                        } else {
-                            t.regime.as_str().to_string()
-                        },
-                    )
-                });
+                let (tq, regime) = axlediag::report::analysis::torque_and_regime(op);
                 let acc = an
                     .analysis
                     .features

@@ -460,6 +460,14 @@ fn level_range(lib: &Library, seg: usize, ch: &str, over: Option<&str>) -> (f64,
     (lo, hi)
 }
 
+/// The channels of `devs`, sorted, each once.
+fn channels_of(devs: &[Deviation]) -> Vec<String> {
+    let mut out: Vec<String> = devs.iter().map(|d| d.channel.clone()).collect();
+    out.sort();
+    out.dedup();
+    out
+}
+
 /// What a failed fit check likely means, most specific first.
 fn likely_causes(check: &FitCheck, measured: &Measured) -> Vec<String> {
     let mut causes = Vec::new();
@@ -468,13 +476,7 @@ fn likely_causes(check: &FitCheck, measured: &Measured) -> Vec<String> {
         .first()
         .map(|s| s.rms.keys().collect())
         .unwrap_or_default();
-    let mut off: Vec<String> = check
-        .level_excursions
-        .iter()
-        .map(|d| d.channel.clone())
-        .collect();
-    off.sort();
-    off.dedup();
+    let off = channels_of(&check.level_excursions);
     if !off.is_empty() {
         let all_up = check.level_excursions.iter().all(|d| d.deviation > 0.0);
         let all_down = check.level_excursions.iter().all(|d| d.deviation < 0.0);
@@ -514,13 +516,7 @@ fn likely_causes(check: &FitCheck, measured: &Measured) -> Vec<String> {
     let distance_off = check.p_value < check.threshold
         || check.segments.iter().any(|s| s.p_value < check.threshold);
     if distance_off {
-        let mut out_of_reach: Vec<String> = check
-            .range_excursions
-            .iter()
-            .map(|d| d.channel.clone())
-            .collect();
-        out_of_reach.sort();
-        out_of_reach.dedup();
+        let out_of_reach = channels_of(&check.range_excursions);
         if !out_of_reach.is_empty() {
             causes.push(format!(
                 "{} show{} features no signature reaches ({})",

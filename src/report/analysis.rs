@@ -462,21 +462,7 @@ impl SummaryTable {
     /// [`crate::Error::Io`] naming the file.
     pub fn ok(&mut self, name: &str, layout: &LayoutSource, an: &Analysis) -> Result<()> {
         let op = &an.features.operating_point;
-        let (tq, regime) = op.torque.as_ref().map_or((f64::NAN, "—".to_string()), |t| {
-            let share = t
-                .regime_fractions
-                .drive
-                .max(t.regime_fractions.coast)
-                .max(t.regime_fractions.float);
-            (
-                t.torque_nm_mean,
-                if share < 0.8 {
-                    "mixed".into()
-                } else {
-                    t.regime.as_str().to_string()
-                },
-            )
-        });
+        let (tq, regime) = torque_and_regime(op);
         for c in an
             .features
             .channels
@@ -526,4 +512,24 @@ impl SummaryTable {
     pub fn finish(self) -> Result<()> {
         self.table.finish()
     }
+}
+
+/// Mean input torque, N·m (NaN without a torque channel), and the regime's name — `mixed` when no
+/// regime holds 80 % of the time, `—` without a torque channel.
+pub fn torque_and_regime(op: &crate::features::OperatingPointFeatures) -> (f64, String) {
+    op.torque.as_ref().map_or((f64::NAN, "—".to_string()), |t| {
+        let share = t
+            .regime_fractions
+            .drive
+            .max(t.regime_fractions.coast)
+            .max(t.regime_fractions.float);
+        (
+            t.torque_nm_mean,
+            if share < 0.8 {
+                "mixed".into()
+            } else {
+                t.regime.as_str().to_string()
+            },
+        )
+    })
 }

@@ -405,8 +405,9 @@ fn fit_section(page: &mut HtmlPage, fit: &FitCheck) {
     page.paragraph(&format!(
         "{}: distance to the nearest wear level {:.1}, p = {:.2e} against the library's own \
          left-out signatures (scaled χ² with ν = {:.1} effective features, fitted on {}; their \
-         largest distance {:.1}); a recording is not explained below p = {:.0e} or with a level \
-         more than 2× outside the library's range.",
+         largest distance {:.1}); a recording is not explained below p = {:.0e}, with a level \
+         more than {:.1}× outside the library's range, or with its accelerometers fitting better \
+         in another order.",
         if fit.explained {
             "Explained"
         } else {
@@ -417,7 +418,8 @@ fn fit_section(page: &mut HtmlPage, fit: &FitCheck) {
         fit.effective_features,
         fit.reference_signatures,
         fit.reference_max,
-        fit.threshold
+        fit.threshold,
+        crate::diagnose::LEVEL_MARGIN.exp()
     ));
     let rows: Vec<Vec<String>> = fit
         .level_excursions
