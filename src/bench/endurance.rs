@@ -31,7 +31,7 @@ use crate::model::wear::{WearClass, WearLevel, WearModel};
 /// | `recordings` | 12 | recordings per axle |
 /// | `duration_s` | 4 | length of each recording, s (a 4 s cycle gives 1.3 s per phase) |
 /// | `speed_rpm`, `torque_nm` | 2304, 153 | the paper's bench point (Fig. 12–13) |
-/// | `cycle` | drive-coast-float | backlash shows only where the mesh force reverses (DESIGN §7) |
+/// | `cycle` | drive-coast-float | backlash shows only where the mesh force reverses |
 /// | `interval_s` | 7200 | time between an axle's recordings, s |
 /// | `start_unix_s` | 2026-01-05T06:00:00Z | time of the first recording |
 /// | `seed` | 7 | recording (a, i) uses seed + 1000 a + i |

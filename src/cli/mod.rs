@@ -254,7 +254,7 @@ pub fn transient_s(transient_s: Option<f64>, duration_s: f64) -> axlediag::Resul
 pub fn warn_about(model: &GearModel) {
     if model.load_mode() == axlediag::model::params::LoadMode::Fixed {
         eprintln!(
-            "warning: load.mode = \"fixed\" (Tg = {} N·m) does not balance the input torque: the pair accelerates (DESIGN §6)",
+            "warning: load.mode = \"fixed\" (Tg = {} N·m) does not balance the input torque: the pair accelerates",
             model.load_torque_nm()
         );
     }

@@ -2,7 +2,7 @@
 //! angular resampling of a time signal onto an equal-angle grid and back, the amplitude-calibrated
 //! order spectrum, and the named orders of a gear pair with their amplitudes (or `above_nyquist`).
 //!
-//! Conventions (crate-wide, DESIGN §4): orders are relative to the pinion shaft; the mesh order is
+//! Conventions (crate-wide, see the crate docs): orders are relative to the pinion shaft; the mesh order is
 //! Z1; the gear shaft order is Z1/Z2; spectra are one-sided and amplitude-calibrated (a sine of
 //! amplitude A at an order that falls on a bin peaks at A; Hann coherent gain corrected); any order
 //! whose frequency at the segment's top speed exceeds 0.45·fs is [`OrderValue::AboveNyquist`].
@@ -23,7 +23,7 @@ use serde::{Deserialize, Serialize};
 use crate::dsp::validate;
 use crate::error::{Error, Result};
 
-/// Fraction of the sample rate above which an order is not measurable (DESIGN §4).
+/// Fraction of the sample rate above which an order is not measurable.
 pub const NYQUIST_FRACTION: f64 = 0.45;
 
 /// Shaft angle (in revolutions) as a function of time (in s): a monotone cubic Hermite curve

@@ -1,5 +1,5 @@
 //! Time-synchronous average (TSA) on the pinion shaft and the gear condition metrics computed from
-//! it (DESIGN §4, after MATLAB `gearConditionMetrics` / `tsaregular` / `tsadifference` and
+//! it (after MATLAB `gearConditionMetrics` / `tsaregular` / `tsadifference` and
 //! Lebold et al. 2000). The metrics apply to any shaft's TSA: the gear-shaft TSA is
 //! [`crate::dsp::tsa_gear::tsa_gear_shaft`] (mesh order Z2 there).
 //!
@@ -246,7 +246,7 @@ fn central_sums(x: &[f64]) -> [f64; 4] {
     s
 }
 
-/// Gear condition metrics of a TSA for a mesh of `z_mesh` teeth (DESIGN §4; decomposition in the
+/// Gear condition metrics of a TSA for a mesh of `z_mesh` teeth (decomposition in the
 /// module docs).
 ///
 /// # Errors

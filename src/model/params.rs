@@ -18,7 +18,7 @@ pub(crate) mod file;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum RadiiMode {
-    /// λ = r cos β cos αn with the spiral angles solved so that λg/λp = Z2/Z1 (DESIGN §6 default).
+    /// λ = r cos β cos αn with the spiral angles solved so that λg/λp = Z2/Z1 (the default).
     Projected,
     /// λ = the pitch radii of Table 1 (paper-literal).
     Pitch,
@@ -50,7 +50,7 @@ pub enum DampingMode {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum LoadMode {
-    /// Tg = Tp λg/λp at every instant: the mean mesh force balances (DESIGN §6).
+    /// Tg = Tp λg/λp at every instant: the mean mesh force balances.
     Balanced,
     /// Tg = a fixed torque (e.g. Table 1's 679 N·m), which in general does not balance Tp.
     Fixed,

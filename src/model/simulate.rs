@@ -168,7 +168,7 @@ pub fn mean_mesh_force_n(model: &GearModel, exc: &Excitation) -> f64 {
 }
 
 /// Static equilibrium at t = 0: x0 = ±b/2 + Fm/k0 on the loaded flank, ẋ0 = 0, θg = 0,
-/// θ̇p = Ωp, θ̇g = (λp Ωp − ė(0))/λg (as in ../shared/reference/README.md).
+/// θ̇p = Ωp, θ̇g = (λp Ωp − ė(0))/λg (as the independent reference solution the tests compare with does).
 pub fn equilibrium_state(model: &GearModel, op: &OperatingPoint, sys: &PairSystem) -> Vector4<f64> {
     let exc = sys.mesh.excitation(0.0);
     let x0 = equilibrium_x(model, &exc, sys.mesh.half_backlash_m);

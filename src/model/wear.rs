@@ -1,5 +1,5 @@
 //! Wear classes and what a wear level does to the gear model: backlash growth, profile-error
-//! growth, stiffness loss and shaft-order modulation (DESIGN §7 item 2), read from
+//! growth, stiffness loss and shaft-order modulation, read from
 //! `models/wear.toml`.
 //!
 //! A wear level is one point of a path anchored at a representative point per class; between the
@@ -23,7 +23,7 @@ use crate::hash::fnv1a64;
 use crate::model::params::file::check as param;
 use crate::model::params::{GearModel, ShaftTerms, Stiffness};
 
-/// A wear class (DESIGN §7 item 5).
+/// A wear class.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum WearClass {

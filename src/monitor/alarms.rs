@@ -1,4 +1,4 @@
-//! Alarm rules of the monitoring history (DESIGN §8):
+//! Alarm rules of the monitoring history:
 //!
 //! 1. **Limit**: from the first `baseline_n` good (analysed) recordings of an axle — or of the
 //!    whole line — each monitored indicator gets an upper limit median + k·MAD, the MAD scaled by

@@ -143,7 +143,7 @@ pub(super) fn markdown(
     }
     let _ = writeln!(
         s,
-        "\nWhy: while the teeth stay on the drive flank, x − b/2 obeys an equation without b, so the response is exactly independent of the backlash (DESIGN §7). \
+        "\nWhy: while the teeth stay on the drive flank, x − b/2 obeys an equation without b, so the response is exactly independent of the backlash. \
          Backlash shows only where the mesh force reverses or the teeth separate far enough to hit the back flank: light load at high speed with small b, coast/float phases, torque reversal."
     );
     s

@@ -177,7 +177,7 @@ pub fn write(dir: &Path, d: &Diagnosis, rec: &Recording, ev: &ReportEvidence) ->
         ],
         &rows,
     );
-    page.note("Resolvable: leave-one-draw-out accuracy of the library's own signatures at this operating point (threshold in models/signature.toml). While the teeth never leave the drive flank the backlash leaves no trace in the signal (DESIGN §7).");
+    page.note("Resolvable: leave-one-draw-out accuracy of the library's own signatures at this operating point (threshold in models/signature.toml). While the teeth never leave the drive flank the backlash leaves no trace in the signal (docs/diagnose.md).");
     let obs_rows: Vec<Vec<String>> = d
         .observability
         .iter()
@@ -393,7 +393,7 @@ pub fn write(dir: &Path, d: &Diagnosis, rec: &Recording, ev: &ReportEvidence) ->
             "The same stretch against time.",
         )?;
     }
-    page.note("Method: DESIGN.md §7 and docs/diagnose.md. Every number on this page was computed from this recording and the signature library; none is a placeholder.");
+    page.note("Method: docs/diagnose.md. Every number on this page was computed from this recording and the signature library; none is a placeholder.");
     let path = dir.join("report.html");
     page.write(&path)?;
     Ok(path)
