@@ -14,13 +14,38 @@ pub fn paper_model() -> GearModel {
     GearModel::load(&root().join("models/hypoid-9x43.toml")).expect("bundled model loads")
 }
 
-/// `../shared/<rel>` beside the checkout, or None (the caller prints why it skips).
-pub fn shared(rel: &str) -> Option<PathBuf> {
-    let p = root().join("..").join("shared").join(rel);
-    p.exists().then_some(p)
+/// Reference trajectories of Eq. 4 from an independent implementation: `$AXLEDIAG_REFERENCE`, else
+/// a `shared/reference` folder beside the checkout; None when absent (the caller prints why it
+/// skips).
+pub fn reference_file(file: &str) -> Option<PathBuf> {
+    data_dir("AXLEDIAG_REFERENCE", "reference")
+        .map(|d| d.join(file))
+        .filter(|p| p.exists())
 }
 
-/// The model configured exactly as ../shared/reference/README.md lists.
+/// Real recordings of public gearbox test rigs: `$AXLEDIAG_REALDATA/<set>`, else
+/// `shared/realdata/<set>` beside the checkout; None when absent.
+pub fn realdata(set: &str) -> Option<PathBuf> {
+    data_dir("AXLEDIAG_REALDATA", "realdata")
+        .map(|d| d.join(set))
+        .filter(|p| p.is_dir())
+}
+
+/// `$var` when it is set, else `shared/<rel>` one or two folders above the checkout.
+fn data_dir(var: &str, rel: &str) -> Option<PathBuf> {
+    if let Some(d) = std::env::var_os(var) {
+        return Some(PathBuf::from(d));
+    }
+    [
+        root().join("..").join("shared"),
+        root().join("../..").join("shared"),
+    ]
+    .into_iter()
+    .map(|s| s.join(rel))
+    .find(|p| p.is_dir())
+}
+
+/// The model configured exactly as the README of the reference trajectories lists.
 pub fn reference_model(backlash_mm: f64) -> GearModel {
     let text = format!(
         r#"

@@ -7,7 +7,7 @@ use axlediag::{
     Recording, Regime, analyze_recording, features_of, read_recording,
 };
 use std::f64::consts::PI;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Command;
 
 use axlediag::dsp::order::OrderValue;
@@ -457,14 +457,7 @@ fn analyze_cli_rejects_zero_pinion_teeth_and_missing_files_by_name() {
 // ------------------------------------------------------------------ real data
 
 fn spectraquest() -> Option<PathBuf> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    [
-        root.join("../shared/realdata/spectraquest-gfd"),
-        root.join("../../../shared/realdata/spectraquest-gfd"),
-        root.join("../../shared/realdata/spectraquest-gfd"),
-    ]
-    .into_iter()
-    .find(|p| p.join("h30hz0.csv.gz").is_file())
+    crate::common::realdata("spectraquest-gfd").filter(|p| p.join("h30hz0.csv.gz").is_file())
 }
 
 /// SpectraQuest README: mesh at 0.07440 cycles/sample = 32 × the input shaft; fs undocumented.
@@ -472,7 +465,7 @@ fn spectraquest() -> Option<PathBuf> {
 #[test]
 fn spectraquest_mesh_family_sits_at_order_32_of_the_input_shaft() -> Result<()> {
     let Some(dir) = spectraquest() else {
-        println!("skipped: ../shared/realdata/spectraquest-gfd not found beside the checkout");
+        println!("skipped: the spectraquest-gfd recordings were not found (set AXLEDIAG_REALDATA)");
         return Ok(());
     };
     let tmp = tempfile::tempdir().map_err(|e| Error::io("tempdir", e))?;

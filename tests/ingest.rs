@@ -1105,17 +1105,14 @@ proptest! {
 
 // ---------------------------------------------------------------- real data
 
-/// SpectraQuest gearbox data (shared/realdata/spectraquest-gfd/README.md): header a1..a4,
+/// SpectraQuest gearbox data (its README in the spectraquest-gfd folder): header a1..a4,
 /// row totals healthy 1,015,808 and broken 1,005,311 (as the upstream README states).
 #[test]
 fn spectraquest_files_have_documented_row_totals() -> Result<()> {
-    let manifest = env!("CARGO_MANIFEST_DIR");
-    let candidates = [
-        format!("{manifest}/../shared/realdata/spectraquest-gfd"),
-        format!("{manifest}/../../shared/realdata/spectraquest-gfd"),
-    ];
-    let Some(folder) = candidates.iter().map(PathBuf::from).find(|p| p.is_dir()) else {
-        eprintln!("skipping: spectraquest-gfd folder not found at {candidates:?}");
+    let Some(folder) = crate::common::realdata("spectraquest-gfd") else {
+        eprintln!(
+            "skipping: the spectraquest-gfd recordings were not found (set AXLEDIAG_REALDATA)"
+        );
         return Ok(());
     };
     let dir = tmp();

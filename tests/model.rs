@@ -19,8 +19,8 @@ fn read_reference(path: &std::path::Path) -> Vec<[f64; 6]> {
 }
 
 fn check_reference(file: &str, speed_rpm: f64, torque_nm: f64, backlash_mm: f64) {
-    let Some(path) = common::shared(&format!("reference/{file}")) else {
-        eprintln!("skipping: ../shared/reference/{file} not found");
+    let Some(path) = common::reference_file(file) else {
+        eprintln!("skipping: reference trajectory {file} not found (set AXLEDIAG_REFERENCE)");
         return;
     };
     let rows = read_reference(&path);

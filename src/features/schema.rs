@@ -412,30 +412,35 @@ fn index(s: &str) -> Option<u8> {
     s.parse::<u8>().ok().filter(|n| n.to_string() == s)
 }
 
+impl FeatureId {
+    /// The features without a parameter (an order, a metric, a band or a part): the ones
+    /// [`FromStr`] finds by their key alone.
+    pub const PLAIN: [FeatureId; 16] = [
+        FeatureId::Rms,
+        FeatureId::Mean,
+        FeatureId::Peak,
+        FeatureId::PeakToPeak,
+        FeatureId::RmsAc,
+        FeatureId::CrestFactor,
+        FeatureId::Skewness,
+        FeatureId::Kurtosis,
+        FeatureId::MeshSidebandsOverRms,
+        FeatureId::EnvelopePinion1x,
+        FeatureId::EnvelopePinion1xOverRms,
+        FeatureId::SplDb,
+        FeatureId::BurstRate,
+        FeatureId::BurstOccupancy,
+        FeatureId::RmsOverSegment0,
+        FeatureId::PeakOverSegment0,
+    ];
+}
+
 impl FromStr for FeatureId {
     type Err = Error;
 
     /// The feature of a [`key`](FeatureId::key).
     fn from_str(s: &str) -> Result<FeatureId> {
-        const PLAIN: [FeatureId; 16] = [
-            FeatureId::Rms,
-            FeatureId::Mean,
-            FeatureId::Peak,
-            FeatureId::PeakToPeak,
-            FeatureId::RmsAc,
-            FeatureId::CrestFactor,
-            FeatureId::Skewness,
-            FeatureId::Kurtosis,
-            FeatureId::MeshSidebandsOverRms,
-            FeatureId::EnvelopePinion1x,
-            FeatureId::EnvelopePinion1xOverRms,
-            FeatureId::SplDb,
-            FeatureId::BurstRate,
-            FeatureId::BurstOccupancy,
-            FeatureId::RmsOverSegment0,
-            FeatureId::PeakOverSegment0,
-        ];
-        let found = PLAIN
+        let found = FeatureId::PLAIN
             .into_iter()
             .find(|id| id.key() == s)
             .or_else(|| s.parse::<OrderName>().ok().map(FeatureId::Order))
@@ -529,24 +534,7 @@ mod tests {
     use super::*;
 
     fn every() -> Vec<FeatureId> {
-        let mut v = vec![
-            FeatureId::Rms,
-            FeatureId::Mean,
-            FeatureId::Peak,
-            FeatureId::PeakToPeak,
-            FeatureId::RmsAc,
-            FeatureId::CrestFactor,
-            FeatureId::Skewness,
-            FeatureId::Kurtosis,
-            FeatureId::MeshSidebandsOverRms,
-            FeatureId::EnvelopePinion1x,
-            FeatureId::EnvelopePinion1xOverRms,
-            FeatureId::SplDb,
-            FeatureId::BurstRate,
-            FeatureId::BurstOccupancy,
-            FeatureId::RmsOverSegment0,
-            FeatureId::PeakOverSegment0,
-        ];
+        let mut v = FeatureId::PLAIN.to_vec();
         for o in OrderName::ALL {
             v.extend([FeatureId::Order(o), FeatureId::OrderOverRms(o)]);
         }
