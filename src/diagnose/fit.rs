@@ -252,18 +252,7 @@ pub(super) fn fit_check(inputs: &[FitInput<'_>], measured: &Measured, lib: &Libr
             let (lo, hi) = library_range(lib, inp.seg, |f| f.get(name).copied());
             let beyond = (lo - inp.x[j]).max(inp.x[j] - hi).max(0.0) / inp.spread[j];
             range_excursion_max = range_excursion_max.max(beyond);
-            if beyond > RANGE_MARGIN_SPREADS {
-                range_excursions.push(Deviation {
-                    segment: inp.seg,
-                    channel: channel_of(name),
-                    feature: name.clone(),
-                    measured: inp.x[j],
-                    library_low: lo,
-                    library_high: hi,
-                    deviation: if inp.x[j] > hi { beyond } else { -beyond },
-                });
-            }
-            worst.push(Deviation {
+            let dev = Deviation {
                 segment: inp.seg,
                 channel: channel_of(name),
                 feature: name.clone(),
@@ -271,7 +260,14 @@ pub(super) fn fit_check(inputs: &[FitInput<'_>], measured: &Measured, lib: &Libr
                 library_low: lo,
                 library_high: hi,
                 deviation: z,
-            });
+            };
+            if beyond > RANGE_MARGIN_SPREADS {
+                range_excursions.push(Deviation {
+                    deviation: if inp.x[j] > hi { beyond } else { -beyond },
+                    ..dev.clone()
+                });
+            }
+            worst.push(dev);
         }
     }
     worst.sort_by(|a, b| b.deviation.abs().total_cmp(&a.deviation.abs()));

@@ -93,7 +93,7 @@ pub(super) fn verdict(
         if possible.contains(&WearClass::Severe) {
             // More reversals were tried on the held-out set: two cycles instead of one moved the
             // libraries' own moderate/severe separation from 74 % to 77 %; a baseline raised it
-            // to 87 % (README, "Diagnosis: validation").
+            // to 87 % (docs/validation.md).
             ways.push(
                 "between moderate and severe the backlash shows only in the teeth's few-ms flight \
                  across the gap at a drive→coast reversal, which the spread of mesh stiffness and \
