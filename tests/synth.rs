@@ -637,3 +637,59 @@ fn bundled_recordings_are_what_the_code_makes_now() {
         );
     }
 }
+
+#[test]
+fn run_up_tacho_follows_the_commanded_speed_ramp() -> Result<()> {
+    use axlediag::model::schedule::{RUNUP_FROM_RPM, RUNUP_TO_RPM};
+    let c = SynthConfig {
+        torque_nm: 153.0,
+        ..cfg(CycleKind::RunUp, 8.0, 3)
+    };
+    let profile = c
+        .effective_speed_profile()
+        .expect("a run-up sweeps the speed");
+    let s = synth(WearClass::Light, &c)?;
+    let tacho = s
+        .recording
+        .first_of_kind(ChannelKind::Tacho)
+        .expect("tacho");
+    let opts = TachoOptions {
+        pulses_per_rev: tacho.spec.pulses_per_rev.unwrap_or(1),
+        ..TachoOptions::default()
+    };
+    let t = analyze_tacho(&tacho.samples, 4000.0, &opts)?;
+    assert!(t.missing_pulses.is_empty() && t.glitches.is_empty());
+    // The k-th revolution after the first starts where the profile's angle has grown by 2πk:
+    // within 0.01 rev over the whole sweep (the tacho reads the nominal angle plus the pinion's
+    // torsional vibration and edge jitter, a few µs).
+    let a0 = profile.state(t.rev_times_s[0]).0;
+    let mut worst = 0.0f64;
+    for (k, &tk) in t.rev_times_s.iter().enumerate() {
+        let revs = (profile.state(tk).0 - a0) / (2.0 * std::f64::consts::PI);
+        worst = worst.max((revs - k as f64).abs());
+    }
+    assert!(
+        worst < 0.01,
+        "tacho revolutions off the profile's angle by {worst} rev"
+    );
+    let (lo, hi) = t
+        .speed_rpm_per_rev
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(a, b), &(_, n)| {
+            (a.min(n), b.max(n))
+        });
+    assert!((lo / RUNUP_FROM_RPM - 1.0).abs() < 2e-3, "lowest {lo} rpm");
+    assert!((hi / RUNUP_TO_RPM - 1.0).abs() < 2e-3, "highest {hi} rpm");
+    // The mesh tone sweeps with the speed: near the end it sits at Z1·n/60.
+    let acc = channel(&s.recording, "acc_pinion");
+    let fs = 4000.0;
+    let tail = &acc[acc.len() - 4000..];
+    let spec = amplitude_spectrum(tail, fs, SpectrumOptions::default())?;
+    let f_mesh = 9.0 * RUNUP_TO_RPM / 60.0;
+    let (f_peak, _) = peak_near(&spec, f_mesh, 10.0)?;
+    assert!(
+        (f_peak - f_mesh).abs() < 2.0,
+        "mesh peak at {f_peak} Hz, want {f_mesh}"
+    );
+    Ok(())
+}

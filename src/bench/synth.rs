@@ -53,7 +53,10 @@ use crate::error::check_range;
 use crate::error::{Error, Result};
 use crate::ingest::{Channel, ChannelKind, ChannelMap, LayoutSource, Recording, Shaft};
 use crate::model::params::{GearModel, ShaftTerms};
-use crate::model::schedule::{CycleKind, OperatingPoint, PhaseKind, TorqueSchedule};
+use crate::model::schedule::{
+    CALIBRATION_FIXED_S, CycleKind, OperatingPoint, PhaseKind, RUNUP_HOLD_S, RUNUP_MIN_RAMP_S,
+    SpeedProfile, TorqueSchedule,
+};
 use crate::model::simulate::{mean_mesh_force_n, run_with};
 use crate::model::wear::WearLevel;
 
@@ -112,6 +115,19 @@ pub struct SynthConfig {
     /// Input torque ripple β at 2× shaft speed, seen by the input torque sensor (not fed into the
     /// model, whose rigid-body rotation has no motor inertia); `None` = the housing's bench value.
     pub torque_ripple_beta: Option<f64>,
+    /// Pinion speed over time in place of `speed_rpm` (`None`: the cycle's own profile — the
+    /// run-up and calibration cycles sweep the speed — or `speed_rpm` throughout).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_profile: Option<SpeedProfile>,
+}
+
+impl SynthConfig {
+    /// The speed profile the synthesis follows: the explicit one, else the cycle's.
+    pub fn effective_speed_profile(&self) -> Option<SpeedProfile> {
+        self.speed_profile
+            .clone()
+            .or_else(|| self.cycle.speed_profile(self.speed_rpm, self.duration_s))
+    }
 }
 
 impl Default for SynthConfig {
@@ -126,6 +142,7 @@ impl Default for SynthConfig {
             drift: SpeedDrift::default(),
             noise_scale: 1.0,
             torque_ripple_beta: None,
+            speed_profile: None,
         }
     }
 }
@@ -321,7 +338,16 @@ pub fn synthesize_schedule(
         torque_ripple_beta: 0.0,
         ..*model.shaft_terms()
     })?;
-    let op = OperatingPoint::new(cfg.speed_rpm, schedule.clone())?;
+    if cfg.cycle.varies_speed() && cfg.speed_profile.is_none() {
+        let min = match cfg.cycle {
+            CycleKind::Calibration => CALIBRATION_FIXED_S,
+            _ => 2.0 * RUNUP_HOLD_S,
+        } + RUNUP_MIN_RAMP_S;
+        check_range("duration_s", cfg.duration_s, min, 3600.0, "s")?;
+    }
+    let op = OperatingPoint::new(cfg.speed_rpm, schedule.clone())?
+        .with_speed_profile(cfg.effective_speed_profile());
+    let swept = op.speed_profile.is_some();
 
     let n_out_frames = (cfg.duration_s * cfg.sample_rate_hz).round() as usize;
     let n_bench = n_out_frames * factor;
@@ -424,9 +450,20 @@ pub fn synthesize_schedule(
         });
         let q = Quantities {
             f_dyn_n: f - mean_mesh_force_n(&model, exc),
-            tp_nm: exc.tp_nm * (1.0 + beta * (wp2 * tk).sin()),
+            tp_nm: exc.tp_nm
+                * (1.0
+                    + beta
+                        * if swept {
+                            (2.0 * sys.mesh.pinion_angle_rad(tk)).sin()
+                        } else {
+                            (wp2 * tk).sin()
+                        }),
             tg_nm: exc.tg_nm,
-            theta_rel_rad: y[0] - th0 - (w_mean - omega_p) * tk,
+            theta_rel_rad: if swept {
+                y[0] - th0 - w_mean * tk + sys.mesh.pinion_angle_rad(tk)
+            } else {
+                y[0] - th0 - (w_mean - omega_p) * tk
+            },
             contact: f64::from(sys.mesh.contact(x).code()),
         };
         chain.on_model(tk, q);

@@ -26,6 +26,11 @@ pub enum CycleFlag {
     DriveFloat,
     /// Drive then coast.
     DriveCoast,
+    /// Run-up 1300 → 3900 rpm under the drive torque (1 s holds at each end).
+    RunUp,
+    /// Calibration: the run-up, a 2 s ramp down to `--speed-rpm`, then drive, coast, drive and
+    /// float for 3 s each (36 s by default).
+    Calibration,
 }
 
 impl CycleFlag {
@@ -36,6 +41,8 @@ impl CycleFlag {
             CycleFlag::DriveCoastFloat => CycleKind::DriveCoastFloat,
             CycleFlag::DriveFloat => CycleKind::DriveFloat,
             CycleFlag::DriveCoast => CycleKind::DriveCoast,
+            CycleFlag::RunUp => CycleKind::RunUp,
+            CycleFlag::Calibration => CycleKind::Calibration,
         }
     }
 }
@@ -211,7 +218,8 @@ pub fn run(a: &SimulateArgs) -> anyhow::Result<ExitCode> {
     let op = OperatingPoint::new(
         a.speed_rpm,
         TorqueSchedule::named(a.cycle.kind(), a.torque_nm, a.duration_s),
-    )?;
+    )?
+    .with_speed_profile(a.cycle.kind().speed_profile(a.speed_rpm, a.duration_s));
     let transient_s = crate::cli::transient_s(a.transient_s, a.duration_s)?;
     let factor = decimation_factor(a.sample_rate_hz, model.step_s())?;
     let run = run_case(&model, &op, a.duration_s, transient_s, !a.no_lyapunov)?;

@@ -14,6 +14,7 @@ use axlediag::bench::endurance::EnduranceSpec;
 use axlediag::bench::{
     Housing, Sidecar, SpeedDrift, SynthConfig, SynthFormat, real_time_factor, synthesize,
 };
+use axlediag::model::schedule::CycleKind;
 use axlediag::model::wear::{WearClass, WearModel};
 
 /// The bundled housing model, used when `--housing` is not given and the default path is absent.
@@ -175,7 +176,11 @@ pub fn run(a: &SynthArgs) -> anyhow::Result<ExitCode> {
         speed_rpm: a.speed_rpm,
         torque_nm: a.torque_nm,
         cycle: a.cycle.kind(),
-        duration_s: a.duration_s.unwrap_or(10.0),
+        duration_s: a.duration_s.unwrap_or(match a.cycle.kind() {
+            CycleKind::RunUp => 22.0,
+            CycleKind::Calibration => 36.0,
+            _ => 10.0,
+        }),
         seed: a.seed,
         drift: SpeedDrift {
             amplitude_percent: a.drift_percent,
@@ -222,6 +227,18 @@ pub fn run(a: &SynthArgs) -> anyhow::Result<ExitCode> {
         cfg.duration_s,
         cfg.seed
     );
+    if let Some(p) = cfg.effective_speed_profile() {
+        let (lo, hi) = p.rpm_range();
+        let knots: Vec<String> = p
+            .knots()
+            .iter()
+            .map(|(t, n)| format!("{n:.0} rpm at {t:.1} s"))
+            .collect();
+        println!(
+            "  speed swept {lo:.0}–{hi:.0} rpm: {} (the --speed-rpm is the test speed after the run-up)",
+            knots.join(", ")
+        );
+    }
     println!(
         "  mesh {:.1} Hz; synthesized in {:.2} s (real-time factor {:.1})",
         t.mesh_hz,

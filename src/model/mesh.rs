@@ -6,7 +6,7 @@ use std::f64::consts::PI;
 use serde::Serialize;
 
 use crate::model::params::{DampingMode, GearModel, LoadMode, StiffnessForm};
-use crate::model::schedule::{OperatingPoint, TorqueSchedule};
+use crate::model::schedule::{OperatingPoint, SpeedProfile, TorqueSchedule};
 
 /// The forcing of Eq. 4 at one instant.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -88,6 +88,8 @@ pub struct Mesh {
     runout: [(f64, f64); 2],
     shaft_on: bool,
     schedule: TorqueSchedule,
+    profile: Option<SpeedProfile>,
+    z_pinion: f64,
     load_ratio: Option<f64>,
     load_fixed_nm: f64,
     contact_only: bool,
@@ -142,6 +144,8 @@ impl Mesh {
             ],
             shaft_on: st.any(),
             schedule: op.torque.clone(),
+            profile: op.speed_profile.clone(),
+            z_pinion: f64::from(model.z_pinion()),
             load_ratio: match model.load_mode() {
                 LoadMode::Balanced => Some(model.lambda_g_m() / model.lambda_p_m()),
                 LoadMode::Fixed => None,
@@ -199,6 +203,9 @@ impl Mesh {
     /// The full excitation at time t.
     #[inline]
     pub fn excitation(&self, t_s: f64) -> Excitation {
+        if let Some(p) = &self.profile {
+            return self.excitation_swept(t_s, p);
+        }
         let wm = self.omega_mesh_rad_s;
         let (s1, c1) = (wm * t_s).sin_cos();
         let (mut e, mut ed, mut edd) = (0.0, 0.0, 0.0);
@@ -254,12 +261,79 @@ impl Mesh {
         }
     }
 
+    /// The excitation at time t under a speed profile: every phase is the profile's exact angle
+    /// θp(t), and the derivatives of e(t) carry the chain rule's Ω̇p term (ë = −n²ω²v − nω̇ s).
+    fn excitation_swept(&self, t_s: f64, p: &SpeedProfile) -> Excitation {
+        let (theta_p, wp, ap) = p.state(t_s);
+        let (theta_m, wm, am) = (
+            self.z_pinion * theta_p,
+            self.z_pinion * wp,
+            self.z_pinion * ap,
+        );
+        let (s1, c1) = theta_m.sin_cos();
+        let (mut e, mut ed, mut edd) = (0.0, 0.0, 0.0);
+        // One harmonic h of angle θ at rate ω, acceleration ω̇: v = a cos hθ − b sin hθ.
+        let mut add = |h: f64, (c, s): (f64, f64), (a, b): (f64, f64), w: f64, acc: f64| {
+            let v = a * c - b * s;
+            let q = a * s + b * c;
+            e += v;
+            ed -= h * w * q;
+            edd -= h * h * w * w * v + h * acc * q;
+        };
+        let (mut cn, mut sn) = (c1, s1);
+        for (n, (&a, &b)) in self.harm_cos.iter().zip(&self.harm_sin).enumerate() {
+            add(n as f64 + 1.0, (cn, sn), (a, b), wm, am);
+            let c_next = cn * c1 - sn * s1;
+            sn = sn * c1 + cn * s1;
+            cn = c_next;
+        }
+        let mut k = match self.form {
+            StiffnessForm::Rectangular => {
+                let u = (theta_m / (2.0 * PI)).rem_euclid(1.0);
+                self.k_pair * (self.pairs_low + self.pulse(u))
+            }
+            StiffnessForm::Sine => self.k0_n_per_m * (1.0 + self.sine_alpha * c1),
+        };
+        let base = self.schedule.torque_nm(t_s);
+        let mut tp = base;
+        if self.shaft_on {
+            let (sp, cp) = theta_p.sin_cos();
+            let (sp2, cp2) = (2.0 * sp * cp, cp * cp - sp * sp);
+            add(1.0, (cp, sp), self.runout[0], wp, ap);
+            add(2.0, (cp2, sp2), self.runout[1], wp, ap);
+            k *= 1.0 + self.gamma * cp;
+            tp *= 1.0 + self.beta * sp2;
+        }
+        let tg = match self.load_ratio {
+            Some(r) => base * r,
+            None => self.load_fixed_nm,
+        };
+        Excitation {
+            e_m: e,
+            edot_m_s: ed,
+            eddot_m_s2: edd,
+            k_n_per_m: k,
+            tp_nm: tp,
+            tg_nm: tg,
+        }
+    }
+
+    /// Pinion angle θp(t) of the operating point (Ωp·t without a speed profile), rad.
+    #[inline]
+    pub fn pinion_angle_rad(&self, t_s: f64) -> f64 {
+        match &self.profile {
+            Some(p) => p.state(t_s).0,
+            None => self.omega_pinion_rad_s * t_s,
+        }
+    }
+
     /// The excitation at t0 + k·dt for every k of `out`, in bulk: the mesh and shaft phasors are
     /// rotated by exp(iω·dt) from one exact evaluation at t0 (≤ 2·CHUNK_STEPS rotations, so the
     /// phase error stays ~1e-14 rad), and each harmonic loop runs over all instants at once.
     pub fn excitation_grid(&self, t0_s: f64, dt_s: f64, out: &mut [Excitation]) {
         const MAX: usize = 2 * crate::model::integrate::CHUNK_STEPS + 1;
-        if out.len() > MAX {
+        // A swept speed has no constant phasor step: each instant is evaluated on its own.
+        if out.len() > MAX || self.profile.is_some() {
             for (k, o) in out.iter_mut().enumerate() {
                 *o = self.excitation(t0_s + k as f64 * dt_s);
             }
@@ -383,6 +457,80 @@ impl Mesh {
             Contact::Back
         } else {
             Contact::Separated
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::params::ShaftTerms;
+
+    fn model() -> GearModel {
+        let m = GearModel::from_toml_str(
+            include_str!("../../models/hypoid-9x43.toml"),
+            std::path::Path::new("hypoid-9x43.toml"),
+        )
+        .unwrap();
+        m.with_shaft_terms(ShaftTerms {
+            runout_m: [3e-6, 1e-6],
+            stiffness_mod_gamma: 0.05,
+            ..*m.shaft_terms()
+        })
+        .unwrap()
+    }
+
+    #[test]
+    fn a_profile_that_holds_its_speed_gives_the_constant_speed_excitation() {
+        let m = model();
+        let op = OperatingPoint::constant(2304.0, 100.0).unwrap();
+        let flat = op
+            .clone()
+            .with_speed_profile(Some(SpeedProfile::new(&[(0.0, 2304.0)]).unwrap()));
+        let (a, b) = (Mesh::new(&m, &op), Mesh::new(&m, &flat));
+        for t in [0.0, 1e-4, 0.0371, 0.5, 2.0] {
+            let (x, y) = (a.excitation(t), b.excitation(t));
+            for (u, v, scale) in [
+                (x.e_m, y.e_m, 1e-4),
+                (x.edot_m_s, y.edot_m_s, 1.0),
+                (x.eddot_m_s2, y.eddot_m_s2, 1e4),
+                (x.k_n_per_m, y.k_n_per_m, 1e8),
+                (x.tp_nm, y.tp_nm, 100.0),
+            ] {
+                assert!((u - v).abs() < 1e-9 * scale, "t = {t}: {u} vs {v}");
+            }
+        }
+    }
+
+    #[test]
+    fn swept_excitation_derivatives_are_those_of_its_error() {
+        // ė and ë must be the time derivatives of e along a ramp, including the Ω̇ term (a ramp
+        // this steep, 2600 rpm in 50 ms, makes that term ~1.5 % of ë: its loss fails the check).
+        let m = model();
+        let p = SpeedProfile::new(&[(0.0, 1300.0), (0.05, 3900.0)]).unwrap();
+        let op = OperatingPoint::constant(1300.0, 100.0)
+            .unwrap()
+            .with_speed_profile(Some(p));
+        let mesh = Mesh::new(&m, &op);
+        let h = 1e-7;
+        for t in [0.01, 0.0277, 0.044] {
+            let (a, b, c) = (
+                mesh.excitation(t - h),
+                mesh.excitation(t),
+                mesh.excitation(t + h),
+            );
+            let ed = (c.e_m - a.e_m) / (2.0 * h);
+            let edd = (c.edot_m_s - a.edot_m_s) / (2.0 * h);
+            assert!(
+                (ed - b.edot_m_s).abs() < 1e-5 * b.edot_m_s.abs().max(1e-3),
+                "t = {t}: ė {} vs finite difference {ed}",
+                b.edot_m_s
+            );
+            assert!(
+                (edd - b.eddot_m_s2).abs() < 1e-4 * b.eddot_m_s2.abs().max(10.0),
+                "t = {t}: ë {} vs finite difference {edd}",
+                b.eddot_m_s2
+            );
         }
     }
 }
