@@ -68,6 +68,7 @@ pub mod ingest;
 pub mod model;
 pub mod monitor;
 pub mod paper;
+pub mod identify;
 pub mod progress;
 pub mod report;
 

@@ -57,6 +57,10 @@ pub struct LibraryArgs {
     /// Housing, wear, signature settings and cache.
     #[command(flatten)]
     pub files: SignatureFlags,
+    /// The axle's identified model (`axlediag identify` writes it): its signature libraries
+    /// draw the axle's parameters from their identified ranges, not the population's.
+    #[arg(long)]
+    pub axle: Option<PathBuf>,
 }
 
 impl LibraryArgs {
@@ -82,11 +86,16 @@ impl LibraryArgs {
                 Path::new("<built-in signature.toml>"),
             )?,
         };
+        let axle = match &self.axle {
+            Some(p) => Some(axlediag::identify::AxleModel::load(p)?),
+            None => None,
+        };
         Ok(LibraryContext {
             model,
             housing,
             wear,
             config,
+            axle,
         })
     }
 

@@ -11,6 +11,7 @@ use axlediag::model::params::{DampingMode, GearModel, Integrator, StiffnessForm}
 mod analyze;
 mod compare;
 pub mod diagnose;
+mod identify;
 mod monitor;
 mod paper;
 mod simulate;
@@ -48,6 +49,8 @@ pub enum Command {
     Analyze(analyze::AnalyzeArgs),
     /// Diagnose wear: class, backlash estimate with an interval, evidence, report.html.
     Diagnose(diagnose::DiagnoseArgs),
+    /// Identify an axle's own model (stiffness, damping, error, housing path) from its calibration recording.
+    Identify(identify::IdentifyArgs),
     /// The model at a recording's own operating point beside the bench: spectra, orders, indicators.
     Compare(compare::CompareArgs),
     /// Monitor a folder of recordings into an SQLite history: each analysed once, with alarms.
@@ -63,6 +66,7 @@ pub enum Command {
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Simulate(a) => simulate::run(&a),
+        Command::Identify(a) => identify::run(&a),
         Command::Sweep(a) => sweep::run(&a),
         Command::Paper(a) => paper::run(&a),
         Command::Synth(a) => synth::run(&a),

@@ -183,6 +183,7 @@ pub fn run(a: &MonitorArgs) -> anyhow::Result<ExitCode> {
         let lib = crate::cli::diagnose::LibraryArgs {
             model: a.model.clone(),
             files: a.signatures.clone(),
+            axle: None,
         };
         let mut dopts = lib.options();
         // The monitor draws its own progress bar.

@@ -17,6 +17,7 @@ use super::settings::SignatureConfig;
 use crate::bench::{Housing, Rendered, SynthConfig, synthesize_schedule};
 use crate::error::{Error, Result};
 use crate::features::{FeatureOptions, Kinematics, Regime};
+use crate::identify::AxleModel;
 use crate::ingest::Recording;
 use crate::model::params::GearModel;
 use crate::model::schedule::TorqueSchedule;
@@ -34,6 +35,9 @@ pub struct LibraryContext {
     pub wear: WearModel,
     /// The library settings.
     pub config: SignatureConfig,
+    /// The identified model of the axle being diagnosed (`diagnose --axle`): its libraries draw
+    /// the nuisance parameters from the axle's identified ranges instead of the population's.
+    pub axle: Option<AxleModel>,
 }
 
 impl LibraryContext {
@@ -48,6 +52,7 @@ impl LibraryContext {
             housing: Housing::load(&models.join("housing-9x43.toml"))?,
             wear: WearModel::load(&models.join("wear.toml"))?,
             config: SignatureConfig::load(&models.join("signature.toml"))?,
+            axle: None,
         })
     }
 
@@ -203,7 +208,10 @@ pub fn build(ctx: &LibraryContext, key: &LibraryKey, progress: &Progress) -> Res
     let cfg = &ctx.config;
     let draws: Vec<Draw> = (0..cfg.realizations)
         .map(|r| {
-            let d = Draw::new(cfg, &ctx.housing, r);
+            let d = match &ctx.axle {
+                Some(axle) => Draw::for_axle(cfg, &ctx.housing, axle, r),
+                None => Draw::new(cfg, &ctx.housing, r),
+            };
             if key.baseline_reference_mm.is_some() {
                 d.recorded_again(cfg)
             } else {

@@ -9,6 +9,7 @@ use super::key::PHASE_EXTRAS;
 use super::settings::SignatureConfig;
 use crate::bench::Housing;
 use crate::error::Result;
+use crate::identify::AxleModel;
 use crate::model::params::{Damping, GearModel, Stiffness};
 use crate::model::wear::WearModel;
 
@@ -27,6 +28,10 @@ pub struct Draw {
     pub zeta: f64,
     /// Factor on the composite error amplitudes.
     pub error_factor: f64,
+    /// Further factor on each of the first error harmonics (an identified axle's own e_n; empty
+    /// for a population draw: every harmonic follows `error_factor` alone).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub error_harmonic_factor: Vec<f64>,
     /// Factor on the run-out.
     pub runout_factor: f64,
     /// Factor on γ.
@@ -71,6 +76,84 @@ impl Draw {
             k0_factor,
             zeta,
             error_factor,
+            error_harmonic_factor: Vec::new(),
+            runout_factor,
+            gamma_factor,
+            mode_frequency_factor,
+            mode_damping_factor,
+            mode_gain_factor,
+            noise_factor,
+            phase_extra_s,
+            synth_seed: cfg.seed.wrapping_add(1000 + index as u64),
+        }
+    }
+
+    /// Draw `index` for an identified axle: every parameter the axle model holds is drawn from its
+    /// `draw_range` (its identified value ± its uncertainty, or the population range where the
+    /// calibration could not pin it); the per-harmonic error factors multiply so that harmonic h's
+    /// total factor is the one identified for it.
+    pub fn for_axle(cfg: &SignatureConfig, housing: &Housing, axle: &AxleModel, index: usize) -> Draw {
+        let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ axle.content_hash());
+        rng.set_stream(index as u64 + 1);
+        let mut u = |r: [f64; 2]| r[0] + (r[1] - r[0]) * rng.random::<f64>();
+        let n = cfg.nuisance;
+        let k0_factor = u(axle.range("k0_factor", n.k0_factor));
+        let zeta = u(axle.range("zeta", n.zeta));
+        let error_factor = u(axle.range("error_factor", n.error_factor));
+        let mut error_harmonic_factor = Vec::new();
+        for h in 1.. {
+            let name = format!("error_factor.h{h}");
+            if axle.get(&name).is_none() {
+                break;
+            }
+            error_harmonic_factor.push(u(axle.range(&name, n.error_factor)) / error_factor);
+        }
+        let runout_factor = u(axle.range("runout_factor", n.runout_factor));
+        let gamma_factor = u(axle.range("gamma_factor", n.gamma_factor));
+        let noise_factor = u(axle.range("noise_factor", n.noise_factor));
+        let modes = housing.modes.len();
+        let mode_frequency_factor = (0..modes)
+            .map(|m| {
+                u(axle.range(
+                    &format!("mode_frequency_factor.mode{}", m + 1),
+                    n.mode_frequency_factor,
+                ))
+            })
+            .collect();
+        let mode_damping_factor = (0..modes)
+            .map(|m| {
+                u(axle.range(
+                    &format!("mode_damping_factor.mode{}", m + 1),
+                    n.mode_damping_factor,
+                ))
+            })
+            .collect();
+        let names: Vec<&str> = housing
+            .accelerometers
+            .iter()
+            .map(|a| a.name.as_str())
+            .chain(housing.microphones.iter().map(|m| m.name.as_str()))
+            .collect();
+        let mode_gain_factor = names
+            .iter()
+            .map(|s| {
+                (0..modes)
+                    .map(|m| {
+                        u(axle.range(
+                            &format!("mode_gain_factor.{s}.mode{}", m + 1),
+                            n.mode_gain_factor,
+                        ))
+                    })
+                    .collect()
+            })
+            .collect();
+        let phase_extra_s = (0..PHASE_EXTRAS).map(|_| u(n.phase_extra_s)).collect();
+        Draw {
+            index,
+            k0_factor,
+            zeta,
+            error_factor,
+            error_harmonic_factor,
             runout_factor,
             gamma_factor,
             mode_frequency_factor,
@@ -144,8 +227,8 @@ impl Draw {
             ..*m.damping()
         };
         let mut error = m.error().clone();
-        for a in &mut error.amplitudes_m {
-            *a *= self.error_factor;
+        for (n, a) in error.amplitudes_m.iter_mut().enumerate() {
+            *a *= self.error_factor * self.error_harmonic_factor.get(n).copied().unwrap_or(1.0);
         }
         let mut shaft_terms = *m.shaft_terms();
         for r in &mut shaft_terms.runout_m {

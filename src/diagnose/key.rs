@@ -15,6 +15,7 @@ use super::settings::SignatureConfig;
 use crate::error::{Error, Result};
 use crate::features::Regime;
 use crate::hash::fnv1a64;
+use crate::identify::AxleModel;
 use crate::model::schedule::{PhaseKind, TorquePhase, TorqueSchedule};
 
 /// Version of the signature code: part of every library key ([`LibraryKey::code_version`]) and
@@ -88,7 +89,7 @@ pub const TRANSITION_S: f64 = crate::model::schedule::CYCLE_TRANSITION_S;
 /// Simulated time kept after a segment's window before the next phase's ramp begins, s.
 const WINDOW_MARGIN_S: f64 = 0.25;
 /// Number of phase-length draws per nuisance draw (cycled over a longer schedule).
-pub(super) const PHASE_EXTRAS: usize = 16;
+pub(crate) const PHASE_EXTRAS: usize = 16;
 // ---------------------------------------------------------------------------------------------
 // Library key
 // ---------------------------------------------------------------------------------------------
@@ -132,6 +133,9 @@ pub struct LibraryKey {
     /// library's digest and the segment pairing.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub calibrated_by: Option<String>,
+    /// The content hash of the identified axle model the library draws from (`--axle`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub axle_hash: Option<u64>,
 }
 
 /// The model's phase kind of a measured regime.
@@ -194,6 +198,7 @@ impl LibraryKey {
             segments,
             baseline_reference_mm: None,
             calibrated_by: None,
+            axle_hash: ctx.axle.as_ref().map(AxleModel::content_hash),
         })
     }
 

@@ -62,7 +62,7 @@ mod compare;
 mod draws;
 mod evidence;
 mod fit;
-mod key;
+pub(crate) mod key;
 mod measure;
 mod mesh_order;
 mod observability;

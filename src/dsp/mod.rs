@@ -5,6 +5,7 @@ pub mod envelope;
 mod fft;
 pub(crate) mod filter;
 pub mod order;
+pub mod order_cut;
 pub mod resample;
 pub mod spectrum;
 pub mod stats;

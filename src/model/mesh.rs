@@ -62,6 +62,21 @@ fn rotate_fill(omega: f64, t0_s: f64, dt_s: f64, c: &mut [f64], s: &mut [f64]) {
     }
 }
 
+/// (cos nθ, sin nθ) from (cos θ, sin θ) by binary powering of the unit phasor.
+#[inline]
+fn phasor_power(c: f64, s: f64, mut n: u32) -> (f64, f64) {
+    let (mut rc, mut rs) = (1.0, 0.0);
+    let (mut bc, mut bs) = (c, s);
+    while n > 0 {
+        if n & 1 == 1 {
+            (rc, rs) = (rc * bc - rs * bs, rc * bs + rs * bc);
+        }
+        (bc, bs) = (bc * bc - bs * bs, 2.0 * bc * bs);
+        n >>= 1;
+    }
+    (rc, rs)
+}
+
 /// Evaluates the mesh terms of one model at one operating point; built once per run.
 #[derive(Debug, Clone)]
 pub struct Mesh {
@@ -204,7 +219,7 @@ impl Mesh {
     #[inline]
     pub fn excitation(&self, t_s: f64) -> Excitation {
         if let Some(p) = &self.profile {
-            return self.excitation_swept(t_s, p);
+            return self.excitation_swept(t_s, p, &mut 0);
         }
         let wm = self.omega_mesh_rad_s;
         let (s1, c1) = (wm * t_s).sin_cos();
@@ -263,14 +278,16 @@ impl Mesh {
 
     /// The excitation at time t under a speed profile: every phase is the profile's exact angle
     /// θp(t), and the derivatives of e(t) carry the chain rule's Ω̇p term (ë = −n²ω²v − nω̇ s).
-    fn excitation_swept(&self, t_s: f64, p: &SpeedProfile) -> Excitation {
-        let (theta_p, wp, ap) = p.state(t_s);
+    fn excitation_swept(&self, t_s: f64, p: &SpeedProfile, hint: &mut usize) -> Excitation {
+        let (theta_p, wp, ap) = p.state_hinted(t_s, hint);
         let (theta_m, wm, am) = (
             self.z_pinion * theta_p,
             self.z_pinion * wp,
             self.z_pinion * ap,
         );
-        let (s1, c1) = theta_m.sin_cos();
+        // The mesh phasor is the shaft phasor to the power Z1 (one sin_cos per instant, not two).
+        let (sp, cp) = theta_p.sin_cos();
+        let (c1, s1) = phasor_power(cp, sp, self.z_pinion as u32);
         let (mut e, mut ed, mut edd) = (0.0, 0.0, 0.0);
         // One harmonic h of angle θ at rate ω, acceleration ω̇: v = a cos hθ − b sin hθ.
         let mut add = |h: f64, (c, s): (f64, f64), (a, b): (f64, f64), w: f64, acc: f64| {
@@ -297,7 +314,6 @@ impl Mesh {
         let base = self.schedule.torque_nm(t_s);
         let mut tp = base;
         if self.shaft_on {
-            let (sp, cp) = theta_p.sin_cos();
             let (sp2, cp2) = (2.0 * sp * cp, cp * cp - sp * sp);
             add(1.0, (cp, sp), self.runout[0], wp, ap);
             add(2.0, (cp2, sp2), self.runout[1], wp, ap);
@@ -333,7 +349,14 @@ impl Mesh {
     pub fn excitation_grid(&self, t0_s: f64, dt_s: f64, out: &mut [Excitation]) {
         const MAX: usize = 2 * crate::model::integrate::CHUNK_STEPS + 1;
         // A swept speed has no constant phasor step: each instant is evaluated on its own.
-        if out.len() > MAX || self.profile.is_some() {
+        if let Some(p) = &self.profile {
+            let mut hint = 0;
+            for (k, o) in out.iter_mut().enumerate() {
+                *o = self.excitation_swept(t0_s + k as f64 * dt_s, p, &mut hint);
+            }
+            return;
+        }
+        if out.len() > MAX {
             for (k, o) in out.iter_mut().enumerate() {
                 *o = self.excitation(t0_s + k as f64 * dt_s);
             }

@@ -182,7 +182,28 @@ impl SpeedProfile {
     /// Pinion angle θp(t) = ∫₀ᵗ Ωp dt, its speed Ωp and acceleration Ω̇p at t: (rad, rad/s, rad/s²).
     #[inline]
     pub fn state(&self, t_s: f64) -> (f64, f64, f64) {
-        let i = self.knot(t_s);
+        self.state_at_knot(t_s, self.knot(t_s))
+    }
+
+    /// As [`SpeedProfile::state`], with the knot searched from `hint` (the last call's knot:
+    /// an integration walks forward in time, so the knot is almost always the same or the next).
+    #[inline]
+    pub fn state_hinted(&self, t_s: f64, hint: &mut usize) -> (f64, f64, f64) {
+        let n = self.times_s.len();
+        let mut i = (*hint).min(n - 1);
+        if self.times_s[i] > t_s {
+            i = self.knot(t_s);
+        } else {
+            while i + 1 < n && self.times_s[i + 1] <= t_s {
+                i += 1;
+            }
+        }
+        *hint = i;
+        self.state_at_knot(t_s, i)
+    }
+
+    #[inline]
+    fn state_at_knot(&self, t_s: f64, i: usize) -> (f64, f64, f64) {
         let dt = t_s - self.times_s[i];
         let alpha = if i + 1 < self.times_s.len() {
             (self.rad_s[i + 1] - self.rad_s[i]) / (self.times_s[i + 1] - self.times_s[i])

@@ -1,0 +1,252 @@
+//! Identification: the axle's own model from its calibration recording (a run-up under drive
+//! torque, then drive/coast/float at the test speed). Two stages, each a least-squares fit with a
+//! Jacobian-based covariance:
+//!
+//! 1. [`frf`]: the housing path — every accelerometer per input torque at the mesh harmonics
+//!    through the sweep gives the housing modes' frequencies, damping ratios and gains;
+//! 2. [`gear`]: the gear pair — the input torque's mesh-harmonic order cuts against the model run
+//!    over the recording's own speed profile give the mesh stiffness, the damping ratio and the
+//!    profile-error harmonics.
+//!
+//! What the recording cannot pin (a standard error above half the population's own spread) stays a
+//! nuisance over its population range, and the axle model file says so ([`axle`]).
+
+pub mod axle;
+pub mod frf;
+pub mod gear;
+pub mod lm;
+
+use std::path::Path;
+
+pub use axle::{AxleModel, AxleParameter};
+
+use crate::diagnose::LibraryContext;
+use crate::dsp::order_cut::{OrderTrack, track_orders};
+use crate::dsp::tacho::{TachoOptions, analyze_tacho};
+use crate::error::{DiagnoseError, Error, Result};
+use crate::ingest::{ChannelKind, Recording};
+use crate::model::schedule::SpeedProfile;
+use crate::progress::Progress;
+
+/// Revolutions per tracking window: 8 revolutions at 1300–3900 rpm are 0.12–0.37 s, short enough
+/// that the speed changes by < 3 % inside one at the run-up's 130 rpm/s.
+pub const WINDOW_REVS: usize = 8;
+/// Mesh harmonics tracked (orders h·Z1): the 4th reaches the 4 kHz band edge at 3000 rpm.
+pub const HARMONICS: usize = 4;
+/// Smallest speed rise that counts as a run-up (max/min − 1 of the sweep).
+pub const MIN_RUNUP_RISE: f64 = 0.3;
+/// Settling time simulated before the run-up starts, s (the model starts from static
+/// equilibrium; its transients die out within ~0.3 s).
+pub const SETTLE_S: f64 = 0.6;
+/// Spacing of the speed-profile knots read off the tacho for the model run, s.
+pub const PROFILE_KNOT_S: f64 = 0.25;
+
+/// Options of an identification.
+#[derive(Debug, Clone, Default)]
+pub struct IdentifyOptions {
+    /// Total backlash measured at assembly, mm (None: the light class's middle level, ±its range).
+    pub backlash_mm: Option<f64>,
+    /// Progress reports.
+    pub progress: Progress,
+}
+
+/// The run-up of a calibration recording, tracked.
+#[derive(Debug, Clone)]
+pub struct RunUp {
+    /// Start and end of the sweep, s.
+    pub start_s: f64,
+    /// End of the sweep, s.
+    pub end_s: f64,
+    /// Speed at the start and the end, rpm.
+    pub rpm: (f64, f64),
+    /// Mean input torque over the sweep, N·m.
+    pub torque_nm: f64,
+    /// Order track of the accelerometers then the input torque (last), orders h·Z1.
+    pub track: OrderTrack,
+    /// Accelerometer names, in housing order (channels 0… of `track`).
+    pub accelerometers: Vec<String>,
+    /// Pinion speed from [`SETTLE_S`] before the sweep to its end, time from that instant.
+    pub profile: SpeedProfile,
+    /// Recording time of the profile's t = 0, s.
+    pub profile_start_s: f64,
+}
+
+fn not_calibration(rec: &Recording, what: &str, expected: &str, got: String) -> Error {
+    Error::Diagnose(DiagnoseError::NotDiagnosable {
+        path: rec.source.clone(),
+        what: format!("calibration: {what}"),
+        expected: expected.into(),
+        got,
+    })
+}
+
+/// The input-torque channel: the housing's named one, else the first torque channel.
+fn torque_channel<'a>(rec: &'a Recording, ctx: &LibraryContext) -> Option<&'a crate::ingest::Channel> {
+    rec.channel(&ctx.housing.torque_input.name)
+        .or_else(|| rec.first_of_kind(ChannelKind::Torque))
+}
+
+/// Finds and tracks the run-up of a calibration recording.
+///
+/// # Errors
+/// [`DiagnoseError::NotDiagnosable`] without a tacho, a torque channel, the housing's
+/// accelerometers, or a speed sweep of at least [`MIN_RUNUP_RISE`]; the DSP's errors.
+pub fn track_run_up(rec: &Recording, ctx: &LibraryContext) -> Result<RunUp> {
+    let fs = rec.sample_rate_hz;
+    let tacho = rec.first_of_kind(ChannelKind::Tacho).ok_or_else(|| {
+        not_calibration(rec, "tacho", "a tacho channel (the run-up is order-tracked)", "none".into())
+    })?;
+    let torque = torque_channel(rec, ctx).ok_or_else(|| {
+        not_calibration(rec, "input torque", "a torque channel", "none".into())
+    })?;
+    let mut acc_names = Vec::new();
+    let mut acc = Vec::new();
+    for a in &ctx.housing.accelerometers {
+        match rec.channel(&a.name) {
+            Some(c) if c.spec.kind == ChannelKind::Acceleration => {
+                acc_names.push(a.name.clone());
+                acc.push(c.samples.as_slice());
+            }
+            _ => {
+                return Err(not_calibration(
+                    rec,
+                    "accelerometers",
+                    &format!("the housing model's accelerometer `{}`", a.name),
+                    "no such acceleration channel".into(),
+                ));
+            }
+        }
+    }
+    let opts = TachoOptions {
+        pulses_per_rev: tacho.spec.pulses_per_rev.unwrap_or(1),
+        ..TachoOptions::default()
+    };
+    let t = analyze_tacho(&tacho.samples, fs, &opts)?;
+    // Speed per revolution, smoothed over 9 revolutions (edge jitter, torsional vibration).
+    let sp = &t.speed_rpm_per_rev;
+    let smooth: Vec<(f64, f64)> = (0..sp.len())
+        .map(|i| {
+            let (a, b) = (i.saturating_sub(4), (i + 5).min(sp.len()));
+            let m = sp[a..b].iter().map(|x| x.1).sum::<f64>() / (b - a) as f64;
+            (sp[i].0, m)
+        })
+        .collect();
+    let (i_max, &(_, n_max)) = smooth
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.1.total_cmp(&b.1.1))
+        .ok_or_else(|| not_calibration(rec, "speed", "revolutions", "none".into()))?;
+    // Walk back from the top speed while the speed keeps falling (0.2 % slack for ripple), then
+    // forward to the last revolution within 1 % of the lowest speed: the sweep's own start.
+    let mut i0 = i_max;
+    while i0 > 0 && smooth[i0 - 1].1 <= smooth[i0].1 * 1.002 {
+        i0 -= 1;
+    }
+    let floor = smooth[i0..=i_max].iter().map(|x| x.1).fold(f64::INFINITY, f64::min);
+    while i0 < i_max && smooth[i0 + 1].1 <= floor * 1.01 {
+        i0 += 1;
+    }
+    let n_min = smooth[i0].1;
+    if n_max / n_min - 1.0 < MIN_RUNUP_RISE {
+        return Err(not_calibration(
+            rec,
+            "run-up",
+            &format!(
+                "a speed sweep rising by ≥ {:.0} % (a calibration cycle)",
+                100.0 * MIN_RUNUP_RISE
+            ),
+            format!("{n_min:.0} → {n_max:.0} rpm"),
+        ));
+    }
+    // The sweep's revolutions (rev k spans rev_times[k]..rev_times[k+1]).
+    let revs = &t.rev_times_s[i0..=(i_max + 1).min(t.rev_times_s.len() - 1)];
+    let (start_s, end_s) = (revs[0], revs[revs.len() - 1]);
+    let mut channels: Vec<&[f64]> = acc.clone();
+    channels.push(&torque.samples);
+    let orders: Vec<f64> = (1..=HARMONICS)
+        .map(|h| (h as u32 * ctx.model.z_pinion()) as f64)
+        .collect();
+    let track = track_orders(&channels, fs, revs, &orders, WINDOW_REVS)?;
+    let (a, b) = ((start_s * fs) as usize, ((end_s * fs) as usize).min(torque.samples.len()));
+    let torque_nm = torque.samples[a..b].iter().sum::<f64>() / (b - a).max(1) as f64;
+    // The speed profile of the model run: knots every PROFILE_KNOT_S from the smoothed speeds.
+    let profile_start_s = (start_s - SETTLE_S).max(0.0);
+    let speed_at = |time: f64| -> f64 {
+        let k = smooth.partition_point(|x| x.0 < time).min(smooth.len() - 1);
+        if k == 0 {
+            return smooth[0].1;
+        }
+        let (t0, n0) = smooth[k - 1];
+        let (t1, n1) = smooth[k];
+        n0 + (n1 - n0) * ((time - t0) / (t1 - t0)).clamp(0.0, 1.0)
+    };
+    let mut knots = Vec::new();
+    let mut tk = profile_start_s;
+    while tk < end_s + PROFILE_KNOT_S {
+        knots.push((tk - profile_start_s, speed_at(tk)));
+        tk += PROFILE_KNOT_S;
+    }
+    let profile = SpeedProfile::new(&knots)?;
+    Ok(RunUp {
+        start_s,
+        end_s,
+        rpm: (n_min, n_max),
+        torque_nm,
+        track,
+        accelerometers: acc_names,
+        profile,
+        profile_start_s,
+    })
+}
+
+/// Identifies the axle of calibration recording `rec` against the bundled models of `ctx`.
+///
+/// # Errors
+/// [`track_run_up`]'s errors; [`DiagnoseError::NotDiagnosable`] when a fit cannot be made.
+pub fn identify(rec: &Recording, ctx: &LibraryContext, opts: &IdentifyOptions) -> Result<AxleModel> {
+    let started = std::time::Instant::now();
+    let run = track_run_up(rec, ctx)?;
+    let n_acc = run.accelerometers.len();
+    let acc: Vec<usize> = (0..n_acc).collect();
+    let points = frf::measure_frf(&run.track, &acc, n_acc);
+    let n = ctx.config.nuisance;
+    let priors = frf::HousingPriors {
+        ln_frequency: frf::Prior::uniform_ln(n.mode_frequency_factor),
+        ln_damping: frf::Prior::uniform_ln(n.mode_damping_factor),
+        gain: frf::Prior::uniform(n.mode_gain_factor),
+    };
+    let housing = frf::fit_housing(&ctx.housing, ctx.model.lambda_p_m(), &points, priors)
+        .ok_or_else(|| {
+        not_calibration(
+            rec,
+            "housing FRF",
+            "coherent accelerometer/torque points at every accelerometer",
+            format!("{} points", points.len()),
+        )
+    })?;
+    let t_housing = started.elapsed().as_secs_f64();
+    let gear = gear::fit_gear(rec, ctx, &run, opts)?;
+    if std::env::var_os("AXLEDIAG_IDENTIFY_DEBUG").is_some() {
+        eprintln!(
+            "identify: run-up + housing {t_housing:.2} s, gear {:.2} s ({} model runs)",
+            started.elapsed().as_secs_f64() - t_housing,
+            gear.evaluations
+        );
+    }
+    Ok(AxleModel::from_fits(
+        rec,
+        ctx,
+        opts,
+        &run,
+        &housing,
+        &gear,
+        started.elapsed().as_secs_f64(),
+    ))
+}
+
+/// Whether `path` names a calibration recording by its sidecar (`purpose = "calibration"`) —
+/// see [`crate::ingest::RecordingInfo`].
+pub fn is_calibration_name(path: &Path) -> bool {
+    path.file_stem()
+        .is_some_and(|s| s.to_string_lossy().to_ascii_lowercase().contains("calibration"))
+}
