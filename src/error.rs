@@ -430,6 +430,165 @@ pub enum IngestError {
         /// Rate found in the file, in Hz.
         actual_hz: f64,
     },
+
+    /// A TDMS file breaks NI's published structure (lead-in, metadata, raw data index).
+    #[error(
+        "{}: malformed TDMS file: segment {segment} at byte {offset}: {what}: expected {expected}, found {actual}",
+        path.display()
+    )]
+    TdmsFormat {
+        /// The TDMS file.
+        path: PathBuf,
+        /// Zero-based segment index.
+        segment: usize,
+        /// Byte offset in the file of the faulty field.
+        offset: u64,
+        /// The field, e.g. `lead-in tag` or `raw data index of /'bench'/'acc'`.
+        what: String,
+        /// What the format allows there.
+        expected: String,
+        /// What the file holds.
+        actual: String,
+    },
+
+    /// A TDMS file ends inside a segment.
+    #[error(
+        "{}: TDMS file truncated: the file is {file_bytes} bytes long and ends inside the {part} of segment {segment}, which needs {needed_bytes} bytes",
+        path.display()
+    )]
+    TdmsTruncated {
+        /// The TDMS file.
+        path: PathBuf,
+        /// Zero-based segment index.
+        segment: usize,
+        /// The part cut off: `lead-in`, `metadata` or `raw data`.
+        part: String,
+        /// File length the segment needs, bytes.
+        needed_bytes: u64,
+        /// File length, bytes.
+        file_bytes: u64,
+    },
+
+    /// A TDMS feature this reader does not implement (big-endian data, DAQmx raw data, a data
+    /// type that is not an integer or a float).
+    #[error(
+        "{}: TDMS segment {segment}, object {object}: {feature} is not supported; supported: little-endian segments, \
+         standard (not DAQmx) raw data of types i8..i64, u8..u64, f32, f64",
+        path.display()
+    )]
+    TdmsUnsupported {
+        /// The TDMS file.
+        path: PathBuf,
+        /// Zero-based segment index.
+        segment: usize,
+        /// Object path (`/'group'/'channel'`), or `(segment)` for a segment-wide flag.
+        object: String,
+        /// What is not supported, e.g. `DAQmx raw data (format changing scaler)`.
+        feature: String,
+    },
+
+    /// A universal file (UFF) breaks the dataset 58 layout.
+    #[error(
+        "{}: malformed universal file: dataset {dataset} (line {line}): {what}: expected {expected}, found {actual}",
+        path.display()
+    )]
+    UffFormat {
+        /// The universal file.
+        path: PathBuf,
+        /// One-based index of the dataset among the file's datasets.
+        dataset: usize,
+        /// One-based line number (for binary data: the line where the data begin).
+        line: u64,
+        /// The field, e.g. `record 7 field 2 (number of values)`.
+        what: String,
+        /// What the format allows there.
+        expected: String,
+        /// What the file holds.
+        actual: String,
+    },
+
+    /// A universal file holds no dataset 58 of the kind asked for.
+    #[error(
+        "{}: no dataset 58 with function type {function_type} ({what}) in the file; found: {found}",
+        path.display()
+    )]
+    UffNoDataset {
+        /// The universal file.
+        path: PathBuf,
+        /// The function type looked for (1 time response, 12 spectrum).
+        function_type: u32,
+        /// The function type's name.
+        what: String,
+        /// The datasets found, e.g. `2 × 58 type 4, 1 × 151`.
+        found: String,
+    },
+
+    /// Two channels of a file chosen for one recording are sampled at different rates.
+    #[error(
+        "{}: channel `{channel}` is sampled at {rate_hz} Hz but `{first_channel}` at {first_rate_hz} Hz; \
+         one recording needs one rate: list only channels of one rate in the channel map",
+        path.display()
+    )]
+    ChannelRatesDiffer {
+        /// The recording file.
+        path: PathBuf,
+        /// The first channel of the recording.
+        first_channel: String,
+        /// Its rate, Hz.
+        first_rate_hz: f64,
+        /// The channel whose rate differs.
+        channel: String,
+        /// Its rate, Hz.
+        rate_hz: f64,
+    },
+
+    /// Two channels of a file chosen for one recording hold different numbers of samples.
+    #[error(
+        "{}: channel `{channel}` holds {frames} samples but `{first_channel}` holds {first_frames}; \
+         one recording needs channels of one length",
+        path.display()
+    )]
+    ChannelLengthsDiffer {
+        /// The recording file.
+        path: PathBuf,
+        /// The first channel of the recording.
+        first_channel: String,
+        /// Its sample count.
+        first_frames: u64,
+        /// The channel whose length differs.
+        channel: String,
+        /// Its sample count.
+        frames: u64,
+    },
+
+    /// A file that states rates per channel states none for this one, and none was given.
+    #[error(
+        "{}: channel `{channel}` has no {property} in the file and no sample rate was given: \
+         pass --rate <Hz> or set `sample_rate_hz` in the channel map",
+        path.display()
+    )]
+    ChannelRateMissing {
+        /// The recording file.
+        path: PathBuf,
+        /// The channel.
+        channel: String,
+        /// The property that would give the rate, e.g. `wf_increment`.
+        property: String,
+    },
+
+    /// A channel the map names is stored in a form this reader cannot turn into samples.
+    #[error(
+        "{}: channel `{channel}` holds {found} data; expected integers or floats",
+        path.display()
+    )]
+    ChannelNotNumeric {
+        /// The recording file.
+        path: PathBuf,
+        /// The channel.
+        channel: String,
+        /// The stored data type, e.g. `string` or `timestamp`.
+        found: String,
+    },
 }
 
 /// Errors of signal processing: spectra, wavelets, tacho, order tracking, TSA.

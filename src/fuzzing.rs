@@ -28,6 +28,11 @@ pub fn csv(bytes: &[u8]) {
     let _outcome: Result<Recording> = read_as(bytes, "f.csv");
 }
 
+/// TDMS parsing of arbitrary bytes.
+pub fn tdms(bytes: &[u8]) {
+    let _outcome: Result<Recording> = read_as(bytes, "f.tdms");
+}
+
 /// Channel-map TOML parsing and validation of arbitrary text.
 pub fn channel_map(bytes: &[u8]) {
     if let Ok(text) = std::str::from_utf8(bytes) {
@@ -64,9 +69,10 @@ pub fn analyze(bytes: &[u8]) {
 pub type Target = fn(&[u8]);
 
 /// The targets by name, as the fuzz crate and `tests/fixtures/fuzz/<target>/` name them.
-pub const TARGETS: [(&str, Target); 5] = [
+pub const TARGETS: [(&str, Target); 6] = [
     ("wav", wav),
     ("csv", csv),
+    ("tdms", tdms),
     ("channel_map", channel_map),
     ("model", model),
     ("analyze", analyze),

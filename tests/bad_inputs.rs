@@ -450,6 +450,69 @@ fn rk4_unstable_step_model_names_key_step_and_stable_limit() {
     );
 }
 
+// ---------------------------------------------------------------- TDMS
+
+#[test]
+fn tdms_segment_longer_than_the_file_names_segment_and_bytes_needed() {
+    check_recording(
+        "tdms_truncated.tdms",
+        |e| {
+            matches!(
+                e,
+                Error::Ingest(IngestError::TdmsTruncated {
+                    segment: 0,
+                    file_bytes: 125,
+                    needed_bytes: 141,
+                    ..
+                })
+            )
+        },
+        &["125 bytes", "raw data of segment 0", "needs 141 bytes"],
+    );
+}
+
+#[test]
+fn tdms_big_endian_segment_is_unsupported_naming_the_flag() {
+    check_recording(
+        "tdms_big_endian.tdms",
+        |e| {
+            matches!(
+                e,
+                Error::Ingest(IngestError::TdmsUnsupported { segment: 0, .. })
+            )
+        },
+        &[
+            "segment 0",
+            "big-endian",
+            "kTocBigEndian",
+            "supported: little-endian",
+        ],
+    );
+}
+
+#[test]
+fn tdms_daqmx_raw_data_is_unsupported_naming_the_channel() {
+    check_recording(
+        "tdms_daqmx.tdms",
+        |e| {
+            matches!(
+                e,
+                Error::Ingest(IngestError::TdmsUnsupported { segment: 0, .. })
+            )
+        },
+        &["/'bench'/'acc_pinion'", "DAQmx raw data", "0x69120000"],
+    );
+}
+
+#[test]
+fn tdms_channels_at_two_rates_name_both() {
+    check_recording(
+        "tdms_two_rates.tdms",
+        |e| matches!(e, Error::Ingest(IngestError::ChannelRatesDiffer { .. })),
+        &["`acc_ring`", "2000 Hz", "`acc_pinion` at 4000 Hz"],
+    );
+}
+
 // ---------------------------------------------------------------- the corpus as a batch
 
 #[test]
@@ -473,7 +536,7 @@ fn analyze_of_the_corpus_folder_reports_every_file_and_exits_1() {
         .expect("corpus folder")
         .filter_map(|e| e.ok())
         .map(|e| e.file_name().to_string_lossy().into_owned())
-        .filter(|n| n.ends_with(".wav") || n.ends_with(".csv"))
+        .filter(|n| axlediag::monitor::scan::is_recording_name(n))
         .collect();
     assert!(recordings.len() >= 18, "{recordings:?}");
     for r in &recordings {

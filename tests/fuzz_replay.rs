@@ -30,6 +30,11 @@ fn seeds(target: &str) -> Vec<Vec<u8>> {
     let paths = match target {
         "wav" => files_in(&bad, &["wav"]),
         "csv" => files_in(&bad, &["csv"]),
+        "tdms" => [
+            files_in(&bad, &["tdms"]),
+            files_in(&root.join("tests/fixtures/formats"), &["tdms"]),
+        ]
+        .concat(),
         "channel_map" => files_in(&bad, &["toml"]),
         "model" => [
             files_in(&root.join("models"), &["toml"]),

@@ -7,6 +7,7 @@ mod diagnose;
 mod dsp;
 mod features;
 mod fit;
+mod formats;
 mod fuzz_replay;
 mod ingest;
 mod model;

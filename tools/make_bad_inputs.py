@@ -75,6 +75,27 @@ def bench_frames(n, rate, tacho):
     return frames
 
 
+def tdms_segment(toc, objects, raw, next_offset=None):
+    """A little-endian TDMS segment (version 4713): objects = [(path, (type code, count) or None,
+    {name: f64})]; next_offset may lie."""
+    def string(t):
+        b = t.encode("utf-8")
+        return struct.pack("<I", len(b)) + b
+    meta = struct.pack("<I", len(objects))
+    for path, index, props in objects:
+        meta += string(path)
+        meta += struct.pack("<I", 0xFFFFFFFF) if index is None else struct.pack("<IIIQ", 20, index[0], 1, index[1])
+        meta += struct.pack("<I", len(props))
+        for k, v in props.items():
+            meta += string(k) + struct.pack("<Id", 10, v)
+    if next_offset is None:
+        next_offset = len(meta) + len(raw)
+    return b"TDSm" + struct.pack("<IIQQ", toc, 4713, next_offset, len(meta)) + meta + raw
+
+
+TDMS_META_NEW_RAW = (1 << 1) | (1 << 2) | (1 << 3)
+
+
 def main():
     # --- WAV header and format ---
     good = raw_wav(1, 1, 4000, 16, bytes(8))
@@ -121,6 +142,21 @@ def main():
     # above the 60 000 rpm that 4 samples per pulse allow.
     write("speed_too_high.wav",
           raw_wav(1, 11, rate, 16, pcm16(bench_frames(2000, rate, lambda i: 16000 * (i % 2)))))
+
+    # --- TDMS ---
+    acc = [("/'bench'/'acc_pinion'", (10, 4), {"wf_increment": 0.00025})]
+    four = struct.pack("<4d", 0.5, -0.5, 0.25, 0.0)
+    # The lead-in promises 4 values of 8 bytes; the file ends after 2.
+    write("tdms_truncated.tdms", tdms_segment(TDMS_META_NEW_RAW, acc, four)[:-16])
+    write("tdms_big_endian.tdms", tdms_segment(TDMS_META_NEW_RAW | (1 << 6), acc, four))
+    daqmx = bytearray(tdms_segment(TDMS_META_NEW_RAW, acc, four))
+    at = 28 + 4 + 4 + len("/'bench'/'acc_pinion'")
+    daqmx[at:at + 4] = struct.pack("<I", 0x69120000)
+    write("tdms_daqmx.tdms", bytes(daqmx))
+    write("tdms_two_rates.tdms", tdms_segment(TDMS_META_NEW_RAW, [
+        ("/'bench'/'acc_pinion'", (10, 2), {"wf_increment": 0.00025}),
+        ("/'bench'/'acc_ring'", (10, 2), {"wf_increment": 0.0005}),
+    ], four))
 
     # --- model files: the bundled model with one value out of range ---
     with open(MODEL, encoding="utf-8") as f:

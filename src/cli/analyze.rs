@@ -19,7 +19,7 @@ use axlediag::report::analysis::{SummaryTable, layout_text};
 /// Flags of `analyze`.
 #[derive(Debug, Args)]
 pub struct AnalyzeArgs {
-    /// Recording (.wav, .csv, .csv.gz), or a folder: then every recording in it, one row each
+    /// Recording (.wav, .csv, .csv.gz, .tdms), or a folder: then every recording in it, one row each
     /// (a bad file is reported and the batch goes on; exit code 1). Its channel map is the sidecar `<stem>.toml`, `--channels`,
     /// or the paper's 11-channel bench layout (reported as assumed).
     pub input: PathBuf,
@@ -171,7 +171,7 @@ fn analyze_one(
     Ok(Analysed { layout, analysis })
 }
 
-/// Recording files of a folder (.wav, .csv, .csv.gz), sorted by name.
+/// Recording files of a folder (the formats the readers know), sorted by name.
 pub(crate) fn recordings_in(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
         .map_err(|e| Error::io(dir, e))?
@@ -179,12 +179,9 @@ pub(crate) fn recordings_in(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
         .filter(|p| {
             let n = p
                 .file_name()
-                .map(|n| n.to_string_lossy().to_lowercase())
+                .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_default();
-            p.is_file()
-                && (n.ends_with(".wav")
-                    || n.ends_with(".csv.gz")
-                    || (n.ends_with(".csv") && n != "manifest.csv"))
+            p.is_file() && axlediag::monitor::scan::is_recording_name(&n)
         })
         .collect();
     files.sort();
@@ -197,10 +194,9 @@ pub(crate) fn stem_of(p: &Path) -> String {
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    n.trim_end_matches(".gz")
-        .trim_end_matches(".csv")
-        .trim_end_matches(".wav")
-        .to_string()
+    axlediag::ingest::ChannelMap::sidecar_path_for(Path::new(&n))
+        .file_stem()
+        .map_or(n.clone(), |s| s.to_string_lossy().into_owned())
 }
 
 /// Analyses every recording of a folder; a bad file is reported and the batch goes on.
@@ -210,7 +206,7 @@ fn run_folder(a: &AnalyzeArgs, kin: &Kinematics, hop_s: f64) -> anyhow::Result<E
         return Err(bad_flag(
             "input",
             a.input.display(),
-            "a recording (.wav, .csv, .csv.gz) or a folder holding some",
+            "a recording (.wav, .csv, .csv.gz, .tdms) or a folder holding some",
         ));
     }
     std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;

@@ -24,10 +24,14 @@
 //! unit = "V"
 //! pulses_per_rev = 1                     # required for tacho (>= 1), rejected on other kinds
 //! shaft = "pinion"                       # optional: pinion | gear
+//! source = "Tacho 1"                     # optional: the channel's name in the file (CSV, TDMS, UFF)
 //! ```
 //!
-//! Channels are matched to a WAV file by order and to a CSV file by header name; the map must
-//! list exactly as many channels as the file has (besides `time_s`).
+//! Channels are matched to a WAV file by order and to a CSV file by header name (`source` when
+//! given, else `name`); the map must list exactly as many channels as the file has (besides
+//! `time_s`). Files that name and describe their own channels (TDMS, UFF) are matched by name
+//! too, and there the map may list a subset: only its channels are read (see
+//! the reader of each such format).
 //! Unknown keys, a misspelt kind, a non-positive sensitivity or full scale, duplicate names and a
 //! tacho without `pulses_per_rev` are errors naming the map file and the key.
 //!
@@ -69,6 +73,7 @@ struct RawChannel {
     position: Option<String>,
     pulses_per_rev: Option<i64>,
     shaft: Option<String>,
+    source: Option<String>,
 }
 
 const KIND_LIST: &str = "acceleration, torque, sound, tacho";
@@ -270,6 +275,7 @@ impl ChannelMap {
                 position: c.position,
                 pulses_per_rev,
                 shaft,
+                source: c.source.map(|s| s.trim().to_string()),
             });
         }
         let map = ChannelMap {
@@ -400,6 +406,9 @@ impl ChannelMap {
             if let Some(s) = c.shaft {
                 out.push_str(&format!("shaft = {}\n", toml_string(s.as_str())));
             }
+            if let Some(s) = &c.source {
+                out.push_str(&format!("source = {}\n", toml_string(s)));
+            }
         }
         out
     }
@@ -509,6 +518,28 @@ impl ChannelMap {
     }
 }
 
+/// The explicit map if given, else the sidecar `<stem>.toml` if it exists, else `None`.
+///
+/// # Errors
+/// As [`ChannelMap::load`].
+pub(crate) fn sidecar_or_explicit(
+    recording: &Path,
+    explicit: Option<&Path>,
+) -> Result<Option<(ChannelMap, LayoutSource)>> {
+    if let Some(p) = explicit {
+        return Ok(Some((
+            ChannelMap::load(p)?,
+            LayoutSource::Explicit(p.to_path_buf()),
+        )));
+    }
+    let sidecar = ChannelMap::sidecar_path_for(recording);
+    if sidecar.is_file() {
+        let map = ChannelMap::load(&sidecar)?;
+        return Ok(Some((map, LayoutSource::Sidecar(sidecar))));
+    }
+    Ok(None)
+}
+
 /// Finds the channel map for a recording with `file_channels` channels (CSV: `header` names).
 ///
 /// Order: explicit map, sidecar, paper bench (11 channels; for CSV only if the names match),
@@ -519,17 +550,10 @@ pub(crate) fn resolve(
     file_channels: usize,
     header: Option<&[String]>,
 ) -> Result<(ChannelMap, LayoutSource)> {
-    if let Some(p) = explicit {
-        return Ok((
-            ChannelMap::load(p)?,
-            LayoutSource::Explicit(p.to_path_buf()),
-        ));
+    if let Some(found) = sidecar_or_explicit(recording, explicit)? {
+        return Ok(found);
     }
     let sidecar = ChannelMap::sidecar_path_for(recording);
-    if sidecar.is_file() {
-        let map = ChannelMap::load(&sidecar)?;
-        return Ok((map, LayoutSource::Sidecar(sidecar)));
-    }
     if file_channels == 11 {
         let bench = ChannelMap::paper_bench();
         let fits = match header {

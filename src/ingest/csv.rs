@@ -179,11 +179,11 @@ impl CsvSource {
             let col = self
                 .header
                 .iter()
-                .position(|h| *h == s.name && h != TIME_COLUMN)
+                .position(|h| h == s.file_name() && h != TIME_COLUMN)
                 .ok_or_else(|| {
                     Error::Ingest(IngestError::MapChannelMissing {
                         path: self.path.clone(),
-                        channel: s.name.clone(),
+                        channel: s.file_name().to_string(),
                         available: self.names.join(", "),
                     })
                 })?;

@@ -1,5 +1,5 @@
-//! Reading bench recordings: WAV or CSV files plus a channel map, into a [`Recording`] whose
-//! samples are in physical SI units.
+//! Reading bench recordings: WAV, CSV or NI TDMS files plus a channel map, into a [`Recording`]
+//! whose samples are in physical SI units.
 //!
 //! A raw value (what the DAQ stored: volts, picocoulombs, …) becomes a physical value by
 //! `physical = raw / sensitivity`; for WAV the raw value is `normalized × full_scale`, where the
@@ -8,13 +8,16 @@
 
 pub mod channel_map;
 pub mod csv;
+pub(crate) mod file_channels;
 pub mod recording;
+pub mod tdms;
 pub mod time;
 pub mod wav;
 
 pub use self::csv::write_csv;
 pub use recording::{
-    ReadOptions, RecordingInfo, RecordingReader, read_recording, read_recording_from,
+    ReadOptions, RecordingInfo, RecordingReader, is_recording_file_name, read_recording,
+    read_recording_from,
 };
 pub use wav::{ReadSeek, WavSampleFormat, write_wav};
 
@@ -115,6 +118,10 @@ pub struct ChannelSpec {
     pub pulses_per_rev: Option<u32>,
     /// Shaft seen by a tachometer.
     pub shaft: Option<Shaft>,
+    /// The channel's name in the file, when the map renames it (CSV headers, TDMS, UFF); `None`
+    /// means the file calls it `name`. WAV channels are matched by order and ignore it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub source: Option<String>,
 }
 
 impl ChannelSpec {
@@ -129,7 +136,13 @@ impl ChannelSpec {
             position: None,
             pulses_per_rev: None,
             shaft: None,
+            source: None,
         }
+    }
+
+    /// The name the file gives this channel: `source` when the map renames it, else `name`.
+    pub fn file_name(&self) -> &str {
+        self.source.as_deref().unwrap_or(&self.name)
     }
 }
 
@@ -157,6 +170,9 @@ pub enum LayoutSource {
     AssumedPaperBench,
     /// No map: CSV header names were used, kinds guessed from name prefixes, sensitivity 1 (assumed).
     HeaderNames,
+    /// No map: the file's own channel names, units and rate (TDMS, UFF), kinds guessed from the
+    /// name prefixes or the units, sensitivity 1 (assumed).
+    FileNames,
 }
 
 impl LayoutSource {
@@ -164,7 +180,7 @@ impl LayoutSource {
     pub fn is_assumed(&self) -> bool {
         matches!(
             self,
-            LayoutSource::AssumedPaperBench | LayoutSource::HeaderNames
+            LayoutSource::AssumedPaperBench | LayoutSource::HeaderNames | LayoutSource::FileNames
         )
     }
 }

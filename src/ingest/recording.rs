@@ -3,6 +3,9 @@
 
 use super::channel_map::resolve;
 use super::csv::CsvSource;
+use super::file_channels::select;
+use super::tdms::TdmsSource;
+use super::time::format_rfc3339;
 use super::wav::{ReadSeek, WavSource};
 use super::{Channel, ChannelKind, ChannelMap, ChannelSpec, LayoutSource, Recording};
 use crate::error::IngestError;
@@ -48,6 +51,7 @@ pub struct RecordingInfo {
 enum Source {
     Wav(WavSource),
     Csv(CsvSource),
+    Tdms(TdmsSource),
 }
 
 /// Block-wise reader of a recording: samples come out in physical units, one `Vec` per channel.
@@ -61,26 +65,46 @@ pub struct RecordingReader {
 enum Format {
     Wav,
     Csv { gz: bool },
+    Tdms,
+}
+
+/// The recording formats by file-name ending (lowercase), the one list the readers, the folder
+/// scans and the messages use.
+const FORMATS: [(&str, Format); 4] = [
+    (".wav", Format::Wav),
+    (".csv", Format::Csv { gz: false }),
+    (".csv.gz", Format::Csv { gz: true }),
+    (".tdms", Format::Tdms),
+];
+
+/// The endings of [`FORMATS`], for messages: `.wav, .csv, …`.
+pub(crate) fn recording_endings() -> String {
+    FORMATS.map(|(e, _)| e).join(", ")
+}
+
+/// True when `file_name` ends in a recording format's ending (any case).
+pub fn is_recording_file_name(file_name: &str) -> bool {
+    format_of_name(file_name).is_some()
+}
+
+fn format_of_name(file_name: &str) -> Option<Format> {
+    let name = file_name.to_ascii_lowercase();
+    FORMATS
+        .into_iter()
+        .find(|(ending, _)| name.ends_with(ending))
+        .map(|(_, f)| f)
 }
 
 fn format_of(path: &Path) -> Result<Format> {
     let name = path
         .file_name()
-        .map(|n| n.to_string_lossy().to_ascii_lowercase())
+        .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    if name.ends_with(".wav") {
-        Ok(Format::Wav)
-    } else if name.ends_with(".csv") {
-        Ok(Format::Csv { gz: false })
-    } else if name.ends_with(".csv.gz") {
-        Ok(Format::Csv { gz: true })
-    } else {
-        Err(Error::InvalidArgument {
-            name: "recording file extension".to_string(),
-            value: path.display().to_string(),
-            allowed: ".wav, .csv, .csv.gz".to_string(),
-        })
-    }
+    format_of_name(&name).ok_or_else(|| Error::InvalidArgument {
+        name: "recording file extension".to_string(),
+        value: path.display().to_string(),
+        allowed: recording_endings(),
+    })
 }
 
 /// Rate given by the caller or the map, after checking it.
@@ -119,7 +143,7 @@ fn check_rate(
 }
 
 impl RecordingReader {
-    /// Opens `path` (`.wav`, `.csv`, `.csv.gz`), finds its channel map and sample rate, and reads
+    /// Opens `path` (`.wav`, `.csv`, `.csv.gz`, `.tdms`), finds its channel map and sample rate, and reads
     /// the header (for a CSV with `time_s`, also the first 1024 rows to measure the time step).
     ///
     /// # Errors
@@ -128,6 +152,10 @@ impl RecordingReader {
         match format_of(path)? {
             Format::Wav => Self::from_wav(WavSource::open(path)?, path, opts),
             Format::Csv { gz } => Self::from_csv(CsvSource::open(path, gz)?, path, opts),
+            Format::Tdms => {
+                let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+                Self::from_reader(file, path, opts)
+            }
         }
     }
 
@@ -157,7 +185,66 @@ impl RecordingReader {
                 name,
                 opts,
             ),
+            Format::Tdms => Self::from_tdms(
+                TdmsSource::from_reader(source, file_bytes, name)?,
+                name,
+                opts,
+            ),
         }
+    }
+
+    /// The rate of a file that states it per channel (`own_hz`), checked against the given ones,
+    /// else the given rate, else [`IngestError::ChannelRateMissing`] naming `property`.
+    fn stated_rate(
+        path: &Path,
+        own_hz: Option<f64>,
+        opts: &ReadOptions,
+        map: &ChannelMap,
+        property: &str,
+    ) -> Result<f64> {
+        let given = given_rate(opts, map)?;
+        match own_hz {
+            Some(own) => {
+                check_rate(path, own, 0.0, opts, map)?;
+                Ok(own)
+            }
+            None => given.ok_or_else(|| {
+                Error::Ingest(IngestError::ChannelRateMissing {
+                    path: path.to_path_buf(),
+                    channel: map
+                        .channels
+                        .first()
+                        .map(|c| c.name.clone())
+                        .unwrap_or_default(),
+                    property: property.to_string(),
+                })
+            }),
+        }
+    }
+
+    fn from_tdms(mut tdms: TdmsSource, path: &Path, opts: &ReadOptions) -> Result<Self> {
+        let sel = select(path, opts.channel_map.as_deref(), tdms.file_channels())?;
+        let rate = Self::stated_rate(path, sel.file_rate_hz, opts, &sel.map, "wf_increment")?;
+        tdms.set_specs(&sel.map.channels, &sel.indices);
+        let start_time = sel.map.start_time.clone().or_else(|| {
+            sel.indices
+                .first()
+                .and_then(|&i| tdms.start_unix_s(i))
+                .map(format_rfc3339)
+        });
+        Ok(RecordingReader {
+            info: RecordingInfo {
+                source: path.to_path_buf(),
+                sample_rate_hz: rate,
+                total_frames: Some(tdms.total_frames()),
+                channels: sel.map.channels,
+                layout: sel.layout,
+                start_time,
+                axle_serial: sel.map.axle_serial,
+            },
+            source: Source::Tdms(tdms),
+            frames_read: 0,
+        })
     }
 
     fn from_wav(mut wav: WavSource, path: &Path, opts: &ReadOptions) -> Result<Self> {
@@ -267,13 +354,14 @@ impl RecordingReader {
         let n = match &mut self.source {
             Source::Wav(w) => w.read_into(out, max_frames)?,
             Source::Csv(c) => c.read_into(out, max_frames)?,
+            Source::Tdms(t) => t.read_into(out, max_frames)?,
         };
         self.frames_read += n as u64;
         Ok(n)
     }
 }
 
-/// Reads a whole recording (`.wav`, `.csv`, `.csv.gz`) into physical units.
+/// Reads a whole recording (`.wav`, `.csv`, `.csv.gz`, `.tdms`) into physical units.
 ///
 /// The channel map is `opts.channel_map`, else the sidecar `<stem>.toml`, else an assumed layout
 /// (see [`super::channel_map`]); [`Recording::layout`] says which.

@@ -80,13 +80,11 @@ pub struct Candidate {
     pub size_bytes: u64,
 }
 
-/// True for a recording's file name: `.wav`, `.csv` (not `manifest.csv`) or `.csv.gz`.
+/// True for a recording's file name: one of the formats the readers know (`.wav`, `.csv`,
+/// `.csv.gz`, `.tdms`, …), not hidden, and not a data set's `manifest.csv`.
 pub fn is_recording_name(name: &str) -> bool {
     let n = name.to_ascii_lowercase();
-    !n.starts_with('.')
-        && (n.ends_with(".wav")
-            || n.ends_with(".csv.gz")
-            || (n.ends_with(".csv") && n != "manifest.csv"))
+    !n.starts_with('.') && n != "manifest.csv" && crate::ingest::is_recording_file_name(&n)
 }
 
 /// The recordings of `dir` (not recursive), sorted by name.
@@ -505,6 +503,7 @@ mod tests {
         assert!(is_recording_name("a.wav"));
         assert!(is_recording_name("A.WAV"));
         assert!(is_recording_name("b.csv.gz"));
+        assert!(is_recording_name("bench_run.TDMS"));
         assert!(!is_recording_name("manifest.csv"));
         assert!(!is_recording_name("a.toml"));
         assert!(!is_recording_name("a.truth.json"));

@@ -389,7 +389,8 @@ impl Store {
     }
 }
 
-/// How the layout is stored: `sidecar`, `channel_map`, `assumed_paper_bench`, `assumed_header_names`.
+/// How the layout is stored: `sidecar`, `channel_map`, `assumed_paper_bench`,
+/// `assumed_header_names`, `assumed_file_names`.
 fn layout_text(l: &crate::ingest::LayoutSource) -> &'static str {
     use crate::ingest::LayoutSource as L;
     match l {
@@ -397,6 +398,7 @@ fn layout_text(l: &crate::ingest::LayoutSource) -> &'static str {
         L::Explicit(_) => "channel_map",
         L::AssumedPaperBench => "assumed_paper_bench",
         L::HeaderNames => "assumed_header_names",
+        L::FileNames => "assumed_file_names",
     }
 }
 

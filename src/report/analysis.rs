@@ -75,6 +75,9 @@ pub fn layout_text(l: &LayoutSource) -> String {
                 .into()
         }
         LayoutSource::HeaderNames => "assumed: kinds guessed from CSV header names".into(),
+        LayoutSource::FileNames => {
+            "assumed: the file's channel names and units, kinds guessed from names or units".into()
+        }
     }
 }
 

@@ -1,0 +1,495 @@
+//! The bench formats against their peers: TDMS and UFF 58 fixtures written by npTDMS 1.14.0 and
+//! pyuff 2.5.8 (or byte by byte where the peer cannot write a feature), read here and compared
+//! with what the peer reads (`tests/fixtures/formats/expected.json`, `tools/make_format_fixtures.py`);
+//! files cut short or corrupted give typed errors.
+
+use axlediag::error::IngestError;
+use axlediag::ingest::LayoutSource;
+use axlediag::read_recording_from;
+use axlediag::{
+    ChannelKind, Error, ReadOptions, Recording, RecordingReader, Result, read_recording,
+};
+use serde_json::Value;
+use std::io::Cursor;
+use std::path::{Path, PathBuf};
+
+/// Values equal to round-off: the peers and axlediag decode the same binary numbers.
+const VALUE_REL_TOL: f64 = 1e-12;
+
+fn fixture(name: &str) -> PathBuf {
+    crate::common::root()
+        .join("tests/fixtures/formats")
+        .join(name)
+}
+
+fn expected(name: &str) -> Value {
+    let text =
+        std::fs::read_to_string(fixture("expected.json")).expect("expected.json is readable");
+    let all: Value = serde_json::from_str(&text).expect("expected.json is JSON");
+    all["files"][name].clone()
+}
+
+fn assert_values(what: &str, got: &[f64], want: &[Value], rel: f64) {
+    assert_eq!(got.len(), want.len(), "{what}: sample count");
+    for (i, (g, w)) in got.iter().zip(want).enumerate() {
+        let w = w.as_f64().expect("numeric value");
+        assert!(
+            (g - w).abs() <= rel * w.abs().max(1.0),
+            "{what}[{i}]: {g} vs peer {w}"
+        );
+    }
+}
+
+fn bytes(name: &str) -> Vec<u8> {
+    std::fs::read(fixture(name)).expect("fixture is readable")
+}
+
+/// Reads `data` as a file called `name`, from memory (no sidecar can exist for it).
+fn read_bytes(data: Vec<u8>, name: &str) -> Result<Recording> {
+    read_recording_from(Cursor::new(data), Path::new(name), &ReadOptions::default())
+}
+
+// ---------------------------------------------------------------- TDMS: peer files
+
+/// Every numeric channel of `name` as npTDMS reads it: name, unit, rate, start time, values.
+fn tdms_matches_peer(name: &str) -> Result<Recording> {
+    let rec = read_recording(&fixture(name), &ReadOptions::default())?;
+    let want = expected(name);
+    let numeric: Vec<&Value> = want["channels"]
+        .as_array()
+        .expect("channel list")
+        .iter()
+        .filter(|c| c["numeric"].as_bool() == Some(true))
+        .collect();
+    assert_eq!(rec.channels.len(), numeric.len(), "{name}: channel count");
+    for (c, w) in rec.channels.iter().zip(&numeric) {
+        assert_eq!(
+            c.spec.name,
+            w["name"].as_str().unwrap_or_default(),
+            "{name}"
+        );
+        assert_eq!(
+            c.spec.unit,
+            w["unit"].as_str().unwrap_or_default(),
+            "{name}"
+        );
+        let rate = w["rate_hz"].as_f64().expect("rate");
+        assert!(
+            (rec.sample_rate_hz - rate).abs() <= 1e-9 * rate,
+            "{name}: {} Hz vs peer {rate} Hz",
+            rec.sample_rate_hz
+        );
+        assert_values(
+            &format!("{name} {}", c.spec.name),
+            &c.samples,
+            w["values"].as_array().expect("values"),
+            VALUE_REL_TOL,
+        );
+    }
+    let first_start = numeric[0]["start_time"].as_str().map(str::to_string);
+    assert_eq!(rec.start_time, first_start, "{name}: start time");
+    assert_eq!(rec.layout, LayoutSource::FileNames);
+    Ok(rec)
+}
+
+#[test]
+fn tdms_contiguous_two_segments_match_nptdms_and_skip_the_string_channel() -> Result<()> {
+    let rec = tdms_matches_peer("tdms_contiguous.tdms")?;
+    let kinds: Vec<ChannelKind> = rec.channels.iter().map(|c| c.spec.kind).collect();
+    assert_eq!(
+        kinds,
+        [
+            ChannelKind::Acceleration,
+            ChannelKind::Torque,
+            ChannelKind::Sound,
+            ChannelKind::Tacho
+        ]
+    );
+    assert_eq!(rec.frames(), 200);
+    Ok(())
+}
+
+#[test]
+fn tdms_every_numeric_type_and_its_extremes_match_nptdms() -> Result<()> {
+    let rec = tdms_matches_peer("tdms_types.tdms")?;
+    assert_eq!(rec.channels.len(), 10);
+    assert_eq!(
+        rec.channel("acc_i64").map(|c| c.samples[0]),
+        Some(i64::MIN as f64)
+    );
+    assert_eq!(
+        rec.channel("acc_u64").map(|c| c.samples[1]),
+        Some(u64::MAX as f64)
+    );
+    Ok(())
+}
+
+#[test]
+fn tdms_interleaved_chunks_and_a_cut_last_chunk_match_nptdms() -> Result<()> {
+    let rec = tdms_matches_peer("tdms_interleaved.tdms")?;
+    // 2 chunks of 16, then a segment of unknown length holding 16 + 5 frames.
+    assert_eq!(rec.frames(), 53);
+    Ok(())
+}
+
+#[test]
+fn tdms_reused_raw_data_index_new_object_lists_and_metadata_only_segments_match_nptdms()
+-> Result<()> {
+    let rec = tdms_matches_peer("tdms_segments.tdms")?;
+    assert_eq!(rec.frames(), 210);
+    Ok(())
+}
+
+#[test]
+fn tdms_read_in_blocks_of_7_frames_equals_the_whole_file() -> Result<()> {
+    for name in [
+        "tdms_segments.tdms",
+        "tdms_interleaved.tdms",
+        "tdms_contiguous.tdms",
+    ] {
+        let whole = read_recording(&fixture(name), &ReadOptions::default())?;
+        let mut r = RecordingReader::open(&fixture(name), &ReadOptions::default())?;
+        assert_eq!(r.info().total_frames, Some(whole.frames() as u64));
+        let mut got = vec![Vec::new(); whole.channels.len()];
+        while let Some(block) = r.next_block(7)? {
+            assert!(block[0].len() <= 7);
+            for (g, b) in got.iter_mut().zip(block) {
+                g.extend(b);
+            }
+        }
+        for (g, c) in got.iter().zip(&whole.channels) {
+            assert_eq!(g, &c.samples, "{name} {}", c.spec.name);
+        }
+    }
+    Ok(())
+}
+
+/// `name` copied into a fresh folder with `sidecar` as its `<stem>.toml`.
+fn with_sidecar(name: &str, sidecar: &str) -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let p = dir.path().join(name);
+    std::fs::copy(fixture(name), &p).expect("copy fixture");
+    let stem = name.rsplit_once('.').map_or(name, |(s, _)| s);
+    std::fs::write(dir.path().join(format!("{stem}.toml")), sidecar).expect("write sidecar");
+    (dir, p)
+}
+
+#[test]
+fn tdms_sidecar_renames_by_ni_channel_name_selects_a_subset_and_scales() -> Result<()> {
+    let (_dir, p) = with_sidecar(
+        "tdms_segments.tdms",
+        r#"
+axle_serial = "AX-0042"
+[[channel]]
+name = "shaft_tacho"
+source = "Tacho 1"
+kind = "tacho"
+unit = "V"
+sensitivity = 1000.0
+pulses_per_rev = 2
+"#,
+    );
+    let rec = read_recording(&p, &ReadOptions::default())?;
+    assert!(matches!(rec.layout, LayoutSource::Sidecar(_)));
+    assert_eq!(rec.channels.len(), 1);
+    let c = &rec.channels[0];
+    assert_eq!(c.spec.name, "shaft_tacho");
+    assert_eq!(c.spec.pulses_per_rev, Some(2));
+    let want = expected("tdms_segments.tdms");
+    let raw: Vec<f64> = want["channels"][1]["values"]
+        .as_array()
+        .expect("values")
+        .iter()
+        .map(|v| v.as_f64().unwrap_or(f64::NAN) / 1000.0)
+        .collect();
+    assert_eq!(c.samples, raw);
+    assert_eq!(rec.axle_serial.as_deref(), Some("AX-0042"));
+    Ok(())
+}
+
+#[test]
+fn tdms_map_naming_a_channel_the_file_lacks_lists_the_available_ones() {
+    let (_dir, p) = with_sidecar(
+        "tdms_segments.tdms",
+        "[[channel]]\nname = \"acc_ring\"\nkind = \"acceleration\"\n",
+    );
+    let e = read_recording(&p, &ReadOptions::default()).expect_err("acc_ring is not in the file");
+    assert!(
+        matches!(e, Error::Ingest(IngestError::MapChannelMissing { .. })),
+        "{e:?}"
+    );
+    let msg = e.to_string();
+    assert!(
+        msg.contains("acc_ring") && msg.contains("acc_pinion, tacho"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn tdms_map_naming_the_string_channel_is_channel_not_numeric() {
+    let (_dir, p) = with_sidecar(
+        "tdms_contiguous.tdms",
+        "[[channel]]\nname = \"comment\"\nkind = \"acceleration\"\n",
+    );
+    let e = read_recording(&p, &ReadOptions::default()).expect_err("strings are not samples");
+    assert!(
+        matches!(&e, Error::Ingest(IngestError::ChannelNotNumeric { found, .. }) if found == "string"),
+        "{e:?}"
+    );
+}
+
+#[test]
+fn tdms_given_rate_that_disagrees_with_wf_increment_is_rate_mismatch() {
+    let opts = ReadOptions {
+        rate_hz: Some(4000.0),
+        ..ReadOptions::default()
+    };
+    let e =
+        read_recording(&fixture("tdms_contiguous.tdms"), &opts).expect_err("2000 Hz in the file");
+    assert!(
+        matches!(
+            e,
+            Error::Ingest(IngestError::SampleRateMismatch {
+                expected_hz: 4000.0,
+                actual_hz: 2000.0,
+                ..
+            })
+        ),
+        "{e:?}"
+    );
+}
+
+// ---------------------------------------------------------------- TDMS: files built here
+
+/// One TDMS segment, little-endian, version 4713: `objects` are (path, raw index as
+/// `(type code, values)` or `None` for none, f64 properties), `raw` the raw data.
+fn segment(
+    toc: u32,
+    objects: &[(&str, Option<(u32, u64)>, &[(&str, f64)])],
+    raw: &[u8],
+) -> Vec<u8> {
+    let string = |s: &str| [&(s.len() as u32).to_le_bytes()[..], s.as_bytes()].concat();
+    let mut meta = (objects.len() as u32).to_le_bytes().to_vec();
+    for (path, index, props) in objects {
+        meta.extend(string(path));
+        match index {
+            None => meta.extend(0xFFFF_FFFFu32.to_le_bytes()),
+            Some((code, n)) => {
+                meta.extend(20u32.to_le_bytes());
+                meta.extend(code.to_le_bytes());
+                meta.extend(1u32.to_le_bytes());
+                meta.extend(n.to_le_bytes());
+            }
+        }
+        meta.extend((props.len() as u32).to_le_bytes());
+        for (k, v) in *props {
+            meta.extend(string(k));
+            meta.extend(10u32.to_le_bytes());
+            meta.extend(v.to_le_bytes());
+        }
+    }
+    let mut out = b"TDSm".to_vec();
+    out.extend(toc.to_le_bytes());
+    out.extend(4713u32.to_le_bytes());
+    out.extend(((meta.len() + raw.len()) as u64).to_le_bytes());
+    out.extend((meta.len() as u64).to_le_bytes());
+    out.extend(meta);
+    out.extend(raw);
+    out
+}
+
+/// kTocMetaData | kTocNewObjList | kTocRawData.
+const TOC_META_NEW_RAW: u32 = (1 << 1) | (1 << 2) | (1 << 3);
+
+fn f64_bytes(v: &[f64]) -> Vec<u8> {
+    v.iter().flat_map(|x| x.to_le_bytes()).collect()
+}
+
+#[test]
+fn tdms_channels_at_two_rates_name_both_channels_and_rates() {
+    let file = segment(
+        TOC_META_NEW_RAW,
+        &[
+            ("/'g'/'acc_a'", Some((10, 2)), &[("wf_increment", 0.001)]),
+            ("/'g'/'acc_b'", Some((10, 2)), &[("wf_increment", 0.0005)]),
+        ],
+        &f64_bytes(&[1.0, 2.0, 3.0, 4.0]),
+    );
+    let e = read_bytes(file, "two_rates.tdms").expect_err("two rates");
+    assert!(
+        matches!(
+            &e,
+            Error::Ingest(IngestError::ChannelRatesDiffer { first_rate_hz: 1000.0, rate_hz: 2000.0, channel, .. })
+                if channel == "acc_b"
+        ),
+        "{e:?}"
+    );
+}
+
+#[test]
+fn tdms_channels_of_two_lengths_are_channel_lengths_differ() {
+    let file = segment(
+        TOC_META_NEW_RAW,
+        &[
+            ("/'g'/'acc_a'", Some((10, 3)), &[("wf_increment", 0.001)]),
+            ("/'g'/'acc_b'", Some((10, 1)), &[("wf_increment", 0.001)]),
+        ],
+        &f64_bytes(&[1.0, 2.0, 3.0, 4.0]),
+    );
+    let e = read_bytes(file, "two_lengths.tdms").expect_err("two lengths");
+    assert!(
+        matches!(
+            e,
+            Error::Ingest(IngestError::ChannelLengthsDiffer {
+                first_frames: 3,
+                frames: 1,
+                ..
+            })
+        ),
+        "{e:?}"
+    );
+}
+
+#[test]
+fn tdms_without_wf_increment_needs_a_rate_and_takes_a_given_one() -> Result<()> {
+    let file = segment(
+        TOC_META_NEW_RAW,
+        &[("/'g'/'acc_a'", Some((10, 2)), &[])],
+        &f64_bytes(&[1.0, 2.0]),
+    );
+    let e = read_bytes(file.clone(), "no_rate.tdms").expect_err("no rate");
+    assert!(
+        matches!(&e, Error::Ingest(IngestError::ChannelRateMissing { property, .. }) if property == "wf_increment"),
+        "{e:?}"
+    );
+    let opts = ReadOptions {
+        rate_hz: Some(500.0),
+        ..ReadOptions::default()
+    };
+    let rec = read_recording_from(Cursor::new(file), Path::new("no_rate.tdms"), &opts)?;
+    assert_eq!(
+        (rec.sample_rate_hz, rec.channels[0].samples.clone()),
+        (500.0, vec![1.0, 2.0])
+    );
+    Ok(())
+}
+
+#[test]
+fn tdms_g_unit_is_converted_to_metres_per_second_squared() -> Result<()> {
+    let string = |s: &str| [&(s.len() as u32).to_le_bytes()[..], s.as_bytes()].concat();
+    // One channel named `housing` (no known prefix) whose unit_string is `g`.
+    let mut meta = 1u32.to_le_bytes().to_vec();
+    meta.extend(string("/'g'/'housing'"));
+    meta.extend([20u32, 10, 1].iter().flat_map(|x| x.to_le_bytes()));
+    meta.extend(1u64.to_le_bytes());
+    meta.extend(1u32.to_le_bytes());
+    meta.extend(string("unit_string"));
+    meta.extend(0x20u32.to_le_bytes());
+    meta.extend(string("g"));
+    let mut file = b"TDSm".to_vec();
+    file.extend(TOC_META_NEW_RAW.to_le_bytes());
+    file.extend(4712u32.to_le_bytes());
+    file.extend(((meta.len() + 8) as u64).to_le_bytes());
+    file.extend((meta.len() as u64).to_le_bytes());
+    file.extend(meta);
+    file.extend(2.0f64.to_le_bytes());
+    let opts = ReadOptions {
+        rate_hz: Some(100.0),
+        ..ReadOptions::default()
+    };
+    let rec = read_recording_from(Cursor::new(file), Path::new("g.tdms"), &opts)?;
+    let c = &rec.channels[0];
+    assert_eq!(
+        (c.spec.kind, c.spec.unit.as_str()),
+        (ChannelKind::Acceleration, "m/s^2")
+    );
+    assert!((c.samples[0] - 2.0 * 9.806_65).abs() < 1e-12);
+    Ok(())
+}
+
+#[test]
+fn tdms_big_endian_and_daqmx_segments_are_unsupported_with_the_flag_named() {
+    for (bit, needle) in [(6, "big-endian"), (7, "DAQmx")] {
+        let mut file = bytes("tdms_contiguous.tdms");
+        file[4] |= 1 << bit;
+        let e = read_bytes(file, "flagged.tdms").expect_err("unsupported flag");
+        assert!(
+            matches!(
+                e,
+                Error::Ingest(IngestError::TdmsUnsupported { segment: 0, .. })
+            ),
+            "{e:?}"
+        );
+        assert!(e.to_string().contains(needle), "{e}");
+    }
+}
+
+#[test]
+fn tdms_daqmx_raw_data_index_is_unsupported_naming_the_object() {
+    let mut file = segment(
+        TOC_META_NEW_RAW,
+        &[("/'g'/'acc_a'", Some((10, 1)), &[])],
+        &f64_bytes(&[1.0]),
+    );
+    // The raw data index length field follows the 4-byte count and the 18-byte path string.
+    let at = 28 + 4 + 4 + "/'g'/'acc_a'".len();
+    file[at..at + 4].copy_from_slice(&0x6912_0000u32.to_le_bytes());
+    let e = read_bytes(file, "daqmx.tdms").expect_err("DAQmx");
+    assert!(
+        matches!(&e, Error::Ingest(IngestError::TdmsUnsupported { object, .. }) if object == "/'g'/'acc_a'"),
+        "{e:?}"
+    );
+}
+
+#[test]
+fn tdms_cut_at_every_length_is_a_typed_error_or_fewer_whole_segments() {
+    let full = bytes("tdms_segments.tdms");
+    for len in 0..full.len() {
+        match read_bytes(full[..len].to_vec(), "cut.tdms") {
+            Ok(rec) => assert!(rec.frames() < 210, "cut at {len}: {} frames", rec.frames()),
+            Err(Error::Ingest(
+                IngestError::TdmsTruncated { .. }
+                | IngestError::TdmsFormat { .. }
+                | IngestError::ZeroChannels { .. },
+            )) => {}
+            Err(e) => panic!("cut at {len}: unexpected {e:?}"),
+        }
+    }
+}
+
+#[test]
+fn tdms_cut_inside_the_raw_data_names_segment_and_bytes_needed() {
+    let full = bytes("tdms_contiguous.tdms");
+    let e = read_bytes(full[..full.len() - 10].to_vec(), "cut.tdms").expect_err("cut");
+    match &e {
+        Error::Ingest(IngestError::TdmsTruncated {
+            segment: 1,
+            part,
+            needed_bytes,
+            file_bytes,
+            ..
+        }) => {
+            assert_eq!(part, "raw data");
+            assert_eq!(
+                (*needed_bytes, *file_bytes),
+                (full.len() as u64, full.len() as u64 - 10)
+            );
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn tdms_bad_tag_and_version_are_tdms_format_with_expected_and_found() {
+    let mut file = bytes("tdms_types.tdms");
+    file[0..4].copy_from_slice(b"TDSh");
+    let e = read_bytes(file, "index.tdms").expect_err("index file");
+    assert!(e.to_string().contains("tdms_index"), "{e}");
+    let mut file = bytes("tdms_types.tdms");
+    file[8..12].copy_from_slice(&4711u32.to_le_bytes());
+    let e = read_bytes(file, "version.tdms").expect_err("version");
+    assert!(
+        matches!(&e, Error::Ingest(IngestError::TdmsFormat { offset: 8, actual, .. }) if actual == "4711"),
+        "{e:?}"
+    );
+}

@@ -1,0 +1,345 @@
+#!/usr/bin/env python3
+"""Writes the format fixtures tests/fixtures/formats/ and their expected values (expected.json).
+
+Peers (the versions that wrote and read the committed files):
+    npTDMS 1.14.0, pyuff 2.5.8, numpy 2.4.6, Python 3.11.7
+    pip install npTDMS==1.14.0 pyuff==2.5.8
+
+TDMS:
+    tdms_contiguous.tdms   npTDMS TdmsWriter: one group, 4 numeric channels of 4 types plus a string
+                           channel, units, wf_increment, wf_start_time; two segments
+    tdms_types.tdms        npTDMS TdmsWriter: one channel per numeric type i8..u64, f32, f64, with
+                           each type's extremes
+    tdms_interleaved.tdms  written here byte by byte (npTDMS writes contiguous data only):
+                           interleaved raw data, 3 types, 2 chunks, then a last segment whose length
+                           the writer never set (0xFFFFFFFFFFFFFFFF) and whose last chunk is cut short
+    tdms_segments.tdms     written here byte by byte: 5 segments — new object list, "same raw data
+                           index as before" (0x00000000) without kTocNewObjList, a new object list
+                           in another order with new indexes, metadata only (a property changes),
+                           raw data only (repeats the layout)
+UFF 58:
+    uff_ascii.uff          pyuff: dataset 151 then three datasets 58, function type 1, ASCII
+    uff_binary.uff         pyuff: the same three datasets as 58b (binary, little-endian)
+
+expected.json holds, for each file, what the peer reads: per channel the name, unit, rate in Hz
+(1 / wf_increment, 1 / abscissa increment), start time and every value. Run from the repository
+root; the output is deterministic:
+
+    python3 tools/make_format_fixtures.py
+"""
+
+import json
+import math
+import os
+import struct
+import sys
+
+import numpy as np
+import nptdms
+import pyuff
+from nptdms import ChannelObject, GroupObject, RootObject, TdmsFile, TdmsWriter
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+OUT = os.path.join(ROOT, "tests", "fixtures", "formats")
+PEERS = {"npTDMS": nptdms.__version__, "pyuff": pyuff.__version__, "numpy": np.__version__,
+         "python": sys.version.split()[0]}
+START = np.datetime64("2024-05-01T08:30:00.250", "us")
+
+
+def path(name):
+    return os.path.join(OUT, name)
+
+
+def tone(n, rate, freq, amp, phase=0.0):
+    return [amp * math.sin(2 * math.pi * freq * i / rate + phase) for i in range(n)]
+
+
+# ---------------------------------------------------------------- TDMS via npTDMS
+
+
+def write_contiguous():
+    rate = 2000.0
+    n = 200
+    acc = np.array(tone(n, rate, 90.0, 3.5), dtype=np.float64)
+    torque = np.array([150.0 + x for x in tone(n, rate, 7.0, 4.0)], dtype=np.float32)
+    mic = np.array([int(round(x)) for x in tone(n, rate, 210.0, 12000.0)], dtype=np.int16)
+    tacho = np.array([5 if (i % 40) < 4 else 0 for i in range(n)], dtype=np.uint8)
+    common = {"wf_increment": 1.0 / rate, "wf_start_time": START, "wf_start_offset": 0.0}
+    chans = [
+        ("acc_pinion", acc, "m/s^2"),
+        ("torque_in", torque, "N*m"),
+        ("mic_front", mic, "Pa"),
+        ("tacho", tacho, "V"),
+    ]
+    with TdmsWriter(path("tdms_contiguous.tdms")) as w:
+        for half in (slice(0, n // 2), slice(n // 2, n)):
+            objs = [RootObject({"name": "bench run", "axle": "AX-0042"}),
+                    GroupObject("bench", {"rig": "hypoid 9x43"})]
+            for name, data, unit in chans:
+                props = dict(common, unit_string=unit, NI_ChannelName=name)
+                objs.append(ChannelObject("bench", name, data[half], props))
+            objs.append(ChannelObject("bench", "comment", np.array(["ok"] * 3), {}))
+            w.write_segment(objs)
+
+
+def write_types():
+    rate = 1000.0
+    kinds = [
+        ("i8", np.int8), ("i16", np.int16), ("i32", np.int32), ("i64", np.int64),
+        ("u8", np.uint8), ("u16", np.uint16), ("u32", np.uint32), ("u64", np.uint64),
+        ("f32", np.float32), ("f64", np.float64),
+    ]
+    objs = [RootObject({}), GroupObject("types", {})]
+    for label, t in kinds:
+        if np.issubdtype(t, np.integer):
+            info = np.iinfo(t)
+            values = [info.min, info.max, 0, 1, info.min + 1, info.max - 1, 7, 3]
+        else:
+            info = np.finfo(t)
+            values = [float(info.min), float(info.max), 0.0, 1.0, -0.5, float(info.tiny), 1e-3, 3.25]
+        data = np.array(values, dtype=t)
+        objs.append(ChannelObject("types", f"acc_{label}", data,
+                                  {"wf_increment": 1.0 / rate, "unit_string": "m/s^2"}))
+    with TdmsWriter(path("tdms_types.tdms")) as w:
+        w.write_segment(objs)
+
+
+# ---------------------------------------------------------------- TDMS byte by byte
+
+TOC_META, TOC_NEW_LIST, TOC_RAW, TOC_INTERLEAVED = 1 << 1, 1 << 2, 1 << 3, 1 << 5
+TYPES = {"i16": (2, "<h", 2), "i32": (3, "<i", 4), "f32": (9, "<f", 4), "f64": (10, "<d", 8)}
+
+
+def tdms_string(s):
+    b = s.encode("utf-8")
+    return struct.pack("<I", len(b)) + b
+
+
+def tdms_prop(name, value):
+    out = tdms_string(name)
+    if isinstance(value, str):
+        return out + struct.pack("<I", 0x20) + tdms_string(value)
+    if isinstance(value, tuple):  # timestamp (seconds since 1904, fraction of 2^-64 s)
+        seconds, fraction = value
+        return out + struct.pack("<IQq", 0x44, fraction, seconds)
+    return out + struct.pack("<Id", 10, value)
+
+
+def tdms_object(obj_path, index, props):
+    """index: None = no data (0xFFFFFFFF), 'same' = 0x00000000, else (type, count)."""
+    out = tdms_string(obj_path)
+    if index is None:
+        out += struct.pack("<I", 0xFFFFFFFF)
+    elif index == "same":
+        out += struct.pack("<I", 0)
+    else:
+        code = TYPES[index[0]][0]
+        out += struct.pack("<IIIQ", 20, code, 1, index[1])
+    out += struct.pack("<I", len(props))
+    for k, v in props:
+        out += tdms_prop(k, v)
+    return out
+
+
+def tdms_segment(toc, objects, raw, length_unknown=False):
+    meta = b""
+    if toc & TOC_META:
+        meta = struct.pack("<I", len(objects)) + b"".join(tdms_object(*o) for o in objects)
+    next_offset = 0xFFFFFFFFFFFFFFFF if length_unknown else len(meta) + len(raw)
+    lead = b"TDSm" + struct.pack("<IIQQ", toc, 4713, next_offset, len(meta))
+    return lead + meta + raw
+
+
+def pack(kind, values):
+    fmt = TYPES[kind][1]
+    return b"".join(struct.pack(fmt, v) for v in values)
+
+
+# 2024-05-01T08:30:00.25Z as TDMS seconds since 1904-01-01 and a fraction of 2^-64 s.
+TDMS_START = (1_714_552_200 + 2_082_844_800, 1 << 62)
+
+
+def write_interleaved():
+    rate = 4000.0
+    names = [("acc_ring", "f32", "m/s^2"), ("mic_rear", "i32", "Pa"), ("torque_out_left", "f64", "N*m")]
+    per_chunk = 16
+    objs = [("/", None, []), ("/'rig'", None, [])]
+    for name, kind, unit in names:
+        objs.append((f"/'rig'/'{name}'", (kind, per_chunk),
+                     [("unit_string", unit), ("wf_increment", 1.0 / rate),
+                      ("wf_start_time", TDMS_START)]))
+    frames = 2 * per_chunk + per_chunk + 5  # 2 chunks, 1 chunk, then 5 frames of a cut chunk
+
+    def value(c, i):
+        if c == 0:
+            return 0.5 * math.sin(2 * math.pi * 300 * i / rate)
+        if c == 1:
+            return (i * 37) % 1000 - 500
+        return 80.0 + 0.125 * i
+
+    def frames_bytes(lo, hi):
+        out = b""
+        for i in range(lo, hi):
+            for c, (_, kind, _) in enumerate(names):
+                out += pack(kind, [value(c, i)])
+        return out
+
+    seg0 = tdms_segment(TOC_META | TOC_NEW_LIST | TOC_RAW | TOC_INTERLEAVED, objs,
+                        frames_bytes(0, 2 * per_chunk))
+    # Raw data only, as before; the writer stopped inside the second chunk.
+    seg1 = tdms_segment(TOC_RAW | TOC_INTERLEAVED, [], frames_bytes(2 * per_chunk, frames),
+                        length_unknown=True)
+    with open(path("tdms_interleaved.tdms"), "wb") as f:
+        f.write(seg0 + seg1)
+
+
+def write_segments():
+    rate = 5000.0
+    acc = "/'bench'/'acc_pinion'"
+    tacho = "/'bench'/'tacho'"
+    n_total = 210
+    acc_v = tone(n_total, rate, 120.0, 2.0)
+    tacho_v = [3000 if (i % 25) < 3 else 0 for i in range(n_total)]
+    acc_props = [("unit_string", "m/s^2"), ("wf_increment", 1.0 / rate), ("wf_start_time", TDMS_START)]
+    tacho_props = [("unit_string", "V"), ("wf_increment", 1.0 / rate)]
+    segs = []
+    at = 0
+
+    def contiguous(chunks, first, counts):
+        nonlocal at
+        out = b""
+        for _ in range(chunks):
+            for name, kind, k in first:
+                vals = (acc_v if name == acc else tacho_v)[at:at + k]
+                out += pack(kind, vals)
+            at += counts
+        return out
+
+    # 0: new object list, 2 chunks of 50 values each.
+    objs = [("/", None, [("title", "segments")]), ("/'bench'", None, []),
+            (acc, ("f64", 50), acc_props), (tacho, ("i16", 50), tacho_props)]
+    segs.append(tdms_segment(TOC_META | TOC_NEW_LIST | TOC_RAW, objs,
+                             contiguous(2, [(acc, "f64", 50), (tacho, "i16", 50)], 50)))
+    # 1: the same list (no kTocNewObjList), both indexes "as in the previous segment".
+    objs = [(acc, "same", []), (tacho, "same", [])]
+    segs.append(tdms_segment(TOC_META | TOC_RAW, objs,
+                             contiguous(1, [(acc, "f64", 50), (tacho, "i16", 50)], 50)))
+    # 2: a new list in the other order, new indexes of 20 values.
+    objs = [(tacho, ("i16", 20), []), (acc, ("f64", 20), [])]
+    segs.append(tdms_segment(TOC_META | TOC_NEW_LIST | TOC_RAW, objs,
+                             contiguous(1, [(tacho, "i16", 20), (acc, "f64", 20)], 20)))
+    # 3: metadata only: the tacho gets an NI_ChannelName.
+    objs = [(tacho, "same", [("NI_ChannelName", "Tacho 1")])]
+    segs.append(tdms_segment(TOC_META, objs, b""))
+    # 4: raw data only: the layout of segment 2, two chunks.
+    segs.append(tdms_segment(TOC_RAW, [],
+                             contiguous(2, [(tacho, "i16", 20), (acc, "f64", 20)], 20)))
+    assert at == n_total, at
+    with open(path("tdms_segments.tdms"), "wb") as f:
+        f.write(b"".join(segs))
+
+
+def expected_tdms(name):
+    f = TdmsFile.read(path(name))
+    channels = []
+    for g in f.groups():
+        for c in g.channels():
+            p = c.properties
+            data = c[:]
+            numeric = np.issubdtype(data.dtype, np.number)
+            start = p.get("wf_start_time")
+            channels.append({
+                "group": g.name,
+                "name": c.name,
+                "unit": p.get("unit_string", ""),
+                "ni_channel_name": p.get("NI_ChannelName"),
+                "rate_hz": 1.0 / p["wf_increment"] if "wf_increment" in p else None,
+                "start_time": None if start is None else str(np.datetime64(start, "ms")) + "Z",
+                "numeric": bool(numeric),
+                "values": [float(v) for v in data] if numeric else [str(v) for v in data],
+            })
+    return {"peer": f"npTDMS {nptdms.__version__}", "channels": channels}
+
+
+# ---------------------------------------------------------------- UFF 58 via pyuff
+
+
+def uff_sets(binary):
+    rate = 2048.0
+    n = 128
+    x = np.arange(n) / rate
+    chans = [
+        ("acc_pinion", 101, 3, "m/s^2", np.array(tone(n, rate, 100.0, 1.5))),
+        ("acc_ring", 102, 3, "m/s^2", np.array(tone(n, rate, 250.0, 0.75, 0.3))),
+        ("mic_front", 201, 0, "Pa", np.array(tone(n, rate, 400.0, 0.02))),
+    ]
+    sets = []
+    for name, node, direction, unit, data in chans:
+        sets.append(pyuff.prepare_58(
+            binary=binary, id1=name, id2="bench run", id3="01-MAY-24 08:30:00", id4="NONE",
+            id5="NONE", func_type=1, rsp_node=node, rsp_dir=direction, ref_node=0, ref_dir=0,
+            abscissa_spacing=1, abscissa_spec_data_type=17, abscissa_axis_units_lab="s",
+            ordinate_spec_data_type=12, ordinate_axis_units_lab=unit, orddenom_spec_data_type=0,
+            z_axis_spec_data_type=0, data=data, x=x))
+    return sets
+
+
+def write_uff(name, binary):
+    p = path(name)
+    if os.path.exists(p):
+        os.remove(p)
+    u = pyuff.UFF(p)
+    sets = []
+    if not binary:
+        sets.append(pyuff.prepare_151(model_name="axle bench", description="time responses",
+                                      db_app="pyuff", program="make_format_fixtures.py",
+                                      date_db_created="01-May-24", time_db_created="08:30:00",
+                                      date_db_saved="01-May-24", time_db_saved="08:30:00",
+                                      date_db_written="01-May-24", time_db_written="08:30:00"))
+    sets += uff_sets(binary)
+    # "add" into the new file: pyuff 2.5.8 in "overwrite" mode reopens a binary file with "wb"
+    # after writing its text header, which loses the header.
+    u.write_sets(sets, mode="add")
+
+
+def expected_uff(name):
+    u = pyuff.UFF(path(name))
+    channels = []
+    for d in u.read_sets():
+        if d["type"] != 58:
+            continue
+        channels.append({
+            "name": d["id1"].strip(),
+            "node": int(d["rsp_node"]),
+            "dir": int(d["rsp_dir"]),
+            "function_type": int(d["func_type"]),
+            "unit": d["ordinate_axis_units_lab"].strip(),
+            "abscissa_inc": float(d["abscissa_inc"]),
+            "values": [float(v) for v in d["data"]],
+        })
+    return {"peer": f"pyuff {pyuff.__version__}", "channels": channels}
+
+
+def main():
+    os.makedirs(OUT, exist_ok=True)
+    write_contiguous()
+    write_types()
+    write_interleaved()
+    write_segments()
+    write_uff("uff_ascii.uff", binary=0)
+    write_uff("uff_binary.uff", binary=1)
+    expected = {"peers": PEERS, "files": {}}
+    for n in ["tdms_contiguous.tdms", "tdms_types.tdms", "tdms_interleaved.tdms",
+              "tdms_segments.tdms"]:
+        expected["files"][n] = expected_tdms(n)
+    for n in ["uff_ascii.uff", "uff_binary.uff"]:
+        expected["files"][n] = expected_uff(n)
+    with open(path("expected.json"), "w", encoding="utf-8") as f:
+        json.dump(expected, f, indent=1, sort_keys=True)
+        f.write("\n")
+    for n in sorted(os.listdir(OUT)):
+        print(f"{n}: {os.path.getsize(path(n))} bytes")
+
+
+if __name__ == "__main__":
+    main()
