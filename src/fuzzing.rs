@@ -33,6 +33,11 @@ pub fn tdms(bytes: &[u8]) {
     let _outcome: Result<Recording> = read_as(bytes, "f.tdms");
 }
 
+/// Universal-file (dataset 58) parsing of arbitrary bytes.
+pub fn uff(bytes: &[u8]) {
+    let _outcome: Result<Recording> = read_as(bytes, "f.uff");
+}
+
 /// Channel-map TOML parsing and validation of arbitrary text.
 pub fn channel_map(bytes: &[u8]) {
     if let Ok(text) = std::str::from_utf8(bytes) {
@@ -69,10 +74,11 @@ pub fn analyze(bytes: &[u8]) {
 pub type Target = fn(&[u8]);
 
 /// The targets by name, as the fuzz crate and `tests/fixtures/fuzz/<target>/` name them.
-pub const TARGETS: [(&str, Target); 6] = [
+pub const TARGETS: [(&str, Target); 7] = [
     ("wav", wav),
     ("csv", csv),
     ("tdms", tdms),
+    ("uff", uff),
     ("channel_map", channel_map),
     ("model", model),
     ("analyze", analyze),

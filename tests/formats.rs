@@ -493,3 +493,179 @@ fn tdms_bad_tag_and_version_are_tdms_format_with_expected_and_found() {
         "{e:?}"
     );
 }
+
+// ---------------------------------------------------------------- UFF 58
+
+#[test]
+fn uff58_ascii_and_binary_time_responses_match_pyuff() -> Result<()> {
+    for name in ["uff_ascii.uff", "uff_binary.uff"] {
+        let rec = read_recording(&fixture(name), &ReadOptions::default())?;
+        let want = expected(name);
+        let chans = want["channels"].as_array().expect("channels");
+        assert_eq!(rec.channels.len(), chans.len(), "{name}");
+        // pyuff reads the increment 4.88281e-04 s; its print resolution holds 2048 Hz exactly.
+        let inc = chans[0]["abscissa_inc"].as_f64().expect("increment");
+        assert!((1.0 / inc - 2048.0).abs() < 2048.0 * 1e-5);
+        assert_eq!(rec.sample_rate_hz, 2048.0, "{name}");
+        for (c, w) in rec.channels.iter().zip(chans) {
+            assert_eq!(c.spec.name, w["name"].as_str().unwrap_or_default());
+            assert_eq!(c.spec.unit, w["unit"].as_str().unwrap_or_default());
+            assert_values(
+                &format!("{name} {}", c.spec.name),
+                &c.samples,
+                w["values"].as_array().expect("values"),
+                VALUE_REL_TOL,
+            );
+        }
+        assert_eq!(rec.channels[2].spec.kind, ChannelKind::Sound);
+    }
+    Ok(())
+}
+
+#[test]
+fn uff58_map_may_name_a_channel_by_node_and_direction() -> Result<()> {
+    let (_dir, p) = with_sidecar(
+        "uff_binary.uff",
+        "[[channel]]\nname = \"ring\"\nsource = \"102+Z\"\nkind = \"acceleration\"\n",
+    );
+    let rec = read_recording(&p, &ReadOptions::default())?;
+    let want = expected("uff_binary.uff");
+    assert_eq!(rec.channels[0].spec.name, "ring");
+    assert_values(
+        "ring",
+        &rec.channels[0].samples,
+        want["channels"][1]["values"].as_array().expect("values"),
+        VALUE_REL_TOL,
+    );
+    Ok(())
+}
+
+#[test]
+fn uff58_binary_cut_short_is_uff_format_naming_the_dataset() {
+    let full = bytes("uff_binary.uff");
+    for len in (0..full.len()).step_by(97) {
+        match read_bytes(full[..len].to_vec(), "cut.uff") {
+            Err(Error::Ingest(
+                IngestError::UffFormat { .. } | IngestError::UffNoDataset { .. },
+            )) => {}
+            Ok(rec) => assert!(rec.channels.len() < 3, "cut at {len}"),
+            Err(e) => panic!("cut at {len}: {e:?}"),
+        }
+    }
+    let e = read_bytes(full[..full.len() - 100].to_vec(), "cut.uff").expect_err("cut");
+    assert!(
+        matches!(e, Error::Ingest(IngestError::UffFormat { dataset: 3, .. })),
+        "{e:?}"
+    );
+}
+
+#[test]
+fn uff58_ascii_value_that_is_not_a_number_names_line_and_text() {
+    let text = String::from_utf8(bytes("uff_ascii.uff")).expect("ASCII");
+    let bad = text.replacen("e-01 ", "e-0x ", 1);
+    assert_ne!(bad, text);
+    let e = read_bytes(bad.into_bytes(), "bad.uff").expect_err("bad value");
+    assert!(
+        matches!(e, Error::Ingest(IngestError::UffFormat { .. })),
+        "{e:?}"
+    );
+    assert!(e.to_string().contains("0x"), "{e}");
+}
+
+#[test]
+fn analyze_export_uff58_writes_the_spectra_as_type_12_datasets_that_read_back() -> Result<()> {
+    use axlediag::ingest::uff58::{Abscissa, Ordinate, read_uff58};
+    let dir = tempfile::tempdir().expect("tempdir");
+    let wav = crate::common::root().join("tests/fixtures/bad/flat_tacho.wav");
+    let o = crate::common::axlediag(
+        &[
+            "analyze",
+            wav.to_str().expect("UTF-8 path"),
+            "--speed-rpm",
+            "1311",
+            "--no-plots",
+            "--export",
+            "uff58",
+            "--out",
+            "out",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", crate::common::text(&o));
+    let uff = dir.path().join("out/spectrum.uff");
+    let mut f = std::fs::File::open(&uff).map_err(|e| Error::io(&uff, e))?;
+    let sets = read_uff58(&mut f, &uff)?;
+    let csv = std::fs::read_to_string(dir.path().join("out/spectrum.csv")).expect("spectrum.csv");
+    let rows: Vec<Vec<f64>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().expect("number")).collect())
+        .collect();
+    assert_eq!(
+        sets.len(),
+        rows[0].len() - 1,
+        "one dataset per spectrum column"
+    );
+    for (k, s) in sets.iter().enumerate() {
+        assert_eq!((s.function_type, s.abscissa_unit.as_str()), (12, "Hz"));
+        let Abscissa::Even { min, increment, .. } = s.abscissa else {
+            panic!("even abscissa expected")
+        };
+        let step = rows[1][0] - rows[0][0];
+        assert!(
+            min == 0.0 && (increment - step).abs() <= 5e-6 * step,
+            "{increment} vs {step}"
+        );
+        let Ordinate::Real(v) = &s.ordinate else {
+            panic!("real values expected")
+        };
+        assert_eq!(v.len(), rows.len());
+        for (i, row) in rows.iter().enumerate() {
+            // spectrum.csv prints 7 significant digits, the UFF 12.
+            assert!(
+                (v[i] - row[k + 1]).abs() <= 1e-6 * row[k + 1].abs() + 1e-300,
+                "{i}"
+            );
+        }
+    }
+    // A file of spectra holds no time response: as a recording it is UffNoDataset.
+    let e = read_recording(&uff, &ReadOptions::default()).expect_err("no time response");
+    assert!(
+        matches!(e, Error::Ingest(IngestError::UffNoDataset { .. })),
+        "{e:?}"
+    );
+    // pyuff, when installed, reads the same datasets.
+    let script = "import sys, pyuff\nfor d in pyuff.UFF(sys.argv[1]).read_sets():\n    print(d['func_type'], len(d['data']), repr(float(d['data'][3])), d['id1'].strip())\n";
+    match std::process::Command::new("python3")
+        .args(["-c", script, uff.to_str().unwrap_or("")])
+        .output()
+    {
+        Ok(out) if out.status.success() => {
+            let text = String::from_utf8_lossy(&out.stdout);
+            let lines: Vec<&str> = text.lines().collect();
+            assert_eq!(lines.len(), sets.len(), "{text}");
+            for (line, s) in lines.iter().zip(&sets) {
+                let f: Vec<&str> = line.splitn(4, ' ').collect();
+                let Ordinate::Real(v) = &s.ordinate else {
+                    unreachable!()
+                };
+                assert_eq!(
+                    (f[0], f[1].parse::<usize>().ok()),
+                    ("12", Some(v.len())),
+                    "{line}"
+                );
+                assert_eq!(f[2].parse::<f64>().ok(), Some(v[3]), "{line}");
+                assert_eq!(f[3], s.id1);
+            }
+        }
+        Ok(out) => println!(
+            "skipping the pyuff check: python3 with pyuff not usable ({})",
+            String::from_utf8_lossy(&out.stderr)
+                .lines()
+                .last()
+                .unwrap_or("")
+        ),
+        Err(e) => println!("skipping the pyuff check: no python3 ({e})"),
+    }
+    Ok(())
+}

@@ -35,6 +35,7 @@ fn seeds(target: &str) -> Vec<Vec<u8>> {
             files_in(&root.join("tests/fixtures/formats"), &["tdms"]),
         ]
         .concat(),
+        "uff" => files_in(&root.join("tests/fixtures/formats"), &["uff"]),
         "channel_map" => files_in(&bad, &["toml"]),
         "model" => [
             files_in(&root.join("models"), &["toml"]),

@@ -16,10 +16,17 @@ use axlediag::ingest::{ChannelKind, LayoutSource, ReadOptions, RecordingReader};
 use axlediag::model::GearModel;
 use axlediag::report::analysis::{SummaryTable, layout_text};
 
+/// An extra output format of `analyze`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Export {
+    /// The spectra as universal-file datasets 58 (function type 12), spectrum.uff.
+    Uff58,
+}
+
 /// Flags of `analyze`.
 #[derive(Debug, Args)]
 pub struct AnalyzeArgs {
-    /// Recording (.wav, .csv, .csv.gz, .tdms), or a folder: then every recording in it, one row each
+    /// Recording (.wav, .csv, .csv.gz, .tdms, .uff/.unv/.uf), or a folder: then every recording in it, one row each
     /// (a bad file is reported and the batch goes on; exit code 1). Its channel map is the sidecar `<stem>.toml`, `--channels`,
     /// or the paper's 11-channel bench layout (reported as assumed).
     pub input: PathBuf,
@@ -53,6 +60,10 @@ pub struct AnalyzeArgs {
     /// Skip the plots.
     #[arg(long)]
     pub no_plots: bool,
+    /// Extra output formats: `uff58` writes the spectra (spectrum.csv's content) as universal-file
+    /// datasets 58, function type 12, to spectrum.uff. Repeat the flag or separate with commas.
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub export: Vec<Export>,
     /// Output folder.
     #[arg(long, default_value = "out/analyze")]
     pub out: PathBuf,
@@ -168,6 +179,9 @@ fn analyze_one(
         hop_s,
         !a.no_plots,
     )?;
+    if a.export.contains(&Export::Uff58) {
+        axlediag::report::uff58::write_spectra_uff58(&out.join("spectrum.uff"), input, &analysis)?;
+    }
     Ok(Analysed { layout, analysis })
 }
 
@@ -206,7 +220,7 @@ fn run_folder(a: &AnalyzeArgs, kin: &Kinematics, hop_s: f64) -> anyhow::Result<E
         return Err(bad_flag(
             "input",
             a.input.display(),
-            "a recording (.wav, .csv, .csv.gz, .tdms) or a folder holding some",
+            "a recording (.wav, .csv, .csv.gz, .tdms, .uff) or a folder holding some",
         ));
     }
     std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;

@@ -1,4 +1,4 @@
-//! Reading bench recordings: WAV, CSV or NI TDMS files plus a channel map, into a [`Recording`]
+//! Reading bench recordings: WAV, CSV, NI TDMS or universal (UFF 58) files plus a channel map, into a [`Recording`]
 //! whose samples are in physical SI units.
 //!
 //! A raw value (what the DAQ stored: volts, picocoulombs, …) becomes a physical value by
@@ -12,6 +12,7 @@ pub(crate) mod file_channels;
 pub mod recording;
 pub mod tdms;
 pub mod time;
+pub mod uff58;
 pub mod wav;
 
 pub use self::csv::write_csv;

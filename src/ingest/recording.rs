@@ -6,6 +6,7 @@ use super::csv::CsvSource;
 use super::file_channels::select;
 use super::tdms::TdmsSource;
 use super::time::format_rfc3339;
+use super::uff58::UffSource;
 use super::wav::{ReadSeek, WavSource};
 use super::{Channel, ChannelKind, ChannelMap, ChannelSpec, LayoutSource, Recording};
 use crate::error::IngestError;
@@ -52,6 +53,7 @@ enum Source {
     Wav(WavSource),
     Csv(CsvSource),
     Tdms(TdmsSource),
+    Uff(UffSource),
 }
 
 /// Block-wise reader of a recording: samples come out in physical units, one `Vec` per channel.
@@ -66,15 +68,19 @@ enum Format {
     Wav,
     Csv { gz: bool },
     Tdms,
+    Uff,
 }
 
 /// The recording formats by file-name ending (lowercase), the one list the readers, the folder
 /// scans and the messages use.
-const FORMATS: [(&str, Format); 4] = [
+const FORMATS: [(&str, Format); 7] = [
     (".wav", Format::Wav),
     (".csv", Format::Csv { gz: false }),
     (".csv.gz", Format::Csv { gz: true }),
     (".tdms", Format::Tdms),
+    (".uff", Format::Uff),
+    (".unv", Format::Uff),
+    (".uf", Format::Uff),
 ];
 
 /// The endings of [`FORMATS`], for messages: `.wav, .csv, …`.
@@ -143,7 +149,7 @@ fn check_rate(
 }
 
 impl RecordingReader {
-    /// Opens `path` (`.wav`, `.csv`, `.csv.gz`, `.tdms`), finds its channel map and sample rate, and reads
+    /// Opens `path` (`.wav`, `.csv`, `.csv.gz`, `.tdms`, `.uff`/`.unv`/`.uf`), finds its channel map and sample rate, and reads
     /// the header (for a CSV with `time_s`, also the first 1024 rows to measure the time step).
     ///
     /// # Errors
@@ -152,7 +158,7 @@ impl RecordingReader {
         match format_of(path)? {
             Format::Wav => Self::from_wav(WavSource::open(path)?, path, opts),
             Format::Csv { gz } => Self::from_csv(CsvSource::open(path, gz)?, path, opts),
-            Format::Tdms => {
+            Format::Tdms | Format::Uff => {
                 let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
                 Self::from_reader(file, path, opts)
             }
@@ -190,6 +196,7 @@ impl RecordingReader {
                 name,
                 opts,
             ),
+            Format::Uff => Self::from_uff(UffSource::from_reader(&mut source, name)?, name, opts),
         }
     }
 
@@ -220,6 +227,25 @@ impl RecordingReader {
                 })
             }),
         }
+    }
+
+    fn from_uff(mut uff: UffSource, path: &Path, opts: &ReadOptions) -> Result<Self> {
+        let sel = select(path, opts.channel_map.as_deref(), uff.file_channels())?;
+        let rate = Self::stated_rate(path, sel.file_rate_hz, opts, &sel.map, "abscissa increment")?;
+        uff.set_specs(&sel.map.channels, &sel.indices);
+        Ok(RecordingReader {
+            info: RecordingInfo {
+                source: path.to_path_buf(),
+                sample_rate_hz: rate,
+                total_frames: Some(uff.total_frames()),
+                channels: sel.map.channels,
+                layout: sel.layout,
+                start_time: sel.map.start_time,
+                axle_serial: sel.map.axle_serial,
+            },
+            source: Source::Uff(uff),
+            frames_read: 0,
+        })
     }
 
     fn from_tdms(mut tdms: TdmsSource, path: &Path, opts: &ReadOptions) -> Result<Self> {
@@ -355,13 +381,14 @@ impl RecordingReader {
             Source::Wav(w) => w.read_into(out, max_frames)?,
             Source::Csv(c) => c.read_into(out, max_frames)?,
             Source::Tdms(t) => t.read_into(out, max_frames)?,
+            Source::Uff(u) => u.read_into(out, max_frames)?,
         };
         self.frames_read += n as u64;
         Ok(n)
     }
 }
 
-/// Reads a whole recording (`.wav`, `.csv`, `.csv.gz`, `.tdms`) into physical units.
+/// Reads a whole recording (`.wav`, `.csv`, `.csv.gz`, `.tdms`, `.uff`/`.unv`/`.uf`) into physical units.
 ///
 /// The channel map is `opts.channel_map`, else the sidecar `<stem>.toml`, else an assumed layout
 /// (see [`super::channel_map`]); [`Recording::layout`] says which.
