@@ -261,13 +261,12 @@ fn tdms_given_rate_that_disagrees_with_wf_increment_is_rate_mismatch() {
 
 // ---------------------------------------------------------------- TDMS: files built here
 
+/// An object of [`segment`]: path, raw index `(type code, values)` or `None`, f64 properties.
+type TestObject<'a> = (&'a str, Option<(u32, u64)>, &'a [(&'a str, f64)]);
+
 /// One TDMS segment, little-endian, version 4713: `objects` are (path, raw index as
 /// `(type code, values)` or `None` for none, f64 properties), `raw` the raw data.
-fn segment(
-    toc: u32,
-    objects: &[(&str, Option<(u32, u64)>, &[(&str, f64)])],
-    raw: &[u8],
-) -> Vec<u8> {
+fn segment(toc: u32, objects: &[TestObject], raw: &[u8]) -> Vec<u8> {
     let string = |s: &str| [&(s.len() as u32).to_le_bytes()[..], s.as_bytes()].concat();
     let mut meta = (objects.len() as u32).to_le_bytes().to_vec();
     for (path, index, props) in objects {

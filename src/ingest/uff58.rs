@@ -202,8 +202,11 @@ pub fn read_uff58(source: &mut impl Read, path: &Path) -> Result<Vec<Uff58Datase
     Ok(parse(source, path)?.0)
 }
 
-/// The datasets 58 and a count of every dataset type found (for messages).
-fn parse(source: &mut impl Read, path: &Path) -> Result<(Vec<Uff58Dataset>, Vec<(String, usize)>)> {
+/// How many datasets of each type (`58`, `151`, …) a file holds, for messages.
+type DatasetCounts = Vec<(String, usize)>;
+
+/// The datasets 58 and a count of every dataset type found.
+fn parse(source: &mut impl Read, path: &Path) -> Result<(Vec<Uff58Dataset>, DatasetCounts)> {
     let mut bytes = Vec::new();
     source
         .read_to_end(&mut bytes)
@@ -724,7 +727,7 @@ mod tests {
             2048.0
         );
         let r = rate_of_increment(3.0e-4, print_resolution("3.00000e-04"));
-        assert!((r - 3333.333_333).abs() < 1e-3, "{r}");
+        assert!((r - 3_333.333_333).abs() < 1e-3, "{r}");
     }
 
     #[test]
