@@ -429,13 +429,73 @@ fn run_folder(
     );
     let mut code = 0u8;
     let mut failed = 0usize;
+    // Calibration recordings first: each identifies its axle, whose other recordings (same
+    // serial) are then diagnosed against the axle's own model.
+    let mut axles: std::collections::BTreeMap<String, axlediag::identify::AxleModel> =
+        Default::default();
+    let mut serials: std::collections::BTreeMap<PathBuf, Option<String>> = Default::default();
+    let mut calibrations = Vec::new();
+    if ctx.axle.is_none() {
+        for f in &files {
+            let Ok(rec) = read(a, f) else { continue };
+            serials.insert(f.clone(), rec.axle_serial.clone());
+            if axlediag::identify::is_calibration(&rec) {
+                calibrations.push(f.clone());
+                let name = f
+                    .file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default();
+                match axlediag::identify::identify(&rec, ctx, &Default::default()) {
+                    Ok(m) => {
+                        let serial = m.serial.clone().unwrap_or_else(|| name.clone());
+                        let path = a.out.join("axles").join(format!("{serial}.toml"));
+                        m.save(&path)?;
+                        let n_id = m.parameters.iter().filter(|p| p.identified).count();
+                        println!(
+                            "{name:<40} calibration of axle {serial}: {n_id} of {} parameters identified in {:.1} s → {}",
+                            m.parameters.len(),
+                            m.elapsed_s,
+                            path.display()
+                        );
+                        table.row_str(&[
+                            &name, "calibration", "", "", "", "", "", "", "", "", "", "", "", "",
+                            &format!("identified axle {serial}: {}", path.display()),
+                        ])?;
+                        axles.insert(serial, m);
+                    }
+                    Err(e) => {
+                        let msg = crate::cli::error_text(&e.into());
+                        println!("{name:<40} calibration FAILED: {msg}");
+                        code |= EXIT_FAILED;
+                        failed += 1;
+                        table.row_str(&[
+                            &name, "failed", "", "", "", "", "", "", "", "", "", "", "", "", &msg,
+                        ])?;
+                    }
+                }
+            }
+        }
+    }
     for f in &files {
+        if calibrations.contains(f) {
+            continue;
+        }
         let name = f
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
         let out = a.out.join(crate::cli::analyze::stem_of(f));
-        match diagnose_one(a, ctx, opts, (f, baseline), &out, a.reports) {
+        let own = serials
+            .get(f)
+            .cloned()
+            .flatten()
+            .and_then(|s| axles.get(&s).cloned());
+        let against = own.as_ref().map(|m| {
+            let mut c = ctx.clone();
+            c.axle = Some(m.clone());
+            c
+        });
+        match diagnose_one(a, against.as_ref().unwrap_or(ctx), opts, (f, baseline), &out, a.reports) {
             Ok(done) => {
                 let d = &done.diagnosis;
                 let v = &d.verdict;

@@ -16,8 +16,6 @@ pub mod frf;
 pub mod gear;
 pub mod lm;
 
-use std::path::Path;
-
 pub use axle::{AxleModel, AxleParameter};
 
 use crate::diagnose::LibraryContext;
@@ -244,9 +242,25 @@ pub fn identify(rec: &Recording, ctx: &LibraryContext, opts: &IdentifyOptions) -
     ))
 }
 
-/// Whether `path` names a calibration recording by its sidecar (`purpose = "calibration"`) —
-/// see [`crate::ingest::RecordingInfo`].
-pub fn is_calibration_name(path: &Path) -> bool {
-    path.file_stem()
-        .is_some_and(|s| s.to_string_lossy().to_ascii_lowercase().contains("calibration"))
+/// Whether `rec` holds a run-up (a tacho whose speed, smoothed over 9 revolutions, rises by at
+/// least [`MIN_RUNUP_RISE`]): a calibration recording, for `identify` rather than `diagnose`.
+pub fn is_calibration(rec: &Recording) -> bool {
+    let Some(tacho) = rec.first_of_kind(ChannelKind::Tacho) else {
+        return false;
+    };
+    let opts = TachoOptions {
+        pulses_per_rev: tacho.spec.pulses_per_rev.unwrap_or(1),
+        ..TachoOptions::default()
+    };
+    let Ok(t) = analyze_tacho(&tacho.samples, rec.sample_rate_hz, &opts) else {
+        return false;
+    };
+    let sp: Vec<f64> = t.speed_rpm_per_rev.iter().map(|x| x.1).collect();
+    if sp.len() < 9 {
+        return false;
+    }
+    let smooth: Vec<f64> = sp.windows(9).map(|w| w.iter().sum::<f64>() / 9.0).collect();
+    let lo = smooth.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = smooth.iter().copied().fold(0.0, f64::max);
+    hi / lo - 1.0 >= MIN_RUNUP_RISE
 }
