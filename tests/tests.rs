@@ -12,5 +12,6 @@ mod ingest;
 mod model;
 mod monitor;
 mod order;
+mod runup;
 mod synth;
 mod synth_analyze;

@@ -1,5 +1,6 @@
-//! `axlediag analyze`: one recording → features.json, orders.csv, spectrum.csv, blocks.csv, plots,
-//! and a short summary on the terminal. The file is read block by block (never whole).
+//! `axlediag analyze`: one recording → features.json, orders.csv, spectrum.csv, blocks.csv, plots
+//! (for a speed sweep also order_cuts.csv and the Campbell maps), and a short summary on the
+//! terminal. The file is read block by block (never whole).
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -10,11 +11,12 @@ use clap::Args;
 use axlediag::dsp::order::{OrderName, OrderValue};
 use axlediag::error::Error;
 use axlediag::features::{
-    Analysis, BlockOptions, FeatureOptions, Kinematics, SpeedSource, analyze_blocks,
+    Analysis, BlockOptions, FeatureOptions, Kinematics, RUNUP_SPEED_VARIATION, SpeedSource,
+    analyze_blocks,
 };
 use axlediag::ingest::{ChannelKind, LayoutSource, ReadOptions, RecordingReader};
 use axlediag::model::GearModel;
-use axlediag::report::analysis::{SummaryTable, layout_text};
+use axlediag::report::analysis::{RUN_UP_OUTPUTS, SummaryTable, layout_text};
 
 /// Flags of `analyze`.
 #[derive(Debug, Args)]
@@ -220,6 +222,7 @@ fn run_folder(a: &AnalyzeArgs, kin: &Kinematics, hop_s: f64) -> anyhow::Result<E
         "recording", "rpm", "N·m", "regime", "rms", "kurt", "crest", "mesh_1x", "FM4", "gear FM4"
     );
     let mut failed = 0usize;
+    let mut runups = 0usize;
     for f in &files {
         let name = f
             .file_name()
@@ -235,11 +238,17 @@ fn run_folder(a: &AnalyzeArgs, kin: &Kinematics, hop_s: f64) -> anyhow::Result<E
                     .channels
                     .iter()
                     .find(|c| c.kind == ChannelKind::Acceleration);
+                // A sweep shows its speed range, never only the mean.
+                let rpm = if an.analysis.run_up.is_some() {
+                    format!("{:.0}-{:.0}", op.speed_rpm_min, op.speed_rpm_max)
+                } else {
+                    format!("{:.1}", op.speed_rpm_mean)
+                };
                 if let Some(c) = acc {
                     println!(
-                        "{:<38} {:>8.1} {:>8.1} {:<8} {:>9.4} {:>6.2} {:>6.2} {:>9.4} {:>6.2} {:>10.2}{}",
+                        "{:<38} {:>8} {:>8.1} {:<8} {:>9.4} {:>6.2} {:>6.2} {:>9.4} {:>6.2} {:>10.2}{}",
                         name,
-                        op.speed_rpm_mean,
+                        rpm,
                         tq,
                         regime,
                         c.stats.rms,
@@ -263,6 +272,7 @@ fn run_folder(a: &AnalyzeArgs, kin: &Kinematics, hop_s: f64) -> anyhow::Result<E
                         }
                     );
                 }
+                runups += usize::from(an.analysis.run_up.is_some());
                 table.ok(&name, &an.layout, &an.analysis)?;
             }
             Err(e) => {
@@ -275,10 +285,15 @@ fn run_folder(a: &AnalyzeArgs, kin: &Kinematics, hop_s: f64) -> anyhow::Result<E
     }
     table.finish()?;
     println!(
-        "{} recording(s), {} failed; wrote {}/summary.csv and one folder per recording (features.json, orders.csv, spectrum.csv, blocks.csv, plots)",
+        "{} recording(s), {} failed; wrote {}/summary.csv and one folder per recording (features.json, orders.csv, spectrum.csv, blocks.csv, plots{})",
         files.len(),
         failed,
-        a.out.display()
+        a.out.display(),
+        if runups > 0 {
+            format!("; {runups} run-up(s) also {RUN_UP_OUTPUTS}")
+        } else {
+            String::new()
+        }
     );
     Ok(if failed > 0 {
         ExitCode::from(1)
@@ -314,11 +329,22 @@ fn summary(input: &Path, out: &Path, layout: &LayoutSource, an: &Analysis) {
         },
         SpeedSource::Given => "GIVEN (--speed-rpm, no mesh peak found)".into(),
     };
+    let speed = match &an.run_up {
+        // A sweep: the range first, the mean only beside it.
+        Some(r) => format!(
+            "{:.1}-{:.1} rpm run-up (mean {:.1}, spread {:.0} %)",
+            op.speed_rpm_min,
+            op.speed_rpm_max,
+            op.speed_rpm_mean,
+            100.0 * r.speed_variation
+        ),
+        None => format!(
+            "{:.1} rpm (min {:.1}, max {:.1})",
+            op.speed_rpm_mean, op.speed_rpm_min, op.speed_rpm_max
+        ),
+    };
     println!(
-        "speed: {:.1} rpm (min {:.1}, max {:.1}), {src}; Z1 = {}{}, mesh {:.1} Hz, {:.0} meshing cycles",
-        op.speed_rpm_mean,
-        op.speed_rpm_min,
-        op.speed_rpm_max,
+        "speed: {speed}, {src}; Z1 = {}{}, mesh {:.1} Hz, {:.0} meshing cycles",
         f.kinematics.z_pinion,
         f.kinematics
             .z_gear
@@ -389,6 +415,34 @@ fn summary(input: &Path, out: &Path, layout: &LayoutSource, an: &Analysis) {
             opt(c.gear.na4),
             opt(c.gear_shaft.and_then(|g| g.fm4)),
             opt(c.gear_shaft.and_then(|g| g.na4))
+        );
+    }
+    if let Some(r) = &an.run_up {
+        if an.blocks.len() > 1 {
+            let ranges: Vec<String> = an
+                .blocks
+                .iter()
+                .map(|b| {
+                    let o = &b.features.operating_point;
+                    format!(
+                        "{:.1}-{:.1} s {:.0}-{:.0} rpm",
+                        b.t_start_s,
+                        b.t_start_s + b.features.duration_s,
+                        o.speed_rpm_min,
+                        o.speed_rpm_max
+                    )
+                })
+                .collect();
+            println!("  blocks: {}", ranges.join(", "));
+        }
+        println!(
+            "run-up: speed spread {:.0} % > {:.0} %: order cuts of {} orders in {}-revolution windows, {:.0} rpm bins; {}",
+            100.0 * r.speed_variation,
+            100.0 * RUNUP_SPEED_VARIATION,
+            r.orders.len(),
+            r.window_revs,
+            r.bin_width_rpm,
+            RUN_UP_OUTPUTS
         );
     }
     println!("wrote {}", out.display());

@@ -1,10 +1,13 @@
 //! Signal processing shared by bench recordings and simulated signals: windows, spectra, Welch PSD,
-//! statistics, envelope analysis, order tracking, TSA on both shafts and wavelet packets.
+//! statistics, envelope analysis, order tracking (at one speed and through a sweep), Campbell maps, TSA
+//! on both shafts and wavelet packets.
 
+pub mod campbell;
 pub mod envelope;
 mod fft;
 pub(crate) mod filter;
 pub mod order;
+pub mod order_cut;
 pub mod resample;
 pub mod spectrum;
 pub mod stats;

@@ -304,6 +304,30 @@ fn lagrange6_weights(p: f64) -> (isize, [f64; 6]) {
     (base as isize, w)
 }
 
+/// Fractional offsets averaged by [`lagrange6_mean_gain`] (midpoints of 256 equal steps).
+const GAIN_OFFSETS: usize = 256;
+
+/// Mean complex gain of the 6-point Lagrange interpolation of [`lagrange6`] for a tone at
+/// `freq_over_fs` (frequency over the sample rate, 0 ..= 0.5), averaged over the fractional offset.
+///
+/// A tone e^{iωn} interpolated at p = base + μ reads e^{iωp}·H(μ), H(μ) = Σ_j w_j(μ)·e^{iω(j−2−μ)}.
+/// An angle grid visits every μ evenly (its samples advance by less than one time sample, at
+/// positions incommensurate with the time grid), so a DFT over many grid samples sees the mean of
+/// H: this is the factor that order tracking divides by (|H| is 0.99873 at 0.14·fs, see the module
+/// docs). The scatter of H about its mean lands in other orders as a small noise floor.
+pub(crate) fn lagrange6_mean_gain(freq_over_fs: f64) -> Complex<f64> {
+    let omega = 2.0 * std::f64::consts::PI * freq_over_fs;
+    let mut acc = Complex::new(0.0, 0.0);
+    for m in 0..GAIN_OFFSETS {
+        let mu = (m as f64 + 0.5) / GAIN_OFFSETS as f64;
+        let (_, w) = lagrange6_weights(mu);
+        for (j, wj) in w.iter().enumerate() {
+            acc += Complex::from_polar(*wj, omega * (j as f64 - 2.0 - mu));
+        }
+    }
+    acc / GAIN_OFFSETS as f64
+}
+
 /// A signal sampled at equal shaft angles: `samples_per_rev` samples per pinion revolution over
 /// `revs` whole revolutions (sample j is at angle j / `samples_per_rev` rev from the first node).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

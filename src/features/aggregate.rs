@@ -4,6 +4,7 @@
 
 use super::block::BlockOut;
 use super::regime::{TorqueTrack, torque_features};
+use super::runup::{RUNUP_SPEED_VARIATION, RunUpReducer};
 use super::types::{
     Analysis, BlockRow, ChannelFeatures, ChannelOrderSpectrum, ChannelSpectrum, FeatureOptions,
     Features, GearFeatures, OperatingPointFeatures, OrderFeature, Products, WaveletBand,
@@ -27,6 +28,7 @@ pub(super) struct Reducer {
     spec_cnt: Vec<f64>,
     ord_sum: Vec<OrderSum>,
     speed: Vec<(f64, f64)>,
+    runup: RunUpReducer,
 }
 
 /// Running sum of one channel's order spectra on the first block's order grid.
@@ -123,6 +125,9 @@ impl Reducer {
                     }
                 }
             }
+        }
+        if let Some(r) = out.runup {
+            self.runup.add(r);
         }
         for p in out.speed_points {
             if self.speed.last().is_none_or(|l| p.0 > l.0) {
@@ -391,6 +396,17 @@ pub(super) fn finish(
         }
     }
     let speed_profile_rpm = reducer.speed;
+    // A sweep, over the recording or inside one block, gets its order cuts and Campbell maps.
+    let speed_variation = blocks
+        .iter()
+        .map(|b| spread(&b.features.operating_point))
+        .fold(spread(&features.operating_point), f64::max);
+    let run_up = (reducer.products == Products::All && speed_variation > RUNUP_SPEED_VARIATION)
+        .then(|| {
+            reducer
+                .runup
+                .finish(specs, &opts.kinematics, fs, speed_variation)
+        });
     debug_assert!(features.numbers().iter().all(|v| v.is_finite()));
     Ok(Analysis {
         source: path.to_path_buf(),
@@ -401,7 +417,17 @@ pub(super) fn finish(
         spectra,
         order_spectra,
         speed_profile_rpm,
+        run_up,
     })
+}
+
+/// Speed spread (max − min) / mean of an operating point (0 for a zero mean).
+fn spread(op: &OperatingPointFeatures) -> f64 {
+    if op.speed_rpm_mean > 0.0 {
+        (op.speed_rpm_max - op.speed_rpm_min) / op.speed_rpm_mean
+    } else {
+        0.0
+    }
 }
 
 /// Linear interpolation of an order spectrum at `order` (0 outside).

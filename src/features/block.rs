@@ -6,6 +6,7 @@ use crate::error::FeatureError;
 use rayon::prelude::*;
 
 use super::channel::{ChannelOut, analyze_channel};
+use super::runup::{BlockRunUp, RunUpContext, block_runup, campbell_channels, tracked_orders};
 use super::speed::block_speed;
 use super::types::{FeatureOptions, Features, MIN_SAMPLES_PER_REV, OperatingPointFeatures};
 use crate::dsp::order::{AngleGrid, OrderSet, OrderSpectrum, ShaftAngle, min_samples_per_rev};
@@ -26,11 +27,13 @@ pub(super) struct BlockOut {
     pub(super) torque: Option<(String, Moments)>,
     /// (channel index in the recording, moments of the block) of every analysed channel.
     pub(super) moments: Vec<(usize, Moments)>,
+    /// The block's order track and short-time spectra, when asked for.
+    pub(super) runup: Option<BlockRunUp>,
 }
 
 /// The features of one block of frames starting at `t0` s: its speed, its angle grid, every
 /// non-tacho channel analysed in parallel (torque and regime are filled in by the drivers, which
-/// know the whole recording's deadband).
+/// know the whole recording's deadband); with `runup`, also the block's run-up products.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn analyze_block(
     data: &[&[f64]],
@@ -39,7 +42,7 @@ pub(super) fn analyze_block(
     t0: f64,
     hop_s: f64,
     opts: &FeatureOptions,
-    frame_len: Option<usize>,
+    (frame_len, runup): (Option<usize>, Option<RunUpContext>),
     path: &std::path::Path,
 ) -> Result<BlockOut> {
     let frames = data.first().map_or(0, |c| c.len());
@@ -74,6 +77,27 @@ pub(super) fn analyze_block(
     // All channels resampled in one pass over the grid's weights.
     let signals: Vec<&[f64]> = idx.iter().map(|&i| data[i]).collect();
     let angles = grid.resample_many_finite(&signals);
+    let runup = match runup {
+        Some(ctx) => {
+            let views: Vec<&[f64]> = angles.iter().map(|a| a.data.as_slice()).collect();
+            let orders: Vec<f64> = tracked_orders(&opts.kinematics)
+                .iter()
+                .map(|o| o.order)
+                .collect();
+            Some(block_runup(
+                ctx,
+                data,
+                &campbell_channels(specs),
+                &views,
+                spr,
+                fs,
+                &speed.rev_times_s,
+                &curve,
+                &orders,
+            )?)
+        }
+        None => None,
+    };
     let outs: Vec<ChannelOut> = idx
         .par_iter()
         .zip(angles)
@@ -135,5 +159,6 @@ pub(super) fn analyze_block(
         revs_first_hop,
         torque,
         moments,
+        runup,
     })
 }

@@ -60,6 +60,7 @@
 //! | `channel.rs` | one channel of a block: statistics, orders, envelope, TSA metrics, wavelet packets, Welch spectrum |
 //! | `block.rs` | one block: speed, angle grid, channels in parallel |
 //! | `regime.rs` | the smoothed torque track, regime runs, torque features |
+//! | `runup.rs` | a sweep's order cuts and Campbell maps, block by block ([`RunUp`]) |
 //! | `aggregate.rs` | blocks folded into the recording's features and mean spectra |
 //! | `run.rs` | the block loop and the public entry points ([`analyze_blocks`], [`analyze_recording`], [`features_of`]) |
 //!
@@ -70,6 +71,7 @@ mod block;
 mod channel;
 mod regime;
 mod run;
+mod runup;
 mod schema;
 mod source;
 mod speed;
@@ -77,6 +79,10 @@ mod types;
 
 pub use run::{
     analyze_blocks, analyze_blocks_for, analyze_recording, analyze_recording_for, features_of,
+};
+pub use runup::{
+    ChannelCampbell, RUNUP_BIN_WIDTH_RPM, RUNUP_ORDERS, RUNUP_SPEED_VARIATION, RUNUP_WINDOW_REVS,
+    RunUp,
 };
 pub(crate) use schema::constants_text;
 pub use schema::{FeatureId, GearMetric, SPL_REFERENCE_PA, Unit, WAVELET_BANDS};

@@ -5,6 +5,7 @@
 use super::aggregate::{Reducer, finish};
 use super::block::analyze_block;
 use super::regime::TorqueTrack;
+use super::runup::RunUpContext;
 use super::source::{Buffered, FrameSource, MemorySource};
 use super::types::{
     Analysis, BlockOptions, FeatureOptions, Features, Products, spectrum_frame_len,
@@ -108,14 +109,33 @@ fn run_blocks(
         let block_fl = (products == Products::All).then_some(fl);
         let block = src.frames(start_frame, start_frame + take);
         let t0 = start_frame as f64 / fs;
-        let out = analyze_block(&block, specs, fs, t0, h as f64 / fs, opts, block_fl, path)
-            .map_err(|e| {
-                Error::Features(FeatureError::InBlock {
-                    path: path.to_path_buf(),
-                    t_start_s: t0,
-                    source: Box::new(e),
-                })
-            })?;
+        // Each block owns the run-up windows and frames that start before the next block does.
+        let is_last = take == len && eof;
+        let runup = (products == Products::All).then_some(RunUpContext {
+            first_sample: start_frame,
+            own_end_sample: if is_last {
+                usize::MAX
+            } else {
+                start_frame + h.min(len)
+            },
+        });
+        let out = analyze_block(
+            &block,
+            specs,
+            fs,
+            t0,
+            h as f64 / fs,
+            opts,
+            (block_fl, runup),
+            path,
+        )
+        .map_err(|e| {
+            Error::Features(FeatureError::InBlock {
+                path: path.to_path_buf(),
+                t_start_s: t0,
+                source: Box::new(e),
+            })
+        })?;
         if partition {
             for &(c, m) in &out.moments {
                 moments[c] = moments[c].merge(m);

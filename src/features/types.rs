@@ -502,6 +502,10 @@ pub struct Analysis {
     pub order_spectra: Vec<ChannelOrderSpectrum>,
     /// Speed profile: (t in s, pinion rpm), one point per revolution (or per block when estimated).
     pub speed_profile_rpm: Vec<(f64, f64)>,
+    /// Order cuts and Campbell maps, when the speed of the recording or of a block varies by more
+    /// than [`super::RUNUP_SPEED_VARIATION`] (and the analysis computes [`Products::All`]).
+    #[serde(default)]
+    pub run_up: Option<super::RunUp>,
 }
 
 /// Frame length of the averaged spectra: the power of two nearest to 1 s (≈ 1 Hz bins), at most

@@ -1,5 +1,6 @@
 //! What `analyze` writes for one recording: features.json, orders.csv, spectrum.csv, blocks.csv
-//! and the spectrum, order-spectrum, speed and indicator plots (presentation only: the analysis is
+//! and the spectrum, order-spectrum, speed and indicator plots; for a speed sweep also
+//! order_cuts.csv, the Campbell maps and the order-cut plot (presentation only: the analysis is
 //! computed by [`crate::features`] before it comes here).
 
 use std::path::Path;
@@ -9,13 +10,16 @@ use serde::Serialize;
 use crate::dsp::order::OrderName;
 use crate::dsp::order::OrderValue;
 use crate::error::Result;
-use crate::features::{Analysis, ChannelFeatures, FeatureId, Features, GearMetric, Unit};
+use crate::features::{Analysis, ChannelFeatures, FeatureId, Features, GearMetric, RunUp, Unit};
 use crate::ingest::{ChannelKind, LayoutSource};
 use crate::report::plot::{BarGroup, BarPlot, LinePlot, Marker, Series};
+use crate::report::runup::{CampbellPlot, OrderCutPlot, OrderLine};
 use crate::report::write::{self, CsvTable};
 
 /// Writes everything `analyze` writes for one analysed recording into `out` (which must exist):
-/// features.json, orders.csv, spectrum.csv, blocks.csv and, when `plots`, the plots.
+/// features.json, orders.csv, spectrum.csv, blocks.csv and, when `plots`, the plots; for a
+/// sweep ([`Analysis::run_up`]) also order_cuts.csv and, when `plots`, `campbell_<channel>` and
+/// `order_cuts`.
 ///
 /// # Errors
 /// [`crate::Error::Io`], [`crate::Error::Serialize`] and [`crate::Error::Plot`] naming the file.
@@ -46,7 +50,140 @@ pub fn write_analysis(
     if plots {
         write_plots(out, analysis)?;
     }
+    if let Some(r) = &analysis.run_up {
+        write_order_cuts(&out.join("order_cuts.csv"), r)?;
+        if plots {
+            write_runup_plots(out, analysis, r)?;
+        }
+    }
     Ok(())
+}
+
+/// The output files of a sweep, for the lists `analyze` prints.
+pub const RUN_UP_OUTPUTS: &str = "order_cuts.csv, campbell_<channel>.svg/.png, order_cuts.svg/.png";
+
+/// The name of the tracked order `order` (`mesh_1x`, …), from the run-up's list.
+fn order_name(r: &RunUp, order: f64) -> &str {
+    r.orders
+        .iter()
+        .find(|o| o.order == order)
+        .map_or("", |o| o.name.as_str())
+}
+
+/// The label of a named order for people (`mesh 1×`), else its name.
+fn order_label(name: &str) -> String {
+    name.parse::<OrderName>()
+        .map_or_else(|_| name.to_string(), |n| n.label().to_string())
+}
+
+fn write_order_cuts(path: &Path, r: &RunUp) -> Result<()> {
+    let mut t = CsvTable::create(
+        path,
+        &[
+            "channel",
+            "order",
+            "order_name",
+            "rpm_centre",
+            "amplitude",
+            "phase_rad",
+            "windows",
+        ],
+    )?;
+    for cut in &r.cuts {
+        let name = order_name(r, cut.order);
+        for (((c, a), p), n) in cut
+            .rpm_centres
+            .iter()
+            .zip(&cut.amplitude)
+            .zip(&cut.phase_rad)
+            .zip(&cut.windows)
+        {
+            t.row(&[
+                cut.channel.clone(),
+                format!("{:.6}", cut.order),
+                name.to_string(),
+                format!("{c:.1}"),
+                format!("{a:.9e}"),
+                format!("{p:.6}"),
+                n.to_string(),
+            ])?;
+        }
+    }
+    t.finish()
+}
+
+fn write_runup_plots(out: &Path, a: &Analysis, r: &RunUp) -> Result<()> {
+    let k = &a.features.kinematics;
+    let lines: Vec<OrderLine> = [
+        OrderName::Pinion1x,
+        OrderName::Mesh1x,
+        OrderName::Mesh2x,
+        OrderName::Mesh3x,
+        OrderName::Mesh4x,
+    ]
+    .into_iter()
+    .filter_map(|n| {
+        n.order(k.z_pinion, k.z_gear).map(|order| OrderLine {
+            order,
+            label: n.label().to_string(),
+        })
+    })
+    .collect();
+    let op = &a.features.operating_point;
+    for c in &r.campbell {
+        CampbellPlot {
+            title: format!(
+                "{}: Campbell map, {:.0}-{:.0} rpm (Hann, {} samples, {:.0} rpm bins)",
+                c.channel,
+                op.speed_rpm_min,
+                op.speed_rpm_max,
+                r.campbell_frame_len,
+                r.bin_width_rpm
+            ),
+            map: &c.map,
+            unit: c.unit.clone(),
+            bin_width_rpm: r.bin_width_rpm,
+            lines: lines.clone(),
+        }
+        .write(&out.join(format!("campbell_{}", c.channel)))?;
+    }
+    let panels = r
+        .campbell
+        .iter()
+        .map(|c| {
+            let cuts = r
+                .cuts
+                .iter()
+                .filter(|cut| cut.channel == c.channel && !cut.rpm_centres.is_empty())
+                .map(|cut| {
+                    let name = order_name(r, cut.order);
+                    (
+                        cut,
+                        format!("{} (order {})", order_label(name), fmt_order(cut.order)),
+                    )
+                })
+                .collect();
+            (c.channel.clone(), c.unit.clone(), cuts)
+        })
+        .collect();
+    OrderCutPlot {
+        title: format!(
+            "order cuts, {} revolutions per window, {:.0} rpm bins",
+            r.window_revs, r.bin_width_rpm
+        ),
+        panels,
+    }
+    .write(&out.join("order_cuts"))?;
+    Ok(())
+}
+
+/// An order as people write it: `9`, `0.209`.
+fn fmt_order(o: f64) -> String {
+    if o.fract() == 0.0 {
+        format!("{o:.0}")
+    } else {
+        format!("{o:.3}")
+    }
 }
 
 /// features.json.

@@ -9,6 +9,7 @@
 //! | `figures.rs` | the model's figures: time history, phase plane, 3-D trajectory, spectra |
 //! | `html.rs` | self-contained HTML pages |
 //! | `plot.rs` | line, scatter and bar plots (plotters, embedded font) |
+//! | `runup.rs` | a sweep's figures: the Campbell map and the order cuts |
 //! | `write.rs` | JSON and CSV writers |
 
 pub mod analysis;
@@ -17,4 +18,5 @@ pub mod diagnosis;
 pub mod figures;
 pub mod html;
 pub mod plot;
+pub mod runup;
 pub mod write;

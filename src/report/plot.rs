@@ -147,14 +147,14 @@ pub struct Trajectory3d {
     pub points: Vec<(f64, f64, f64)>,
 }
 
-fn plot_err(path: &Path, e: impl std::fmt::Display) -> Error {
+pub(super) fn plot_err(path: &Path, e: impl std::fmt::Display) -> Error {
     Error::Plot {
         path: path.to_path_buf(),
         detail: e.to_string(),
     }
 }
 
-fn finite_range(values: impl Iterator<Item = f64>, log: bool) -> (f64, f64) {
+pub(super) fn finite_range(values: impl Iterator<Item = f64>, log: bool) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for v in values {
         if v.is_finite() && (!log || v > 0.0) {
@@ -182,6 +182,17 @@ fn write_both(
     draw: &dyn Fn(DrawingArea<SVGBackend, Shift>) -> Result<()>,
     draw_png: &dyn Fn(DrawingArea<BitMapBackend, Shift>) -> Result<()>,
 ) -> Result<Vec<PathBuf>> {
+    write_both_sized(stem, SIZE, draw, draw_png)
+}
+
+/// Draws a figure of `size` px as `<stem>.svg` and `<stem>.png` (the font registered, the
+/// folder made).
+pub(super) fn write_both_sized(
+    stem: &Path,
+    size: (u32, u32),
+    draw: &dyn Fn(DrawingArea<SVGBackend, Shift>) -> Result<()>,
+    draw_png: &dyn Fn(DrawingArea<BitMapBackend, Shift>) -> Result<()>,
+) -> Result<Vec<PathBuf>> {
     ensure_font();
     if let Some(dir) = stem.parent() {
         if !dir.as_os_str().is_empty() {
@@ -191,18 +202,18 @@ fn write_both(
     let svg = stem.with_extension("svg");
     let png = stem.with_extension("png");
     {
-        let root = SVGBackend::new(&svg, SIZE).into_drawing_area();
+        let root = SVGBackend::new(&svg, size).into_drawing_area();
         draw(root)?;
     }
     {
-        let root = BitMapBackend::new(&png, SIZE).into_drawing_area();
+        let root = BitMapBackend::new(&png, size).into_drawing_area();
         draw_png(root)?;
     }
     Ok(vec![svg, png])
 }
 
 /// Short numeric labels: 3 significant digits, engineering-friendly.
-fn fmt_tick(v: f64) -> String {
+pub(super) fn fmt_tick(v: f64) -> String {
     // Axes are in µm, m/s, Hz, …: anything this small is round-off of a zero tick.
     if v.abs() < 1e-12 {
         return "0".into();
@@ -227,7 +238,7 @@ fn fmt_tick(v: f64) -> String {
 }
 
 /// Title font size that fits the figure width (DejaVu Sans averages ~0.55 em per character).
-fn title_size(title: &str) -> u32 {
+pub(super) fn title_size(title: &str) -> u32 {
     let chars = title.chars().count().max(1) as f64;
     let fit = (f64::from(SIZE.0) - 40.0) / (0.55 * chars);
     fit.clamp(12.0, 24.0) as u32
