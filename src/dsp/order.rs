@@ -304,8 +304,10 @@ fn lagrange6_weights(p: f64) -> (isize, [f64; 6]) {
     (base as isize, w)
 }
 
-/// Fractional offsets averaged by [`lagrange6_mean_gain`] (midpoints of 256 equal steps).
-const GAIN_OFFSETS: usize = 256;
+/// Fractional offsets averaged by [`lagrange6_mean_gain`]: midpoints of 64 equal steps. H is
+/// smooth in μ, so the midpoint rule's relative error falls as 1/steps²: against 2048 steps it is
+/// 1.3e-7 at 0.14·fs, 2.8e-6 at 0.25·fs and 3.3e-5 at 0.45·fs.
+const GAIN_OFFSETS: usize = 64;
 
 /// Mean complex gain of the 6-point Lagrange interpolation of [`lagrange6`] for a tone at
 /// `freq_over_fs` (frequency over the sample rate, 0 ..= 0.5), averaged over the fractional offset.
@@ -317,13 +319,18 @@ const GAIN_OFFSETS: usize = 256;
 /// docs). The scatter of H about its mean lands in other orders as a small noise floor.
 pub(crate) fn lagrange6_mean_gain(freq_over_fs: f64) -> Complex<f64> {
     let omega = 2.0 * std::f64::consts::PI * freq_over_fs;
+    // e^{iω(j−2)} for the six nodes, and e^{−iωμ} stepped from offset to offset.
+    let nodes: [Complex<f64>; 6] =
+        std::array::from_fn(|j| Complex::from_polar(1.0, omega * (j as f64 - 2.0)));
+    let step = Complex::from_polar(1.0, -omega / GAIN_OFFSETS as f64);
+    let mut shift = Complex::from_polar(1.0, -0.5 * omega / GAIN_OFFSETS as f64);
     let mut acc = Complex::new(0.0, 0.0);
     for m in 0..GAIN_OFFSETS {
         let mu = (m as f64 + 0.5) / GAIN_OFFSETS as f64;
         let (_, w) = lagrange6_weights(mu);
-        for (j, wj) in w.iter().enumerate() {
-            acc += Complex::from_polar(*wj, omega * (j as f64 - 2.0 - mu));
-        }
+        let h: Complex<f64> = w.iter().zip(&nodes).map(|(wj, e)| e * *wj).sum();
+        acc += h * shift;
+        shift *= step;
     }
     acc / GAIN_OFFSETS as f64
 }

@@ -170,6 +170,19 @@ pub(crate) fn track_angle_signals(
     // Highest order whose Hann main lobe (±2 bins of 1/window_revs orders) fits under the grid's
     // Nyquist order.
     let top_order = 0.5 * samples_per_rev as f64 - 2.0 / window_revs as f64;
+    // e^{−i2πk·i/samples_per_rev} over one revolution, per order (real and imaginary parts, so
+    // that the dot products vectorize).
+    let tables: Vec<(Vec<f64>, Vec<f64>)> = orders
+        .iter()
+        .map(|&k| {
+            (0..samples_per_rev)
+                .map(|i| {
+                    let a = -2.0 * std::f64::consts::PI * k * i as f64 / samples_per_rev as f64;
+                    (a.cos(), a.sin())
+                })
+                .unzip()
+        })
+        .collect();
     // Per window: its description and values[order][channel].
     type WindowOut = (TrackWindow, Vec<Vec<Option<Complex64>>>);
     let per_window: Vec<WindowOut> = starts
@@ -190,38 +203,45 @@ pub(crate) fn track_angle_signals(
                 speed_change: (hi - lo) / speed_rpm,
             };
             let j0 = r * samples_per_rev;
-            let mut weighted = vec![Complex64::new(0.0, 0.0); n];
+            // The Hann-weighted samples of each channel, shared by every order.
+            let weighted: Vec<Vec<f64>> = angles
+                .iter()
+                .map(|x| {
+                    x[j0..j0 + n]
+                        .iter()
+                        .zip(hann.iter())
+                        .map(|(a, w)| a * w)
+                        .collect()
+                })
+                .collect();
             let values = orders
                 .iter()
-                .map(|&k| {
+                .zip(&tables)
+                .map(|(&k, (t_re, t_im))| {
                     if k * top_rev_s > limit_hz || k > top_order {
                         return vec![None; angles.len()];
                     }
-                    // w_j·e^{−i2πkθ_j}, the phasor re-anchored at every revolution start.
-                    let step = Complex64::from_polar(
-                        1.0,
-                        -2.0 * std::f64::consts::PI * k / samples_per_rev as f64,
-                    );
-                    let mut sum_w = Complex64::new(0.0, 0.0);
-                    for rev in 0..window_revs {
-                        let turns = (k * (r + rev) as f64).fract();
-                        let mut p = Complex64::from_polar(1.0, -2.0 * std::f64::consts::PI * turns);
-                        for i in rev * samples_per_rev..(rev + 1) * samples_per_rev {
-                            weighted[i] = p * hann[i];
-                            sum_w += weighted[i];
-                            p *= step;
-                        }
-                    }
+                    // Σ_j v_j e^{−i2πkθ_j} revolution by revolution: e^{−i2πk·(r + rev)} times
+                    // the revolution's dot with the order's table (exact phase at every start).
+                    let starts: Vec<Complex64> = (0..window_revs)
+                        .map(|rev| {
+                            let turns = (k * (r + rev) as f64).fract();
+                            Complex64::from_polar(1.0, -2.0 * std::f64::consts::PI * turns)
+                        })
+                        .collect();
+                    let sum_rev = |v: &[f64]| -> Complex64 {
+                        v.chunks_exact(samples_per_rev)
+                            .zip(&starts)
+                            .map(|(c, e)| e * Complex64::new(dot(c, t_re), dot(c, t_im)))
+                            .sum()
+                    };
+                    let sum_w = sum_rev(&hann);
                     let gain = lagrange6_mean_gain(k * speed_rpm / 60.0 / fs_hz);
-                    angles
+                    weighted
                         .iter()
-                        .map(|x| {
-                            let seg = &x[j0..j0 + n];
-                            let mean = seg.iter().zip(hann.iter()).map(|(a, w)| a * w).sum::<f64>()
-                                / hann_sum;
-                            let dot: Complex64 =
-                                seg.iter().zip(&weighted).map(|(a, wp)| wp * a).sum();
-                            Some((dot - sum_w * mean) * (2.0 / hann_sum) / gain)
+                        .map(|xw| {
+                            let mean = xw.iter().sum::<f64>() / hann_sum;
+                            Some((sum_rev(xw) - sum_w * mean) * (2.0 / hann_sum) / gain)
                         })
                         .collect()
                 })
@@ -245,6 +265,24 @@ pub(crate) fn track_angle_signals(
         windows,
         values,
     })
+}
+
+/// Σ a_i·b_i over four lanes (vectorizes; the lanes summed at the end).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    for (x, y) in ca.zip(cb) {
+        for l in 0..4 {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    acc[0] + acc[1] + acc[2] + acc[3] + tail
 }
 
 /// Order cuts of every channel and order of `track`: the window values averaged in bins of

@@ -13,7 +13,7 @@ use crate::error::Result;
 use crate::features::{Analysis, ChannelFeatures, FeatureId, Features, GearMetric, RunUp, Unit};
 use crate::ingest::{ChannelKind, LayoutSource};
 use crate::report::plot::{BarGroup, BarPlot, LinePlot, Marker, Series};
-use crate::report::runup::{CampbellPlot, OrderCutPlot, OrderLine};
+use crate::report::runup::{CampbellPlot, CutPanel, OrderCutPlot, OrderLine};
 use crate::report::write::{self, CsvTable};
 
 /// Writes everything `analyze` writes for one analysed recording into `out` (which must exist):
@@ -163,7 +163,11 @@ fn write_runup_plots(out: &Path, a: &Analysis, r: &RunUp) -> Result<()> {
                     )
                 })
                 .collect();
-            (c.channel.clone(), c.unit.clone(), cuts)
+            CutPanel {
+                channel: c.channel.clone(),
+                unit: c.unit.clone(),
+                cuts,
+            }
         })
         .collect();
     OrderCutPlot {

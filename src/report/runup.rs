@@ -26,8 +26,10 @@ const MAX_ROWS: usize = 320;
 /// Figure size of the Campbell map, px.
 const CAMPBELL_SIZE: (u32, u32) = (1100, 680);
 
-/// Viridis at nine equally spaced stops (matplotlib's `viridis` colormap, sampled at 0, 1/8, …, 1):
-/// perceptually uniform and readable in grey and by colour-blind readers.
+/// Nine equally spaced stops (0, 1/8, …, 1) approximating matplotlib's `viridis` colormap to
+/// 8 bits (its ends, (68, 1, 84) and (253, 231, 37), and its middle (33, 145, 140) are the
+/// published values; the stops between are rounded readings of it): monotone in lightness, so
+/// the scale reads in grey and for colour-blind readers.
 const VIRIDIS: [(u8, u8, u8); 9] = [
     (68, 1, 84),
     (71, 45, 123),
@@ -267,13 +269,24 @@ fn draw_colour_bar<DB: DrawingBackend>(
     Ok(())
 }
 
+/// One panel of an [`OrderCutPlot`]: a channel's cuts.
+#[derive(Debug, Clone)]
+pub struct CutPanel<'a> {
+    /// Channel name (the panel's caption).
+    pub channel: String,
+    /// Unit of the amplitudes.
+    pub unit: String,
+    /// The cuts, each with its legend text.
+    pub cuts: Vec<(&'a OrderCut, String)>,
+}
+
 /// The order cuts of several channels: one panel per channel, one line per order.
 #[derive(Debug, Clone)]
 pub struct OrderCutPlot<'a> {
     /// Title (over the first panel).
     pub title: String,
-    /// Panels: channel name, its unit, and its cuts with the legend text of each.
-    pub panels: Vec<(String, String, Vec<(&'a OrderCut, String)>)>,
+    /// The panels, top to bottom.
+    pub panels: Vec<CutPanel<'a>>,
 }
 
 /// Height of one order-cut panel, px.
@@ -306,12 +319,21 @@ fn draw_cuts<DB: DrawingBackend>(
         .titled(&p.title, (FAMILY, title_size(&p.title)))
         .map_err(err)?;
     let areas = root.split_evenly((p.panels.len().max(1), 1));
-    let rpm = p
-        .panels
-        .iter()
-        .flat_map(|(_, _, cuts)| cuts.iter().flat_map(|(c, _)| c.rpm_centres.iter().copied()));
+    let rpm = p.panels.iter().flat_map(|p| {
+        p.cuts
+            .iter()
+            .flat_map(|(c, _)| c.rpm_centres.iter().copied())
+    });
     let (x0, x1) = finite_range(rpm, false);
-    for (area, (channel, unit, cuts)) in areas.iter().zip(&p.panels) {
+    for (
+        area,
+        CutPanel {
+            channel,
+            unit,
+            cuts,
+        },
+    ) in areas.iter().zip(&p.panels)
+    {
         let (w, _) = area.dim_in_pixel();
         let (plot_area, legend_area) = area.split_horizontally(w.saturating_sub(LEGEND_PX));
         let amps = cuts.iter().flat_map(|(c, _)| c.amplitude.iter().copied());
