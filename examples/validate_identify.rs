@@ -38,7 +38,8 @@ fn arg<T: std::str::FromStr>(args: &[String], flag: &str, default: T) -> T {
 
 /// The true value of each axle-model parameter name for `draw`.
 fn truth(draw: &Draw, ctx: &LibraryContext, name: &str) -> Option<f64> {
-    let mode = |s: &str| -> Option<usize> { s.strip_prefix("mode")?.parse::<usize>().ok().map(|m| m - 1) };
+    let mode =
+        |s: &str| -> Option<usize> { s.strip_prefix("mode")?.parse::<usize>().ok().map(|m| m - 1) };
     match name {
         "k0_factor" => Some(draw.k0_factor),
         "zeta" => Some(draw.zeta),
@@ -53,7 +54,11 @@ fn truth(draw: &Draw, ctx: &LibraryContext, name: &str) -> Option<f64> {
                 ["mode_frequency_factor", m] => Some(draw.mode_frequency_factor[mode(m)?]),
                 ["mode_damping_factor", m] => Some(draw.mode_damping_factor[mode(m)?]),
                 ["mode_gain_factor", s, m] => {
-                    let i = ctx.housing.accelerometers.iter().position(|a| a.name == *s)?;
+                    let i = ctx
+                        .housing
+                        .accelerometers
+                        .iter()
+                        .position(|a| a.name == *s)?;
                     Some(draw.mode_gain_factor[i][mode(m)?])
                 }
                 _ => None,
@@ -62,6 +67,7 @@ fn truth(draw: &Draw, ctx: &LibraryContext, name: &str) -> Option<f64> {
     }
 }
 
+#[allow(clippy::too_many_arguments)] // one synthesized recording: every knob of the held-out set
 fn record(
     ctx: &LibraryContext,
     draw: &Draw,
@@ -86,7 +92,15 @@ fn record(
         ..SynthConfig::default()
     };
     let schedule = TorqueSchedule::named(cycle, cfg.torque_nm, duration_s);
-    Ok(synthesize_schedule(&model, &housing, Some(&level), &cfg, &schedule, Rendered::All)?.recording)
+    Ok(synthesize_schedule(
+        &model,
+        &housing,
+        Some(&level),
+        &cfg,
+        &schedule,
+        Rendered::All,
+    )?
+    .recording)
 }
 
 fn main() -> anyhow::Result<()> {
@@ -100,7 +114,10 @@ fn main() -> anyhow::Result<()> {
     // libraries' 10 µs.
     let base = ctx.model.clone();
     let mut id_csv = std::fs::File::create(out.join("identify.csv"))?;
-    writeln!(id_csv, "axle,parameter,truth,estimate,sigma,identified,draw_lo,draw_hi")?;
+    writeln!(
+        id_csv,
+        "axle,parameter,truth,estimate,sigma,identified,draw_lo,draw_hi"
+    )?;
     let mut dg_csv = std::fs::File::create(out.join("diagnose.csv"))?;
     writeln!(
         dg_csv,
@@ -121,7 +138,8 @@ fn main() -> anyhow::Result<()> {
     let mut explained = [0usize; 2];
     let mut interval_hold = [0usize; 2];
     let mut n_dx = 0usize;
-    let mut errors: std::collections::BTreeMap<String, Vec<(f64, f64, bool, bool)>> = Default::default();
+    let mut errors: std::collections::BTreeMap<String, Vec<(f64, f64, bool, bool)>> =
+        Default::default();
     let mut id_times = Vec::new();
     for a in 0..axles {
         let mut cfg = ctx.config.clone();
@@ -130,7 +148,16 @@ fn main() -> anyhow::Result<()> {
         let mut rng = ChaCha8Rng::seed_from_u64(91_000 + a as u64);
         let b_cal = 0.02 + 0.02 * rng.random::<f64>();
         let b_told = (b_cal + 0.02 * (rng.random::<f64>() - 0.5)).max(0.012);
-        let cal = record(&ctx, &draw, &base, b_cal, CycleKind::Calibration, 36.0, 92_000 + a as u64, rate_hz)?;
+        let cal = record(
+            &ctx,
+            &draw,
+            &base,
+            b_cal,
+            CycleKind::Calibration,
+            36.0,
+            92_000 + a as u64,
+            rate_hz,
+        )?;
         let t0 = std::time::Instant::now();
         let model = identify(
             &cal,
@@ -149,10 +176,12 @@ fn main() -> anyhow::Result<()> {
                     p.name, p.value, p.sigma, p.identified, p.draw_range[0], p.draw_range[1]
                 )?;
                 let inside = t >= p.draw_range[0] && t <= p.draw_range[1];
-                errors
-                    .entry(p.name.clone())
-                    .or_default()
-                    .push((p.value / t - 1.0, (p.value - t) / p.sigma, p.identified, inside));
+                errors.entry(p.name.clone()).or_default().push((
+                    p.value / t - 1.0,
+                    (p.value - t) / p.sigma,
+                    p.identified,
+                    inside,
+                ));
             }
         }
         eprintln!(
@@ -168,17 +197,32 @@ fn main() -> anyhow::Result<()> {
         for (ci, class) in classes.iter().enumerate() {
             let b = match class {
                 WearClass::Light => 0.02 + 0.02 * rng.random::<f64>(),
-                WearClass::Moderate => (0.06f64.ln() + (0.3f64.ln() - 0.06f64.ln()) * rng.random::<f64>()).exp(),
-                WearClass::Severe => (0.32f64.ln() + (1.0f64.ln() - 0.32f64.ln()) * rng.random::<f64>()).exp(),
+                WearClass::Moderate => {
+                    (0.06f64.ln() + (0.3f64.ln() - 0.06f64.ln()) * rng.random::<f64>()).exp()
+                }
+                WearClass::Severe => {
+                    (0.32f64.ln() + (1.0f64.ln() - 0.32f64.ln()) * rng.random::<f64>()).exp()
+                }
             };
-            let mut rec = record(&ctx, &draw, &base, b, CycleKind::DriveCoastFloat, 6.0, 93_000 + 10 * a as u64 + ci as u64, rate_hz)?;
+            let mut rec = record(
+                &ctx,
+                &draw,
+                &base,
+                b,
+                CycleKind::DriveCoastFloat,
+                6.0,
+                93_000 + 10 * a as u64 + ci as u64,
+                rate_hz,
+            )?;
             rec.source = PathBuf::from(format!("axle{a:02}_{class}"));
             for (li, lib) in ["axle", "population"].iter().enumerate() {
                 let mut c = ctx.clone();
                 c.axle = (li == 0).then(|| model.clone());
                 let d = diagnose(&rec, &c, &opts)?;
                 let v = &d.verdict;
-                let col = v.class.map_or(3, |k| classes.iter().position(|x| *x == k).unwrap_or(3));
+                let col = v
+                    .class
+                    .map_or(3, |k| classes.iter().position(|x| *x == k).unwrap_or(3));
                 confusion[li][ci][col] += 1;
                 if v.fit.explained {
                     explained[li] += 1;
@@ -212,17 +256,24 @@ fn main() -> anyhow::Result<()> {
                     v.fit.explained,
                     v.class.map_or("-".into(), |k| k.to_string()),
                     v.most_likely_class.map_or("-".into(), |k| k.to_string()),
-                    v.possible_classes.iter().map(|k| k.to_string()).collect::<Vec<_>>().join("/")
+                    v.possible_classes
+                        .iter()
+                        .map(|k| k.to_string())
+                        .collect::<Vec<_>>()
+                        .join("/")
                 )?;
             }
             n_dx += 1;
         }
     }
-    println!("identification on {axles} held-out axles at {rate_hz} Hz (median {:.1} s each)", {
-        let mut t = id_times.clone();
-        t.sort_by(f64::total_cmp);
-        t[t.len() / 2]
-    });
+    println!(
+        "identification on {axles} held-out axles at {rate_hz} Hz (median {:.1} s each)",
+        {
+            let mut t = id_times.clone();
+            t.sort_by(f64::total_cmp);
+            t[t.len() / 2]
+        }
+    );
     println!(
         "  {:<34} {:>10} {:>10} {:>8} {:>8} {:>10} {:>10}",
         "parameter", "bias %", "spread %", "z mean", "z sd", "identified", "in range"
@@ -230,10 +281,13 @@ fn main() -> anyhow::Result<()> {
     for (name, e) in &errors {
         let n = e.len() as f64;
         let bias = e.iter().map(|x| x.0).sum::<f64>() / n;
-        let spread = (e.iter().map(|x| (x.0 - bias).powi(2)).sum::<f64>() / (n - 1.0).max(1.0)).sqrt();
+        let spread =
+            (e.iter().map(|x| (x.0 - bias).powi(2)).sum::<f64>() / (n - 1.0).max(1.0)).sqrt();
         let zs: Vec<f64> = e.iter().map(|x| x.1).filter(|z| z.is_finite()).collect();
         let zm = zs.iter().sum::<f64>() / zs.len().max(1) as f64;
-        let zsd = (zs.iter().map(|z| (z - zm).powi(2)).sum::<f64>() / (zs.len() as f64 - 1.0).max(1.0)).sqrt();
+        let zsd = (zs.iter().map(|z| (z - zm).powi(2)).sum::<f64>()
+            / (zs.len() as f64 - 1.0).max(1.0))
+        .sqrt();
         let ident = e.iter().filter(|x| x.2).count();
         let inside = e.iter().filter(|x| x.3).count();
         println!(
@@ -246,12 +300,25 @@ fn main() -> anyhow::Result<()> {
             e.len()
         );
     }
-    for (li, lib) in ["against the identified axle (--axle)", "against the population (no calibration)"].iter().enumerate() {
+    for (li, lib) in [
+        "against the identified axle (--axle)",
+        "against the population (no calibration)",
+    ]
+    .iter()
+    .enumerate()
+    {
         println!("diagnosis {lib}: {n_dx} recordings");
         println!("  true \\ verdict   light moderate severe unresolved");
         for (ci, class) in classes.iter().enumerate() {
             let r = confusion[li][ci];
-            println!("  {:<15} {:>6} {:>8} {:>6} {:>10}", class.to_string(), r[0], r[1], r[2], r[3]);
+            println!(
+                "  {:<15} {:>6} {:>8} {:>6} {:>10}",
+                class.to_string(),
+                r[0],
+                r[1],
+                r[2],
+                r[3]
+            );
         }
         let n = n_dx as f64;
         println!(

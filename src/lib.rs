@@ -64,11 +64,11 @@ pub(crate) mod files;
 #[doc(hidden)]
 pub mod fuzzing;
 mod hash;
+pub mod identify;
 pub mod ingest;
 pub mod model;
 pub mod monitor;
 pub mod paper;
-pub mod identify;
 pub mod progress;
 pub mod report;
 

@@ -9,6 +9,7 @@ mod features;
 mod fit;
 mod formats;
 mod fuzz_replay;
+mod identify;
 mod ingest;
 mod model;
 mod monitor;

@@ -47,6 +47,9 @@ struct SpecFile {
     housing: PathBuf,
     wear: PathBuf,
     duration_s: f64,
+    /// Axle serial written into every sidecar (an entry's own wins).
+    #[serde(default)]
+    axle_serial: Option<String>,
     recording: Vec<EntryFile>,
 }
 
@@ -88,6 +91,9 @@ pub struct DatasetEntry {
     /// Noise scale (default 1).
     #[serde(default)]
     pub noise_scale: Option<f64>,
+    /// Axle serial in the sidecar (default: the spec's `axle_serial`, else none).
+    #[serde(default)]
+    pub axle_serial: Option<String>,
 }
 
 type EntryFile = DatasetEntry;
@@ -105,6 +111,8 @@ pub struct DatasetSpec {
     pub wear: WearModel,
     /// Default recording length, s.
     pub duration_s: f64,
+    /// Default axle serial of the sidecars.
+    pub axle_serial: Option<String>,
     /// The recordings.
     pub entries: Vec<DatasetEntry>,
 }
@@ -216,6 +224,7 @@ impl DatasetSpec {
             housing,
             wear,
             duration_s: f.duration_s,
+            axle_serial: f.axle_serial,
             entries: f.recording,
         })
     }
@@ -257,7 +266,8 @@ impl DatasetSpec {
             noise_scale: e.noise_scale.unwrap_or(1.0),
             ..SynthConfig::default()
         };
-        let synth = synthesize(&model, &self.housing, Some(&level), &cfg)?;
+        let mut synth = synthesize(&model, &self.housing, Some(&level), &cfg)?;
+        synth.recording.axle_serial = e.axle_serial.clone().or_else(|| self.axle_serial.clone());
         let sidecar = e.sidecar.unwrap_or(Sidecar::Write);
         let files = synth.write(&out_dir.join(&e.file), format, sidecar)?;
         Ok(Generated {

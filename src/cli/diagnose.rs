@@ -458,7 +458,20 @@ fn run_folder(
                             path.display()
                         );
                         table.row_str(&[
-                            &name, "calibration", "", "", "", "", "", "", "", "", "", "", "", "",
+                            &name,
+                            "calibration",
+                            "",
+                            "",
+                            "",
+                            "",
+                            "",
+                            "",
+                            "",
+                            "",
+                            "",
+                            "",
+                            "",
+                            "",
                             &format!("identified axle {serial}: {}", path.display()),
                         ])?;
                         axles.insert(serial, m);
@@ -495,7 +508,14 @@ fn run_folder(
             c.axle = Some(m.clone());
             c
         });
-        match diagnose_one(a, against.as_ref().unwrap_or(ctx), opts, (f, baseline), &out, a.reports) {
+        match diagnose_one(
+            a,
+            against.as_ref().unwrap_or(ctx),
+            opts,
+            (f, baseline),
+            &out,
+            a.reports,
+        ) {
             Ok(done) => {
                 let d = &done.diagnosis;
                 let v = &d.verdict;

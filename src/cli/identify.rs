@@ -58,15 +58,11 @@ pub fn print_axle(m: &AxleModel) {
         m.elapsed_s
     );
     println!(
-        "  {:<34} {:>9} {:>9}  {:<21} {}",
-        "parameter", "value", "± σ", "library draws", "status"
+        "  {:<34} {:>9} {:>9}  {:<21} status",
+        "parameter", "value", "± σ", "library draws"
     );
     for p in &m.parameters {
-        let status = if p.identified {
-            "identified".to_string()
-        } else {
-            "nuisance (population range)".to_string()
-        };
+        let status = &p.status;
         println!(
             "  {:<34} {:>9.4} {:>9.4}  [{:>8.4}, {:>8.4}]  {status}",
             p.name, p.value, p.sigma, p.draw_range[0], p.draw_range[1]

@@ -92,7 +92,12 @@ impl Draw {
     /// `draw_range` (its identified value ± its uncertainty, or the population range where the
     /// calibration could not pin it); the per-harmonic error factors multiply so that harmonic h's
     /// total factor is the one identified for it.
-    pub fn for_axle(cfg: &SignatureConfig, housing: &Housing, axle: &AxleModel, index: usize) -> Draw {
+    pub fn for_axle(
+        cfg: &SignatureConfig,
+        housing: &Housing,
+        axle: &AxleModel,
+        index: usize,
+    ) -> Draw {
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ axle.content_hash());
         rng.set_stream(index as u64 + 1);
         let mut u = |r: [f64; 2]| r[0] + (r[1] - r[0]) * rng.random::<f64>();

@@ -22,9 +22,27 @@ pub const AXLE_FORMAT: u32 = 1;
 pub const IDENTIFIED_SHARE: f64 = 0.5;
 /// Half-width of an identified parameter's draw range, in standard errors.
 pub const DRAW_SIGMAS: f64 = 2.0;
-/// Floor of that half-width, relative to the value: the identification's bias on held-out axles
-/// (docs/identify.md) — a draw range narrower than the bias would exclude the axle itself.
-pub const DRAW_REL_FLOOR: f64 = 0.03;
+
+/// The parameters whose estimates held up on held-out axles at 4 kHz (`examples/validate_identify`,
+/// 12 axles drawn over the population: bias within its spread), with the floor of their draw
+/// range's half-width relative to the value — twice the spread of (estimate − truth)/truth
+/// measured there, so that the range holds the axle itself and not only the fit's own σ:
+///
+/// | parameter | bias | spread |
+/// |---|---|---|
+/// | k0_factor | −0.3 % | 3.5 % |
+/// | mode_frequency_factor.mode1 | +1.9 % | 4.9 % |
+/// | mode_frequency_factor.mode2 | +0.9 % | 2.3 % |
+///
+/// The others are estimated and written, but their libraries keep the population range: ζ and the
+/// error harmonics came out +17–27 % high (ζ +20 % ± 20 %), the mode gains 13–38 % low with
+/// z-scores of −3 to −9 (the torque flange's noise biases the FRF's level), the damping of the
+/// modes and the out-of-band modes scatter by 12–28 %.
+pub const VALIDATED: [(&str, f64); 3] = [
+    ("k0_factor", 0.07),
+    ("mode_frequency_factor.mode1", 0.10),
+    ("mode_frequency_factor.mode2", 0.05),
+];
 
 /// One nuisance parameter of the axle.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -40,8 +58,11 @@ pub struct AxleParameter {
     pub sigma: f64,
     /// The population range of the signature settings.
     pub population: [f64; 2],
-    /// Whether the calibration recording pins it (see [`IDENTIFIED_SHARE`]).
+    /// Whether the calibration recording pins it (see [`IDENTIFIED_SHARE`]) and the estimate held
+    /// up on held-out axles ([`VALIDATED`]): only then is its draw range narrowed.
     pub identified: bool,
+    /// Why it is or is not narrowed.
+    pub status: String,
     /// The range the axle's signature library draws it from.
     pub draw_range: [f64; 2],
 }
@@ -89,12 +110,19 @@ fn population_sd(r: [f64; 2]) -> f64 {
     (r[1] - r[0]) / 12f64.sqrt()
 }
 
-fn param(name: String, meaning: String, est: Option<(f64, f64)>, population: [f64; 2]) -> AxleParameter {
-    match est {
-        Some((value, sigma))
-            if sigma.is_finite() && sigma < IDENTIFIED_SHARE * population_sd(population) =>
-        {
-            let half = (DRAW_SIGMAS * sigma).max(DRAW_REL_FLOOR * value.abs());
+fn param(
+    name: String,
+    meaning: String,
+    est: Option<(f64, f64)>,
+    population: [f64; 2],
+) -> AxleParameter {
+    let floor = VALIDATED.iter().find(|v| v.0 == name).map(|v| v.1);
+    let pinned = est.is_some_and(|(_, sigma)| {
+        sigma.is_finite() && sigma < IDENTIFIED_SHARE * population_sd(population)
+    });
+    match (est, floor) {
+        (Some((value, sigma)), Some(floor)) if pinned => {
+            let half = (DRAW_SIGMAS * sigma).max(floor * value.abs());
             AxleParameter {
                 name,
                 meaning,
@@ -102,16 +130,23 @@ fn param(name: String, meaning: String, est: Option<(f64, f64)>, population: [f6
                 sigma,
                 population,
                 identified: true,
+                status: format!("identified (draws ± {:.1} %)", 100.0 * half / value.abs()),
                 draw_range: [(value - half).max(1e-6), value + half],
             }
         }
-        est => AxleParameter {
+        (est, floor) => AxleParameter {
             name,
             meaning,
             value: est.map_or(0.5 * (population[0] + population[1]), |e| e.0),
             sigma: est.map_or(f64::INFINITY, |e| e.1),
             population,
             identified: false,
+            status: match (est.is_some(), pinned, floor.is_some()) {
+                (false, _, _) => "not observable in a calibration run".into(),
+                (true, false, _) => "not pinned by this recording".into(),
+                (true, true, false) => "estimated; biased on held-out axles, not used".into(),
+                (true, true, true) => "identified".into(),
+            },
             draw_range: population,
         },
     }
@@ -157,7 +192,11 @@ impl AxleModel {
         for h in 0..GEAR_PARAMS.len() - 2 {
             ps.push(param(
                 format!("error_factor.h{}", h + 1),
-                format!("factor on profile-error harmonic {} (order {})", h + 1, (h as u32 + 1) * ctx.model.z_pinion()),
+                format!(
+                    "factor on profile-error harmonic {} (order {})",
+                    h + 1,
+                    (h as u32 + 1) * ctx.model.z_pinion()
+                ),
                 Some(gear.params[2 + h]),
                 n.error_factor,
             ));
@@ -189,13 +228,19 @@ impl AxleModel {
         for (m, mode) in ctx.housing.modes.iter().enumerate() {
             ps.push(param(
                 format!("mode_frequency_factor.mode{}", m + 1),
-                format!("factor on the frequency of `{}` ({:.0} Hz)", mode.name, mode.frequency_hz),
+                format!(
+                    "factor on the frequency of `{}` ({:.0} Hz)",
+                    mode.name, mode.frequency_hz
+                ),
                 Some(housing.frequency_factor[m]),
                 n.mode_frequency_factor,
             ));
             ps.push(param(
                 format!("mode_damping_factor.mode{}", m + 1),
-                format!("factor on the damping ratio of `{}` ({})", mode.name, mode.damping_ratio),
+                format!(
+                    "factor on the damping ratio of `{}` ({})",
+                    mode.name, mode.damping_ratio
+                ),
                 Some(housing.damping_factor[m]),
                 n.mode_damping_factor,
             ));
@@ -204,7 +249,10 @@ impl AxleModel {
             for (m, mode) in ctx.housing.modes.iter().enumerate() {
                 ps.push(param(
                     format!("mode_gain_factor.{}.mode{}", a.name, m + 1),
-                    format!("factor on `{}`'s gain of `{}` ({})", a.name, mode.name, a.mode_gains[m]),
+                    format!(
+                        "factor on `{}`'s gain of `{}` ({})",
+                        a.name, mode.name, a.mode_gains[m]
+                    ),
                     Some(housing.gain_factor[s][m]),
                     n.mode_gain_factor,
                 ));

@@ -96,7 +96,14 @@ pub fn measure_frf(track: &OrderTrack, acc: &[usize], torque: usize) -> Vec<FrfP
 
 /// The analogue FRF terms of the housing: mode m's accelerance per input torque at f, without
 /// its gain (τ_b/(κλp) · (−ω²)/(m_m(ω_m² − ω² + 2jζ_mω_mω)) / LP(jω)).
-fn mode_term(housing: &Housing, lambda_p_m: f64, m: usize, f_m: f64, zeta_m: f64, f: f64) -> Complex64 {
+fn mode_term(
+    housing: &Housing,
+    lambda_p_m: f64,
+    m: usize,
+    f_m: f64,
+    zeta_m: f64,
+    f: f64,
+) -> Complex64 {
     let mode = &housing.modes[m];
     let w = 2.0 * std::f64::consts::PI * f;
     let wm = 2.0 * std::f64::consts::PI * f_m;
@@ -282,7 +289,11 @@ pub fn fit_housing(
     };
     let m = prob.modes();
     if std::env::var_os("AXLEDIAG_IDENTIFY_DEBUG").is_some() {
-        let nominal: Vec<Vec<f64>> = housing.accelerometers.iter().map(|a| a.mode_gains.clone()).collect();
+        let nominal: Vec<Vec<f64>> = housing
+            .accelerometers
+            .iter()
+            .map(|a| a.mode_gains.clone())
+            .collect();
         let zero = vec![0.0; 2 * m];
         let mp = prob.mode_params(&zero);
         for p in points.iter().filter(|p| p.sensor == 0) {
@@ -291,7 +302,15 @@ pub fn fit_housing(
                 model += nominal[0][j] * mode_term(housing, lambda_p_m, j, f_m, z_m, p.freq_hz);
             }
             let r = model / p.h;
-            eprintln!("h{} {:7.1} Hz |H| {:9.3} ratio {:6.3} ∠{:6.1}° rel {:.3}", p.harmonic, p.freq_hz, p.h.norm(), r.norm(), r.arg().to_degrees(), p.rel_error);
+            eprintln!(
+                "h{} {:7.1} Hz |H| {:9.3} ratio {:6.3} ∠{:6.1}° rel {:.3}",
+                p.harmonic,
+                p.freq_hz,
+                p.h.norm(),
+                r.norm(),
+                r.arg().to_degrees(),
+                p.rel_error
+            );
         }
     }
     // Coarse start: the in-band modes' frequency factors on a grid (a mode 10 % off puts the
@@ -386,7 +405,10 @@ pub fn fit_housing(
                 .collect()
         })
         .collect();
-    let lo = points.iter().map(|p| p.freq_hz).fold(f64::INFINITY, f64::min);
+    let lo = points
+        .iter()
+        .map(|p| p.freq_hz)
+        .fold(f64::INFINITY, f64::min);
     Some(HousingFit {
         frequency_factor,
         damping_factor,
@@ -400,4 +422,85 @@ pub fn fit_housing(
         points: points.len(),
         band_hz: (lo, band_hi),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn housing() -> Housing {
+        Housing::from_toml_str(
+            include_str!("../../models/housing-9x43.toml"),
+            std::path::Path::new("housing-9x43.toml"),
+        )
+        .unwrap()
+    }
+
+    #[test]
+    #[allow(clippy::needless_range_loop)] // sensor × mode tables indexed together
+    fn recovers_mode_frequencies_and_gains_from_exact_frf_points() {
+        // Points of the analogue FRF itself at known factors (no noise): the fit returns them.
+        let h = housing();
+        let lambda_p = 0.02;
+        let (ff, df) = ([0.95, 1.06, 1.0, 1.0], [1.2, 0.8, 1.0, 1.0]);
+        let gf = [
+            [1.1, 0.9, 1.0, 1.0],
+            [0.8, 1.2, 1.0, 1.0],
+            [1.0, 1.0, 1.0, 1.0],
+        ];
+        let mut points = Vec::new();
+        for s in 0..3 {
+            for k in 0..160 {
+                let f = 200.0 + 10.0 * f64::from(k);
+                let mut v = Complex64::new(0.0, 0.0);
+                for m in 0..4 {
+                    let mode = &h.modes[m];
+                    v += h.accelerometers[s].mode_gains[m]
+                        * gf[s][m]
+                        * mode_term(
+                            &h,
+                            lambda_p,
+                            m,
+                            mode.frequency_hz * ff[m],
+                            mode.damping_ratio * df[m],
+                            f,
+                        );
+                }
+                points.push(FrfPoint {
+                    sensor: s,
+                    harmonic: 1,
+                    freq_hz: f,
+                    h: v,
+                    rel_error: REL_ERROR_FLOOR,
+                });
+            }
+        }
+        let priors = HousingPriors {
+            ln_frequency: Prior::uniform_ln([0.9, 1.1]),
+            ln_damping: Prior::uniform_ln([0.7, 1.4]),
+            gain: Prior::uniform([0.7, 1.4]),
+        };
+        let fit = fit_housing(&h, lambda_p, &points, priors).expect("fit");
+        for m in 0..2 {
+            assert!(
+                (fit.frequency_factor[m].0 - ff[m]).abs() < 1e-3,
+                "{:?}",
+                fit.frequency_factor
+            );
+            assert!(
+                (fit.damping_factor[m].0 - df[m]).abs() < 2e-2,
+                "{:?}",
+                fit.damping_factor
+            );
+            for s in 0..3 {
+                assert!(
+                    (fit.gain_factor[s][m].0 - gf[s][m]).abs() < 2e-2,
+                    "sensor {s} mode {m}: {:?}",
+                    fit.gain_factor[s][m]
+                );
+            }
+        }
+        // The in-band modes are pinned far tighter than the population spread (σ ≪ 5.8 %).
+        assert!(fit.frequency_factor[0].1 < 0.005 && fit.frequency_factor[1].1 < 0.005);
+    }
 }

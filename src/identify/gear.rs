@@ -11,14 +11,14 @@ use super::frf::Prior;
 use super::lm::{self, LmFit, LmOptions};
 use super::{HARMONICS, IdentifyOptions, RunUp, WINDOW_REVS};
 use crate::bench::{Rendered, SynthConfig, synthesize_schedule};
-use crate::diagnose::LibraryContext;
 use crate::diagnose::Draw;
+use crate::diagnose::LibraryContext;
 use crate::dsp::order_cut::{OrderTrack, track_orders};
 use crate::dsp::tacho::{TachoOptions, analyze_tacho};
 use crate::error::{DiagnoseError, Error, Result};
-use rustfft::num_complex::Complex64;
 use crate::ingest::{ChannelKind, Recording};
 use crate::model::schedule::{CycleKind, TorqueSchedule};
+use rustfft::num_complex::Complex64;
 
 /// Width of the rpm bins of the torque order cuts, rpm.
 pub const CUT_BIN_RPM: f64 = 100.0;
@@ -204,7 +204,10 @@ fn model_levels(
     let track = track_orders(&channels, fs_hz, &revs, &run.track.orders, WINDOW_REVS).ok()?;
     let n = run.accelerometers.len();
     if std::env::var_os("AXLEDIAG_IDENTIFY_DEBUG").is_some() {
-        eprintln!("model run: synth {t_synth:.2} s, total {:.2} s", t_all.elapsed().as_secs_f64());
+        eprintln!(
+            "model run: synth {t_synth:.2} s, total {:.2} s",
+            t_all.elapsed().as_secs_f64()
+        );
     }
     // Every bin of the model run is kept: the recording's coherence decides which are fitted.
     Some(cut_levels(&track, &(0..n).collect::<Vec<_>>(), n, 0.0))
@@ -241,10 +244,17 @@ pub fn fit_gear(
     // Population priors (maximum a posteriori, as the housing fit): ln k0 factor, ζ, ln e_h.
     let n = ctx.config.nuisance;
     let mut priors = vec![Prior::uniform_ln(n.k0_factor), Prior::uniform(n.zeta)];
-    priors.extend(std::iter::repeat_n(Prior::uniform_ln(n.error_factor), HARMONICS));
+    priors.extend(std::iter::repeat_n(
+        Prior::uniform_ln(n.error_factor),
+        HARMONICS,
+    ));
     let start: Vec<f64> = priors.iter().map(|p| p.mean).collect();
-    let first = model_levels(ctx, run, fs, backlash_mm, &start)
-        .ok_or_else(|| fail("model run", "the model run at the start point failed".into()))?;
+    let first = model_levels(ctx, run, fs, backlash_mm, &start).ok_or_else(|| {
+        fail(
+            "model run",
+            "the model run at the start point failed".into(),
+        )
+    })?;
     let keys: Vec<(usize, i64)> = measured
         .keys()
         .filter(|k| first.contains_key(k))
@@ -253,7 +263,10 @@ pub fn fit_gear(
     if keys.len() < 2 * GEAR_PARAMS.len() {
         return Err(fail(
             "torque order cuts",
-            format!("{} rpm bins common to the recording and the model run", keys.len()),
+            format!(
+                "{} rpm bins common to the recording and the model run",
+                keys.len()
+            ),
         ));
     }
     let evaluations = std::sync::atomic::AtomicUsize::new(0);

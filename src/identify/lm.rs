@@ -210,7 +210,10 @@ mod tests {
         let (sa, sb) = (fit.sigma(0), fit.sigma(1));
         assert!((fit.params[0] - a).abs() < 3.0 * sa, "{:?}", fit.params);
         assert!((fit.params[1] - b).abs() < 3.0 * sb, "{:?}", fit.params);
-        assert!(sa > 1e-4 && sa < 2e-2 && sb > 1e-4 && sb < 2e-2, "{sa} {sb}");
+        assert!(
+            sa > 1e-4 && sa < 2e-2 && sb > 1e-4 && sb < 2e-2,
+            "{sa} {sb}"
+        );
         // A bound holds.
         let fit2 = super::fit(
             |p: &[f64]| Some(vec![p[0] - 5.0]),

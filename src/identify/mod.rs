@@ -79,7 +79,10 @@ fn not_calibration(rec: &Recording, what: &str, expected: &str, got: String) -> 
 }
 
 /// The input-torque channel: the housing's named one, else the first torque channel.
-fn torque_channel<'a>(rec: &'a Recording, ctx: &LibraryContext) -> Option<&'a crate::ingest::Channel> {
+fn torque_channel<'a>(
+    rec: &'a Recording,
+    ctx: &LibraryContext,
+) -> Option<&'a crate::ingest::Channel> {
     rec.channel(&ctx.housing.torque_input.name)
         .or_else(|| rec.first_of_kind(ChannelKind::Torque))
 }
@@ -92,11 +95,15 @@ fn torque_channel<'a>(rec: &'a Recording, ctx: &LibraryContext) -> Option<&'a cr
 pub fn track_run_up(rec: &Recording, ctx: &LibraryContext) -> Result<RunUp> {
     let fs = rec.sample_rate_hz;
     let tacho = rec.first_of_kind(ChannelKind::Tacho).ok_or_else(|| {
-        not_calibration(rec, "tacho", "a tacho channel (the run-up is order-tracked)", "none".into())
+        not_calibration(
+            rec,
+            "tacho",
+            "a tacho channel (the run-up is order-tracked)",
+            "none".into(),
+        )
     })?;
-    let torque = torque_channel(rec, ctx).ok_or_else(|| {
-        not_calibration(rec, "input torque", "a torque channel", "none".into())
-    })?;
+    let torque = torque_channel(rec, ctx)
+        .ok_or_else(|| not_calibration(rec, "input torque", "a torque channel", "none".into()))?;
     let mut acc_names = Vec::new();
     let mut acc = Vec::new();
     for a in &ctx.housing.accelerometers {
@@ -140,7 +147,10 @@ pub fn track_run_up(rec: &Recording, ctx: &LibraryContext) -> Result<RunUp> {
     while i0 > 0 && smooth[i0 - 1].1 <= smooth[i0].1 * 1.002 {
         i0 -= 1;
     }
-    let floor = smooth[i0..=i_max].iter().map(|x| x.1).fold(f64::INFINITY, f64::min);
+    let floor = smooth[i0..=i_max]
+        .iter()
+        .map(|x| x.1)
+        .fold(f64::INFINITY, f64::min);
     while i0 < i_max && smooth[i0 + 1].1 <= floor * 1.01 {
         i0 += 1;
     }
@@ -165,7 +175,10 @@ pub fn track_run_up(rec: &Recording, ctx: &LibraryContext) -> Result<RunUp> {
         .map(|h| (h as u32 * ctx.model.z_pinion()) as f64)
         .collect();
     let track = track_orders(&channels, fs, revs, &orders, WINDOW_REVS)?;
-    let (a, b) = ((start_s * fs) as usize, ((end_s * fs) as usize).min(torque.samples.len()));
+    let (a, b) = (
+        (start_s * fs) as usize,
+        ((end_s * fs) as usize).min(torque.samples.len()),
+    );
     let torque_nm = torque.samples[a..b].iter().sum::<f64>() / (b - a).max(1) as f64;
     // The speed profile of the model run: knots every PROFILE_KNOT_S from the smoothed speeds.
     let profile_start_s = (start_s - SETTLE_S).max(0.0);
@@ -201,7 +214,11 @@ pub fn track_run_up(rec: &Recording, ctx: &LibraryContext) -> Result<RunUp> {
 ///
 /// # Errors
 /// [`track_run_up`]'s errors; [`DiagnoseError::NotDiagnosable`] when a fit cannot be made.
-pub fn identify(rec: &Recording, ctx: &LibraryContext, opts: &IdentifyOptions) -> Result<AxleModel> {
+pub fn identify(
+    rec: &Recording,
+    ctx: &LibraryContext,
+    opts: &IdentifyOptions,
+) -> Result<AxleModel> {
     let started = std::time::Instant::now();
     let run = track_run_up(rec, ctx)?;
     let n_acc = run.accelerometers.len();
@@ -215,13 +232,13 @@ pub fn identify(rec: &Recording, ctx: &LibraryContext, opts: &IdentifyOptions) -
     };
     let housing = frf::fit_housing(&ctx.housing, ctx.model.lambda_p_m(), &points, priors)
         .ok_or_else(|| {
-        not_calibration(
-            rec,
-            "housing FRF",
-            "coherent accelerometer/torque points at every accelerometer",
-            format!("{} points", points.len()),
-        )
-    })?;
+            not_calibration(
+                rec,
+                "housing FRF",
+                "coherent accelerometer/torque points at every accelerometer",
+                format!("{} points", points.len()),
+            )
+        })?;
     let t_housing = started.elapsed().as_secs_f64();
     let gear = gear::fit_gear(rec, ctx, &run, opts)?;
     if std::env::var_os("AXLEDIAG_IDENTIFY_DEBUG").is_some() {
