@@ -75,6 +75,11 @@ pub fn print_axle(m: &AxleModel) {
 /// # Errors
 /// Reading, identification and writing errors, naming the file.
 pub fn run(a: &IdentifyArgs) -> anyhow::Result<ExitCode> {
+    if a.library.axle.is_some() {
+        anyhow::bail!(
+            "identify writes an axle model (--out); --axle reads one, for diagnose and compare"
+        );
+    }
     let ctx = a.library.context()?;
     let rec = read_recording(
         &a.input,
