@@ -53,39 +53,14 @@ pub struct Draw {
 impl Draw {
     /// Draw `index` of the nuisance ranges for `housing` (same index → same draw).
     pub fn new(cfg: &SignatureConfig, housing: &Housing, index: usize) -> Draw {
-        let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
-        rng.set_stream(index as u64 + 1);
-        let mut u = |r: [f64; 2]| r[0] + (r[1] - r[0]) * rng.random::<f64>();
-        let n = cfg.nuisance;
-        let k0_factor = u(n.k0_factor);
-        let zeta = u(n.zeta);
-        let error_factor = u(n.error_factor);
-        let runout_factor = u(n.runout_factor);
-        let gamma_factor = u(n.gamma_factor);
-        let noise_factor = u(n.noise_factor);
-        let modes = housing.modes.len();
-        let mode_frequency_factor = (0..modes).map(|_| u(n.mode_frequency_factor)).collect();
-        let mode_damping_factor = (0..modes).map(|_| u(n.mode_damping_factor)).collect();
-        let sensors = housing.accelerometers.len() + housing.microphones.len();
-        let mode_gain_factor = (0..sensors)
-            .map(|_| (0..modes).map(|_| u(n.mode_gain_factor)).collect())
-            .collect();
-        let phase_extra_s = (0..PHASE_EXTRAS).map(|_| u(n.phase_extra_s)).collect();
-        Draw {
+        Self::drawn(
+            cfg,
+            housing,
             index,
-            k0_factor,
-            zeta,
-            error_factor,
-            error_harmonic_factor: Vec::new(),
-            runout_factor,
-            gamma_factor,
-            mode_frequency_factor,
-            mode_damping_factor,
-            mode_gain_factor,
-            noise_factor,
-            phase_extra_s,
-            synth_seed: cfg.seed.wrapping_add(1000 + index as u64),
-        }
+            cfg.seed,
+            &|_, population| population,
+            0,
+        )
     }
 
     /// Draw `index` for an identified axle: every parameter the axle model holds is drawn from its
@@ -98,61 +73,80 @@ impl Draw {
         axle: &AxleModel,
         index: usize,
     ) -> Draw {
-        let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed ^ axle.content_hash());
+        let harmonics = (1..)
+            .take_while(|h| axle.get(&format!("error_factor.h{h}")).is_some())
+            .count();
+        Self::drawn(
+            cfg,
+            housing,
+            index,
+            cfg.seed ^ axle.content_hash(),
+            &|name, population| axle.range(name, population),
+            harmonics,
+        )
+    }
+
+    /// One draw: each parameter uniform on `range(name, population range)`, in a fixed order
+    /// (the population draw's sequence is the one libraries have always used; the error
+    /// harmonics of an identified axle come last).
+    fn drawn(
+        cfg: &SignatureConfig,
+        housing: &Housing,
+        index: usize,
+        seed: u64,
+        range: &dyn Fn(&str, [f64; 2]) -> [f64; 2],
+        harmonics: usize,
+    ) -> Draw {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(index as u64 + 1);
-        let mut u = |r: [f64; 2]| r[0] + (r[1] - r[0]) * rng.random::<f64>();
+        let mut u = |name: &str, population: [f64; 2]| {
+            let r = range(name, population);
+            r[0] + (r[1] - r[0]) * rng.random::<f64>()
+        };
         let n = cfg.nuisance;
-        let k0_factor = u(axle.range("k0_factor", n.k0_factor));
-        let zeta = u(axle.range("zeta", n.zeta));
-        let error_factor = u(axle.range("error_factor", n.error_factor));
-        let mut error_harmonic_factor = Vec::new();
-        for h in 1.. {
-            let name = format!("error_factor.h{h}");
-            if axle.get(&name).is_none() {
-                break;
-            }
-            error_harmonic_factor.push(u(axle.range(&name, n.error_factor)) / error_factor);
-        }
-        let runout_factor = u(axle.range("runout_factor", n.runout_factor));
-        let gamma_factor = u(axle.range("gamma_factor", n.gamma_factor));
-        let noise_factor = u(axle.range("noise_factor", n.noise_factor));
+        let k0_factor = u("k0_factor", n.k0_factor);
+        let zeta = u("zeta", n.zeta);
+        let error_factor = u("error_factor", n.error_factor);
+        let runout_factor = u("runout_factor", n.runout_factor);
+        let gamma_factor = u("gamma_factor", n.gamma_factor);
+        let noise_factor = u("noise_factor", n.noise_factor);
         let modes = housing.modes.len();
-        let mode_frequency_factor = (0..modes)
+        let mode_frequency_factor = (1..=modes)
             .map(|m| {
-                u(axle.range(
-                    &format!("mode_frequency_factor.mode{}", m + 1),
+                u(
+                    &format!("mode_frequency_factor.mode{m}"),
                     n.mode_frequency_factor,
-                ))
+                )
             })
             .collect();
-        let mode_damping_factor = (0..modes)
+        let mode_damping_factor = (1..=modes)
             .map(|m| {
-                u(axle.range(
-                    &format!("mode_damping_factor.mode{}", m + 1),
+                u(
+                    &format!("mode_damping_factor.mode{m}"),
                     n.mode_damping_factor,
-                ))
+                )
             })
             .collect();
-        let names: Vec<&str> = housing
+        let sensors: Vec<&str> = housing
             .accelerometers
             .iter()
             .map(|a| a.name.as_str())
             .chain(housing.microphones.iter().map(|m| m.name.as_str()))
             .collect();
-        let mode_gain_factor = names
+        let mode_gain_factor = sensors
             .iter()
             .map(|s| {
-                (0..modes)
-                    .map(|m| {
-                        u(axle.range(
-                            &format!("mode_gain_factor.{s}.mode{}", m + 1),
-                            n.mode_gain_factor,
-                        ))
-                    })
+                (1..=modes)
+                    .map(|m| u(&format!("mode_gain_factor.{s}.mode{m}"), n.mode_gain_factor))
                     .collect()
             })
             .collect();
-        let phase_extra_s = (0..PHASE_EXTRAS).map(|_| u(n.phase_extra_s)).collect();
+        let phase_extra_s = (0..PHASE_EXTRAS)
+            .map(|_| u("phase_extra_s", n.phase_extra_s))
+            .collect();
+        let error_harmonic_factor = (1..=harmonics)
+            .map(|h| u(&format!("error_factor.h{h}"), n.error_factor) / error_factor)
+            .collect();
         Draw {
             index,
             k0_factor,

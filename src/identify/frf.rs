@@ -288,31 +288,6 @@ pub fn fit_housing(
         priors,
     };
     let m = prob.modes();
-    if std::env::var_os("AXLEDIAG_IDENTIFY_DEBUG").is_some() {
-        let nominal: Vec<Vec<f64>> = housing
-            .accelerometers
-            .iter()
-            .map(|a| a.mode_gains.clone())
-            .collect();
-        let zero = vec![0.0; 2 * m];
-        let mp = prob.mode_params(&zero);
-        for p in points.iter().filter(|p| p.sensor == 0) {
-            let mut model = Complex64::new(0.0, 0.0);
-            for (j, &(f_m, z_m)) in mp.iter().enumerate() {
-                model += nominal[0][j] * mode_term(housing, lambda_p_m, j, f_m, z_m, p.freq_hz);
-            }
-            let r = model / p.h;
-            eprintln!(
-                "h{} {:7.1} Hz |H| {:9.3} ratio {:6.3} ∠{:6.1}° rel {:.3}",
-                p.harmonic,
-                p.freq_hz,
-                p.h.norm(),
-                r.norm(),
-                r.arg().to_degrees(),
-                p.rel_error
-            );
-        }
-    }
     // Coarse start: the in-band modes' frequency factors on a grid (a mode 10 % off puts the
     // start on the wrong side of a resonance, where the complex residual is not convex).
     let band_hi = points.iter().map(|p| p.freq_hz).fold(0.0, f64::max);

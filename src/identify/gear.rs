@@ -14,7 +14,6 @@ use crate::bench::{Rendered, SynthConfig, synthesize_schedule};
 use crate::diagnose::Draw;
 use crate::diagnose::LibraryContext;
 use crate::dsp::order_cut::{OrderTrack, track_orders};
-use crate::dsp::tacho::{TachoOptions, analyze_tacho};
 use crate::error::{DiagnoseError, Error, Result};
 use crate::ingest::{ChannelKind, Recording};
 use crate::model::schedule::{CycleKind, TorqueSchedule};
@@ -149,7 +148,6 @@ fn model_levels(
     backlash_mm: f64,
     p: &[f64],
 ) -> Option<BTreeMap<(usize, i64), (f64, f64)>> {
-    let t_all = std::time::Instant::now();
     let model = draw_of(ctx, p)
         .model(&ctx.model, &ctx.wear, backlash_mm, ctx.config.step_s)
         .ok()?;
@@ -174,18 +172,9 @@ fn model_levels(
         Rendered::Lean,
     )
     .ok()?;
-    let t_synth = t_all.elapsed().as_secs_f64();
     let rec = &s.recording;
     let tacho = rec.first_of_kind(ChannelKind::Tacho)?;
-    let t = analyze_tacho(
-        &tacho.samples,
-        fs_hz,
-        &TachoOptions {
-            pulses_per_rev: tacho.spec.pulses_per_rev.unwrap_or(1),
-            ..TachoOptions::default()
-        },
-    )
-    .ok()?;
+    let t = super::tacho_speed(tacho, fs_hz).ok()?;
     let sweep_start = run.start_s - run.profile_start_s;
     let revs: Vec<f64> = t
         .rev_times_s
@@ -203,12 +192,6 @@ fn model_levels(
     channels.push(torque.samples.as_slice());
     let track = track_orders(&channels, fs_hz, &revs, &run.track.orders, WINDOW_REVS).ok()?;
     let n = run.accelerometers.len();
-    if std::env::var_os("AXLEDIAG_IDENTIFY_DEBUG").is_some() {
-        eprintln!(
-            "model run: synth {t_synth:.2} s, total {:.2} s",
-            t_all.elapsed().as_secs_f64()
-        );
-    }
     // Every bin of the model run is kept: the recording's coherence decides which are fitted.
     Some(cut_levels(&track, &(0..n).collect::<Vec<_>>(), n, 0.0))
 }

@@ -20,9 +20,9 @@ pub use axle::{AxleModel, AxleParameter};
 
 use crate::diagnose::LibraryContext;
 use crate::dsp::order_cut::{OrderTrack, track_orders};
-use crate::dsp::tacho::{TachoOptions, analyze_tacho};
+use crate::dsp::tacho::{TachoOptions, TachoResult, analyze_tacho};
 use crate::error::{DiagnoseError, Error, Result};
-use crate::ingest::{ChannelKind, Recording};
+use crate::ingest::{Channel, ChannelKind, Recording};
 use crate::model::schedule::SpeedProfile;
 use crate::progress::Progress;
 
@@ -122,20 +122,8 @@ pub fn track_run_up(rec: &Recording, ctx: &LibraryContext) -> Result<RunUp> {
             }
         }
     }
-    let opts = TachoOptions {
-        pulses_per_rev: tacho.spec.pulses_per_rev.unwrap_or(1),
-        ..TachoOptions::default()
-    };
-    let t = analyze_tacho(&tacho.samples, fs, &opts)?;
-    // Speed per revolution, smoothed over 9 revolutions (edge jitter, torsional vibration).
-    let sp = &t.speed_rpm_per_rev;
-    let smooth: Vec<(f64, f64)> = (0..sp.len())
-        .map(|i| {
-            let (a, b) = (i.saturating_sub(4), (i + 5).min(sp.len()));
-            let m = sp[a..b].iter().map(|x| x.1).sum::<f64>() / (b - a) as f64;
-            (sp[i].0, m)
-        })
-        .collect();
+    let t = tacho_speed(tacho, fs)?;
+    let smooth = smoothed_speeds(&t);
     let (i_max, &(_, n_max)) = smooth
         .iter()
         .enumerate()
@@ -239,15 +227,7 @@ pub fn identify(
                 format!("{} points", points.len()),
             )
         })?;
-    let t_housing = started.elapsed().as_secs_f64();
     let gear = gear::fit_gear(rec, ctx, &run, opts)?;
-    if std::env::var_os("AXLEDIAG_IDENTIFY_DEBUG").is_some() {
-        eprintln!(
-            "identify: run-up + housing {t_housing:.2} s, gear {:.2} s ({} model runs)",
-            started.elapsed().as_secs_f64() - t_housing,
-            gear.evaluations
-        );
-    }
     Ok(AxleModel::from_fits(
         rec,
         ctx,
@@ -259,25 +239,42 @@ pub fn identify(
     ))
 }
 
-/// Whether `rec` holds a run-up (a tacho whose speed, smoothed over 9 revolutions, rises by at
-/// least [`MIN_RUNUP_RISE`]): a calibration recording, for `identify` rather than `diagnose`.
-pub fn is_calibration(rec: &Recording) -> bool {
-    let Some(tacho) = rec.first_of_kind(ChannelKind::Tacho) else {
-        return false;
-    };
+/// The pinion timing of a tacho channel, with its own pulses per revolution.
+///
+/// # Errors
+/// The tacho analysis's errors.
+pub(crate) fn tacho_speed(tacho: &Channel, fs_hz: f64) -> Result<TachoResult> {
     let opts = TachoOptions {
         pulses_per_rev: tacho.spec.pulses_per_rev.unwrap_or(1),
         ..TachoOptions::default()
     };
-    let Ok(t) = analyze_tacho(&tacho.samples, rec.sample_rate_hz, &opts) else {
+    analyze_tacho(&tacho.samples, fs_hz, &opts)
+}
+
+/// Speed per revolution (mid-time s, rpm), smoothed over 9 revolutions: edge jitter and the
+/// pinion's torsional vibration scatter single revolutions by ±0.15 %.
+fn smoothed_speeds(t: &TachoResult) -> Vec<(f64, f64)> {
+    let sp = &t.speed_rpm_per_rev;
+    (0..sp.len())
+        .map(|i| {
+            let (a, b) = (i.saturating_sub(4), (i + 5).min(sp.len()));
+            let m = sp[a..b].iter().map(|x| x.1).sum::<f64>() / (b - a) as f64;
+            (sp[i].0, m)
+        })
+        .collect()
+}
+
+/// Whether `rec` holds a run-up (a tacho whose smoothed speed rises by at least
+/// [`MIN_RUNUP_RISE`]): a calibration recording, for `identify` rather than `diagnose`.
+pub fn is_calibration(rec: &Recording) -> bool {
+    let Some(tacho) = rec.first_of_kind(ChannelKind::Tacho) else {
         return false;
     };
-    let sp: Vec<f64> = t.speed_rpm_per_rev.iter().map(|x| x.1).collect();
-    if sp.len() < 9 {
+    let Ok(t) = tacho_speed(tacho, rec.sample_rate_hz) else {
         return false;
-    }
-    let smooth: Vec<f64> = sp.windows(9).map(|w| w.iter().sum::<f64>() / 9.0).collect();
-    let lo = smooth.iter().copied().fold(f64::INFINITY, f64::min);
-    let hi = smooth.iter().copied().fold(0.0, f64::max);
-    hi / lo - 1.0 >= MIN_RUNUP_RISE
+    };
+    let smooth = smoothed_speeds(&t);
+    let lo = smooth.iter().map(|x| x.1).fold(f64::INFINITY, f64::min);
+    let hi = smooth.iter().map(|x| x.1).fold(0.0, f64::max);
+    smooth.len() >= 9 && hi / lo - 1.0 >= MIN_RUNUP_RISE
 }

@@ -215,6 +215,24 @@ impl Mesh {
         }
     }
 
+    /// Mesh stiffness at mesh phase `u` (periods, in [0, 1)) with cos of the mesh angle `c1`.
+    #[inline]
+    fn stiffness_at(&self, u: f64, c1: f64) -> f64 {
+        match self.form {
+            StiffnessForm::Rectangular => self.k_pair * (self.pairs_low + self.pulse(u)),
+            StiffnessForm::Sine => self.k0_n_per_m * (1.0 + self.sine_alpha * c1),
+        }
+    }
+
+    /// Output (gear) torque Tg for input torque `tp_nm` of the schedule.
+    #[inline]
+    fn gear_torque_nm(&self, tp_nm: f64) -> f64 {
+        match self.load_ratio {
+            Some(r) => tp_nm * r,
+            None => self.load_fixed_nm,
+        }
+    }
+
     /// The full excitation at time t.
     #[inline]
     pub fn excitation(&self, t_s: f64) -> Excitation {
@@ -236,13 +254,7 @@ impl Mesh {
             sn = sn * c1 + cn * s1;
             cn = c_next;
         }
-        let mut k = match self.form {
-            StiffnessForm::Rectangular => {
-                let u = (t_s * wm / (2.0 * PI)).rem_euclid(1.0);
-                self.k_pair * (self.pairs_low + self.pulse(u))
-            }
-            StiffnessForm::Sine => self.k0_n_per_m * (1.0 + self.sine_alpha * c1),
-        };
+        let mut k = self.stiffness_at((t_s * wm / (2.0 * PI)).rem_euclid(1.0), c1);
         let base = self.schedule.torque_nm(t_s);
         let mut tp = base;
         if self.shaft_on {
@@ -262,17 +274,13 @@ impl Mesh {
             k *= 1.0 + self.gamma * cp;
             tp *= 1.0 + self.beta * sp2;
         }
-        let tg = match self.load_ratio {
-            Some(r) => base * r,
-            None => self.load_fixed_nm,
-        };
         Excitation {
             e_m: e,
             edot_m_s: ed,
             eddot_m_s2: edd,
             k_n_per_m: k,
             tp_nm: tp,
-            tg_nm: tg,
+            tg_nm: self.gear_torque_nm(base),
         }
     }
 
@@ -304,13 +312,7 @@ impl Mesh {
             sn = sn * c1 + cn * s1;
             cn = c_next;
         }
-        let mut k = match self.form {
-            StiffnessForm::Rectangular => {
-                let u = (theta_m / (2.0 * PI)).rem_euclid(1.0);
-                self.k_pair * (self.pairs_low + self.pulse(u))
-            }
-            StiffnessForm::Sine => self.k0_n_per_m * (1.0 + self.sine_alpha * c1),
-        };
+        let mut k = self.stiffness_at((theta_m / (2.0 * PI)).rem_euclid(1.0), c1);
         let base = self.schedule.torque_nm(t_s);
         let mut tp = base;
         if self.shaft_on {
@@ -320,17 +322,13 @@ impl Mesh {
             k *= 1.0 + self.gamma * cp;
             tp *= 1.0 + self.beta * sp2;
         }
-        let tg = match self.load_ratio {
-            Some(r) => base * r,
-            None => self.load_fixed_nm,
-        };
         Excitation {
             e_m: e,
             edot_m_s: ed,
             eddot_m_s2: edd,
             k_n_per_m: k,
             tp_nm: tp,
-            tg_nm: tg,
+            tg_nm: self.gear_torque_nm(base),
         }
     }
 
@@ -409,10 +407,7 @@ impl Mesh {
                 eddot_m_s2: edd[k],
                 k_n_per_m: k_m,
                 tp_nm: base,
-                tg_nm: match self.load_ratio {
-                    Some(r) => base * r,
-                    None => self.load_fixed_nm,
-                },
+                tg_nm: self.gear_torque_nm(base),
             };
         }
         if self.shaft_on {
