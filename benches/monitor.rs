@@ -112,7 +112,7 @@ fn bench(c: &mut Criterion) {
     };
     let diagnosing = monitor::diagnosis_processor(ctx, dopts, BlockOptions::default());
     // Warm the cache: one file through the processor.
-    diagnosing(&dir.join("run_000.wav")).expect("warm-up diagnosis");
+    diagnosing(&monitor::Job::alone(&dir.join("run_000.wav"), "AX-1")).expect("warm-up diagnosis");
     batch("40_files_10s_11ch_jobs2_diagnosed_warm_cache", &*diagnosing);
     g.finish();
 }

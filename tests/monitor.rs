@@ -18,8 +18,8 @@ use axlediag::ingest::{WavSampleFormat, write_wav};
 use axlediag::monitor::store::schema_version;
 use axlediag::monitor::trend::write_trend;
 use axlediag::monitor::{
-    self, AlarmKind, DiagnosisRow, Event, FileOutcome, MonitorOptions, Processor, SettleOptions,
-    analysis_processor,
+    self, AlarmKind, DiagnosedAgainst, DiagnosisRow, Event, FileOutcome, Job, MonitorOptions,
+    Processor, SettleOptions, analysis_processor,
 };
 
 const T0_UNIX_S: f64 = 1_767_592_800.0; // 2026-01-05T06:00:00Z
@@ -462,8 +462,9 @@ fn a_500_file_batch_of_short_recordings_is_stored_whole() -> Result<()> {
 /// `step_at` on (by the index in the file name).
 fn stepping_processor(step_at: usize) -> Box<Processor> {
     let real = processor();
-    Box::new(move |path: &Path| {
-        let mut out = real(path)?;
+    Box::new(move |job: &Job| {
+        let path = job.path;
+        let mut out = real(job)?;
         let idx: usize = path.file_stem().unwrap().to_string_lossy()[5..]
             .parse()
             .unwrap();
@@ -528,8 +529,9 @@ fn a_step_in_one_indicator_raises_exactly_one_alarm_at_the_step() -> Result<()> 
 /// A processor double returning fabricated diagnoses by recording index.
 fn diagnosing_processor(classes: Vec<Option<&'static str>>) -> Box<Processor> {
     let real = processor();
-    Box::new(move |path: &Path| {
-        let out = real(path)?;
+    Box::new(move |job: &Job| {
+        let path = job.path;
+        let out = real(job)?;
         let idx: usize = path.file_stem().unwrap().to_string_lossy()[5..]
             .parse()
             .unwrap();
@@ -552,6 +554,7 @@ fn diagnosing_processor(classes: Vec<Option<&'static str>>) -> Box<Processor> {
                     Some(c) => format!("fabricated: {c}"),
                     None => "not resolvable: run a coast phase".into(),
                 },
+                against: Some(DiagnosedAgainst::Population),
             }),
             ..out
         })
@@ -707,4 +710,94 @@ fn synth_endurance_writes_serials_times_and_growing_wear() {
         manifest.contains("AX-1001_002.wav,AX-1001,2,2026-01-05T10:00:00Z,severe,"),
         "{manifest}"
     );
+}
+
+/// Copies bundled `data/<stem>.{wav,toml}` into `dir`.
+fn copy_bundled(dir: &Path, stem: &str) {
+    let data = crate::common::root().join("data");
+    for ext in ["wav", "toml"] {
+        let name = format!("{stem}.{ext}");
+        std::fs::copy(data.join(&name), dir.join(&name)).unwrap();
+    }
+}
+
+#[test]
+fn each_axle_is_identified_from_its_first_calibration_and_diagnosed_against_it() -> Result<()> {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("rec");
+    std::fs::create_dir_all(&dir).unwrap();
+    // Same serial (AX-0001, from the sidecars); the calibration sorts first.
+    copy_bundled(&dir, "calibration_AX-0001");
+    copy_bundled(&dir, "moderate_2304rpm_153nm_dcf");
+    let ctx = axlediag::diagnose::LibraryContext::load_dir(&crate::common::root().join("models"))?;
+    let dopts = axlediag::DiagnoseOptions {
+        cache_dir: Some(tmp.path().join("cache")),
+        progress: axlediag::progress::Progress::none(),
+    };
+    let processor =
+        monitor::diagnosis_processor(std::sync::Arc::new(ctx), dopts, BlockOptions::default());
+    let db = tmp.path().join("h.sqlite");
+    let mut store = Store::open(&db)?;
+    let stop = AtomicBool::new(false);
+    type Labels = std::collections::BTreeMap<std::ffi::OsString, String>;
+    let mut labels = Labels::new();
+    let run = |store: &mut Store, labels: &mut Labels| {
+        monitor::run_batch(&dir, store, &*processor, &opts(2), &stop, &mut |e| {
+            if let Event::Stored {
+                path,
+                diagnosis: Some(d),
+                ..
+            } = e
+            {
+                labels.insert(path.file_name().unwrap().to_owned(), d.label());
+            }
+        })
+    };
+    let s = run(&mut store, &mut labels)?;
+    assert_eq!((s.ok, s.failed), (2, 0), "{s:?}");
+    let label = |labels: &Labels, n: &str| labels[std::ffi::OsStr::new(n)].clone();
+    let cal = label(&labels, "calibration_AX-0001.wav");
+    assert!(
+        cal.starts_with("calibration: axle AX-0001 identified"),
+        "{cal}"
+    );
+    let later = label(&labels, "moderate_2304rpm_153nm_dcf.wav");
+    assert!(later.ends_with("(own axle model)"), "{later}");
+    // The model is in the history, tied to its calibration recording, and reads back.
+    let (text, from, n_id): (String, String, i64) = store
+        .conn()
+        .query_row(
+            "SELECT m.model_toml, r.path, m.parameters_identified FROM axle_models m
+             JOIN recordings r ON r.id = m.recording_id",
+            [],
+            |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)),
+        )
+        .unwrap();
+    assert!(from.ends_with("calibration_AX-0001.wav"), "{from}");
+    assert!(n_id >= 3, "{n_id} parameters identified");
+    let m = axlediag::identify::AxleModel::parse(&text, Path::new("history"))?;
+    assert_eq!(m.serial.as_deref(), Some("AX-0001"));
+    assert!(m.get("k0_factor").is_some_and(|p| p.identified));
+    assert_eq!(
+        count(
+            &db,
+            "SELECT COUNT(*) FROM diagnoses WHERE against = 'axle_model'"
+        ),
+        1
+    );
+    // A later batch: the stored model is used at once, not identified again.
+    copy_bundled(&dir, "light_2304rpm_153nm_dcf");
+    let s = run(&mut store, &mut labels)?;
+    assert_eq!((s.ok, s.already_stored), (1, 2), "{s:?}");
+    assert_eq!(count(&db, "SELECT COUNT(*) FROM axle_models"), 1);
+    assert_eq!(
+        count(
+            &db,
+            "SELECT COUNT(*) FROM diagnoses WHERE against = 'axle_model'"
+        ),
+        2
+    );
+    let light = label(&labels, "light_2304rpm_153nm_dcf.wav");
+    assert!(light.ends_with("(own axle model)"), "{light}");
+    Ok(())
 }

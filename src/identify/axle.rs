@@ -23,25 +23,38 @@ pub const IDENTIFIED_SHARE: f64 = 0.5;
 /// Half-width of an identified parameter's draw range, in standard errors.
 pub const DRAW_SIGMAS: f64 = 2.0;
 
-/// The parameters whose estimates held up on held-out axles at 4 kHz (`examples/validate_identify`,
-/// 12 axles drawn over the population: bias within its spread), with the floor of their draw
-/// range's half-width relative to the value — twice the spread of (estimate − truth)/truth
-/// measured there, so that the range holds the axle itself and not only the fit's own σ:
+/// The parameters whose estimates held up on held-out axles (`examples/validate_identify`, axles
+/// drawn over the population: bias within its spread), each with the lowest sample rate it was
+/// validated at and the floor of its draw range's half-width relative to the value — about twice
+/// the spread of (estimate − truth)/truth measured there plus the bias, so that the range holds
+/// the axle itself and not only the fit's own σ (whose z-scores scatter 1.3–3× wider than 1).
 ///
-/// | parameter | bias | spread |
-/// |---|---|---|
-/// | k0_factor | −0.3 % | 3.5 % |
-/// | mode_frequency_factor.mode1 | +1.9 % | 4.9 % |
-/// | mode_frequency_factor.mode2 | +0.9 % | 2.3 % |
+/// | parameter | from | bias, spread at 4 kHz | at 10 kHz | floor |
+/// |---|---|---|---|---|
+/// | k0_factor | 4 kHz | −0.3 %, 3.5 % | −0.7 %, 2.1 % | 7 % |
+/// | mode_frequency_factor.mode1 | 4 kHz | +1.9 %, 4.9 % | +0.3 %, 0.7 % | 10 % |
+/// | mode_frequency_factor.mode2 | 4 kHz | +0.9 %, 2.3 % | +0.2 %, 0.5 % | 5 % |
+/// | mode_frequency_factor.mode3 | 10 kHz | above the band | −0.1 %, 0.3 % | 2 % |
+/// | mode_damping_factor.mode1 | 10 kHz | scattered | +4.0 %, 7.8 % | 20 % |
+/// | mode_damping_factor.mode2 | 10 kHz | scattered | +1.1 %, 4.2 % | 12 % |
+/// | error_factor.h2 | 10 kHz | +17 to +27 % | +3.2 %, 9.5 % | 25 % |
+/// | error_factor.h3 | 10 kHz | (biased) | +0.1 %, 10.8 % | 25 % |
 ///
-/// The others are estimated and written, but their libraries keep the population range: ζ and the
-/// error harmonics came out +17–27 % high (ζ +20 % ± 20 %), the mode gains 13–38 % low with
-/// z-scores of −3 to −9 (the torque flange's noise biases the FRF's level), the damping of the
-/// modes and the out-of-band modes scatter by 12–28 %.
-pub const VALIDATED: [(&str, f64); 3] = [
-    ("k0_factor", 0.07),
-    ("mode_frequency_factor.mode1", 0.10),
-    ("mode_frequency_factor.mode2", 0.05),
+/// The others are estimated and written, but their libraries keep the population range. At 4 kHz
+/// the mesh resonance (~1.8 kHz) straddles the DAQ's passband edge: ζ and the error harmonics came
+/// out +17–27 % high, the mode gains 13–38 % low (z −3 to −9: the torque flange's noise biases the
+/// FRF's level), the modes' damping scattered by 12–28 %. At 10 kHz ζ is +7 % ± 16 % (a range
+/// wide enough to hold it is barely narrower than the population's), e_4 +8 % ± 15 %, and the
+/// mode gains stay 4–37 % low.
+pub const VALIDATED: [(&str, f64, f64); 8] = [
+    ("k0_factor", 4000.0, 0.07),
+    ("mode_frequency_factor.mode1", 4000.0, 0.10),
+    ("mode_frequency_factor.mode2", 4000.0, 0.05),
+    ("mode_frequency_factor.mode3", 10_000.0, 0.02),
+    ("mode_damping_factor.mode1", 10_000.0, 0.20),
+    ("mode_damping_factor.mode2", 10_000.0, 0.12),
+    ("error_factor.h2", 10_000.0, 0.25),
+    ("error_factor.h3", 10_000.0, 0.25),
 ];
 
 /// One nuisance parameter of the axle.
@@ -68,7 +81,7 @@ pub struct AxleParameter {
 }
 
 /// The identified model of one axle.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct AxleModel {
     /// [`AXLE_FORMAT`].
     pub format: u32,
@@ -110,13 +123,19 @@ fn population_sd(r: [f64; 2]) -> f64 {
     (r[1] - r[0]) / 12f64.sqrt()
 }
 
+/// One parameter of a recording at `rate_hz`: narrowed when pinned and validated at that rate.
 fn param(
+    rate_hz: f64,
     name: String,
     meaning: String,
     est: Option<(f64, f64)>,
     population: [f64; 2],
 ) -> AxleParameter {
-    let floor = VALIDATED.iter().find(|v| v.0 == name).map(|v| v.1);
+    // 1 % below the validated rate still counts (a 9.9 kHz bench is a 10 kHz bench).
+    let floor = VALIDATED
+        .iter()
+        .find(|v| v.0 == name && rate_hz >= 0.99 * v.1)
+        .map(|v| v.2);
     let pinned = est.is_some_and(|(_, sigma)| {
         sigma.is_finite() && sigma < IDENTIFIED_SHARE * population_sd(population)
     });
@@ -144,7 +163,10 @@ fn param(
             status: match (est.is_some(), pinned, floor.is_some()) {
                 (false, _, _) => "not observable in a calibration run".into(),
                 (true, false, _) => "not pinned by this recording".into(),
-                (true, true, false) => "estimated; biased on held-out axles, not used".into(),
+                (true, true, false) => format!(
+                    "estimated; biased or scattered on held-out axles at {:.0} Hz, not used",
+                    rate_hz
+                ),
                 (true, true, true) => "identified".into(),
             },
             draw_range: population,
@@ -178,12 +200,14 @@ impl AxleModel {
         let n = ctx.config.nuisance;
         let mut ps = Vec::new();
         ps.push(param(
+            rec.sample_rate_hz,
             "k0_factor".into(),
             "factor on the mean mesh stiffness k0".into(),
             Some(gear.params[0]),
             n.k0_factor,
         ));
         ps.push(param(
+            rec.sample_rate_hz,
             "zeta".into(),
             "mesh damping ratio".into(),
             Some(gear.params[1]),
@@ -191,6 +215,7 @@ impl AxleModel {
         ));
         for h in 0..GEAR_PARAMS.len() - 2 {
             ps.push(param(
+                rec.sample_rate_hz,
                 format!("error_factor.h{}", h + 1),
                 format!(
                     "factor on profile-error harmonic {} (order {})",
@@ -202,24 +227,28 @@ impl AxleModel {
             ));
         }
         ps.push(param(
+            rec.sample_rate_hz,
             "error_factor".into(),
             "factor on the higher profile-error harmonics (above the band)".into(),
             None,
             n.error_factor,
         ));
         ps.push(param(
+            rec.sample_rate_hz,
             "runout_factor".into(),
             "factor on the pinion run-out (1×, 2×: below the housing's band)".into(),
             None,
             n.runout_factor,
         ));
         ps.push(param(
+            rec.sample_rate_hz,
             "gamma_factor".into(),
             "factor on the once-per-rev stiffness modulation (nil on a new axle)".into(),
             None,
             n.gamma_factor,
         ));
         ps.push(param(
+            rec.sample_rate_hz,
             "noise_factor".into(),
             "factor on the sensor noise (a property of each recording)".into(),
             None,
@@ -227,6 +256,7 @@ impl AxleModel {
         ));
         for (m, mode) in ctx.housing.modes.iter().enumerate() {
             ps.push(param(
+                rec.sample_rate_hz,
                 format!("mode_frequency_factor.mode{}", m + 1),
                 format!(
                     "factor on the frequency of `{}` ({:.0} Hz)",
@@ -236,6 +266,7 @@ impl AxleModel {
                 n.mode_frequency_factor,
             ));
             ps.push(param(
+                rec.sample_rate_hz,
                 format!("mode_damping_factor.mode{}", m + 1),
                 format!(
                     "factor on the damping ratio of `{}` ({})",
@@ -248,6 +279,7 @@ impl AxleModel {
         for (s, a) in ctx.housing.accelerometers.iter().enumerate() {
             for (m, mode) in ctx.housing.modes.iter().enumerate() {
                 ps.push(param(
+                    rec.sample_rate_hz,
                     format!("mode_gain_factor.{}.mode{}", a.name, m + 1),
                     format!(
                         "factor on `{}`'s gain of `{}` ({})",
@@ -340,13 +372,23 @@ impl AxleModel {
     /// draw range that is not increasing.
     pub fn load(path: &Path) -> Result<AxleModel> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        AxleModel::parse(&text, path)
+    }
+
+    /// Parses an axle model's text (a file's, or one stored in a monitor's history); `origin`
+    /// names it in errors.
+    ///
+    /// # Errors
+    /// As [`AxleModel::load`], without the I/O.
+    pub fn parse(text: &str, origin: &Path) -> Result<AxleModel> {
+        let path = origin;
         let syntax = |detail: String| {
             Error::Model(ModelError::ModelSyntax {
                 path: path.to_path_buf(),
                 detail,
             })
         };
-        let m: AxleModel = toml::from_str(&text).map_err(|e| syntax(e.to_string()))?;
+        let m: AxleModel = toml::from_str(text).map_err(|e| syntax(e.to_string()))?;
         if m.format != AXLE_FORMAT {
             return Err(syntax(format!(
                 "format {}: expected {AXLE_FORMAT}",
@@ -363,5 +405,40 @@ impl AxleModel {
             }
         }
         Ok(m)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_parameter_is_narrowed_only_at_a_rate_it_was_validated_at() {
+        let est = Some((1.2, 0.01));
+        let population = [0.5, 2.0];
+        let at =
+            |rate_hz: f64, name: &str| param(rate_hz, name.into(), String::new(), est, population);
+        // The error harmonic h2 held up at 10 kHz, not at 4 kHz.
+        let low = at(4000.0, "error_factor.h2");
+        assert!(!low.identified && low.draw_range == population, "{low:?}");
+        assert!(low.status.contains("4000 Hz"), "{}", low.status);
+        let high = at(10_000.0, "error_factor.h2");
+        assert!(high.identified, "{high:?}");
+        // The floor (25 %) sets the width, not the fit's 2σ = 0.02.
+        assert!((high.draw_range[0] - 0.9).abs() < 1e-12, "{high:?}");
+        assert!((high.draw_range[1] - 1.5).abs() < 1e-12, "{high:?}");
+        // A 9.9 kHz bench counts as 10 kHz; k0 holds from 4 kHz on.
+        assert!(at(9900.0, "error_factor.h2").identified);
+        assert!(at(4000.0, "k0_factor").identified);
+        // ζ is never narrowed; a parameter the fit could not pin is not either.
+        assert!(!at(25_600.0, "zeta").identified);
+        let loose = param(
+            10_000.0,
+            "error_factor.h2".into(),
+            String::new(),
+            Some((1.2, 1.0)),
+            population,
+        );
+        assert_eq!(loose.status, "not pinned by this recording");
     }
 }

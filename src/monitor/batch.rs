@@ -413,6 +413,11 @@ fn process_in_order(
 ) -> Result<()> {
     let next = AtomicUsize::new(0);
     let committed = AtomicUsize::new(0);
+    let board = super::axles::AxleBoard::new(
+        store.axle_models()?,
+        todo.iter().map(|(c, _)| c.serial.clone()).collect(),
+    );
+    let board = &board;
     // Workers run at most this far ahead of the writer (bounds the results held in memory).
     let window = 4 * opts.jobs + 4;
     let abort = AtomicBool::new(false);
@@ -435,10 +440,12 @@ fn process_in_order(
                     {
                         std::thread::sleep(Duration::from_millis(2));
                     }
-                    let path = &todo[i].0.path;
+                    let cand = &todo[i].0;
+                    let job = super::axles::Job::on_board(&cand.path, &cand.serial, board, i);
                     let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                        pool.install(|| processor(path))
+                        pool.install(|| processor(&job))
                     }));
+                    board.finish(i);
                     let r = match r {
                         Ok(Ok(out)) => Ok(out),
                         Ok(Err(e)) => Err(e.to_string()),

@@ -13,6 +13,7 @@
 //! | file | owns |
 //! |---|---|
 //! | `process.rs` | what is done to each file: processors, the stored diagnosis row, feature rows, order lines |
+//! | `axles.rs` | each axle's own model: its first calibration identified, its later recordings diagnosed against it |
 //! | `batch.rs` | a batch or a watch: parallel workers, one writer in time order, events, the summary |
 //! | `scan.rs` | discovery, order, content hashes, when a file is complete |
 //! | `store.rs` | the SQLite history and its migrations |
@@ -20,6 +21,7 @@
 //! | `trend.rs` | trends of the history: CSV, figures, HTML |
 
 pub mod alarms;
+pub mod axles;
 mod batch;
 mod process;
 pub mod scan;
@@ -28,10 +30,11 @@ pub mod trend;
 
 pub use crate::features::SPL_REFERENCE_PA;
 pub use alarms::{Alarm, AlarmKind, AlarmOptions, LimitScope};
+pub use axles::{AxleRole, Job};
 pub use batch::{BatchSummary, Event, FileStatus, MonitorOptions, run_batch, watch};
 pub use process::{
-    DiagnosisRow, FileOutcome, Processor, analysis_processor, diagnosis_processor, feature_rows,
-    order_lines_of,
+    DiagnosedAgainst, DiagnosisRow, FileOutcome, Processor, analysis_processor,
+    diagnosis_processor, feature_rows, order_lines_of,
 };
 pub use scan::{Candidate, Readiness, SerialPattern, SettleOptions};
 pub use store::{Store, Stored};

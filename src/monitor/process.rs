@@ -3,15 +3,17 @@
 //! lines the history keeps of each channel.
 
 use super::alarms;
-use std::path::Path;
 
+use crate::diagnose::{LibraryContext, Verdict};
 use crate::dsp::order::OrderName;
 use crate::error::Result;
 use crate::features::{
     Analysis, BlockOptions, ChannelFeatures, FeatureId, FeatureOptions, GearMetric, Products,
     analyze_blocks_for,
 };
+use crate::identify::AxleModel;
 use crate::ingest::{ChannelKind, LayoutSource, ReadOptions, RecordingReader};
+use crate::monitor::axles::{AxleRole, Job};
 
 /// The diagnosis summary the history stores (filled by the diagnosis, when one is plugged in).
 #[derive(Debug, Clone, PartialEq)]
@@ -30,22 +32,50 @@ pub struct DiagnosisRow {
     pub resolvable: bool,
     /// One-line summary (evidence, or which test phase would resolve it).
     pub summary: String,
+    /// What the signatures were drawn from: [`DiagnosedAgainst::Population`] or the axle's own identified
+    /// model; `None` when no diagnosis was made (not diagnosable, or a calibration recording).
+    pub against: Option<DiagnosedAgainst>,
+}
+
+/// What a diagnosis was made against.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DiagnosedAgainst {
+    /// Signatures drawn over the population of axles (no calibration of this axle).
+    Population,
+    /// Signatures drawn from the axle's own model, identified from its calibration recording.
+    AxleModel,
+}
+
+impl DiagnosedAgainst {
+    /// As stored in the history: `population`, `axle_model`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            DiagnosedAgainst::Population => "population",
+            DiagnosedAgainst::AxleModel => "axle_model",
+        }
+    }
 }
 
 impl DiagnosisRow {
     /// A few words for a log line: `moderate 0.120 mm (0.080–0.190)`, `unresolved: 0.050–1.000 mm`
-    /// (the range the possible classes span), `unresolved` or `not diagnosed`.
+    /// (the range the possible classes span) or `unresolved`, followed by `(own axle model)` when
+    /// made against the axle's identified model; a calibration's or a not-diagnosed recording's
+    /// summary (which says why).
     pub fn label(&self) -> String {
         let range = match (self.backlash_low_mm, self.backlash_high_mm) {
             (Some(lo), Some(hi)) => Some(format!("{lo:.3}–{hi:.3}")),
             _ => None,
         };
-        match (&self.class, self.backlash_mm, range) {
+        let text = match (&self.class, self.backlash_mm, range) {
             (Some(c), Some(b), Some(r)) => format!("{c} {b:.3} mm ({r})"),
             (Some(c), _, _) => c.clone(),
             (None, _, Some(r)) => format!("unresolved: {r} mm"),
-            (None, _, None) if self.summary.starts_with("not diagnosed") => "not diagnosed".into(),
+            (None, _, None) if self.against.is_none() => self.summary.clone(),
             (None, _, None) => "unresolved".into(),
+        };
+        match self.against {
+            Some(DiagnosedAgainst::AxleModel) => format!("{text} (own axle model)"),
+            _ => text,
         }
     }
 }
@@ -59,82 +89,154 @@ pub struct FileOutcome {
     pub layout: LayoutSource,
     /// The diagnosis, when a diagnosing processor produced one.
     pub diagnosis: Option<DiagnosisRow>,
+    /// The axle's model, when this was its first calibration recording and it was identified.
+    pub identified_axle: Option<AxleModel>,
 }
 
-/// Turns one recording into a [`FileOutcome`].
-pub type Processor = dyn Fn(&Path) -> Result<FileOutcome> + Send + Sync;
+/// Turns one recording (a [`Job`]: its path, serial and place in the batch) into a
+/// [`FileOutcome`].
+pub type Processor = dyn Fn(&Job<'_>) -> Result<FileOutcome> + Send + Sync;
 
 /// The analysis-only processor: reads the recording block by block (sidecar or assumed layout)
 /// and analyses it; no diagnosis.
 pub fn analysis_processor(opts: FeatureOptions, blocks: BlockOptions) -> Box<Processor> {
-    Box::new(move |path: &Path| {
-        let mut reader = RecordingReader::open(path, &ReadOptions::default())?;
+    Box::new(move |job: &Job| {
+        let mut reader = RecordingReader::open(job.path, &ReadOptions::default())?;
         let layout = reader.info().layout.clone();
         let analysis = analyze_blocks_for(&mut reader, &opts, &blocks, Products::NoWelch)?;
         Ok(FileOutcome {
             analysis,
             layout,
             diagnosis: None,
+            identified_axle: None,
         })
     })
 }
 
 /// The diagnosing processor: reads the recording, analyses it block-wise (`blocks`), cuts it into
 /// regime segments and diagnoses it against its signature library (cached in `dopts.cache_dir`).
-/// A recording that can be analysed but not diagnosed (e.g. no torque channel) is stored with a
-/// diagnosis row that says why and holds no numbers.
+/// The first calibration recording of each serial (a run-up, [`crate::identify::is_calibration`])
+/// is identified instead, and that serial's later recordings are diagnosed against the identified
+/// model (see [`super::axles`]). A recording that can be analysed but not diagnosed (e.g. no
+/// torque channel) is stored with a diagnosis row that says why and holds no numbers.
 pub fn diagnosis_processor(
-    ctx: std::sync::Arc<crate::diagnose::LibraryContext>,
+    ctx: std::sync::Arc<LibraryContext>,
     dopts: crate::diagnose::DiagnoseOptions,
     blocks: BlockOptions,
 ) -> Box<Processor> {
-    Box::new(move |path: &Path| {
-        let rec = crate::ingest::read_recording(path, &ReadOptions::default())?;
+    Box::new(move |job: &Job| {
+        let rec = crate::ingest::read_recording(job.path, &ReadOptions::default())?;
+        // Said before the analysis, so later files of this axle wait as little as possible.
+        let role = job.axle_role(crate::identify::is_calibration(&rec));
         let layout = rec.layout.clone();
         let fopts = ctx.feature_options();
         let analysis =
             crate::features::analyze_recording_for(&rec, &fopts, &blocks, Products::NoWelch)?;
-        let diagnosis =
-            crate::diagnose::measure_with(&rec, analysis.features.clone(), &fopts, &ctx.config)
-                .and_then(|m| crate::diagnose::diagnose_measured(path, &m, &ctx, &dopts));
-        let row = match diagnosis {
-            Ok((d, _)) => {
-                let v = &d.verdict;
-                // Unresolved: the interval is the backlash range of the classes still possible
-                // (what the recording can state), with no point estimate.
-                let range = v.backlash_interval_mm.or_else(|| {
-                    let ranges = v
-                        .possible_classes
-                        .iter()
-                        .map(|c| ctx.wear.class_range_mm(*c));
-                    ranges.reduce(|a, b| (a.0.min(b.0), a.1.max(b.1)))
-                });
-                DiagnosisRow {
-                    class: v.class.map(|c| c.as_str().to_string()),
-                    backlash_mm: v.backlash_mm,
-                    backlash_low_mm: range.map(|i| i.0),
-                    backlash_high_mm: range.map(|i| i.1),
-                    confidence: v.confidence,
-                    resolvable: v.class.is_some(),
-                    summary: v.summary.clone(),
+        let (row, identified_axle) = match role {
+            AxleRole::Identify => {
+                let identified =
+                    crate::identify::identify(&rec, &ctx, &Default::default()).map(|mut m| {
+                        m.serial.get_or_insert_with(|| job.serial.to_string());
+                        m
+                    });
+                job.identified(identified.as_ref().ok().cloned());
+                match identified {
+                    Ok(m) => (calibration_row(&m), Some(m)),
+                    Err(e) => (
+                        not_diagnosed(format!(
+                            "not diagnosed: a calibration recording whose identification failed: {e}"
+                        )),
+                        None,
+                    ),
                 }
             }
-            Err(e) => DiagnosisRow {
-                class: None,
-                backlash_mm: None,
-                backlash_low_mm: None,
-                backlash_high_mm: None,
-                confidence: None,
-                resolvable: false,
-                summary: format!("not diagnosed: {e}"),
-            },
+            AxleRole::DiagnoseAgainst(model) => {
+                let own;
+                let (c, against) = match &model {
+                    Some(m) => {
+                        let mut c = (*ctx).clone();
+                        c.axle = Some((**m).clone());
+                        own = c;
+                        (&own, DiagnosedAgainst::AxleModel)
+                    }
+                    None => (&*ctx, DiagnosedAgainst::Population),
+                };
+                let diagnosis = crate::diagnose::measure_with(
+                    &rec,
+                    analysis.features.clone(),
+                    &fopts,
+                    &c.config,
+                )
+                .and_then(|m| crate::diagnose::diagnose_measured(job.path, &m, c, &dopts));
+                let row = match diagnosis {
+                    Ok((d, _)) => diagnosis_row(&d.verdict, c, against),
+                    Err(e) => not_diagnosed(format!("not diagnosed: {e}")),
+                };
+                (row, None)
+            }
         };
         Ok(FileOutcome {
             analysis,
             layout,
             diagnosis: Some(row),
+            identified_axle,
         })
     })
+}
+
+/// The stored row of a verdict made against `against`.
+fn diagnosis_row(v: &Verdict, ctx: &LibraryContext, against: DiagnosedAgainst) -> DiagnosisRow {
+    // Unresolved: the interval is the backlash range of the classes still possible (what the
+    // recording can state), with no point estimate.
+    let range = v.backlash_interval_mm.or_else(|| {
+        let ranges = v
+            .possible_classes
+            .iter()
+            .map(|c| ctx.wear.class_range_mm(*c));
+        ranges.reduce(|a, b| (a.0.min(b.0), a.1.max(b.1)))
+    });
+    DiagnosisRow {
+        class: v.class.map(|c| c.as_str().to_string()),
+        backlash_mm: v.backlash_mm,
+        backlash_low_mm: range.map(|i| i.0),
+        backlash_high_mm: range.map(|i| i.1),
+        confidence: v.confidence,
+        resolvable: v.class.is_some(),
+        summary: v.summary.clone(),
+        against: Some(against),
+    }
+}
+
+/// A row with no numbers, saying why.
+fn not_diagnosed(summary: String) -> DiagnosisRow {
+    DiagnosisRow {
+        class: None,
+        backlash_mm: None,
+        backlash_low_mm: None,
+        backlash_high_mm: None,
+        confidence: None,
+        resolvable: false,
+        summary,
+        against: None,
+    }
+}
+
+/// The row of a calibration recording: which parameters its identification pinned.
+fn calibration_row(m: &AxleModel) -> DiagnosisRow {
+    let pinned: Vec<&str> = m
+        .parameters
+        .iter()
+        .filter(|p| p.identified)
+        .map(|p| p.name.as_str())
+        .collect();
+    not_diagnosed(format!(
+        "calibration: axle {} identified ({} of {} parameters: {}); its later recordings \
+         are diagnosed against this model",
+        m.serial.as_deref().unwrap_or("?"),
+        pinned.len(),
+        m.parameters.len(),
+        pinned.join(", ")
+    ))
 }
 
 /// The named numbers of one channel's features, as stored in the `features` table, each under

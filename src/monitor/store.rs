@@ -11,7 +11,9 @@
 //! power cut may lose the last few commits (never the file's consistency) and a rerun redoes them.
 
 use crate::error::MonitorError;
-use std::collections::HashSet;
+use std::collections::{HashMap, HashSet};
+
+use crate::identify::AxleModel;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -132,6 +134,19 @@ pub const MIGRATIONS: &[&str] = &[
         detail TEXT NOT NULL
     );
     CREATE INDEX alarms_axle ON alarms(axle_id);",
+    // 1 → 2: each axle's own model, identified from its first calibration recording, and what
+    // each diagnosis was made against.
+    "CREATE TABLE axle_models (
+        axle_id INTEGER PRIMARY KEY REFERENCES axles(id),
+        recording_id INTEGER NOT NULL REFERENCES recordings(id),
+        identified_at TEXT NOT NULL,
+        source_hash TEXT NOT NULL,
+        parameters_identified INTEGER NOT NULL,
+        parameters_total INTEGER NOT NULL,
+        model_toml TEXT NOT NULL
+    );
+    ALTER TABLE diagnoses ADD COLUMN against TEXT
+        CHECK (against IS NULL OR against IN ('population', 'axle_model'));",
 ];
 
 /// The schema version this build writes.
@@ -284,6 +299,33 @@ impl Store {
             .map_err(|e| db_err(&self.path, "reading stored hashes", e))?;
         rows.collect::<std::result::Result<_, _>>()
             .map_err(|e| db_err(&self.path, "reading stored hashes", e))
+    }
+
+    /// The axle models stored, by serial. A stored model this build cannot read (another
+    /// format) is not used: the axle's next calibration recording is identified and replaces it.
+    ///
+    /// # Errors
+    /// [`MonitorError::Database`].
+    pub fn axle_models(&self) -> Result<HashMap<String, AxleModel>> {
+        let what = "reading axle models";
+        let mut st = self
+            .conn
+            .prepare(
+                "SELECT a.serial, m.model_toml FROM axle_models m JOIN axles a ON a.id = m.axle_id",
+            )
+            .map_err(|e| db_err(&self.path, what, e))?;
+        let rows = st
+            .query_map([], |r| Ok((r.get::<_, String>(0)?, r.get::<_, String>(1)?)))
+            .map_err(|e| db_err(&self.path, what, e))?;
+        let mut out = HashMap::new();
+        for row in rows {
+            let (serial, text) = row.map_err(|e| db_err(&self.path, what, e))?;
+            let origin = PathBuf::from(format!("{} (axle model of {serial})", self.path.display()));
+            if let Ok(m) = AxleModel::parse(&text, &origin) {
+                out.insert(serial, m);
+            }
+        }
+        Ok(out)
     }
 
     /// `PRAGMA integrity_check`: `ok`, or SQLite's list of problems.
@@ -517,8 +559,8 @@ fn insert_ok(
     if let Some(d) = &out.diagnosis {
         tx.execute(
             "INSERT INTO diagnoses (recording_id, class, backlash_mm, backlash_low_mm,
-                backlash_high_mm, confidence, resolvable, summary)
-             VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
+                backlash_high_mm, confidence, resolvable, summary, against)
+             VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)",
             params![
                 id,
                 d.class,
@@ -527,7 +569,29 @@ fn insert_ok(
                 d.backlash_high_mm,
                 d.confidence,
                 d.resolvable,
-                d.summary
+                d.summary,
+                d.against.map(|a| a.as_str()),
+            ],
+        )?;
+    }
+    if let Some(m) = &out.identified_axle {
+        // Only an axle with no usable model is identified (see `monitor::axles`): this is its
+        // first calibration, or it replaces a model this build cannot read.
+        let text = m
+            .to_toml(&cand.path)
+            .map_err(|e| rusqlite::Error::ToSqlConversionFailure(Box::new(e)))?;
+        tx.execute(
+            "INSERT OR REPLACE INTO axle_models (axle_id, recording_id, identified_at, source_hash,
+                parameters_identified, parameters_total, model_toml)
+             VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)",
+            params![
+                axle_id,
+                id,
+                m.identified_at,
+                m.source_hash,
+                m.parameters.iter().filter(|p| p.identified).count() as i64,
+                m.parameters.len() as i64,
+                text,
             ],
         )?;
     }
