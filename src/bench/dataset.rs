@@ -50,7 +50,18 @@ struct SpecFile {
     /// Axle serial written into every sidecar (an entry's own wins).
     #[serde(default)]
     axle_serial: Option<String>,
+    /// Start of the first recording (RFC 3339); each next one starts `gap_s` after the previous
+    /// one ends, as a bench writes them, and every sidecar carries its `start_time`.
+    #[serde(default)]
+    start_time: Option<String>,
+    /// Pause between recordings, s.
+    #[serde(default = "default_gap_s")]
+    gap_s: f64,
     recording: Vec<EntryFile>,
+}
+
+fn default_gap_s() -> f64 {
+    60.0
 }
 
 /// One recording of a data-set spec.
@@ -113,6 +124,9 @@ pub struct DatasetSpec {
     pub duration_s: f64,
     /// Default axle serial of the sidecars.
     pub axle_serial: Option<String>,
+    /// Start of each recording, s since 1970 (in the entries' order), when the spec has a
+    /// `start_time`.
+    pub start_unix_s: Option<Vec<f64>>,
     /// The recordings.
     pub entries: Vec<DatasetEntry>,
 }
@@ -218,6 +232,36 @@ impl DatasetSpec {
                 ));
             }
         }
+        let start_unix_s = match &f.start_time {
+            None => None,
+            Some(t) => {
+                let t0 = crate::ingest::time::parse_rfc3339(t).ok_or_else(|| {
+                    spec_err(
+                        path,
+                        "start_time",
+                        format!("`{t}` is not an RFC 3339 time such as 2026-01-05T06:00:00Z"),
+                    )
+                })?;
+                if !(f.gap_s.is_finite() && f.gap_s >= 0.0) {
+                    return Err(spec_err(
+                        path,
+                        "gap_s",
+                        format!("{} s, expected ≥ 0", f.gap_s),
+                    ));
+                }
+                let mut at = t0;
+                let starts = f
+                    .recording
+                    .iter()
+                    .map(|e| {
+                        let here = at;
+                        at += e.duration_s.unwrap_or(f.duration_s) + f.gap_s;
+                        here
+                    })
+                    .collect();
+                Some(starts)
+            }
+        };
         Ok(DatasetSpec {
             source: path.to_path_buf(),
             model,
@@ -225,6 +269,7 @@ impl DatasetSpec {
             wear,
             duration_s: f.duration_s,
             axle_serial: f.axle_serial,
+            start_unix_s,
             entries: f.recording,
         })
     }
@@ -268,6 +313,9 @@ impl DatasetSpec {
         };
         let mut synth = synthesize(&model, &self.housing, Some(&level), &cfg)?;
         synth.recording.axle_serial = e.axle_serial.clone().or_else(|| self.axle_serial.clone());
+        if let Some(t) = self.start_unix_s.as_ref().and_then(|s| s.get(i)) {
+            synth.recording.start_time = Some(crate::ingest::time::format_rfc3339(*t));
+        }
         let sidecar = e.sidecar.unwrap_or(Sidecar::Write);
         let files = synth.write(&out_dir.join(&e.file), format, sidecar)?;
         Ok(Generated {

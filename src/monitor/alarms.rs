@@ -313,6 +313,16 @@ pub fn evaluate(
         LimitScope::Line => 0,
     };
     let mut alarms = Vec::new();
+    // A speed sweep (a calibration run-up) mixes operating points in every indicator and smears
+    // its orders: it neither joins a baseline nor is held against limits or order lines.
+    let op = &out.analysis.features.operating_point;
+    let sweep = op.speed_rpm_mean > 0.0
+        && (op.speed_rpm_max - op.speed_rpm_min) / op.speed_rpm_mean
+            > crate::features::RUNUP_SPEED_VARIATION;
+    if sweep {
+        check_class(tx, rec_id, axle_id, out, &mut alarms)?;
+        return store_alarms(tx, rec_id, axle_id, alarms);
+    }
     let in_baseline: i64 = tx.query_row(
         "SELECT COUNT(*) FROM baselines WHERE scope = ?1 AND scope_key = ?2",
         params![scope, key],
@@ -332,6 +342,16 @@ pub fn evaluate(
         check_order_lines(tx, scope, key, rec_id, axle_id, out, opts, &mut alarms)?;
     }
     check_class(tx, rec_id, axle_id, out, &mut alarms)?;
+    store_alarms(tx, rec_id, axle_id, alarms)
+}
+
+/// Records `alarms` of recording `rec_id` and hands them back.
+fn store_alarms(
+    tx: &Transaction,
+    rec_id: i64,
+    axle_id: i64,
+    alarms: Vec<Alarm>,
+) -> rusqlite::Result<Vec<Alarm>> {
     let mut ins = tx.prepare_cached(
         "INSERT INTO alarms (recording_id, axle_id, kind, channel, indicator, value, limit_value, detail)
          VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",

@@ -127,8 +127,13 @@ impl AxleBoard {
     }
 }
 
-/// One file for a [`crate::monitor::Processor`]: its path and serial, and its place on the
-/// batch's axle board.
+/// One file for a [`crate::monitor::Processor`]: its path and serial, its place on the batch's
+/// axle board, and the batch's worker pool.
+///
+/// A processor waits on the board ([`Job::axle_role`]) on its own thread and runs its heavy work
+/// in the pool ([`Job::install`]). Never the other way round: a pool thread blocked on the board
+/// could be the one that, stealing work while it waits inside an identification, would have to
+/// finish it — a deadlock.
 #[derive(Debug, Clone, Copy)]
 pub struct Job<'a> {
     /// The recording.
@@ -136,6 +141,7 @@ pub struct Job<'a> {
     /// Its axle serial.
     pub serial: &'a str,
     board: Option<(&'a AxleBoard, usize)>,
+    pool: Option<&'a rayon::ThreadPool>,
 }
 
 impl<'a> Job<'a> {
@@ -145,24 +151,37 @@ impl<'a> Job<'a> {
             path,
             serial,
             board: None,
+            pool: None,
         }
     }
 
-    /// File `index` of a batch whose axles meet on `board`.
+    /// File `index` of a batch whose axles meet on `board` and whose work runs in `pool`.
     pub fn on_board(
         path: &'a std::path::Path,
         serial: &'a str,
         board: &'a AxleBoard,
         index: usize,
+        pool: &'a rayon::ThreadPool,
     ) -> Job<'a> {
         Job {
             path,
             serial,
             board: Some((board, index)),
+            pool: Some(pool),
         }
     }
 
-    /// Whether to identify this file's axle or which model to diagnose it against.
+    /// Runs `work` in the batch's pool (its parallel parts on the batch's `jobs` threads), or
+    /// here when the job has no pool.
+    pub fn install<R: Send>(&self, work: impl FnOnce() -> R + Send) -> R {
+        match self.pool {
+            Some(p) => p.install(work),
+            None => work(),
+        }
+    }
+
+    /// Whether to identify this file's axle or which model to diagnose it against (waits for the
+    /// earlier files of its serial: call it outside [`Job::install`]).
     pub fn axle_role(&self, is_calibration: bool) -> AxleRole {
         match self.board {
             Some((b, i)) => b.role(i, is_calibration),

@@ -441,10 +441,9 @@ fn process_in_order(
                         std::thread::sleep(Duration::from_millis(2));
                     }
                     let cand = &todo[i].0;
-                    let job = super::axles::Job::on_board(&cand.path, &cand.serial, board, i);
-                    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                        pool.install(|| processor(&job))
-                    }));
+                    let job = super::axles::Job::on_board(&cand.path, &cand.serial, board, i, pool);
+                    let r =
+                        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| processor(&job)));
                     board.finish(i);
                     let r = match r {
                         Ok(Ok(out)) => Ok(out),

@@ -101,9 +101,12 @@ pub type Processor = dyn Fn(&Job<'_>) -> Result<FileOutcome> + Send + Sync;
 /// and analyses it; no diagnosis.
 pub fn analysis_processor(opts: FeatureOptions, blocks: BlockOptions) -> Box<Processor> {
     Box::new(move |job: &Job| {
-        let mut reader = RecordingReader::open(job.path, &ReadOptions::default())?;
-        let layout = reader.info().layout.clone();
-        let analysis = analyze_blocks_for(&mut reader, &opts, &blocks, Products::NoWelch)?;
+        let (analysis, layout) = job.install(|| -> Result<_> {
+            let mut reader = RecordingReader::open(job.path, &ReadOptions::default())?;
+            let layout = reader.info().layout.clone();
+            let analysis = analyze_blocks_for(&mut reader, &opts, &blocks, Products::NoWelch)?;
+            Ok((analysis, layout))
+        })?;
         Ok(FileOutcome {
             analysis,
             layout,
@@ -129,52 +132,56 @@ pub fn diagnosis_processor(
         // Said before the analysis, so later files of this axle wait as little as possible.
         let role = job.axle_role(crate::identify::is_calibration(&rec));
         let layout = rec.layout.clone();
-        let fopts = ctx.feature_options();
-        let analysis =
-            crate::features::analyze_recording_for(&rec, &fopts, &blocks, Products::NoWelch)?;
-        let (row, identified_axle) = match role {
-            AxleRole::Identify => {
-                let identified =
-                    crate::identify::identify(&rec, &ctx, &Default::default()).map(|mut m| {
-                        m.serial.get_or_insert_with(|| job.serial.to_string());
-                        m
-                    });
-                job.identified(identified.as_ref().ok().cloned());
-                match identified {
-                    Ok(m) => (calibration_row(&m), Some(m)),
-                    Err(e) => (
-                        not_diagnosed(format!(
-                            "not diagnosed: a calibration recording whose identification failed: {e}"
-                        )),
-                        None,
-                    ),
-                }
-            }
-            AxleRole::DiagnoseAgainst(model) => {
-                let own;
-                let (c, against) = match &model {
-                    Some(m) => {
-                        let mut c = (*ctx).clone();
-                        c.axle = Some((**m).clone());
-                        own = c;
-                        (&own, DiagnosedAgainst::AxleModel)
+        // The heavy part in the batch's pool; the board was asked above, on this thread.
+        let (analysis, row, identified_axle) = job.install(|| -> Result<_> {
+            let fopts = ctx.feature_options();
+            let analysis =
+                crate::features::analyze_recording_for(&rec, &fopts, &blocks, Products::NoWelch)?;
+            let (row, identified_axle) = match role {
+                AxleRole::Identify => {
+                    let identified =
+                        crate::identify::identify(&rec, &ctx, &Default::default()).map(|mut m| {
+                            m.serial.get_or_insert_with(|| job.serial.to_string());
+                            m
+                        });
+                    job.identified(identified.as_ref().ok().cloned());
+                    match identified {
+                        Ok(m) => (calibration_row(&m), Some(m)),
+                        Err(e) => (
+                            not_diagnosed(format!(
+                                "not diagnosed: a calibration recording whose identification failed: {e}"
+                            )),
+                            None,
+                        ),
                     }
-                    None => (&*ctx, DiagnosedAgainst::Population),
-                };
-                let diagnosis = crate::diagnose::measure_with(
-                    &rec,
-                    analysis.features.clone(),
-                    &fopts,
-                    &c.config,
-                )
-                .and_then(|m| crate::diagnose::diagnose_measured(job.path, &m, c, &dopts));
-                let row = match diagnosis {
-                    Ok((d, _)) => diagnosis_row(&d.verdict, c, against),
-                    Err(e) => not_diagnosed(format!("not diagnosed: {e}")),
-                };
-                (row, None)
-            }
-        };
+                }
+                AxleRole::DiagnoseAgainst(model) => {
+                    let own;
+                    let (c, against) = match &model {
+                        Some(m) => {
+                            let mut c = (*ctx).clone();
+                            c.axle = Some((**m).clone());
+                            own = c;
+                            (&own, DiagnosedAgainst::AxleModel)
+                        }
+                        None => (&*ctx, DiagnosedAgainst::Population),
+                    };
+                    let diagnosis = crate::diagnose::measure_with(
+                        &rec,
+                        analysis.features.clone(),
+                        &fopts,
+                        &c.config,
+                    )
+                    .and_then(|m| crate::diagnose::diagnose_measured(job.path, &m, c, &dopts));
+                    let row = match diagnosis {
+                        Ok((d, _)) => diagnosis_row(&d.verdict, c, against),
+                        Err(e) => not_diagnosed(format!("not diagnosed: {e}")),
+                    };
+                    (row, None)
+                }
+            };
+            Ok((analysis, row, identified_axle))
+        })?;
         Ok(FileOutcome {
             analysis,
             layout,
