@@ -31,6 +31,18 @@ pub enum Error {
         source: std::io::Error,
     },
 
+    /// A path that must be a regular file (a recording, a sidecar) is something else: reading a
+    /// FIFO would block, a directory or a link loop would fail later with a vaguer message.
+    #[error("{}: the {what} is {found}, expected a regular file", path.display())]
+    NotRegularFile {
+        /// The path.
+        path: PathBuf,
+        /// The file's role, e.g. `recording` or `sidecar channel map`.
+        what: String,
+        /// What is there, e.g. `a directory`, `a FIFO (named pipe)`.
+        found: String,
+    },
+
     /// An argument (CLI flag or API parameter) is outside its allowed range.
     #[error("invalid {name} = {value}: expected {allowed}")]
     InvalidArgument {
@@ -132,7 +144,7 @@ pub enum ModelError {
         "{}: integrator.step_us = {} µs is unstable for RK4 at the mesh natural frequency \
          {natural_hz:.0} Hz (stiffest point): expected a step ≤ {max_stable_us:.1} µs \
          (default 5 µs)",
-        path.display(), sig12(*step_us)
+        path.display(), fmt_num(*step_us)
     )]
     UnstableStep {
         /// The model file (or `<overrides>` for a step set on the command line or in code).
@@ -329,7 +341,7 @@ pub enum IngestError {
     /// The `time_s` column does not advance by a constant step.
     #[error(
         "{}: line {line}, column `time_s`: time step is {} s, expected {} s (uniform sampling within 1e-6 relative)",
-        path.display(), sig12(*actual_dt_s), sig12(*expected_dt_s)
+        path.display(), fmt_num(*actual_dt_s), fmt_num(*expected_dt_s)
     )]
     NonUniformTime {
         /// The CSV file.
@@ -409,7 +421,7 @@ pub enum IngestError {
 
     /// A CSV without a `time_s` column was given no sample rate.
     #[error(
-        "{}: no `time_s` column and no sample rate: pass --rate <Hz> or set `sample_rate_hz` in the channel map",
+        "{}: no `time_s` column and no sample rate: pass --rate-hz <Hz> or set `sample_rate_hz` in the channel map",
         path.display()
     )]
     MissingSampleRate {
@@ -417,18 +429,44 @@ pub enum IngestError {
         path: PathBuf,
     },
 
-    /// Two sources of the sample rate disagree (file header or time column versus map or option).
+    /// Two sources of the sample rate disagree (file header or time column, map, option).
     #[error(
-        "{}: sample rate {actual_hz} Hz in the file, but {expected_hz} Hz was given (map or --rate)",
-        path.display()
+        "{}: sample rate {} Hz from {actual_source}, but {} Hz from {expected_source}; \
+         the two must agree within {} relative",
+        path.display(), fmt_num(*actual_hz), fmt_num(*expected_hz), fmt_num(*rel_tol)
     )]
     SampleRateMismatch {
         /// The recording file.
         path: PathBuf,
         /// Rate given by the map or the option, in Hz.
         expected_hz: f64,
-        /// Rate found in the file, in Hz.
+        /// Where `expected_hz` comes from, e.g. `the rate option (rate_hz)` or `the channel map x.toml`.
+        expected_source: String,
+        /// Rate found in the file (or the map, against the option), in Hz.
         actual_hz: f64,
+        /// Where `actual_hz` comes from, e.g. `the time_s column (median step)`.
+        actual_source: String,
+        /// The relative tolerance applied.
+        rel_tol: f64,
+    },
+
+    /// A recording's sample rate is outside what a bench recording can have.
+    #[error(
+        "{}: sample rate {} Hz from {source_of_rate} is outside the plausible range \
+         {min_hz} Hz … {max_hz} Hz of a bench recording",
+        path.display(), fmt_num(*rate_hz)
+    )]
+    SampleRateOutOfRange {
+        /// The recording file.
+        path: PathBuf,
+        /// The rate found, Hz.
+        rate_hz: f64,
+        /// Where it comes from, e.g. `the WAV header`.
+        source_of_rate: String,
+        /// Lowest rate accepted, Hz.
+        min_hz: f64,
+        /// Highest rate accepted, Hz.
+        max_hz: f64,
     },
 
     /// A TDMS file breaks NI's published structure (lead-in, metadata, raw data index).
@@ -564,7 +602,7 @@ pub enum IngestError {
     /// A file that states rates per channel states none for this one, and none was given.
     #[error(
         "{}: channel `{channel}` has no {property} in the file and no sample rate was given: \
-         pass --rate <Hz> or set `sample_rate_hz` in the channel map",
+         pass --rate-hz <Hz> or set `sample_rate_hz` in the channel map",
         path.display()
     )]
     ChannelRateMissing {
@@ -676,7 +714,7 @@ pub enum DspError {
     /// The shaft speed is too high for the sample rate (`reason` says which limit).
     #[error(
         "speed {} rpm is too high for sample rate {sample_rate_hz} Hz (max {} rpm): {reason}",
-        sig12(*speed_rpm), sig12(*max_rpm)
+        fmt_num(*speed_rpm), fmt_num(*max_rpm)
     )]
     SpeedTooHigh {
         /// The speed that is too high, in rpm.
@@ -735,6 +773,25 @@ pub enum FeatureError {
         path: PathBuf,
         /// What was looked for.
         detail: String,
+    },
+
+    /// A measured or estimated pinion speed outside what a drive-axle bench runs at.
+    #[error(
+        "{}: pinion speed {} rpm from {what} is outside the plausible range {min_rpm} … {max_rpm} rpm \
+         (check the tacho's pulses_per_rev, the teeth counts and the sample rate)",
+        path.display(), fmt_num(*speed_rpm)
+    )]
+    SpeedOutOfRange {
+        /// The recording.
+        path: PathBuf,
+        /// The speed found, rpm.
+        speed_rpm: f64,
+        /// Where it comes from, e.g. ``tacho `tacho` ``.
+        what: String,
+        /// Lowest speed accepted, rpm.
+        min_rpm: f64,
+        /// Highest speed accepted, rpm.
+        max_rpm: f64,
     },
 
     /// An analysis step failed on one channel.
@@ -866,9 +923,22 @@ pub(crate) fn check_range(name: &str, value: f64, lo: f64, hi: f64, unit: &str) 
     } else {
         Err(Error::InvalidArgument {
             name: name.to_string(),
-            value: format!("{value}"),
-            allowed: format!("{lo} ≤ {name} ≤ {hi} {unit}"),
+            value: fmt_num(value),
+            allowed: format!("{} ≤ {name} ≤ {} {unit}", fmt_num(lo), fmt_num(hi)),
         })
+    }
+}
+
+/// A number for a message: 12 significant digits at most, in exponent form from 1e9 up and
+/// below 1e-6 (`1e308`, not 309 digits; `-1e9`; `1e-300`), plain otherwise (`3600`, `-0.5`,
+/// `195000000`).
+pub fn fmt_num(x: f64) -> String {
+    let r = sig12(x);
+    let a = r.abs();
+    if r != 0.0 && a.is_finite() && !(1e-6..1e9).contains(&a) {
+        format!("{r:e}")
+    } else {
+        format!("{r}")
     }
 }
 

@@ -60,7 +60,7 @@ pub mod diagnose;
 pub mod dsp;
 pub mod error;
 pub mod features;
-pub(crate) mod files;
+pub mod files;
 #[doc(hidden)]
 pub mod fuzzing;
 mod hash;

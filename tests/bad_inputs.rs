@@ -513,6 +513,43 @@ fn tdms_channels_at_two_rates_name_both() {
     );
 }
 
+// ---------------------------------------------------------------- plausibility (issue 15)
+
+#[test]
+fn wav_at_195_mhz_is_sample_rate_out_of_range() {
+    check_recording(
+        "rate_195mhz.wav",
+        |e| {
+            matches!(e, Error::Ingest(IngestError::SampleRateOutOfRange { rate_hz, .. })
+                if *rate_hz == 195e6)
+        },
+        &["195000000 Hz", "the WAV header", "100 Hz … 1000000 Hz"],
+    );
+}
+
+#[test]
+fn csv_time_step_of_1e_300_s_is_sample_rate_out_of_range_in_compact_form() {
+    check_recording(
+        "tiny_time_step.csv",
+        |e| matches!(e, Error::Ingest(IngestError::SampleRateOutOfRange { .. })),
+        &["1e300 Hz", "`time_s` column", "100 Hz … 1000000 Hz"],
+    );
+}
+
+#[test]
+fn csv_time_cell_of_1e308_is_non_uniform_time_in_compact_form() {
+    check_recording(
+        "huge_time_cell.csv",
+        |e| {
+            matches!(
+                e,
+                Error::Ingest(IngestError::NonUniformTime { line: 5, .. })
+            )
+        },
+        &["line 5", "time step is 1e308 s", "expected 0.001 s"],
+    );
+}
+
 // ---------------------------------------------------------------- the corpus as a batch
 
 #[test]

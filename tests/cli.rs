@@ -317,3 +317,100 @@ fn analyze_folder_reports_every_recording_and_goes_on_past_a_bad_file() {
         );
     }
 }
+
+// ---------------------------------------------------------------- issue 15: bounds and messages
+
+/// `axlediag <args>` in a temp folder: exit code 2 and stderr, which must say every needle.
+fn refused(args: &[&str], needles: &[&str]) -> String {
+    let dir = tempfile::tempdir().unwrap();
+    let start = std::time::Instant::now();
+    let o = axlediag(args, dir.path());
+    let t = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {t}");
+    for n in needles {
+        assert!(t.contains(n), "{args:?}: `{t}` lacks `{n}`");
+    }
+    assert!(
+        start.elapsed().as_secs() < 30,
+        "{args:?} was not refused at once"
+    );
+    t
+}
+
+#[test]
+fn tooth_counts_outside_3_to_500_are_refused_before_any_allocation() {
+    let wav = crate::common::root().join("data/light_2304rpm_76nm_dcf.wav");
+    let wav = wav.to_str().unwrap();
+    for (flag, z) in [
+        ("--pinion-teeth", "100000"),
+        ("--pinion-teeth", "4294967295"),
+        ("--pinion-teeth", "2"),
+        ("--gear-teeth", "100000"),
+    ] {
+        refused(
+            &["analyze", wav, flag, z, "--no-plots", "--out", "o"],
+            &[flag, z, "3 ≤ teeth ≤ 500"],
+        );
+    }
+}
+
+#[test]
+fn a_hop_under_a_tenth_of_the_block_is_refused() {
+    let wav = crate::common::root().join("data/light_2304rpm_76nm_dcf.wav");
+    refused(
+        &[
+            "analyze",
+            wav.to_str().unwrap(),
+            "--block-s",
+            "1",
+            "--hop-s",
+            "0.001",
+            "--no-plots",
+            "--out",
+            "o",
+        ],
+        &["--hop-s = 0.001", "0.1 s ≤ --hop-s", "90 % overlap"],
+    );
+}
+
+#[test]
+fn a_negative_torque_keeps_its_sign_in_the_message() {
+    let t = refused(
+        &["simulate", "--torque-nm", "-1e9", "--duration-s", "0.01"],
+        &["torque-nm = -1e9", "-100000 ≤ torque-nm ≤ 100000"],
+    );
+    assert!(!t.contains("1000000000"), "{t}");
+}
+
+#[test]
+fn a_negative_duration_is_blamed_on_the_duration() {
+    for cmd in ["simulate", "sweep"] {
+        let mut args = vec![cmd, "--duration-s", "-1"];
+        if cmd == "sweep" {
+            args.extend(["--param", "backlash-mm", "--from", "0.1", "--to", "0.2"]);
+        }
+        let t = refused(&args, &["duration-s = -1"]);
+        assert!(!t.contains("transient"), "{cmd}: {t}");
+    }
+}
+
+#[test]
+fn huge_and_tiny_values_are_printed_compactly() {
+    let t = refused(
+        &["simulate", "--speed-rpm", "1e308", "--duration-s", "0.01"],
+        &["speed-rpm = 1e308"],
+    );
+    assert!(t.len() < 400, "{t}");
+    let wav = crate::common::root().join("data/light_2304rpm_76nm_dcf.wav");
+    let t = refused(
+        &[
+            "analyze",
+            wav.to_str().unwrap(),
+            "--speed-rpm",
+            "1e-300",
+            "--no-plots",
+        ],
+        &["--speed-rpm = 1e-300", "1 ≤ --speed-rpm ≤ 30000 rpm"],
+    );
+    assert!(t.len() < 400, "{t}");
+}

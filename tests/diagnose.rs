@@ -38,7 +38,7 @@ fn small_config() -> SignatureConfig {
 
 /// One cache folder for every test of the run, so that the libraries of the bundled recordings
 /// are built once.
-fn shared_cache() -> &'static Path {
+pub(crate) fn shared_cache() -> &'static Path {
     static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
     DIR.get_or_init(|| tempfile::tempdir().expect("tempdir"))
         .path()

@@ -143,6 +143,15 @@ def main():
     write("speed_too_high.wav",
           raw_wav(1, 11, rate, 16, pcm16(bench_frames(2000, rate, lambda i: 16000 * (i % 2)))))
 
+    # --- plausibility (issue 15): a rate or a time step no bench recording has ---
+    # 195 MHz in the WAV header (once 112 449 972 rpm); a sidecar names the one channel.
+    write("rate_195mhz.wav", raw_wav(1, 1, 195_000_000, 16, pcm16([[0], [100], [0], [-100]])))
+    write("rate_195mhz.toml", sidecar([("acc_x", "acceleration")]))
+    # A time step of 1e-300 s: 1e300 Hz (once 3e302 rpm).
+    write("tiny_time_step.csv", "time_s,acc_x\n0,1.0\n1e-300,2.0\n2e-300,1.0\n3e-300,2.0\n")
+    # A time cell of 1e308: its print resolution (1e308) once widened the step tolerance.
+    write("huge_time_cell.csv", "time_s,acc_x\n0.0,1.0\n0.001,2.0\n0.002,1.0\n1e308,2.0\n")
+
     # --- TDMS ---
     acc = [("/'bench'/'acc_pinion'", (10, 4), {"wf_increment": 0.00025})]
     four = struct.pack("<4d", 0.5, -0.5, 0.25, 0.0)

@@ -57,7 +57,7 @@ use crate::model::schedule::{
     CALIBRATION_FIXED_S, CycleKind, OperatingPoint, PhaseKind, RUNUP_HOLD_S, RUNUP_MIN_RAMP_S,
     SpeedProfile, TorqueSchedule,
 };
-use crate::model::simulate::{mean_mesh_force_n, run_with};
+use crate::model::simulate::{mean_mesh_force_n, run_unchecked};
 use crate::model::wear::WearLevel;
 
 /// Output sample rate of the paper's bench, Hz (paper §7: 4 kHz sampling).
@@ -441,7 +441,8 @@ pub fn synthesize_schedule(
     let omega_p = op.pinion_rad_s();
     let wp2 = 2.0 * omega_p;
     let mut rigid: Option<(f64, f64)> = None;
-    run_with(&model, &op, tau_end, |sys, tk, y, exc| {
+    // `cfg.duration_s` is checked above (≤ 3600 s); the model runs a few steps past it.
+    run_unchecked(&model, &op, tau_end, |sys, tk, y, exc| {
         let (x, xd) = sys.relative(y, exc);
         let f = sys.mesh.force_n(x, xd, exc);
         let (th0, w_mean) = *rigid.get_or_insert_with(|| {

@@ -11,9 +11,10 @@ use clap::Args;
 use axlediag::dsp::order::{OrderName, OrderValue};
 use axlediag::error::Error;
 use axlediag::features::{
-    Analysis, BlockOptions, FeatureOptions, Kinematics, RUNUP_SPEED_VARIATION, SpeedSource,
-    analyze_blocks,
+    Analysis, BlockOptions, FeatureOptions, Kinematics, MAX_BLOCK_S, MIN_HOP_FRACTION,
+    RUNUP_SPEED_VARIATION, SPEED_RANGE_RPM, SpeedSource, TEETH_RANGE, analyze_blocks,
 };
+use axlediag::files::{OutputNames, RenamedFile};
 use axlediag::ingest::{ChannelKind, LayoutSource, ReadOptions, RecordingReader};
 use axlediag::model::GearModel;
 use axlediag::report::analysis::{RUN_UP_OUTPUTS, SummaryTable, layout_text};
@@ -81,11 +82,16 @@ fn bad_flag(name: &str, value: impl ToString, allowed: &str) -> anyhow::Error {
 }
 
 fn kinematics(a: &AnalyzeArgs) -> anyhow::Result<Kinematics> {
-    if a.pinion_teeth == Some(0) {
-        return Err(bad_flag("--pinion-teeth", 0, ">= 1 teeth"));
-    }
-    if a.gear_teeth == Some(0) {
-        return Err(bad_flag("--gear-teeth", 0, ">= 1 teeth"));
+    let (lo, hi) = TEETH_RANGE;
+    for (flag, z) in [
+        ("--pinion-teeth", a.pinion_teeth),
+        ("--gear-teeth", a.gear_teeth),
+    ] {
+        if let Some(z) = z
+            && !(lo..=hi).contains(&z)
+        {
+            return Err(bad_flag(flag, z, &format!("{lo} ≤ teeth ≤ {hi}")));
+        }
     }
     if a.pulses_per_rev == Some(0) {
         return Err(bad_flag("--pulses-per-rev", 0, ">= 1 pulse per revolution"));
@@ -113,20 +119,37 @@ fn kinematics(a: &AnalyzeArgs) -> anyhow::Result<Kinematics> {
 /// # Errors
 /// Bad flags, unreadable recordings, analysis failures and output errors, each naming the file.
 pub fn run(a: &AnalyzeArgs) -> anyhow::Result<ExitCode> {
-    if let Some(s) = a.speed_rpm
-        && !(s.is_finite() && s > 0.0)
-    {
-        return Err(bad_flag("--speed-rpm", s, "a finite speed > 0 rpm"));
+    use axlediag::error::fmt_num;
+    if let Some(s) = a.speed_rpm {
+        let (lo, hi) = SPEED_RANGE_RPM;
+        if !(s.is_finite() && (lo..=hi).contains(&s)) {
+            return Err(bad_flag(
+                "--speed-rpm",
+                fmt_num(s),
+                &format!("{lo} ≤ --speed-rpm ≤ {hi} rpm"),
+            ));
+        }
     }
-    if !(a.block_s.is_finite() && a.block_s > 0.0) {
-        return Err(bad_flag("--block-s", a.block_s, "a finite length > 0 s"));
+    if !(a.block_s.is_finite() && a.block_s > 0.0 && a.block_s <= MAX_BLOCK_S) {
+        return Err(bad_flag(
+            "--block-s",
+            fmt_num(a.block_s),
+            &format!("0 < --block-s ≤ {MAX_BLOCK_S} s"),
+        ));
     }
     let hop_s = a.hop_s.unwrap_or(a.block_s);
-    if !(hop_s.is_finite() && hop_s > 0.0 && hop_s <= a.block_s) {
+    let min_hop = MIN_HOP_FRACTION * a.block_s;
+    if !(hop_s.is_finite() && hop_s >= min_hop * (1.0 - 1e-12) && hop_s <= a.block_s) {
         return Err(bad_flag(
             "--hop-s",
-            hop_s,
-            &format!("0 < hop <= --block-s ({} s)", a.block_s),
+            fmt_num(hop_s),
+            &format!(
+                "{} s ≤ --hop-s ≤ --block-s ({} s): at most {:.0} % overlap, each sample in at most {:.0} blocks",
+                fmt_num(min_hop),
+                fmt_num(a.block_s),
+                100.0 * (1.0 - MIN_HOP_FRACTION),
+                1.0 / MIN_HOP_FRACTION
+            ),
         ));
     }
     let kin = kinematics(a)?;
@@ -135,6 +158,7 @@ pub fn run(a: &AnalyzeArgs) -> anyhow::Result<ExitCode> {
     }
     let an = analyze_one(a, &a.input, &a.out, &kin, hop_s)?;
     summary(&a.input, &a.out, &an.layout, &an.analysis);
+    print_renamed(&an.renamed);
     Ok(ExitCode::SUCCESS)
 }
 
@@ -142,6 +166,29 @@ pub fn run(a: &AnalyzeArgs) -> anyhow::Result<ExitCode> {
 struct Analysed {
     layout: LayoutSource,
     analysis: Analysis,
+    /// Channel names changed on their way into plot file names.
+    renamed: Vec<RenamedFile>,
+}
+
+/// Says which plot files hold a channel whose name could not be its file name as it is.
+fn print_renamed(renamed: &[RenamedFile]) {
+    let mut done: Vec<&str> = Vec::new();
+    for r in renamed {
+        if done.contains(&r.name.as_str()) {
+            continue;
+        }
+        done.push(&r.name);
+        let files: Vec<&str> = renamed
+            .iter()
+            .filter(|o| o.name == r.name)
+            .map(|o| o.file.as_str())
+            .collect();
+        println!(
+            "  channel `{}`: plots {}.svg/.png (the name made a safe, unique file name)",
+            r.name.escape_debug(),
+            files.join(".svg/.png, ")
+        );
+    }
 }
 
 /// Analyses one recording into `out`.
@@ -172,7 +219,7 @@ fn analyze_one(
     std::fs::create_dir_all(out)
         .map_err(|e| Error::io(out, e))
         .with_context(|| "creating the output folder")?;
-    axlediag::report::analysis::write_analysis(
+    let renamed = axlediag::report::analysis::write_analysis(
         out,
         input,
         &layout,
@@ -184,12 +231,19 @@ fn analyze_one(
     if a.export.contains(&Export::Uff58) {
         axlediag::report::uff58::write_spectra_uff58(&out.join("spectrum.uff"), input, &analysis)?;
     }
-    Ok(Analysed { layout, analysis })
+    Ok(Analysed {
+        layout,
+        analysis,
+        renamed,
+    })
 }
 
-/// Recording files of a folder (the formats the readers know), sorted by name.
+/// Recording files of a folder (the formats the readers know), sorted by name. An entry with a
+/// recording's name that is not a regular file (a FIFO, a directory, a broken link) is skipped
+/// and reported on stderr: reading a FIFO would block the batch.
 pub(crate) fn recordings_in(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
-    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+    let mut files = Vec::new();
+    let mut entries: Vec<PathBuf> = std::fs::read_dir(dir)
         .map_err(|e| Error::io(dir, e))?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| {
@@ -197,10 +251,16 @@ pub(crate) fn recordings_in(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
                 .file_name()
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_default();
-            p.is_file() && axlediag::monitor::scan::is_recording_name(&n)
+            axlediag::monitor::scan::is_recording_name(&n)
         })
         .collect();
-    files.sort();
+    entries.sort();
+    for p in entries {
+        match axlediag::files::check_regular_file(&p, "recording") {
+            Ok(()) => files.push(p),
+            Err(e) => eprintln!("skipped {}", e),
+        }
+    }
     Ok(files)
 }
 
@@ -227,6 +287,10 @@ fn run_folder(a: &AnalyzeArgs, kin: &Kinematics, hop_s: f64) -> anyhow::Result<E
     }
     std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;
     let mut table = SummaryTable::create(&a.out.join("summary.csv"))?;
+    // One folder per recording, named after its stem made safe and unique (`a.wav` and `a.csv`
+    // get `a/` and `a_2/`).
+    let mut folders = OutputNames::new();
+    folders.reserve("summary");
     println!(
         "{:<38} {:>8} {:>8} {:<8} {:>9} {:>6} {:>6} {:>9} {:>6} {:>10}",
         "recording", "rpm", "N·m", "regime", "rms", "kurt", "crest", "mesh_1x", "FM4", "gear FM4"
@@ -238,8 +302,17 @@ fn run_folder(a: &AnalyzeArgs, kin: &Kinematics, hop_s: f64) -> anyhow::Result<E
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
-        match analyze_one(a, f, &a.out.join(stem_of(f)), kin, hop_s) {
+        let before = folders.renamed().len();
+        let folder = folders.claim("", &stem_of(f));
+        if folders.renamed().len() > before {
+            println!(
+                "{name}: written into {}/ (the stem made a safe, unique folder name)",
+                folder
+            );
+        }
+        match analyze_one(a, f, &a.out.join(&folder), kin, hop_s) {
             Ok(an) => {
+                print_renamed(&an.renamed);
                 let op = &an.analysis.features.operating_point;
                 let (tq, regime) = axlediag::report::analysis::torque_and_regime(op);
                 let acc = an

@@ -435,6 +435,11 @@ fn run_folder(
         Default::default();
     let mut serials: std::collections::BTreeMap<PathBuf, Option<String>> = Default::default();
     let mut calibrations = Vec::new();
+    // Serials and stems come from the data: each becomes a safe, unique file or folder name.
+    let mut axle_files = axlediag::files::OutputNames::new();
+    let mut folders = axlediag::files::OutputNames::new();
+    folders.reserve("diagnoses");
+    folders.reserve("axles");
     if ctx.axle.is_none() {
         for f in &files {
             let Ok(rec) = read(a, f) else { continue };
@@ -448,7 +453,10 @@ fn run_folder(
                 match axlediag::identify::identify(&rec, ctx, &Default::default()) {
                     Ok(m) => {
                         let serial = m.serial.clone().unwrap_or_else(|| name.clone());
-                        let path = a.out.join("axles").join(format!("{serial}.toml"));
+                        let path = a
+                            .out
+                            .join("axles")
+                            .join(format!("{}.toml", axle_files.claim("", &serial)));
                         m.save(&path)?;
                         let n_id = m.parameters.iter().filter(|p| p.identified).count();
                         println!(
@@ -497,7 +505,12 @@ fn run_folder(
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
-        let out = a.out.join(crate::cli::analyze::stem_of(f));
+        let before = folders.renamed().len();
+        let folder = folders.claim("", &crate::cli::analyze::stem_of(f));
+        if folders.renamed().len() > before {
+            println!("{name}: written into {folder}/ (the stem made a safe, unique folder name)");
+        }
+        let out = a.out.join(folder);
         let own = serials
             .get(f)
             .cloned()

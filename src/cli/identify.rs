@@ -39,7 +39,11 @@ pub fn default_axle_path(serial: Option<&str>, rec_path: &Path) -> PathBuf {
             .file_stem()
             .map_or("axle".into(), |s| s.to_string_lossy().into_owned())
     });
-    PathBuf::from("axles").join(format!("{stem}.toml"))
+    // A serial comes from the data (a sidecar): never a path of its own.
+    PathBuf::from("axles").join(format!(
+        "{}.toml",
+        axlediag::files::OutputNames::new().claim("", &stem)
+    ))
 }
 
 /// Prints the identified parameters as a table.

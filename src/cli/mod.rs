@@ -120,8 +120,12 @@ pub fn arg_range(flag: &str, value: f64, lo: f64, hi: f64, unit: &str) -> axledi
     } else {
         Err(axlediag::Error::InvalidArgument {
             name: flag.to_string(),
-            value: format!("{value}"),
-            allowed: format!("{lo} ≤ {flag} ≤ {hi} {unit}"),
+            value: axlediag::error::fmt_num(value),
+            allowed: format!(
+                "{} ≤ {flag} ≤ {} {unit}",
+                axlediag::error::fmt_num(lo),
+                axlediag::error::fmt_num(hi)
+            ),
         })
     }
 }
@@ -248,8 +252,11 @@ impl ModelArgs {
 /// `--transient-s`, defaulting to half of `--duration-s`, checked to lie inside the run.
 ///
 /// # Errors
-/// [`axlediag::Error::InvalidArgument`] outside [0, duration].
+/// [`axlediag::Error::InvalidArgument`] naming `--duration-s` outside (0, 3600] s, else
+/// `--transient-s` outside [0, duration].
 pub fn transient_s(transient_s: Option<f64>, duration_s: f64) -> axlediag::Result<f64> {
+    // The duration first: a bad --duration-s must not be blamed on the transient derived from it.
+    arg_range("duration-s", duration_s, 1e-6, 3600.0, "s")?;
     let t = transient_s.unwrap_or(0.5 * duration_s);
     arg_range("transient-s", t, 0.0, duration_s, "s (below --duration-s)")
 }

@@ -269,7 +269,7 @@ pub fn decimation_factor(rate_hz: f64, step_s: f64) -> axlediag::Result<usize> {
     {
         return Err(axlediag::Error::InvalidArgument {
             name: "sample-rate-hz".into(),
-            value: format!("{rate_hz}"),
+            value: axlediag::error::fmt_num(rate_hz),
             allowed: format!(
                 "0 (every step) or {full} Hz divided by an integer (e.g. 20000, 40000)"
             ),

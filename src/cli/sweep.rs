@@ -158,7 +158,7 @@ pub fn run(a: &SweepArgs) -> anyhow::Result<ExitCode> {
                     String::new(),
                     String::new(),
                     String::new(),
-                    format!("\"{}\"", e.replace('"', "'")),
+                    e.clone(),
                 ])?;
             }
         }

@@ -38,6 +38,13 @@ pub fn run(a: &TrendArgs) -> anyhow::Result<ExitCode> {
     for (serial, ok, failed, alarms, figs) in &r.axles {
         println!("{serial:<12} {ok:>6} {failed:>7} {alarms:>7} {figs:>8}");
     }
+    for f in &r.renamed {
+        println!(
+            "axle `{}`: figures in {}/ (the serial made a safe, unique folder name)",
+            f.name.escape_debug(),
+            f.file
+        );
+    }
     if !r.has_diagnoses {
         println!(
             "no diagnosis stored (the monitor ran analysis only): no wear class or backlash trend"

@@ -88,8 +88,8 @@ pub(crate) use schema::constants_text;
 pub use schema::{FeatureId, GearMetric, SPL_REFERENCE_PA, Unit, WAVELET_BANDS};
 pub use types::{
     Analysis, BlockOptions, BlockRow, ChannelFeatures, ChannelOrderSpectrum, ChannelSpectrum,
-    FeatureOptions, Features, GearFeatures, Kinematics, MIN_SAMPLES_PER_REV,
-    OperatingPointFeatures, OrderFeature, Products, Regime, RegimeFractions, RegimeOptions,
-    RegimeSegment, SPEED_SEARCH_FRACTION, SpeedSource, TorqueFeatures, WAVELET, WAVELET_LEVEL,
-    WaveletBand, spectrum_frame_len,
+    FeatureOptions, Features, GearFeatures, Kinematics, MAX_BLOCK_S, MIN_HOP_FRACTION,
+    MIN_SAMPLES_PER_REV, OperatingPointFeatures, OrderFeature, Products, Regime, RegimeFractions,
+    RegimeOptions, RegimeSegment, SPEED_RANGE_RPM, SPEED_SEARCH_FRACTION, SpeedSource, TEETH_RANGE,
+    TorqueFeatures, WAVELET, WAVELET_LEVEL, WaveletBand, spectrum_frame_len,
 };

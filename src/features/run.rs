@@ -8,7 +8,8 @@ use super::regime::TorqueTrack;
 use super::runup::RunUpContext;
 use super::source::{Buffered, FrameSource, MemorySource};
 use super::types::{
-    Analysis, BlockOptions, FeatureOptions, Features, Products, spectrum_frame_len,
+    Analysis, BlockOptions, FeatureOptions, Features, MAX_BLOCK_S, MIN_HOP_FRACTION, Products,
+    SPEED_RANGE_RPM, spectrum_frame_len,
 };
 use crate::dsp::stats::Moments;
 use crate::error::{Error, Result};
@@ -16,18 +17,26 @@ use crate::error::{FeatureError, IngestError};
 use crate::ingest::{ChannelKind, ChannelSpec, Recording, RecordingReader};
 
 fn check_block_options(b: &BlockOptions) -> Result<()> {
-    if !(b.block_s.is_finite() && b.block_s > 0.0) {
+    use crate::error::fmt_num;
+    if !(b.block_s.is_finite() && b.block_s > 0.0 && b.block_s <= MAX_BLOCK_S) {
         return Err(Error::InvalidArgument {
             name: "block length (block_s)".into(),
-            value: b.block_s.to_string(),
-            allowed: "a finite length > 0 s".into(),
+            value: fmt_num(b.block_s),
+            allowed: format!("0 < block_s ≤ {MAX_BLOCK_S} s"),
         });
     }
-    if !(b.hop_s.is_finite() && b.hop_s > 0.0 && b.hop_s <= b.block_s) {
+    let min_hop = MIN_HOP_FRACTION * b.block_s;
+    if !(b.hop_s.is_finite() && b.hop_s >= min_hop * (1.0 - 1e-12) && b.hop_s <= b.block_s) {
         return Err(Error::InvalidArgument {
             name: "block hop (hop_s)".into(),
-            value: b.hop_s.to_string(),
-            allowed: format!("0 < hop <= block length {} s", b.block_s),
+            value: fmt_num(b.hop_s),
+            allowed: format!(
+                "{} s ≤ hop ≤ block length {} s (at most {:.0} % overlap: each sample in at most {:.0} blocks)",
+                fmt_num(min_hop),
+                fmt_num(b.block_s),
+                100.0 * (1.0 - MIN_HOP_FRACTION),
+                1.0 / MIN_HOP_FRACTION
+            ),
         });
     }
     Ok(())
@@ -46,14 +55,15 @@ fn run_blocks(
 ) -> Result<Analysis> {
     opts.kinematics.check()?;
     check_block_options(bopts)?;
-    if let Some(h) = opts.speed_rpm_hint
-        && !(h.is_finite() && h > 0.0)
-    {
-        return Err(Error::InvalidArgument {
-            name: "speed hint (speed_rpm)".into(),
-            value: h.to_string(),
-            allowed: "a finite speed > 0 rpm".into(),
-        });
+    if let Some(h) = opts.speed_rpm_hint {
+        let (lo, hi) = SPEED_RANGE_RPM;
+        if !(h.is_finite() && (lo..=hi).contains(&h)) {
+            return Err(Error::InvalidArgument {
+                name: "speed hint (speed_rpm)".into(),
+                value: crate::error::fmt_num(h),
+                allowed: format!("{lo} ≤ speed_rpm ≤ {hi} rpm"),
+            });
+        }
     }
     if specs.is_empty() {
         return Err(Error::Ingest(IngestError::ZeroChannels {

@@ -1,7 +1,7 @@
 //! The pinion speed of one block: revolution start times and the speed description, from a tacho
 //! channel or estimated from the vibration around the speed hint ([`block_speed`]).
 
-use super::types::{FeatureOptions, SPEED_SEARCH_FRACTION, SpeedSource};
+use super::types::{FeatureOptions, SPEED_RANGE_RPM, SPEED_SEARCH_FRACTION, SpeedSource};
 use crate::dsp::order::ShaftAngle;
 use crate::dsp::tacho::{TachoOptions, analyze_tacho, estimate_speed_from_vibration};
 use crate::error::{DspError, FeatureError};
@@ -98,6 +98,7 @@ pub(super) fn block_speed(
                     })));
                 }
             };
+            plausible_speed(path, mean, &format!("tacho `{}`", spec.name))?;
             let min = per_rev.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
             let max = per_rev.iter().map(|p| p.1).fold(0.0, f64::max);
             return Ok(BlockSpeed {
@@ -147,6 +148,7 @@ pub(super) fn block_speed(
         }
         None => (hint, SpeedSource::Given),
     };
+    plausible_speed(path, rpm, "the mesh peak or the speed hint")?;
     let period = 60.0 / rpm;
     let last = (data.first().map_or(0, |c| c.len()).saturating_sub(1)) as f64 / fs;
     let revs = (last / period).floor() as usize;
@@ -160,4 +162,23 @@ pub(super) fn block_speed(
         estimated: true,
         source,
     })
+}
+
+/// `rpm` if it lies in [`SPEED_RANGE_RPM`].
+///
+/// # Errors
+/// [`FeatureError::SpeedOutOfRange`] naming the speed and `what` gave it.
+fn plausible_speed(path: &std::path::Path, rpm: f64, what: &str) -> Result<f64> {
+    let (min_rpm, max_rpm) = SPEED_RANGE_RPM;
+    if rpm.is_finite() && (min_rpm..=max_rpm).contains(&rpm) {
+        Ok(rpm)
+    } else {
+        Err(Error::Features(FeatureError::SpeedOutOfRange {
+            path: path.to_path_buf(),
+            speed_rpm: rpm,
+            what: what.to_string(),
+            min_rpm,
+            max_rpm,
+        }))
+    }
 }

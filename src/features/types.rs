@@ -21,11 +21,23 @@ pub const WAVELET_LEVEL: usize = 3;
 pub const MIN_SAMPLES_PER_REV: usize = 64;
 /// Relative half-width of the speed search band when the speed is estimated from vibration.
 pub const SPEED_SEARCH_FRACTION: f64 = 0.1;
+/// Tooth counts accepted for Z1 and Z2 (docs/analyze.md): hypoid and bevel pinions have 3 teeth
+/// or more, ring gears rarely over 100; 500 keeps the angle grid (≥ 64 samples per tooth
+/// period) and the TSA buffers within memory.
+pub const TEETH_RANGE: (u32, u32) = (3, 500);
+/// Pinion speeds accepted, rpm (docs/analyze.md): a speed hint or a speed measured from the
+/// tacho or the mesh peak outside is refused as implausible for a drive-axle bench.
+pub const SPEED_RANGE_RPM: (f64, f64) = (1.0, 30_000.0);
+/// Smallest hop between block starts, as a fraction of the block: at most 90 % overlap, so each
+/// sample goes into at most 10 blocks and the work stays within 10× a run without overlap.
+pub const MIN_HOP_FRACTION: f64 = 0.1;
+/// Longest block, s.
+pub const MAX_BLOCK_S: f64 = 3600.0;
 
 /// Gear-pair kinematics for order analysis.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Kinematics {
-    /// Pinion teeth Z1 (the mesh order), ≥ 1.
+    /// Pinion teeth Z1 (the mesh order), in [`TEETH_RANGE`].
     pub z_pinion: u32,
     /// Gear teeth Z2, when known (gives the gear order Z1/Z2 and gear-shaft tachos).
     pub z_gear: Option<u32>,
@@ -43,17 +55,29 @@ impl Kinematics {
         }
     }
 
+    /// # Errors
+    /// [`Error::InvalidArgument`] for teeth outside [`TEETH_RANGE`] or 0 pulses per revolution.
     pub(super) fn check(&self) -> Result<()> {
         let bad = |name: &str, v: u32| Error::InvalidArgument {
             name: name.into(),
             value: v.to_string(),
             allowed: ">= 1".into(),
         };
-        if self.z_pinion == 0 {
-            return Err(bad("pinion teeth (z_pinion)", 0));
-        }
-        if self.z_gear == Some(0) {
-            return Err(bad("gear teeth (z_gear)", 0));
+        let (lo, hi) = TEETH_RANGE;
+        let teeth = |name: &str, z: u32| {
+            if (lo..=hi).contains(&z) {
+                Ok(())
+            } else {
+                Err(Error::InvalidArgument {
+                    name: name.into(),
+                    value: z.to_string(),
+                    allowed: format!("{lo} ≤ teeth ≤ {hi}"),
+                })
+            }
+        };
+        teeth("pinion teeth (z_pinion)", self.z_pinion)?;
+        if let Some(z) = self.z_gear {
+            teeth("gear teeth (z_gear)", z)?;
         }
         if self.pulses_per_rev == Some(0) {
             return Err(bad("tacho pulses_per_rev", 0));
@@ -131,10 +155,11 @@ pub enum Products {
 /// Block length and hop of the block-wise analysis.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct BlockOptions {
-    /// Block length, s (default 10 s). A recording shorter than 1.5 blocks is one block; a tail
-    /// shorter than half a block joins the last block.
+    /// Block length, s (default 10 s; at most [`MAX_BLOCK_S`]). A recording shorter than 1.5
+    /// blocks is one block; a tail shorter than half a block joins the last block.
     pub block_s: f64,
-    /// Hop between block starts, s (default = `block_s`, no overlap); 0 < hop ≤ block.
+    /// Hop between block starts, s (default = `block_s`, no overlap);
+    /// [`MIN_HOP_FRACTION`] × block ≤ hop ≤ block.
     pub hop_s: f64,
 }
 

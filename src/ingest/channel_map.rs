@@ -209,6 +209,7 @@ impl ChannelMap {
     /// [`Error::Io`] if unreadable; [`IngestError::ChannelMap`] for bad syntax, unknown keys, bad values;
     /// [`IngestError::DuplicateChannel`] for a repeated name.
     pub fn load(path: &Path) -> Result<Self> {
+        crate::files::check_regular_file(path, "channel map")?;
         let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
             path: path.to_path_buf(),
             source,
@@ -521,7 +522,8 @@ impl ChannelMap {
 /// The explicit map if given, else the sidecar `<stem>.toml` if it exists, else `None`.
 ///
 /// # Errors
-/// As [`ChannelMap::load`].
+/// As [`ChannelMap::load`]; [`Error::NotRegularFile`] when something that is not a regular file
+/// sits at the sidecar's path.
 pub(crate) fn sidecar_or_explicit(
     recording: &Path,
     explicit: Option<&Path>,
@@ -533,7 +535,9 @@ pub(crate) fn sidecar_or_explicit(
         )));
     }
     let sidecar = ChannelMap::sidecar_path_for(recording);
-    if sidecar.is_file() {
+    // A sidecar that exists but is not a readable regular file (a directory, a FIFO, a link
+    // loop) is an error naming it, never a silently assumed layout.
+    if let Some(sidecar) = crate::files::optional_regular_file(&sidecar, "sidecar channel map")? {
         let map = ChannelMap::load(&sidecar)?;
         return Ok(Some((map, LayoutSource::Sidecar(sidecar))));
     }

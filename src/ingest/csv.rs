@@ -202,8 +202,9 @@ impl CsvSource {
         Ok(())
     }
 
-    /// With a `time_s` column: reads ahead up to 1024 steps and returns `(rate_hz, relative
-    /// uncertainty)` from the median step; `None` without the column or with fewer than 2 rows.
+    /// With a `time_s` column: reads ahead up to 1024 steps, checks they are uniform and returns
+    /// `(rate_hz, relative uncertainty)` from the median step (or, for coarsely printed times, the
+    /// span of the probe); `None` without the column or with fewer than 2 rows.
     pub(crate) fn measure_rate(&mut self) -> Result<Option<(f64, f64)>> {
         if self.time_col.is_none() {
             return Ok(None);
@@ -221,7 +222,6 @@ impl CsvSource {
         let mut dts: Vec<f64> = times.windows(2).map(|w| w[1].0 - w[0].0).collect();
         dts.sort_by(f64::total_cmp);
         let median = dts[dts.len() / 2];
-        let res = times.iter().map(|t| t.1).fold(0.0, f64::max);
         if median.is_nan() || median <= 0.0 {
             // Report the first step that is not positive.
             let line = self
@@ -243,7 +243,26 @@ impl CsvSource {
             let (line, time) = (self.pending[i].line, self.pending[i].time);
             self.check_time(line, time)?;
         }
-        Ok(Some((1.0 / median, 2.0 * res / median)))
+        // The steps are uniform: the rate over the whole probe is known to within the print
+        // resolution of its two ends over its span. The resolution is the column's finest (`0`
+        // and `1` print no decimals but are as exact as their neighbours), at most half a step.
+        let res = times
+            .iter()
+            .map(|t| t.1.min(0.5 * median))
+            .fold(f64::INFINITY, f64::min);
+        let span = times[times.len() - 1].0 - times[0].0;
+        let rate_span = (times.len() - 1) as f64 / span;
+        let span_tol = 2.0 * res / span;
+        // 1 / median is exact for finely printed times; coarsely printed ones (`%.4f` at 4 kHz)
+        // make the median step one print unit off, and the span's rate is the better one.
+        let rate_median = 1.0 / median;
+        let rate = if (rate_median - rate_span).abs() <= span_tol * rate_span {
+            rate_median
+        } else {
+            rate_span
+        };
+        self.dt_ref = Some(1.0 / rate);
+        Ok(Some((rate, 2.0 * span_tol)))
     }
 
     /// Checks one time value against the previous one and the median step.
@@ -253,7 +272,10 @@ impl CsvSource {
         };
         if let Some((t0, res0)) = self.prev_time {
             let dt = t - t0;
-            let tol = DT_REL_TOL * dt_ref + res + res0 + 4.0 * f64::EPSILON * t.abs().max(t0.abs());
+            // A cell's print resolution counts up to half a step: a huge cell (`1e308`) cannot
+            // widen the tolerance until any step passes.
+            let (r, r0) = (res.min(0.5 * dt_ref), res0.min(0.5 * dt_ref));
+            let tol = DT_REL_TOL * dt_ref + r + r0 + 4.0 * f64::EPSILON * t.abs().max(t0.abs());
             if (dt - dt_ref).abs() > tol || dt.is_nan() {
                 return Err(Error::Ingest(IngestError::NonUniformTime {
                     path: self.path.clone(),

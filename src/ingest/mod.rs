@@ -17,8 +17,8 @@ pub mod wav;
 
 pub use self::csv::write_csv;
 pub use recording::{
-    ReadOptions, RecordingInfo, RecordingReader, is_recording_file_name, read_recording,
-    read_recording_from,
+    ReadOptions, RecordingInfo, RecordingReader, SAMPLE_RATE_RANGE_HZ, is_recording_file_name,
+    read_recording, read_recording_from,
 };
 pub use wav::{ReadSeek, WavSampleFormat, write_wav};
 

@@ -113,39 +113,96 @@ fn format_of(path: &Path) -> Result<Format> {
     })
 }
 
-/// Rate given by the caller or the map, after checking it.
-fn given_rate(opts: &ReadOptions, map: &ChannelMap) -> Result<Option<f64>> {
-    if let Some(r) = opts.rate_hz {
-        if !(r.is_finite() && r > 0.0) {
-            return Err(Error::InvalidArgument {
-                name: "rate_hz".to_string(),
-                value: r.to_string(),
-                allowed: "a finite sample rate > 0 Hz".to_string(),
-            });
-        }
-        return Ok(Some(r));
-    }
-    Ok(map.sample_rate_hz)
+/// Sample rates a bench recording can have, Hz: a file (or a given rate) outside is refused
+/// (docs/recordings.md). 100 Hz resolves the first mesh order of a slow axle; 1 MHz is above
+/// any vibration or acoustic acquisition.
+pub const SAMPLE_RATE_RANGE_HZ: (f64, f64) = (100.0, 1e6);
+
+/// A sample rate stated outside the file, with where it comes from.
+struct GivenRate {
+    hz: f64,
+    source: String,
 }
 
-/// Checks every given rate against the file's own (`own_hz` known to within `own_rel_tol`).
-fn check_rate(
+/// Where a map came from, for messages.
+fn map_source(layout: &LayoutSource) -> String {
+    match layout {
+        LayoutSource::Sidecar(p) => format!("the sidecar {}", p.display()),
+        LayoutSource::Explicit(p) => format!("the channel map {}", p.display()),
+        _ => "the channel map".to_string(),
+    }
+}
+
+/// Rate given by the caller or the map, after checking it; the two must agree when both are given.
+fn given_rate(
     path: &Path,
-    own_hz: f64,
-    own_rel_tol: f64,
     opts: &ReadOptions,
     map: &ChannelMap,
+    layout: &LayoutSource,
+) -> Result<Option<GivenRate>> {
+    let from_map = map.sample_rate_hz.map(|hz| GivenRate {
+        hz,
+        source: format!("`sample_rate_hz` of {}", map_source(layout)),
+    });
+    let Some(r) = opts.rate_hz else {
+        return Ok(from_map);
+    };
+    if !(r.is_finite() && r > 0.0) {
+        return Err(Error::InvalidArgument {
+            name: "rate_hz".to_string(),
+            value: crate::error::fmt_num(r),
+            allowed: "a finite sample rate > 0 Hz".to_string(),
+        });
+    }
+    let given = GivenRate {
+        hz: r,
+        source: "the rate given (--rate-hz)".to_string(),
+    };
+    if let Some(m) = &from_map {
+        check_rate(path, (m.hz, &m.source), 0.0, &given)?;
+    }
+    Ok(Some(given))
+}
+
+/// Checks a given rate against a stated one (`own_hz` from `own_source`, known to within
+/// `own_rel_tol`).
+fn check_rate(
+    path: &Path,
+    (own_hz, own_source): (f64, &str),
+    own_rel_tol: f64,
+    given: &GivenRate,
 ) -> Result<()> {
-    for given in [opts.rate_hz, map.sample_rate_hz].into_iter().flatten() {
-        if (given - own_hz).abs() > (own_rel_tol + RATE_REL_TOL) * own_hz {
-            return Err(Error::Ingest(IngestError::SampleRateMismatch {
-                path: path.to_path_buf(),
-                expected_hz: given,
-                actual_hz: own_hz,
-            }));
-        }
+    let rel_tol = own_rel_tol + RATE_REL_TOL;
+    if (given.hz - own_hz).abs() > rel_tol * own_hz {
+        return Err(Error::Ingest(IngestError::SampleRateMismatch {
+            path: path.to_path_buf(),
+            expected_hz: given.hz,
+            expected_source: given.source.clone(),
+            actual_hz: own_hz,
+            actual_source: own_source.to_string(),
+            rel_tol,
+        }));
     }
     Ok(())
+}
+
+/// `rate_hz` (from `source`) if it lies in [`SAMPLE_RATE_RANGE_HZ`].
+///
+/// # Errors
+/// [`IngestError::SampleRateOutOfRange`] naming the rate and its source.
+fn plausible_rate(path: &Path, rate_hz: f64, source: &str) -> Result<f64> {
+    let (min_hz, max_hz) = SAMPLE_RATE_RANGE_HZ;
+    if rate_hz.is_finite() && (min_hz..=max_hz).contains(&rate_hz) {
+        Ok(rate_hz)
+    } else {
+        Err(Error::Ingest(IngestError::SampleRateOutOfRange {
+            path: path.to_path_buf(),
+            rate_hz,
+            source_of_rate: source.to_string(),
+            min_hz,
+            max_hz,
+        }))
+    }
 }
 
 impl RecordingReader {
@@ -155,7 +212,10 @@ impl RecordingReader {
     /// # Errors
     /// Any [`Error`] variant about the file, its map or its rate; see the format modules.
     pub fn open(path: &Path, opts: &ReadOptions) -> Result<Self> {
-        match format_of(path)? {
+        let format = format_of(path)?;
+        // A FIFO would block the reader, a directory fail with a vaguer message.
+        crate::files::check_regular_file(path, "recording")?;
+        match format {
             Format::Wav => Self::from_wav(WavSource::open(path)?, path, opts),
             Format::Csv { gz } => Self::from_csv(CsvSource::open(path, gz)?, path, opts),
             Format::Tdms | Format::Uff => {
@@ -200,38 +260,47 @@ impl RecordingReader {
         }
     }
 
-    /// The rate of a file that states it per channel (`own_hz`), checked against the given ones,
-    /// else the given rate, else [`IngestError::ChannelRateMissing`] naming `property`.
+    /// The rate of a file that states it per channel (`own_hz`, the file's `property`),
+    /// checked against the given ones, else the given rate, else
+    /// [`IngestError::ChannelRateMissing`] naming `property`; then checked to be plausible.
     fn stated_rate(
         path: &Path,
         own_hz: Option<f64>,
         opts: &ReadOptions,
-        map: &ChannelMap,
+        (map, layout): (&ChannelMap, &LayoutSource),
         property: &str,
     ) -> Result<f64> {
-        let given = given_rate(opts, map)?;
-        match own_hz {
-            Some(own) => {
-                check_rate(path, own, 0.0, opts, map)?;
-                Ok(own)
+        let given = given_rate(path, opts, map, layout)?;
+        let own_source = format!("the file's {property}");
+        match (own_hz, given) {
+            (Some(own), given) => {
+                if let Some(g) = &given {
+                    check_rate(path, (own, &own_source), 0.0, g)?;
+                }
+                plausible_rate(path, own, &own_source)
             }
-            None => given.ok_or_else(|| {
-                Error::Ingest(IngestError::ChannelRateMissing {
-                    path: path.to_path_buf(),
-                    channel: map
-                        .channels
-                        .first()
-                        .map(|c| c.name.clone())
-                        .unwrap_or_default(),
-                    property: property.to_string(),
-                })
-            }),
+            (None, Some(g)) => plausible_rate(path, g.hz, &g.source),
+            (None, None) => Err(Error::Ingest(IngestError::ChannelRateMissing {
+                path: path.to_path_buf(),
+                channel: map
+                    .channels
+                    .first()
+                    .map(|c| c.name.clone())
+                    .unwrap_or_default(),
+                property: property.to_string(),
+            })),
         }
     }
 
     fn from_uff(mut uff: UffSource, path: &Path, opts: &ReadOptions) -> Result<Self> {
         let sel = select(path, opts.channel_map.as_deref(), uff.file_channels())?;
-        let rate = Self::stated_rate(path, sel.file_rate_hz, opts, &sel.map, "abscissa increment")?;
+        let rate = Self::stated_rate(
+            path,
+            sel.file_rate_hz,
+            opts,
+            (&sel.map, &sel.layout),
+            "abscissa increment",
+        )?;
         uff.set_specs(&sel.map.channels, &sel.indices);
         Ok(RecordingReader {
             info: RecordingInfo {
@@ -250,7 +319,13 @@ impl RecordingReader {
 
     fn from_tdms(mut tdms: TdmsSource, path: &Path, opts: &ReadOptions) -> Result<Self> {
         let sel = select(path, opts.channel_map.as_deref(), tdms.file_channels())?;
-        let rate = Self::stated_rate(path, sel.file_rate_hz, opts, &sel.map, "wf_increment")?;
+        let rate = Self::stated_rate(
+            path,
+            sel.file_rate_hz,
+            opts,
+            (&sel.map, &sel.layout),
+            "wf_increment",
+        )?;
         tdms.set_specs(&sel.map.channels, &sel.indices);
         let start_time = sel.map.start_time.clone().or_else(|| {
             sel.indices
@@ -283,9 +358,11 @@ impl RecordingReader {
                 actual: wav.channel_count(),
             }));
         }
-        given_rate(opts, &map)?;
         let own = f64::from(wav.sample_rate_hz());
-        check_rate(path, own, 0.0, opts, &map)?;
+        if let Some(g) = given_rate(path, opts, &map, &layout)? {
+            check_rate(path, (own, "the WAV header"), 0.0, &g)?;
+        }
+        plausible_rate(path, own, "the WAV header")?;
         wav.set_specs(&map.channels);
         let total_frames = Some(wav.total_frames());
         Ok(RecordingReader {
@@ -308,18 +385,26 @@ impl RecordingReader {
         let names = csv.channel_names().to_vec();
         let (map, layout) = resolve(path, explicit, names.len(), Some(&names))?;
         csv.set_specs(&map.channels)?;
-        let given = given_rate(opts, &map)?;
-        let rate = match csv.measure_rate()? {
-            Some((own, rel_tol)) => {
-                check_rate(path, own, rel_tol, opts, &map)?;
-                // A given rate that agrees is exact where the printed times are not.
-                given.unwrap_or(own)
+        let given = given_rate(path, opts, &map, &layout)?;
+        let own_source = "the `time_s` column";
+        let rate = match (csv.measure_rate()?, given) {
+            (Some((own, rel_tol)), given) => {
+                plausible_rate(path, own, own_source)?;
+                match given {
+                    Some(g) => {
+                        check_rate(path, (own, own_source), rel_tol, &g)?;
+                        // A given rate that agrees is exact where the printed times are not.
+                        g.hz
+                    }
+                    None => own,
+                }
             }
-            None => given.ok_or_else(|| {
-                Error::Ingest(IngestError::MissingSampleRate {
+            (None, Some(g)) => plausible_rate(path, g.hz, &g.source)?,
+            (None, None) => {
+                return Err(Error::Ingest(IngestError::MissingSampleRate {
                     path: path.to_path_buf(),
-                })
-            })?,
+                }));
+            }
         };
         Ok(RecordingReader {
             info: RecordingInfo {

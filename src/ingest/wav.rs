@@ -1,12 +1,13 @@
-//! WAV files: block-wise reading (hound) of 16/24/32-bit integer PCM and 32-bit float, any
+//! WAV files: block-wise reading of 16/24/32-bit integer PCM and 32-bit float, any
 //! channel count and rate, and [`write_wav`].
 //!
 //! Scaling: an integer code `c` of a `b`-bit file is the normalized value `c / 2^(b−1)`; a float
 //! sample is its own normalized value. `raw = normalized × full_scale`, `physical = raw / sensitivity`.
 //!
-//! Before hound sees the file, its header is walked here so that every bad file gets a typed
-//! error: truncated header, zero channels, zero rate, an unsupported format, a data chunk longer
-//! than the file, a file over 4 GiB.
+//! The header is walked here (RIFF chunks, the pad byte after an odd-sized chunk honoured) so
+//! that every bad file gets a typed error: truncated header, zero channels, zero rate, an
+//! unsupported format, a data chunk whose frames the file lacks, a file over 4 GiB. The data
+//! chunk is then read in bulk; hound only writes.
 
 use super::{ChannelSpec, Recording};
 use crate::error::IngestError;
@@ -56,6 +57,10 @@ struct Header {
     encoding: Encoding,
     /// Bytes per sample in the file (block align / channels).
     container_bytes: u16,
+    /// Byte offset of the first sample.
+    data_start: u64,
+    /// Complete frames in the data chunk.
+    frames: u64,
 }
 
 fn wav_err(path: &Path, detail: impl Into<String>) -> Error {
@@ -110,7 +115,8 @@ pub trait ReadSeek: Read + Seek + Send {}
 
 impl<T: Read + Seek + Send> ReadSeek for T {}
 
-/// Walks RIFF → fmt → data the way hound does and checks what hound would not report clearly.
+/// Walks RIFF → fmt → data (skipping other chunks and the pad byte after an odd size) and
+/// checks the format; returns it with the data chunk's offset and whole frames.
 /// `path` names the source in messages; `file_bytes` is its length.
 fn probe(source: &mut dyn ReadSeek, file_bytes: u64, path: &Path) -> Result<Header> {
     if file_bytes > WAV_LIMIT_BYTES {
@@ -162,11 +168,13 @@ fn probe(source: &mut dyn ReadSeek, file_bytes: u64, path: &Path) -> Result<Head
                 let take = len.min(40) as usize;
                 let mut body = vec![0u8; take];
                 read_part(&mut r, &mut body, path, (pos, file_bytes), "fmt chunk")?;
-                if len as usize > take {
-                    r.seek(SeekFrom::Current(i64::from(len) - take as i64))
+                // An odd-sized chunk is followed by one pad byte (RIFF).
+                let skip = u64::from(len) + u64::from(len & 1) - take as u64;
+                if skip > 0 {
+                    r.seek(SeekFrom::Current(skip as i64))
                         .map_err(io_err(path))?;
                 }
-                pos += u64::from(len);
+                pos += u64::from(len) + u64::from(len & 1);
                 let tag = u16_at(&body, 0);
                 let channels = u16_at(&body, 2);
                 let sample_rate = u32_at(&body, 4);
@@ -244,6 +252,8 @@ fn probe(source: &mut dyn ReadSeek, file_bytes: u64, path: &Path) -> Result<Head
                         sample_rate,
                         encoding,
                         container_bytes: container,
+                        data_start: 0,
+                        frames: 0,
                     },
                     block_align,
                 ));
@@ -254,18 +264,25 @@ fn probe(source: &mut dyn ReadSeek, file_bytes: u64, path: &Path) -> Result<Head
                 };
                 let available = file_bytes.saturating_sub(pos);
                 let block = u64::from(block_align);
-                if u64::from(len) > available {
+                let frames = u64::from(len) / block;
+                // Only whole frames count: a data chunk one partial frame longer than the file
+                // (or than its frames) still holds every frame it promises.
+                if available / block < frames {
                     return Err(Error::Ingest(IngestError::Truncated {
                         path: path.to_path_buf(),
-                        expected_frames: u64::from(len) / block,
+                        expected_frames: frames,
                         actual_frames: available / block,
                     }));
                 }
-                return Ok(header);
+                return Ok(Header {
+                    data_start: pos,
+                    frames,
+                    ..header
+                });
             }
             _ => {
-                // Unknown chunk (LIST, fact, …): skip it, as hound does.
-                let end = pos + u64::from(len);
+                // Unknown chunk (LIST, fact, …): skip it and, after an odd size, its pad byte.
+                let end = pos + u64::from(len) + u64::from(len & 1);
                 if end > file_bytes {
                     return Err(Error::Ingest(IngestError::WavHeaderTruncated {
                         path: path.to_path_buf(),
@@ -284,16 +301,6 @@ fn probe(source: &mut dyn ReadSeek, file_bytes: u64, path: &Path) -> Result<Head
     }
 }
 
-/// True when hound hit the end of the file inside the data chunk (hound reports this as
-/// `UnexpectedEof` or as `Other("Failed to read enough bytes.")`, never with an OS error code).
-fn is_end_of_data(e: &std::io::Error) -> bool {
-    e.raw_os_error().is_none()
-        && matches!(
-            e.kind(),
-            std::io::ErrorKind::UnexpectedEof | std::io::ErrorKind::Other
-        )
-}
-
 fn hound_err(path: &Path, e: hound::Error) -> Error {
     match e {
         hound::Error::IoError(source) => Error::Io {
@@ -304,24 +311,15 @@ fn hound_err(path: &Path, e: hound::Error) -> Error {
     }
 }
 
-/// Where the samples come from.
-enum Body {
-    /// hound's sample iterator (24-bit samples in 4-byte containers).
-    Hound(hound::WavReader<BufReader<Box<dyn ReadSeek>>>),
-    /// The data chunk read in bulk and decoded here: sample by sample through hound costs
-    /// ~13 ns a sample, an eighth of a monitor's time per file. Used where the container is the
-    /// sample (16-bit in 2 bytes, 24 in 3, 32 in 4, float in 4), with hound's decoding: signed
-    /// little-endian integers, 24-bit sign-extended; IEEE float little-endian.
-    Raw {
-        reader: BufReader<Box<dyn ReadSeek>>,
-        scratch: Vec<u8>,
-    },
-}
-
 /// An open WAV file delivering physical samples block by block.
 pub(crate) struct WavSource {
     path: PathBuf,
-    body: Body,
+    /// The data chunk, read in bulk and decoded here (sample by sample through hound costs
+    /// ~13 ns a sample, an eighth of a monitor's time per file): signed little-endian integers,
+    /// 24-bit sign-extended (also in 4-byte containers, from their low 3 bytes, as hound does);
+    /// IEEE float little-endian.
+    reader: BufReader<Box<dyn ReadSeek>>,
+    scratch: Vec<u8>,
     header: Header,
     names: Vec<String>,
     gains: Vec<f64>,
@@ -330,7 +328,7 @@ pub(crate) struct WavSource {
 }
 
 impl WavSource {
-    /// Probes the header and opens the file with hound; gains are 1 until [`Self::set_specs`].
+    /// Probes the header and positions the file at the data; gains are 1 until [`Self::set_specs`].
     pub(crate) fn open(path: &Path) -> Result<Self> {
         let file = File::open(path).map_err(io_err(path))?;
         let file_bytes = file.metadata().map_err(io_err(path))?.len();
@@ -344,39 +342,18 @@ impl WavSource {
         file_bytes: u64,
         path: &Path,
     ) -> Result<Self> {
+        // The header walk gives the data chunk; hound is not used to read (it neither skips the
+        // pad byte after an odd-sized chunk nor accepts a partial last frame).
         let header = probe(&mut source, file_bytes, path)?;
-        source.seek(SeekFrom::Start(0)).map_err(io_err(path))?;
-        let reader =
-            hound::WavReader::new(BufReader::new(source)).map_err(|e| hound_err(path, e))?;
-        let spec = reader.spec();
-        if spec.channels != header.channels || spec.sample_rate != header.sample_rate {
-            return Err(wav_err(
-                path,
-                format!(
-                    "header read twice gives {} vs {} channels, {} vs {} Hz",
-                    header.channels, spec.channels, header.sample_rate, spec.sample_rate
-                ),
-            ));
-        }
+        source
+            .seek(SeekFrom::Start(header.data_start))
+            .map_err(io_err(path))?;
         let n = usize::from(header.channels);
-        let total_frames = u64::from(reader.duration());
-        let bulk = !matches!(
-            (header.encoding, header.container_bytes),
-            (Encoding::Int { bits: 24 }, 4)
-        );
-        // hound stops reading at the start of the data chunk: the inner reader is there.
-        let body = if bulk {
-            Body::Raw {
-                reader: reader.into_inner(),
-                scratch: Vec::new(),
-            }
-        } else {
-            Body::Hound(reader)
-        };
         Ok(WavSource {
             path: path.to_path_buf(),
-            total_frames,
-            body,
+            total_frames: header.frames,
+            reader: BufReader::with_capacity(1 << 16, source),
+            scratch: Vec::new(),
             header,
             names: (0..n).map(|i| format!("channel {i}")).collect(),
             gains: vec![1.0; n],
@@ -426,77 +403,30 @@ impl WavSource {
             o.reserve(n);
         }
         let start = self.frames_read;
-        let reader = match &mut self.body {
-            Body::Raw { reader, scratch } => {
-                let bytes = usize::from(self.header.container_bytes);
-                let frame_bytes = bytes * usize::from(self.header.channels);
-                scratch.resize(n * frame_bytes, 0);
-                let got = fill(reader, scratch).map_err(io_err(&self.path))?;
-                let frames = got / frame_bytes;
-                let decoded = decode_frames(
-                    &scratch[..frames * frame_bytes],
-                    frame_bytes,
-                    self.header.encoding,
-                    bytes,
-                    &self.gains,
-                    out,
-                    ch,
-                );
-                if let Err((f, c, value)) = decoded {
-                    return Err(Error::Ingest(IngestError::NonFiniteSample {
-                        path: self.path.clone(),
-                        channel: self.names[c].clone(),
-                        index: start + f as u64,
-                        value,
-                    }));
-                }
-                if frames < n {
-                    return Err(self.truncated(start + frames as u64));
-                }
-                self.frames_read += n as u64;
-                return Ok(n);
-            }
-            Body::Hound(r) => r,
-        };
-        match self.header.encoding {
-            Encoding::Int { .. } => {
-                let mut it = reader.samples::<i32>();
-                for f in 0..n {
-                    for (c, o) in out.iter_mut().enumerate().take(ch) {
-                        match it.next() {
-                            Some(Ok(code)) => o.push(f64::from(code) * self.gains[c]),
-                            Some(Err(hound::Error::IoError(e))) if is_end_of_data(&e) => {
-                                return Err(self.truncated(start + f as u64));
-                            }
-                            Some(Err(e)) => return Err(hound_err(&self.path, e)),
-                            None => return Err(self.truncated(start + f as u64)),
-                        }
-                    }
-                }
-            }
-            Encoding::Float => {
-                let mut it = reader.samples::<f32>();
-                for f in 0..n {
-                    for (c, o) in out.iter_mut().enumerate().take(ch) {
-                        match it.next() {
-                            Some(Ok(x)) if x.is_finite() => o.push(f64::from(x) * self.gains[c]),
-                            Some(Ok(x)) => {
-                                return Err(Error::Ingest(IngestError::NonFiniteSample {
-                                    path: self.path.clone(),
-                                    channel: self.names[c].clone(),
-                                    index: start + f as u64,
-                                    value: f64::from(x),
-                                }));
-                            }
-                            Some(Err(hound::Error::IoError(e))) if is_end_of_data(&e) => {
-                                return Err(self.truncated(start + f as u64));
-                            }
-                            Some(Err(e)) => return Err(hound_err(&self.path, e)),
-                            None => return Err(self.truncated(start + f as u64)),
-                        }
-                    }
-                }
-            }
+        let bytes = usize::from(self.header.container_bytes);
+        let frame_bytes = bytes * usize::from(self.header.channels);
+        self.scratch.resize(n * frame_bytes, 0);
+        let got = fill(&mut self.reader, &mut self.scratch).map_err(io_err(&self.path))?;
+        let frames = got / frame_bytes;
+        let decoded = decode_frames(
+            &self.scratch[..frames * frame_bytes],
+            frame_bytes,
+            self.header.encoding,
+            bytes,
+            &self.gains,
+            out,
+            ch,
+        );
+        if let Err((f, c, value)) = decoded {
+            return Err(Error::Ingest(IngestError::NonFiniteSample {
+                path: self.path.clone(),
+                channel: self.names[c].clone(),
+                index: start + f as u64,
+                value,
+            }));
+        }
+        if frames < n {
+            return Err(self.truncated(start + frames as u64));
         }
         self.frames_read += n as u64;
         Ok(n)
@@ -548,11 +478,13 @@ fn decode_frames(
             (Encoding::Int { .. }, 2) => {
                 o.extend(frames.map(|f| f64::from(i16::from_le_bytes([f[at], f[at + 1]])) * g))
             }
-            (Encoding::Int { .. }, 3) => o.extend(frames.map(|f| {
-                // Sign-extend: the 24 bits go to the top of an i32, then shift back.
-                let v = i32::from_le_bytes([0, f[at], f[at + 1], f[at + 2]]) >> 8;
-                f64::from(v) * g
-            })),
+            (Encoding::Int { .. }, 3) | (Encoding::Int { bits: 24 }, 4) => {
+                o.extend(frames.map(|f| {
+                    // Sign-extend: the 24 bits go to the top of an i32, then shift back.
+                    let v = i32::from_le_bytes([0, f[at], f[at + 1], f[at + 2]]) >> 8;
+                    f64::from(v) * g
+                }))
+            }
             (Encoding::Int { .. }, _) => o.extend(frames.map(|f| {
                 f64::from(i32::from_le_bytes([f[at], f[at + 1], f[at + 2], f[at + 3]])) * g
             })),

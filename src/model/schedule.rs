@@ -343,6 +343,24 @@ impl TorqueSchedule {
         }
     }
 
+    /// The torque of largest magnitude, with its sign, N·m (NaN when any torque is NaN).
+    pub fn peak_signed_nm(&self) -> f64 {
+        match self {
+            TorqueSchedule::Constant(tq) => *tq,
+            TorqueSchedule::Cycle { phases, .. } => {
+                phases.iter().map(|p| p.torque_nm).fold(0.0, |m: f64, t| {
+                    if t.is_nan() || m.is_nan() {
+                        f64::NAN
+                    } else if t.abs() > m.abs() {
+                        t
+                    } else {
+                        m
+                    }
+                })
+            }
+        }
+    }
+
     /// Largest |torque| of the schedule, N·m.
     pub fn peak_abs_nm(&self) -> f64 {
         match self {
@@ -420,11 +438,12 @@ impl OperatingPoint {
         if !(speed_rpm.is_finite() && speed_rpm > 0.0 && speed_rpm <= 20_000.0) {
             return Err(Error::InvalidArgument {
                 name: "speed_rpm".into(),
-                value: format!("{speed_rpm}"),
+                value: crate::error::fmt_num(speed_rpm),
                 allowed: "0 < speed_rpm ≤ 20000 rpm".into(),
             });
         }
-        check_range("torque_nm", torque.peak_abs_nm(), 0.0, 1e5, "N·m")?;
+        // The signed torque of largest magnitude, so that a message shows `-1e9`, not `1e9`.
+        check_range("torque_nm", torque.peak_signed_nm(), -1e5, 1e5, "N·m")?;
         Ok(OperatingPoint {
             speed_rpm,
             torque,

@@ -224,9 +224,24 @@ pub fn run_with(
     model: &GearModel,
     op: &OperatingPoint,
     duration_s: f64,
+    observe: impl FnMut(&PairSystem, f64, &Vector4<f64>, &Excitation),
+) -> Result<()> {
+    crate::error::check_range("duration_s", duration_s, 1e-6, MAX_RUN_S, "s")?;
+    run_unchecked(model, op, duration_s, observe)
+}
+
+/// Longest run of the model, s (an hour of bench time).
+pub const MAX_RUN_S: f64 = 3600.0;
+
+/// As [`run_with`], for a caller that checked its own duration: the virtual bench runs the
+/// model a few steps (and the drift's time warp) past the recording it was asked for, which may
+/// be the full [`MAX_RUN_S`].
+pub(crate) fn run_unchecked(
+    model: &GearModel,
+    op: &OperatingPoint,
+    duration_s: f64,
     mut observe: impl FnMut(&PairSystem, f64, &Vector4<f64>, &Excitation),
 ) -> Result<()> {
-    crate::error::check_range("duration_s", duration_s, 1e-6, 3600.0, "s")?;
     let sys = PairSystem::new(model, op);
     let y0 = equilibrium_state(model, op, &sys);
     let limit = divergence_limit_m(model, op);
@@ -269,7 +284,7 @@ pub fn run_reduced_with(
     duration_s: f64,
     mut observe: impl FnMut(f64, &Vector2<f64>, &Excitation),
 ) -> Result<()> {
-    crate::error::check_range("duration_s", duration_s, 1e-6, 3600.0, "s")?;
+    crate::error::check_range("duration_s", duration_s, 1e-6, MAX_RUN_S, "s")?;
     let sys = ReducedSystem::new(model, op);
     let y0 = equilibrium_reduced(model, &sys);
     let limit = divergence_limit_m(model, op);

@@ -551,8 +551,7 @@ fn check_order_lines(
         if already {
             continue;
         }
-        let mut chans: Vec<&str> = g.iter().map(|l| l.0.as_str()).collect();
-        chans.dedup();
+        let chans = once_each(g.iter().map(|l| l.0.as_str()));
         alarms.push(Alarm {
             kind: AlarmKind::NewOrderLine,
             channel: Some(top.0.clone()),
@@ -570,6 +569,18 @@ fn check_order_lines(
         });
     }
     Ok(())
+}
+
+/// Each name once, in the order first seen: a group of lines is sorted by order, so one
+/// channel's lines need not be neighbours (`dedup` would list it twice).
+fn once_each<'a>(names: impl Iterator<Item = &'a str>) -> Vec<&'a str> {
+    let mut out: Vec<&str> = Vec::new();
+    for n in names {
+        if !out.contains(&n) {
+            out.push(n);
+        }
+    }
+    out
 }
 
 fn check_class(
@@ -665,6 +676,12 @@ mod tests {
         let lines = find_order_lines(&order, &amp, 19.0, &OrderLineOptions::default());
         assert_eq!(lines.len(), 1);
         assert!((lines[0].order - 9.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn alarm_text_names_each_channel_once() {
+        let lines = ["acc_a", "acc_b", "acc_a", "acc_b", "acc_c"];
+        assert_eq!(once_each(lines.into_iter()), ["acc_a", "acc_b", "acc_c"]);
     }
 
     #[test]

@@ -377,6 +377,9 @@ pub struct TrendReport {
     pub html: PathBuf,
     /// Whether any diagnosis was stored (else the backlash trend is absent).
     pub has_diagnoses: bool,
+    /// Serials whose figure folder is not the serial itself (made safe, or made unique:
+    /// `AX.9` and `AX_9` get `AX_9/` and `AX_9_2/`).
+    pub renamed: Vec<crate::files::RenamedFile>,
 }
 
 /// Indicators of accelerometers exported (columns `<channel>_<key>`) and plotted
@@ -391,26 +394,6 @@ const ACC_INDICATORS: [FeatureId; 8] = [
     FeatureId::Gear(GearMetric::Fm4),
     FeatureId::Gear(GearMetric::Na4),
 ];
-
-fn file_safe(s: &str) -> String {
-    s.chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect()
-}
-
-fn csv_cell(s: &str) -> String {
-    if s.contains([',', '"', '\n']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
-    }
-}
 
 fn num(v: Option<f64>) -> String {
     v.map_or(String::new(), |x| format!("{x:.6e}"))
@@ -475,8 +458,9 @@ pub fn write_trend(store: &Store, serial: Option<&str>, out: &Path) -> Result<Tr
         histories.len()
     ));
     let mut axles = Vec::new();
+    let mut folders = crate::files::OutputNames::new();
     for h in &histories {
-        let dir = out.join(file_safe(&h.serial));
+        let dir = out.join(folders.claim("", &h.serial));
         let figs = axle_figures(h, &dir)?;
         let n_ok = h.ok().count();
         let n_failed = h.recordings.len() - n_ok;
@@ -495,6 +479,7 @@ pub fn write_trend(store: &Store, serial: Option<&str>, out: &Path) -> Result<Tr
         files,
         html,
         has_diagnoses,
+        renamed: folders.renamed().to_vec(),
     })
 }
 
@@ -849,12 +834,12 @@ fn write_csv(histories: &[AxleHistory], path: &Path) -> Result<PathBuf> {
     for h in histories {
         for r in &h.recordings {
             let mut row = vec![
-                csv_cell(&h.serial),
+                h.serial.clone(),
                 r.id.to_string(),
                 r.recorded_at.clone(),
-                csv_cell(&r.path),
+                r.path.clone(),
                 r.status.clone(),
-                csv_cell(r.error.as_deref().unwrap_or("")),
+                r.error.clone().unwrap_or_default(),
                 num(r.duration_s),
                 num(r.speed_rpm_mean),
                 num(r.torque_nm_mean),
@@ -872,14 +857,14 @@ fn write_csv(histories: &[AxleHistory], path: &Path) -> Result<PathBuf> {
             }
             row.push(num(d.and_then(|d| d.confidence)));
             row.push(d.map_or(String::new(), |d| d.resolvable.to_string()));
-            row.push(csv_cell(d.map_or("", |d| d.summary.as_str())));
+            row.push(d.map_or(String::new(), |d| d.summary.clone()));
             let kinds: Vec<&str> = h
                 .alarms
                 .iter()
                 .filter(|a| a.recording_id == r.id)
                 .map(|a| a.kind.as_str())
                 .collect();
-            row.push(csv_cell(&kinds.join(" ")));
+            row.push(kinds.join(" "));
             t.row(&row)?;
         }
     }
@@ -908,17 +893,17 @@ fn write_alarms_csv(histories: &[AxleHistory], path: &Path) -> Result<PathBuf> {
         for a in &h.alarms {
             let r = h.recordings.iter().find(|r| r.id == a.recording_id);
             t.row(&[
-                csv_cell(&h.serial),
+                h.serial.clone(),
                 a.recording_id.to_string(),
                 r.map_or(String::new(), |r| r.recorded_at.clone()),
-                csv_cell(&r.map_or(String::new(), |r| r.path.clone())),
+                r.map_or(String::new(), |r| r.path.clone()),
                 num(r.and_then(|r| r.meshing_cycles_total)),
                 a.kind.clone(),
                 a.channel.clone().unwrap_or_default(),
                 a.indicator.clone().unwrap_or_default(),
                 num(a.value),
                 num(a.limit),
-                csv_cell(&a.detail),
+                a.detail.clone(),
             ])?;
         }
     }
@@ -944,7 +929,7 @@ fn write_limits_csv(histories: &[AxleHistory], path: &Path) -> Result<PathBuf> {
     for h in histories {
         for l in &h.limits {
             t.row(&[
-                csv_cell(&h.serial),
+                h.serial.clone(),
                 l.scope.clone(),
                 l.channel.clone(),
                 l.indicator.clone(),

@@ -39,7 +39,7 @@ pub(super) fn write_table(path: &Path, rs: &[CaseResult]) -> Result<()> {
         let d = &r.descriptors;
         t.row(&[
             r.case.id.clone(),
-            format!("\"{}\"", r.case.figures),
+            r.case.figures.clone(),
             format!("{}", r.case.speed_rpm),
             format!("{}", r.case.torque_nm),
             format!("{}", r.case.backlash_mm),

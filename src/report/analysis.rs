@@ -11,15 +11,84 @@ use crate::dsp::order::OrderName;
 use crate::dsp::order::OrderValue;
 use crate::error::Result;
 use crate::features::{Analysis, ChannelFeatures, FeatureId, Features, GearMetric, RunUp, Unit};
+use crate::files::{OutputNames, RenamedFile};
 use crate::ingest::{ChannelKind, LayoutSource};
 use crate::report::plot::{BarGroup, BarPlot, LinePlot, Marker, Series};
 use crate::report::runup::{CampbellPlot, CutPanel, OrderCutPlot, OrderLine};
 use crate::report::write::{self, CsvTable};
 
+/// The files `write_analysis` writes under fixed names (without extension; also `trend_<key>`
+/// of [`TREND_FEATURES`]).
+const FIXED_STEMS: [&str; 7] = [
+    "features",
+    "orders",
+    "spectrum",
+    "blocks",
+    "order_cuts",
+    "speed_profile",
+    "wavelet_energy",
+];
+
+/// The file names of a recording's per-channel plots: channel names come from the data, so each
+/// goes through [`OutputNames`] (safe, unique in the folder).
+struct PlotFiles {
+    /// Per shown channel (index into the features' channels): `spectrum_…`, `order_spectrum_…`.
+    spectra: Vec<(usize, String, String)>,
+    /// Per Campbell map of a sweep: `campbell_…`.
+    campbell: Vec<String>,
+    names: OutputNames,
+}
+
+impl PlotFiles {
+    fn new(a: &Analysis, plots: bool) -> PlotFiles {
+        let mut names = OutputNames::new();
+        for f in FIXED_STEMS {
+            names.reserve(f);
+        }
+        for id in TREND_FEATURES {
+            names.reserve(&format!("trend_{id}"));
+        }
+        let (mut spectra, mut campbell) = (Vec::new(), Vec::new());
+        if plots {
+            for i in shown_channels(&a.features) {
+                let s = names.claim("spectrum_", &a.spectra[i].channel);
+                let o = names.claim("order_spectrum_", &a.order_spectra[i].channel);
+                spectra.push((i, s, o));
+            }
+            for c in a.run_up.iter().flat_map(|r| &r.campbell) {
+                campbell.push(names.claim("campbell_", &c.channel));
+            }
+        }
+        PlotFiles {
+            spectra,
+            campbell,
+            names,
+        }
+    }
+}
+
+/// The channels with spectrum plots: the accelerometers, else the first three.
+fn shown_channels(f: &Features) -> Vec<usize> {
+    let accel: Vec<usize> = f
+        .channels
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| c.kind == ChannelKind::Acceleration)
+        .map(|(i, _)| i)
+        .collect();
+    if accel.is_empty() {
+        (0..f.channels.len().min(3)).collect()
+    } else {
+        accel
+    }
+}
+
 /// Writes everything `analyze` writes for one analysed recording into `out` (which must exist):
 /// features.json, orders.csv, spectrum.csv, blocks.csv and, when `plots`, the plots; for a
 /// sweep ([`Analysis::run_up`]) also order_cuts.csv and, when `plots`, `campbell_<channel>` and
-/// `order_cuts`.
+/// `order_cuts`. A plot named after a channel has the channel's name made safe and unique
+/// ([`OutputNames`]); the names changed are returned (and listed in features.json,
+/// `renamed_files`).
 ///
 /// # Errors
 /// [`crate::Error::Io`], [`crate::Error::Serialize`] and [`crate::Error::Plot`] naming the file.
@@ -31,7 +100,8 @@ pub fn write_analysis(
     block_s: f64,
     hop_s: f64,
     plots: bool,
-) -> Result<()> {
+) -> Result<Vec<RenamedFile>> {
+    let files = PlotFiles::new(analysis, plots);
     let file = FeaturesFile {
         axlediag_version: env!("CARGO_PKG_VERSION"),
         recording: input.display().to_string(),
@@ -41,6 +111,7 @@ pub fn write_analysis(
         hop_s,
         blocks: analysis.blocks.len(),
         conventions: CONVENTIONS,
+        renamed_files: files.names.renamed(),
         features: &analysis.features,
     };
     write::json(&out.join("features.json"), &file, "features")?;
@@ -48,15 +119,15 @@ pub fn write_analysis(
     write_spectrum(&out.join("spectrum.csv"), analysis)?;
     write_blocks(&out.join("blocks.csv"), analysis)?;
     if plots {
-        write_plots(out, analysis)?;
+        write_plots(out, analysis, &files.spectra)?;
     }
     if let Some(r) = &analysis.run_up {
         write_order_cuts(&out.join("order_cuts.csv"), r)?;
         if plots {
-            write_runup_plots(out, analysis, r)?;
+            write_runup_plots(out, analysis, r, &files.campbell)?;
         }
     }
-    Ok(())
+    Ok(files.names.renamed().to_vec())
 }
 
 /// The output files of a sweep, for the lists `analyze` prints.
@@ -112,7 +183,7 @@ fn write_order_cuts(path: &Path, r: &RunUp) -> Result<()> {
     t.finish()
 }
 
-fn write_runup_plots(out: &Path, a: &Analysis, r: &RunUp) -> Result<()> {
+fn write_runup_plots(out: &Path, a: &Analysis, r: &RunUp, campbell: &[String]) -> Result<()> {
     let k = &a.features.kinematics;
     let lines: Vec<OrderLine> = [
         OrderName::Pinion1x,
@@ -130,7 +201,7 @@ fn write_runup_plots(out: &Path, a: &Analysis, r: &RunUp) -> Result<()> {
     })
     .collect();
     let op = &a.features.operating_point;
-    for c in &r.campbell {
+    for (c, stem) in r.campbell.iter().zip(campbell) {
         CampbellPlot {
             title: format!(
                 "{}: Campbell map, {:.0}-{:.0} rpm (Hann, {} samples, {:.0} rpm bins)",
@@ -145,7 +216,7 @@ fn write_runup_plots(out: &Path, a: &Analysis, r: &RunUp) -> Result<()> {
             bin_width_rpm: r.bin_width_rpm,
             lines: lines.clone(),
         }
-        .write(&out.join(format!("campbell_{}", c.channel)))?;
+        .write(&out.join(stem))?;
     }
     let panels = r
         .campbell
@@ -201,6 +272,8 @@ struct FeaturesFile<'a> {
     hop_s: f64,
     blocks: usize,
     conventions: &'static str,
+    /// Channel names changed on their way into plot file names: `{name, file}`.
+    renamed_files: &'a [RenamedFile],
     features: &'a Features,
 }
 
@@ -363,23 +436,12 @@ fn write_blocks(path: &Path, a: &Analysis) -> Result<()> {
     t.finish()
 }
 
-fn write_plots(out: &Path, a: &Analysis) -> Result<()> {
+fn write_plots(out: &Path, a: &Analysis, spectra: &[(usize, String, String)]) -> Result<()> {
     let f = &a.features;
     let z = f64::from(f.kinematics.z_pinion);
     let shaft_hz = f.operating_point.speed_rpm_mean / 60.0;
     let fs = f.sample_rate_hz;
-    let accel: Vec<usize> = f
-        .channels
-        .iter()
-        .enumerate()
-        .filter(|(_, c)| c.kind == ChannelKind::Acceleration)
-        .map(|(i, _)| i)
-        .collect();
-    let shown: Vec<usize> = if accel.is_empty() {
-        (0..f.channels.len().min(3)).collect()
-    } else {
-        accel
-    };
+    let shown: Vec<usize> = spectra.iter().map(|(i, _, _)| *i).collect();
     // Spectrum with mesh harmonics and shaft orders marked (paper Fig. 18-19).
     let mut markers = Vec::new();
     for h in 1..=8 {
@@ -405,7 +467,8 @@ fn write_plots(out: &Path, a: &Analysis) -> Result<()> {
             label: "1xG".into(),
         });
     }
-    for &i in &shown {
+    for (i, spectrum_stem, order_stem) in spectra {
+        let i = *i;
         let s = &a.spectra[i];
         LinePlot {
             title: format!(
@@ -430,7 +493,7 @@ fn write_plots(out: &Path, a: &Analysis) -> Result<()> {
             log_y: true,
             log_x: false,
         }
-        .write(&out.join(format!("spectrum_{}", s.channel)))?;
+        .write(&out.join(spectrum_stem))?;
         let os = &a.order_spectra[i];
         let top = 4.5 * z;
         let mut om: Vec<Marker> = (1..=4)
@@ -461,7 +524,7 @@ fn write_plots(out: &Path, a: &Analysis) -> Result<()> {
             log_y: true,
             log_x: false,
         }
-        .write(&out.join(format!("order_spectrum_{}", os.channel)))?;
+        .write(&out.join(order_stem))?;
     }
     LinePlot {
         title: format!(
@@ -616,7 +679,7 @@ impl SummaryTable {
             let mut row = vec![
                 name.to_string(),
                 "ok".into(),
-                format!("\"{}\"", layout_text(layout)),
+                layout_text(layout),
                 format!("{:.3}", an.features.duration_s),
                 format!("{:.3}", op.speed_rpm_mean),
                 format!("{tq:.3}"),
@@ -639,13 +702,12 @@ impl SummaryTable {
     /// # Errors
     /// [`crate::Error::Io`] naming the file.
     pub fn failed(&mut self, name: &str, reason: &str) -> Result<()> {
-        let msg = reason.replace('"', "'");
         let mut row = vec![name.to_string(), "failed".into()];
         row.extend(std::iter::repeat_n(
             String::new(),
             SUMMARY_LEAD.len() - 2 + SUMMARY_COLUMNS.len(),
         ));
-        row.push(format!("\"{msg}\""));
+        row.push(reason.to_string());
         self.table.row(&row)
     }
 

@@ -1,6 +1,5 @@
 //! JSON and CSV writers with errors that name the file.
 
-use std::io::Write;
 use std::path::Path;
 
 use serde::Serialize;
@@ -22,10 +21,29 @@ pub fn json(path: &Path, value: &impl Serialize, what: &str) -> Result<()> {
     std::fs::write(path, text + "\n").map_err(|e| Error::io(path, e))
 }
 
-/// A CSV table written row by row; the header names carry units.
+/// A CSV table written row by row through the `csv` crate; the header names carry units.
+///
+/// Every cell is quoted as RFC 4180 needs (a `,`, `"` or line break in a channel name or a
+/// message stays in its column), and a text cell that a spreadsheet would run as a formula (it
+/// starts with `=`, `+`, `-`, `@`, a tab or a carriage return and is not a plain number) is
+/// written with a leading `'` ([`neutralize_cell`]). Numbers such as `-1.5` stay numbers.
 pub struct CsvTable {
     path: std::path::PathBuf,
-    out: std::io::BufWriter<std::fs::File>,
+    out: csv::Writer<std::io::BufWriter<std::fs::File>>,
+}
+
+/// `cell` as written to a CSV output: a text cell that a spreadsheet would evaluate as a formula
+/// gets a leading `'`; numbers (`-1.5`, `+3e-4`, `-inf`) and every other text stay as they are.
+pub fn neutralize_cell(cell: &str) -> std::borrow::Cow<'_, str> {
+    let formula_lead = cell
+        .chars()
+        .next()
+        .is_some_and(|c| matches!(c, '=' | '+' | '-' | '@' | '\t' | '\r'));
+    if formula_lead && cell.trim().parse::<f64>().is_err() {
+        format!("'{cell}").into()
+    } else {
+        cell.into()
+    }
 }
 
 impl CsvTable {
@@ -38,19 +56,29 @@ impl CsvTable {
         let f = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
         let mut t = CsvTable {
             path: path.to_path_buf(),
-            out: std::io::BufWriter::new(f),
+            out: csv::WriterBuilder::new()
+                .flexible(true)
+                .from_writer(std::io::BufWriter::new(f)),
         };
         t.row_str(header)?;
         Ok(t)
     }
 
-    /// Writes one row of already formatted cells.
+    /// Writes one row of already formatted cells (quoted and neutralized here).
     ///
     /// # Errors
     /// [`Error::Io`] naming the file.
     pub fn row_str(&mut self, cells: &[&str]) -> Result<()> {
-        let line = cells.join(",");
-        writeln!(self.out, "{line}").map_err(|e| Error::io(&self.path, e))
+        for c in cells {
+            let r = match neutralize_cell(c) {
+                std::borrow::Cow::Borrowed(b) => self.out.write_field(b),
+                std::borrow::Cow::Owned(o) => self.out.write_field(o),
+            };
+            r.map_err(|e| csv_io(&self.path, e))?;
+        }
+        self.out
+            .write_record(None::<&[u8]>)
+            .map_err(|e| csv_io(&self.path, e))
     }
 
     /// Writes one row of owned cells.
@@ -68,5 +96,17 @@ impl CsvTable {
     /// [`Error::Io`] naming the file.
     pub fn finish(mut self) -> Result<()> {
         self.out.flush().map_err(|e| Error::io(&self.path, e))
+    }
+}
+
+/// A CSV writer's error as [`Error::Io`] (it only fails on I/O) or [`Error::Serialize`].
+fn csv_io(path: &Path, e: csv::Error) -> Error {
+    match e.into_kind() {
+        csv::ErrorKind::Io(source) => Error::io(path, source),
+        other => Error::Serialize {
+            path: path.to_path_buf(),
+            what: "CSV".to_string(),
+            detail: format!("{other:?}"),
+        },
     }
 }

@@ -148,7 +148,7 @@ pub(crate) fn check(
         Err(Error::Model(ModelError::ModelParam {
             path: path.to_path_buf(),
             key: key.to_string(),
-            value: format!("{value}"),
+            value: crate::error::fmt_num(value),
             allowed: format!("{lo} ≤ value ≤ {hi} {unit}"),
         }))
     }
@@ -161,7 +161,7 @@ fn check_open_low(path: &Path, key: &str, value: f64, lo: f64, hi: f64, unit: &s
         Err(Error::Model(ModelError::ModelParam {
             path: path.to_path_buf(),
             key: key.to_string(),
-            value: format!("{value}"),
+            value: crate::error::fmt_num(value),
             allowed: format!("{lo} < value ≤ {hi} {unit}"),
         }))
     }
