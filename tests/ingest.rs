@@ -337,11 +337,11 @@ fn semicolon_delimiter_with_decimal_comma_is_read() -> Result<()> {
     let path = dir.path().join("semi.csv");
     write_file(
         &path,
-        b"time_s;acc_x;mic_1\n0;1,5;-2\n0,25;2,5;3\n0,5;-0,5;4\n",
+        b"time_s;acc_x;mic_1\n0;1,5;-2\n0,0025;2,5;3\n0,005;-0,5;4\n",
     )?;
     let rec = read_recording(&path, &opts())?;
     assert_eq!(rec.layout, LayoutSource::HeaderNames);
-    assert_eq!(rec.sample_rate_hz, 4.0);
+    assert_eq!(rec.sample_rate_hz, 400.0);
     assert_eq!(rec.channels[0].samples, vec![1.5, 2.5, -0.5]);
     assert_eq!(rec.channels[1].spec.kind, ChannelKind::Sound);
     assert_eq!(rec.channels[1].samples, vec![-2.0, 3.0, 4.0]);
@@ -372,7 +372,7 @@ fn tab_delimiter_is_read() -> Result<()> {
 fn csv_map_matches_columns_by_name_not_order() -> Result<()> {
     let dir = tmp();
     let path = dir.path().join("order.csv");
-    write_file(&path, b"b,time_s,a\n1,0,10\n2,0.5,20\n")?;
+    write_file(&path, b"b,time_s,a\n1,0,10\n2,0.005,20\n")?;
     map_of(vec![
         spec("a", ChannelKind::Acceleration, 1.0, 1.0),
         spec("b", ChannelKind::Torque, 2.0, 1.0),
@@ -382,7 +382,7 @@ fn csv_map_matches_columns_by_name_not_order() -> Result<()> {
     assert_eq!(rec.channels[0].spec.name, "a");
     assert_eq!(rec.channels[0].samples, vec![10.0, 20.0]);
     assert_eq!(rec.channels[1].samples, vec![0.5, 1.0]);
-    assert_eq!(rec.sample_rate_hz, 2.0);
+    assert_eq!(rec.sample_rate_hz, 200.0);
     Ok(())
 }
 
@@ -818,7 +818,7 @@ fn infinite_csv_value_is_non_finite_sample() -> Result<()> {
         &path,
         &ReadOptions {
             channel_map: None,
-            rate_hz: Some(10.0),
+            rate_hz: Some(1000.0),
         },
     )
     .expect_err("inf");
@@ -1125,10 +1125,11 @@ fn spectraquest_files_have_documented_row_totals() -> Result<()> {
     }
     let mut f = std::fs::File::create(&map_path).map_err(io(&map_path))?;
     f.write_all(text.as_bytes()).map_err(io(&map_path))?;
-    // The sample rate is undocumented; 1 Hz makes "seconds" read as samples.
+    // The sample rate is undocumented and does not matter for counting rows; 1 kHz lies in the
+    // plausible range of a bench recording (docs/recordings.md).
     let o = ReadOptions {
         channel_map: Some(map_path),
-        rate_hz: Some(1.0),
+        rate_hz: Some(1000.0),
     };
     let (mut healthy, mut broken, mut files) = (0usize, 0usize, 0);
     let mut entries: Vec<PathBuf> = std::fs::read_dir(&folder)
@@ -1170,10 +1171,14 @@ fn spectraquest_files_have_documented_row_totals() -> Result<()> {
 #[test]
 fn crlf_line_endings_and_trailing_blank_lines_are_accepted() -> Result<()> {
     let dir = tmp();
-    let path = write_csv_text(&dir, "crlf.csv", "time_s,acc_x\r\n0,1\r\n0.5,2\r\n\r\n\r\n")?;
+    let path = write_csv_text(
+        &dir,
+        "crlf.csv",
+        "time_s,acc_x\r\n0,1\r\n0.005,2\r\n\r\n\r\n",
+    )?;
     let rec = read_recording(&path, &opts())?;
     assert_eq!(rec.channels[0].samples, vec![1.0, 2.0]);
-    assert_eq!(rec.sample_rate_hz, 2.0);
+    assert_eq!(rec.sample_rate_hz, 200.0);
     Ok(())
 }
 

@@ -149,6 +149,11 @@ fn report(
     page.note("The model recording is synthesized through the housing and sensor model (models/housing-9x43.toml) and analysed by the same code as the bench. Absolute levels depend on the transfer path; the ratios compared by `diagnose` do not.");
     page.heading("Spectra");
     let mesh_hz = f64::from(z_pinion) * speed / 60.0;
+    // Channel names come from the recording: each plot's file name made safe and unique.
+    let mut names = crate::files::OutputNames::new();
+    for fixed in ["orders", "indicators", "compare", "report"] {
+        names.reserve(fixed);
+    }
     for c in bench
         .spectra
         .iter()
@@ -195,7 +200,7 @@ fn report(
             log_y: true,
             log_x: false,
         };
-        let stem = out.join(format!("spectrum_{}", c.channel));
+        let stem = out.join(names.claim("spectrum_", &c.channel));
         plot.write(&stem)?;
         page.figure(
             &stem.with_extension("svg"),
