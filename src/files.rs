@@ -202,6 +202,18 @@ pub fn safe_component(name: &str) -> String {
     out
 }
 
+/// True for a file name given by a user (e.g. a data-set entry) that stays in its folder: letters,
+/// digits, `-`, `_` and `.`, not starting with `.` or `-`, at most 255 bytes, not a device name.
+pub fn is_plain_file_name(name: &str) -> bool {
+    !name.is_empty()
+        && name.len() <= 255
+        && !name.starts_with(['.', '-'])
+        && name
+            .chars()
+            .all(|c| (c.is_alphanumeric() && !c.is_control()) || matches!(c, '-' | '_' | '.'))
+        && !is_reserved_device(name)
+}
+
 /// True for the device names Windows reserves (also with an extension).
 fn is_reserved_device(stem: &str) -> bool {
     let base = stem.split('.').next().unwrap_or(stem).to_ascii_uppercase();
@@ -248,6 +260,27 @@ mod tests {
             assert_eq!(p.parent(), Some(Path::new("out")), "{name:?}");
         }
         assert_eq!(names.claim("", "ü-ß_"), "ü-ß_");
+    }
+
+    #[test]
+    fn plain_file_names_stay_in_their_folder() {
+        for ok in ["run_001.wav", "AX-0001.csv", "mesure_é.wav"] {
+            assert!(is_plain_file_name(ok), "{ok}");
+        }
+        for bad in [
+            "../x.wav",
+            "/abs.wav",
+            "a/b.wav",
+            "..",
+            ".",
+            ".hidden.wav",
+            "",
+            "CON.wav",
+            "-rf.wav",
+            "a\0b.wav",
+        ] {
+            assert!(!is_plain_file_name(bad), "{bad:?}");
+        }
     }
 
     #[test]

@@ -531,6 +531,43 @@ seed = 2
 }
 
 #[test]
+fn dataset_spec_rejects_a_file_name_that_would_leave_the_output_folder() {
+    use axlediag::bench::dataset::DatasetSpec;
+    let d = tmp();
+    let models = root().join("models");
+    for bad in ["../../escaped.wav", "/abs.wav", "sub/a.wav", ".hidden.wav"] {
+        let spec = format!(
+            r#"
+model = "{m}/hypoid-9x43.toml"
+housing = "{m}/housing-9x43.toml"
+wear = "{m}/wear.toml"
+duration_s = 0.2
+[[recording]]
+file = "{bad}"
+wear = "light"
+speed_rpm = 2304.0
+torque_nm = 153.0
+cycle = "constant"
+seed = 1
+"#,
+            m = models.display()
+        );
+        let p = d.path().join("dataset.toml");
+        std::fs::write(&p, spec).expect("write spec");
+        let err = DatasetSpec::load(&p).expect_err("a path, not a file name");
+        let msg = err.to_string();
+        assert!(
+            matches!(err, Error::Bench(BenchError::DatasetSpec { .. })),
+            "{msg}"
+        );
+        assert!(
+            msg.contains("recording[0].file") && msg.contains("plain file name"),
+            "{msg}"
+        );
+    }
+}
+
+#[test]
 fn wear_file_with_a_class_anchor_outside_its_class_is_rejected_naming_the_key() {
     let text = std::fs::read_to_string(root().join("models/wear.toml"))
         .expect("read wear")

@@ -290,6 +290,17 @@ impl DatasetSpec {
 }
 
 fn format_of(path: &Path, i: usize, e: &DatasetEntry) -> Result<SynthFormat> {
+    // The file goes into the output folder: a plain file name, never a path out of it.
+    if !crate::files::is_plain_file_name(&e.file) {
+        return Err(spec_err(
+            path,
+            format!("recording[{i}].file"),
+            format!(
+                "`{}` must be a plain file name (letters, digits, `-`, `_`, `.`; no folder, no leading `.`)",
+                e.file.escape_debug()
+            ),
+        ));
+    }
     let lower = e.file.to_ascii_lowercase();
     let key = format!("recording[{i}].format");
     let by_ext = if lower.ends_with(".csv") {
