@@ -1,4 +1,4 @@
-//! Speed of `diagnose` on a 10 s drive-coast-float recording (issue 5 targets, 2 cores): cold
+//! Speed of `diagnose` on a 10 s drive-coast-float recording (targets on 2 cores): cold
 //! (the signature library built: 9 wear levels × 6 draws, synthesized and analysed) ≤ 3 s, and
 //! warm (the library read from the cache) ≤ 100 ms. Both include reading nothing from disk but the
 //! cache: the recording is synthesized once, in memory, before timing.

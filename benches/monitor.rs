@@ -2,7 +2,7 @@
 //! 11-channel, 4 kHz recordings (16-bit WAV + sidecar, a synthesized drive-coast-float cycle),
 //! each analysed and stored in a fresh SQLite history: `cargo bench --bench monitor`. Two cases:
 //! analysis only (`--analysis-only`), and analysis plus diagnosis against a warm signature cache
-//! (the library built once before timing), issue 6's target of ≥ 50 files/s.
+//! (the library built once before timing), target ≥ 50 files/s.
 
 // The binary's allocator (src/main.rs), so the figures are what the command line gets.
 #[global_allocator]

@@ -1,4 +1,4 @@
-//! Held-out validation of `diagnose` (issue 5): recordings the signature library never saw,
+//! Held-out validation of `diagnose`: recordings the signature library never saw,
 //! made with seeds and parameters it does not use, diagnosed by the library code, scored against
 //! their truth.
 //!

@@ -1,5 +1,4 @@
-//! The bad-input corpus `tests/fixtures/bad/` (written by `tools/make_bad_inputs.py`, DESIGN.md §9,
-//! issue 7): each file gives its typed error through the library, and through the `axlediag` binary
+//! The bad-input corpus `tests/fixtures/bad/` (written by `tools/make_bad_inputs.py`): each file gives its typed error through the library, and through the `axlediag` binary
 //! exit code 2 with the file, the channel or key and the expected vs actual value on stderr.
 //! Detailed library checks of each format live in `ingest.rs` and `model.rs`; this file pins the
 //! committed files and the command line.
@@ -513,7 +512,7 @@ fn tdms_channels_at_two_rates_name_both() {
     );
 }
 
-// ---------------------------------------------------------------- plausibility (issue 15)
+// ---------------------------------------------------------------- plausibility
 
 #[test]
 fn wav_at_195_mhz_is_sample_rate_out_of_range() {

@@ -318,7 +318,7 @@ fn analyze_folder_reports_every_recording_and_goes_on_past_a_bad_file() {
     }
 }
 
-// ---------------------------------------------------------------- issue 15: bounds and messages
+// ---------------------------------------------------------------- bounds and messages
 
 /// `axlediag <args>` in a temp folder: exit code 2 and stderr, which must say every needle.
 fn refused(args: &[&str], needles: &[&str]) -> String {

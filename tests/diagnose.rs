@@ -230,7 +230,7 @@ fn diagnose_bundled(name: &str) -> axlediag::diagnose::Diagnosis {
 
 #[test]
 fn drive_only_at_high_load_does_not_resolve_moderate_from_severe() {
-    // DESIGN §7 and issue 5: while the teeth stay on the drive flank the backlash leaves no
+    // While the teeth stay on the drive flank the backlash leaves no
     // trace; the diagnosis must say so rather than guess.
     let d = diagnose_bundled("severe_2304rpm_153nm_drive.wav");
     assert_eq!(d.segments.len(), 1, "one drive segment");

@@ -1,4 +1,4 @@
-//! Monitoring (issue 6): the SQLite history, crash safety, bad files in a batch, watching,
+//! Monitoring: the SQLite history, crash safety, bad files in a batch, watching,
 //! readers beside a writer, a 500-file batch, alarm limits, and the diagnosis interface.
 
 use axlediag::error::MonitorError;

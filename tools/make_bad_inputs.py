@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Writes the bad-input corpus tests/fixtures/bad/ (DESIGN.md §9, issue 7).
+"""Writes the bad-input corpus tests/fixtures/bad/.
 
 Every file is tiny and wrong in exactly one way; tests/bad_inputs.rs reads each one through the
 library and through the `axlediag` binary and checks the error names the file, the channel or key,
@@ -143,7 +143,7 @@ def main():
     write("speed_too_high.wav",
           raw_wav(1, 11, rate, 16, pcm16(bench_frames(2000, rate, lambda i: 16000 * (i % 2)))))
 
-    # --- plausibility (issue 15): a rate or a time step no bench recording has ---
+    # --- plausibility: a rate or a time step no bench recording has ---
     # 195 MHz in the WAV header (once 112 449 972 rpm); a sidecar names the one channel.
     write("rate_195mhz.wav", raw_wav(1, 1, 195_000_000, 16, pcm16([[0], [100], [0], [-100]])))
     write("rate_195mhz.toml", sidecar([("acc_x", "acceleration")]))

@@ -9,16 +9,20 @@
 //! housing = "../models/housing-9x43.toml"
 //! wear = "../models/wear.toml"
 //! duration_s = 8.0                 # default for every recording, s
+//! axle_serial = "AX-0001"          # optional: written into every sidecar
+//! start_time = "2026-01-05T06:00:00Z"  # optional: recordings follow one another, `gap_s` apart
+//! gap_s = 60.0                     # optional, s (default 60)
 //!
 //! [[recording]]
 //! file = "moderate_2304rpm_153nm_dcf.wav"   # .wav (pcm16 unless format = "float32") or .csv
 //! wear = "moderate"                # light | moderate | severe, and/or backlash_mm
 //! speed_rpm = 2304.0
 //! torque_nm = 153.0
-//! cycle = "drive-coast-float"      # constant | drive-coast-float | drive-float | drive-coast
+//! cycle = "drive-coast-float"      # constant | drive-coast-float | drive-float | drive-coast | run-up | calibration
 //! seed = 7
 //! # optional: backlash_mm, duration_s, format = "pcm16" | "float32" | "csv",
-//! #           sidecar = "write" | "omit", drift_percent, drift_period_s, noise_scale
+//! #           sidecar = "write" | "omit", drift_percent, drift_period_s, noise_scale,
+//! #           axle_serial, start_time (RFC 3339; overrides the spec's sequence)
 //! ```
 //!
 //! The manifest has one row per recording: `file, wear_class, backlash_mm, speed_rpm, torque_nm,
@@ -105,6 +109,10 @@ pub struct DatasetEntry {
     /// Axle serial in the sidecar (default: the spec's `axle_serial`, else none).
     #[serde(default)]
     pub axle_serial: Option<String>,
+    /// Start of the recording in its sidecar, RFC 3339 (default: from the spec's `start_time`
+    /// and `gap_s`, else none).
+    #[serde(default)]
+    pub start_time: Option<String>,
 }
 
 type EntryFile = DatasetEntry;
@@ -124,9 +132,6 @@ pub struct DatasetSpec {
     pub duration_s: f64,
     /// Default axle serial of the sidecars.
     pub axle_serial: Option<String>,
-    /// Start of each recording, s since 1970 (in the entries' order), when the spec has a
-    /// `start_time`.
-    pub start_unix_s: Option<Vec<f64>>,
     /// The recordings.
     pub entries: Vec<DatasetEntry>,
 }
@@ -232,36 +237,41 @@ impl DatasetSpec {
                 ));
             }
         }
-        let start_unix_s = match &f.start_time {
-            None => None,
-            Some(t) => {
-                let t0 = crate::ingest::time::parse_rfc3339(t).ok_or_else(|| {
-                    spec_err(
-                        path,
-                        "start_time",
-                        format!("`{t}` is not an RFC 3339 time such as 2026-01-05T06:00:00Z"),
-                    )
-                })?;
-                if !(f.gap_s.is_finite() && f.gap_s >= 0.0) {
-                    return Err(spec_err(
-                        path,
-                        "gap_s",
-                        format!("{} s, expected ≥ 0", f.gap_s),
-                    ));
-                }
-                let mut at = t0;
-                let starts = f
-                    .recording
-                    .iter()
-                    .map(|e| {
-                        let here = at;
-                        at += e.duration_s.unwrap_or(f.duration_s) + f.gap_s;
-                        here
-                    })
-                    .collect();
-                Some(starts)
+        let mut entries = f.recording;
+        for (i, e) in entries.iter().enumerate() {
+            if let Some(t) = &e.start_time
+                && crate::ingest::time::parse_rfc3339(t).is_none()
+            {
+                return Err(spec_err(
+                    path,
+                    format!("recording[{i}].start_time"),
+                    format!("`{t}` is not an RFC 3339 time such as 2026-01-05T06:00:00Z"),
+                ));
             }
-        };
+        }
+        if let Some(t) = &f.start_time {
+            let t0 = crate::ingest::time::parse_rfc3339(t).ok_or_else(|| {
+                spec_err(
+                    path,
+                    "start_time",
+                    format!("`{t}` is not an RFC 3339 time such as 2026-01-05T06:00:00Z"),
+                )
+            })?;
+            if !(f.gap_s.is_finite() && f.gap_s >= 0.0) {
+                return Err(spec_err(
+                    path,
+                    "gap_s",
+                    format!("{} s, expected ≥ 0", f.gap_s),
+                ));
+            }
+            // One after the other, in the spec's order.
+            let mut at = t0;
+            for e in &mut entries {
+                e.start_time
+                    .get_or_insert_with(|| crate::ingest::time::format_rfc3339(at));
+                at += e.duration_s.unwrap_or(f.duration_s) + f.gap_s;
+            }
+        }
         Ok(DatasetSpec {
             source: path.to_path_buf(),
             model,
@@ -269,8 +279,7 @@ impl DatasetSpec {
             wear,
             duration_s: f.duration_s,
             axle_serial: f.axle_serial,
-            start_unix_s,
-            entries: f.recording,
+            entries,
         })
     }
 
@@ -313,9 +322,7 @@ impl DatasetSpec {
         };
         let mut synth = synthesize(&model, &self.housing, Some(&level), &cfg)?;
         synth.recording.axle_serial = e.axle_serial.clone().or_else(|| self.axle_serial.clone());
-        if let Some(t) = self.start_unix_s.as_ref().and_then(|s| s.get(i)) {
-            synth.recording.start_time = Some(crate::ingest::time::format_rfc3339(*t));
-        }
+        synth.recording.start_time.clone_from(&e.start_time);
         let sidecar = e.sidecar.unwrap_or(Sidecar::Write);
         let files = synth.write(&out_dir.join(&e.file), format, sidecar)?;
         Ok(Generated {

@@ -1,4 +1,4 @@
-//! Issue 15, hardening: names from data never escape or collide as file names, every CSV output
+//! Hostile and careless files: names from data never escape or collide as file names, every CSV output
 //! reads back column-true and defuses spreadsheet formulas, sidecars and recordings that are not
 //! regular files are errors (never a hang or a silently assumed layout), sample-rate statements
 //! are checked against each other, and WAV pad bytes and partial last frames are read.
