@@ -137,6 +137,7 @@ fn main() -> anyhow::Result<()> {
     let mut log_score = [0.0f64; 2];
     let mut explained = [0usize; 2];
     let mut interval_hold = [0usize; 2];
+    let mut interval_given = [0usize; 2];
     let mut n_dx = 0usize;
     let mut errors: std::collections::BTreeMap<String, Vec<(f64, f64, bool, bool)>> =
         Default::default();
@@ -243,11 +244,11 @@ fn main() -> anyhow::Result<()> {
                 if p_true.is_finite() {
                     log_score[li] += -p_true.max(1e-6).ln();
                 }
-                if let Some((lo, hi)) = v.backlash_interval_mm
-                    && b >= lo
-                    && b <= hi
-                {
-                    interval_hold[li] += 1;
+                if let Some((lo, hi)) = v.backlash_interval_mm {
+                    interval_given[li] += 1;
+                    if b >= lo && b <= hi {
+                        interval_hold[li] += 1;
+                    }
                 }
                 let (lo, hi) = v.backlash_interval_mm.unwrap_or((f64::NAN, f64::NAN));
                 writeln!(
@@ -322,13 +323,14 @@ fn main() -> anyhow::Result<()> {
         }
         let n = n_dx as f64;
         println!(
-            "  explained {:.0} %, most likely right {:.0} %, claimed {:.0} % (right {:.0} % of claims), possible classes hold the truth {:.0} %, backlash interval holds it {:.0} %, mean log score {:.2}",
+            "  explained {:.0} %, most likely right {:.0} %, claimed {:.0} % (right {:.0} % of claims), possible classes hold the truth {:.0} %, backlash interval given for {} and holds the truth in {} of them, mean log score {:.2}",
             100.0 * explained[li] as f64 / n,
             100.0 * most_likely_right[li] as f64 / n,
             100.0 * claims[li] as f64 / n,
             100.0 * claims_right[li] as f64 / (claims[li].max(1)) as f64,
             100.0 * possible_hold[li] as f64 / n,
-            100.0 * interval_hold[li] as f64 / n,
+            interval_given[li],
+            interval_hold[li],
             log_score[li] / n
         );
     }
