@@ -450,8 +450,13 @@ fn run_folder(
                     .file_name()
                     .map(|n| n.to_string_lossy().into_owned())
                     .unwrap_or_default();
-                match axlediag::identify::identify(&rec, ctx, &Default::default()) {
-                    Ok(m) => {
+                match axlediag::identify::identify_cached(
+                    &rec,
+                    ctx,
+                    &Default::default(),
+                    opts.cache_dir.as_deref(),
+                ) {
+                    Ok((m, cached)) => {
                         let serial = m.serial.clone().unwrap_or_else(|| name.clone());
                         let path = a
                             .out
@@ -460,9 +465,13 @@ fn run_folder(
                         m.save(&path)?;
                         let n_id = m.parameters.iter().filter(|p| p.identified).count();
                         println!(
-                            "{name:<40} calibration of axle {serial}: {n_id} of {} parameters identified in {:.1} s → {}",
+                            "{name:<40} calibration of axle {serial}: {n_id} of {} parameters identified {} → {}",
                             m.parameters.len(),
-                            m.elapsed_s,
+                            if cached {
+                                "(cached)".to_string()
+                            } else {
+                                format!("in {:.1} s", m.elapsed_s)
+                            },
                             path.display()
                         );
                         table.row_str(&[

@@ -50,6 +50,11 @@ pub struct Draw {
     pub synth_seed: u64,
 }
 
+/// How the draws of a library are seeded — part of the signature code version, so libraries
+/// drawn under another scheme are rebuilt, never reused.
+pub const DRAW_SEEDING: &str =
+    "population: settings seed, stream = draw index + 1; axle: settings seed ^ hash of the draw ranges";
+
 impl Draw {
     /// Draw `index` of the nuisance ranges for `housing` (same index → same draw).
     pub fn new(cfg: &SignatureConfig, housing: &Housing, index: usize) -> Draw {
@@ -80,7 +85,7 @@ impl Draw {
             cfg,
             housing,
             index,
-            cfg.seed ^ axle.content_hash(),
+            cfg.seed ^ axle.draw_hash(),
             &|name, population| axle.range(name, population),
             harmonics,
         )

@@ -36,7 +36,8 @@ pub const CODE_VERSION: CodeVersion = CodeVersion;
 /// - the comparator's window constants (shortest window, torque settling, floors, level-profile
 ///   parts, burst frame and thresholds);
 /// - the signature schedule's constants outside the model (transition ramp, window margin,
-///   phase-length draws).
+///   phase-length draws) and how the nuisance draws are seeded
+///   ([`super::draws::DRAW_SEEDING`]).
 ///
 /// The old hand-bumped number was meant to change with the synthesis of a signature or the
 /// feature vector; this one changes by itself whenever such a change shows in a feature name or
@@ -64,11 +65,13 @@ impl CodeVersion {
             .collect();
         format!(
             "axlediag {}\nvector={}\n{}{}TRANSITION_S={TRANSITION_S:?}\n\
-             WINDOW_MARGIN_S={WINDOW_MARGIN_S:?}\nPHASE_EXTRAS={PHASE_EXTRAS}\n",
+             WINDOW_MARGIN_S={WINDOW_MARGIN_S:?}\nPHASE_EXTRAS={PHASE_EXTRAS}\n\
+             DRAW_SEEDING={}\n",
             env!("CARGO_PKG_VERSION"),
             vector.join(" "),
             crate::features::constants_text(),
             super::measure::constants_text(),
+            super::draws::DRAW_SEEDING,
         )
     }
 }

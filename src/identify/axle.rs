@@ -325,6 +325,21 @@ impl AxleModel {
         self.get(name).map_or(population, |p| p.draw_range)
     }
 
+    /// A hash of what an axle library draws from — each parameter's name and draw range, nothing
+    /// else (not the wording of its status, not when it was identified): the seed of the
+    /// library's draws, so equal ranges give equal libraries.
+    pub fn draw_hash(&self) -> u64 {
+        let mut bytes = Vec::new();
+        for p in &self.parameters {
+            bytes.extend(p.name.as_bytes());
+            bytes.push(0);
+            for x in p.draw_range {
+                bytes.extend(x.to_bits().to_le_bytes());
+            }
+        }
+        fnv1a64(&bytes)
+    }
+
     /// A stable hash of the model's content (for library cache keys).
     pub fn content_hash(&self) -> u64 {
         let mut m = self.clone();

@@ -239,6 +239,49 @@ pub fn identify(
     ))
 }
 
+/// [`identify`], remembered in `cache_dir` (under `axles/`) when one is given: the same
+/// recording, models, options and code give the same model, so a rerun reads it instead of
+/// fitting again. Returns the model and whether it came from the cache. A cached file that cannot
+/// be read is identified again and rewritten.
+///
+/// # Errors
+/// As [`identify`]; [`Error::Io`] when the cache cannot be written.
+pub fn identify_cached(
+    rec: &Recording,
+    ctx: &LibraryContext,
+    opts: &IdentifyOptions,
+    cache_dir: Option<&std::path::Path>,
+) -> Result<(AxleModel, bool)> {
+    let Some(dir) = cache_dir else {
+        return Ok((identify(rec, ctx, opts)?, false));
+    };
+    let key = format!(
+        "axle model {} | code {} {} | models {:016x} {:016x} {:016x} {:016x} | recording {} | backlash {:?}",
+        axle::AXLE_FORMAT,
+        env!("CARGO_PKG_VERSION"),
+        crate::diagnose::CODE_VERSION.get(),
+        ctx.model.file_hash(),
+        ctx.housing.file_hash,
+        ctx.wear.file_hash,
+        ctx.config.file_hash,
+        axle::recording_hash(rec),
+        opts.backlash_mm.map(f64::to_bits),
+    );
+    let path = dir.join("axles").join(format!(
+        "{:016x}.toml",
+        crate::hash::fnv1a64(key.as_bytes())
+    ));
+    if let Ok(mut m) = AxleModel::load(&path) {
+        // Same samples; the sidecar (serial) and the file's place may have changed.
+        m.serial.clone_from(&rec.axle_serial);
+        m.source.clone_from(&rec.source);
+        return Ok((m, true));
+    }
+    let m = identify(rec, ctx, opts)?;
+    m.save(&path)?;
+    Ok((m, false))
+}
+
 /// The pinion timing of a tacho channel, with its own pulses per revolution.
 ///
 /// # Errors

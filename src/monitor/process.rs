@@ -140,7 +140,13 @@ pub fn diagnosis_processor(
             let (row, identified_axle) = match role {
                 AxleRole::Identify => {
                     let identified =
-                        crate::identify::identify(&rec, &ctx, &Default::default()).map(|mut m| {
+                        crate::identify::identify_cached(
+                            &rec,
+                            &ctx,
+                            &Default::default(),
+                            dopts.cache_dir.as_deref(),
+                        )
+                        .map(|(mut m, _)| {
                             m.serial.get_or_insert_with(|| job.serial.to_string());
                             m
                         });
