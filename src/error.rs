@@ -523,6 +523,82 @@ pub enum IngestError {
         found: String,
     },
 
+    /// An MDF4 file breaks the ASAM MDF 4 block layout (identification, block headers, links,
+    /// channel and conversion parameters, data blocks).
+    #[error(
+        "{}: malformed MDF4 file: {block} block at byte {offset}: {what}: expected {expected}, found {actual}",
+        path.display()
+    )]
+    Mdf4Format {
+        /// The MDF4 file.
+        path: PathBuf,
+        /// The block, by its id (e.g. `##CN`), or the file part (e.g. `identification`).
+        block: String,
+        /// Byte offset in the file where the block starts.
+        offset: u64,
+        /// The field, e.g. `block id` or `cn_data_type of channel `acc``.
+        what: String,
+        /// What the format allows there.
+        expected: String,
+        /// What the file holds.
+        actual: String,
+    },
+
+    /// An MDF4 block, or the data it points to, lies past the end of the file.
+    #[error(
+        "{}: MDF4 file truncated: the file is {file_bytes} bytes long, but the {block} at byte {offset} needs {needed_bytes} bytes",
+        path.display()
+    )]
+    Mdf4Truncated {
+        /// The MDF4 file.
+        path: PathBuf,
+        /// What lies past the end, e.g. `##DT block of channel group 0` or `##CN block linked from ##CG`.
+        block: String,
+        /// Byte offset in the file where it starts.
+        offset: u64,
+        /// File length it needs, bytes.
+        needed_bytes: u64,
+        /// File length, bytes.
+        file_bytes: u64,
+    },
+
+    /// An MDF4 feature this reader does not implement.
+    #[error(
+        "{}: MDF4 {object}: {feature} is not supported; supported: finalized MDF 4.x files, sorted and unsorted \
+         data in DT, DL, HL and DZ (deflate, transposed deflate) blocks, integers of 1..64 bits and IEEE floats \
+         of 16, 32, 64 bits in either byte order, identity, linear, rational and tabular conversions",
+        path.display()
+    )]
+    Mdf4Unsupported {
+        /// The MDF4 file.
+        path: PathBuf,
+        /// What carries the feature, e.g. `channel `acc` (group 0)` or `file`.
+        object: String,
+        /// What is not supported, e.g. `algebraic conversion (cc_type 3)`.
+        feature: String,
+    },
+
+    /// The time master of an MDF4 channel group does not advance by a constant step.
+    #[error(
+        "{}: channel group {group}: time master `{master}` steps by {} s before sample {index}, expected {} s \
+         (uniform sampling within 1e-6 relative and the master's resolution)",
+        path.display(), sig12(*actual_dt_s), sig12(*expected_dt_s)
+    )]
+    Mdf4TimeNotUniform {
+        /// The MDF4 file.
+        path: PathBuf,
+        /// The channel group (its name, or `group <n>`).
+        group: String,
+        /// The master channel's name.
+        master: String,
+        /// Zero-based sample index that ends the bad step.
+        index: u64,
+        /// The group's step (from its first and last time stamps, or the given rate), s.
+        expected_dt_s: f64,
+        /// The step found, s.
+        actual_dt_s: f64,
+    },
+
     /// Two channels of a file chosen for one recording are sampled at different rates.
     #[error(
         "{}: channel `{channel}` is sampled at {rate_hz} Hz but `{first_channel}` at {first_rate_hz} Hz; \

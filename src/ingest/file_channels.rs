@@ -45,6 +45,8 @@ pub(crate) struct FileChannel {
     pub frames: u64,
     /// Stored data type when it cannot be read as samples (e.g. `string`); `None` when numeric.
     pub not_numeric: Option<String>,
+    /// Whether the channel is read when there is no map (MDF4: only the chosen group's channels).
+    pub read_without_map: bool,
 }
 
 impl FileChannel {
@@ -69,7 +71,7 @@ pub(crate) struct Selection {
 }
 
 /// Kind and physical unit guessed for a file channel, and the factor raw → physical.
-fn guess(c: &FileChannel) -> Option<(ChannelKind, String, f64)> {
+pub(crate) fn guess(c: &FileChannel) -> Option<(ChannelKind, String, f64)> {
     let lower = c.name.to_ascii_lowercase();
     let by_name = [
         ("acc", ChannelKind::Acceleration),
@@ -148,7 +150,7 @@ pub(crate) fn select(
         }
         None => {
             let numeric: Vec<usize> = (0..file.len())
-                .filter(|&i| file[i].not_numeric.is_none())
+                .filter(|&i| file[i].not_numeric.is_none() && file[i].read_without_map)
                 .collect();
             let numeric_channels: Vec<FileChannel> =
                 numeric.iter().map(|&i| file[i].clone()).collect();

@@ -1,4 +1,4 @@
-//! Reading bench recordings: WAV, CSV, NI TDMS or universal (UFF 58) files plus a channel map, into a [`Recording`]
+//! Reading bench recordings: WAV, CSV, NI TDMS, universal (UFF 58) or ASAM MDF4 files plus a channel map, into a [`Recording`]
 //! whose samples are in physical SI units.
 //!
 //! A raw value (what the DAQ stored: volts, picocoulombs, …) becomes a physical value by
@@ -9,6 +9,7 @@
 pub mod channel_map;
 pub mod csv;
 pub(crate) mod file_channels;
+pub mod mdf4;
 pub mod recording;
 pub mod tdms;
 pub mod time;

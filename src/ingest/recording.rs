@@ -4,6 +4,7 @@
 use super::channel_map::resolve;
 use super::csv::CsvSource;
 use super::file_channels::select;
+use super::mdf4::Mdf4Source;
 use super::tdms::TdmsSource;
 use super::time::format_rfc3339;
 use super::uff58::UffSource;
@@ -54,6 +55,7 @@ enum Source {
     Csv(CsvSource),
     Tdms(TdmsSource),
     Uff(UffSource),
+    Mdf4(Mdf4Source),
 }
 
 /// Block-wise reader of a recording: samples come out in physical units, one `Vec` per channel.
@@ -69,11 +71,12 @@ enum Format {
     Csv { gz: bool },
     Tdms,
     Uff,
+    Mdf4,
 }
 
 /// The recording formats by file-name ending (lowercase), the one list the readers, the folder
 /// scans and the messages use.
-const FORMATS: [(&str, Format); 7] = [
+const FORMATS: [(&str, Format); 9] = [
     (".wav", Format::Wav),
     (".csv", Format::Csv { gz: false }),
     (".csv.gz", Format::Csv { gz: true }),
@@ -81,6 +84,8 @@ const FORMATS: [(&str, Format); 7] = [
     (".uff", Format::Uff),
     (".unv", Format::Uff),
     (".uf", Format::Uff),
+    (".mf4", Format::Mdf4),
+    (".mdf", Format::Mdf4),
 ];
 
 /// The endings of [`FORMATS`], for messages: `.wav, .csv, …`.
@@ -149,7 +154,7 @@ fn check_rate(
 }
 
 impl RecordingReader {
-    /// Opens `path` (`.wav`, `.csv`, `.csv.gz`, `.tdms`, `.uff`/`.unv`/`.uf`), finds its channel map and sample rate, and reads
+    /// Opens `path` (`.wav`, `.csv`, `.csv.gz`, `.tdms`, `.uff`/`.unv`/`.uf`, `.mf4`/`.mdf`), finds its channel map and sample rate, and reads
     /// the header (for a CSV with `time_s`, also the first 1024 rows to measure the time step).
     ///
     /// # Errors
@@ -158,7 +163,7 @@ impl RecordingReader {
         match format_of(path)? {
             Format::Wav => Self::from_wav(WavSource::open(path)?, path, opts),
             Format::Csv { gz } => Self::from_csv(CsvSource::open(path, gz)?, path, opts),
-            Format::Tdms | Format::Uff => {
+            Format::Tdms | Format::Uff | Format::Mdf4 => {
                 let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
                 Self::from_reader(file, path, opts)
             }
@@ -197,6 +202,11 @@ impl RecordingReader {
                 opts,
             ),
             Format::Uff => Self::from_uff(UffSource::from_reader(&mut source, name)?, name, opts),
+            Format::Mdf4 => Self::from_mdf4(
+                Mdf4Source::from_reader(source, file_bytes, name)?,
+                name,
+                opts,
+            ),
         }
     }
 
@@ -269,6 +279,31 @@ impl RecordingReader {
                 axle_serial: sel.map.axle_serial,
             },
             source: Source::Tdms(tdms),
+            frames_read: 0,
+        })
+    }
+
+    fn from_mdf4(mut mdf: Mdf4Source, path: &Path, opts: &ReadOptions) -> Result<Self> {
+        let sel = select(path, opts.channel_map.as_deref(), mdf.file_channels())?;
+        let rate = Self::stated_rate(path, sel.file_rate_hz, opts, &sel.map, "time master channel")?;
+        mdf.set_specs(&sel.map.channels, &sel.indices, rate)?;
+        let start_time = sel.map.start_time.clone().or_else(|| {
+            sel.indices
+                .first()
+                .and_then(|&i| mdf.start_unix_s(i))
+                .map(format_rfc3339)
+        });
+        Ok(RecordingReader {
+            info: RecordingInfo {
+                source: path.to_path_buf(),
+                sample_rate_hz: rate,
+                total_frames: Some(mdf.total_frames()),
+                channels: sel.map.channels,
+                layout: sel.layout,
+                start_time,
+                axle_serial: sel.map.axle_serial,
+            },
+            source: Source::Mdf4(mdf),
             frames_read: 0,
         })
     }
@@ -382,13 +417,14 @@ impl RecordingReader {
             Source::Csv(c) => c.read_into(out, max_frames)?,
             Source::Tdms(t) => t.read_into(out, max_frames)?,
             Source::Uff(u) => u.read_into(out, max_frames)?,
+            Source::Mdf4(m) => m.read_into(out, max_frames)?,
         };
         self.frames_read += n as u64;
         Ok(n)
     }
 }
 
-/// Reads a whole recording (`.wav`, `.csv`, `.csv.gz`, `.tdms`, `.uff`/`.unv`/`.uf`) into physical units.
+/// Reads a whole recording (`.wav`, `.csv`, `.csv.gz`, `.tdms`, `.uff`/`.unv`/`.uf`, `.mf4`/`.mdf`) into physical units.
 ///
 /// The channel map is `opts.channel_map`, else the sidecar `<stem>.toml`, else an assumed layout
 /// (see [`super::channel_map`]); [`Recording::layout`] says which.

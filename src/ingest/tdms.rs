@@ -245,7 +245,7 @@ fn unix_s(fraction: u64, seconds: i64) -> f64 {
 
 /// The rate of a time step `dt_s`: `1 / dt`, or the whole number of Hz it is within 1e-9
 /// relative (a step stored as f64 of `1 / rate` does not invert exactly).
-fn rate_of_increment(dt_s: f64) -> f64 {
+pub(crate) fn rate_of_increment(dt_s: f64) -> f64 {
     let rate = 1.0 / dt_s;
     let whole = rate.round();
     if whole > 0.0 && (rate - whole).abs() <= 1e-9 * rate {
@@ -856,6 +856,7 @@ impl TdmsSource {
                     Some(t) => Some(t.name().to_string()),
                     None => None,
                 },
+                read_without_map: true,
             });
         }
         Ok(TdmsSource {

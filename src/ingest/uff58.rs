@@ -658,6 +658,7 @@ impl UffSource {
                 sample_rate_hz: Some(rate),
                 frames: d.ordinate.len() as u64,
                 not_numeric: None,
+                read_without_map: true,
             });
         }
         Ok(UffSource {
