@@ -352,7 +352,7 @@ fn tacho(ramp: &Ramp, fs: f64, n: usize) -> Vec<f64> {
 
 /// A 20 s run-up 1300 → 3900 rpm at 4 kHz: tacho and one accelerometer with orders 9, 18 and the
 /// gear order 9/43 (phases referenced to the shaft angle θ = 1, the first tacho edge) plus noise.
-fn runup_recording(orders: &[(f64, f64, f64)], noise_rms: f64) -> Recording {
+pub(crate) fn runup_recording(orders: &[(f64, f64, f64)], noise_rms: f64) -> Recording {
     let fs = 4000.0;
     let ramp = Ramp {
         from_rpm: 1300.0,

@@ -11,6 +11,7 @@ mod formats;
 mod fuzz_replay;
 mod identify;
 mod ingest;
+mod mdf4;
 mod model;
 mod monitor;
 mod order;

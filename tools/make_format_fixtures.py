@@ -2,8 +2,8 @@
 """Writes the format fixtures tests/fixtures/formats/ and their expected values (expected.json).
 
 Peers (the versions that wrote and read the committed files):
-    npTDMS 1.14.0, pyuff 2.5.8, numpy 2.4.6, Python 3.11.7
-    pip install npTDMS==1.14.0 pyuff==2.5.8
+    npTDMS 1.14.0, pyuff 2.5.8, asammdf 8.8.35, numpy 2.4.6, Python 3.11.7
+    pip install npTDMS==1.14.0 pyuff==2.5.8 asammdf==8.8.35
 
 TDMS:
     tdms_contiguous.tdms   npTDMS TdmsWriter: one group, 4 numeric channels of 4 types plus a string
@@ -21,28 +21,49 @@ UFF 58:
     uff_ascii.uff          pyuff: dataset 151 then three datasets 58, function type 1, ASCII
     uff_binary.uff         pyuff: the same three datasets as 58b (binary, little-endian)
 
-expected.json holds, for each file, what the peer reads: per channel the name, unit, rate in Hz
+ASAM MDF4 (expected values in expected_mdf4.json, as asammdf reads each file):
+    mdf4_plain.mf4         asammdf: one group at 2000 Hz, f64, f32, i16 and u8 channels with units,
+                           a start time; one DT block
+    mdf4_deflate.mf4       asammdf: the same, saved with compression=1 in 1 KiB fragments (HL, DL,
+                           DZ blocks, deflate)
+    mdf4_transposed.mf4    asammdf: the same, compression=2 (DZ, transposed deflate)
+    mdf4_two_rates.mf4     asammdf: a 100 Hz group (oil temperature, mean torque) and a 4000 Hz group
+                           (two accelerometers, tacho) in 1 KiB fragments (DL of DT blocks)
+    mdf4_conversions.mf4   asammdf: linear, rational, table with and without interpolation and range
+                           conversions on integer and float raw values, and a value-to-text channel
+    mdf4_unsorted.mf4      written here byte by byte (asammdf writes sorted files only): one data group
+                           with 1-byte record IDs holding a 1000 Hz group (u32 tick master with a linear
+                           conversion; a 4-bit and a 12-bit field sharing two bytes, a 24-bit integer
+                           with a rational conversion, big-endian f64 and i16, a half float), a 100 Hz
+                           group with a virtual master and a UTF-8 channel of variable length, and that
+                           channel's signal data records, interleaved
+
+expected.json holds, for each TDMS and UFF file, what the peer reads: per channel the name, unit, rate in Hz
 (1 / wf_increment, 1 / abscissa increment), start time and every value. Run from the repository
-root; the output is deterministic:
+root; the output is deterministic but for the write times that asammdf puts in each MDF4 file's
+history block and pyuff in dataset 151 (the values never change):
 
     python3 tools/make_format_fixtures.py
 """
 
+import datetime
 import json
 import math
 import os
 import struct
 import sys
 
+import asammdf
 import numpy as np
 import nptdms
 import pyuff
+from asammdf import MDF, Signal
 from nptdms import ChannelObject, GroupObject, RootObject, TdmsFile, TdmsWriter
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OUT = os.path.join(ROOT, "tests", "fixtures", "formats")
-PEERS = {"npTDMS": nptdms.__version__, "pyuff": pyuff.__version__, "numpy": np.__version__,
-         "python": sys.version.split()[0]}
+PEERS = {"npTDMS": nptdms.__version__, "pyuff": pyuff.__version__, "asammdf": asammdf.__version__,
+         "numpy": np.__version__, "python": sys.version.split()[0]}
 START = np.datetime64("2024-05-01T08:30:00.250", "us")
 
 
@@ -320,6 +341,256 @@ def expected_uff(name):
     return {"peer": f"pyuff {pyuff.__version__}", "channels": channels}
 
 
+# ---------------------------------------------------------------- MDF4 via asammdf
+
+# 2024-05-01T08:30:00.25Z
+MDF_START = datetime.datetime(2024, 5, 1, 8, 30, 0, 250000, tzinfo=datetime.timezone.utc)
+
+
+def new_mdf():
+    m = MDF(version="4.10")
+    m.header.start_time = MDF_START
+    return m
+
+
+def bench_signals(n, rate):
+    t = np.arange(n) / rate
+    return [
+        Signal(np.array(tone(n, rate, 90.0, 3.5)), t, name="acc_pinion", unit="m/s^2"),
+        Signal(np.array([150.0 + x for x in tone(n, rate, 7.0, 4.0)], dtype=np.float32), t,
+               name="torque_in", unit="N*m"),
+        Signal(np.array([int(round(x)) for x in tone(n, rate, 210.0, 12000.0)], dtype=np.int16), t,
+               name="mic_front", unit="Pa"),
+        Signal(np.array([5 if (i % 40) < 4 else 0 for i in range(n)], dtype=np.uint8), t,
+               name="tacho", unit="V"),
+    ]
+
+
+def write_mdf_bench():
+    m = new_mdf()
+    m.append(bench_signals(200, 2000.0), acq_name="bench", comment="bench run")
+    m.save(path("mdf4_plain.mf4"), overwrite=True, compression=0)
+    m = new_mdf()
+    m.configure(write_fragment_size=1024)
+    m.append(bench_signals(200, 2000.0), acq_name="bench", comment="bench run")
+    m.save(path("mdf4_deflate.mf4"), overwrite=True, compression=1)
+    m.save(path("mdf4_transposed.mf4"), overwrite=True, compression=2)
+
+
+def write_mdf_two_rates():
+    m = new_mdf()
+    m.configure(write_fragment_size=1024)
+    slow = 100.0
+    ts = np.arange(10) / slow
+    m.append([Signal(np.linspace(60.0, 61.0, 10, dtype=np.float32), ts, name="oil_temp", unit="degC"),
+              Signal(np.linspace(150.0, 152.0, 10), ts, name="torque_mean", unit="N*m")],
+             acq_name="slow", comment="1 s means")
+    fast = 4000.0
+    n = 240
+    tf = np.arange(n) / fast
+    m.append([Signal(np.array(tone(n, fast, 300.0, 2.0)), tf, name="acc_pinion", unit="m/s^2"),
+              Signal(np.array(tone(n, fast, 600.0, 1.0, 0.4), dtype=np.float32), tf,
+                     name="acc_ring", unit="m/s^2"),
+              Signal(np.array([5 if (i % 50) < 5 else 0 for i in range(n)], dtype=np.uint8), tf,
+                     name="tacho", unit="V")],
+             acq_name="vib", comment="vibration")
+    m.save(path("mdf4_two_rates.mf4"), overwrite=True, compression=0)
+
+
+def write_mdf_conversions():
+    m = new_mdf()
+    rate = 1000.0
+    n = 64
+    t = np.arange(n) / rate
+    i = np.arange(n)
+    m.append([
+        Signal((i * 37 % 2000 - 1000).astype(np.int16), t, name="acc_lin", unit="m/s^2",
+               conversion={"a": 0.01, "b": 0.5}),
+        # Raw values below 46341: asammdf 8.8.35 squares int32 raw values in int32.
+        Signal((i * 500).astype(np.int32), t, name="acc_rat", unit="m/s^2",
+               conversion={"P1": 0.001, "P2": 2.0, "P3": 1.0, "P4": 0.0, "P5": 0.01, "P6": 4.0}),
+        Signal((i * 40).astype(np.uint16), t, name="torque_tabi", unit="N*m",
+               conversion={"raw_0": 0, "phys_0": 0.0, "raw_1": 1000, "phys_1": 50.0,
+                           "raw_2": 2000, "phys_2": 75.0, "interpolation": True}),
+        Signal((i % 41).astype(np.uint8), t, name="torque_tab", unit="N*m",
+               conversion={"raw_0": 0, "phys_0": 0.0, "raw_1": 10, "phys_1": 100.0,
+                           "raw_2": 20, "phys_2": 150.0, "raw_3": 30, "phys_3": 160.0}),
+        Signal(i * 0.0625 - 0.5, t, name="mic_rtab", unit="Pa",
+               conversion={"lower_0": 0.0, "upper_0": 1.0, "phys_0": 1.0,
+                           "lower_1": 1.0, "upper_1": 2.0, "phys_1": 2.0,
+                           "lower_2": 2.0, "upper_2": 3.0, "phys_2": 3.0, "default": -1.0}),
+        Signal((i * 3).astype(np.uint32), t, name="tacho_u32", unit="V"),
+        Signal((i * 123456789 - 4000000000).astype(np.int64), t, name="acc_i64", unit="m/s^2"),
+        Signal((i % 2).astype(np.uint8), t, name="status",
+               conversion={"val_0": 0, "text_0": b"off", "val_1": 1, "text_1": b"on",
+                           "default": b"?"}),
+    ], acq_name="conversions", comment="conversions")
+    m.save(path("mdf4_conversions.mf4"), overwrite=True, compression=0)
+
+
+# ---------------------------------------------------------------- MDF4 byte by byte
+
+
+class Mdf4Bytes:
+    """Blocks laid out one after the other, 8-byte aligned; links patched by name."""
+
+    def __init__(self):
+        ident = b"MDF     4.10    crafted " + bytes(4) + struct.pack("<H", 410) + bytes(34)
+        self.buf = bytearray(ident)
+        self.hd = self.block(b"##HD", [0] * 6, bytes(32))
+
+    def block(self, bid, links, data):
+        while len(self.buf) % 8:
+            self.buf.append(0)
+        at = len(self.buf)
+        self.buf += bid + struct.pack("<IQQ", 0, 24 + 8 * len(links) + len(data), len(links))
+        self.buf += b"".join(struct.pack("<Q", x) for x in links) + data
+        return at
+
+    def link(self, at, i, value):
+        struct.pack_into("<Q", self.buf, at + 24 + 8 * i, value)
+
+    def text(self, s, bid=b"##TX"):
+        if not s:
+            return 0
+        data = s.encode("utf-8") + b"\0"
+        data += bytes(-len(data) % 8)
+        return self.block(bid, [], data)
+
+    def conversion(self, cc_type, values, unit=""):
+        data = struct.pack("<BBHHHdd", cc_type, 0, 0, 0, len(values), 0.0, 0.0)
+        data += b"".join(struct.pack("<d", v) for v in values)
+        return self.block(b"##CC", [0, self.text(unit), 0, 0], data)
+
+    def channel(self, name, unit, cn_type, sync, data_type, bit_offset, byte_offset, bits,
+                conversion=0, data=0):
+        d = struct.pack("<BBBBIIIIBBH", cn_type, sync, data_type, bit_offset, byte_offset, bits,
+                        0, 0, 0, 0, 0) + bytes(48)
+        return self.block(b"##CN", [0, 0, self.text(name), 0, conversion, data, self.text(unit), 0],
+                          d)
+
+    def chain(self, blocks, next_index=0):
+        for a, b in zip(blocks, blocks[1:]):
+            self.link(a, next_index, b)
+        return blocks[0] if blocks else 0
+
+
+def write_mdf_unsorted():
+    b = Mdf4Bytes()
+    start_ns = int(MDF_START.timestamp() * 1e9)
+    struct.pack_into("<Q", b.buf, b.hd + 24 + 48, start_ns)
+    fh_md = b.text("<FHcomment><TX>crafted</TX><tool_id>make_format_fixtures.py</tool_id>"
+                   "<tool_vendor>axlediag</tool_vendor><tool_version>1</tool_version></FHcomment>",
+                   b"##MD")
+    fh = b.block(b"##FH", [0, fh_md], struct.pack("<QhhB3x", start_ns, 0, 0, 0))
+    b.link(b.hd, 1, fh)
+    # Group 1 (record ID 1), 1000 Hz: record of 21 bytes.
+    n1 = 40
+    ch1 = [
+        b.channel("time", "s", 2, 1, 0, 0, 0, 32, conversion=b.conversion(1, [0.0, 1e-6])),
+        b.channel("tacho_bits", "V", 0, 0, 0, 0, 4, 4),
+        # No channel unit: the conversion's unit applies.
+        b.channel("acc_bits", "", 0, 0, 2, 4, 4, 12,
+                  conversion=b.conversion(1, [0.0, 0.001], unit="m/s^2")),
+        b.channel("acc_u24", "m/s^2", 0, 0, 0, 0, 6, 24,
+                  conversion=b.conversion(2, [0.0, 1.0, 0.0, 0.0, 0.0, 1000.0])),
+        b.channel("acc_be", "m/s^2", 0, 0, 5, 0, 9, 64),
+        b.channel("mic_f16", "Pa", 0, 0, 4, 0, 17, 16),
+        b.channel("torque_be", "N*m", 0, 0, 3, 0, 19, 16),
+    ]
+    # Group 2 (record ID 2), 100 Hz: virtual time master, u16 torque, an 8-byte offset into the
+    # signal data of a UTF-8 channel of variable length (group 3, record ID 3).
+    n2 = 4
+    notes = ["start", "drive", "coast", "end of run"]
+    vlsd_cg = b.block(b"##CG", [0] * 6, struct.pack("<QQHHIII", 3, n2, 1, 0, 0,
+                                                    sum(4 + len(s) for s in notes), 0))
+    ch2 = [
+        b.channel("t", "s", 3, 1, 0, 0, 0, 0, conversion=b.conversion(1, [0.0, 0.01])),
+        b.channel("torque_out", "N*m", 0, 0, 0, 0, 0, 16),
+        b.channel("note", "", 1, 0, 7, 0, 2, 64, data=vlsd_cg),
+    ]
+    cg1 = b.block(b"##CG", [0, b.chain(ch1), b.text("vib"), 0, 0, 0],
+                  struct.pack("<QQHHIII", 1, n1, 0, 0, 0, 21, 0))
+    cg2 = b.block(b"##CG", [0, b.chain(ch2), b.text("slow"), 0, 0, 0],
+                  struct.pack("<QQHHIII", 2, n2, 0, 0, 0, 10, 0))
+    b.chain([cg1, cg2, vlsd_cg])
+    values = {"tacho_bits": [], "acc_bits": [], "acc_u24": [], "acc_be": [], "mic_f16": [],
+              "torque_be": []}
+
+    def record1(i):
+        nib = i % 16
+        bits12 = (i * 397) % 4096 - 2048
+        u24 = (i * 70001) % (1 << 24)
+        be = 0.75 * math.sin(2 * math.pi * 125.0 * i / 1000.0)
+        f16 = i * 0.25 - 3.0
+        tq = -300 + 17 * i
+        two = (nib | ((bits12 & 0xFFF) << 4)).to_bytes(2, "little")
+        return (struct.pack("<BI", 1, 5000 + 1000 * i) + two + u24.to_bytes(3, "little")
+                + struct.pack(">d", be) + struct.pack("<e", f16) + struct.pack(">h", tq))
+
+    data = bytearray()
+    offsets = []
+    at = 0
+    for s in notes:
+        offsets.append(at)
+        at += 4 + len(s.encode())
+    k = 0
+    for i in range(n1):
+        data += record1(i)
+        if i % 10 == 9:
+            note = notes[k].encode()
+            data += struct.pack("<BI", 3, len(note)) + note
+            data += struct.pack("<BHQ", 2, 140 + 3 * k, offsets[k])
+            k += 1
+    dt = b.block(b"##DT", [], bytes(data))
+    dg = b.block(b"##DG", [0, cg1, dt, 0], struct.pack("<B7x", 1))
+    b.link(b.hd, 0, dg)
+    with open(path("mdf4_unsorted.mf4"), "wb") as f:
+        f.write(bytes(b.buf))
+
+
+def expected_mdf(name):
+    m = MDF(path(name))
+    start = m.header.start_time.astimezone(datetime.timezone.utc)
+    groups = []
+    for gi, grp in enumerate(m.groups):
+        if grp.channel_group.flags & 1:  # variable-length signal data, not a group of its own
+            continue
+        master = m.masters_db.get(gi)
+        t = m.get_master(gi)
+        n = len(t)
+        channels = []
+        for ci, ch in enumerate(grp.channels):
+            if ci == master:
+                continue
+            sig = m.get(group=gi, index=ci)
+            numeric = sig.samples.dtype.kind in "iuf"
+            channels.append({
+                "name": ch.name,
+                "unit": sig.unit,
+                "numeric": bool(numeric),
+                "values": [float(v) for v in sig.samples] if numeric
+                else [v.decode("utf-8", "replace") if isinstance(v, bytes) else str(v)
+                      for v in sig.samples],
+            })
+        groups.append({
+            "index": gi,
+            "acq_name": grp.channel_group.acq_name,
+            "samples": n,
+            "t0_s": float(t[0]) if n else None,
+            "rate_hz": (n - 1) / float(t[-1] - t[0]) if n > 1 else None,
+            "start_time": (start + datetime.timedelta(seconds=float(t[0]) if n else 0.0))
+            .isoformat(timespec="milliseconds").replace("+00:00", "Z"),
+            "channels": channels,
+        })
+    m.close()
+    return {"peer": f"asammdf {asammdf.__version__}", "groups": groups}
+
+
+MDF4_FILES = ["mdf4_plain.mf4", "mdf4_deflate.mf4", "mdf4_transposed.mf4", "mdf4_two_rates.mf4",
+              "mdf4_conversions.mf4", "mdf4_unsorted.mf4"]
+
+
 def main():
     os.makedirs(OUT, exist_ok=True)
     write_contiguous()
@@ -336,6 +607,16 @@ def main():
         expected["files"][n] = expected_uff(n)
     with open(path("expected.json"), "w", encoding="utf-8") as f:
         json.dump(expected, f, indent=1, sort_keys=True)
+        f.write("\n")
+    write_mdf_bench()
+    write_mdf_two_rates()
+    write_mdf_conversions()
+    write_mdf_unsorted()
+    mdf = {"peers": PEERS, "files": {}}
+    for n in MDF4_FILES:
+        mdf["files"][n] = expected_mdf(n)
+    with open(path("expected_mdf4.json"), "w", encoding="utf-8") as f:
+        json.dump(mdf, f, indent=1, sort_keys=True)
         f.write("\n")
     for n in sorted(os.listdir(OUT)):
         print(f"{n}: {os.path.getsize(path(n))} bytes")

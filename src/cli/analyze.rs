@@ -23,12 +23,14 @@ use axlediag::report::analysis::{RUN_UP_OUTPUTS, SummaryTable, layout_text};
 pub enum Export {
     /// The spectra as universal-file datasets 58 (function type 12), spectrum.uff.
     Uff58,
+    /// Spectra, order spectra and order cuts as ASAM MDF 4 channel groups, analysis.mf4.
+    Mdf4,
 }
 
 /// Flags of `analyze`.
 #[derive(Debug, Args)]
 pub struct AnalyzeArgs {
-    /// Recording (.wav, .csv, .csv.gz, .tdms, .uff/.unv/.uf), or a folder: then every recording in it, one row each
+    /// Recording (.wav, .csv, .csv.gz, .tdms, .uff/.unv/.uf, .mf4/.mdf), or a folder: then every recording in it, one row each
     /// (a bad file is reported and the batch goes on; exit code 1). Its channel map is the sidecar `<stem>.toml`, `--channels`,
     /// or the paper's 11-channel bench layout (reported as assumed).
     pub input: PathBuf,
@@ -63,7 +65,9 @@ pub struct AnalyzeArgs {
     #[arg(long)]
     pub no_plots: bool,
     /// Extra output formats: `uff58` writes the spectra (spectrum.csv's content) as universal-file
-    /// datasets 58, function type 12, to spectrum.uff. Repeat the flag or separate with commas.
+    /// datasets 58, function type 12, to spectrum.uff; `mdf4` writes the spectra, order spectra and
+    /// (run-ups) order cuts as ASAM MDF 4 channel groups to analysis.mf4. Repeat the flag or
+    /// separate with commas.
     #[arg(long, value_enum, value_delimiter = ',')]
     pub export: Vec<Export>,
     /// Output folder.
@@ -159,6 +163,7 @@ fn analyze_one(
     let mut reader = RecordingReader::open(input, &ropts)
         .with_context(|| format!("opening {}", input.display()))?;
     let layout = reader.info().layout.clone();
+    let start_time = reader.info().start_time.clone();
     let opts = FeatureOptions {
         speed_rpm_hint: a.speed_rpm,
         ..FeatureOptions::new(*kin)
@@ -183,6 +188,14 @@ fn analyze_one(
     )?;
     if a.export.contains(&Export::Uff58) {
         axlediag::report::uff58::write_spectra_uff58(&out.join("spectrum.uff"), input, &analysis)?;
+    }
+    if a.export.contains(&Export::Mdf4) {
+        axlediag::report::mdf4::write_analysis_mdf4(
+            &out.join("analysis.mf4"),
+            input,
+            start_time.as_deref(),
+            &analysis,
+        )?;
     }
     Ok(Analysed { layout, analysis })
 }
@@ -222,7 +235,7 @@ fn run_folder(a: &AnalyzeArgs, kin: &Kinematics, hop_s: f64) -> anyhow::Result<E
         return Err(bad_flag(
             "input",
             a.input.display(),
-            "a recording (.wav, .csv, .csv.gz, .tdms, .uff) or a folder holding some",
+            "a recording (.wav, .csv, .csv.gz, .tdms, .uff, .mf4) or a folder holding some",
         ));
     }
     std::fs::create_dir_all(&a.out).map_err(|e| Error::io(&a.out, e))?;

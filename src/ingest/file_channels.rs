@@ -120,7 +120,7 @@ fn paper_bench_fit(file: &[FileChannel]) -> Option<(ChannelMap, Vec<usize>)> {
 /// As [`ChannelMap::load`] for the map; [`IngestError::MapChannelMissing`] for a map channel the
 /// file lacks; [`IngestError::ChannelNotNumeric`]; [`IngestError::ZeroChannels`];
 /// [`IngestError::ChannelMap`] when, without a map, a channel's kind cannot be guessed;
-/// [`IngestError::ChannelRatesDiffer`], [`IngestError::ChannelLengthsDiffer`].
+/// [`IngestError::ChannelRatesDiffer`], then [`IngestError::ChannelLengthsDiffer`].
 pub(crate) fn select(
     path: &Path,
     explicit: Option<&Path>,
@@ -207,15 +207,6 @@ pub(crate) fn select(
                 found: found.clone(),
             }));
         }
-        if c.frames != file[first].frames {
-            return Err(Error::Ingest(IngestError::ChannelLengthsDiffer {
-                path: path.to_path_buf(),
-                first_channel: file[first].name.clone(),
-                first_frames: file[first].frames,
-                channel: c.name.clone(),
-                frames: c.frames,
-            }));
-        }
         match (file_rate_hz, c.sample_rate_hz) {
             (None, Some(r)) => file_rate_hz = Some((i, r)),
             (Some((j, r0)), Some(r)) if (r - r0).abs() > RATE_REL_TOL * r0 => {
@@ -228,6 +219,16 @@ pub(crate) fn select(
                 }));
             }
             _ => {}
+        }
+        // After the rates: channels at two rates mostly differ in length too.
+        if c.frames != file[first].frames {
+            return Err(Error::Ingest(IngestError::ChannelLengthsDiffer {
+                path: path.to_path_buf(),
+                first_channel: file[first].name.clone(),
+                first_frames: file[first].frames,
+                channel: c.name.clone(),
+                frames: c.frames,
+            }));
         }
     }
     Ok(Selection {

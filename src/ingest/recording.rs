@@ -285,7 +285,8 @@ impl RecordingReader {
 
     fn from_mdf4(mut mdf: Mdf4Source, path: &Path, opts: &ReadOptions) -> Result<Self> {
         let sel = select(path, opts.channel_map.as_deref(), mdf.file_channels())?;
-        let rate = Self::stated_rate(path, sel.file_rate_hz, opts, &sel.map, "time master channel")?;
+        let property = mdf.rate_property(sel.indices.first().copied().unwrap_or(0));
+        let rate = Self::stated_rate(path, sel.file_rate_hz, opts, &sel.map, &property)?;
         mdf.set_specs(&sel.map.channels, &sel.indices, rate)?;
         let start_time = sel.map.start_time.clone().or_else(|| {
             sel.indices

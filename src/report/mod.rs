@@ -8,6 +8,7 @@
 //! | `diagnosis.rs` | a diagnosis's report.html and its figures |
 //! | `figures.rs` | the model's figures: time history, phase plane, 3-D trajectory, spectra |
 //! | `html.rs` | self-contained HTML pages |
+//! | `mdf4.rs` | spectra, order spectra and order cuts as ASAM MDF 4 (`analyze --export mdf4`) |
 //! | `plot.rs` | line, scatter and bar plots (plotters, embedded font) |
 //! | `runup.rs` | a sweep's figures: the Campbell map and the order cuts |
 //! | `uff58.rs` | the spectra as universal-file datasets 58 (`analyze --export uff58`) |
@@ -18,6 +19,7 @@ pub mod compare;
 pub mod diagnosis;
 pub mod figures;
 pub mod html;
+pub mod mdf4;
 pub mod plot;
 pub mod runup;
 pub mod uff58;

@@ -410,6 +410,19 @@ impl Mdf4Source {
         Some(self.layout.start_unix_s? + self.time[g].t0_s.unwrap_or(0.0))
     }
 
+    /// What would give file channel `index` its rate: `time master channel`, and why its group's
+    /// master is none when it has a master of another kind.
+    pub(crate) fn rate_property(&self, index: usize) -> String {
+        let note = self
+            .refs
+            .get(index)
+            .and_then(|&(g, _)| self.layout.groups[g].master_note.clone());
+        match note {
+            Some(n) => format!("time master channel ({n})"),
+            None => "time master channel".to_string(),
+        }
+    }
+
     /// Selects the file channels `indices` for output, `physical = converted value / sensitivity`;
     /// the groups' time masters must step by `1 / rate_hz`.
     ///
