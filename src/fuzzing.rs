@@ -33,6 +33,11 @@ pub fn tdms(bytes: &[u8]) {
     let _outcome: Result<Recording> = read_as(bytes, "f.tdms");
 }
 
+/// ASAM MDF4 parsing of arbitrary bytes.
+pub fn mdf4(bytes: &[u8]) {
+    let _outcome: Result<Recording> = read_as(bytes, "f.mf4");
+}
+
 /// Universal-file (dataset 58) parsing of arbitrary bytes.
 pub fn uff(bytes: &[u8]) {
     let _outcome: Result<Recording> = read_as(bytes, "f.uff");
@@ -74,11 +79,12 @@ pub fn analyze(bytes: &[u8]) {
 pub type Target = fn(&[u8]);
 
 /// The targets by name, as the fuzz crate and `tests/fixtures/fuzz/<target>/` name them.
-pub const TARGETS: [(&str, Target); 7] = [
+pub const TARGETS: [(&str, Target); 8] = [
     ("wav", wav),
     ("csv", csv),
     ("tdms", tdms),
     ("uff", uff),
+    ("mdf4", mdf4),
     ("channel_map", channel_map),
     ("model", model),
     ("analyze", analyze),

@@ -513,6 +513,45 @@ fn tdms_channels_at_two_rates_name_both() {
     );
 }
 
+// ---------------------------------------------------------------- MDF4
+
+#[test]
+fn mdf4_data_block_longer_than_the_file_names_block_offset_and_bytes_needed() {
+    check_recording(
+        "mdf4_truncated.mf4",
+        |e| {
+            matches!(
+                e,
+                Error::Ingest(IngestError::Mdf4Truncated {
+                    offset: 792,
+                    needed_bytes: 944,
+                    file_bytes: 912,
+                    ..
+                })
+            )
+        },
+        &["912 bytes long", "##DT block", "at byte 792", "needs 944 bytes"],
+    );
+}
+
+#[test]
+fn mdf4_bad_block_id_names_block_offset_expected_and_found() {
+    check_recording(
+        "mdf4_bad_block_id.mf4",
+        |e| matches!(e, Error::Ingest(IngestError::Mdf4Format { offset: 728, .. })),
+        &["##XX block at byte 728", "expected ##DG", "found ##XX"],
+    );
+}
+
+#[test]
+fn mdf4_channels_of_two_groups_at_two_rates_name_both() {
+    check_recording(
+        "mdf4_two_rates.mf4",
+        |e| matches!(e, Error::Ingest(IngestError::ChannelRatesDiffer { .. })),
+        &["`acc_ring`", "2000 Hz", "`acc_pinion` at 4000 Hz"],
+    );
+}
+
 // ---------------------------------------------------------------- the corpus as a batch
 
 #[test]

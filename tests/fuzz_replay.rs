@@ -36,6 +36,11 @@ fn seeds(target: &str) -> Vec<Vec<u8>> {
         ]
         .concat(),
         "uff" => files_in(&root.join("tests/fixtures/formats"), &["uff"]),
+        "mdf4" => [
+            files_in(&bad, &["mf4"]),
+            files_in(&root.join("tests/fixtures/formats"), &["mf4"]),
+        ]
+        .concat(),
         "channel_map" => files_in(&bad, &["toml"]),
         "model" => [
             files_in(&root.join("models"), &["toml"]),

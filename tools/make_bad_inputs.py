@@ -75,6 +75,51 @@ def bench_frames(n, rate, tacho):
     return frames
 
 
+def mdf4_file(groups):
+    """A minimal sorted MDF 4.10 file: groups = [(rate_hz, [(name, unit, [f64 values])])], each
+    one data group with an f64 time master, the first group's data block last in the file;
+    returns the bytes and the offsets of the DG and DT blocks."""
+    buf = bytearray(b"MDF     4.10    badinput" + bytes(4) + struct.pack("<H", 410) + bytes(34))
+
+    def block(bid, links, data):
+        while len(buf) % 8:
+            buf.append(0)
+        at = len(buf)
+        buf.extend(bid + struct.pack("<IQQ", 0, 24 + 8 * len(links) + len(data), len(links)))
+        buf.extend(b"".join(struct.pack("<Q", x) for x in links) + data)
+        return at
+
+    def text(s):
+        data = s.encode() + b"\0"
+        return block(b"##TX", [], data + bytes(-len(data) % 8))
+
+    def channel(nxt, name, unit, cn_type, sync, offset):
+        d = struct.pack("<BBBBIIIIBBH", cn_type, sync, 4, 0, offset, 64, 0, 0, 0, 0, 0) + bytes(48)
+        return block(b"##CN", [nxt, 0, text(name), 0, 0, 0, text(unit), 0], d)
+
+    hd = block(b"##HD", [0] * 6, bytes(32))
+    dgs, dts, next_dg = [], [], 0
+    for rate, chans in reversed(groups):
+        n = len(chans[0][2])
+        nxt = 0
+        for k in range(len(chans) - 1, -1, -1):
+            name, unit, _ = chans[k]
+            nxt = channel(nxt, name, unit, 0, 0, 8 * (k + 1))
+        first = channel(nxt, "time", "s", 2, 1, 0)
+        cg = block(b"##CG", [0, first, 0, 0, 0, 0],
+                   struct.pack("<QQHHIII", 0, n, 0, 0, 0, 8 * (len(chans) + 1), 0))
+        records = b"".join(struct.pack("<d", i / rate) + b"".join(struct.pack("<d", c[2][i])
+                                                                   for c in chans)
+                           for i in range(n))
+        next_dg = block(b"##DG", [next_dg, cg, 0, 0], bytes(8))
+        dt = block(b"##DT", [], records)
+        struct.pack_into("<Q", buf, next_dg + 24 + 16, dt)
+        dgs.insert(0, next_dg)
+        dts.insert(0, dt)
+    struct.pack_into("<Q", buf, hd + 24, next_dg)
+    return bytes(buf), dgs, dts
+
+
 def tdms_segment(toc, objects, raw, next_offset=None):
     """A little-endian TDMS segment (version 4713): objects = [(path, (type code, count) or None,
     {name: f64})]; next_offset may lie."""
@@ -157,6 +202,20 @@ def main():
         ("/'bench'/'acc_pinion'", (10, 2), {"wf_increment": 0.00025}),
         ("/'bench'/'acc_ring'", (10, 2), {"wf_increment": 0.0005}),
     ], four))
+
+    # --- MDF4 ---
+    vib = [math.sin(i / 3) for i in range(8)]
+    mdf, dgs, dts = mdf4_file([(4000.0, [("acc_pinion", "m/s^2", vib)])])
+    # The data block promises 8 records; the file ends after 6 of them.
+    write("mdf4_truncated.mf4", mdf[:len(mdf) - 2 * 16])
+    bad_id = bytearray(mdf)
+    bad_id[dgs[0]:dgs[0] + 4] = b"##XX"
+    write("mdf4_bad_block_id.mf4", bytes(bad_id))
+    two, _, _ = mdf4_file([(4000.0, [("acc_pinion", "m/s^2", vib)]),
+                           (2000.0, [("acc_ring", "m/s^2", vib)])])
+    write("mdf4_two_rates.mf4", two)
+    write("mdf4_two_rates.toml", sidecar([("acc_pinion", "acceleration"),
+                                          ("acc_ring", "acceleration")]))
 
     # --- model files: the bundled model with one value out of range ---
     with open(MODEL, encoding="utf-8") as f:

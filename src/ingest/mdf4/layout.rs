@@ -25,6 +25,10 @@ const CN_VIRTUAL_MASTER: u8 = 3;
 const CN_VIRTUAL: u8 = 6;
 /// `cn_sync_type` of a time master.
 const SYNC_TIME: u8 = 1;
+/// Largest record (data and invalidation bytes) read, bytes: real records are a few kB.
+const MAX_RECORD_BYTES: usize = 16 << 20;
+/// Most channels (and channel groups) read from one file.
+const MAX_CHANNELS: usize = 1 << 20;
 
 /// What a channel is to this reader.
 #[derive(Debug, Clone, PartialEq)]
@@ -252,6 +256,24 @@ fn channel_groups(
         let inval_bytes = cg.u32(&path, 28, "cg_inval_bytes")?;
         let record_bytes = usize::try_from(u64::from(data_bytes) + u64::from(inval_bytes))
             .unwrap_or(usize::MAX);
+        if flags & CG_VLSD == 0 && record_bytes > MAX_RECORD_BYTES {
+            return Err(fb.bad(
+                "##CG",
+                at,
+                "cg_data_bytes + cg_inval_bytes",
+                format!("at most {MAX_RECORD_BYTES} bytes per record"),
+                record_bytes.to_string(),
+            ));
+        }
+        if groups.len() >= MAX_CHANNELS {
+            return Err(fb.bad(
+                "##CG",
+                at,
+                "number of channel groups",
+                format!("at most {MAX_CHANNELS}"),
+                format!("more than {MAX_CHANNELS}"),
+            ));
+        }
         if in_dg > 0 && record_id_len == 0 {
             return Err(fb.bad(
                 "##CG",
@@ -291,6 +313,15 @@ fn channel_groups(
                 master_note: None,
             };
             channels(fb, cg.link(1), &mut g, data_bytes as usize)?;
+            if record_bytes == 0 && cycles > 0 {
+                // Only virtual channels: nothing in the file bounds the record count.
+                for c in &mut g.channels {
+                    c.status = Status::Unsupported(
+                        "a channel group that stores no bytes (cg_data_bytes 0)".to_string(),
+                    );
+                }
+                g.master = None;
+            }
             if flags & CG_REMOTE_MASTER != 0 {
                 for c in &mut g.channels {
                     c.status = Status::Unsupported(
@@ -322,6 +353,15 @@ fn channels(fb: &mut FileBlocks, mut at: u64, g: &mut Group, data_bytes: usize) 
                 "cn_cn_next",
                 "a chain of channels without cycles",
                 "a link back to an earlier channel",
+            ));
+        }
+        if g.channels.len() >= MAX_CHANNELS {
+            return Err(fb.bad(
+                "##CN",
+                at,
+                format!("number of channels of {}", g.label()),
+                format!("at most {MAX_CHANNELS}"),
+                format!("more than {MAX_CHANNELS}"),
             ));
         }
         let cn = fb.block(at, &[b"##CN"], &from, 24)?;

@@ -268,11 +268,7 @@ impl Mdf4Source {
                 for &gi in &members {
                     let g = &layout.groups[gi];
                     let s = ByteStream::new(dg.fragments.clone());
-                    records[gi] = if g.record_bytes == 0 {
-                        g.cycles
-                    } else {
-                        s.total_bytes() / g.record_bytes as u64
-                    };
+                    records[gi] = s.total_bytes() / g.record_bytes.max(1) as u64;
                     let n = records[gi].min(g.cycles);
                     if n > 0 && g.record_bytes > 0 && g.master.is_some() {
                         first_last[gi] = sorted_first_last(&mut *source, path, s, g.record_bytes, n)?;

@@ -13,6 +13,9 @@ use std::path::Path;
 /// Largest inflated `##DZ` block, bytes (writers use 4 MiB; a corrupt length could ask for 2⁶⁴).
 pub(super) const MAX_DZ_BYTES: u64 = 256 << 20;
 
+/// Most data blocks of one data group (a 1-hour file in asammdf's 4 MiB blocks has ~500).
+const MAX_FRAGMENTS: usize = 1 << 20;
+
 /// Bytes read from the file at a time from a `##DT` block.
 const READ_PIECE_BYTES: u64 = 1 << 20;
 
@@ -95,6 +98,15 @@ fn data_list(
         }
         let dl = fb.block(at, &[b"##DL"], &from, MAX_META_BLOCK_BYTES)?;
         for (k, &link) in dl.links.iter().enumerate().skip(1) {
+            if out.len() >= MAX_FRAGMENTS {
+                return Err(fb.bad(
+                    "##DL",
+                    at,
+                    format!("data blocks of {group}"),
+                    format!("at most {MAX_FRAGMENTS}"),
+                    format!("more than {MAX_FRAGMENTS}"),
+                ));
+            }
             if link != 0 {
                 let from = format!("##DL at byte {at} (link {k})");
                 out.push(data_block(fb, link, &from, group)?);
