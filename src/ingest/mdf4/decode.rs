@@ -174,14 +174,16 @@ pub(super) fn raw_values(
     first_index: u64,
     out: &mut Vec<f64>,
 ) {
+    let stride = stride.max(1);
+    let off = field.byte_offset;
+    let width = field.decode.bytes();
     macro_rules! each {
         ($f:expr) => {{
             let f = $f;
-            out.extend(
-                recs.chunks(stride)
-                    .take(n)
-                    .map(|r| f(&r[field.byte_offset..])),
-            )
+            out.extend((0..n).map(|i| {
+                let at = i * stride + off;
+                f(&recs[at..at + width])
+            }))
         }};
     }
     macro_rules! num {

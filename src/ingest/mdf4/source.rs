@@ -585,14 +585,21 @@ impl Mdf4Source {
                     let from = dst.len();
                     raw_values(recs, stride, k, *field, index, dst);
                     let new = &mut dst[from..];
+                    // Integers of at most 64 bits through finite `a·x + b` stay finite.
+                    let mut surely_finite = false;
                     match conversion.linear() {
                         Some((a, b)) => {
                             let (a, b) = (a * o.gain, b * o.gain);
                             new.iter_mut().for_each(|x| *x = a * *x + b);
+                            surely_finite = field.decode.is_integer()
+                                && (a.abs() * 2f64.powi(64) + b.abs()).is_finite();
                         }
                         None => new
                             .iter_mut()
                             .for_each(|x| *x = conversion.apply(*x) * o.gain),
+                    }
+                    if surely_finite {
+                        continue;
                     }
                     if let Some(j) = new.iter().position(|x| !x.is_finite()) {
                         return Err(Error::Ingest(IngestError::NonFiniteSample {
