@@ -84,7 +84,9 @@ fn write_tdms(path: &Path, rec: &Recording) {
 /// `rec` as one MDF4 channel group with an f64 time master, each channel stored as `storage`
 /// says for it.
 fn write_mdf4(path: &Path, rec: &Recording, storage: impl Fn(&ChannelSpec) -> Mdf4Storage) {
-    let t: Vec<f64> = (0..rec.frames()).map(|i| i as f64 / rec.sample_rate_hz).collect();
+    let t: Vec<f64> = (0..rec.frames())
+        .map(|i| i as f64 / rec.sample_rate_hz)
+        .collect();
     let values = stored(rec);
     let columns = rec
         .channels

@@ -530,7 +530,12 @@ fn mdf4_data_block_longer_than_the_file_names_block_offset_and_bytes_needed() {
                 })
             )
         },
-        &["912 bytes long", "##DT block", "at byte 792", "needs 944 bytes"],
+        &[
+            "912 bytes long",
+            "##DT block",
+            "at byte 792",
+            "needs 944 bytes",
+        ],
     );
 }
 
@@ -538,7 +543,12 @@ fn mdf4_data_block_longer_than_the_file_names_block_offset_and_bytes_needed() {
 fn mdf4_bad_block_id_names_block_offset_expected_and_found() {
     check_recording(
         "mdf4_bad_block_id.mf4",
-        |e| matches!(e, Error::Ingest(IngestError::Mdf4Format { offset: 728, .. })),
+        |e| {
+            matches!(
+                e,
+                Error::Ingest(IngestError::Mdf4Format { offset: 728, .. })
+            )
+        },
         &["##XX block at byte 728", "expected ##DG", "found ##XX"],
     );
 }

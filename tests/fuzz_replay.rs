@@ -1,7 +1,8 @@
 //! The fuzz targets on stable Rust: every saved input under `tests/fixtures/fuzz/<target>/`
 //! (crash files found by `cargo fuzz`, see docs/hardening.md) is replayed, then each target gets
 //! seeded random mutations of the corpus files (fixed seed; `AXLEDIAG_FUZZ_ITERS` per target,
-//! default 150). A panic anywhere fails the test.
+//! default 150): byte and bit flips, cuts, inserted characters, 32-bit fields and 8-byte-aligned
+//! 64-bit fields set to extremes. A panic anywhere fails the test.
 
 use std::path::{Path, PathBuf};
 
@@ -68,7 +69,7 @@ fn mutate(rng: &mut ChaCha8Rng, seed: &[u8]) -> Vec<u8> {
     let mut b = seed.to_vec();
     for _ in 0..rng.random_range(1..8) {
         let len = b.len();
-        match rng.random_range(0..5) {
+        match rng.random_range(0..6) {
             0 if len > 0 => {
                 let i = rng.random_range(0..len);
                 b[i] = rng.random();
@@ -84,6 +85,15 @@ fn mutate(rng: &mut ChaCha8Rng, seed: &[u8]) -> Vec<u8> {
                     .get(rng.random_range(0..8))
                     .unwrap_or(&0);
                 b.insert(i, byte);
+            }
+            4 if len >= 16 => {
+                // A 64-bit little-endian field on an 8-byte boundary (MDF4 links, lengths,
+                // counts) set to an extreme value.
+                let i = 8 * rng.random_range(0..len / 8 - 1);
+                let v: u64 = *[0, 1, 24, u64::MAX, 1 << 32, 1 << 62]
+                    .get(rng.random_range(0..6))
+                    .unwrap_or(&0);
+                b[i..i + 8].copy_from_slice(&v.to_le_bytes());
             }
             _ if len >= 8 => {
                 // A 32-bit little-endian field set to an extreme value (sizes, rates, counts).

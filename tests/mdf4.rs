@@ -99,7 +99,11 @@ fn matches_asammdf(name: &str, group: usize, unit_from_conversion: &[&str]) -> R
         let wname = w["name"].as_str().unwrap_or_default();
         assert_eq!(c.spec.name, wname, "{name}");
         if !unit_from_conversion.contains(&wname) {
-            assert_eq!(c.spec.unit, w["unit"].as_str().unwrap_or_default(), "{name}");
+            assert_eq!(
+                c.spec.unit,
+                w["unit"].as_str().unwrap_or_default(),
+                "{name}"
+            );
         }
         assert_values(
             &format!("{name} {}", c.spec.name),
@@ -113,7 +117,11 @@ fn matches_asammdf(name: &str, group: usize, unit_from_conversion: &[&str]) -> R
         "{name}: {} Hz vs asammdf {rate} Hz",
         rec.sample_rate_hz
     );
-    assert_eq!(rec.start_time.as_deref(), g["start_time"].as_str(), "{name}");
+    assert_eq!(
+        rec.start_time.as_deref(),
+        g["start_time"].as_str(),
+        "{name}"
+    );
     assert_eq!(rec.layout, LayoutSource::FileNames, "{name}");
     Ok(rec)
 }
@@ -161,7 +169,10 @@ fn mdf4_conversions_match_asammdf_and_the_text_channel_is_left_out() -> Result<(
     assert!(rec.channel("status").is_none());
     // The table without interpolation takes the lower key half-way (raw 5 → key 0, 15 → 10).
     let tab = &rec.channel("torque_tab").expect("torque_tab").samples;
-    assert_eq!((tab[5], tab[15], tab[16], tab[40]), (0.0, 100.0, 150.0, 160.0));
+    assert_eq!(
+        (tab[5], tab[15], tab[16], tab[40]),
+        (0.0, 100.0, 150.0, 160.0)
+    );
     // The range table: [0, 1) → 1, [1, 2) → 2, [2, 3) → 3, else -1; raw = i/16 - 0.5.
     let rtab = &rec.channel("mic_rtab").expect("mic_rtab").samples;
     assert_eq!(
@@ -176,7 +187,10 @@ fn mdf4_unsorted_record_ids_bit_fields_and_big_endian_values_match_asammdf() -> 
     // asammdf 8.8.35 gives `acc_bits` no unit; the MDF 4 standard gives it the conversion's
     // (cc_md_unit applies when cn_md_unit is NIL).
     let rec = matches_asammdf("mdf4_unsorted.mf4", 0, &["acc_bits"])?;
-    assert_eq!(rec.channel("acc_bits").map(|c| c.spec.unit.as_str()), Some("m/s^2"));
+    assert_eq!(
+        rec.channel("acc_bits").map(|c| c.spec.unit.as_str()),
+        Some("m/s^2")
+    );
     // The 1000 Hz group's master is u32 ticks of 1 µs starting at 5000: the start time is 5 ms on.
     assert_eq!(rec.start_time.as_deref(), Some("2024-05-01T08:30:00.255Z"));
     assert_eq!(rec.frames(), 40);
@@ -311,8 +325,16 @@ fn mdf4_unsorted_map_reads_the_virtual_master_group_at_100_hz() -> Result<()> {
 #[test]
 fn mdf4_map_naming_a_text_channel_is_channel_not_numeric() {
     for (name, channel, found) in [
-        ("mdf4_conversions.mf4", "status", "value-to-text conversion (cc_type 7)"),
-        ("mdf4_unsorted.mf4", "note", "variable-length signal data (cn_type 1)"),
+        (
+            "mdf4_conversions.mf4",
+            "status",
+            "value-to-text conversion (cc_type 7)",
+        ),
+        (
+            "mdf4_unsorted.mf4",
+            "note",
+            "variable-length signal data (cn_type 1)",
+        ),
     ] {
         let (_dir, p) = with_sidecar(
             name,
@@ -411,14 +433,17 @@ fn mdf4_algebraic_conversion_is_left_out_without_a_map_and_unsupported_with_one(
     assert!(rec.channel("acc_lin").is_none() && rec.channel("acc_rat").is_some());
     let dir = tempfile::tempdir().map_err(|e| Error::io("tempdir", e))?;
     let map = dir.path().join("map.toml");
-    std::fs::write(&map, "[[channel]]\nname = \"acc_lin\"\nkind = \"acceleration\"\n")
-        .map_err(|e| Error::io(&map, e))?;
+    std::fs::write(
+        &map,
+        "[[channel]]\nname = \"acc_lin\"\nkind = \"acceleration\"\n",
+    )
+    .map_err(|e| Error::io(&map, e))?;
     let opts = ReadOptions {
         channel_map: Some(map),
         ..ReadOptions::default()
     };
-    let e = read_recording_from(Cursor::new(file), Path::new("alg.mf4"), &opts)
-        .expect_err("algebraic");
+    let e =
+        read_recording_from(Cursor::new(file), Path::new("alg.mf4"), &opts).expect_err("algebraic");
     assert!(
         matches!(&e, Error::Ingest(IngestError::Mdf4Unsupported { object, feature, .. })
             if object.contains("acc_lin") && feature.contains("algebraic")),
@@ -475,11 +500,26 @@ fn mdf4_absurd_lengths_and_counts_are_typed_errors() {
     let plain = bytes("mdf4_plain.mf4");
     let deflate = bytes("mdf4_deflate.mf4");
     let cases: Vec<(&str, Vec<u8>)> = vec![
-        ("channel block length 2^62", patched(&plain, b"##CN", 0, 8, 1 << 62)),
-        ("channel link count 2^61", patched(&plain, b"##CN", 0, 16, 1 << 61)),
-        ("block length below the header", patched(&plain, b"##CG", 0, 8, 8)),
-        ("data block past the end", patched(&plain, b"##DT", 0, 8, 1 << 40)),
-        ("inflated length 2^40", patched(&deflate, b"##DZ", 0, 32, 1 << 40)),
+        (
+            "channel block length 2^62",
+            patched(&plain, b"##CN", 0, 8, 1 << 62),
+        ),
+        (
+            "channel link count 2^61",
+            patched(&plain, b"##CN", 0, 16, 1 << 61),
+        ),
+        (
+            "block length below the header",
+            patched(&plain, b"##CG", 0, 8, 8),
+        ),
+        (
+            "data block past the end",
+            patched(&plain, b"##DT", 0, 8, 1 << 40),
+        ),
+        (
+            "inflated length 2^40",
+            patched(&deflate, b"##DZ", 0, 32, 1 << 40),
+        ),
         ("inflated length one byte short", {
             let mut f = deflate.clone();
             let at = block_at(&f, b"##DZ", 0) + 32;
@@ -487,12 +527,20 @@ fn mdf4_absurd_lengths_and_counts_are_typed_errors() {
             put_u64(&mut f, at, n - 1);
             f
         }),
-        ("compressed length 2^40", patched(&deflate, b"##DZ", 0, 40, 1 << 40)),
-        ("cycle count 2^40", patched(&plain, b"##CG", 0, 24 + 48 + 8, 1 << 40)),
+        (
+            "compressed length 2^40",
+            patched(&deflate, b"##DZ", 0, 40, 1 << 40),
+        ),
+        (
+            "cycle count 2^40",
+            patched(&plain, b"##CG", 0, 24 + 48 + 8, 1 << 40),
+        ),
     ];
     for (what, file) in cases {
         match read_bytes(file, "absurd.mf4") {
-            Err(Error::Ingest(IngestError::Mdf4Format { .. } | IngestError::Mdf4Truncated { .. })) => {}
+            Err(Error::Ingest(
+                IngestError::Mdf4Format { .. } | IngestError::Mdf4Truncated { .. },
+            )) => {}
             other => panic!("{what}: {other:?}"),
         }
     }
@@ -661,7 +709,10 @@ print(json.dumps({"version": m.version, "groups": out}))
         }
         Ok(o) => Err(format!(
             "python3 with asammdf not usable ({})",
-            String::from_utf8_lossy(&o.stderr).lines().last().unwrap_or("")
+            String::from_utf8_lossy(&o.stderr)
+                .lines()
+                .last()
+                .unwrap_or("")
         )),
         Err(e) => Err(format!("no python3 ({e})")),
     }
@@ -725,14 +776,20 @@ fn analyze_export_mdf4_writes_spectra_order_spectra_and_order_cuts_that_read_bac
     for (i, row) in rows.iter().enumerate() {
         // spectrum.csv prints 7 significant digits, the MDF4 file holds the f64.
         let (got, want) = (back.channels[0].samples[i], row[1]);
-        assert!((got - want).abs() <= 1e-6 * want.abs() + 1e-300, "bin {i}: {got} vs {want}");
+        assert!(
+            (got - want).abs() <= 1e-6 * want.abs() + 1e-300,
+            "bin {i}: {got} vs {want}"
+        );
     }
     // asammdf, when installed, reads every group with its abscissa and units.
     match asammdf_groups(&mf4) {
         Ok(v) => {
             assert_eq!(v["version"], "4.10");
             let groups = v["groups"].as_array().expect("groups");
-            let names: Vec<&str> = groups.iter().map(|g| g["name"].as_str().unwrap_or("")).collect();
+            let names: Vec<&str> = groups
+                .iter()
+                .map(|g| g["name"].as_str().unwrap_or(""))
+                .collect();
             assert_eq!(
                 names,
                 [
@@ -745,9 +802,14 @@ fn analyze_export_mdf4_writes_spectra_order_spectra_and_order_cuts_that_read_bac
                 "{v}"
             );
             let spectrum = &groups[0];
-            assert_eq!((&spectrum["master"], &spectrum["master_unit"]), (&"frequency".into(), &"Hz".into()));
+            assert_eq!(
+                (&spectrum["master"], &spectrum["master_unit"]),
+                (&"frequency".into(), &"Hz".into())
+            );
             let f = spectrum["abscissa"].as_array().expect("frequencies");
-            let amp = spectrum["channels"][0]["values"].as_array().expect("values");
+            let amp = spectrum["channels"][0]["values"]
+                .as_array()
+                .expect("values");
             assert_eq!(spectrum["channels"][0]["unit"], "m/s^2");
             assert_eq!((f.len(), amp.len()), (rows.len(), rows.len()));
             for (i, row) in rows.iter().enumerate() {
@@ -755,7 +817,10 @@ fn analyze_export_mdf4_writes_spectra_order_spectra_and_order_cuts_that_read_bac
                 assert_eq!(amp[i].as_f64(), Some(back.channels[0].samples[i]));
             }
             let cuts = &groups[2];
-            assert_eq!((&cuts["master"], &cuts["master_unit"]), (&"speed".into(), &"rpm".into()));
+            assert_eq!(
+                (&cuts["master"], &cuts["master_unit"]),
+                (&"speed".into(), &"rpm".into())
+            );
             let cut_names: Vec<&str> = cuts["channels"]
                 .as_array()
                 .expect("channels")
@@ -763,9 +828,15 @@ fn analyze_export_mdf4_writes_spectra_order_spectra_and_order_cuts_that_read_bac
                 .map(|c| c["name"].as_str().unwrap_or(""))
                 .collect();
             assert!(cut_names.contains(&"acc_pinion mesh_1x"), "{cut_names:?}");
-            assert!(cut_names.contains(&"acc_pinion mesh_1x phase"), "{cut_names:?}");
+            assert!(
+                cut_names.contains(&"acc_pinion mesh_1x phase"),
+                "{cut_names:?}"
+            );
             // The mesh order cut holds the tone of amplitude 1 (order 9) in every speed bin.
-            let k = cut_names.iter().position(|n| *n == "acc_pinion mesh_1x").unwrap_or(0);
+            let k = cut_names
+                .iter()
+                .position(|n| *n == "acc_pinion mesh_1x")
+                .unwrap_or(0);
             for a in cuts["channels"][k]["values"].as_array().expect("values") {
                 let a = a.as_f64().unwrap_or(f64::NAN);
                 assert!((a - 1.0).abs() < 0.05, "mesh_1x cut amplitude {a}");

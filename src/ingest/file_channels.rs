@@ -1,11 +1,12 @@
-//! Channels that a file names and describes itself (TDMS, UFF 58): which of them make the
+//! Channels that a file names and describes itself (TDMS, UFF 58, MDF4): which of them make the
 //! recording, what each is, and the one rate and length they must share.
 //!
 //! With a channel map (`--channels` or the sidecar `<stem>.toml`), the map's channels are looked
 //! up by name (the map's `source` when it renames, else its `name`) among the file's names and
 //! aliases (TDMS: `channel`, `group/channel` and `NI_ChannelName`); only those channels are read,
 //! in the map's order, with the map's kinds, units and sensitivities. Without a map every numeric
-//! channel is read: the paper bench layout when the file holds exactly its 11 names, else each
+//! channel the reader marks `read_without_map` is read (all of them for TDMS and UFF, the chosen
+//! channel group's for MDF4): the paper bench layout when the file holds exactly its 11 names, else each
 //! channel's kind is guessed from its name prefix (`acc`, `torque`, `mic`, `tacho`, as for CSV
 //! headers) or, failing that, from its unit:
 //!
@@ -17,7 +18,7 @@
 //! | `Pa` | sound | as in the file |
 //!
 //! A guessed tacho has 1 pulse per revolution. The rate is the file's; all channels read must share
-//! it (within 1e-6 relative) and their sample count.
+//! it (within 1e-6 relative), then their sample count.
 
 use super::channel_map::sidecar_or_explicit;
 use super::{ChannelKind, ChannelMap, ChannelSpec, LayoutSource};

@@ -306,7 +306,9 @@ mod tests {
             file_bytes: n,
             path: PathBuf::from("t.mf4"),
         };
-        let e = fb.block(n - 8, &[b"##TX"], "test", 0).expect_err("past end");
+        let e = fb
+            .block(n - 8, &[b"##TX"], "test", 0)
+            .expect_err("past end");
         assert!(
             matches!(e, Error::Ingest(IngestError::Mdf4Truncated { .. })),
             "{e:?}"

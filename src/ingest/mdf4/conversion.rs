@@ -127,7 +127,10 @@ pub(super) fn read_conversion(
     }
     let from = format!("##CN of channel `{channel}`");
     let b = fb.block(at, &[b"##CC"], &from, MAX_META_BLOCK_BYTES)?;
-    let unit = fb.text(b.link(1), &format!("##CC of channel `{channel}` (cc_md_unit)"))?;
+    let unit = fb.text(
+        b.link(1),
+        &format!("##CC of channel `{channel}` (cc_md_unit)"),
+    )?;
     let path = fb.path.clone();
     let cc_type = b.u8(&path, 0, "cc_type")?;
     let n = usize::from(b.u16(&path, 6, "cc_val_count")?);

@@ -6,15 +6,33 @@
 pub(super) enum Decode {
     U8,
     I8,
-    U16 { be: bool },
-    I16 { be: bool },
-    U32 { be: bool },
-    I32 { be: bool },
-    U64 { be: bool },
-    I64 { be: bool },
-    F16 { be: bool },
-    F32 { be: bool },
-    F64 { be: bool },
+    U16 {
+        be: bool,
+    },
+    I16 {
+        be: bool,
+    },
+    U32 {
+        be: bool,
+    },
+    I32 {
+        be: bool,
+    },
+    U64 {
+        be: bool,
+    },
+    I64 {
+        be: bool,
+    },
+    F16 {
+        be: bool,
+    },
+    F32 {
+        be: bool,
+    },
+    F64 {
+        be: bool,
+    },
     /// `bits` bits `shift` bits into `bytes` bytes (an integer that does not fill whole bytes).
     Bits {
         bytes: u8,

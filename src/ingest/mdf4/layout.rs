@@ -34,7 +34,10 @@ const MAX_CHANNELS: usize = 1 << 20;
 #[derive(Debug, Clone, PartialEq)]
 pub(super) enum Status {
     /// Numbers: the raw value's field and its conversion.
-    Numeric { field: Field, conversion: Conversion },
+    Numeric {
+        field: Field,
+        conversion: Conversion,
+    },
     /// Not numbers: what it holds instead (e.g. `UTF-8 string`).
     NotNumeric(String),
     /// Numbers in a form this reader does not implement.
@@ -254,8 +257,8 @@ fn channel_groups(
         let flags = cg.u16(&path, 16, "cg_flags")?;
         let data_bytes = cg.u32(&path, 24, "cg_data_bytes")?;
         let inval_bytes = cg.u32(&path, 28, "cg_inval_bytes")?;
-        let record_bytes = usize::try_from(u64::from(data_bytes) + u64::from(inval_bytes))
-            .unwrap_or(usize::MAX);
+        let record_bytes =
+            usize::try_from(u64::from(data_bytes) + u64::from(inval_bytes)).unwrap_or(usize::MAX);
         if flags & CG_VLSD == 0 && record_bytes > MAX_RECORD_BYTES {
             return Err(fb.bad(
                 "##CG",

@@ -48,7 +48,12 @@ struct Walker {
 impl Walker {
     /// The next record: its ID and payload length; the payload is
     /// `self.stream.available()[self.id_len..][..len]`. `None` at the end of the data.
-    fn next(&mut self, r: &mut dyn ReadSeek, path: &Path, dg: &DataGroup) -> Result<Option<(u64, usize)>> {
+    fn next(
+        &mut self,
+        r: &mut dyn ReadSeek,
+        path: &Path,
+        dg: &DataGroup,
+    ) -> Result<Option<(u64, usize)>> {
         let have = self.stream.fill(r, path, self.id_len)?;
         if have == 0 {
             return Ok(None);
@@ -147,7 +152,12 @@ impl GroupReader {
             Records::Sorted(s) => {
                 let have = s.fill(r, path, want)?;
                 if have < want {
-                    return Err(short_data(path, dg, g, self.next_index + (have / g.record_bytes.max(1)) as u64));
+                    return Err(short_data(
+                        path,
+                        dg,
+                        g,
+                        self.next_index + (have / g.record_bytes.max(1)) as u64,
+                    ));
                 }
                 Ok(&s.available()[..want])
             }
@@ -155,7 +165,8 @@ impl GroupReader {
                 self.staging.clear();
                 while self.staging.len() < want {
                     let Some((id, len)) = w.next(r, path, dg)? else {
-                        let got = self.next_index + (self.staging.len() / g.record_bytes.max(1)) as u64;
+                        let got =
+                            self.next_index + (self.staging.len() / g.record_bytes.max(1)) as u64;
                         return Err(short_data(path, dg, g, got));
                     };
                     if id == g.record_id {
@@ -184,7 +195,10 @@ fn short_data(path: &Path, dg: &DataGroup, g: &Group, records: u64) -> Error {
         block: "##DG".to_string(),
         offset: dg.at,
         what: format!("records of {}", g.label()),
-        expected: format!("{} records of {} bytes (cg_cycle_count)", g.cycles, g.record_bytes),
+        expected: format!(
+            "{} records of {} bytes (cg_cycle_count)",
+            g.cycles, g.record_bytes
+        ),
         actual: format!("{records} records in its data blocks"),
     })
 }
@@ -271,12 +285,15 @@ impl Mdf4Source {
                     records[gi] = s.total_bytes() / g.record_bytes.max(1) as u64;
                     let n = records[gi].min(g.cycles);
                     if n > 0 && g.record_bytes > 0 && g.master.is_some() {
-                        first_last[gi] = sorted_first_last(&mut *source, path, s, g.record_bytes, n)?;
+                        first_last[gi] =
+                            sorted_first_last(&mut *source, path, s, g.record_bytes, n)?;
                     }
                 }
             } else {
-                let by_id: HashMap<u64, usize> =
-                    members.iter().map(|&g| (layout.groups[g].record_id, g)).collect();
+                let by_id: HashMap<u64, usize> = members
+                    .iter()
+                    .map(|&g| (layout.groups[g].record_id, g))
+                    .collect();
                 let mut w = Walker {
                     stream: ByteStream::new(dg.fragments.clone()),
                     id_len: dg.record_id_len,
@@ -285,7 +302,9 @@ impl Mdf4Source {
                 while let Some((id, len)) = w.next(&mut *source, path, dg)? {
                     if let Some(&gi) = by_id.get(&id) {
                         records[gi] += 1;
-                        if layout.groups[gi].master.is_some() && records[gi] <= layout.groups[gi].cycles {
+                        if layout.groups[gi].master.is_some()
+                            && records[gi] <= layout.groups[gi].cycles
+                        {
                             let fl = &mut first_last[gi];
                             if records[gi] == 1 {
                                 fl.0 = w.payload(len).to_vec();
@@ -346,7 +365,11 @@ impl Mdf4Source {
                     aliases.push(by_index);
                 }
                 channels.push(FileChannel {
-                    name: if count[c.name.as_str()] > 1 { full } else { c.name.clone() },
+                    name: if count[c.name.as_str()] > 1 {
+                        full
+                    } else {
+                        c.name.clone()
+                    },
                     aliases,
                     unit: c.unit.clone(),
                     sample_rate_hz: self.time[gi].rate_hz,
@@ -368,7 +391,11 @@ impl Mdf4Source {
                 .iter()
                 .zip(&refs)
                 .filter(|(_, (g, c))| {
-                    *g == gi && matches!(self.layout.groups[gi].channels[*c].status, Status::Numeric { .. })
+                    *g == gi
+                        && matches!(
+                            self.layout.groups[gi].channels[*c].status,
+                            Status::Numeric { .. }
+                        )
                 })
                 .map(|(fc, _)| fc)
                 .collect();
@@ -387,7 +414,10 @@ impl Mdf4Source {
         if let Some((gi, _)) = best {
             for (fc, (g, c)) in channels.iter_mut().zip(&refs) {
                 fc.read_without_map = *g == gi
-                    && matches!(self.layout.groups[gi].channels[*c].status, Status::Numeric { .. });
+                    && matches!(
+                        self.layout.groups[gi].channels[*c].status,
+                        Status::Numeric { .. }
+                    );
             }
         }
         self.file_channels = channels;
@@ -457,7 +487,10 @@ impl Mdf4Source {
                     match first {
                         None => first = Some((gi, ci)),
                         Some((g0, c0)) => {
-                            let (a, b) = (self.time[g0].t0_s.unwrap_or(0.0), self.time[gi].t0_s.unwrap_or(0.0));
+                            let (a, b) = (
+                                self.time[g0].t0_s.unwrap_or(0.0),
+                                self.time[gi].t0_s.unwrap_or(0.0),
+                            );
                             if (a - b).abs() > 0.5 * self.dt_s {
                                 let g0d = &self.layout.groups[g0];
                                 return Err(Error::Ingest(IngestError::Mdf4Unsupported {
@@ -578,8 +611,13 @@ impl Mdf4Source {
                         prev = Some(t);
                     }
                 }
-                for (o, dst) in outputs.iter().zip(out.iter_mut()).filter(|(o, _)| o.reader == ri) {
-                    let Status::Numeric { field, conversion } = &g.channels[o.channel].status else {
+                for (o, dst) in outputs
+                    .iter()
+                    .zip(out.iter_mut())
+                    .filter(|(o, _)| o.reader == ri)
+                {
+                    let Status::Numeric { field, conversion } = &g.channels[o.channel].status
+                    else {
                         continue;
                     };
                     let from = dst.len();

@@ -25,7 +25,10 @@ pub(super) enum Storage {
     /// As they are (`##DT`).
     Plain,
     /// zlib-deflated (`##DZ`), `zip_bytes` long; `columns` for transposed deflate.
-    Deflate { zip_bytes: u64, columns: Option<u32> },
+    Deflate {
+        zip_bytes: u64,
+        columns: Option<u32>,
+    },
 }
 
 /// One data block of a data group.
@@ -63,7 +66,9 @@ pub(super) fn fragments(fb: &mut FileBlocks, at: u64, group: &str) -> Result<Vec
         return Ok(out);
     }
     let from = format!("##DG of {group}");
-    let ids: [&[u8; 4]; 7] = [b"##DT", b"##DZ", b"##DL", b"##HL", b"##DV", b"##DI", b"##LD"];
+    let ids: [&[u8; 4]; 7] = [
+        b"##DT", b"##DZ", b"##DL", b"##HL", b"##DV", b"##DI", b"##LD",
+    ];
     let head = fb.block(at, &ids, &from, 0)?;
     match &head.id {
         b"##HL" => {

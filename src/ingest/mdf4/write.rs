@@ -195,7 +195,11 @@ fn check_lengths(groups: &[Mdf4Group]) -> Result<()> {
                 return Err(Error::InvalidArgument {
                     name: format!("values of MDF4 column `{}` of group `{}`", c.name, g.name),
                     value: c.values.len().to_string(),
-                    allowed: format!("{} values, as its master `{}`", g.master.values.len(), g.master.name),
+                    allowed: format!(
+                        "{} values, as its master `{}`",
+                        g.master.values.len(),
+                        g.master.name
+                    ),
                 });
             }
         }
@@ -239,7 +243,10 @@ pub fn write_mdf4_to(
         0
     } else {
         meta.text(
-            &format!("<HDcomment><TX>{}</TX></HDcomment>", xml_escape(header.comment)),
+            &format!(
+                "<HDcomment><TX>{}</TX></HDcomment>",
+                xml_escape(header.comment)
+            ),
             true,
         )
     };
@@ -248,7 +255,11 @@ pub fn write_mdf4_to(
     let mut data_links = Vec::with_capacity(groups.len());
     for g in groups.iter().rev() {
         let mut next_cn = 0u64;
-        let mut offset: u32 = 8 + g.columns.iter().map(|c| c.storage.bytes() as u32).sum::<u32>();
+        let mut offset: u32 = 8 + g
+            .columns
+            .iter()
+            .map(|c| c.storage.bytes() as u32)
+            .sum::<u32>();
         for c in g.columns.iter().rev() {
             offset -= c.storage.bytes() as u32;
             let name = meta.text(c.name, false);
@@ -267,7 +278,9 @@ pub fn write_mdf4_to(
                 }
             };
             let bits = 8 * c.storage.bytes() as u32;
-            next_cn = meta.channel(next_cn, name, conversion, unit, 0, 0, data_type, offset, bits);
+            next_cn = meta.channel(
+                next_cn, name, conversion, unit, 0, 0, data_type, offset, bits,
+            );
         }
         let m = &g.master;
         let name = meta.text(m.name, false);
@@ -279,7 +292,11 @@ pub fn write_mdf4_to(
         let first_cn = meta.channel(next_cn, name, 0, unit, CN_MASTER, sync, DT_FLOAT_LE, 0, 64);
         let acq = meta.text(g.name, false);
         let comment = meta.text(g.comment, false);
-        let record_bytes: u32 = 8 + g.columns.iter().map(|c| c.storage.bytes() as u32).sum::<u32>();
+        let record_bytes: u32 = 8 + g
+            .columns
+            .iter()
+            .map(|c| c.storage.bytes() as u32)
+            .sum::<u32>();
         let mut cg = 0u64.to_le_bytes().to_vec(); // cg_record_id
         cg.extend((m.values.len() as u64).to_le_bytes());
         cg.extend([0u8; 8]); // flags, path separator, reserved
@@ -292,7 +309,9 @@ pub fn write_mdf4_to(
         next_dg = dg_at;
     }
     data_links.reverse();
-    let patch = |meta: &mut Meta, at: usize, v: u64| meta.bytes[at..at + 8].copy_from_slice(&v.to_le_bytes());
+    let patch = |meta: &mut Meta, at: usize, v: u64| {
+        meta.bytes[at..at + 8].copy_from_slice(&v.to_le_bytes())
+    };
     let hd_links = hd_at as usize + 24;
     patch(&mut meta, hd_links, next_dg);
     patch(&mut meta, hd_links + 8, fh_at);
