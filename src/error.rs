@@ -532,8 +532,9 @@ pub enum IngestError {
     Mdf4Format {
         /// The MDF4 file.
         path: PathBuf,
-        /// The block, by its id (e.g. `##CN`), or the file part (e.g. `identification`).
-        block: String,
+        /// The block by the id the layout expects there (e.g. `##CN`), or the file part
+        /// (`identification`).
+        block: &'static str,
         /// Byte offset in the file where the block starts.
         offset: u64,
         /// The field, e.g. `block id` or `cn_data_type of channel `acc``.

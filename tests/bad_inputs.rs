@@ -549,7 +549,7 @@ fn mdf4_bad_block_id_names_block_offset_expected_and_found() {
                 Error::Ingest(IngestError::Mdf4Format { offset: 728, .. })
             )
         },
-        &["##XX block at byte 728", "expected ##DG", "found ##XX"],
+        &["##DG block at byte 728", "expected ##DG", "found ##XX"],
     );
 }
 

@@ -469,8 +469,8 @@ fn mdf4_bad_block_id_is_mdf4_format_naming_block_offset_expected_and_found() {
             ..
         }) => {
             assert_eq!(
-                (block.as_str(), *offset, expected.as_str(), actual.as_str()),
-                ("##XX", dg as u64, "##DG", "##XX")
+                (*block, *offset, expected.as_str(), actual.as_str()),
+                ("##DG", dg as u64, "##DG", "##XX")
             );
         }
         other => panic!("{other:?}"),
@@ -556,7 +556,7 @@ fn mdf4_corrupt_deflate_data_is_mdf4_format_naming_the_block() {
     let e = read_bytes(file, "corrupt.mf4").expect_err("corrupt");
     assert!(
         matches!(&e, Error::Ingest(IngestError::Mdf4Format { block, offset, .. })
-            if block == "##DZ" && *offset == dz as u64),
+            if *block == "##DZ" && *offset == dz as u64),
         "{e:?}"
     );
 }

@@ -14,11 +14,33 @@
 use std::path::Path;
 
 use crate::error::Result;
-use crate::features::Analysis;
+use crate::features::{Analysis, RunUp};
 use crate::ingest::mdf4::{
     Mdf4Abscissa, Mdf4Column, Mdf4Group, Mdf4Header, Mdf4Master, Mdf4Storage, write_mdf4_groups,
 };
 use crate::ingest::time::parse_rfc3339;
+
+/// The order cuts of one channel that share a speed axis: one group of the file.
+struct CutGroup<'a> {
+    label: String,
+    rpm: &'a [f64],
+    columns: Vec<CutColumns>,
+}
+
+/// The amplitude and phase channel names of cut `cut` of [`RunUp::cuts`].
+struct CutColumns {
+    amplitude: String,
+    phase: String,
+    cut: usize,
+}
+
+/// The name of tracked order `order` (`mesh_1x`), else `order <value>`.
+fn order_name(r: &RunUp, order: f64) -> String {
+    r.orders
+        .iter()
+        .find(|o| o.order == order)
+        .map_or_else(|| format!("order {order}"), |o| o.name.clone())
+}
 
 /// The unit of channel `name`'s amplitudes: its spectrum's unit, else empty.
 fn unit_of<'a>(analysis: &'a Analysis, name: &str) -> &'a str {
@@ -95,73 +117,67 @@ pub fn write_analysis_mdf4(
     }
     // Order cuts: one group per channel and speed axis (the cuts of a channel share their bins
     // unless an order saw fewer windows), amplitude and phase per order.
-    let mut cut_groups: Vec<(String, &[f64], Vec<(String, String, usize)>)> = Vec::new();
+    let mut cut_groups: Vec<CutGroup> = Vec::new();
     if let Some(r) = &analysis.run_up {
         for (k, cut) in r.cuts.iter().enumerate() {
-            let order = r
-                .orders
-                .iter()
-                .find(|o| o.order == cut.order)
-                .map_or_else(|| format!("order {}", cut.order), |o| o.name.clone());
+            let order = order_name(r, cut.order);
             let label = format!("order cuts {}", cut.channel);
-            let columns = (
-                format!("{} {order}", cut.channel),
-                format!("{} {order} phase", cut.channel),
-                k,
-            );
+            let column = CutColumns {
+                amplitude: format!("{} {order}", cut.channel),
+                phase: format!("{} {order} phase", cut.channel),
+                cut: k,
+            };
             match cut_groups
                 .iter_mut()
-                .find(|(l, rpm, _)| *l == label && *rpm == cut.rpm_centres.as_slice())
+                .find(|g| g.label == label && g.rpm == cut.rpm_centres.as_slice())
             {
-                Some(g) => g.2.push(columns),
-                None => cut_groups.push((label, &cut.rpm_centres, vec![columns])),
+                Some(g) => g.columns.push(column),
+                None => cut_groups.push(CutGroup {
+                    label,
+                    rpm: &cut.rpm_centres,
+                    columns: vec![column],
+                }),
             }
         }
-    }
-    // A channel's second speed axis (an order with fewer bins) gets its orders in the name.
-    for i in 0..cut_groups.len() {
-        if cut_groups[..i].iter().any(|g| g.0 == cut_groups[i].0)
-            && let Some(r) = &analysis.run_up
-        {
-            let orders: Vec<&str> = cut_groups[i]
-                .2
+        // A channel's second speed axis (an order with fewer bins) gets its orders in the name.
+        for i in 0..cut_groups.len() {
+            if cut_groups[..i]
                 .iter()
-                .filter_map(|(_, _, k)| {
-                    r.orders
-                        .iter()
-                        .find(|o| o.order == r.cuts[*k].order)
-                        .map(|o| o.name.as_str())
-                })
-                .collect();
-            cut_groups[i].0 = format!("{}, {}", cut_groups[i].0, orders.join(", "));
+                .any(|g| g.label == cut_groups[i].label)
+            {
+                let orders: Vec<String> = cut_groups[i]
+                    .columns
+                    .iter()
+                    .map(|c| order_name(r, r.cuts[c.cut].order))
+                    .collect();
+                cut_groups[i].label = format!("{}, {}", cut_groups[i].label, orders.join(", "));
+            }
         }
-    }
-    if let Some(r) = &analysis.run_up {
-        for (label, rpm, cols) in &cut_groups {
-            let mut columns = Vec::with_capacity(2 * cols.len());
-            for (amp_name, phase_name, k) in cols {
-                let cut = &r.cuts[*k];
+        for g in &cut_groups {
+            let mut columns = Vec::with_capacity(2 * g.columns.len());
+            for c in &g.columns {
+                let cut = &r.cuts[c.cut];
                 columns.push(Mdf4Column {
-                    name: amp_name,
+                    name: &c.amplitude,
                     unit: unit_of(analysis, &cut.channel),
                     storage: Mdf4Storage::Float64,
                     values: &cut.amplitude,
                 });
                 columns.push(Mdf4Column {
-                    name: phase_name,
+                    name: &c.phase,
                     unit: "rad",
                     storage: Mdf4Storage::Float64,
                     values: &cut.phase_rad,
                 });
             }
             groups.push(Mdf4Group {
-                name: label,
+                name: &g.label,
                 comment: "order cuts: amplitude (peak) and phase of the coherent mean per speed bin",
                 master: Mdf4Master {
                     name: "speed",
                     unit: "rpm",
                     abscissa: Mdf4Abscissa::Other,
-                    values: rpm,
+                    values: g.rpm,
                 },
                 columns,
             });

@@ -41,10 +41,26 @@ pub(super) fn id_text(id: &[u8]) -> String {
         .collect()
 }
 
+/// The ids of the MDF 4 block types, for errors that name a block.
+const BLOCK_IDS: [&str; 25] = [
+    "##HD", "##FH", "##CH", "##AT", "##EV", "##DG", "##CG", "##SI", "##CN", "##CC", "##CA", "##DT",
+    "##SR", "##RD", "##SD", "##DL", "##LD", "##DZ", "##HL", "##DV", "##DI", "##RV", "##RI", "##TX",
+    "##MD",
+];
+
+/// The id `id` as a static name (`unknown block` for an id the standard does not define).
+pub(super) fn static_name(id: &[u8]) -> &'static str {
+    BLOCK_IDS
+        .iter()
+        .find(|b| b.as_bytes() == id)
+        .copied()
+        .unwrap_or("unknown")
+}
+
 impl Block {
     /// The id as text.
-    pub fn name(&self) -> String {
-        id_text(&self.id)
+    pub fn name(&self) -> &'static str {
+        static_name(&self.id)
     }
 
     /// Link `i`, 0 (NIL) when the block has fewer links.
@@ -107,7 +123,7 @@ impl FileBlocks<'_> {
     /// A [`IngestError::Mdf4Format`] about block `block` at `offset`.
     pub fn bad(
         &self,
-        block: &str,
+        block: &'static str,
         offset: u64,
         what: impl Into<String>,
         expected: impl Into<String>,
@@ -115,7 +131,7 @@ impl FileBlocks<'_> {
     ) -> Error {
         Error::Ingest(IngestError::Mdf4Format {
             path: self.path.clone(),
-            block: block.to_string(),
+            block,
             offset,
             what: what.into(),
             expected: expected.into(),
@@ -166,7 +182,7 @@ impl FileBlocks<'_> {
                 .join(" or ")
         };
         let what = format!("{} block linked from {from}", expected_ids());
-        let header_end = at.checked_add(HEADER_BYTES).unwrap_or(u64::MAX);
+        let header_end = at.saturating_add(HEADER_BYTES);
         if header_end > self.file_bytes {
             return Err(self.truncated(what, at, header_end));
         }
@@ -175,14 +191,14 @@ impl FileBlocks<'_> {
         id.copy_from_slice(&head[0..4]);
         if !expect.iter().any(|e| **e == id) {
             return Err(self.bad(
-                &id_text(&id),
+                expect.first().map_or("unknown", |e| static_name(&e[..])),
                 at,
                 format!("block id (linked from {from})"),
                 expected_ids(),
                 id_text(&id),
             ));
         }
-        let name = id_text(&id);
+        let name = static_name(&id);
         let u64_at = |i: usize| {
             let mut a = [0u8; 8];
             a.copy_from_slice(&head[i..i + 8]);
@@ -190,10 +206,10 @@ impl FileBlocks<'_> {
         };
         let len = u64_at(8);
         let links_nr = u64_at(16);
-        let links_bytes = links_nr.checked_mul(8).unwrap_or(u64::MAX);
+        let links_bytes = links_nr.saturating_mul(8);
         if len < HEADER_BYTES || links_bytes > len - HEADER_BYTES {
             return Err(self.bad(
-                &name,
+                name,
                 at,
                 "block length",
                 format!(
@@ -203,7 +219,7 @@ impl FileBlocks<'_> {
                 len.to_string(),
             ));
         }
-        let end = at.checked_add(len).unwrap_or(u64::MAX);
+        let end = at.saturating_add(len);
         if end > self.file_bytes {
             return Err(self.truncated(format!("{name} block linked from {from}"), at, end));
         }
@@ -211,7 +227,7 @@ impl FileBlocks<'_> {
         let read_data = data_len.min(max_data);
         if links_bytes + read_data > MAX_META_BLOCK_BYTES {
             return Err(self.bad(
-                &name,
+                name,
                 at,
                 "block length",
                 format!("at most {MAX_META_BLOCK_BYTES} bytes for a metadata block"),

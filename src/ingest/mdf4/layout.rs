@@ -170,7 +170,7 @@ pub(super) fn walk(fb: &mut FileBlocks) -> Result<FileLayout> {
     let start_ns = hd.u64(&path, 0, "hd_start_time_ns")?;
     let time_flags = hd.u8(&path, 12, "hd_time_flags")?;
     let start_unix_s =
-        (start_ns != 0 && time_flags & HD_LOCAL_TIME == 0).then(|| start_ns as f64 * 1e-9);
+        (start_ns != 0 && time_flags & HD_LOCAL_TIME == 0).then_some(start_ns as f64 * 1e-9);
     let mut data_groups = Vec::new();
     let mut groups = Vec::new();
     let mut seen = HashSet::new();

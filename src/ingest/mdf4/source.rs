@@ -61,7 +61,7 @@ impl Walker {
         let cut = |what: &str, needed: usize, have: usize| {
             Error::Ingest(IngestError::Mdf4Format {
                 path: path.to_path_buf(),
-                block: "##DG".to_string(),
+                block: "##DG",
                 offset: dg.at,
                 what: format!("{what} at byte {} of its data", self.pos),
                 expected: format!("{needed} bytes"),
@@ -87,7 +87,7 @@ impl Walker {
                 if n > MAX_DZ_BYTES {
                     return Err(Error::Ingest(IngestError::Mdf4Format {
                         path: path.to_path_buf(),
-                        block: "##DG".to_string(),
+                        block: "##DG",
                         offset: dg.at,
                         what: format!("signal data length at byte {} of its data", self.pos),
                         expected: format!("at most {MAX_DZ_BYTES} bytes"),
@@ -101,7 +101,7 @@ impl Walker {
                 ids.sort_unstable();
                 return Err(Error::Ingest(IngestError::Mdf4Format {
                     path: path.to_path_buf(),
-                    block: "##DG".to_string(),
+                    block: "##DG",
                     offset: dg.at,
                     what: format!("record ID at byte {} of its data", self.pos),
                     expected: format!("one of its channel groups' IDs {ids:?}"),
@@ -192,7 +192,7 @@ impl GroupReader {
 fn short_data(path: &Path, dg: &DataGroup, g: &Group, records: u64) -> Error {
     Error::Ingest(IngestError::Mdf4Format {
         path: path.to_path_buf(),
-        block: "##DG".to_string(),
+        block: "##DG",
         offset: dg.at,
         what: format!("records of {}", g.label()),
         expected: format!(
@@ -597,7 +597,7 @@ impl Mdf4Source {
                         if let Some(p) = prev {
                             let step = t - p;
                             let tol = STEP_REL_TOL * *dt_s + res + 4.0 * eps * t.abs().max(p.abs());
-                            if !((step - *dt_s).abs() <= tol) {
+                            if step.is_nan() || (step - *dt_s).abs() > tol {
                                 return Err(Error::Ingest(IngestError::Mdf4TimeNotUniform {
                                     path: path.clone(),
                                     group: g.label(),

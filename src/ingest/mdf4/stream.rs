@@ -362,7 +362,7 @@ impl ByteStream {
             self.buf.truncate(old);
             return Err(Error::Ingest(IngestError::Mdf4Format {
                 path: path.to_path_buf(),
-                block: f.block_name().to_string(),
+                block: f.block_name(),
                 offset: f.block_at,
                 what: "deflated data".to_string(),
                 expected: format!("a zlib stream of {} bytes (dz_org_data_length)", f.bytes),
