@@ -112,6 +112,21 @@ impl Block {
     }
 }
 
+/// `xml` with its `<…>` tags left out, trimmed.
+fn without_tags(xml: &str) -> String {
+    let mut out = String::with_capacity(xml.len());
+    let mut in_tag = false;
+    for c in xml.chars() {
+        match c {
+            '<' => in_tag = true,
+            '>' => in_tag = false,
+            c if !in_tag => out.push(c),
+            _ => {}
+        }
+    }
+    out.trim().to_string()
+}
+
 /// The file being walked: a seekable source, its length and its name for messages.
 pub(super) struct FileBlocks<'a> {
     pub r: &'a mut dyn ReadSeek,
@@ -253,7 +268,7 @@ impl FileBlocks<'_> {
     }
 
     /// The text of a `##TX` or `##MD` block at `at` (empty for NIL), up to its first NUL; for
-    /// `##MD`, the content of its first `<TX>` element when it has one.
+    /// `##MD`, the content of its first `<TX>` element, else its text without tags.
     pub fn text(&mut self, at: u64, from: &str) -> Result<String> {
         if at == 0 {
             return Ok(String::new());
@@ -264,7 +279,7 @@ impl FileBlocks<'_> {
         if &b.id == b"##MD" {
             return Ok(match (text.find("<TX>"), text.find("</TX>")) {
                 (Some(s), Some(e)) if e >= s + 4 => text[s + 4..e].trim().to_string(),
-                _ => text.trim().to_string(),
+                _ => without_tags(&text),
             });
         }
         Ok(text)
@@ -309,6 +324,7 @@ mod tests {
         assert_eq!(fb.text(8, "test")?, "acc_pinion");
         assert_eq!(fb.text(md_at, "test")?, "m/s^2");
         assert_eq!(fb.text(0, "test")?, "");
+        assert_eq!(without_tags("<CNunit> N*m <x/></CNunit>"), "N*m");
         Ok(())
     }
 

@@ -274,12 +274,13 @@ impl Mdf4Source {
         };
         let mut records = vec![0u64; layout.groups.len()];
         let mut first_last: Vec<(Vec<u8>, Vec<u8>)> = vec![Default::default(); layout.groups.len()];
-        for (d, dg) in layout.data_groups.iter().enumerate() {
-            let members: Vec<usize> = (0..layout.groups.len())
-                .filter(|&g| layout.groups[g].dg == d)
-                .collect();
+        let mut members_of: Vec<Vec<usize>> = vec![Vec::new(); layout.data_groups.len()];
+        for (gi, g) in layout.groups.iter().enumerate() {
+            members_of[g.dg].push(gi);
+        }
+        for (dg, members) in layout.data_groups.iter().zip(&members_of) {
             if dg.record_id_len == 0 {
-                for &gi in &members {
+                for &gi in members {
                     let g = &layout.groups[gi];
                     let s = ByteStream::new(dg.fragments.clone());
                     records[gi] = s.total_bytes() / g.record_bytes.max(1) as u64;
@@ -385,39 +386,29 @@ impl Mdf4Source {
         }
         // Without a map: the group with the most channels whose kind can be guessed (vibration,
         // torque, sound, tacho); then the higher rate; then the more numeric channels; then the first.
+        let groups = &self.layout.groups;
+        let is_numeric = |&(g, c): &(usize, usize)| {
+            matches!(groups[g].channels[c].status, Status::Numeric { .. })
+        };
+        // Per group: channels of a guessable kind, numeric channels.
+        let mut counts = vec![(0usize, 0usize); groups.len()];
+        for (fc, r) in channels.iter().zip(&refs).filter(|(_, r)| is_numeric(r)) {
+            counts[r.0].0 += usize::from(guess(fc).is_some());
+            counts[r.0].1 += 1;
+        }
         let mut best: Option<(usize, (usize, f64, usize))> = None;
-        for gi in 0..self.layout.groups.len() {
-            let numeric: Vec<&FileChannel> = channels
-                .iter()
-                .zip(&refs)
-                .filter(|(_, (g, c))| {
-                    *g == gi
-                        && matches!(
-                            self.layout.groups[gi].channels[*c].status,
-                            Status::Numeric { .. }
-                        )
-                })
-                .map(|(fc, _)| fc)
-                .collect();
-            if numeric.is_empty() {
+        for (gi, &(guessed, numeric)) in counts.iter().enumerate() {
+            if numeric == 0 {
                 continue;
             }
-            let score = (
-                numeric.iter().filter(|c| guess(c).is_some()).count(),
-                self.time[gi].rate_hz.unwrap_or(0.0),
-                numeric.len(),
-            );
+            let score = (guessed, self.time[gi].rate_hz.unwrap_or(0.0), numeric);
             if best.is_none_or(|(_, b)| score > b) {
                 best = Some((gi, score));
             }
         }
         if let Some((gi, _)) = best {
-            for (fc, (g, c)) in channels.iter_mut().zip(&refs) {
-                fc.read_without_map = *g == gi
-                    && matches!(
-                        self.layout.groups[gi].channels[*c].status,
-                        Status::Numeric { .. }
-                    );
+            for (fc, r) in channels.iter_mut().zip(&refs) {
+                fc.read_without_map = r.0 == gi && is_numeric(r);
             }
         }
         self.file_channels = channels;
