@@ -207,7 +207,8 @@ fn check_lengths(groups: &[Mdf4Group]) -> Result<()> {
     Ok(())
 }
 
-/// Writes `groups` as an MDF 4.10 file to `w` (see the [module docs](self)).
+/// Writes `groups` as an MDF 4.10 file to `w`: one data group per group, records sorted and
+/// uncompressed, each group's master first in its records, a file history entry naming axlediag.
 ///
 /// # Errors
 /// [`Error::InvalidArgument`] for a column whose length differs from its master's; the
