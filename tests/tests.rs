@@ -12,6 +12,7 @@ mod fuzz_replay;
 mod hostile_files;
 mod identify;
 mod ingest;
+mod mdf4;
 mod model;
 mod monitor;
 mod order;

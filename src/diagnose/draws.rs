@@ -52,8 +52,7 @@ pub struct Draw {
 
 /// How the draws of a library are seeded — part of the signature code version, so libraries
 /// drawn under another scheme are rebuilt, never reused.
-pub const DRAW_SEEDING: &str =
-    "population: settings seed, stream = draw index + 1; axle: settings seed ^ hash of the draw ranges";
+pub const DRAW_SEEDING: &str = "population: settings seed, stream = draw index + 1; axle: settings seed ^ hash of the draw ranges";
 
 impl Draw {
     /// Draw `index` of the nuisance ranges for `housing` (same index → same draw).

@@ -1,11 +1,12 @@
-//! Channels that a file names and describes itself (TDMS, UFF 58): which of them make the
+//! Channels that a file names and describes itself (TDMS, UFF 58, MDF4): which of them make the
 //! recording, what each is, and the one rate and length they must share.
 //!
 //! With a channel map (`--channels` or the sidecar `<stem>.toml`), the map's channels are looked
 //! up by name (the map's `source` when it renames, else its `name`) among the file's names and
 //! aliases (TDMS: `channel`, `group/channel` and `NI_ChannelName`); only those channels are read,
 //! in the map's order, with the map's kinds, units and sensitivities. Without a map every numeric
-//! channel is read: the paper bench layout when the file holds exactly its 11 names, else each
+//! channel the reader marks `read_without_map` is read (all of them for TDMS and UFF, the chosen
+//! channel group's for MDF4): the paper bench layout when the file holds exactly its 11 names, else each
 //! channel's kind is guessed from its name prefix (`acc`, `torque`, `mic`, `tacho`, as for CSV
 //! headers) or, failing that, from its unit:
 //!
@@ -17,7 +18,7 @@
 //! | `Pa` | sound | as in the file |
 //!
 //! A guessed tacho has 1 pulse per revolution. The rate is the file's; all channels read must share
-//! it (within 1e-6 relative) and their sample count.
+//! it (within 1e-6 relative), then their sample count.
 
 use super::channel_map::sidecar_or_explicit;
 use super::{ChannelKind, ChannelMap, ChannelSpec, LayoutSource};
@@ -45,6 +46,8 @@ pub(crate) struct FileChannel {
     pub frames: u64,
     /// Stored data type when it cannot be read as samples (e.g. `string`); `None` when numeric.
     pub not_numeric: Option<String>,
+    /// Whether the channel is read when there is no map (MDF4: only the chosen group's channels).
+    pub read_without_map: bool,
 }
 
 impl FileChannel {
@@ -69,7 +72,7 @@ pub(crate) struct Selection {
 }
 
 /// Kind and physical unit guessed for a file channel, and the factor raw → physical.
-fn guess(c: &FileChannel) -> Option<(ChannelKind, String, f64)> {
+pub(crate) fn guess(c: &FileChannel) -> Option<(ChannelKind, String, f64)> {
     let lower = c.name.to_ascii_lowercase();
     let by_name = [
         ("acc", ChannelKind::Acceleration),
@@ -118,7 +121,7 @@ fn paper_bench_fit(file: &[FileChannel]) -> Option<(ChannelMap, Vec<usize>)> {
 /// As [`ChannelMap::load`] for the map; [`IngestError::MapChannelMissing`] for a map channel the
 /// file lacks; [`IngestError::ChannelNotNumeric`]; [`IngestError::ZeroChannels`];
 /// [`IngestError::ChannelMap`] when, without a map, a channel's kind cannot be guessed;
-/// [`IngestError::ChannelRatesDiffer`], [`IngestError::ChannelLengthsDiffer`].
+/// [`IngestError::ChannelRatesDiffer`], then [`IngestError::ChannelLengthsDiffer`].
 pub(crate) fn select(
     path: &Path,
     explicit: Option<&Path>,
@@ -148,7 +151,7 @@ pub(crate) fn select(
         }
         None => {
             let numeric: Vec<usize> = (0..file.len())
-                .filter(|&i| file[i].not_numeric.is_none())
+                .filter(|&i| file[i].not_numeric.is_none() && file[i].read_without_map)
                 .collect();
             let numeric_channels: Vec<FileChannel> =
                 numeric.iter().map(|&i| file[i].clone()).collect();
@@ -205,15 +208,6 @@ pub(crate) fn select(
                 found: found.clone(),
             }));
         }
-        if c.frames != file[first].frames {
-            return Err(Error::Ingest(IngestError::ChannelLengthsDiffer {
-                path: path.to_path_buf(),
-                first_channel: file[first].name.clone(),
-                first_frames: file[first].frames,
-                channel: c.name.clone(),
-                frames: c.frames,
-            }));
-        }
         match (file_rate_hz, c.sample_rate_hz) {
             (None, Some(r)) => file_rate_hz = Some((i, r)),
             (Some((j, r0)), Some(r)) if (r - r0).abs() > RATE_REL_TOL * r0 => {
@@ -226,6 +220,16 @@ pub(crate) fn select(
                 }));
             }
             _ => {}
+        }
+        // After the rates: channels at two rates mostly differ in length too.
+        if c.frames != file[first].frames {
+            return Err(Error::Ingest(IngestError::ChannelLengthsDiffer {
+                path: path.to_path_buf(),
+                first_channel: file[first].name.clone(),
+                first_frames: file[first].frames,
+                channel: c.name.clone(),
+                frames: c.frames,
+            }));
         }
     }
     Ok(Selection {
