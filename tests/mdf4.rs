@@ -769,7 +769,8 @@ fn analyze_export_mdf4_writes_spectra_order_spectra_and_order_cuts_that_read_bac
         &mf4,
         &ReadOptions {
             channel_map: Some(map),
-            rate_hz: Some(1.0),
+            // Any plausible rate: the samples are spectrum bins, read back one per frame.
+            rate_hz: Some(1000.0),
         },
     )?;
     assert_eq!(back.frames(), rows.len());
