@@ -349,6 +349,37 @@ fn semicolon_delimiter_with_decimal_comma_is_read() -> Result<()> {
 }
 
 #[test]
+fn common_time_column_names_give_the_rate_in_seconds_or_milliseconds() -> Result<()> {
+    let dir = tmp();
+    for (header, step) in [
+        ("Time [s]", "0.00025"),
+        ("time", "0.00025"),
+        ("t", "0.00025"),
+        ("TIME (s)", "0.00025"),
+        ("time_ms", "0.25"),
+        ("Time [ms]", "0.25"),
+    ] {
+        let path = dir.path().join("t.csv");
+        let rows: String = (0..8)
+            .map(|i| {
+                let t: f64 = step.parse::<f64>().unwrap() * i as f64;
+                format!("{t},{}\n", i as f64 * 0.5)
+            })
+            .collect();
+        write_file(&path, format!("{header},acc_x\n{rows}").as_bytes())?;
+        let rec = read_recording(&path, &opts())?;
+        assert!(
+            (rec.sample_rate_hz - 4000.0).abs() < 1e-6,
+            "{header}: {} Hz",
+            rec.sample_rate_hz
+        );
+        assert_eq!(rec.channels.len(), 1, "{header}: the time is not a channel");
+        assert_eq!(rec.channels[0].spec.name, "acc_x");
+    }
+    Ok(())
+}
+
+#[test]
 fn tab_delimiter_is_read() -> Result<()> {
     let dir = tmp();
     let path = dir.path().join("tab.csv");

@@ -320,11 +320,14 @@ impl ChannelMap {
             if c.name.is_empty() {
                 return Err(map_err(path, key("name"), "channel name is empty"));
             }
-            if c.name == "time_s" {
+            if crate::ingest::csv::time_column_scale(&c.name).is_some() {
                 return Err(map_err(
                     path,
                     key("name"),
-                    "`time_s` is reserved for the CSV time column",
+                    format!(
+                        "`{}` is a time column's name in a CSV file (time_s, time, t, Time [s], …): name the channel otherwise",
+                        c.name
+                    ),
                 ));
             }
             if !seen.insert(c.name.as_str()) {

@@ -1,8 +1,9 @@
 //! CSV files (`.csv`, `.csv.gz`): block-wise reading and [`write_csv`].
 //!
 //! The first line is a header of channel names; the delimiter (`,`, `;` or tab) is the one that
-//! occurs most in it. With `;` or tab, decimal commas (`1,5`) are accepted. An optional `time_s`
-//! column (any position) gives the rate: `1 / median(dt)` over the first 1024 steps, and every
+//! occurs most in it. With `;` or tab, decimal commas (`1,5`) are accepted. An optional time
+//! column (any position; `time_s`, `time`, `t`, `Time [s]`, `time_ms`, `Time [ms]`, …:
+//! [`TIME_COLUMNS`]) gives the rate: `1 / median(dt)` over the first 1024 steps, and every
 //! step must agree with that median within 1e-6 relative plus the print resolution of the two
 //! time cells. Without `time_s`, the rate comes from `--rate` or the map's `sample_rate_hz`.
 //! Stored values are raw units: `physical = raw / sensitivity` (`full_scale` does not apply).
@@ -15,8 +16,35 @@ use std::fs::File;
 use std::io::{BufRead, BufReader, BufWriter, Cursor, Read, Write};
 use std::path::{Path, PathBuf};
 
-/// Name of the optional time column, in s.
+/// Name of the time column `write_csv` writes, in s.
 pub const TIME_COLUMN: &str = "time_s";
+
+/// Header names read as the time column (compared ignoring case and spaces), with the factor to
+/// seconds: what DAQ exports commonly write.
+pub const TIME_COLUMNS: [(&str, f64); 12] = [
+    ("time_s", 1.0),
+    ("time", 1.0),
+    ("t", 1.0),
+    ("time[s]", 1.0),
+    ("time(s)", 1.0),
+    ("time/s", 1.0),
+    ("t[s]", 1.0),
+    ("zeit[s]", 1.0),
+    ("time_ms", 1e-3),
+    ("time[ms]", 1e-3),
+    ("time(ms)", 1e-3),
+    ("t[ms]", 1e-3),
+];
+
+/// The factor to seconds when `name` is a time column's name ([`TIME_COLUMNS`]).
+pub fn time_column_scale(name: &str) -> Option<f64> {
+    let key: String = name
+        .chars()
+        .filter(|c| !c.is_whitespace())
+        .flat_map(char::to_lowercase)
+        .collect();
+    TIME_COLUMNS.iter().find(|(n, _)| *n == key).map(|t| t.1)
+}
 
 /// Time steps used to measure the median step.
 const RATE_PROBE_STEPS: usize = 1024;
@@ -58,6 +86,8 @@ pub(crate) struct CsvSource {
     header: Vec<String>,
     names: Vec<String>,
     time_col: Option<usize>,
+    /// Factor from the time column's unit to s.
+    time_scale: f64,
     /// For each output channel, its field index.
     columns: Vec<usize>,
     gains: Vec<f64>,
@@ -137,11 +167,16 @@ impl CsvSource {
                 }));
             }
         }
-        let time_col = header.iter().position(|h| h == TIME_COLUMN);
+        // The first column with a time name is the time; another one is a data column.
+        let time_col = header.iter().position(|h| time_column_scale(h).is_some());
+        let time_scale = time_col
+            .and_then(|i| time_column_scale(&header[i]))
+            .unwrap_or(1.0);
         let names: Vec<String> = header
             .iter()
-            .filter(|h| h.as_str() != TIME_COLUMN)
-            .cloned()
+            .enumerate()
+            .filter(|(i, _)| Some(*i) != time_col)
+            .map(|(_, h)| h.clone())
             .collect();
         if names.is_empty() {
             return Err(Error::Ingest(IngestError::ZeroChannels {
@@ -157,6 +192,7 @@ impl CsvSource {
             header,
             names,
             time_col,
+            time_scale,
             columns,
             gains,
             decimal_comma: delimiter != b',',
@@ -167,7 +203,12 @@ impl CsvSource {
         })
     }
 
-    /// Channel names of the header, without `time_s`.
+    /// The time column's header name, when there is one.
+    pub(crate) fn time_column_name(&self) -> Option<&str> {
+        self.time_col.map(|i| self.header[i].as_str())
+    }
+
+    /// Channel names of the header, without the time column.
     pub(crate) fn channel_names(&self) -> &[String] {
         &self.names
     }
@@ -179,7 +220,8 @@ impl CsvSource {
             let col = self
                 .header
                 .iter()
-                .position(|h| h == s.file_name() && h != TIME_COLUMN)
+                .enumerate()
+                .position(|(i, h)| h == s.file_name() && Some(i) != self.time_col)
                 .ok_or_else(|| {
                     Error::Ingest(IngestError::MapChannelMissing {
                         path: self.path.clone(),
@@ -346,7 +388,11 @@ impl CsvSource {
             values.push(v * self.gains[k]);
         }
         let time = match self.time_col {
-            Some(col) => Some(self.parse_cell(line, col, index, TIME_COLUMN)?),
+            Some(col) => {
+                let name = self.header[col].clone();
+                let (t, res) = self.parse_cell(line, col, index, &name)?;
+                Some((t * self.time_scale, res * self.time_scale))
+            }
             None => None,
         };
         Ok(Some(Row { line, values, time }))

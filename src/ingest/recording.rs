@@ -428,7 +428,11 @@ impl RecordingReader {
         let (map, layout) = resolve(path, explicit, names.len(), Some(&names))?;
         csv.set_specs(&map.channels)?;
         let given = given_rate(path, opts, &map, &layout)?;
-        let own_source = "the `time_s` column";
+        let own_source = format!(
+            "the `{}` column",
+            csv.time_column_name().unwrap_or("time_s")
+        );
+        let own_source = own_source.as_str();
         let rate = match (csv.measure_rate()?, given) {
             (Some((own, rel_tol)), given) => {
                 plausible_rate(path, own, own_source)?;
