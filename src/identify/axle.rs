@@ -31,21 +31,22 @@ pub const DRAW_SIGMAS: f64 = 2.0;
 ///
 /// | parameter | from | bias, spread at 4 kHz | at 10 kHz | floor |
 /// |---|---|---|---|---|
-/// | k0_factor | 4 kHz | −0.3 %, 3.5 % | −0.7 %, 2.1 % | 7 % |
-/// | mode_frequency_factor.mode1 | 4 kHz | +1.9 %, 4.9 % | +0.3 %, 0.7 % | 10 % |
-/// | mode_frequency_factor.mode2 | 4 kHz | +0.9 %, 2.3 % | +0.2 %, 0.5 % | 5 % |
-/// | mode_frequency_factor.mode3 | 10 kHz | above the band | −0.1 %, 0.3 % | 2 % |
-/// | mode_damping_factor.mode1 | 10 kHz | scattered | +4.0 %, 7.8 % | 20 % |
-/// | mode_damping_factor.mode2 | 10 kHz | scattered | +1.1 %, 4.2 % | 12 % |
-/// | error_factor.h2 | 10 kHz | +17 to +27 % | +3.2 %, 9.5 % | 25 % |
-/// | error_factor.h3 | 10 kHz | (biased) | +0.1 %, 10.8 % | 25 % |
+/// | k0_factor | 4 kHz | −0.3 %, 3.5 % | −0.6 %, 1.6 % | 7 % |
+/// | mode_frequency_factor.mode1 | 4 kHz | +1.9 %, 4.9 % | +0.6 %, 1.1 % | 10 % |
+/// | mode_frequency_factor.mode2 | 4 kHz | +0.9 %, 2.3 % | +0.2 %, 0.3 % | 5 % |
+/// | mode_frequency_factor.mode3 | 10 kHz | above the band | −0.1 %, 0.2 % | 2 % |
+/// | mode_damping_factor.mode1 | 10 kHz | scattered | +2.1 %, 15.5 % | 20 % |
+/// | mode_damping_factor.mode2 | 10 kHz | scattered | +4.0 %, 8.5 % | 12 % |
+/// | error_factor.h2 | 10 kHz | +17 to +27 % | +7.5 %, 15.8 % | 25 % |
+/// | error_factor.h3 | 10 kHz | (biased) | +0.6 %, 11.9 % | 25 % |
 ///
 /// The others are estimated and written, but their libraries keep the population range. At 4 kHz
 /// the mesh resonance (~1.8 kHz) straddles the DAQ's passband edge: ζ and the error harmonics came
 /// out +17–27 % high, the mode gains 13–38 % low (z −3 to −9: the torque flange's noise biases the
-/// FRF's level), the modes' damping scattered by 12–28 %. At 10 kHz ζ is +7 % ± 16 % (a range
-/// wide enough to hold it is barely narrower than the population's), e_4 +8 % ± 15 %, and the
-/// mode gains stay 4–37 % low.
+/// FRF's level), the modes' damping scattered by 12–28 %. At 10 kHz (20 axles; the floors were set
+/// on a first 8 of them, and held the truth in 19 or 20 of the 20) ζ is +9 % ± 13 % (a range wide
+/// enough to hold it is barely narrower than the population's), e_4 +14 % ± 16 %, and the mode
+/// gains stay 3–44 % low.
 pub const VALIDATED: [(&str, f64, f64); 8] = [
     ("k0_factor", 4000.0, 0.07),
     ("mode_frequency_factor.mode1", 4000.0, 0.10),
