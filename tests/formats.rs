@@ -3,50 +3,23 @@
 //! with what the peer reads (`tests/fixtures/formats/expected.json`, `tools/make_format_fixtures.py`);
 //! files cut short or corrupted give typed errors.
 
+use crate::peer_fixtures::{
+    assert_blocks_of_7_equal_the_whole, assert_values, bytes, expected_in, fixture, read_bytes,
+    with_sidecar,
+};
 use axlediag::error::IngestError;
 use axlediag::ingest::LayoutSource;
 use axlediag::read_recording_from;
-use axlediag::{
-    ChannelKind, Error, ReadOptions, Recording, RecordingReader, Result, read_recording,
-};
+use axlediag::{ChannelKind, Error, ReadOptions, Recording, Result, read_recording};
 use serde_json::Value;
 use std::io::Cursor;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Values equal to round-off: the peers and axlediag decode the same binary numbers.
 const VALUE_REL_TOL: f64 = 1e-12;
 
-fn fixture(name: &str) -> PathBuf {
-    crate::common::root()
-        .join("tests/fixtures/formats")
-        .join(name)
-}
-
 fn expected(name: &str) -> Value {
-    let text =
-        std::fs::read_to_string(fixture("expected.json")).expect("expected.json is readable");
-    let all: Value = serde_json::from_str(&text).expect("expected.json is JSON");
-    all["files"][name].clone()
-}
-
-fn assert_values(what: &str, got: &[f64], want: &[Value], rel: f64) {
-    assert_eq!(got.len(), want.len(), "{what}: sample count");
-    for (i, (g, w)) in got.iter().zip(want).enumerate() {
-        let w = w.as_f64().expect("numeric value");
-        assert!(
-            (g - w).abs() <= rel * w.abs().max(1.0),
-            "{what}[{i}]: {g} vs peer {w}"
-        );
-    }
-}
-
-fn bytes(name: &str) -> Vec<u8> {
-    std::fs::read(fixture(name)).expect("fixture is readable")
-}
-
-/// Reads `data` as a file called `name`, from memory (no sidecar can exist for it).
-fn read_bytes(data: Vec<u8>, name: &str) -> Result<Recording> {
-    read_recording_from(Cursor::new(data), Path::new(name), &ReadOptions::default())
+    expected_in("expected.json", name)
 }
 
 // ---------------------------------------------------------------- TDMS: peer files
@@ -147,31 +120,9 @@ fn tdms_read_in_blocks_of_7_frames_equals_the_whole_file() -> Result<()> {
         "tdms_interleaved.tdms",
         "tdms_contiguous.tdms",
     ] {
-        let whole = read_recording(&fixture(name), &ReadOptions::default())?;
-        let mut r = RecordingReader::open(&fixture(name), &ReadOptions::default())?;
-        assert_eq!(r.info().total_frames, Some(whole.frames() as u64));
-        let mut got = vec![Vec::new(); whole.channels.len()];
-        while let Some(block) = r.next_block(7)? {
-            assert!(block[0].len() <= 7);
-            for (g, b) in got.iter_mut().zip(block) {
-                g.extend(b);
-            }
-        }
-        for (g, c) in got.iter().zip(&whole.channels) {
-            assert_eq!(g, &c.samples, "{name} {}", c.spec.name);
-        }
+        assert_blocks_of_7_equal_the_whole(name)?;
     }
     Ok(())
-}
-
-/// `name` copied into a fresh folder with `sidecar` as its `<stem>.toml`.
-fn with_sidecar(name: &str, sidecar: &str) -> (tempfile::TempDir, PathBuf) {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let p = dir.path().join(name);
-    std::fs::copy(fixture(name), &p).expect("copy fixture");
-    let stem = name.rsplit_once('.').map_or(name, |(s, _)| s);
-    std::fs::write(dir.path().join(format!("{stem}.toml")), sidecar).expect("write sidecar");
-    (dir, p)
 }
 
 #[test]

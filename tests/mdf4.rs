@@ -3,6 +3,10 @@
 //! (`tests/fixtures/formats/expected_mdf4.json`, `tools/make_format_fixtures.py`); files cut
 //! short or corrupted give typed errors; `analyze --export mdf4` writes a file asammdf opens.
 
+use crate::peer_fixtures::{
+    assert_blocks_of_7_equal_the_whole, assert_values, bytes, expected_in, fixture, read_bytes,
+    with_sidecar,
+};
 use axlediag::error::IngestError;
 use axlediag::ingest::LayoutSource;
 use axlediag::ingest::mdf4::{
@@ -10,48 +14,18 @@ use axlediag::ingest::mdf4::{
 };
 use axlediag::ingest::{WavSampleFormat, write_wav};
 use axlediag::{
-    ChannelKind, Error, ReadOptions, Recording, RecordingReader, Result, read_recording,
-    read_recording_from,
+    ChannelKind, Error, ReadOptions, Recording, Result, read_recording, read_recording_from,
 };
 use serde_json::Value;
 use std::io::Cursor;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Values equal to round-off: asammdf and axlediag decode the same binary numbers (a rational
 /// conversion may round its last bit differently: asammdf evaluates `x · P2/P6`).
 const VALUE_REL_TOL: f64 = 1e-12;
 
-fn fixture(name: &str) -> PathBuf {
-    crate::common::root()
-        .join("tests/fixtures/formats")
-        .join(name)
-}
-
 fn expected(name: &str) -> Value {
-    let text = std::fs::read_to_string(fixture("expected_mdf4.json"))
-        .expect("expected_mdf4.json is readable");
-    let all: Value = serde_json::from_str(&text).expect("expected_mdf4.json is JSON");
-    all["files"][name].clone()
-}
-
-fn assert_values(what: &str, got: &[f64], want: &[Value]) {
-    assert_eq!(got.len(), want.len(), "{what}: sample count");
-    for (i, (g, w)) in got.iter().zip(want).enumerate() {
-        let w = w.as_f64().expect("numeric value");
-        assert!(
-            (g - w).abs() <= VALUE_REL_TOL * w.abs().max(1.0),
-            "{what}[{i}]: {g} vs asammdf {w}"
-        );
-    }
-}
-
-fn bytes(name: &str) -> Vec<u8> {
-    std::fs::read(fixture(name)).expect("fixture is readable")
-}
-
-/// Reads `data` as a file called `name`, from memory (no sidecar can exist for it).
-fn read_bytes(data: Vec<u8>, name: &str) -> Result<Recording> {
-    read_recording_from(Cursor::new(data), Path::new(name), &ReadOptions::default())
+    expected_in("expected_mdf4.json", name)
 }
 
 /// Byte offset of the `nth` block with id `id` (e.g. `##DG`) in `file`.
@@ -109,6 +83,7 @@ fn matches_asammdf(name: &str, group: usize, unit_from_conversion: &[&str]) -> R
             &format!("{name} {}", c.spec.name),
             &c.samples,
             w["values"].as_array().expect("values"),
+            VALUE_REL_TOL,
         );
     }
     let rate = g["rate_hz"].as_f64().expect("rate");
@@ -213,31 +188,9 @@ fn mdf4_read_in_blocks_of_7_frames_equals_the_whole_file() -> Result<()> {
         "mdf4_two_rates.mf4",
         "mdf4_unsorted.mf4",
     ] {
-        let whole = read_recording(&fixture(name), &ReadOptions::default())?;
-        let mut r = RecordingReader::open(&fixture(name), &ReadOptions::default())?;
-        assert_eq!(r.info().total_frames, Some(whole.frames() as u64));
-        let mut got = vec![Vec::new(); whole.channels.len()];
-        while let Some(block) = r.next_block(7)? {
-            assert!(block[0].len() <= 7);
-            for (g, b) in got.iter_mut().zip(block) {
-                g.extend(b);
-            }
-        }
-        for (g, c) in got.iter().zip(&whole.channels) {
-            assert_eq!(g, &c.samples, "{name} {}", c.spec.name);
-        }
+        assert_blocks_of_7_equal_the_whole(name)?;
     }
     Ok(())
-}
-
-/// `name` copied into a fresh folder with `sidecar` as its `<stem>.toml`.
-fn with_sidecar(name: &str, sidecar: &str) -> (tempfile::TempDir, PathBuf) {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let p = dir.path().join(name);
-    std::fs::copy(fixture(name), &p).expect("copy fixture");
-    let stem = name.rsplit_once('.').map_or(name, |(s, _)| s);
-    std::fs::write(dir.path().join(format!("{stem}.toml")), sidecar).expect("write sidecar");
-    (dir, p)
 }
 
 /// asammdf's values of channel `channel` of group `group` of `name`.
@@ -282,12 +235,13 @@ sensitivity = 2.0
         "torque_mean",
         &rec.channels[0].samples,
         &peer_values("mdf4_two_rates.mf4", 0, "torque_mean"),
+        VALUE_REL_TOL,
     );
     let halved: Vec<Value> = peer_values("mdf4_two_rates.mf4", 0, "oil_temp")
         .iter()
         .map(|v| Value::from(v.as_f64().unwrap_or(f64::NAN) / 2.0))
         .collect();
-    assert_values("oil", &rec.channels[1].samples, &halved);
+    assert_values("oil", &rec.channels[1].samples, &halved, VALUE_REL_TOL);
     Ok(())
 }
 

@@ -16,6 +16,7 @@ mod mdf4;
 mod model;
 mod monitor;
 mod order;
+mod peer_fixtures;
 mod runup;
 mod synth;
 mod synth_analyze;

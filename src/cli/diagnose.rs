@@ -161,6 +161,14 @@ struct Done {
     report: Option<PathBuf>,
 }
 
+/// A `diagnoses.csv` row with only the recording, its status and the summary (the 12 verdict
+/// columns between them empty).
+fn status_row(table: &mut CsvTable, name: &str, status: &str, summary: &str) -> anyhow::Result<()> {
+    let mut cells = [""; 15];
+    (cells[0], cells[1], cells[14]) = (name, status, summary);
+    Ok(table.row_str(&cells)?)
+}
+
 fn read(a: &DiagnoseArgs, path: &Path) -> anyhow::Result<Recording> {
     let ropts = ReadOptions {
         channel_map: a.channels.clone(),
@@ -474,23 +482,12 @@ fn run_folder(
                             },
                             path.display()
                         );
-                        table.row_str(&[
+                        status_row(
+                            &mut table,
                             &name,
                             "calibration",
-                            "",
-                            "",
-                            "",
-                            "",
-                            "",
-                            "",
-                            "",
-                            "",
-                            "",
-                            "",
-                            "",
-                            "",
                             &format!("identified axle {serial}: {}", path.display()),
-                        ])?;
+                        )?;
                         axles.insert(serial, m);
                     }
                     Err(e) => {
@@ -498,9 +495,7 @@ fn run_folder(
                         println!("{name:<40} calibration FAILED: {msg}");
                         code |= EXIT_FAILED;
                         failed += 1;
-                        table.row_str(&[
-                            &name, "failed", "", "", "", "", "", "", "", "", "", "", "", "", &msg,
-                        ])?;
+                        status_row(&mut table, &name, "failed", &msg)?;
                     }
                 }
             }
@@ -598,9 +593,7 @@ fn run_folder(
                 println!("{name:<40} FAILED: {msg}");
                 code |= EXIT_FAILED;
                 failed += 1;
-                table.row_str(&[
-                    &name, "failed", "", "", "", "", "", "", "", "", "", "", "", "", &msg,
-                ])?;
+                status_row(&mut table, &name, "failed", &msg)?;
             }
         }
     }

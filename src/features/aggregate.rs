@@ -399,8 +399,8 @@ pub(super) fn finish(
     // A sweep, over the recording or inside one block, gets its order cuts and Campbell maps.
     let speed_variation = blocks
         .iter()
-        .map(|b| spread(&b.features.operating_point))
-        .fold(spread(&features.operating_point), f64::max);
+        .map(|b| b.features.operating_point.speed_spread())
+        .fold(features.operating_point.speed_spread(), f64::max);
     let run_up = (reducer.products == Products::All && speed_variation > RUNUP_SPEED_VARIATION)
         .then(|| {
             reducer
@@ -419,15 +419,6 @@ pub(super) fn finish(
         speed_profile_rpm,
         run_up,
     })
-}
-
-/// Speed spread (max − min) / mean of an operating point (0 for a zero mean).
-fn spread(op: &OperatingPointFeatures) -> f64 {
-    if op.speed_rpm_mean > 0.0 {
-        (op.speed_rpm_max - op.speed_rpm_min) / op.speed_rpm_mean
-    } else {
-        0.0
-    }
 }
 
 /// Linear interpolation of an order spectrum at `order` (0 outside).

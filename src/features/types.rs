@@ -300,6 +300,18 @@ pub struct OperatingPointFeatures {
     pub torque: Option<TorqueFeatures>,
 }
 
+impl OperatingPointFeatures {
+    /// Speed spread (max − min) / mean (0 for a zero mean): above
+    /// [`crate::features::RUNUP_SPEED_VARIATION`] the block or recording is a speed sweep.
+    pub fn speed_spread(&self) -> f64 {
+        if self.speed_rpm_mean > 0.0 {
+            (self.speed_rpm_max - self.speed_rpm_min) / self.speed_rpm_mean
+        } else {
+            0.0
+        }
+    }
+}
+
 /// A named order of one channel.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct OrderFeature {

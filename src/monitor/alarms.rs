@@ -315,10 +315,8 @@ pub fn evaluate(
     let mut alarms = Vec::new();
     // A speed sweep (a calibration run-up) mixes operating points in every indicator and smears
     // its orders: it neither joins a baseline nor is held against limits or order lines.
-    let op = &out.analysis.features.operating_point;
-    let sweep = op.speed_rpm_mean > 0.0
-        && (op.speed_rpm_max - op.speed_rpm_min) / op.speed_rpm_mean
-            > crate::features::RUNUP_SPEED_VARIATION;
+    let sweep = out.analysis.features.operating_point.speed_spread()
+        > crate::features::RUNUP_SPEED_VARIATION;
     if sweep {
         check_class(tx, rec_id, axle_id, out, &mut alarms)?;
         return store_alarms(tx, rec_id, axle_id, alarms);
