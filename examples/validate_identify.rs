@@ -1,6 +1,6 @@
 //! Held-out validation of `identify` and of a diagnosis against an identified axle model.
 //!
-//!     cargo run --release --example validate_identify [-- --axles N --rate-hz 4000 --out DIR]
+//!     cargo run --release --example validate_identify [-- --axles N --rate-hz 4000 --out DIR --identify-only]
 //!
 //! Each held-out axle draws every nuisance parameter of the signature settings (stiffness,
 //! damping, profile error, run-out, housing modes and gains, noise) from the population ranges
@@ -107,6 +107,8 @@ fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().collect();
     let axles: usize = arg(&args, "--axles", 20);
     let rate_hz: f64 = arg(&args, "--rate-hz", 4000.0);
+    // Only the identification's bias and spread (e.g. to decide what a new rate identifies).
+    let identify_only = args.iter().any(|a| a == "--identify-only");
     let out = PathBuf::from(arg(&args, "--out", "out/validate_identify".to_string()));
     std::fs::create_dir_all(&out)?;
     let ctx = LibraryContext::load_dir(std::path::Path::new("models"))?;
@@ -195,7 +197,7 @@ fn main() -> anyhow::Result<()> {
             model.get("error_factor.h2").map_or(f64::NAN, |p| p.value),
             draw.error_factor
         );
-        for (ci, class) in classes.iter().enumerate() {
+        for (ci, class) in classes.iter().enumerate().filter(|_| !identify_only) {
             let b = match class {
                 WearClass::Light => 0.02 + 0.02 * rng.random::<f64>(),
                 WearClass::Moderate => {
@@ -300,6 +302,9 @@ fn main() -> anyhow::Result<()> {
             inside,
             e.len()
         );
+    }
+    if identify_only {
+        return Ok(());
     }
     for (li, lib) in [
         "against the identified axle (--axle)",

@@ -183,19 +183,6 @@ pub enum BenchError {
         got: String,
     },
 
-    /// The model step is not an integer fraction of the output sample period.
-    #[error(
-        "model step {step_us} µs and output rate {sample_rate_hz} Hz give a decimation ratio of {ratio}: expected an integer ≥ 2 (e.g. 5 µs and 4000 Hz give 50)"
-    )]
-    SynthRate {
-        /// Model integration step, µs.
-        step_us: f64,
-        /// Requested output rate, Hz.
-        sample_rate_hz: f64,
-        /// 1 / (step × rate), dimensionless.
-        ratio: f64,
-    },
-
     /// A data-set spec file (`data/dataset.toml`) is malformed or has a bad entry.
     #[error("{}: {key}: {detail}", path.display())]
     DatasetSpec {

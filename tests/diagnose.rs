@@ -578,3 +578,68 @@ fn cli_diagnose_with_a_drive_only_baseline_leaves_coast_and_float_uncalibrated()
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("no/such.wav"), "{}", text(&o));
 }
+
+#[test]
+fn any_bench_sample_rate_gives_the_same_verdict() {
+    // One axle at 0.4 mm (severe) on a drive-coast-float cycle, recorded at the paper's 4 kHz and
+    // at the common 25.6 and 48 kHz: the signatures are synthesized at the recording's own rate
+    // (the model step shortened to divide the sample period), so every rate is diagnosed, and
+    // the diagnoses agree. A small library (3 levels × 3 draws) keeps this fast in a debug build;
+    // the full library at 4–51.2 kHz is measured in docs/diagnose.md.
+    let ctx = context(SignatureConfig {
+        realizations: 3,
+        grid_backlash_mm: vec![0.02, 0.13, 0.7],
+        ..bundled_config()
+    });
+    let level = ctx
+        .wear
+        .level(Some(WearClass::Severe), Some(0.4))
+        .expect("wear level");
+    let model = level
+        .apply(&ctx.model, &ctx.wear.base_error_profile)
+        .expect("worn model");
+    let opts = DiagnoseOptions {
+        cache_dir: None,
+        progress: axlediag::progress::Progress::none(),
+    };
+    let mut verdicts = Vec::new();
+    for rate_hz in [4000.0, 25_600.0, 48_000.0] {
+        let cfg = axlediag::SynthConfig {
+            speed_rpm: 2304.0,
+            torque_nm: 153.0,
+            duration_s: 6.0,
+            sample_rate_hz: rate_hz,
+            ..axlediag::SynthConfig::default()
+        };
+        let rec = axlediag::synthesize(&model, &ctx.housing, Some(&level), &cfg)
+            .expect("synthesis at any rate")
+            .recording;
+        assert_eq!(rec.sample_rate_hz, rate_hz);
+        assert_eq!(rec.frames(), (6.0 * rate_hz) as usize);
+        let m = measure(&rec, &ctx.feature_options(), &ctx.config).expect("measure");
+        let (d, lib) = diagnose_measured(&rec.source, &m, &ctx, &opts).expect("diagnosis");
+        assert_eq!(
+            lib.key.sample_rate_hz, rate_hz,
+            "signatures at the recording's rate"
+        );
+        let v = d.verdict;
+        assert!(v.fit.explained, "{rate_hz} Hz: {:?}", v.fit);
+        let p = v.class_probability.expect("probabilities");
+        assert!(
+            v.possible_classes.contains(&WearClass::Severe),
+            "{rate_hz} Hz: {v:?}"
+        );
+        verdicts.push((rate_hz, v.most_likely_class, p));
+    }
+    eprintln!("(rate, most likely class, class probabilities): {verdicts:?}");
+    let (_, first, p0) = verdicts[0];
+    for (rate_hz, most_likely, p) in &verdicts[1..] {
+        assert_eq!(*most_likely, first, "{verdicts:?}");
+        for c in 0..3 {
+            assert!(
+                (p[c] - p0[c]).abs() <= 0.1,
+                "{rate_hz} Hz: class probabilities {p:?} against {p0:?} at 4 kHz"
+            );
+        }
+    }
+}

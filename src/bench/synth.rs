@@ -31,7 +31,6 @@
 //! the nominal speed (a ±1 % drift moves the mesh resonance relative to the orders by ±1 %, which the
 //! warp also does, while the housing modes stay fixed in bench time as they should).
 
-use crate::error::BenchError;
 use std::collections::VecDeque;
 use std::f64::consts::PI;
 use std::path::PathBuf;
@@ -49,8 +48,8 @@ use crate::dsp::filter::{
     CascadeDecimator, Decimator, DelayLine, StreamDecimator, butterworth_lowpass, mode_filter,
 };
 use crate::dsp::resample::{AntiAliasFir, TwoStageFir};
+use crate::error::Result;
 use crate::error::check_range;
-use crate::error::{Error, Result};
 use crate::ingest::{Channel, ChannelKind, ChannelMap, LayoutSource, Recording, Shaft};
 use crate::model::params::{GearModel, ShaftTerms};
 use crate::model::schedule::{
@@ -269,8 +268,9 @@ fn phase_list(schedule: &TorqueSchedule, duration_s: f64) -> Vec<(PhaseKind, f64
 /// through `housing`; `wear` is recorded in the ground truth.
 ///
 /// # Errors
-/// [`Error::InvalidArgument`] for a configuration out of range or a model step that is not an
-/// integer fraction of the output period; [`ModelError::Diverged`] and the model's own errors.
+/// [`Error::InvalidArgument`] for a configuration out of range; [`ModelError::Diverged`] and the
+/// model's own errors. The model step is shortened where it does not divide the output period
+/// (see [`output_factor`]).
 pub fn synthesize(
     model: &GearModel,
     housing: &Housing,
@@ -289,6 +289,21 @@ pub enum Rendered {
     /// Accelerometers, input torque and tacho only; the microphones and output torques are zero.
     /// For signatures, whose features read only those channels (about 0.6 × the cost of `All`).
     Lean,
+}
+
+/// Decimation factor from the model step to the output rate, and the step that makes it exact:
+/// the model's own step when it divides the output period (5 µs into 250 µs at 4 kHz), else the
+/// largest step below it that does (5 µs at 25.6 kHz: 8 steps of 4.883 µs per sample). A shorter
+/// step only makes the RK4 solution more accurate, so every sample rate a bench uses (10, 12.8,
+/// 25.6, 48, 51.2 kHz) gets signatures at its own rate, with no resampling of the output.
+pub fn output_factor(step_s: f64, sample_rate_hz: f64) -> (usize, f64) {
+    let ratio = 1.0 / (step_s * sample_rate_hz);
+    let nearest = ratio.round();
+    if nearest >= 2.0 && (ratio - nearest).abs() < 1e-6 * nearest {
+        return (nearest as usize, step_s);
+    }
+    let factor = (ratio.ceil() as usize).max(2);
+    (factor, 1.0 / (factor as f64 * sample_rate_hz))
 }
 
 /// As [`synthesize`], with an explicit input-torque schedule in place of `cfg.cycle` and
@@ -319,25 +334,20 @@ pub fn synthesize_schedule(
     check_range("sample_rate_hz", cfg.sample_rate_hz, 100.0, 1e5, "Hz")?;
     let beta = cfg.torque_ripple_beta.unwrap_or(housing.torque_ripple_beta);
     check_range("torque_ripple_beta", beta, 0.0, 0.5, "")?;
-    let h = model.step_s();
-    let ratio = 1.0 / (h * cfg.sample_rate_hz);
-    let factor = ratio.round();
-    if !(factor >= 2.0 && (ratio - factor).abs() < 1e-6 * factor) {
-        return Err(Error::Bench(BenchError::SynthRate {
-            step_us: h * 1e6,
-            sample_rate_hz: cfg.sample_rate_hz,
-            ratio,
-        }));
-    }
-    let factor = factor as usize;
+    let (factor, h) = output_factor(model.step_s(), cfg.sample_rate_hz);
     // The ripple is measured, not fed into Eq. 4: the model has no drive-motor inertia, so a 2×
     // torque ripple would swing its free rigid-body rotation by ~7 % of the speed per 1 % of
     // ripple (effective inertia ≈ 1e-3 kg·m² at the pinion), which a speed-controlled bench
     // (motor inertia 0.1–1 kg·m²) does not do.
-    let model = model.with_shaft_terms(ShaftTerms {
-        torque_ripple_beta: 0.0,
-        ..*model.shaft_terms()
-    })?;
+    let model = model.with_dynamics(
+        *model.stiffness(),
+        *model.damping(),
+        ShaftTerms {
+            torque_ripple_beta: 0.0,
+            ..*model.shaft_terms()
+        },
+        h,
+    )?;
     if cfg.cycle.varies_speed() && cfg.speed_profile.is_none() {
         let min = match cfg.cycle {
             CycleKind::Calibration => CALIBRATION_FIXED_S,

@@ -88,6 +88,11 @@ pub struct SynthArgs {
     /// Seed of every random draw.
     #[arg(long, default_value_t = 7)]
     pub seed: u64,
+    /// Output sample rate of one recording, Hz (the paper's bench: 4000; benches record at
+    /// 10 000–51 200; data sets and endurance runs use their own). The
+    /// model step is shortened where it does not divide the sample period.
+    #[arg(long, default_value_t = 4000.0)]
+    pub rate_hz: f64,
     /// Slow speed drift amplitude, % of the nominal speed.
     #[arg(long, default_value_t = 0.0)]
     pub drift_percent: f64,
@@ -188,6 +193,7 @@ pub fn run(a: &SynthArgs) -> anyhow::Result<ExitCode> {
         },
         noise_scale: a.noise_scale,
         torque_ripple_beta: a.torque_ripple_beta,
+        sample_rate_hz: a.rate_hz,
         ..SynthConfig::default()
     };
     let synth = synthesize(&model, &housing, Some(&level), &cfg)?;
