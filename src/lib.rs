@@ -83,8 +83,8 @@ pub use features::{
     analyze_blocks, analyze_recording, features_of,
 };
 pub use ingest::{
-    Channel, ChannelKind, ChannelMap, ReadOptions, Recording, RecordingReader, read_recording,
-    read_recording_from,
+    Channel, ChannelKind, ChannelMap, ReadOptions, Recording, RecordingReader, SensorRole,
+    read_recording, read_recording_from,
 };
 pub use model::{
     CycleKind, GearModel, OperatingPoint, TorqueSchedule, Trajectory, WearClass, WearModel,

@@ -643,3 +643,117 @@ fn any_bench_sample_rate_gives_the_same_verdict() {
         }
     }
 }
+
+/// `data/<name>` read with its sidecar edited by `edit` (a bench's own channel names and roles).
+fn with_edited_map(name: &str, edit: &[(&str, &str)]) -> axlediag::Result<axlediag::Recording> {
+    let stem = name.trim_end_matches(".wav");
+    let mut map = std::fs::read_to_string(data(&format!("{stem}.toml"))).unwrap();
+    for (from, to) in edit {
+        assert!(map.contains(from), "fixture text `{from}` in the sidecar");
+        map = map.replacen(from, to, 1);
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("map.toml");
+    std::fs::write(&path, map).unwrap();
+    read_recording(
+        &data(name),
+        &ReadOptions {
+            channel_map: Some(path),
+            ..ReadOptions::default()
+        },
+    )
+}
+
+#[test]
+fn channels_are_compared_by_role_whatever_the_bench_calls_them() {
+    // The same recording with every compared channel renamed as a bench might name it, each with
+    // its role in the map: the same diagnosis, to the bit.
+    let name = "light_2304rpm_76nm_dcf.wav";
+    let ctx = context(bundled_config());
+    let opts = DiagnoseOptions {
+        cache_dir: Some(shared_cache().to_path_buf()),
+        progress: axlediag::progress::Progress::none(),
+    };
+    let diagnose = |rec: &axlediag::Recording| {
+        let m = measure(rec, &ctx.feature_options(), &ctx.config).expect("measure");
+        diagnose_measured(&rec.source, &m, &ctx, &opts)
+            .expect("diagnosis")
+            .0
+    };
+    let own = diagnose(&read_recording(&data(name), &ReadOptions::default()).unwrap());
+    let renamed = with_edited_map(
+        name,
+        &[
+            (
+                "name = \"acc_pinion\"",
+                "name = \"AI0 Z\"\nrole = \"pinion_bearing\"",
+            ),
+            (
+                "name = \"acc_ring\"",
+                "name = \"AI1 Y\"\nrole = \"ring_gear_bearing\"",
+            ),
+            (
+                "name = \"acc_diff\"",
+                "name = \"AI2 X\"\nrole = \"differential\"",
+            ),
+            (
+                "name = \"torque_in\"",
+                "name = \"T1\"\nrole = \"input_torque\"",
+            ),
+        ],
+    )
+    .expect("a map with roles reads");
+    assert_eq!(renamed.channels[0].spec.name, "AI0 Z");
+    let by_role = diagnose(&renamed);
+    assert!(by_role.channels_ignored.is_empty());
+    assert_eq!(by_role.posterior, own.posterior);
+    assert_eq!(
+        by_role.verdict.class_probability,
+        own.verdict.class_probability
+    );
+    // An accelerometer with a name the model does not know and no role is left out and listed.
+    let unknown = with_edited_map(name, &[("name = \"acc_diff\"", "name = \"acc_z\"")]).unwrap();
+    let d = diagnose(&unknown);
+    assert_eq!(d.channels_ignored, vec!["acc_z".to_string()]);
+    assert!(
+        d.segments
+            .iter()
+            .all(|s| s.evidence.iter().all(|e| !e.feature.starts_with("acc_z")))
+    );
+    // None known: a clear error naming the channels and the roles, not "no feature in common".
+    let none = with_edited_map(
+        name,
+        &[
+            ("name = \"acc_pinion\"", "name = \"a1\""),
+            ("name = \"acc_ring\"", "name = \"a2\""),
+            ("name = \"acc_diff\"", "name = \"a3\""),
+        ],
+    )
+    .unwrap();
+    let err = measure(&none, &ctx.feature_options(), &ctx.config).unwrap_err();
+    let text = err.to_string();
+    assert!(
+        text.contains("a1, a2, a3 (no role)") && text.contains("pinion_bearing"),
+        "{text}"
+    );
+    // A role on the wrong kind of channel, or taken twice, is an error naming the key.
+    for (edit, key) in [
+        (
+            (
+                "name = \"torque_in\"",
+                "name = \"torque_in\"\nrole = \"differential\"",
+            ),
+            "role",
+        ),
+        (
+            (
+                "name = \"acc_diff\"",
+                "name = \"acc_z\"\nrole = \"pinion_bearing\"",
+            ),
+            "already has",
+        ),
+    ] {
+        let err = with_edited_map(name, &[edit]).unwrap_err().to_string();
+        assert!(err.contains(key), "{err}");
+    }
+}

@@ -306,6 +306,12 @@ pub fn run(a: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
                 .unwrap_or_default()
         );
     }
+    if !d.channels_ignored.is_empty() {
+        println!(
+            "  not compared (no role the model knows; give `role` in the channel map): {}",
+            d.channels_ignored.join(", ")
+        );
+    }
     let fit = &d.verdict.fit;
     println!(
         "  fit check: {} (distance {:.1}, p = {:.2e}, threshold {:.0e}; the library's own reach {:.1})",

@@ -130,11 +130,14 @@ pub fn compare_to_model(
     let bench_an = analyze_recording(rec, &fopts, &blocks)?;
     let model_an = analyze_recording(&syn.recording, &fopts, &blocks)?;
 
-    // Tables: every channel the two have in common (by name).
+    // Tables: every channel the two have in common (by the name the model knows its role by).
     let mut orders = Vec::new();
     let mut inds = Vec::new();
     for bc in &bench_an.features.channels {
-        let Some(mc) = model_an.features.channel(&bc.channel) else {
+        let model_name = rec
+            .channel(&bc.channel)
+            .map_or(bc.channel.as_str(), |c| c.spec.model_name());
+        let Some(mc) = model_an.features.channel(model_name) else {
             continue;
         };
         for bo in &bc.orders {

@@ -233,6 +233,7 @@ pub fn compare(
         nearest: (best_g, nearest_r),
         verdict,
         baseline: None,
+        channels_ignored: measured.channels_ignored.clone(),
     })
 }
 

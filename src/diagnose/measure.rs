@@ -66,6 +66,10 @@ pub struct Measured {
     /// accelerometer or a speed).
     #[serde(default)]
     pub mesh_order: Option<MeshOrderCheck>,
+    /// Accelerometers with no role the model knows (neither a model name such as `acc_pinion`
+    /// nor a map `role`): not compared.
+    #[serde(default)]
+    pub channels_ignored: Vec<String>,
 }
 
 /// The part `[t0_s, t1_s)` of a recording (all channels).
@@ -90,18 +94,23 @@ pub fn slice(rec: &Recording, t0_s: f64, t1_s: f64) -> Recording {
     }
 }
 
-/// Only the channels a window's features read: the accelerometers, the first torque channel
-/// (regime) and the tacho (speed, TSA). The others would be analysed for nothing.
+/// Only the channels a window's features read: the accelerometers, the input torque (regime)
+/// and the tacho (speed, TSA); the others would be analysed for nothing. Each is renamed to the
+/// name the model knows its role by (`role = "pinion_bearing"` → `acc_pinion`), so that the
+/// features of a bench's own channel names meet the signatures'.
 fn compared_channels(mut rec: Recording) -> Recording {
-    let mut torque_seen = false;
+    let torque = rec.input_torque().map(|c| c.spec.name.clone());
     rec.channels.retain(|c| match c.spec.kind {
-        ChannelKind::Acceleration | ChannelKind::Tacho => true,
-        ChannelKind::Torque if !torque_seen => {
-            torque_seen = true;
-            true
-        }
-        _ => false,
+        ChannelKind::Acceleration => c.spec.role().is_some(),
+        ChannelKind::Tacho => true,
+        ChannelKind::Torque => torque.as_deref() == Some(c.spec.name.as_str()),
+        ChannelKind::Sound => false,
     });
+    for c in &mut rec.channels {
+        if let Some(r) = c.spec.role {
+            c.spec.name = r.model_name().to_string();
+        }
+    }
     rec
 }
 
@@ -228,7 +237,7 @@ fn regime_segments(f: &Features) -> Vec<RegimeSegment> {
 }
 
 fn mean_torque(rec: &Recording, t0: f64, t1: f64) -> Option<f64> {
-    let ch = rec.first_of_kind(ChannelKind::Torque)?;
+    let ch = rec.input_torque()?;
     let fs = rec.sample_rate_hz;
     let n = ch.samples.len();
     let a = ((t0 * fs).round().max(0.0) as usize).min(n);
@@ -286,6 +295,25 @@ fn segments_of(
     opts: &FeatureOptions,
     cfg: &SignatureConfig,
 ) -> Result<Measured> {
+    let (known, channels_ignored): (Vec<&Channel>, Vec<&Channel>) = rec
+        .channels_of_kind(ChannelKind::Acceleration)
+        .partition(|c| c.spec.role().is_some());
+    let channels_ignored: Vec<String> = channels_ignored
+        .iter()
+        .map(|c| c.spec.name.clone())
+        .collect();
+    if known.is_empty() {
+        return Err(Error::Diagnose(DiagnoseError::NotDiagnosable {
+            path: rec.source.clone(),
+            what: "accelerometer channels".into(),
+            expected: "at least one accelerometer the model knows: named acc_pinion, acc_ring or acc_diff, or given `role = \"pinion_bearing\"`, `\"ring_gear_bearing\"` or `\"differential\"` in the channel map".into(),
+            got: if channels_ignored.is_empty() {
+                "no acceleration channel".into()
+            } else {
+                format!("{} (no role)", channels_ignored.join(", "))
+            },
+        }));
+    }
     let mut segments = Vec::new();
     for (i, s) in regime_segments(&features).into_iter().enumerate() {
         // The first segment's window starts after the recording's start-up (DAQ filters, or a
@@ -354,6 +382,7 @@ fn segments_of(
         features,
         segments,
         mesh_order,
+        channels_ignored,
     })
 }
 

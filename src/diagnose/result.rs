@@ -157,6 +157,8 @@ pub struct Diagnosis {
     pub verdict: Verdict,
     /// The baseline the features were calibrated with (`--baseline`), if any.
     pub baseline: Option<BaselineUse>,
+    /// Accelerometers not compared: no role the model knows (see the channel map's `role`).
+    pub channels_ignored: Vec<String>,
 }
 
 /// How a baseline recording calibrated a diagnosis.

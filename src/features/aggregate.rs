@@ -208,7 +208,7 @@ pub(super) fn finish(
     let end_s = last.t_start_s + last.duration_s;
     let z = f64::from(opts.kinematics.z_pinion);
     let cycles = cum_cycles.last().copied().unwrap_or(0.0);
-    let torque = match specs.iter().position(|s| s.kind == ChannelKind::Torque) {
+    let torque = match crate::ingest::input_torque_index(specs) {
         Some(ti) => Some(torque_features(
             &specs[ti].name,
             moments[ti],

@@ -111,13 +111,10 @@ pub(super) fn analyze_block(
         .zip(&outs)
         .map(|(&i, o)| (i, o.moments))
         .collect();
-    let torque = specs
-        .iter()
-        .position(|s| s.kind == ChannelKind::Torque)
-        .and_then(|i| {
-            let m = moments.iter().find(|(j, _)| *j == i)?.1;
-            Some((specs[i].name.clone(), m))
-        });
+    let torque = crate::ingest::input_torque_index(specs).and_then(|i| {
+        let m = moments.iter().find(|(j, _)| *j == i)?.1;
+        Some((specs[i].name.clone(), m))
+    });
     let z = f64::from(opts.kinematics.z_pinion);
     let mut channels = Vec::with_capacity(outs.len());
     let mut residuals = Vec::with_capacity(outs.len());

@@ -82,7 +82,7 @@ fn run_blocks(
     // Blocks that neither overlap nor leave gaps: block k is frames [k·b, (k+1)·b), the last
     // one up to 1.5·b.
     let partition = h == b;
-    let torque_idx = specs.iter().position(|s| s.kind == ChannelKind::Torque);
+    let torque_idx = crate::ingest::input_torque_index(specs);
     let mut moments = vec![Moments::default(); specs.len()];
     let mut track = TorqueTrack::new(((opts.regime.smoothing_s * fs).round() as usize).max(1));
     let mut start_frame = 0usize;

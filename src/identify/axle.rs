@@ -47,7 +47,14 @@ pub const DRAW_SIGMAS: f64 = 2.0;
 /// on a first 8 of them, and held the truth in 19 or 20 of the 20) ζ is +9 % ± 13 % (a range wide
 /// enough to hold it is barely narrower than the population's), e_4 +14 % ± 16 %, and the mode
 /// gains stay 3–44 % low.
-pub const VALIDATED: [(&str, f64, f64); 8] = [
+///
+/// The 25.6 kHz tier, where the mesh resonance (~1.8 kHz) and the first three housing modes sit
+/// well inside the passband: k0, the first two modes' frequencies, the first mode's damping and
+/// e_2, e_3 tighter than at 10 kHz, and the third mode's damping and the second modes' gains
+/// narrowed too. Floors set on the first 9 held-out axles (largest error there, with a margin):
+/// ζ came out +16 % ± 26 % (one axle +80 %), e_4 +12 % ± 17 % and the first mode's gains
+/// −4 to −10 % ± 3–8 % (to −28 %), so those keep the population range (docs/identify.md).
+pub const VALIDATED: [(&str, f64, f64); 19] = [
     ("k0_factor", 4000.0, 0.07),
     ("mode_frequency_factor.mode1", 4000.0, 0.10),
     ("mode_frequency_factor.mode2", 4000.0, 0.05),
@@ -56,6 +63,17 @@ pub const VALIDATED: [(&str, f64, f64); 8] = [
     ("mode_damping_factor.mode2", 10_000.0, 0.12),
     ("error_factor.h2", 10_000.0, 0.25),
     ("error_factor.h3", 10_000.0, 0.25),
+    ("k0_factor", 25_600.0, 0.05),
+    ("mode_frequency_factor.mode1", 25_600.0, 0.03),
+    ("mode_frequency_factor.mode2", 25_600.0, 0.02),
+    ("mode_damping_factor.mode1", 25_600.0, 0.12),
+    ("mode_damping_factor.mode3", 25_600.0, 0.20),
+    ("error_factor.h2", 25_600.0, 0.20),
+    ("error_factor.h3", 25_600.0, 0.15),
+    ("mode_gain_factor.acc_pinion.mode2", 25_600.0, 0.15),
+    ("mode_gain_factor.acc_ring.mode2", 25_600.0, 0.15),
+    ("mode_gain_factor.acc_diff.mode2", 25_600.0, 0.15),
+    ("mode_gain_factor.acc_ring.mode3", 25_600.0, 0.15),
 ];
 
 /// One nuisance parameter of the axle.
@@ -132,10 +150,12 @@ fn param(
     est: Option<(f64, f64)>,
     population: [f64; 2],
 ) -> AxleParameter {
-    // 1 % below the validated rate still counts (a 9.9 kHz bench is a 10 kHz bench).
+    // 1 % below the validated rate still counts (a 9.9 kHz bench is a 10 kHz bench); of the
+    // tiers a rate reaches, the highest applies.
     let floor = VALIDATED
         .iter()
-        .find(|v| v.0 == name && rate_hz >= 0.99 * v.1)
+        .filter(|v| v.0 == name && rate_hz >= 0.99 * v.1)
+        .max_by(|a, b| a.1.total_cmp(&b.1))
         .map(|v| v.2);
     let pinned = est.is_some_and(|(_, sigma)| {
         sigma.is_finite() && sigma < IDENTIFIED_SHARE * population_sd(population)

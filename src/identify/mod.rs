@@ -256,10 +256,11 @@ pub fn identify_cached(
         return Ok((identify(rec, ctx, opts)?, false));
     };
     let key = format!(
-        "axle model {} | code {} {} | models {:016x} {:016x} {:016x} {:016x} | recording {} | backlash {:?}",
+        "axle model {} | code {} {} | validated {:?} | models {:016x} {:016x} {:016x} {:016x} | recording {} | backlash {:?}",
         axle::AXLE_FORMAT,
         env!("CARGO_PKG_VERSION"),
         crate::diagnose::CODE_VERSION.get(),
+        axle::VALIDATED,
         ctx.model.file_hash(),
         ctx.housing.file_hash,
         ctx.wear.file_hash,

@@ -25,7 +25,19 @@
 //! pulses_per_rev = 1                     # required for tacho (>= 1), rejected on other kinds
 //! shaft = "pinion"                       # optional: pinion | gear
 //! source = "Tacho 1"                     # optional: the channel's name in the file (CSV, TDMS, UFF)
+//!
+//! [[channel]]
+//! name = "acc_z"                         # the bench's own name
+//! kind = "acceleration"
+//! role = "pinion_bearing"                # optional: where it sits in the model's terms
 //! ```
+//!
+//! `role` tells the comparator which of the model's sensors a channel is, whatever its name:
+//! `pinion_bearing`, `ring_gear_bearing`, `differential` (accelerometers; the model's
+//! `acc_pinion`, `acc_ring`, `acc_diff`), `input_torque`, `output_torque_left`,
+//! `output_torque_right` (torque; `torque_in`, `torque_out_left`, `torque_out_right`). A channel
+//! named as the model names it has that role without saying so. A role on the wrong kind, two
+//! channels in one role, or a role whose model name another channel already uses is an error.
 //!
 //! Channels are matched to a WAV file by order and to a CSV file by header name (`source` when
 //! given, else `name`); the map must list exactly as many channels as the file has (besides
@@ -45,7 +57,7 @@
 //!    (unit as for the kind, sensitivity 1): [`LayoutSource::HeaderNames`];
 //! 5. otherwise an [`IngestError::ChannelMap`] saying that a map is needed.
 
-use super::{ChannelKind, ChannelMap, ChannelSpec, LayoutSource, Shaft};
+use super::{ChannelKind, ChannelMap, ChannelSpec, LayoutSource, SensorRole, Shaft};
 use crate::error::IngestError;
 use crate::error::{Error, Result};
 use serde::Deserialize;
@@ -74,6 +86,7 @@ struct RawChannel {
     pulses_per_rev: Option<i64>,
     shaft: Option<String>,
     source: Option<String>,
+    role: Option<String>,
 }
 
 const KIND_LIST: &str = "acceleration, torque, sound, tacho";
@@ -267,6 +280,20 @@ impl ChannelMap {
                     ));
                 }
             };
+            let role = match c.role.as_deref().map(str::trim) {
+                None => None,
+                Some(r) => Some(SensorRole::from_name(r).ok_or_else(|| {
+                    map_err(
+                        path,
+                        key("role"),
+                        format!(
+                            "channel `{}`: role `{r}` is not one of {}",
+                            c.name,
+                            SensorRole::ALL.map(SensorRole::as_str).join(", ")
+                        ),
+                    )
+                })?),
+            };
             channels.push(ChannelSpec {
                 name: c.name.trim().to_string(),
                 kind,
@@ -277,6 +304,7 @@ impl ChannelMap {
                 pulses_per_rev,
                 shaft,
                 source: c.source.map(|s| s.trim().to_string()),
+                role,
             });
         }
         let map = ChannelMap {
@@ -348,6 +376,34 @@ impl ChannelMap {
                     ));
                 }
             }
+            if let Some(r) = c.role {
+                if r.kind() != c.kind {
+                    return Err(map_err(
+                        path,
+                        key("role"),
+                        format!(
+                            "channel `{}` is {}, but role `{r}` is a {} channel's",
+                            c.name,
+                            c.kind,
+                            r.kind()
+                        ),
+                    ));
+                }
+                if let Some(other) = self.channels.iter().find(|o| {
+                    !std::ptr::eq(*o, c) && (o.role() == Some(r) || o.name == r.model_name())
+                }) {
+                    return Err(map_err(
+                        path,
+                        key("role"),
+                        format!(
+                            "channel `{}` has role `{r}`, which channel `{}` already has (as `{}`)",
+                            c.name,
+                            other.name,
+                            r.model_name()
+                        ),
+                    ));
+                }
+            }
             match (c.kind, c.pulses_per_rev) {
                 (ChannelKind::Tacho, None) => {
                     return Err(map_err(
@@ -412,6 +468,9 @@ impl ChannelMap {
             }
             if let Some(s) = &c.source {
                 out.push_str(&format!("source = {}\n", toml_string(s)));
+            }
+            if let Some(r) = c.role {
+                out.push_str(&format!("role = {}\n", toml_string(r.as_str())));
             }
         }
         out

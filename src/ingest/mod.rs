@@ -101,6 +101,87 @@ impl Shaft {
     }
 }
 
+/// Where a sensor sits, in the terms of the model's housing and bench: what the comparator
+/// matches a recording's channel to, whatever the bench calls it (`acc_z`, `AI0`, `Pinion Y`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SensorRole {
+    /// Accelerometer on the pinion bearing housing (the model's `acc_pinion`).
+    PinionBearing,
+    /// Accelerometer on the ring-gear bearing housing (`acc_ring`).
+    RingGearBearing,
+    /// Accelerometer on the differential housing (`acc_diff`).
+    Differential,
+    /// Input (pinion) torque flange (`torque_in`).
+    InputTorque,
+    /// Left half-shaft torque (`torque_out_left`).
+    OutputTorqueLeft,
+    /// Right half-shaft torque (`torque_out_right`).
+    OutputTorqueRight,
+}
+
+impl SensorRole {
+    /// Every role, in the paper bench's channel order.
+    pub const ALL: [SensorRole; 6] = [
+        SensorRole::PinionBearing,
+        SensorRole::RingGearBearing,
+        SensorRole::Differential,
+        SensorRole::InputTorque,
+        SensorRole::OutputTorqueLeft,
+        SensorRole::OutputTorqueRight,
+    ];
+
+    /// The name used in channel maps (`pinion_bearing`, …).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SensorRole::PinionBearing => "pinion_bearing",
+            SensorRole::RingGearBearing => "ring_gear_bearing",
+            SensorRole::Differential => "differential",
+            SensorRole::InputTorque => "input_torque",
+            SensorRole::OutputTorqueLeft => "output_torque_left",
+            SensorRole::OutputTorqueRight => "output_torque_right",
+        }
+    }
+
+    /// The channel the model's housing and bench know in this role (the paper bench's name).
+    pub fn model_name(self) -> &'static str {
+        match self {
+            SensorRole::PinionBearing => "acc_pinion",
+            SensorRole::RingGearBearing => "acc_ring",
+            SensorRole::Differential => "acc_diff",
+            SensorRole::InputTorque => "torque_in",
+            SensorRole::OutputTorqueLeft => "torque_out_left",
+            SensorRole::OutputTorqueRight => "torque_out_right",
+        }
+    }
+
+    /// The kind of channel that can have this role.
+    pub fn kind(self) -> ChannelKind {
+        match self {
+            SensorRole::PinionBearing | SensorRole::RingGearBearing | SensorRole::Differential => {
+                ChannelKind::Acceleration
+            }
+            _ => ChannelKind::Torque,
+        }
+    }
+
+    /// Parses a channel-map name; `None` for anything else.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|r| r.as_str() == name)
+    }
+
+    /// The role of a channel the model knows by `name` (`acc_pinion` → pinion bearing).
+    pub fn of_model_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|r| r.model_name() == name)
+    }
+}
+
+impl std::fmt::Display for SensorRole {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
 /// Description of one channel: name, what it measures and how raw values map to physical units.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ChannelSpec {
@@ -124,6 +205,10 @@ pub struct ChannelSpec {
     /// means the file calls it `name`. WAV channels are matched by order and ignore it.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub source: Option<String>,
+    /// Where the sensor sits in the model's terms (map key `role`); a channel named as the model
+    /// names it (`acc_pinion`, `torque_in`, …) has that role without saying so.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub role: Option<SensorRole>,
 }
 
 impl ChannelSpec {
@@ -139,6 +224,20 @@ impl ChannelSpec {
             pulses_per_rev: None,
             shaft: None,
             source: None,
+            role: None,
+        }
+    }
+
+    /// The sensor's role: the map's `role`, else the role of a model name (`acc_ring`).
+    pub fn role(&self) -> Option<SensorRole> {
+        self.role.or_else(|| SensorRole::of_model_name(&self.name))
+    }
+
+    /// The name the model compares this channel under: its role's model name, else its own.
+    pub fn model_name(&self) -> &str {
+        match self.role {
+            Some(r) => r.model_name(),
+            None => &self.name,
         }
     }
 
@@ -146,6 +245,15 @@ impl ChannelSpec {
     pub fn file_name(&self) -> &str {
         self.source.as_deref().unwrap_or(&self.name)
     }
+}
+
+/// The channel that splits a run into drive, coast and float: the one in the input-torque role
+/// (`torque_in`, or `role = "input_torque"`), else the first torque channel.
+pub fn input_torque_index(specs: &[ChannelSpec]) -> Option<usize> {
+    specs
+        .iter()
+        .position(|s| s.role() == Some(SensorRole::InputTorque))
+        .or_else(|| specs.iter().position(|s| s.kind == ChannelKind::Torque))
 }
 
 /// A channel map: the sidecar `<stem>.toml` or `--channels map.toml` (format in [`channel_map`]).

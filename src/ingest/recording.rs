@@ -584,9 +584,19 @@ impl Recording {
         }
     }
 
-    /// The channel called `name`.
+    /// The channel called `name`, else the channel whose role the model calls `name` (a map's
+    /// `role = "pinion_bearing"` answers to `acc_pinion`).
     pub fn channel(&self, name: &str) -> Option<&Channel> {
-        self.channels.iter().find(|c| c.spec.name == name)
+        self.channels
+            .iter()
+            .find(|c| c.spec.name == name)
+            .or_else(|| self.channels.iter().find(|c| c.spec.model_name() == name))
+    }
+
+    /// The input torque channel (see [`super::input_torque_index`]).
+    pub fn input_torque(&self) -> Option<&Channel> {
+        let specs: Vec<ChannelSpec> = self.channels.iter().map(|c| c.spec.clone()).collect();
+        super::input_torque_index(&specs).map(|i| &self.channels[i])
     }
 
     /// The first channel of `kind` in file order.
