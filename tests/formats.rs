@@ -159,6 +159,49 @@ pulses_per_rev = 2
 }
 
 #[test]
+fn tdms_root_property_uut_serial_is_the_axle_serial_and_a_differing_map_serial_wins_with_a_warning()
+-> Result<()> {
+    // npTDMS wrote `UUT Serial` (and `axle`, which names no serial) as root properties.
+    let rec = read_recording(&fixture("tdms_serial.tdms"), &ReadOptions::default())?;
+    assert_eq!(rec.axle_serial.as_deref(), Some("AX-0107"));
+    assert_eq!(rec.start_time.as_deref(), Some("2024-05-01T08:30:00.250Z"));
+    let map = "[[channel]]\nname = \"acc_pinion\"\nkind = \"acceleration\"\n\n[[channel]]\nname = \"tacho\"\nkind = \"tacho\"\npulses_per_rev = 1\n";
+    // The map's serial, when it names one, is the engineer's word for this recording.
+    let (dir, p) = with_sidecar(
+        "tdms_serial.tdms",
+        &format!("axle_serial = \"AX-0107\"\n{map}"),
+    );
+    let r = axlediag::RecordingReader::open(&p, &ReadOptions::default())?;
+    assert_eq!(r.info().axle_serial.as_deref(), Some("AX-0107"));
+    assert!(r.info().warnings.is_empty(), "{:?}", r.info().warnings);
+    std::fs::write(
+        dir.path().join("tdms_serial.toml"),
+        format!("axle_serial = \"AX-9\"\n{map}"),
+    )
+    .map_err(|e| Error::io(&p, e))?;
+    let r = axlediag::RecordingReader::open(&p, &ReadOptions::default())?;
+    assert_eq!(r.info().axle_serial.as_deref(), Some("AX-9"));
+    assert_eq!(r.info().warnings.len(), 1);
+    let w = &r.info().warnings[0];
+    assert!(
+        w.contains("`AX-9`") && w.contains("`AX-0107`") && w.contains("UUT Serial"),
+        "{w}"
+    );
+    // analyze prints it and goes on.
+    let o = crate::common::axlediag(
+        &["analyze", "tdms_serial.tdms", "--no-plots", "--out", "out"],
+        dir.path(),
+    );
+    let text = crate::common::text(&o);
+    assert!(o.status.success(), "{text}");
+    assert!(
+        text.contains("warning: tdms_serial.tdms: axle serial `AX-9`"),
+        "{text}"
+    );
+    Ok(())
+}
+
+#[test]
 fn tdms_map_naming_a_channel_the_file_lacks_lists_the_available_ones() {
     let (_dir, p) = with_sidecar(
         "tdms_segments.tdms",
@@ -617,5 +660,195 @@ fn analyze_export_uff58_writes_the_spectra_as_type_12_datasets_that_read_back() 
         ),
         Err(e) => println!("skipping the pyuff check: no python3 ({e})"),
     }
+    Ok(())
+}
+
+/// Runs `analyze --export uff58` on run-up `wav` (with its sidecar) in `dir` and checks
+/// order_cuts.uff against order_cuts.csv, and against pyuff when installed; returns how many
+/// datasets have an even abscissa and how many in all.
+fn check_order_cuts_uff(dir: &Path, wav: &str) -> Result<(usize, usize)> {
+    use axlediag::ingest::uff58::{Abscissa, Ordinate, read_uff58};
+    let out = format!("out_{wav}");
+    let o = crate::common::axlediag(
+        &[
+            "analyze",
+            wav,
+            "--no-plots",
+            "--export",
+            "uff58",
+            "--out",
+            &out,
+        ],
+        dir,
+    );
+    let stdout = crate::common::text(&o);
+    assert!(o.status.success(), "{stdout}");
+    assert!(stdout.contains("order_cuts.uff"), "{stdout}");
+    let map = axlediag::ChannelMap::load(&dir.join(wav).with_extension("toml"))?;
+    let uff = dir.join(&out).join("order_cuts.uff");
+    let mut f = std::fs::File::open(&uff).map_err(|e| Error::io(&uff, e))?;
+    let sets = read_uff58(&mut f, &uff)?;
+    // order_cuts.csv, one dataset per (channel, order) in its row order.
+    let rows = crate::runup::read_cuts(&dir.join(&out).join("order_cuts.csv"));
+    let mut cuts: Vec<Vec<&crate::runup::CutRow>> = Vec::new();
+    for r in &rows {
+        match cuts.last_mut() {
+            Some(c) if c[0].0 == r.0 && c[0].1 == r.1 => c.push(r),
+            _ => cuts.push(vec![r]),
+        }
+    }
+    assert_eq!(
+        sets.len(),
+        cuts.len(),
+        "{wav}: one dataset per channel and order"
+    );
+    for (s, cut) in sets.iter().zip(&cuts) {
+        let (channel, order, name) = (&cut[0].0, cut[0].1, &cut[0].2);
+        let unit = map
+            .channels
+            .iter()
+            .find(|c| &c.name == channel)
+            .map(|c| c.unit.as_str());
+        assert_eq!(
+            (
+                s.function_type,
+                s.abscissa_unit.as_str(),
+                Some(s.unit.as_str())
+            ),
+            (27, "rpm", unit)
+        );
+        let (ch, k) = s
+            .id1
+            .split_once(" order ")
+            .expect("`<channel> order <order>`");
+        assert_eq!(ch, channel);
+        assert!(
+            (k.parse::<f64>().unwrap_or(f64::NAN) - order).abs() <= 5e-7,
+            "{}",
+            s.id1
+        );
+        assert!(s.id2.starts_with(name.as_str()), "{}", s.id2);
+        let Ordinate::Complex(v) = &s.ordinate else {
+            panic!("complex values expected")
+        };
+        assert_eq!(v.len(), cut.len(), "{}", s.id1);
+        let rpm: Vec<f64> = match &s.abscissa {
+            Abscissa::Even { min, increment, .. } => {
+                (0..v.len()).map(|k| min + k as f64 * increment).collect()
+            }
+            Abscissa::Uneven(x) => x.clone(),
+        };
+        // The CSV prints rpm to 0.1, amplitude to 10 digits and phase to 1e-6 rad; the UFF the
+        // bin centres to 6 digits and the complex values to 12.
+        for ((x, (re, im)), r) in rpm.iter().zip(v).zip(cut) {
+            assert!(
+                (x - r.3).abs() <= 0.05 + 1e-9,
+                "{}: {x} vs {} rpm",
+                s.id1,
+                r.3
+            );
+            let (a, p) = (re.hypot(*im), im.atan2(*re));
+            assert!(
+                (a - r.4).abs() <= 5e-10 * r.4 + 1e-300,
+                "{}: {a} vs {}",
+                s.id1,
+                r.4
+            );
+            assert!(
+                crate::runup::wrap(p - r.5).abs() <= 5e-7 + 1e-9,
+                "{}: {p} vs {}",
+                s.id1,
+                r.5
+            );
+        }
+    }
+    // pyuff, when installed, reads the same function type, abscissa and values.
+    let script = "import sys, json, pyuff\nprint(json.dumps([{'func_type': int(d['func_type']), 'abscissa': int(d['abscissa_spec_data_type']), 'units': d['abscissa_axis_units_lab'].strip(), 'x': [float(x) for x in d['x']], 're': [float(z.real) for z in d['data']], 'im': [float(z.imag) for z in d['data']]} for d in pyuff.UFF(sys.argv[1]).read_sets()]))\n";
+    match std::process::Command::new("python3")
+        .args(["-c", script, uff.to_str().unwrap_or("")])
+        .output()
+    {
+        Ok(out) if out.status.success() => {
+            let got: Value = serde_json::from_slice(&out.stdout).expect("pyuff printed JSON");
+            let got = got.as_array().expect("datasets");
+            assert_eq!(got.len(), sets.len());
+            for (d, s) in got.iter().zip(&sets) {
+                assert_eq!(
+                    (
+                        d["func_type"].as_u64(),
+                        d["abscissa"].as_u64(),
+                        d["units"].as_str()
+                    ),
+                    (Some(27), Some(19), Some("rpm"))
+                );
+                let Ordinate::Complex(v) = &s.ordinate else {
+                    unreachable!()
+                };
+                let num = |k: &str, i: usize| d[k][i].as_f64().unwrap_or(f64::NAN);
+                assert_eq!(d["x"].as_array().map(Vec::len), Some(v.len()));
+                for (i, (re, im)) in v.iter().enumerate() {
+                    let x = match &s.abscissa {
+                        Abscissa::Even { min, increment, .. } => min + i as f64 * increment,
+                        Abscissa::Uneven(x) => x[i],
+                    };
+                    assert!((num("x", i) - x).abs() <= 1e-9 * x, "{}: bin {i}", s.id1);
+                    assert_eq!(
+                        (num("re", i), num("im", i)),
+                        (*re, *im),
+                        "{}: bin {i}",
+                        s.id1
+                    );
+                }
+            }
+        }
+        Ok(out) => println!(
+            "skipping the pyuff check: python3 with pyuff not usable ({})",
+            String::from_utf8_lossy(&out.stderr)
+                .lines()
+                .last()
+                .unwrap_or("")
+        ),
+        Err(e) => println!("skipping the pyuff check: no python3 ({e})"),
+    }
+    let even = sets
+        .iter()
+        .filter(|s| matches!(s.abscissa, Abscissa::Even { .. }))
+        .count();
+    Ok((even, sets.len()))
+}
+
+#[test]
+fn analyze_export_uff58_writes_the_order_cuts_of_a_run_up_as_order_functions_against_rpm()
+-> Result<()> {
+    use axlediag::ingest::{WavSampleFormat, write_wav};
+    let dir = tempfile::tempdir().map_err(|e| Error::io("tempdir", e))?;
+    // A 20 s sweep of two tones: every order has a window in each bin it reaches (even abscissa).
+    let rec = crate::runup::runup_recording(&[(9.0, 1.0, 0.3), (18.0, 0.4, -1.1)], 0.05);
+    let wav = dir.path().join("runup.wav");
+    write_wav(&wav, &rec, WavSampleFormat::Float32)?;
+    rec.channel_map().write_sidecar(&wav)?;
+    let (even, all) = check_order_cuts_uff(dir.path(), "runup.wav")?;
+    assert!(all >= 5 && even == all, "{even} of {all} even");
+    // The shortest synthesized run-up (6 s, 11 channels): its windows miss some 50 rpm bins
+    // (uneven abscissa).
+    let o = crate::common::axlediag(
+        &[
+            "synth",
+            "--cycle",
+            "run-up",
+            "--duration-s",
+            "6",
+            "--out",
+            "synth.wav",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", crate::common::text(&o));
+    let (even, all) = check_order_cuts_uff(dir.path(), "synth.wav")?;
+    assert!(all > 6 && even < all, "{even} of {all} even");
+    println!(
+        "synthesized run-up: {all} order cuts, {} with an uneven abscissa",
+        all - even
+    );
     Ok(())
 }

@@ -212,6 +212,33 @@ fn peer_values(name: &str, group: u64, channel: &str) -> Vec<Value> {
 }
 
 #[test]
+fn mdf4_header_comment_serial_number_is_the_axle_serial_and_the_daq_tree_serial_is_not()
+-> Result<()> {
+    // asammdf wrote the header comment: `<tree name="DAQ"><e name="serial">NI-4711</e></tree>`,
+    // then `<e name="serial_number">AX-0213</e>`, in its common_properties.
+    let rec = read_recording(&fixture("mdf4_serial.mf4"), &ReadOptions::default())?;
+    assert_eq!(rec.axle_serial.as_deref(), Some("AX-0213"));
+    assert_eq!(rec.start_time.as_deref(), Some("2024-05-01T08:30:00.250Z"));
+    assert_eq!(rec.frames(), 64);
+    // The files without a serial in their header comment state none.
+    let plain = read_recording(&fixture("mdf4_plain.mf4"), &ReadOptions::default())?;
+    assert_eq!(plain.axle_serial, None);
+    // A map's serial wins; a different one is a warning naming both.
+    let (_dir, p) = with_sidecar(
+        "mdf4_serial.mf4",
+        "axle_serial = \"AX-0214\"\n[[channel]]\nname = \"acc_pinion\"\nkind = \"acceleration\"\n",
+    );
+    let r = axlediag::RecordingReader::open(&p, &ReadOptions::default())?;
+    assert_eq!(r.info().axle_serial.as_deref(), Some("AX-0214"));
+    let w = r.info().warnings.join("\n");
+    assert!(
+        w.contains("`AX-0214`") && w.contains("`AX-0213`") && w.contains("serial_number"),
+        "{w}"
+    );
+    Ok(())
+}
+
+#[test]
 fn mdf4_map_picks_the_slow_group_by_name_and_by_group_name_and_scales() -> Result<()> {
     let (_dir, p) = with_sidecar(
         "mdf4_two_rates.mf4",

@@ -1,5 +1,6 @@
-//! Monitoring: the SQLite history, crash safety, bad files in a batch, watching,
-//! readers beside a writer, a 500-file batch, alarm limits, and the diagnosis interface.
+//! Monitoring: the SQLite history, crash safety, bad files in a batch, watching, serials and times
+//! that the files state, readers beside a writer, a 500-file batch, alarm limits, and the
+//! diagnosis interface.
 
 use axlediag::error::MonitorError;
 use axlediag::{
@@ -799,5 +800,62 @@ fn each_axle_is_identified_from_its_first_calibration_and_diagnosed_against_it()
     );
     let light = label(&labels, "light_2304rpm_153nm_dcf.wav");
     assert!(light.ends_with("(own axle model)"), "{light}");
+    Ok(())
+}
+
+#[test]
+fn tdms_and_mdf4_files_without_a_sidecar_serial_are_stored_under_the_serial_they_state()
+-> Result<()> {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("rec");
+    std::fs::create_dir_all(&dir).unwrap();
+    let fixtures = crate::common::root().join("tests/fixtures/formats");
+    for f in ["tdms_serial.tdms", "mdf4_serial.mf4"] {
+        std::fs::copy(fixtures.join(f), dir.join(f)).unwrap();
+    }
+    // A sidecar without a serial: the time and the serial still come from the file.
+    std::fs::write(
+        dir.join("mdf4_serial.toml"),
+        "[[channel]]\nname = \"acc_pinion\"\nkind = \"acceleration\"\n",
+    )
+    .unwrap();
+    write_one(&dir, &base_recording(0.3), 0, "AX-1");
+    let db = tmp.path().join("h.sqlite");
+    let mut store = Store::open(&db)?;
+    let stop = AtomicBool::new(false);
+    let s = monitor::run_batch(
+        &dir,
+        &mut store,
+        &*processor(),
+        &opts(2),
+        &stop,
+        &mut |_| {},
+    )?;
+    // The MDF4 file (64 samples, no tacho) cannot be analysed: it is stored as failed, still
+    // under its axle.
+    assert_eq!((s.found, s.ok, s.failed), (3, 2, 1), "{s:?}");
+    let row = |file: &str| -> (String, String, String, String, String) {
+        store
+            .conn()
+            .query_row(
+                "SELECT a.serial, r.serial_source, r.recorded_at, r.time_source, r.status
+                 FROM recordings r JOIN axles a ON a.id = r.axle_id WHERE r.path LIKE ?1",
+                [format!("%{file}")],
+                |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?, r.get(4)?)),
+            )
+            .unwrap()
+    };
+    let stated = |serial: &str, status: &str| {
+        (
+            serial.to_string(),
+            "file_metadata".to_string(),
+            "2024-05-01T08:30:00.250Z".to_string(),
+            "file_metadata".to_string(),
+            status.to_string(),
+        )
+    };
+    assert_eq!(row("tdms_serial.tdms"), stated("AX-0107", "ok"));
+    assert_eq!(row("mdf4_serial.mf4"), stated("AX-0213", "failed"));
+    assert_eq!(row("AX-1_0000.wav").1, "sidecar");
     Ok(())
 }

@@ -86,7 +86,7 @@ fn hann_leakage(d: f64) -> f64 {
 }
 
 /// The phase difference a − b wrapped to (−π, π].
-fn wrap(x: f64) -> f64 {
+pub(crate) fn wrap(x: f64) -> f64 {
     let y = (x + PI).rem_euclid(2.0 * PI) - PI;
     if y <= -PI { y + 2.0 * PI } else { y }
 }
@@ -394,8 +394,11 @@ pub(crate) fn runup_recording(orders: &[(f64, f64, f64)], noise_rms: f64) -> Rec
     }
 }
 
-/// order_cuts.csv rows: (channel, order, order_name, rpm_centre, amplitude, phase_rad, windows).
-fn read_cuts(path: &Path) -> Vec<(String, f64, String, f64, f64, f64, usize)> {
+/// A row of order_cuts.csv: (channel, order, order_name, rpm_centre, amplitude, phase_rad, windows).
+pub(crate) type CutRow = (String, f64, String, f64, f64, f64, usize);
+
+/// order_cuts.csv rows.
+pub(crate) fn read_cuts(path: &Path) -> Vec<CutRow> {
     let text = std::fs::read_to_string(path).expect("order_cuts.csv");
     let mut lines = text.lines();
     assert_eq!(

@@ -17,6 +17,10 @@ TDMS:
                            index as before" (0x00000000) without kTocNewObjList, a new object list
                            in another order with new indexes, metadata only (a property changes),
                            raw data only (repeats the layout)
+    tdms_serial.tdms       npTDMS TdmsWriter: the axle serial as a root (file) property `UUT Serial`
+                           (and an `axle` property that is not a serial), one group `eol` with a
+                           0.5 s drive at 2000 rpm: acc_pinion (f32, the mesh order 9) and a
+                           1-per-revolution tacho (u8), wf_start_time; long enough for `monitor`
 UFF 58:
     uff_ascii.uff          pyuff: dataset 151 then three datasets 58, function type 1, ASCII
     uff_binary.uff         pyuff: the same three datasets as 58b (binary, little-endian)
@@ -37,6 +41,8 @@ ASAM MDF4 (expected values in expected_mdf4.json, as asammdf reads each file):
                            with a rational conversion, big-endian f64 and i16, a half float), a 100 Hz
                            group with a virtual master and a UTF-8 channel of variable length, and that
                            channel's signal data records, interleaved
+    mdf4_serial.mf4        asammdf: a header comment whose common_properties hold a DAQ tree with the
+                           hardware's `serial` and the axle's `serial_number`; one 64-sample group
 
 expected.json holds, for each TDMS and UFF file, what the peer reads: per channel the name, unit, rate in Hz
 (1 / wf_increment, 1 / abscissa increment), start time and every value. Run from the repository
@@ -44,6 +50,9 @@ root; the output is deterministic but for the write times that asammdf puts in e
 history block and pyuff in dataset 151 (the values never change):
 
     python3 tools/make_format_fixtures.py
+
+With file names, only those fixtures are written (the ones without expected values:
+tdms_serial.tdms, mdf4_serial.mf4), e.g. `python3 tools/make_format_fixtures.py tdms_serial.tdms`.
 """
 
 import datetime
@@ -101,6 +110,24 @@ def write_contiguous():
                 objs.append(ChannelObject("bench", name, data[half], props))
             objs.append(ChannelObject("bench", "comment", np.array(["ok"] * 3), {}))
             w.write_segment(objs)
+
+
+def write_serial_tdms():
+    rate = 4000.0
+    n = 2000
+    rev_s = 60.0 / 2000.0
+    t = np.arange(n) / rate
+    acc = (2.0 * np.sin(2 * math.pi * 9.0 * t / rev_s)
+           + 0.4 * np.sin(2 * math.pi * 18.0 * t / rev_s + 0.7)).astype(np.float32)
+    tacho = np.array([5 if (ti % rev_s) < 0.1 * rev_s else 0 for ti in t], dtype=np.uint8)
+    common = {"wf_increment": 1.0 / rate, "wf_start_time": START, "wf_start_offset": 0.0}
+    with TdmsWriter(path("tdms_serial.tdms")) as w:
+        w.write_segment([
+            RootObject({"name": "end-of-line test", "axle": "rear", "UUT Serial": "AX-0107"}),
+            GroupObject("eol", {}),
+            ChannelObject("eol", "acc_pinion", acc, dict(common, unit_string="m/s^2")),
+            ChannelObject("eol", "tacho", tacho, dict(common, unit_string="V")),
+        ])
 
 
 def write_types():
@@ -549,6 +576,15 @@ def write_mdf_unsorted():
         f.write(bytes(b.buf))
 
 
+def write_mdf_serial():
+    m = new_mdf()
+    m.header.comment = ('<HDcomment><TX>end-of-line test</TX><common_properties>'
+                        '<tree name="DAQ"><e name="serial">NI-4711</e></tree>'
+                        '<e name="serial_number">AX-0213</e></common_properties></HDcomment>')
+    m.append(bench_signals(64, 2000.0), acq_name="bench", comment="bench run")
+    m.save(path("mdf4_serial.mf4"), overwrite=True, compression=0)
+
+
 def expected_mdf(name):
     m = MDF(path(name))
     start = m.header.start_time.astimezone(datetime.timezone.utc)
@@ -591,8 +627,19 @@ MDF4_FILES = ["mdf4_plain.mf4", "mdf4_deflate.mf4", "mdf4_transposed.mf4", "mdf4
               "mdf4_conversions.mf4", "mdf4_unsorted.mf4"]
 
 
+# Fixtures without expected values, written alone when named on the command line.
+ALONE = {"tdms_serial.tdms": write_serial_tdms, "mdf4_serial.mf4": write_mdf_serial}
+
+
 def main():
     os.makedirs(OUT, exist_ok=True)
+    if len(sys.argv) > 1:
+        for n in sys.argv[1:]:
+            ALONE[n]()
+            print(f"{n}: {os.path.getsize(path(n))} bytes")
+        return
+    for write in ALONE.values():
+        write()
     write_contiguous()
     write_types()
     write_interleaved()

@@ -22,7 +22,8 @@ use axlediag::report::analysis::{RUN_UP_OUTPUTS, SummaryTable, layout_text};
 /// An extra output format of `analyze`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Export {
-    /// The spectra as universal-file datasets 58 (function type 12), spectrum.uff.
+    /// The spectra as universal-file datasets 58 (function type 12), spectrum.uff; run-ups also
+    /// the order cuts (function type 27, abscissa rpm), order_cuts.uff.
     Uff58,
     /// Spectra, order spectra and order cuts as ASAM MDF 4 channel groups, analysis.mf4.
     Mdf4,
@@ -66,9 +67,10 @@ pub struct AnalyzeArgs {
     #[arg(long)]
     pub no_plots: bool,
     /// Extra output formats: `uff58` writes the spectra (spectrum.csv's content) as universal-file
-    /// datasets 58, function type 12, to spectrum.uff; `mdf4` writes the spectra, order spectra and
-    /// (run-ups) order cuts as ASAM MDF 4 channel groups to analysis.mf4. Repeat the flag or
-    /// separate with commas.
+    /// datasets 58, function type 12, to spectrum.uff, and for a run-up the order cuts
+    /// (order_cuts.csv's content) as datasets 58 of function type 27 against rpm to order_cuts.uff;
+    /// `mdf4` writes the spectra, order spectra and (run-ups) order cuts as ASAM MDF 4 channel
+    /// groups to analysis.mf4. Repeat the flag or separate with commas.
     #[arg(long, value_enum, value_delimiter = ',')]
     pub export: Vec<Export>,
     /// Output folder.
@@ -161,7 +163,13 @@ pub fn run(a: &AnalyzeArgs) -> anyhow::Result<ExitCode> {
         return run_folder(a, &kin, hop_s);
     }
     let an = analyze_one(a, &a.input, &a.out, &kin, hop_s)?;
-    summary(&a.input, &a.out, &an.layout, &an.analysis);
+    summary(
+        &a.input,
+        &a.out,
+        &an.layout,
+        &an.analysis,
+        &run_up_outputs(a),
+    );
     print_renamed(&an.renamed);
     Ok(ExitCode::SUCCESS)
 }
@@ -209,6 +217,7 @@ fn analyze_one(
     };
     let mut reader = RecordingReader::open(input, &ropts)
         .with_context(|| format!("opening {}", input.display()))?;
+    crate::cli::warn_about_recording(input, reader.info());
     let layout = reader.info().layout.clone();
     let start_time = reader.info().start_time.clone();
     let opts = FeatureOptions {
@@ -235,6 +244,14 @@ fn analyze_one(
     )?;
     if a.export.contains(&Export::Uff58) {
         axlediag::report::uff58::write_spectra_uff58(&out.join("spectrum.uff"), input, &analysis)?;
+        if let Some(r) = &analysis.run_up {
+            axlediag::report::uff58::write_order_cuts_uff58(
+                &out.join("order_cuts.uff"),
+                input,
+                &analysis,
+                r,
+            )?;
+        }
     }
     if a.export.contains(&Export::Mdf4) {
         axlediag::report::mdf4::write_analysis_mdf4(
@@ -386,7 +403,7 @@ fn run_folder(a: &AnalyzeArgs, kin: &Kinematics, hop_s: f64) -> anyhow::Result<E
         failed,
         a.out.display(),
         if runups > 0 {
-            format!("; {runups} run-up(s) also {RUN_UP_OUTPUTS}")
+            format!("; {runups} run-up(s) also {}", run_up_outputs(a))
         } else {
             String::new()
         }
@@ -398,7 +415,16 @@ fn run_folder(a: &AnalyzeArgs, kin: &Kinematics, hop_s: f64) -> anyhow::Result<E
     })
 }
 
-fn summary(input: &Path, out: &Path, layout: &LayoutSource, an: &Analysis) {
+/// The files a run-up adds, with the export's order_cuts.uff when `--export uff58` asks for it.
+fn run_up_outputs(a: &AnalyzeArgs) -> String {
+    if a.export.contains(&Export::Uff58) {
+        format!("{RUN_UP_OUTPUTS}, order_cuts.uff")
+    } else {
+        RUN_UP_OUTPUTS.to_string()
+    }
+}
+
+fn summary(input: &Path, out: &Path, layout: &LayoutSource, an: &Analysis, run_up_outputs: &str) {
     let f = &an.features;
     let op = &f.operating_point;
     println!(
@@ -538,7 +564,7 @@ fn summary(input: &Path, out: &Path, layout: &LayoutSource, an: &Analysis) {
             r.orders.len(),
             r.window_revs,
             r.bin_width_rpm,
-            RUN_UP_OUTPUTS
+            run_up_outputs
         );
     }
     println!("wrote {}", out.display());

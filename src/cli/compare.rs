@@ -12,7 +12,7 @@ use crate::cli::diagnose::LibraryArgs;
 use crate::cli::synth::WearFlag;
 use axlediag::diagnose::compare_to_model;
 use axlediag::dsp::order::OrderName;
-use axlediag::ingest::{ChannelKind, ReadOptions, read_recording};
+use axlediag::ingest::{ChannelKind, ReadOptions};
 use axlediag::report::compare::write_comparison;
 
 /// Flags of `compare`.
@@ -47,14 +47,13 @@ pub struct CompareArgs {
 pub fn run(a: &CompareArgs) -> anyhow::Result<ExitCode> {
     let ctx = a.library.context()?;
     let level = ctx.wear.level(a.wear.map(WearFlag::class), a.backlash_mm)?;
-    let rec = read_recording(
+    let rec = crate::cli::read_recording(
         &a.input,
         &ReadOptions {
             channel_map: a.channels.clone(),
             rate_hz: None,
         },
-    )
-    .with_context(|| format!("reading {}", a.input.display()))?;
+    )?;
     let cmp = compare_to_model(&rec, &ctx, &level, a.seed)
         .with_context(|| format!("comparing {} with the model", a.input.display()))?;
     let report = write_comparison(&a.out, &a.input, &cmp)?;

@@ -13,7 +13,7 @@ use axlediag::diagnose::{
 };
 use axlediag::diagnose::{LibraryContext, SignatureConfig, default_cache_dir, measure};
 use axlediag::error::Error;
-use axlediag::ingest::{ReadOptions, Recording, read_recording};
+use axlediag::ingest::{ReadOptions, Recording};
 use axlediag::model::wear::WearClass;
 use axlediag::report::write::{self, CsvTable};
 
@@ -174,7 +174,7 @@ fn read(a: &DiagnoseArgs, path: &Path) -> anyhow::Result<Recording> {
         channel_map: a.channels.clone(),
         rate_hz: a.rate_hz,
     };
-    read_recording(path, &ropts).with_context(|| format!("reading {}", path.display()))
+    crate::cli::read_recording(path, &ropts)
 }
 
 fn diagnose_one(

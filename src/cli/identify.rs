@@ -4,12 +4,11 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::Context;
 use clap::Args;
 
 use crate::cli::diagnose::LibraryArgs;
 use axlediag::identify::{AxleModel, IdentifyOptions, identify};
-use axlediag::ingest::{ReadOptions, read_recording};
+use axlediag::ingest::ReadOptions;
 
 /// Flags of `identify`.
 #[derive(Debug, Args)]
@@ -85,14 +84,13 @@ pub fn run(a: &IdentifyArgs) -> anyhow::Result<ExitCode> {
         );
     }
     let ctx = a.library.context()?;
-    let rec = read_recording(
+    let rec = crate::cli::read_recording(
         &a.input,
         &ReadOptions {
             channel_map: a.channels.clone(),
             rate_hz: None,
         },
-    )
-    .with_context(|| format!("reading {}", a.input.display()))?;
+    )?;
     if let Some(b) = a.backlash_mm {
         crate::cli::arg_range("--backlash-mm", b, 1e-3, 1.0, "mm")?;
     }

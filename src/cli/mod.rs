@@ -271,6 +271,32 @@ pub fn warn_about(model: &GearModel) {
     }
 }
 
+/// Warns on the terminal about what the reader of `path` noticed and did not refuse (e.g. an
+/// axle serial of the map that differs from the file's).
+pub fn warn_about_recording(path: &Path, info: &axlediag::ingest::RecordingInfo) {
+    for w in &info.warnings {
+        eprintln!("warning: {}: {w}", path.display());
+    }
+}
+
+/// Reads a whole recording as [`axlediag::read_recording`] does, warning about what the reader
+/// noticed ([`warn_about_recording`]).
+///
+/// # Errors
+/// The reader's errors, naming the file.
+pub fn read_recording(
+    path: &Path,
+    opts: &axlediag::ingest::ReadOptions,
+) -> anyhow::Result<axlediag::Recording> {
+    use anyhow::Context;
+    let reader = axlediag::RecordingReader::open(path, opts)
+        .with_context(|| format!("reading {}", path.display()))?;
+    warn_about_recording(path, reader.info());
+    reader
+        .into_recording()
+        .with_context(|| format!("reading {}", path.display()))
+}
+
 /// A progress bar on stderr for the library's progress events; `template` is an indicatif
 /// template, where `{what}` becomes the name the library gives the work.
 pub fn progress_bar(template: &'static str) -> axlediag::progress::Progress {

@@ -11,6 +11,7 @@ pub mod csv;
 pub(crate) mod file_channels;
 pub mod mdf4;
 pub mod recording;
+pub(crate) mod serial;
 pub mod tdms;
 pub mod time;
 pub mod uff58;
@@ -19,7 +20,7 @@ pub mod wav;
 pub use self::csv::write_csv;
 pub use recording::{
     ReadOptions, RecordingInfo, RecordingReader, SAMPLE_RATE_RANGE_HZ, is_recording_file_name,
-    read_recording, read_recording_from,
+    read_recording, read_recording_from, states_own_metadata,
 };
 pub use wav::{ReadSeek, WavSampleFormat, write_wav};
 

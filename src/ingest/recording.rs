@@ -5,6 +5,7 @@ use super::channel_map::resolve;
 use super::csv::CsvSource;
 use super::file_channels::select;
 use super::mdf4::Mdf4Source;
+use super::serial;
 use super::tdms::TdmsSource;
 use super::time::format_rfc3339;
 use super::uff58::UffSource;
@@ -44,10 +45,15 @@ pub struct RecordingInfo {
     pub total_frames: Option<u64>,
     /// Where the channel layout came from.
     pub layout: LayoutSource,
-    /// Recording start time, RFC 3339, from the map.
+    /// Recording start time, RFC 3339: the map's, else the file's (TDMS `wf_start_time`, MDF4
+    /// header start time).
     pub start_time: Option<String>,
-    /// Axle serial number, from the map.
+    /// Axle serial number: the map's, else the file's (a TDMS root property, the MDF4 header
+    /// comment; names in [`crate::ingest::tdms`] and [`crate::ingest::mdf4`]).
     pub axle_serial: Option<String>,
+    /// What the reader noticed and did not refuse, one sentence each (e.g. a map serial that
+    /// differs from the file's); the commands print them.
+    pub warnings: Vec<String>,
 }
 
 enum Source {
@@ -96,6 +102,12 @@ pub(crate) fn recording_endings() -> String {
 /// True when `file_name` ends in a recording format's ending (any case).
 pub fn is_recording_file_name(file_name: &str) -> bool {
     format_of_name(file_name).is_some()
+}
+
+/// True when a file of this name may state its own start time and axle serial (TDMS, MDF4), so
+/// that opening it can tell what its map does not.
+pub fn states_own_metadata(path: &Path) -> bool {
+    matches!(format_of(path), Ok(Format::Tdms | Format::Mdf4))
 }
 
 fn format_of_name(file_name: &str) -> Option<Format> {
@@ -321,6 +333,7 @@ impl RecordingReader {
                 layout: sel.layout,
                 start_time: sel.map.start_time,
                 axle_serial: sel.map.axle_serial,
+                warnings: Vec::new(),
             },
             source: Source::Uff(uff),
             frames_read: 0,
@@ -343,6 +356,8 @@ impl RecordingReader {
                 .and_then(|&i| tdms.start_unix_s(i))
                 .map(format_rfc3339)
         });
+        let mut warnings = Vec::new();
+        let axle_serial = serial::merge(sel.map.axle_serial, tdms.serial(), &mut warnings);
         Ok(RecordingReader {
             info: RecordingInfo {
                 source: path.to_path_buf(),
@@ -351,7 +366,8 @@ impl RecordingReader {
                 channels: sel.map.channels,
                 layout: sel.layout,
                 start_time,
-                axle_serial: sel.map.axle_serial,
+                axle_serial,
+                warnings,
             },
             source: Source::Tdms(tdms),
             frames_read: 0,
@@ -375,6 +391,8 @@ impl RecordingReader {
                 .and_then(|&i| mdf.start_unix_s(i))
                 .map(format_rfc3339)
         });
+        let mut warnings = Vec::new();
+        let axle_serial = serial::merge(sel.map.axle_serial, mdf.serial(), &mut warnings);
         Ok(RecordingReader {
             info: RecordingInfo {
                 source: path.to_path_buf(),
@@ -383,7 +401,8 @@ impl RecordingReader {
                 channels: sel.map.channels,
                 layout: sel.layout,
                 start_time,
-                axle_serial: sel.map.axle_serial,
+                axle_serial,
+                warnings,
             },
             source: Source::Mdf4(mdf),
             frames_read: 0,
@@ -416,6 +435,7 @@ impl RecordingReader {
                 layout,
                 start_time: map.start_time,
                 axle_serial: map.axle_serial,
+                warnings: Vec::new(),
             },
             source: Source::Wav(wav),
             frames_read: 0,
@@ -461,6 +481,7 @@ impl RecordingReader {
                 layout,
                 start_time: map.start_time,
                 axle_serial: map.axle_serial,
+                warnings: Vec::new(),
             },
             source: Source::Csv(csv),
             frames_read: 0,
@@ -470,6 +491,15 @@ impl RecordingReader {
     /// Rate, channel descriptions, frame count (if known) and layout source.
     pub fn info(&self) -> &RecordingInfo {
         &self.info
+    }
+
+    /// Reads the rest of the file into a [`Recording`] (as [`read_recording`], after the caller
+    /// has looked at [`Self::info`], e.g. to print its warnings).
+    ///
+    /// # Errors
+    /// As [`RecordingReader::next_block`].
+    pub fn into_recording(self) -> Result<Recording> {
+        read_all(self)
     }
 
     /// Frames delivered so far.

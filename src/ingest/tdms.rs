@@ -9,7 +9,7 @@
 //! |---|---|
 //! | lead-in | tag `TDSm`, versions 4712 and 4713, little-endian; the big-endian flag is a [`IngestError::TdmsUnsupported`] |
 //! | objects | paths `/'group'/'channel'` (`''` is a quote inside a name); root and group objects carry no samples |
-//! | properties | all types are parsed; used: `wf_increment` (s, → rate), `wf_start_time` (→ start time), `unit_string`, `NI_ChannelName` (another name a map may use) |
+//! | properties | all types are parsed; used: `wf_increment` (s, → rate), `wf_start_time` (→ start time), `unit_string`, `NI_ChannelName` (another name a map may use); a root (file) property naming the unit's serial (`serial`, `Serial Number`, `UUT_serial`, `DUT serial`, `axle_serial`, …: any case, separators ignored) → axle serial, unless the map gives one |
 //! | raw data index | new index, "same as the previous segment" (`0x00000000`), "no data here" (`0xFFFFFFFF`); DAQmx indexes are a [`IngestError::TdmsUnsupported`] |
 //! | object list | `kTocNewObjList` replaces the list, its absence keeps the previous segment's list and updates or appends; a segment without metadata repeats the previous layout |
 //! | raw data | contiguous and interleaved, several chunks per segment, a last chunk cut short (as a writer that stopped leaves it), a last segment whose length is unknown (`0xFFFFFFFFFFFFFFFF`) |
@@ -21,6 +21,7 @@
 
 use super::ChannelSpec;
 use super::file_channels::FileChannel;
+use super::serial::FileSerial;
 use super::wav::ReadSeek;
 use crate::error::{Error, IngestError, Result};
 use std::collections::HashMap;
@@ -392,6 +393,8 @@ fn property_value(m: &mut Meta, code: u32, name: &str) -> Result<Value> {
 /// The file's structure after the walk over all segments.
 struct Layout {
     objects: Vec<Object>,
+    /// The axle serial among the root (file) properties, the last one written.
+    serial: Option<FileSerial>,
 }
 
 /// Walks every segment of the file (see the [module docs](self)).
@@ -402,6 +405,7 @@ fn walk(r: &mut dyn ReadSeek, file_bytes: u64, path: &Path) -> Result<Layout> {
     let mut list: Vec<(usize, Option<RawIndex>)> = Vec::new();
     let mut pos: u64 = 0;
     let mut segment = 0usize;
+    let mut serial = None;
     let truncated = |segment: usize, part: &str, needed_bytes: u64| {
         Error::Ingest(IngestError::TdmsTruncated {
             path: path.to_path_buf(),
@@ -581,6 +585,10 @@ fn walk(r: &mut dyn ReadSeek, file_bytes: u64, path: &Path) -> Result<Layout> {
                         ("wf_start_time", Value::Time(t)) => o.start_unix_s = Some(t),
                         ("unit_string", Value::Text(u)) => o.unit = u,
                         ("NI_ChannelName", Value::Text(n)) => o.ni_name = Some(n),
+                        // Bench software names the unit under test in the file's properties.
+                        (key, Value::Text(v)) if o.path == "/" => {
+                            serial = FileSerial::of(key, &v).or(serial.take());
+                        }
                         _ => {}
                     }
                 }
@@ -596,7 +604,7 @@ fn walk(r: &mut dyn ReadSeek, file_bytes: u64, path: &Path) -> Result<Layout> {
             break;
         }
     }
-    Ok(Layout { objects })
+    Ok(Layout { objects, serial })
 }
 
 /// Reads a full raw data index of `len` bytes (after its length field).
@@ -805,6 +813,7 @@ pub(crate) struct TdmsSource {
     outputs: Vec<Output>,
     frames_read: u64,
     scratch: Vec<u8>,
+    serial: Option<FileSerial>,
 }
 
 struct Output {
@@ -870,7 +879,13 @@ impl TdmsSource {
             outputs: Vec::new(),
             frames_read: 0,
             scratch: Vec::new(),
+            serial: layout.serial,
         })
+    }
+
+    /// The axle serial among the file's root properties ([`super::serial::is_serial_key`]).
+    pub(crate) fn serial(&self) -> Option<&FileSerial> {
+        self.serial.as_ref()
     }
 
     /// The file's channels with data, in the order the file first lists them.

@@ -1,6 +1,7 @@
 //! Finding recordings in a folder: which files are recordings, when each was recorded (sidecar
-//! `start_time`, else the file's modification time), which axle it belongs to (sidecar
-//! `axle_serial`, else a file-name pattern), its content hash (its identity in the history), and
+//! `start_time`, else the start time a TDMS or MDF4 file states, else the file's modification
+//! time), which axle it belongs to (sidecar `axle_serial`, else the serial a TDMS or MDF4 file
+//! states, else a file-name pattern), its content hash (its identity in the history), and
 //! whether it is complete enough to read (a file still being written is left alone).
 
 use crate::error::MonitorError;
@@ -12,23 +13,26 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use sha2::{Digest, Sha256};
 
 use crate::error::{Error, Result};
-use crate::ingest::ChannelMap;
 pub use crate::ingest::time::{format_rfc3339, parse_rfc3339};
+use crate::ingest::{ChannelMap, ReadOptions, RecordingReader};
 
 /// Where a recording's time came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TimeSource {
     /// The sidecar's `start_time`.
     Sidecar,
+    /// The start time the file states (TDMS `wf_start_time`, MDF4 header start time).
+    FileMetadata,
     /// The recording file's modification time.
     FileTime,
 }
 
 impl TimeSource {
-    /// `sidecar` or `file_time`, as stored in the history.
+    /// `sidecar`, `file_metadata` or `file_time`, as stored in the history.
     pub fn as_str(self) -> &'static str {
         match self {
             TimeSource::Sidecar => "sidecar",
+            TimeSource::FileMetadata => "file_metadata",
             TimeSource::FileTime => "file_time",
         }
     }
@@ -39,17 +43,20 @@ impl TimeSource {
 pub enum SerialSource {
     /// The sidecar's `axle_serial`.
     Sidecar,
+    /// The serial the file states (a TDMS root property, the MDF4 header comment).
+    FileMetadata,
     /// The file name, through the serial pattern.
     FileName,
-    /// Neither: the recording is filed under [`UNKNOWN_SERIAL`].
+    /// None of these: the recording is filed under [`UNKNOWN_SERIAL`].
     Unknown,
 }
 
 impl SerialSource {
-    /// `sidecar`, `file_name` or `unknown`, as stored in the history.
+    /// `sidecar`, `file_metadata`, `file_name` or `unknown`, as stored in the history.
     pub fn as_str(self) -> &'static str {
         match self {
             SerialSource::Sidecar => "sidecar",
+            SerialSource::FileMetadata => "file_metadata",
             SerialSource::FileName => "file_name",
             SerialSource::Unknown => "unknown",
         }
@@ -198,7 +205,9 @@ fn match_from(tokens: &[Token], s: &[char], capture: &mut Option<(usize, usize)>
 }
 
 /// Describes a recording: its time, serial and size. The sidecar is read leniently here (an
-/// unreadable sidecar gives the file time and no serial); reading the recording reports it.
+/// unreadable sidecar gives the file time and no serial); reading the recording reports it. A
+/// TDMS or MDF4 file is opened (its metadata walked) when the sidecar lacks the time or the
+/// serial, since the file may state them; one that cannot be opened states none here.
 ///
 /// # Errors
 /// [`Error::Io`] when the file's metadata cannot be read.
@@ -211,9 +220,27 @@ pub fn describe(path: &Path, pattern: Option<&SerialPattern>) -> Result<Candidat
         .as_ref()
         .and_then(|m| m.start_time.as_deref())
         .and_then(parse_rfc3339);
-    let (recorded_at_unix_s, time_source) = match sidecar_time {
-        Some(t) => (t, TimeSource::Sidecar),
-        None => (
+    let sidecar_serial = map
+        .as_ref()
+        .and_then(|m| m.axle_serial.clone())
+        .filter(|s| !s.trim().is_empty());
+    // The reader gives the map's time and serial first, so what it adds is the file's.
+    let (file_time, file_serial) = match (&sidecar_time, &sidecar_serial) {
+        (None, _) | (_, None) if crate::ingest::states_own_metadata(path) => {
+            match RecordingReader::open(path, &ReadOptions::default()) {
+                Ok(r) => (
+                    r.info().start_time.as_deref().and_then(parse_rfc3339),
+                    r.info().axle_serial.clone(),
+                ),
+                Err(_) => (None, None),
+            }
+        }
+        _ => (None, None),
+    };
+    let (recorded_at_unix_s, time_source) = match (sidecar_time, file_time) {
+        (Some(t), _) => (t, TimeSource::Sidecar),
+        (None, Some(t)) => (t, TimeSource::FileMetadata),
+        (None, None) => (
             meta.modified().ok().map_or(0.0, system_time_unix_s),
             TimeSource::FileTime,
         ),
@@ -222,9 +249,10 @@ pub fn describe(path: &Path, pattern: Option<&SerialPattern>) -> Result<Candidat
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let (serial, serial_source) = match map.as_ref().and_then(|m| m.axle_serial.clone()) {
-        Some(s) if !s.trim().is_empty() => (s, SerialSource::Sidecar),
-        _ => match pattern.and_then(|p| p.serial_of(&name)) {
+    let (serial, serial_source) = match (sidecar_serial, file_serial) {
+        (Some(s), _) => (s, SerialSource::Sidecar),
+        (None, Some(s)) => (s, SerialSource::FileMetadata),
+        (None, None) => match pattern.and_then(|p| p.serial_of(&name)) {
             Some(s) => (s, SerialSource::FileName),
             None => (UNKNOWN_SERIAL.to_string(), SerialSource::Unknown),
         },

@@ -35,7 +35,7 @@ struct CutColumns {
 }
 
 /// The name of tracked order `order` (`mesh_1x`), else `order <value>`.
-fn order_name(r: &RunUp, order: f64) -> String {
+pub(super) fn order_name(r: &RunUp, order: f64) -> String {
     r.orders
         .iter()
         .find(|o| o.order == order)
@@ -43,7 +43,7 @@ fn order_name(r: &RunUp, order: f64) -> String {
 }
 
 /// The unit of channel `name`'s amplitudes: its spectrum's unit, else empty.
-fn unit_of<'a>(analysis: &'a Analysis, name: &str) -> &'a str {
+pub(super) fn unit_of<'a>(analysis: &'a Analysis, name: &str) -> &'a str {
     analysis
         .spectra
         .iter()

@@ -270,19 +270,26 @@ impl FileBlocks<'_> {
     /// The text of a `##TX` or `##MD` block at `at` (empty for NIL), up to its first NUL; for
     /// `##MD`, the content of its first `<TX>` element, else its text without tags.
     pub fn text(&mut self, at: u64, from: &str) -> Result<String> {
-        if at == 0 {
-            return Ok(String::new());
-        }
-        let b = self.block(at, &[b"##TX", b"##MD"], from, MAX_META_BLOCK_BYTES)?;
-        let end = b.data.iter().position(|&c| c == 0).unwrap_or(b.data.len());
-        let text = String::from_utf8_lossy(&b.data[..end]).into_owned();
-        if &b.id == b"##MD" {
+        let (text, is_md) = self.raw_text(at, from)?;
+        if is_md {
             return Ok(match (text.find("<TX>"), text.find("</TX>")) {
                 (Some(s), Some(e)) if e >= s + 4 => text[s + 4..e].trim().to_string(),
                 _ => without_tags(&text),
             });
         }
         Ok(text)
+    }
+
+    /// The text of a `##TX` or `##MD` block at `at` (empty for NIL) up to its first NUL, as
+    /// stored (XML for `##MD`), and whether it is an `##MD` block.
+    pub fn raw_text(&mut self, at: u64, from: &str) -> Result<(String, bool)> {
+        if at == 0 {
+            return Ok((String::new(), false));
+        }
+        let b = self.block(at, &[b"##TX", b"##MD"], from, MAX_META_BLOCK_BYTES)?;
+        let end = b.data.iter().position(|&c| c == 0).unwrap_or(b.data.len());
+        let text = String::from_utf8_lossy(&b.data[..end]).into_owned();
+        Ok((text, &b.id == b"##MD"))
     }
 }
 

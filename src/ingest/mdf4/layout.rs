@@ -6,6 +6,7 @@ use super::conversion::{Conversion, Converted, read_conversion};
 use super::decode::{Decode, Field, Layout, data_type_name, layout};
 use super::stream::{Fragment, fragments};
 use crate::error::{Error, IngestError, Result};
+use crate::ingest::serial::FileSerial;
 use std::collections::{HashMap, HashSet};
 
 /// Length of the identification block, bytes.
@@ -14,6 +15,8 @@ const ID_BYTES: u64 = 64;
 const HD_AT: u64 = 64;
 /// `hd_time_flags`: the start time is local time (no UTC offset known).
 const HD_LOCAL_TIME: u8 = 1;
+/// The header's link to its comment (`hd_md_comment`).
+const HD_MD_COMMENT: usize = 5;
 /// `cg_flags`: the group holds variable-length signal data.
 const CG_VLSD: u16 = 1;
 /// `cg_flags`: the group's master lies in another group (MDF 4.2).
@@ -114,6 +117,8 @@ impl Group {
 pub(super) struct FileLayout {
     /// `hd_start_time_ns` as s since the Unix epoch, when given in UTC and not zero.
     pub start_unix_s: Option<f64>,
+    /// The axle serial in the header comment's `common_properties`.
+    pub serial: Option<FileSerial>,
     pub data_groups: Vec<DataGroup>,
     pub groups: Vec<Group>,
 }
@@ -171,6 +176,11 @@ pub(super) fn walk(fb: &mut FileBlocks) -> Result<FileLayout> {
     let time_flags = hd.u8(&path, 12, "hd_time_flags")?;
     let start_unix_s =
         (start_ns != 0 && time_flags & HD_LOCAL_TIME == 0).then_some(start_ns as f64 * 1e-9);
+    // The comment holds no samples: one that cannot be read gives no serial, never an error.
+    let serial = match fb.raw_text(hd.link(HD_MD_COMMENT), "##HD (hd_md_comment)") {
+        Ok((xml, true)) => xml_serial(&xml),
+        _ => None,
+    };
     let mut data_groups = Vec::new();
     let mut groups = Vec::new();
     let mut seen = HashSet::new();
@@ -223,9 +233,73 @@ pub(super) fn walk(fb: &mut FileBlocks) -> Result<FileLayout> {
     }
     Ok(FileLayout {
         start_unix_s,
+        serial,
         data_groups,
         groups,
     })
+}
+
+/// `text` with the five predefined XML entities replaced (`&amp;` last, so `&amp;lt;` stays
+/// `&lt;`).
+fn xml_unescape(text: &str) -> String {
+    text.replace("&lt;", "<")
+        .replace("&gt;", ">")
+        .replace("&quot;", "\"")
+        .replace("&apos;", "'")
+        .replace("&amp;", "&")
+}
+
+/// The value of attribute `key` among a tag's attributes `attrs` (`name="serial" type="string"`).
+fn xml_attribute(attrs: &str, key: &str) -> Option<String> {
+    let mut rest = attrs;
+    loop {
+        let (k, v) = rest.split_once('=')?;
+        let v = v.trim_start();
+        let quote = v.chars().next().filter(|q| *q == '"' || *q == '\'')?;
+        let (value, after) = v[1..].split_once(quote)?;
+        if k.trim() == key {
+            return Some(xml_unescape(value));
+        }
+        rest = after;
+    }
+}
+
+/// The axle serial of a header comment (`<HDcomment>` XML): the first `<e name="…">` whose name,
+/// after the names of the `<tree>`s around it, says serial (`serial`, `axle_serial`, a `serial`
+/// in a tree `DUT` or `UUT`, …; see [`crate::ingest::serial::is_serial_key`]), as asammdf and bench software write the
+/// `common_properties`. A `serial` in another tree (e.g. `DAQ`) is the hardware's, not the axle's.
+fn xml_serial(xml: &str) -> Option<FileSerial> {
+    let mut trees: Vec<String> = Vec::new();
+    let mut rest = xml;
+    while let Some((_, after)) = rest.split_once('<') {
+        let (tag, after) = after.split_once('>')?;
+        rest = after;
+        let (element, attrs) = tag.split_once(char::is_whitespace).unwrap_or((tag, ""));
+        let empty = attrs.trim_end().ends_with('/');
+        match element {
+            "tree" if !empty => trees.push(xml_attribute(attrs, "name").unwrap_or_default()),
+            "/tree" => {
+                trees.pop();
+            }
+            "e" if !empty => {
+                let Some(name) = xml_attribute(attrs, "name") else {
+                    continue;
+                };
+                let (text, _) = rest.split_once('<')?;
+                let key = trees
+                    .iter()
+                    .chain(std::iter::once(&name))
+                    .cloned()
+                    .collect::<Vec<_>>()
+                    .join(" ");
+                if let Some(s) = FileSerial::of(&key, &xml_unescape(text)) {
+                    return Some(s);
+                }
+            }
+            _ => {}
+        }
+    }
+    None
 }
 
 /// Appends the channel groups of the `##CG` chain at `at` of data group `dg`.
@@ -467,4 +541,28 @@ fn channels(fb: &mut FileBlocks, mut at: u64, g: &mut Group, data_bytes: usize) 
         at = cn.link(0);
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn header_comment_serial_is_an_e_element_named_serial_alone_or_in_a_unit_tree() {
+        let serial = |xml: &str| xml_serial(xml).map(|s| (s.property, s.value));
+        let asammdf = "<HDcomment>\n<TX>run 7</TX>\n<common_properties>\n<e name=\"author\">bench</e>\n<e name=\"serial_number\">AX-0213</e>\n</common_properties>\n</HDcomment>";
+        assert_eq!(
+            serial(asammdf),
+            Some(("serial_number".into(), "AX-0213".into()))
+        );
+        let trees = r#"<HDcomment><common_properties><tree name="DAQ"><e name="serial">NI-77</e></tree><tree name='UUT'><e type="string" name='Serial'>A&amp;B 9</e></tree></common_properties></HDcomment>"#;
+        assert_eq!(serial(trees), Some(("UUT Serial".into(), "A&B 9".into())));
+        for none in [
+            "<HDcomment><TX>serial AX-1</TX></HDcomment>",
+            "<HDcomment><common_properties><e name=\"serial\"/><e name=\"serial\">  </e></common_properties></HDcomment>",
+            "<HDcomment><common_properties><e name=\"serial\">AX",
+        ] {
+            assert_eq!(serial(none), None, "{none}");
+        }
+    }
 }

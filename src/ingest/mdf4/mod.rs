@@ -11,7 +11,7 @@
 //! | part | read |
 //! |---|---|
 //! | identification | `MDF     `, versions 4.00 … 4.x; MDF 3 and unfinalized files (`UnFinMF `) are unsupported |
-//! | header | `hd_start_time_ns` (UTC) → start time, plus the first time stamp of the group read |
+//! | header | `hd_start_time_ns` (UTC) → start time, plus the first time stamp of the group read; the comment's `common_properties` `<e name="serial">` (or `axle_serial`, `serial_number`, a `serial` in a `<tree name="DUT">` or `UUT`, …) → axle serial, unless the map gives one |
 //! | channel groups | every `##CG` of every `##DG`; names from `cg_tx_acq_name` (else `group <n>`, counted over the file as asammdf does) |
 //! | channels | name (`cn_tx_name`), unit (`cn_md_unit`, else the conversion's `cc_md_unit`); masters are the groups' time bases, not channels |
 //! | data types | unsigned and signed integers of 1 … 64 bits at any bit offset, IEEE floats of 16, 32, 64 bits; little- and big-endian; virtual channels (the record index) |

@@ -427,6 +427,11 @@ impl Mdf4Source {
         Some(self.layout.start_unix_s? + self.time[g].t0_s.unwrap_or(0.0))
     }
 
+    /// The axle serial in the header comment's `common_properties`.
+    pub(crate) fn serial(&self) -> Option<&crate::ingest::serial::FileSerial> {
+        self.layout.serial.as_ref()
+    }
+
     /// What would give file channel `index` its rate: `time master channel`, and why its group's
     /// master is none when it has a master of another kind.
     pub(crate) fn rate_property(&self, index: usize) -> String {
