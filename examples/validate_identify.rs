@@ -109,6 +109,8 @@ fn main() -> anyhow::Result<()> {
     let rate_hz: f64 = arg(&args, "--rate-hz", 4000.0);
     // Only the identification's bias and spread (e.g. to decide what a new rate identifies).
     let identify_only = args.iter().any(|a| a == "--identify-only");
+    // The first axle's index (to continue a run; the axles' seeds follow their index).
+    let first: usize = arg(&args, "--first", 0);
     let out = PathBuf::from(arg(&args, "--out", "out/validate_identify".to_string()));
     std::fs::create_dir_all(&out)?;
     let ctx = LibraryContext::load_dir(std::path::Path::new("models"))?;
@@ -144,7 +146,8 @@ fn main() -> anyhow::Result<()> {
     let mut errors: std::collections::BTreeMap<String, Vec<(f64, f64, bool, bool)>> =
         Default::default();
     let mut id_times = Vec::new();
-    for a in 0..axles {
+    let mut id_failed = Vec::new();
+    for a in first..axles {
         let mut cfg = ctx.config.clone();
         cfg.seed = 90_000 + a as u64;
         let draw = Draw::new(&cfg, &ctx.housing, 0);
@@ -162,14 +165,21 @@ fn main() -> anyhow::Result<()> {
             rate_hz,
         )?;
         let t0 = std::time::Instant::now();
-        let model = identify(
+        let model = match identify(
             &cal,
             &ctx,
             &IdentifyOptions {
                 backlash_mm: Some(b_told),
                 ..IdentifyOptions::default()
             },
-        )?;
+        ) {
+            Ok(m) => m,
+            Err(e) => {
+                eprintln!("axle {a}: identification failed: {e}");
+                id_failed.push(a);
+                continue;
+            }
+        };
         id_times.push(t0.elapsed().as_secs_f64());
         for p in &model.parameters {
             if let Some(t) = truth(&draw, &ctx, &p.name) {
@@ -189,7 +199,7 @@ fn main() -> anyhow::Result<()> {
         }
         eprintln!(
             "axle {a}: identified in {:.1} s; k0 {:.3} (truth {:.3}), ζ {:.4} ({:.4}), e_h2 {:.2} ({:.2})",
-            id_times[a],
+            id_times[id_times.len() - 1],
             model.get("k0_factor").map_or(f64::NAN, |p| p.value),
             draw.k0_factor,
             model.get("zeta").map_or(f64::NAN, |p| p.value),
@@ -270,11 +280,11 @@ fn main() -> anyhow::Result<()> {
         }
     }
     println!(
-        "identification on {axles} held-out axles at {rate_hz} Hz (median {:.1} s each)",
+        "identification on axles {first}..{axles} held out, at {rate_hz} Hz (median {:.1} s each; failed: {id_failed:?})",
         {
             let mut t = id_times.clone();
             t.sort_by(f64::total_cmp);
-            t[t.len() / 2]
+            t.get(t.len() / 2).copied().unwrap_or(f64::NAN)
         }
     );
     println!(

@@ -67,12 +67,18 @@ where
             let (lo, hi) = opts.bounds[j];
             let h = opts.step[j];
             if !opts.central {
-                let b = (p[j] + h).min(hi);
-                let a = if b > p[j] { p[j] } else { (p[j] - h).max(lo) };
-                let mut q = p.to_vec();
-                q[j] = if b > p[j] { b } else { a };
-                let rq = f(&q)?;
-                let d = q[j] - p[j];
+                // Forward where the bound allows, else backward; and backward where the model
+                // cannot be evaluated forward (e.g. a run that loses a speed bin the fit uses).
+                let (b, a) = ((p[j] + h).min(hi), (p[j] - h).max(lo));
+                let (x, rq) = [b, a]
+                    .into_iter()
+                    .filter(|&x| x != p[j])
+                    .find_map(|x| {
+                        let mut q = p.to_vec();
+                        q[j] = x;
+                        f(&q).map(|rq| (x, rq))
+                    })?;
+                let d = x - p[j];
                 return Some(r0.iter().zip(&rq).map(|(u, v)| (v - u) / d).collect());
             }
             let (a, b) = ((p[j] - h).max(lo), (p[j] + h).min(hi));
