@@ -63,6 +63,7 @@ fn bench(c: &mut Criterion) {
     let processor = analysis_processor(
         FeatureOptions::new(Kinematics::paper()),
         BlockOptions::default(),
+        Default::default(),
     );
     let opts = MonitorOptions {
         jobs: 2,
@@ -110,7 +111,8 @@ fn bench(c: &mut Criterion) {
         cache_dir: Some(tmp.path().join("cache")),
         progress: axlediag::progress::Progress::none(),
     };
-    let diagnosing = monitor::diagnosis_processor(ctx, dopts, BlockOptions::default());
+    let diagnosing =
+        monitor::diagnosis_processor(ctx, dopts, BlockOptions::default(), Default::default());
     // Warm the cache: one file through the processor.
     diagnosing(&monitor::Job::alone(&dir.join("run_000.wav"), "AX-1")).expect("warm-up diagnosis");
     batch("40_files_10s_11ch_jobs2_diagnosed_warm_cache", &*diagnosing);

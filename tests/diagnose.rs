@@ -757,3 +757,88 @@ fn channels_are_compared_by_role_whatever_the_bench_calls_them() {
         assert!(err.contains(key), "{err}");
     }
 }
+
+#[test]
+fn a_recording_without_tacho_or_torque_is_diagnosed_from_the_stated_speed_and_torque() {
+    // The bench recording with its tacho and its torque flanges taken away, its speed stated 5 %
+    // off and its torque stated as the cycle the bench ran: the mesh line gives the speed back,
+    // the stated torque cuts the run into the same phases, and the verdict is the same.
+    let name = "light_2304rpm_76nm_dcf.wav";
+    let ctx = context(bundled_config());
+    let opts = DiagnoseOptions {
+        cache_dir: Some(shared_cache().to_path_buf()),
+        progress: axlediag::progress::Progress::none(),
+    };
+    let rec = read_recording(&data(name), &ReadOptions::default()).unwrap();
+    let m_own = measure(&rec, &ctx.feature_options(), &ctx.config).expect("measure");
+    let own = diagnose_measured(&rec.source, &m_own, &ctx, &opts)
+        .expect("diagnosis")
+        .0;
+
+    let mut bare = rec.clone();
+    bare.channels
+        .retain(|c| !matches!(c.spec.kind, ChannelKind::Tacho | ChannelKind::Torque));
+    assert!(
+        measure(&bare, &ctx.feature_options(), &ctx.config).is_err(),
+        "no tacho and no stated speed: refused"
+    );
+    // 8 s of drive 76.5 N·m, coast −40 % and float, thirds.
+    let stated = axlediag::diagnose::Stated::from_flags(
+        Some(2304.0 * 1.05),
+        None,
+        Some("0:76.5,2.6667:-30.6,5.3333:0"),
+    )
+    .unwrap();
+    let note = stated
+        .apply(&mut bare)
+        .unwrap()
+        .expect("a note of what was stated");
+    assert!(
+        note.contains("refined") && note.contains("coast -30.6"),
+        "{note}"
+    );
+    let m = measure(
+        &bare,
+        &stated.feature_options(ctx.feature_options()),
+        &ctx.config,
+    )
+    .expect("measure with stated speed and torque");
+    assert_eq!(m.segments.len(), m_own.segments.len());
+    for (s, s0) in m.segments.iter().zip(&m_own.segments) {
+        assert_eq!(s.regime, s0.regime);
+        assert!(
+            (s.speed_rpm - s0.speed_rpm).abs() < 0.005 * s0.speed_rpm,
+            "speed {} from the mesh line against the tacho's {}",
+            s.speed_rpm,
+            s0.speed_rpm
+        );
+        assert!((s.torque_nm - s0.torque_nm).abs() < 0.05 * 76.5 + 1.0);
+    }
+    let d = diagnose_measured(&bare.source, &m, &ctx, &opts)
+        .expect("diagnosis")
+        .0;
+    eprintln!(
+        "stated: {:?} {:?}; measured: {:?} {:?}",
+        d.verdict.most_likely_class,
+        d.verdict.class_probability,
+        own.verdict.most_likely_class,
+        own.verdict.class_probability
+    );
+    assert!(d.verdict.fit.explained, "{:?}", d.verdict.fit);
+    assert_eq!(d.verdict.most_likely_class, own.verdict.most_likely_class);
+    assert_eq!(d.verdict.class, own.verdict.class);
+    let (p, p0) = (
+        d.verdict.class_probability.unwrap(),
+        own.verdict.class_probability.unwrap(),
+    );
+    for c in 0..3 {
+        assert!(
+            (p[c] - p0[c]).abs() <= 0.1,
+            "stated {p:?} against measured {p0:?}"
+        );
+    }
+    // A stated torque where the bench measured one is refused, naming the channel.
+    let mut measured = rec.clone();
+    let err = stated.apply(&mut measured).unwrap_err().to_string();
+    assert!(err.contains("torque_in"), "{err}");
+}

@@ -362,6 +362,7 @@ fn trend_csvs_read_back_column_true_and_serials_get_their_own_folders() -> axled
     let p = analysis_processor(
         axlediag::FeatureOptions::new(axlediag::Kinematics::paper()),
         axlediag::BlockOptions::default(),
+        Default::default(),
     );
     let opts = MonitorOptions {
         jobs: 1,

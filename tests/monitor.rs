@@ -71,6 +71,7 @@ fn processor() -> Box<Processor> {
     analysis_processor(
         FeatureOptions::new(Kinematics::paper()),
         BlockOptions::default(),
+        Default::default(),
     )
 }
 
@@ -735,8 +736,12 @@ fn each_axle_is_identified_from_its_first_calibration_and_diagnosed_against_it()
         cache_dir: Some(tmp.path().join("cache")),
         progress: axlediag::progress::Progress::none(),
     };
-    let processor =
-        monitor::diagnosis_processor(std::sync::Arc::new(ctx), dopts, BlockOptions::default());
+    let processor = monitor::diagnosis_processor(
+        std::sync::Arc::new(ctx),
+        dopts,
+        BlockOptions::default(),
+        Default::default(),
+    );
     let db = tmp.path().join("h.sqlite");
     let mut store = Store::open(&db)?;
     let stop = AtomicBool::new(false);
@@ -857,5 +862,97 @@ fn tdms_and_mdf4_files_without_a_sidecar_serial_are_stored_under_the_serial_they
     assert_eq!(row("tdms_serial.tdms"), stated("AX-0107", "ok"));
     assert_eq!(row("mdf4_serial.mf4"), stated("AX-0213", "failed"));
     assert_eq!(row("AX-1_0000.wav").1, "sidecar");
+    Ok(())
+}
+
+#[test]
+fn a_bench_without_tacho_or_torque_is_monitored_from_one_map_and_the_stated_operating_point()
+-> Result<()> {
+    // A bench that records three accelerometers only, as bare CSV with no sidecars: one map for
+    // the folder, the speed and the torque cycle stated. A recording of the same folder that has
+    // its own sidecar, tacho and torque keeps them.
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("rec");
+    std::fs::create_dir_all(&dir).unwrap();
+    let data = crate::common::root().join("data");
+    let stem = "moderate_1311rpm_284nm_b025_dcf";
+    let csv = std::fs::read_to_string(data.join(format!("{stem}.csv"))).unwrap();
+    let bare: String = csv
+        .lines()
+        .map(|l| l.splitn(5, ',').take(4).collect::<Vec<_>>().join(",") + "\n")
+        .collect();
+    assert!(bare.starts_with("time_s,acc_pinion,acc_ring,acc_diff\n"));
+    std::fs::write(dir.join("AX-7_bare.csv"), &bare).unwrap();
+    for ext in ["csv", "toml"] {
+        std::fs::copy(
+            data.join(format!("{stem}.{ext}")),
+            dir.join(format!("AX-8_full.{ext}")),
+        )
+        .unwrap();
+    }
+    let sidecar = std::fs::read_to_string(data.join(format!("{stem}.toml"))).unwrap();
+    let channels: Vec<&str> = sidecar.split("[[channel]]").collect();
+    let map = tmp.path().join("bench.toml");
+    std::fs::write(
+        &map,
+        format!(
+            "[[channel]]{}[[channel]]{}[[channel]]{}",
+            channels[1], channels[2], channels[3]
+        ),
+    )
+    .unwrap();
+    let ctx = axlediag::diagnose::LibraryContext::load_dir(&crate::common::root().join("models"))?;
+    let dopts = axlediag::DiagnoseOptions {
+        cache_dir: Some(tmp.path().join("cache")),
+        progress: axlediag::progress::Progress::none(),
+    };
+    let plan = monitor::ReadPlan {
+        channel_map: Some(map),
+        rate_hz: None,
+        stated: axlediag::diagnose::Stated::from_flags(
+            Some(1250.0),
+            None,
+            Some("0:284,1:-113.6,2:0"),
+        )?,
+    };
+    let processor = monitor::diagnosis_processor(
+        std::sync::Arc::new(ctx),
+        dopts,
+        BlockOptions::default(),
+        plan,
+    );
+    let db = tmp.path().join("h.sqlite");
+    let mut store = Store::open(&db)?;
+    let stop = AtomicBool::new(false);
+    let mut rows = std::collections::BTreeMap::new();
+    let s = monitor::run_batch(&dir, &mut store, &*processor, &opts(2), &stop, &mut |e| {
+        if let Event::Stored {
+            path,
+            diagnosis: Some(d),
+            ..
+        } = e
+        {
+            rows.insert(path.file_name().unwrap().to_owned(), d.clone());
+        }
+    })?;
+    assert_eq!((s.ok, s.failed), (2, 0), "{s:?}");
+    let row = |n: &str| rows[std::ffi::OsStr::new(n)].clone();
+    let (bare_row, full_row) = (row("AX-7_bare.csv"), row("AX-8_full.csv"));
+    assert_eq!(
+        bare_row.against,
+        Some(DiagnosedAgainst::Population),
+        "{bare_row:?}"
+    );
+    assert_eq!(full_row.against, Some(DiagnosedAgainst::Population));
+    // The speed the history holds is the mesh line's, not the stated 1250 rpm.
+    let speed: f64 = store
+        .conn()
+        .query_row(
+            "SELECT speed_rpm_mean FROM recordings WHERE path LIKE '%AX-7_bare.csv'",
+            [],
+            |r| r.get(0),
+        )
+        .unwrap();
+    assert!((speed - 1311.0).abs() < 5.0, "{speed} rpm");
     Ok(())
 }

@@ -18,7 +18,7 @@ use axlediag::report::compare::write_comparison;
 /// Flags of `compare`.
 #[derive(Debug, Args)]
 pub struct CompareArgs {
-    /// The bench recording (.wav, .csv, .csv.gz).
+    /// The bench recording (.wav, .csv, .csv.gz, .tdms, .uff, .mf4).
     pub input: PathBuf,
     /// Total backlash of the model, mm (the other wear effects follow models/wear.toml).
     #[arg(long)]
@@ -32,6 +32,12 @@ pub struct CompareArgs {
     /// Channel map (TOML) instead of the sidecar.
     #[arg(long)]
     pub channels: Option<PathBuf>,
+    /// Sample rate, Hz (CSV without a time_s column).
+    #[arg(long)]
+    pub rate_hz: Option<f64>,
+    /// Speed and torque for recordings without a tacho or a torque channel.
+    #[command(flatten)]
+    pub stated: crate::cli::StatedArgs,
     /// Seed of the model recording's sensor noise.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -47,14 +53,17 @@ pub struct CompareArgs {
 pub fn run(a: &CompareArgs) -> anyhow::Result<ExitCode> {
     let ctx = a.library.context()?;
     let level = ctx.wear.level(a.wear.map(WearFlag::class), a.backlash_mm)?;
-    let rec = crate::cli::read_recording(
+    let stated = a.stated.stated()?;
+    let rec = crate::cli::read_stated(
         &a.input,
         &ReadOptions {
             channel_map: a.channels.clone(),
-            rate_hz: None,
+            rate_hz: a.rate_hz,
         },
+        &stated,
     )?;
-    let cmp = compare_to_model(&rec, &ctx, &level, a.seed)
+    let fopts = stated.feature_options(ctx.feature_options());
+    let cmp = compare_to_model(&rec, &ctx, &level, a.seed, &fopts)
         .with_context(|| format!("comparing {} with the model", a.input.display()))?;
     let report = write_comparison(&a.out, &a.input, &cmp)?;
     let (orders, speed, bench_m, bench_an) =

@@ -131,6 +131,9 @@ pub struct DiagnoseArgs {
     /// Sample rate, Hz (CSV without a time_s column).
     #[arg(long)]
     pub rate_hz: Option<f64>,
+    /// Speed and torque for recordings without a tacho or a torque channel.
+    #[command(flatten)]
+    pub stated: crate::cli::StatedArgs,
     /// Folder mode: also write each recording's report.html (slower: re-synthesizes the nearest signature).
     #[arg(long)]
     pub reports: bool,
@@ -174,7 +177,7 @@ fn read(a: &DiagnoseArgs, path: &Path) -> anyhow::Result<Recording> {
         channel_map: a.channels.clone(),
         rate_hz: a.rate_hz,
     };
-    crate::cli::read_recording(path, &ropts)
+    crate::cli::read_stated(path, &ropts, &a.stated.stated()?)
 }
 
 fn diagnose_one(
@@ -186,7 +189,8 @@ fn diagnose_one(
     report: bool,
 ) -> anyhow::Result<Done> {
     let rec = read(a, path)?;
-    let measured = measure(&rec, &ctx.feature_options(), &ctx.config)
+    let fopts = a.stated.stated()?.feature_options(ctx.feature_options());
+    let measured = measure(&rec, &fopts, &ctx.config)
         .with_context(|| format!("analyzing {}", path.display()))?;
     let (d, lib) = match baseline {
         Some(b) => diagnose_calibrated(path, &measured, b, ctx, opts),
@@ -204,7 +208,7 @@ fn diagnose_one(
     )?;
     let report = if report {
         Some(
-            axlediag::diagnose::report_evidence(&d, &rec, &lib, ctx)
+            axlediag::diagnose::report_evidence(&d, &rec, &lib, ctx, &fopts)
                 .and_then(|ev| axlediag::report::diagnosis::write(out, &d, &rec, &ev))
                 .with_context(|| format!("writing the report of {}", path.display()))?,
         )

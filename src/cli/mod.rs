@@ -271,6 +271,53 @@ pub fn warn_about(model: &GearModel) {
     }
 }
 
+/// What a user states about recordings without a tacho or a torque channel.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct StatedArgs {
+    /// Pinion speed, rpm, for recordings without a tacho: the centre of the search for the mesh
+    /// line in the vibration (refined ±10 %); a tacho, where there is one, measures it.
+    #[arg(long)]
+    pub speed_rpm: Option<f64>,
+    /// Input torque, N·m, for recordings without a torque channel: constant over the recording.
+    #[arg(long, conflicts_with = "torque_schedule")]
+    pub torque_nm: Option<f64>,
+    /// Input torque, for recordings without a torque channel: `time_s:torque_nm` steps, e.g.
+    /// `0:153,3.33:-61.2,6.67:0` (drive, coast, float), with 0.1 s ramps between.
+    #[arg(long)]
+    pub torque_schedule: Option<String>,
+}
+
+impl StatedArgs {
+    /// The stated operating point.
+    ///
+    /// # Errors
+    /// [`axlediag::Error::InvalidArgument`] for values out of range or a malformed schedule.
+    pub fn stated(&self) -> axlediag::Result<axlediag::diagnose::Stated> {
+        axlediag::diagnose::Stated::from_flags(
+            self.speed_rpm,
+            self.torque_nm,
+            self.torque_schedule.as_deref(),
+        )
+    }
+}
+
+/// Reads a whole recording ([`read_recording`]) and adds what the user stated about it (a torque
+/// channel from `--torque-nm`), saying so on the terminal.
+///
+/// # Errors
+/// The reader's errors, and a stated torque for a recording that has a torque channel.
+pub fn read_stated(
+    path: &Path,
+    opts: &axlediag::ingest::ReadOptions,
+    stated: &axlediag::diagnose::Stated,
+) -> anyhow::Result<axlediag::Recording> {
+    let mut rec = read_recording(path, opts)?;
+    if let Some(note) = stated.apply(&mut rec)? {
+        eprintln!("note: {}: {note}", path.display());
+    }
+    Ok(rec)
+}
+
 /// Warns on the terminal about what the reader of `path` noticed and did not refuse (e.g. an
 /// axle serial of the map that differs from the file's).
 pub fn warn_about_recording(path: &Path, info: &axlediag::ingest::RecordingInfo) {

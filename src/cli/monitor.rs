@@ -14,8 +14,8 @@ use axlediag::error::Error;
 use axlediag::features::{BlockOptions, FeatureOptions, Kinematics};
 use axlediag::model::GearModel;
 use axlediag::monitor::{
-    self, AlarmOptions, BatchSummary, Event, FileStatus, LimitScope, MonitorOptions, SerialPattern,
-    SettleOptions, Store,
+    self, AlarmOptions, BatchSummary, Event, FileStatus, LimitScope, MonitorOptions, ReadPlan,
+    SerialPattern, SettleOptions, Store,
 };
 
 /// Where alarm limits are learned.
@@ -71,6 +71,17 @@ pub struct MonitorArgs {
     /// Analyse only: store features and alarms, no diagnosis.
     #[arg(long)]
     pub analysis_only: bool,
+    /// Channel map (TOML) for the files that have no sidecar of their own; it states no serial
+    /// or start time (those are each file's).
+    #[arg(long)]
+    pub channels: Option<PathBuf>,
+    /// Sample rate, Hz (CSV without a time_s column).
+    #[arg(long)]
+    pub rate_hz: Option<f64>,
+    /// Speed and torque for recordings without a tacho or a torque channel (a recording that
+    /// measured them keeps its own).
+    #[command(flatten)]
+    pub stated: crate::cli::StatedArgs,
     /// Housing, wear, signature settings and cache of the diagnosis.
     #[command(flatten)]
     pub signatures: crate::cli::diagnose::SignatureFlags,
@@ -127,6 +138,32 @@ fn kinematics(model: Option<&Path>) -> anyhow::Result<Kinematics> {
     })
 }
 
+/// How the folder's files are read: `--channels`, `--rate-hz` and the stated speed and torque.
+fn read_plan(a: &MonitorArgs) -> anyhow::Result<ReadPlan> {
+    if let Some(path) = &a.channels {
+        let map = axlediag::ingest::ChannelMap::load(path)?;
+        if let Some(key) = [
+            map.axle_serial.as_ref().map(|_| "axle_serial"),
+            map.start_time.as_ref().map(|_| "start_time"),
+        ]
+        .into_iter()
+        .flatten()
+        .next()
+        {
+            return Err(bad(
+                "--channels",
+                format!("{} (states {key})", path.display()),
+                "a map of the channels only: each file's serial and start time are its own (sidecar, file metadata or --serial-pattern)",
+            ));
+        }
+    }
+    Ok(ReadPlan {
+        channel_map: a.channels.clone(),
+        rate_hz: a.rate_hz,
+        stated: a.stated.stated()?,
+    })
+}
+
 /// Runs `monitor`.
 ///
 /// # Errors
@@ -177,8 +214,13 @@ pub fn run(a: &MonitorArgs) -> anyhow::Result<ExitCode> {
         block_s: a.block_s,
         hop_s: a.block_s,
     };
+    let plan = read_plan(a)?;
     let processor = if a.analysis_only {
-        monitor::analysis_processor(FeatureOptions::new(kinematics(a.model.as_deref())?), blocks)
+        monitor::analysis_processor(
+            FeatureOptions::new(kinematics(a.model.as_deref())?),
+            blocks,
+            plan,
+        )
     } else {
         let lib = crate::cli::diagnose::LibraryArgs {
             model: a.model.clone(),
@@ -188,7 +230,7 @@ pub fn run(a: &MonitorArgs) -> anyhow::Result<ExitCode> {
         let mut dopts = lib.options();
         // The monitor draws its own progress bar.
         dopts.progress = axlediag::progress::Progress::none();
-        monitor::diagnosis_processor(std::sync::Arc::new(lib.context()?), dopts, blocks)
+        monitor::diagnosis_processor(std::sync::Arc::new(lib.context()?), dopts, blocks, plan)
     };
     let mut store = Store::open(&a.db)?;
     install_stop_handler();

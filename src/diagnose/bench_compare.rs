@@ -9,7 +9,9 @@ use crate::bench::{Rendered, SynthConfig, synthesize_schedule};
 use crate::diagnose::{FeatureVector, LibraryContext, Measured, TRANSITION_S, measure, phase_kind};
 use crate::dsp::order::OrderValue;
 use crate::error::{Error, Result};
-use crate::features::{Analysis, BlockOptions, FeatureId, GearMetric, analyze_recording};
+use crate::features::{
+    Analysis, BlockOptions, FeatureId, FeatureOptions, GearMetric, analyze_recording,
+};
 use crate::ingest::Recording;
 use crate::model::schedule::{TorquePhase, TorqueSchedule};
 use crate::model::wear::WearLevel;
@@ -85,7 +87,8 @@ pub struct Comparison {
 }
 
 /// Runs the model at `rec`'s own operating point and torque sequence at wear `level`, with sensor
-/// noise seed `seed`, through the virtual bench of `ctx`, and tabulates it beside `rec`.
+/// noise seed `seed`, through the virtual bench of `ctx`, and tabulates it beside `rec`, both
+/// analysed with `fopts` (e.g. [`LibraryContext::feature_options`] with a stated speed).
 ///
 /// # Errors
 /// [`DiagnoseError::NotDiagnosable`] when a segment has no finite mean torque; the measurement's, the
@@ -95,10 +98,10 @@ pub fn compare_to_model(
     ctx: &LibraryContext,
     level: &WearLevel,
     seed: u64,
+    fopts: &FeatureOptions,
 ) -> Result<Comparison> {
     let model = level.apply(&ctx.model, &ctx.wear.base_error_profile)?;
-    let fopts = ctx.feature_options();
-    let bench_m = measure(rec, &fopts, &ctx.config)?;
+    let bench_m = measure(rec, fopts, &ctx.config)?;
     if bench_m.segments.iter().any(|s| !s.torque_nm.is_finite()) {
         return Err(Error::Diagnose(DiagnoseError::NotDiagnosable {
             path: rec.source.clone(),
@@ -125,10 +128,10 @@ pub fn compare_to_model(
         &schedule,
         Rendered::All,
     )?;
-    let model_m = measure(&syn.recording, &fopts, &ctx.config)?;
+    let model_m = measure(&syn.recording, fopts, &ctx.config)?;
     let blocks = BlockOptions::default();
-    let bench_an = analyze_recording(rec, &fopts, &blocks)?;
-    let model_an = analyze_recording(&syn.recording, &fopts, &blocks)?;
+    let bench_an = analyze_recording(rec, fopts, &blocks)?;
+    let model_an = analyze_recording(&syn.recording, fopts, &blocks)?;
 
     // Tables: every channel the two have in common (by the name the model knows its role by).
     let mut orders = Vec::new();

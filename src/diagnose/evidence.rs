@@ -4,7 +4,7 @@
 
 use crate::diagnose::{Diagnosis, Library, LibraryContext, SegmentResult};
 use crate::error::Result;
-use crate::features::{Analysis, BlockOptions, Regime, analyze_recording};
+use crate::features::{Analysis, BlockOptions, FeatureOptions, Regime, analyze_recording};
 use crate::ingest::Recording;
 use crate::model::OperatingPoint;
 use crate::model::simulate;
@@ -51,7 +51,8 @@ pub struct ReportEvidence {
     pub trajectory: Option<TrajectoryStretch>,
 }
 
-/// Re-synthesizes the nearest signature of `d`, analyses it and `rec` by the same code, and
+/// Re-synthesizes the nearest signature of `d`, analyses it and `rec` by the same code (with
+/// `opts`, those `rec` was measured with), and
 /// simulates its model over the first [`TRAJECTORY_S`] of the segment that tells the wear levels
 /// apart most.
 ///
@@ -62,15 +63,15 @@ pub fn report_evidence(
     rec: &Recording,
     lib: &Library,
     ctx: &LibraryContext,
+    opts: &FeatureOptions,
 ) -> Result<ReportEvidence> {
     let (g, r) = d.nearest;
     let b = lib.grid_backlash_mm[g];
     let draw = &lib.draws[r];
     let (sig_rec, _) = ctx.synthesize(&lib.key, b, draw, 0.0)?;
     let sig_model = draw.model(&ctx.model, &ctx.wear, b, ctx.config.step_s)?;
-    let opts = ctx.feature_options();
-    let measured = analyze_recording(rec, &opts, &BlockOptions::default())?;
-    let signature = analyze_recording(&sig_rec, &opts, &BlockOptions::default())?;
+    let measured = analyze_recording(rec, opts, &BlockOptions::default())?;
+    let signature = analyze_recording(&sig_rec, opts, &BlockOptions::default())?;
     let spread = |s: &SegmentResult| {
         let lo = s
             .log_likelihood

@@ -267,7 +267,7 @@ fn check_torque(rec: &Recording) -> Result<()> {
             path: rec.source.clone(),
             what: "torque channel".into(),
             expected: "a channel of kind `torque` (the input torque splits the run into drive/coast/float)".into(),
-            got: "none in the channel map".into(),
+            got: "none in the channel map (state it with --torque-nm or --torque-schedule)".into(),
         }));
     }
     Ok(())

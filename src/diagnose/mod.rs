@@ -71,6 +71,7 @@ mod result;
 mod run;
 mod segment_stats;
 mod settings;
+mod stated;
 #[cfg(test)]
 mod tests;
 mod verdict;
@@ -97,3 +98,4 @@ pub use result::{
 };
 pub use run::{diagnose, diagnose_measured};
 pub use settings::{BUNDLED_CONFIG, Nuisance, SignatureConfig};
+pub use stated::{Stated, TORQUE_LIMIT_NM};

@@ -70,14 +70,11 @@ where
                 // Forward where the bound allows, else backward; and backward where the model
                 // cannot be evaluated forward (e.g. a run that loses a speed bin the fit uses).
                 let (b, a) = ((p[j] + h).min(hi), (p[j] - h).max(lo));
-                let (x, rq) = [b, a]
-                    .into_iter()
-                    .filter(|&x| x != p[j])
-                    .find_map(|x| {
-                        let mut q = p.to_vec();
-                        q[j] = x;
-                        f(&q).map(|rq| (x, rq))
-                    })?;
+                let (x, rq) = [b, a].into_iter().filter(|&x| x != p[j]).find_map(|x| {
+                    let mut q = p.to_vec();
+                    q[j] = x;
+                    f(&q).map(|rq| (x, rq))
+                })?;
                 let d = x - p[j];
                 return Some(r0.iter().zip(&rq).map(|(u, v)| (v - u) / d).collect());
             }

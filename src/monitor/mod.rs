@@ -33,7 +33,7 @@ pub use alarms::{Alarm, AlarmKind, AlarmOptions, LimitScope};
 pub use axles::{AxleRole, Job};
 pub use batch::{BatchSummary, Event, FileStatus, MonitorOptions, run_batch, watch};
 pub use process::{
-    DiagnosedAgainst, DiagnosisRow, FileOutcome, Processor, analysis_processor,
+    DiagnosedAgainst, DiagnosisRow, FileOutcome, Processor, ReadPlan, analysis_processor,
     diagnosis_processor, feature_rows, order_lines_of,
 };
 pub use scan::{Candidate, Readiness, SerialPattern, SettleOptions};

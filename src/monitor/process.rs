@@ -4,6 +4,7 @@
 
 use super::alarms;
 
+use crate::diagnose::Stated;
 use crate::diagnose::{LibraryContext, Verdict};
 use crate::dsp::order::OrderName;
 use crate::error::Result;
@@ -12,8 +13,54 @@ use crate::features::{
     analyze_blocks_for,
 };
 use crate::identify::AxleModel;
-use crate::ingest::{ChannelKind, LayoutSource, ReadOptions, RecordingReader};
+use crate::ingest::{
+    ChannelKind, ChannelMap, LayoutSource, ReadOptions, Recording, RecordingReader,
+};
 use crate::monitor::axles::{AxleRole, Job};
+
+/// How the files of a monitored folder are read when they do not say everything themselves: one
+/// channel map for the files that have no sidecar of their own (a bench writes every file alike),
+/// a sample rate for CSV without a `time_s` column, and a stated speed and torque for recordings
+/// without a tacho or a torque channel ([`Stated`]; a recording that measured its torque keeps
+/// it, so one folder may hold both).
+#[derive(Debug, Clone, Default)]
+pub struct ReadPlan {
+    /// Channel map for files without a sidecar; its serial and start time are not used (the
+    /// monitor takes them per file).
+    pub channel_map: Option<std::path::PathBuf>,
+    /// Sample rate, Hz, for CSV without a `time_s` column.
+    pub rate_hz: Option<f64>,
+    /// Speed and torque for recordings without a tacho or a torque channel.
+    pub stated: Stated,
+}
+
+impl ReadPlan {
+    /// The reader options for `path`: its own sidecar wins over the plan's map.
+    pub fn options_for(&self, path: &std::path::Path) -> ReadOptions {
+        let own_sidecar = ChannelMap::sidecar_path_for(path).is_file();
+        ReadOptions {
+            channel_map: self.channel_map.clone().filter(|_| !own_sidecar),
+            rate_hz: self.rate_hz,
+        }
+    }
+
+    /// Reads `path` whole, with the stated torque added when it has no torque channel.
+    ///
+    /// # Errors
+    /// The reader's errors.
+    pub fn read(&self, path: &std::path::Path) -> Result<Recording> {
+        let mut rec = crate::ingest::read_recording(path, &self.options_for(path))?;
+        if rec.first_of_kind(ChannelKind::Torque).is_none() {
+            self.stated.apply(&mut rec)?;
+        }
+        Ok(rec)
+    }
+
+    /// `base` with the stated speed as the hint (a tacho, where there is one, measures it).
+    pub fn feature_options(&self, base: FeatureOptions) -> FeatureOptions {
+        self.stated.feature_options(base)
+    }
+}
 
 /// The diagnosis summary the history stores (filled by the diagnosis, when one is plugged in).
 #[derive(Debug, Clone, PartialEq)]
@@ -97,12 +144,17 @@ pub struct FileOutcome {
 /// [`FileOutcome`].
 pub type Processor = dyn Fn(&Job<'_>) -> Result<FileOutcome> + Send + Sync;
 
-/// The analysis-only processor: reads the recording block by block (sidecar or assumed layout)
-/// and analyses it; no diagnosis.
-pub fn analysis_processor(opts: FeatureOptions, blocks: BlockOptions) -> Box<Processor> {
+/// The analysis-only processor: reads the recording block by block (sidecar, `plan`'s map or
+/// assumed layout) and analyses it; no diagnosis.
+pub fn analysis_processor(
+    opts: FeatureOptions,
+    blocks: BlockOptions,
+    plan: ReadPlan,
+) -> Box<Processor> {
+    let opts = plan.feature_options(opts);
     Box::new(move |job: &Job| {
         let (analysis, layout) = job.install(|| -> Result<_> {
-            let mut reader = RecordingReader::open(job.path, &ReadOptions::default())?;
+            let mut reader = RecordingReader::open(job.path, &plan.options_for(job.path))?;
             let layout = reader.info().layout.clone();
             let analysis = analyze_blocks_for(&mut reader, &opts, &blocks, Products::NoWelch)?;
             Ok((analysis, layout))
@@ -121,20 +173,22 @@ pub fn analysis_processor(opts: FeatureOptions, blocks: BlockOptions) -> Box<Pro
 /// The first calibration recording of each serial (a run-up, [`crate::identify::is_calibration`])
 /// is identified instead, and that serial's later recordings are diagnosed against the identified
 /// model (see [`super::axles`]). A recording that can be analysed but not diagnosed (e.g. no
-/// torque channel) is stored with a diagnosis row that says why and holds no numbers.
+/// torque channel and none stated in `plan`) is stored with a diagnosis row that says why and
+/// holds no numbers.
 pub fn diagnosis_processor(
     ctx: std::sync::Arc<LibraryContext>,
     dopts: crate::diagnose::DiagnoseOptions,
     blocks: BlockOptions,
+    plan: ReadPlan,
 ) -> Box<Processor> {
     Box::new(move |job: &Job| {
-        let rec = crate::ingest::read_recording(job.path, &ReadOptions::default())?;
+        let rec = plan.read(job.path)?;
         // Said before the analysis, so later files of this axle wait as little as possible.
         let role = job.axle_role(crate::identify::is_calibration(&rec));
         let layout = rec.layout.clone();
         // The heavy part in the batch's pool; the board was asked above, on this thread.
         let (analysis, row, identified_axle) = job.install(|| -> Result<_> {
-            let fopts = ctx.feature_options();
+            let fopts = plan.feature_options(ctx.feature_options());
             let analysis =
                 crate::features::analyze_recording_for(&rec, &fopts, &blocks, Products::NoWelch)?;
             let (row, identified_axle) = match role {
