@@ -90,6 +90,7 @@ fn map_of(specs: Vec<ChannelSpec>) -> ChannelMap {
         sample_rate_hz: None,
         start_time: None,
         axle_serial: None,
+        unstated_sensitivity: Vec::new(),
     }
 }
 
@@ -533,15 +534,47 @@ fn channel_map_toml_round_trip_is_lossless() -> Result<()> {
 }
 
 #[test]
-fn csv_header_without_known_prefixes_needs_a_map() -> Result<()> {
+fn files_whose_names_say_no_kind_are_read_as_accelerometers_and_reported_as_assumed() -> Result<()>
+{
+    // A bench that records vibration only: CSV columns `a1,a2`, a mono WAV. No map: every channel
+    // an accelerometer in the file's own units, sensitivity 1, and the layout says it is assumed.
     let dir = tmp();
     let path = dir.path().join("anon.csv");
-    write_file(&path, b"a1,a2\n1,2\n")?;
-    let err = read_recording(
+    write_file(&path, b"a1,a2\n1,2\n3,4\n")?;
+    let rec = read_recording(
         &path,
         &ReadOptions {
             channel_map: None,
-            rate_hz: Some(1.0),
+            rate_hz: Some(1000.0),
+        },
+    )?;
+    assert_eq!(rec.layout, LayoutSource::AssumedAccelerometers);
+    assert!(rec.layout.is_assumed());
+    let names: Vec<&str> = rec.channels.iter().map(|c| c.spec.name.as_str()).collect();
+    assert_eq!(names, ["a1", "a2"]);
+    assert!(
+        rec.channels
+            .iter()
+            .all(|c| c.spec.kind == ChannelKind::Acceleration
+                && c.spec.sensitivity == 1.0
+                && c.spec.role.is_none())
+    );
+    assert_eq!(rec.channels[1].samples, [2.0, 4.0]);
+    let wav = dir.path().join("mono.wav");
+    write_codes(&wav, 25_600, 16, &[vec![16384], vec![-16384]]);
+    let rec = read_recording(&wav, &ReadOptions::default())?;
+    assert_eq!(rec.layout, LayoutSource::AssumedAccelerometers);
+    assert_eq!(rec.channels.len(), 1);
+    assert_eq!(rec.channels[0].spec.name, "acc_1");
+    assert_eq!(rec.channels[0].samples, [0.5, -0.5]);
+    // Some names saying a kind and some not is ambiguous: a map is needed, and the error says so.
+    let mixed = dir.path().join("mixed.csv");
+    write_file(&mixed, b"torque_in,a2\n1,2\n")?;
+    let err = read_recording(
+        &mixed,
+        &ReadOptions {
+            channel_map: None,
+            rate_hz: Some(1000.0),
         },
     )
     .expect_err("a map is needed");
@@ -549,7 +582,48 @@ fn csv_header_without_known_prefixes_needs_a_map() -> Result<()> {
         matches!(err, Error::Ingest(IngestError::ChannelMap { .. })),
         "{err:?}"
     );
-    assert_names(&err, "anon.csv", &["a1, a2", "channel map is needed"]);
+    assert_names(
+        &err,
+        "mixed.csv",
+        &["torque_in, a2", "channel map is needed"],
+    );
+    Ok(())
+}
+
+#[test]
+fn a_map_without_sensitivity_is_read_as_recorded_with_a_warning_naming_the_channels() -> Result<()>
+{
+    let dir = tmp();
+    let path = dir.path().join("run.csv");
+    write_file(&path, b"acc_pinion,tacho\n1,0\n2,5\n")?;
+    let map = dir.path().join("map.toml");
+    let text = "sample_rate_hz = 1000.0\n[[channel]]\nname = \"acc_pinion\"\nkind = \"acceleration\"\n\
+                [[channel]]\nname = \"tacho\"\nkind = \"tacho\"\npulses_per_rev = 1\n";
+    write_file(&map, text.as_bytes())?;
+    let opts = ReadOptions {
+        channel_map: Some(map.clone()),
+        rate_hz: None,
+    };
+    let reader = axlediag::ingest::RecordingReader::open(&path, &opts)?;
+    let w = &reader.info().warnings;
+    assert_eq!(w.len(), 1, "{w:?}");
+    assert!(
+        w[0].contains("`acc_pinion`") && !w[0].contains("`tacho`"),
+        "{w:?}"
+    );
+    assert_eq!(reader.into_recording()?.channels[0].samples, [1.0, 2.0]);
+    // Stated, no warning.
+    write_file(
+        &map,
+        text.replace(
+            "kind = \"acceleration\"",
+            "kind = \"acceleration\"\nsensitivity = 10.0",
+        )
+        .as_bytes(),
+    )?;
+    let reader = axlediag::ingest::RecordingReader::open(&path, &opts)?;
+    assert!(reader.info().warnings.is_empty());
+    assert_eq!(reader.into_recording()?.channels[0].samples, [0.1, 0.2]);
     Ok(())
 }
 

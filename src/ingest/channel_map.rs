@@ -55,7 +55,10 @@
 //!    [`LayoutSource::AssumedPaperBench`];
 //! 4. for CSV, the header names with kinds guessed from the prefixes `acc`, `torque`, `mic`, `tacho`
 //!    (unit as for the kind, sensitivity 1): [`LayoutSource::HeaderNames`];
-//! 5. otherwise an [`IngestError::ChannelMap`] saying that a map is needed.
+//! 5. when no name says a kind (a WAV of other than 11 channels, CSV columns `a1,a2,…`), every
+//!    channel an accelerometer in the file's units: [`LayoutSource::AssumedAccelerometers`];
+//! 6. otherwise (some CSV names say a kind, some do not) an [`IngestError::ChannelMap`] saying
+//!    that a map is needed.
 
 use super::{ChannelKind, ChannelMap, ChannelSpec, LayoutSource, SensorRole, Shaft};
 use crate::error::IngestError;
@@ -240,6 +243,7 @@ impl ChannelMap {
             map_err(path, key, e.to_string().trim_end().replace('\n', " | "))
         })?;
         let mut channels = Vec::with_capacity(raw.channel.len());
+        let mut unstated_sensitivity = Vec::new();
         for (i, c) in raw.channel.into_iter().enumerate() {
             let key = |k: &str| format!("channel[{i}].{k}");
             let kind = ChannelKind::from_name(c.kind.trim()).ok_or_else(|| {
@@ -294,6 +298,9 @@ impl ChannelMap {
                     )
                 })?),
             };
+            if c.sensitivity.is_none() && kind != ChannelKind::Tacho {
+                unstated_sensitivity.push(c.name.trim().to_string());
+            }
             channels.push(ChannelSpec {
                 name: c.name.trim().to_string(),
                 kind,
@@ -312,6 +319,7 @@ impl ChannelMap {
             sample_rate_hz: raw.sample_rate_hz,
             start_time: raw.start_time,
             axle_serial: raw.axle_serial,
+            unstated_sensitivity,
         };
         map.validate(path)?;
         Ok(map)
@@ -548,6 +556,7 @@ impl ChannelMap {
             sample_rate_hz: None,
             start_time: None,
             axle_serial: None,
+            unstated_sensitivity: Vec::new(),
         }
     }
 
@@ -577,6 +586,7 @@ impl ChannelMap {
             sample_rate_hz: None,
             start_time: None,
             axle_serial: None,
+            unstated_sensitivity: Vec::new(),
         })
     }
 }
@@ -635,12 +645,33 @@ pub(crate) fn resolve(
     {
         return Ok((map, LayoutSource::HeaderNames));
     }
+    // No name says a kind: a bench that records vibration only (a mono WAV, `a1,a2,…` columns).
+    // A name that says one kind beside names that say none is ambiguous, and needs a map.
+    let says_a_kind = |n: &String| ChannelMap::from_header_names(std::slice::from_ref(n)).is_some();
+    if file_channels > 0 && !header.is_some_and(|h| h.iter().any(says_a_kind)) {
+        let names: Vec<String> = match header {
+            Some(h) => h.to_vec(),
+            None => (1..=file_channels).map(|i| format!("acc_{i}")).collect(),
+        };
+        let channels = names
+            .into_iter()
+            .map(|n| ChannelSpec::new(n, ChannelKind::Acceleration, "as recorded"))
+            .collect();
+        let map = ChannelMap {
+            channels,
+            sample_rate_hz: None,
+            start_time: None,
+            axle_serial: None,
+            unstated_sensitivity: Vec::new(),
+        };
+        return Ok((map, LayoutSource::AssumedAccelerometers));
+    }
     Err(map_err(
         recording,
         "channel",
         format!(
             "the file has {file_channels} channels{}, no sidecar {} and no --channels map; \
-             only an 11-channel file can use the paper bench layout, so a channel map is needed",
+             some names say a kind (acc, torque, mic, tacho) and some do not, so a channel map is needed",
             header.map_or(String::new(), |h| format!(" ({})", h.join(", "))),
             sidecar.display()
         ),

@@ -188,6 +188,7 @@ pub(crate) fn select(
                     sample_rate_hz: None,
                     start_time: None,
                     axle_serial: None,
+                    unstated_sensitivity: Vec::new(),
                 };
                 (map, LayoutSource::FileNames, numeric)
             }

@@ -268,6 +268,10 @@ pub struct ChannelMap {
     pub start_time: Option<String>,
     /// Serial number of the axle under test.
     pub axle_serial: Option<String>,
+    /// Channels (other than tachos) whose sensitivity the map file did not state, so 1 was used:
+    /// a reading in raw units, which the readers of WAV and CSV warn about.
+    #[serde(skip)]
+    pub unstated_sensitivity: Vec<String>,
 }
 
 /// Where a recording's channel layout came from.
@@ -284,6 +288,10 @@ pub enum LayoutSource {
     /// No map: the file's own channel names, units and rate (TDMS, UFF), kinds guessed from the
     /// name prefixes or the units, sensitivity 1 (assumed).
     FileNames,
+    /// No map, and no 11-channel bench nor a name that says a kind: every channel read as an
+    /// accelerometer in the file's own units (WAV `acc_1`, `acc_2`, … normalized to ±1; CSV its
+    /// header names), sensitivity 1, no role (assumed).
+    AssumedAccelerometers,
 }
 
 impl LayoutSource {
@@ -291,7 +299,10 @@ impl LayoutSource {
     pub fn is_assumed(&self) -> bool {
         matches!(
             self,
-            LayoutSource::AssumedPaperBench | LayoutSource::HeaderNames | LayoutSource::FileNames
+            LayoutSource::AssumedPaperBench
+                | LayoutSource::HeaderNames
+                | LayoutSource::FileNames
+                | LayoutSource::AssumedAccelerometers
         )
     }
 }

@@ -435,7 +435,7 @@ impl RecordingReader {
                 layout,
                 start_time: map.start_time,
                 axle_serial: map.axle_serial,
-                warnings: Vec::new(),
+                warnings: unstated_sensitivity_warnings(&map.unstated_sensitivity),
             },
             source: Source::Wav(wav),
             frames_read: 0,
@@ -481,7 +481,7 @@ impl RecordingReader {
                 layout,
                 start_time: map.start_time,
                 axle_serial: map.axle_serial,
-                warnings: Vec::new(),
+                warnings: unstated_sensitivity_warnings(&map.unstated_sensitivity),
             },
             source: Source::Csv(csv),
             frames_read: 0,
@@ -646,6 +646,7 @@ impl Recording {
             sample_rate_hz: Some(self.sample_rate_hz),
             start_time: self.start_time.clone(),
             axle_serial: self.axle_serial.clone(),
+            unstated_sensitivity: Vec::new(),
         }
     }
 
@@ -675,4 +676,21 @@ impl Recording {
         }
         Ok(())
     }
+}
+
+/// What a WAV or CSV reader says of map channels without a `sensitivity` (their samples are raw
+/// units, e.g. volts or pC; TDMS, UFF and MDF4 files hold engineering units and are not warned).
+fn unstated_sensitivity_warnings(names: &[String]) -> Vec<String> {
+    if names.is_empty() {
+        return Vec::new();
+    }
+    vec![format!(
+        "the channel map states no sensitivity for {}: their values are read as recorded \
+         (sensitivity 1); give `sensitivity` (raw units per physical unit) where the file holds raw units",
+        names
+            .iter()
+            .map(|n| format!("`{n}`"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    )]
 }

@@ -432,7 +432,7 @@ impl Store {
 }
 
 /// How the layout is stored: `sidecar`, `channel_map`, `assumed_paper_bench`,
-/// `assumed_header_names`, `assumed_file_names`.
+/// `assumed_header_names`, `assumed_file_names`, `assumed_accelerometers`.
 fn layout_text(l: &crate::ingest::LayoutSource) -> &'static str {
     use crate::ingest::LayoutSource as L;
     match l {
@@ -441,6 +441,7 @@ fn layout_text(l: &crate::ingest::LayoutSource) -> &'static str {
         L::AssumedPaperBench => "assumed_paper_bench",
         L::HeaderNames => "assumed_header_names",
         L::FileNames => "assumed_file_names",
+        L::AssumedAccelerometers => "assumed_accelerometers",
     }
 }
 

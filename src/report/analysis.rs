@@ -292,6 +292,10 @@ pub fn layout_text(l: &LayoutSource) -> String {
         LayoutSource::FileNames => {
             "assumed: the file's channel names and units, kinds guessed from names or units".into()
         }
+        LayoutSource::AssumedAccelerometers => {
+            "assumed: every channel an accelerometer in the file's own units (sensitivity 1, no role)"
+                .into()
+        }
     }
 }
 
