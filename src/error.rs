@@ -810,6 +810,28 @@ pub enum DspError {
         sample_rate_hz: f64,
     },
 
+    /// Two speeds in the search band explain the vibration's mesh family about equally well.
+    #[error(
+        "the speed is ambiguous: {what} fits {first_rpm:.1} rpm (score {first_score:.1} dB) and \
+         {second_rpm:.1} rpm (score {second_score:.1} dB) about equally between {low_rpm:.0} and \
+         {high_rpm:.0} rpm; give a closer --speed-rpm, or record a tacho"
+    )]
+    AmbiguousSpeed {
+        /// What was searched for (e.g. "the mesh family of order 9").
+        what: String,
+        /// Best-scoring speed, rpm.
+        first_rpm: f64,
+        /// Its family score (summed prominence of the family's lines), dB.
+        first_score: f64,
+        /// The runner-up, rpm.
+        second_rpm: f64,
+        /// Its score, dB.
+        second_score: f64,
+        /// Lower end of the search band, rpm.
+        low_rpm: f64,
+        /// Upper end of the search band, rpm.
+        high_rpm: f64,
+    },
     /// No spectral peak inside a search band (the maximum sits on the band edge or the band is silent).
     #[error("no spectral peak for {what} inside {low_hz} .. {high_hz} Hz: {reason}")]
     NoSpectralPeak {

@@ -367,7 +367,7 @@ fn flat_tacho_with_a_speed_hint_falls_back_to_the_mesh_peak_and_says_why() {
             "analyze",
             file.to_str().unwrap(),
             "--speed-rpm",
-            "2304",
+            "1250",
             "--no-plots",
             "--out",
         ])

@@ -637,3 +637,90 @@ fn gear_shaft_features_are_none_without_gear_teeth_or_under_2_gear_revs() -> Res
     assert!(an.features.channels[0].gear.fm4.is_some());
     Ok(())
 }
+
+#[test]
+fn the_mesh_family_gives_the_speed_back_from_hints_off_by_5_10_and_15_percent() -> Result<()> {
+    // Bundled bench recordings (Z1 = 9: the pinion-shaft sidebands sit ±11 % from the mesh, so
+    // the nearest peak to a hint 10–15 % off is a sideband) with their tacho taken away.
+    for (name, rpm) in [
+        ("moderate_2304rpm_153nm_drive.wav", 2304.0),
+        ("light_1311rpm_284nm_dcf.wav", 1311.0),
+        ("severe_3686rpm_96nm_dcf.wav", 3686.0),
+    ] {
+        let mut rec = read_recording(
+            &crate::common::root().join("data").join(name),
+            &ReadOptions::default(),
+        )?;
+        rec.channels.retain(|c| c.spec.kind != ChannelKind::Tacho);
+        for off in [-0.15, -0.10, -0.05, 0.05, 0.10, 0.15] {
+            let opts = FeatureOptions {
+                speed_rpm_hint: Some(rpm * (1.0 + off)),
+                ..FeatureOptions::new(Kinematics::paper())
+            };
+            let an = analyze_recording(&rec, &opts, &BlockOptions::default())?;
+            let op = &an.features.operating_point;
+            assert!(op.speed_estimated);
+            assert!(
+                (op.speed_rpm_mean - rpm).abs() < 0.002 * rpm,
+                "{name}, hint {:+.0} %: {} rpm",
+                100.0 * off,
+                op.speed_rpm_mean
+            );
+        }
+    }
+    Ok(())
+}
+
+#[test]
+fn spectraquest_reads_without_a_map_and_any_hint_within_15_percent_finds_the_same_speed()
+-> Result<()> {
+    let Some(dir) = spectraquest() else {
+        println!("skipped: the spectraquest-gfd recordings were not found (set AXLEDIAG_REALDATA)");
+        return Ok(());
+    };
+    // Columns a1..a4 say no kind: four accelerometers, assumed; no tacho, no torque.
+    let rec = read_recording(
+        &dir.join("b30hz50.csv.gz"),
+        &ReadOptions {
+            channel_map: None,
+            rate_hz: Some(12_800.0),
+        },
+    )?;
+    assert_eq!(rec.layout, LayoutSource::AssumedAccelerometers);
+    assert_eq!(rec.channels.len(), 4);
+    let speed = |hint: f64| -> Result<f64> {
+        let opts = FeatureOptions {
+            speed_rpm_hint: Some(hint),
+            ..FeatureOptions::new(Kinematics {
+                z_pinion: 32,
+                z_gear: None,
+                pulses_per_rev: None,
+            })
+        };
+        let an = analyze_recording(
+            &rec,
+            &opts,
+            &BlockOptions {
+                block_s: 100.0,
+                hop_s: 100.0,
+            },
+        )?;
+        Ok(an.features.operating_point.speed_rpm_mean)
+    };
+    // The mesh line (README of the set: 0.0740–0.0744 cycles/sample) at an assumed 12.8 kHz.
+    let centre = 0.0742 / 32.0 * 12_800.0 * 60.0;
+    let reference = speed(centre)?;
+    assert!(
+        (reference - centre).abs() < 0.01 * centre,
+        "{reference} rpm"
+    );
+    for off in [-0.15, -0.10, -0.05, 0.05, 0.10, 0.15] {
+        let s = speed(centre * (1.0 + off))?;
+        assert!(
+            (s - reference).abs() < 1e-3 * reference,
+            "hint {:+.0} %: {s} rpm against {reference}",
+            100.0 * off
+        );
+    }
+    Ok(())
+}

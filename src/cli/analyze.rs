@@ -54,7 +54,7 @@ pub struct AnalyzeArgs {
     /// Tacho pulses per revolution (overrides the channel map).
     #[arg(long)]
     pub pulses_per_rev: Option<u32>,
-    /// Pinion speed hint, rpm, for recordings without a tacho (refined from the mesh peak ±10 %).
+    /// Pinion speed hint, rpm, for recordings without a tacho (refined from the mesh family, ±20 %).
     #[arg(long)]
     pub speed_rpm: Option<f64>,
     /// Block length, s.
@@ -445,9 +445,9 @@ fn summary(input: &Path, out: &Path, layout: &LayoutSource, an: &Analysis, run_u
             ..
         } => match tacho_unusable {
             Some(why) => format!(
-                "ESTIMATED from the mesh peak on `{channel}` — the tacho gave no speed ({why})"
+                "ESTIMATED from the mesh family on `{channel}` — the tacho gave no speed ({why})"
             ),
-            None => format!("ESTIMATED from the mesh peak on `{channel}`"),
+            None => format!("ESTIMATED from the mesh family on `{channel}`"),
         },
         SpeedSource::Given => "GIVEN (--speed-rpm, no mesh peak found)".into(),
     };

@@ -275,7 +275,7 @@ pub fn warn_about(model: &GearModel) {
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct StatedArgs {
     /// Pinion speed, rpm, for recordings without a tacho: the centre of the search for the mesh
-    /// line in the vibration (refined ±10 %); a tacho, where there is one, measures it.
+    /// family in the vibration (refined, ±20 %); a tacho, where there is one, measures it.
     #[arg(long)]
     pub speed_rpm: Option<f64>,
     /// Input torque, N·m, for recordings without a torque channel: constant over the recording.

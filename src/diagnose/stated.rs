@@ -18,7 +18,7 @@ pub const TORQUE_LIMIT_NM: f64 = 1e5;
 /// A stated operating point.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Stated {
-    /// Pinion speed, rpm: a hint refined from the mesh line (±10 %); a tacho wins.
+    /// Pinion speed, rpm: a hint refined from the mesh family (±20 %); a tacho wins.
     pub speed_rpm: Option<f64>,
     /// Input torque over the recording.
     pub torque: Option<TorqueSchedule>,
@@ -151,7 +151,7 @@ impl Stated {
             said.push(if rec.first_of_kind(ChannelKind::Tacho).is_some() {
                 format!("speed {n} rpm stated, the tacho measured it")
             } else {
-                format!("speed stated {n} rpm (refined from the mesh line)")
+                format!("speed stated {n} rpm (refined from the mesh family)")
             });
         }
         if let Some(schedule) = &self.torque {

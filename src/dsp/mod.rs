@@ -6,6 +6,7 @@ pub mod campbell;
 pub mod envelope;
 mod fft;
 pub(crate) mod filter;
+pub mod mesh_family;
 pub mod order;
 pub mod order_cut;
 pub mod resample;

@@ -6,9 +6,9 @@
 //! ## Conventions (stated once for every feature here)
 //! - **Speed** is the pinion (input) shaft speed in rpm. With a tacho channel it comes from the
 //!   pulse times ([`crate::dsp::tacho::analyze_tacho`]; a tacho on the gear shaft is converted with
-//!   Z2/Z1). Without one it is estimated per block from the vibration peak near the mesh order of
-//!   the first accelerometer (or the first non-tacho channel) around the given hint, ±10 %
-//!   ([`crate::dsp::tacho::estimate_speed_from_vibration`]), and flagged `speed_estimated: true`;
+//!   Z2/Z1). Without one it is estimated per block from the mesh family (harmonics and
+//!   shaft sidebands) of the first accelerometer (or the first non-tacho channel) around the
+//!   given hint, ±20 % ([`crate::dsp::mesh_family::speed_from_mesh_family`]), and flagged `speed_estimated: true`;
 //!   if no peak is found the hint itself is used (`speed_source.kind = "given"`, still estimated).
 //!   With an estimated speed the shaft is taken as turning at constant speed within the block.
 //! - **Torque** is the first channel of kind `torque` (N·m). Its regime is read from a smoothed

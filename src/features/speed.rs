@@ -2,8 +2,9 @@
 //! channel or estimated from the vibration around the speed hint ([`block_speed`]).
 
 use super::types::{FeatureOptions, SPEED_RANGE_RPM, SPEED_SEARCH_FRACTION, SpeedSource};
+use crate::dsp::mesh_family::speed_from_mesh_family;
 use crate::dsp::order::ShaftAngle;
-use crate::dsp::tacho::{TachoOptions, analyze_tacho, estimate_speed_from_vibration};
+use crate::dsp::tacho::{TachoOptions, analyze_tacho};
 use crate::error::{DspError, FeatureError};
 use crate::error::{Error, Result};
 use crate::ingest::{ChannelKind, ChannelSpec, Shaft};
@@ -127,25 +128,23 @@ pub(super) fn block_speed(
         .position(|s| s.kind == ChannelKind::Acceleration)
         .or_else(|| specs.iter().position(|s| s.kind != ChannelKind::Tacho));
     let (rpm, source) = match vib {
-        Some(i) => {
-            match estimate_speed_from_vibration(data[i], fs, z, hint, SPEED_SEARCH_FRACTION) {
-                Ok(e) => (
-                    e.speed_rpm,
-                    SpeedSource::Vibration {
-                        channel: specs[i].name.clone(),
-                        peak_hz: e.peak_hz,
-                        tacho_unusable: tacho_unusable.clone(),
-                    },
-                ),
-                Err(Error::Dsp(DspError::NoSpectralPeak { .. })) => (hint, SpeedSource::Given),
-                Err(e) => {
-                    return Err(Error::Features(FeatureError::InChannel {
-                        channel: specs[i].name.clone(),
-                        source: Box::new(e),
-                    }));
-                }
+        Some(i) => match speed_from_mesh_family(data[i], fs, z, hint, SPEED_SEARCH_FRACTION) {
+            Ok((e, _)) => (
+                e.speed_rpm,
+                SpeedSource::Vibration {
+                    channel: specs[i].name.clone(),
+                    peak_hz: e.peak_hz,
+                    tacho_unusable: tacho_unusable.clone(),
+                },
+            ),
+            Err(Error::Dsp(DspError::NoSpectralPeak { .. })) => (hint, SpeedSource::Given),
+            Err(e) => {
+                return Err(Error::Features(FeatureError::InChannel {
+                    channel: specs[i].name.clone(),
+                    source: Box::new(e),
+                }));
             }
-        }
+        },
         None => (hint, SpeedSource::Given),
     };
     plausible_speed(path, rpm, "the mesh peak or the speed hint")?;

@@ -19,8 +19,9 @@ pub const WAVELET: Wavelet = Wavelet::Db4;
 pub const WAVELET_LEVEL: usize = 3;
 /// Fewest samples per pinion revolution of the angle grid.
 pub const MIN_SAMPLES_PER_REV: usize = 64;
-/// Relative half-width of the speed search band when the speed is estimated from vibration.
-pub const SPEED_SEARCH_FRACTION: f64 = 0.1;
+/// Relative half-width of the speed search band when the speed is estimated from vibration
+/// (the mesh family is scored, so a hint 15 % off still finds the right family).
+pub const SPEED_SEARCH_FRACTION: f64 = 0.2;
 /// Tooth counts accepted for Z1 and Z2 (docs/analyze.md): hypoid and bevel pinions have 3 teeth
 /// or more, ring gears rarely over 100; 500 keeps the angle grid (≥ 64 samples per tooth
 /// period) and the TSA buffers within memory.
