@@ -956,3 +956,38 @@ fn a_bench_without_tacho_or_torque_is_monitored_from_one_map_and_the_stated_oper
     assert!((speed - 1311.0).abs() < 5.0, "{speed} rpm");
     Ok(())
 }
+
+#[test]
+fn recursive_scans_sub_folders_and_skips_hidden_ones() -> Result<()> {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("rec");
+    for sub in ["", "day1", "day1/bench2", ".trash"] {
+        std::fs::create_dir_all(dir.join(sub)).unwrap();
+    }
+    let rec = base_recording(0.3);
+    write_one(&dir, &rec, 0, "AX-1");
+    write_one(&dir.join("day1"), &rec, 1, "AX-1");
+    write_one(&dir.join("day1/bench2"), &rec, 2, "AX-2");
+    write_one(&dir.join(".trash"), &rec, 3, "AX-3");
+    let stop = AtomicBool::new(false);
+    let run = |recursive: bool, db: &str| -> Result<monitor::BatchSummary> {
+        let mut store = Store::open(&tmp.path().join(db))?;
+        let o = MonitorOptions {
+            recursive,
+            ..opts(2)
+        };
+        monitor::run_batch(&dir, &mut store, &*processor(), &o, &stop, &mut |_| {})
+    };
+    let flat = run(false, "flat.sqlite")?;
+    assert_eq!((flat.found, flat.ok), (1, 1), "{flat:?}");
+    let deep = run(true, "deep.sqlite")?;
+    assert_eq!((deep.found, deep.ok), (3, 3), "{deep:?}");
+    assert_eq!(
+        count(
+            &tmp.path().join("deep.sqlite"),
+            "SELECT COUNT(*) FROM axles"
+        ),
+        2
+    );
+    Ok(())
+}

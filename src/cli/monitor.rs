@@ -38,6 +38,9 @@ pub struct MonitorArgs {
     /// Keep watching the folder for new recordings until Ctrl-C.
     #[arg(long)]
     pub watch: bool,
+    /// Also the recordings in sub-folders (e.g. one folder per day or per axle).
+    #[arg(long)]
+    pub recursive: bool,
     /// Files processed in parallel (default: the number of cores).
     #[arg(long)]
     pub jobs: Option<usize>,
@@ -209,6 +212,7 @@ pub fn run(a: &MonitorArgs) -> anyhow::Result<ExitCode> {
             ..AlarmOptions::default()
         },
         poll: seconds("--poll-s", a.poll_s, 0.01)?,
+        recursive: a.recursive,
     };
     let blocks = BlockOptions {
         block_s: a.block_s,

@@ -26,6 +26,7 @@ use crate::error::{Error, Result};
 /// | `serial_pattern` | none | file-name pattern for the axle serial when the sidecar has none |
 /// | `alarms` | see [`AlarmOptions`] | limits and alarm rules |
 /// | `poll` | 1 s | watching: time between looks at the folder |
+/// | `recursive` | false | also the recordings of sub-folders (not hidden ones, no symlinked folders) |
 #[derive(Debug, Clone)]
 pub struct MonitorOptions {
     /// Parallel workers, ≥ 1.
@@ -38,6 +39,8 @@ pub struct MonitorOptions {
     pub alarms: AlarmOptions,
     /// Watch poll interval.
     pub poll: Duration,
+    /// Also scan sub-folders.
+    pub recursive: bool,
 }
 
 impl Default for MonitorOptions {
@@ -48,6 +51,7 @@ impl Default for MonitorOptions {
             serial_pattern: None,
             alarms: AlarmOptions::default(),
             poll: Duration::from_secs(1),
+            recursive: false,
         }
     }
 }
@@ -272,7 +276,7 @@ impl WatchState {
                 allowed: ">= 1 worker".into(),
             });
         }
-        let files = scan::list_recordings(dir)?;
+        let files = scan::list_recordings(dir, opts.recursive)?;
         let mut ready = Vec::new();
         let mut waiting = 0usize;
         for p in files {

@@ -94,18 +94,25 @@ pub fn is_recording_name(name: &str) -> bool {
     !n.starts_with('.') && n != "manifest.csv" && crate::ingest::is_recording_file_name(&n)
 }
 
-/// The recordings of `dir` (not recursive), sorted by name.
+/// The recordings of `dir`, sorted by path; with `recursive`, also those of its sub-folders
+/// (hidden folders and symlinked folders are not entered, so a link loop cannot recurse).
 ///
 /// # Errors
-/// [`Error::Io`] when the folder cannot be listed.
-pub fn list_recordings(dir: &Path) -> Result<Vec<PathBuf>> {
+/// [`Error::Io`] when a folder cannot be listed.
+pub fn list_recordings(dir: &Path, recursive: bool) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
-    for e in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
-        let e = e.map_err(|e| Error::io(dir, e))?;
-        let p = e.path();
-        let name = e.file_name().to_string_lossy().into_owned();
-        if is_recording_name(&name) && p.is_file() {
-            out.push(p);
+    let mut folders = vec![dir.to_path_buf()];
+    while let Some(folder) = folders.pop() {
+        for e in std::fs::read_dir(&folder).map_err(|e| Error::io(&folder, e))? {
+            let e = e.map_err(|e| Error::io(&folder, e))?;
+            let p = e.path();
+            let name = e.file_name().to_string_lossy().into_owned();
+            let real_dir = e.file_type().is_ok_and(|t| t.is_dir());
+            if recursive && real_dir && !name.starts_with('.') {
+                folders.push(p);
+            } else if is_recording_name(&name) && p.is_file() {
+                out.push(p);
+            }
         }
     }
     out.sort();
