@@ -14,6 +14,7 @@ mod identify;
 mod ingest;
 mod mdf4;
 mod model;
+mod model_init;
 mod monitor;
 mod order;
 mod peer_fixtures;

@@ -12,6 +12,7 @@ mod analyze;
 mod compare;
 pub mod diagnose;
 mod identify;
+mod model;
 mod monitor;
 mod paper;
 mod simulate;
@@ -57,6 +58,8 @@ pub enum Command {
     Monitor(monitor::MonitorArgs),
     /// Trends of the history: levels and indicators versus meshing cycles, CSV, HTML.
     Trend(trend::TrendArgs),
+    /// Gear-model files: `model init` writes one for any hypoid pair from its teeth and geometry.
+    Model(model::ModelCmdArgs),
 }
 
 /// Runs the parsed command line.
@@ -75,6 +78,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Compare(a) => compare::run(&a),
         Command::Monitor(a) => monitor::run(&a),
         Command::Trend(a) => trend::run(&a),
+        Command::Model(a) => model::run(&a),
     }
 }
 

@@ -3,6 +3,7 @@
 //! bench that turns a run into a recording is [`crate::bench`].
 //!
 //! - `params.rs`: the validated gear-pair model [`GearModel`]; `params/file.rs` its model file.
+//! - `init.rs`: a new model file for any hypoid pair from its teeth and known geometry ([`ModelInit`]).
 //! - `schedule.rs`: the operating point, torque schedules and test cycles.
 //! - `mesh.rs`: the mesh terms Eq. 4 evaluates per instant (stiffness, error, backlash, torques).
 //! - `integrate.rs`: fixed-step RK4 and Runge–Kutta–Gill.
@@ -11,6 +12,7 @@
 //! - `wear.rs`: wear classes and what a wear level does to the model.
 
 pub mod chaos;
+pub mod init;
 pub mod integrate;
 pub mod mesh;
 pub mod params;
@@ -19,6 +21,7 @@ pub mod simulate;
 pub mod wear;
 
 pub use chaos::{AnalysisOptions, Descriptors, Regime, SweepParam};
+pub use init::{Existing, InitValues, ModelInit, Origin, Sourced};
 pub use mesh::{Contact, Excitation, Mesh};
 pub use params::{GearModel, Integrator};
 pub use schedule::{CycleKind, OperatingPoint, PhaseKind, TorquePhase, TorqueSchedule};

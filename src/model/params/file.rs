@@ -167,6 +167,19 @@ fn check_open_low(path: &Path, key: &str, value: f64, lo: f64, hi: f64, unit: &s
     }
 }
 
+/// Largest spiral angle |β| the projected radii accept, deg: beyond it cos β, and with it λ,
+/// is too small for a gear that carries load.
+pub(crate) const MAX_SPIRAL_DEG: f64 = 80.0;
+
+/// The spiral angles (β1, β2) of the projected radii, rad, for a ratio Z2/Z1, pitch radii r1, r2
+/// and an offset E > 0 (all lengths in the same unit): the offset angle ε = β1 − β2 = asin(E/r2)
+/// and λg/λp = r2 cos β2 / (r1 cos β1) = Z2/Z1 give cos ε + tan β1 sin ε = (Z2/Z1)(r1/r2).
+pub(crate) fn projected_spiral_angles_rad(ratio: f64, r1: f64, r2: f64, offset: f64) -> (f64, f64) {
+    let eps = (offset / r2).asin();
+    let b1 = ((ratio * r1 / r2 - eps.cos()) / eps.sin()).atan();
+    (b1, b1 - eps)
+}
+
 impl GearModel {
     /// Reads and validates a model file.
     ///
@@ -294,11 +307,7 @@ impl GearModel {
                 )
             }
             RadiiMode::Projected => {
-                // Offset angle ε = β1 − β2 = asin(E/r2); λg/λp = r2 cos β2 / (r1 cos β1) = Z2/Z1
-                // ⇒ cos ε + tan β1 sin ε = (Z2/Z1)(r1/r2).
-                let eps = (offset / r2).asin();
-                let target = ratio * r1 / r2;
-                if eps <= 0.0 {
+                if offset <= 0.0 {
                     return Err(Error::Model(ModelError::ModelParam {
                         path: path.to_path_buf(),
                         key: "geometry.offset_mm".into(),
@@ -306,10 +315,9 @@ impl GearModel {
                         allowed: "> 0 mm for radii = \"projected\" (use \"pitch\" or \"explicit\" for a zero-offset bevel pair)".into(),
                     }));
                 }
-                let tan_b1 = (target - eps.cos()) / eps.sin();
-                let b1 = tan_b1.atan();
-                let b2 = b1 - eps;
-                if !(b1 > 0.0 && b1 < 80f64.to_radians() && b2.abs() < 80f64.to_radians()) {
+                let (b1, b2) = projected_spiral_angles_rad(ratio, r1, r2, offset);
+                let max = MAX_SPIRAL_DEG.to_radians();
+                if !(b1 > 0.0 && b1 < max && b2.abs() < max) {
                     return Err(Error::Model(ModelError::ModelParam {
                         path: path.to_path_buf(),
                         key: "geometry.radii".into(),
