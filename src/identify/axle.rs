@@ -53,7 +53,8 @@ pub const DRAW_SIGMAS: f64 = 2.0;
 /// e_2, e_3 tighter than at 10 kHz, and the third mode's damping and the second modes' gains
 /// narrowed too. Floors set on the first 9 held-out axles (largest error there, with a margin):
 /// ζ came out +16 % ± 26 % (one axle +80 %), e_4 +12 % ± 17 % and the first mode's gains
-/// −4 to −10 % ± 3–8 % (to −28 %), so those keep the population range (docs/identify.md).
+/// −4 to −10 % ± 3–8 % (to −28 %), so those keep the population range (docs/identify.md). Over
+/// all 20 held-out axles at 25.6 kHz each narrowed range held the truth in 19 or 20 of 20.
 pub const VALIDATED: [(&str, f64, f64); 19] = [
     ("k0_factor", 4000.0, 0.07),
     ("mode_frequency_factor.mode1", 4000.0, 0.10),
