@@ -842,3 +842,95 @@ fn a_recording_without_tacho_or_torque_is_diagnosed_from_the_stated_speed_and_to
     let err = stated.apply(&mut measured).unwrap_err().to_string();
     assert!(err.contains("torque_in"), "{err}");
 }
+
+#[test]
+fn a_real_four_accelerometer_rig_without_tacho_or_torque_gets_a_verdict_or_not_explained() {
+    // SpectraQuest gearbox recordings (32-tooth pinion, ~12.8 kHz, four accelerometers named
+    // a1..a4, no tacho, no torque): with a model of its pair, a map of roles and the stated
+    // speed and torque, `diagnose` reads every one and answers — a verdict or the fit check's
+    // "not explained" — never a refusal about the rate, the names or the channels.
+    let Some(dir) = crate::common::realdata("spectraquest-gfd") else {
+        println!("skipped: the spectraquest-gfd recordings were not found (set AXLEDIAG_REALDATA)");
+        return;
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let o = axlediag(
+        &[
+            "model",
+            "init",
+            "--pinion-teeth",
+            "32",
+            "--gear-teeth",
+            "80",
+            "--out",
+            "rig.toml",
+        ],
+        tmp.path(),
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    let map: String = [
+        ("a1", "pinion_bearing"),
+        ("a2", "ring_gear_bearing"),
+        ("a3", "differential"),
+    ]
+    .iter()
+    .map(|(n, r)| {
+        format!("[[channel]]\nname = \"{n}\"\nkind = \"acceleration\"\nrole = \"{r}\"\n\n")
+    })
+    .chain(["[[channel]]\nname = \"a4\"\nkind = \"acceleration\"\n".to_string()])
+    .collect();
+    std::fs::write(tmp.path().join("rig-map.toml"), map).unwrap();
+    // A small library (3 levels × 3 draws, 0.5 s windows) keeps a debug build fast.
+    let settings = std::fs::read_to_string(root().join("models/signature.toml"))
+        .unwrap()
+        .replace(
+            "backlash_mm = [0.01, 0.02, 0.04, 0.07, 0.13, 0.22, 0.4, 0.7, 1.0]",
+            "backlash_mm = [0.02, 0.13, 0.7]",
+        )
+        .replace("realizations = 6", "realizations = 3")
+        .replace("length_s = 1.0", "length_s = 0.5");
+    std::fs::write(tmp.path().join("small.toml"), settings).unwrap();
+    for file in ["h30hz0.csv.gz", "b30hz50.csv.gz"] {
+        let path = dir.join(file);
+        let o = axlediag(
+            &[
+                "diagnose",
+                path.to_str().unwrap(),
+                "--model",
+                "rig.toml",
+                "--signatures",
+                "small.toml",
+                "--channels",
+                "rig-map.toml",
+                "--rate-hz",
+                "12800",
+                "--speed-rpm",
+                "1786",
+                "--torque-nm",
+                "20",
+                "--no-report",
+                "--cache",
+                "cache",
+                "--out",
+                "out",
+            ],
+            tmp.path(),
+        );
+        let out = text(&o);
+        let code = o.status.code().unwrap_or(-1);
+        assert!(
+            !out.contains("error:") && [0, 4, 8].contains(&code),
+            "{file}: exit {code}: {out}"
+        );
+        assert!(
+            out.contains("not explained by the model")
+                || out.contains("not resolvable")
+                || out.contains(" wear"),
+            "{file}: {out}"
+        );
+        assert!(
+            out.contains("ESTIMATED") || out.contains("1785") || out.contains("178"),
+            "{file}: {out}"
+        );
+    }
+}

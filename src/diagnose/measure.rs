@@ -261,6 +261,23 @@ pub fn measure(rec: &Recording, opts: &FeatureOptions, cfg: &SignatureConfig) ->
     segments_of(rec, features, opts, cfg)
 }
 
+/// The options of the compared windows: where the speed was estimated from the vibration (no
+/// tacho), the windows search around the speed found over the whole recording's blocks, within
+/// half a shaft order of the mesh (at most 3 %), so that a short window, whose spectrum resolves
+/// the mesh family less well, cannot take a sideband for the mesh.
+fn window_options(opts: &FeatureOptions, features: &Features) -> FeatureOptions {
+    let op = &features.operating_point;
+    if !op.speed_estimated || !(op.speed_rpm_mean > 0.0) {
+        return *opts;
+    }
+    let z = f64::from(opts.kinematics.z_pinion.max(1));
+    FeatureOptions {
+        speed_rpm_hint: Some(op.speed_rpm_mean),
+        speed_search_fraction: (0.5 / z).min(0.03),
+        ..*opts
+    }
+}
+
 fn check_torque(rec: &Recording) -> Result<()> {
     if rec.first_of_kind(ChannelKind::Torque).is_none() {
         return Err(Error::Diagnose(DiagnoseError::NotDiagnosable {
@@ -295,6 +312,7 @@ fn segments_of(
     opts: &FeatureOptions,
     cfg: &SignatureConfig,
 ) -> Result<Measured> {
+    let opts = &window_options(opts, &features);
     let (known, channels_ignored): (Vec<&Channel>, Vec<&Channel>) = rec
         .channels_of_kind(ChannelKind::Acceleration)
         .partition(|c| c.spec.role().is_some());

@@ -13,7 +13,7 @@ use crate::error::{DspError, Error, Result};
 
 /// Mesh harmonics scored (those below 0.45·fs).
 pub const FAMILY_HARMONICS: usize = 4;
-/// Weight of a pinion-shaft sideband against a mesh harmonic in the score.
+/// Weight of each of a harmonic's two pinion-shaft sidebands against the harmonic in the score.
 const SIDEBAND_WEIGHT: f64 = 0.5;
 /// A line's prominence counts up to this, dB, so one huge line cannot outvote a family.
 const PROMINENCE_CAP_DB: f64 = 30.0;
@@ -97,7 +97,8 @@ impl Spectrum {
 pub struct FamilyCandidate {
     /// Speed, rpm.
     pub speed_rpm: f64,
-    /// Summed prominence of its family's lines, dB (harmonics weight 1, sidebands 0.5).
+    /// Summed prominence of its family's lines, dB (each harmonic, plus its weaker sideband
+    /// counted twice at weight 0.5).
     pub score_db: f64,
 }
 
@@ -169,7 +170,10 @@ pub fn speed_from_mesh_family(
             .take_while(|h| h * fm + fr < limit_hz)
             .map(|h| {
                 let at = |f: f64| spec.prominence_db(f, tol_hz(h), floor_hw(rpm));
-                at(h * fm) + SIDEBAND_WEIGHT * (at(h * fm - fr) + at(h * fm + fr))
+                // The lesser of the pair: a mesh line has sidebands on both sides, while a
+                // sideband taken for the mesh has the mesh on one side and a weaker line on
+                // the other.
+                at(h * fm) + 2.0 * SIDEBAND_WEIGHT * at(h * fm - fr).min(at(h * fm + fr))
             })
             .sum()
     };

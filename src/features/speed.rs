@@ -1,7 +1,7 @@
 //! The pinion speed of one block: revolution start times and the speed description, from a tacho
 //! channel or estimated from the vibration around the speed hint ([`block_speed`]).
 
-use super::types::{FeatureOptions, SPEED_RANGE_RPM, SPEED_SEARCH_FRACTION, SpeedSource};
+use super::types::{FeatureOptions, SPEED_RANGE_RPM, SpeedSource};
 use crate::dsp::mesh_family::speed_from_mesh_family;
 use crate::dsp::order::ShaftAngle;
 use crate::dsp::tacho::{TachoOptions, analyze_tacho};
@@ -128,7 +128,7 @@ pub(super) fn block_speed(
         .position(|s| s.kind == ChannelKind::Acceleration)
         .or_else(|| specs.iter().position(|s| s.kind != ChannelKind::Tacho));
     let (rpm, source) = match vib {
-        Some(i) => match speed_from_mesh_family(data[i], fs, z, hint, SPEED_SEARCH_FRACTION) {
+        Some(i) => match speed_from_mesh_family(data[i], fs, z, hint, opts.speed_search_fraction) {
             Ok((e, _)) => (
                 e.speed_rpm,
                 SpeedSource::Vibration {

@@ -125,8 +125,16 @@ pub struct FeatureOptions {
     pub kinematics: Kinematics,
     /// Pinion speed hint, rpm: the centre of the vibration speed search when there is no tacho.
     pub speed_rpm_hint: Option<f64>,
+    /// Relative half-width of that search ([`SPEED_SEARCH_FRACTION`] for a user's hint; narrower
+    /// for a speed already found over a longer stretch of the recording).
+    #[serde(default = "default_search_fraction")]
+    pub speed_search_fraction: f64,
     /// Torque regime classification.
     pub regime: RegimeOptions,
+}
+
+fn default_search_fraction() -> f64 {
+    SPEED_SEARCH_FRACTION
 }
 
 impl FeatureOptions {
@@ -135,6 +143,7 @@ impl FeatureOptions {
         FeatureOptions {
             kinematics,
             speed_rpm_hint: None,
+            speed_search_fraction: SPEED_SEARCH_FRACTION,
             regime: RegimeOptions::default(),
         }
     }
