@@ -267,7 +267,7 @@ pub fn measure(rec: &Recording, opts: &FeatureOptions, cfg: &SignatureConfig) ->
 /// the mesh family less well, cannot take a sideband for the mesh.
 fn window_options(opts: &FeatureOptions, features: &Features) -> FeatureOptions {
     let op = &features.operating_point;
-    if !op.speed_estimated || !(op.speed_rpm_mean > 0.0) {
+    if !op.speed_estimated || op.speed_rpm_mean.is_nan() || op.speed_rpm_mean <= 0.0 {
         return *opts;
     }
     let z = f64::from(opts.kinematics.z_pinion.max(1));
