@@ -8,7 +8,9 @@
 //! recording index (wear that accelerates, as flank wear does once pitting starts); every other
 //! effect follows the backlash through [`WearModel::effects_at_backlash_mm`] (`models/wear.toml`).
 //! So the first axle ends at 0.6 mm (severe), the second at 0.315 mm (just severe), the third at
-//! 0.22 mm (moderate).
+//! 0.22 mm (moderate). With `constant_wear` set, every recording of every axle is at that class's
+//! representative level instead (healthy axles, or a run at one wear state: the input of a
+//! false-alarm check).
 
 use std::path::{Path, PathBuf};
 
@@ -35,6 +37,7 @@ use crate::model::wear::{WearClass, WearLevel, WearModel};
 /// | `interval_s` | 7200 | time between an axle's recordings, s |
 /// | `start_unix_s` | 2026-01-05T06:00:00Z | time of the first recording |
 /// | `seed` | 7 | recording (a, i) uses seed + 1000 a + i |
+/// | `constant_wear` | none | hold every recording at this class's representative level (no wear growth) |
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct EnduranceSpec {
     /// Axles, ≥ 1.
@@ -55,6 +58,8 @@ pub struct EnduranceSpec {
     pub start_unix_s: f64,
     /// Base seed.
     pub seed: u64,
+    /// Wear held at this class's representative level along the whole run; `None`: wear grows.
+    pub constant_wear: Option<WearClass>,
 }
 
 impl Default for EnduranceSpec {
@@ -70,6 +75,7 @@ impl Default for EnduranceSpec {
             // 2026-01-05T06:00:00Z
             start_unix_s: 1_767_592_800.0,
             seed: 7,
+            constant_wear: None,
         }
     }
 }
@@ -162,12 +168,18 @@ impl EnduranceSpec {
         a: usize,
         i: usize,
     ) -> Result<EnduranceRow> {
-        let b = backlash_mm_at(wear, a, i, self.recordings);
-        let level = WearLevel {
-            requested_class: None,
-            class: wear.classify(b),
-            effects: wear.effects_at_backlash_mm(b)?,
+        let level = match self.constant_wear {
+            Some(c) => wear.level(Some(c), None)?,
+            None => {
+                let b = backlash_mm_at(wear, a, i, self.recordings);
+                WearLevel {
+                    requested_class: None,
+                    class: wear.classify(b),
+                    effects: wear.effects_at_backlash_mm(b)?,
+                }
+            }
         };
+        let b = level.effects.backlash_mm;
         let worn = level.apply(model, &wear.base_error_profile)?;
         let seed = self.seed + 1000 * a as u64 + i as u64;
         let cfg = SynthConfig {

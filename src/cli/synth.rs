@@ -70,7 +70,8 @@ pub struct SynthArgs {
     /// Wear mapping (TOML). Default: models/wear.toml or the built-in copy.
     #[arg(long)]
     pub wear_model: Option<PathBuf>,
-    /// Wear class: its representative level (with `--backlash-mm`, that backlash instead).
+    /// Wear class: its representative level (with `--backlash-mm`, that backlash instead). With
+    /// `--endurance`: every recording at this class's level (no wear growth along the run).
     #[arg(long, value_enum)]
     pub wear: Option<WearFlag>,
     /// Pinion speed, rpm.
@@ -115,7 +116,7 @@ pub struct SynthArgs {
     #[arg(long)]
     pub dataset: Option<PathBuf>,
     /// Generate an endurance run instead of one recording: `--axles` axles, `--recordings` each,
-    /// wear growing along the run, sidecars with `axle_serial` and `start_time` (`--out` is the folder).
+    /// wear growing along the run (held at `--wear`'s level when given), sidecars with `axle_serial` and `start_time` (`--out` is the folder).
     #[arg(long, conflicts_with = "dataset")]
     pub endurance: bool,
     /// Endurance run: axles on the bench.
@@ -331,6 +332,7 @@ fn run_endurance(a: &SynthArgs) -> anyhow::Result<ExitCode> {
         cycle: a.cycle.kind(),
         interval_s: a.interval_s,
         seed: a.seed,
+        constant_wear: a.wear.map(WearFlag::class),
         ..EnduranceSpec::default()
     };
     let rows = spec.generate(&base, &housing, &wear, &a.out)?;
