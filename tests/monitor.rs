@@ -956,3 +956,529 @@ fn a_bench_without_tacho_or_torque_is_monitored_from_one_map_and_the_stated_oper
     assert!((speed - 1311.0).abs() < 5.0, "{speed} rpm");
     Ok(())
 }
+
+// ------------------------------------------------------------------ alarm rules
+
+/// A light-wear (healthy) recording of `duration_s` at `speed_rpm` / `torque_nm` with `cycle`,
+/// noise drawn from `seed`.
+fn healthy_recording(
+    speed_rpm: f64,
+    torque_nm: f64,
+    cycle: axlediag::CycleKind,
+    duration_s: f64,
+    seed: u64,
+) -> Recording {
+    let root = crate::common::root();
+    let model = crate::common::paper_model();
+    let housing = Housing::load(&root.join("models/housing-9x43.toml")).unwrap();
+    let wear = WearModel::load(&root.join("models/wear.toml")).unwrap();
+    let level = wear.level(Some(WearClass::Light), None).unwrap();
+    let m = level.apply(&model, &wear.base_error_profile).unwrap();
+    let cfg = SynthConfig {
+        speed_rpm,
+        torque_nm,
+        cycle,
+        duration_s,
+        seed,
+        ..SynthConfig::default()
+    };
+    synthesize(&m, &housing, Some(&level), &cfg)
+        .unwrap()
+        .recording
+}
+
+/// Writes `rec` as recording `i` of `serial` (no nudge: its own noise makes it distinct), with
+/// `start_time` = T0 + 60 i s.
+fn write_at(dir: &Path, rec: &Recording, i: usize, serial: &str) -> PathBuf {
+    let mut r = rec.clone();
+    r.start_time = Some(axlediag::ingest::time::format_rfc3339(
+        T0_UNIX_S + 60.0 * i as f64,
+    ));
+    r.axle_serial = Some(serial.to_string());
+    let path = dir.join(format!("{serial}_{i:04}.wav"));
+    write_wav(&path, &r, WavSampleFormat::Pcm16).unwrap();
+    r.channel_map().write_sidecar(&path).unwrap();
+    path
+}
+
+/// Every alarm of a batch, with the file that raised it.
+fn run_collecting(
+    dir: &Path,
+    store: &mut Store,
+    p: &Processor,
+) -> Result<(monitor::BatchSummary, Vec<(PathBuf, monitor::Alarm)>)> {
+    let stop = AtomicBool::new(false);
+    let mut alarms = Vec::new();
+    let s = monitor::run_batch(dir, store, p, &opts(2), &stop, &mut |e| {
+        if let Event::Stored {
+            path, alarms: a, ..
+        } = e
+        {
+            for al in a {
+                alarms.push((path.clone(), al.clone()));
+            }
+        }
+    })?;
+    Ok((s, alarms))
+}
+
+/// The recording index in a `AX-1_0008.wav` name.
+fn index_of(path: &Path) -> usize {
+    path.file_stem().unwrap().to_string_lossy()[5..]
+        .parse()
+        .unwrap()
+}
+
+/// Raises the bin of `channel`'s order spectrum nearest `order` to `rel` × the spectrum's
+/// largest amplitude: a new line there.
+fn inject_line(out: &mut FileOutcome, channel: &str, order: f64, rel: f64) {
+    let s = out
+        .analysis
+        .order_spectra
+        .iter_mut()
+        .find(|s| s.channel == channel)
+        .unwrap();
+    let top = s.amplitude.iter().copied().fold(0.0, f64::max);
+    let i = s
+        .order
+        .iter()
+        .enumerate()
+        .min_by(|a, b| (a.1 - order).abs().total_cmp(&(b.1 - order).abs()))
+        .unwrap()
+        .0;
+    s.amplitude[i] = rel * top;
+}
+
+#[test]
+fn a_healthy_endurance_sequence_at_two_operating_points_alarms_on_at_most_5_percent() -> Result<()>
+{
+    // One axle alternating between two operating points (the bench's drive-coast-float cycle
+    // at 2304 rpm, a constant drive at 1311 rpm / 284 N·m), light wear throughout: every
+    // recording after its point's baseline is a held-out healthy one.
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("rec");
+    std::fs::create_dir_all(&dir).unwrap();
+    let per_point = 22;
+    let recs: Vec<Recording> = {
+        use rayon::prelude::*;
+        (0..2 * per_point)
+            .into_par_iter()
+            .map(|i| {
+                let seed = 500 + i as u64;
+                if i % 2 == 0 {
+                    healthy_recording(
+                        2304.0,
+                        153.0,
+                        axlediag::CycleKind::DriveCoastFloat,
+                        0.4,
+                        seed,
+                    )
+                } else {
+                    healthy_recording(1311.0, 284.0, axlediag::CycleKind::Constant, 0.4, seed)
+                }
+            })
+            .collect()
+    };
+    for (i, r) in recs.iter().enumerate() {
+        write_at(&dir, r, i, "AX-1");
+    }
+    let db = tmp.path().join("h.sqlite");
+    let mut store = Store::open(&db)?;
+    let (s, alarms) = run_collecting(&dir, &mut store, &*processor())?;
+    assert_eq!(s.ok, 2 * per_point);
+    assert_eq!(count(&db, "SELECT COUNT(*) FROM operating_points"), 2);
+    let judged = count(
+        &db,
+        "SELECT COUNT(*) FROM recordings WHERE operating_point_id IS NOT NULL
+           AND id NOT IN (SELECT recording_id FROM baselines)",
+    );
+    assert_eq!(judged, 2 * (per_point as i64 - 6));
+    let mut alarmed: Vec<&PathBuf> = alarms.iter().map(|(p, _)| p).collect();
+    alarmed.dedup();
+    let texts: Vec<&str> = alarms.iter().map(|(_, a)| a.detail.as_str()).collect();
+    println!(
+        "healthy sequence: {} of {judged} judged recordings alarm: {texts:#?}",
+        alarmed.len()
+    );
+    assert!(
+        alarmed.len() as f64 <= 0.05 * judged as f64,
+        "{} of {judged} healthy recordings alarm: {texts:#?}",
+        alarmed.len()
+    );
+    Ok(())
+}
+
+/// A processor double: the real analysis, and from recording `at` on (by the index in the
+/// file name) every accelerometer's RMS raised 40 % and a half-mesh line (order 13.5 =
+/// 1.5 × Z1) added to acc_pinion's order spectrum.
+fn worsening_processor(at: usize) -> Box<Processor> {
+    let real = processor();
+    Box::new(move |job: &Job| {
+        let mut out = real(job)?;
+        if index_of(job.path) >= at {
+            for c in out.analysis.features.channels.iter_mut() {
+                if c.kind == axlediag::ChannelKind::Acceleration {
+                    c.stats.rms *= 1.4;
+                }
+            }
+            inject_line(&mut out, "acc_pinion", 13.5, 0.5);
+        }
+        Ok(out)
+    })
+}
+
+#[test]
+fn a_step_in_level_and_a_new_family_line_raise_one_alarm_each_at_the_step() -> Result<()> {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("rec");
+    std::fs::create_dir_all(&dir).unwrap();
+    write_batch(&dir, &base_recording(0.5), 12, &["AX-1"]);
+    let db = tmp.path().join("h.sqlite");
+    let mut store = Store::open(&db)?;
+    let (s, alarms) = run_collecting(&dir, &mut store, &*worsening_processor(8))?;
+    assert_eq!(s.ok, 12);
+    assert_eq!(alarms.len(), 2, "{alarms:#?}");
+    assert!(alarms.iter().all(|(p, _)| index_of(p) == 8), "{alarms:#?}");
+    // The RMS of three accelerometers: one alarm naming each with its value and limit.
+    let level = alarms
+        .iter()
+        .map(|(_, a)| a)
+        .find(|a| a.kind == AlarmKind::Limit)
+        .unwrap();
+    assert_eq!(level.items.len(), 3, "{level:#?}");
+    assert!(level.items.iter().all(|i| i.indicator == "rms"));
+    for ch in ["acc_pinion", "acc_ring", "acc_diff"] {
+        assert!(
+            level.detail.contains(&format!("{ch} rms = ")),
+            "{}",
+            level.detail
+        );
+    }
+    assert!(
+        level
+            .detail
+            .starts_with("vibration level above its limit on "),
+        "{}",
+        level.detail
+    );
+    // The half-mesh line: one alarm naming its family.
+    let line = alarms
+        .iter()
+        .map(|(_, a)| a)
+        .find(|a| a.kind == AlarmKind::NewOrderLine)
+        .unwrap();
+    assert!(line.detail.contains("half mesh 1.5×"), "{}", line.detail);
+    assert_eq!(line.channel.as_deref(), Some("acc_pinion"));
+    assert_eq!(s.alarms, 2);
+    Ok(())
+}
+
+#[test]
+fn a_line_outside_the_families_alarms_once_it_has_stood_in_3_consecutive_recordings() -> Result<()>
+{
+    // Order 4.0 (Z1 = 9, Z2 = 43): no mesh harmonic, half mesh, shaft order 1–3× or mesh
+    // sideband ±1–3 of either shaft is within the matching tolerance.
+    let kin = Kinematics::paper();
+    assert_eq!(monitor::alarms::line_family(4.0, &kin, 0.1), None);
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("rec");
+    std::fs::create_dir_all(&dir).unwrap();
+    write_batch(&dir, &base_recording(0.5), 14, &["AX-1"]);
+    let real = processor();
+    let p: Box<Processor> = Box::new(move |job: &Job| {
+        let mut out = real(job)?;
+        let i = index_of(job.path);
+        // A one-off stray line at order 5.0 in recording 7, and one that stays from 9 on.
+        if i == 7 {
+            inject_line(&mut out, "acc_ring", 5.0, 0.5);
+        }
+        if i >= 9 {
+            inject_line(&mut out, "acc_ring", 4.0, 0.5);
+        }
+        Ok(out)
+    });
+    let db = tmp.path().join("h.sqlite");
+    let mut store = Store::open(&db)?;
+    let (s, alarms) = run_collecting(&dir, &mut store, &*p)?;
+    assert_eq!(s.ok, 14);
+    assert_eq!(alarms.len(), 1, "{alarms:#?}");
+    let (path, a) = &alarms[0];
+    assert_eq!(
+        index_of(path),
+        11,
+        "the third recording in a row with the line"
+    );
+    assert_eq!(a.kind, AlarmKind::NewOrderLine);
+    assert!(
+        a.detail
+            .contains("outside the named families, in 3 consecutive recordings"),
+        "{}",
+        a.detail
+    );
+    assert!(a.items.iter().all(|i| (i.order.unwrap() - 4.0).abs() < 0.1));
+    Ok(())
+}
+
+#[test]
+fn a_new_operating_point_learns_its_own_baseline_and_raises_no_alarm() -> Result<()> {
+    // 0–6 at 2304 rpm (drive-coast-float), 7–14 at 1311 rpm / 284 N·m constant drive, 15–16 back
+    // at 2304 rpm: the second point learns its own limits from 7–12, and 15–16 are judged
+    // against the first point's limits again.
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("rec");
+    std::fs::create_dir_all(&dir).unwrap();
+    let a = base_recording(0.5);
+    let b = healthy_recording(1311.0, 284.0, axlediag::CycleKind::Constant, 0.5, 11);
+    for i in 0..17 {
+        write_one(&dir, if (7..15).contains(&i) { &b } else { &a }, i, "AX-1");
+    }
+    let db = tmp.path().join("h.sqlite");
+    let mut store = Store::open(&db)?;
+    let (s, alarms) = run_collecting(&dir, &mut store, &*processor())?;
+    assert_eq!(s.ok, 17);
+    assert!(alarms.is_empty(), "{alarms:#?}");
+    assert_eq!(count(&db, "SELECT COUNT(*) FROM operating_points"), 2);
+    // Each point's baseline: 6 recordings; both have limits.
+    assert_eq!(
+        count(
+            &db,
+            "SELECT COUNT(*) FROM (SELECT operating_point_id FROM baselines
+               GROUP BY operating_point_id HAVING COUNT(*) = 6)"
+        ),
+        2
+    );
+    assert_eq!(
+        count(&db, "SELECT COUNT(DISTINCT operating_point_id) FROM limits"),
+        2
+    );
+    let (speed, regime): (f64, Option<String>) = store
+        .conn()
+        .query_row(
+            "SELECT speed_rpm, regime FROM operating_points ORDER BY id DESC LIMIT 1",
+            [],
+            |r| Ok((r.get(0)?, r.get(1)?)),
+        )
+        .unwrap();
+    assert!((speed - 1311.0).abs() < 5.0, "{speed}");
+    assert_eq!(regime.as_deref(), Some("drive"));
+    // 6 is judged at the first point, 13 and 14 at the second, 15 and 16 at the first again.
+    let judged: Vec<(String, i64)> = store
+        .conn()
+        .prepare(
+            "SELECT path, operating_point_id FROM recordings
+             WHERE id NOT IN (SELECT recording_id FROM baselines) ORDER BY recorded_at_unix_s",
+        )
+        .unwrap()
+        .query_map([], |r| Ok((r.get(0)?, r.get(1)?)))
+        .unwrap()
+        .map(|r| r.unwrap())
+        .collect();
+    let points: Vec<i64> = judged.iter().map(|j| j.1).collect();
+    assert_eq!(points, [1, 2, 2, 1, 1], "{judged:?}");
+    Ok(())
+}
+
+#[test]
+fn a_schema_2_history_migrates_keeping_its_baseline_limits_and_alarms() -> Result<()> {
+    // Written by the schema-2 build (tests/fixtures/monitor/README.md): one axle, 7 recordings,
+    // a baseline of 6, 25 limits, one alarm.
+    let tmp = tempfile::tempdir().unwrap();
+    let db = tmp.path().join("h.sqlite");
+    std::fs::copy(
+        crate::common::root().join("tests/fixtures/monitor/history_v2.sqlite"),
+        &db,
+    )
+    .unwrap();
+    let before = |sql: &str| count(&db, sql);
+    assert_eq!(before("SELECT COUNT(*) FROM pragma_user_version"), 1);
+    let v2_limits: Vec<(String, String, f64)> = {
+        let c = rusqlite::Connection::open(&db).unwrap();
+        assert_eq!(
+            c.query_row("PRAGMA user_version", [], |r| r.get::<_, i64>(0))
+                .unwrap(),
+            2
+        );
+        c.prepare("SELECT channel, indicator, limit_value FROM limits ORDER BY channel, indicator")
+            .unwrap()
+            .query_map([], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)))
+            .unwrap()
+            .map(|r| r.unwrap())
+            .collect()
+    };
+    assert_eq!(v2_limits.len(), 25);
+    let mut store = Store::open(&db)?;
+    assert_eq!(store.user_version()?, schema_version());
+    assert_eq!(store.integrity_check()?, "ok");
+    let fk: i64 = store
+        .conn()
+        .query_row("SELECT COUNT(*) FROM pragma_foreign_key_check", [], |r| {
+            r.get(0)
+        })
+        .unwrap();
+    assert_eq!(fk, 0);
+    // The baseline became one operating point, at its first recording's speed and regime.
+    let (speed, regime): (f64, String) = store
+        .conn()
+        .query_row("SELECT speed_rpm, regime FROM operating_points", [], |r| {
+            Ok((r.get(0)?, r.get(1)?))
+        })
+        .unwrap();
+    assert!((speed - 2304.0).abs() < 5.0, "{speed}");
+    assert_eq!(regime, "mixed");
+    assert_eq!(count(&db, "SELECT COUNT(*) FROM recordings"), 7);
+    assert_eq!(
+        count(
+            &db,
+            "SELECT COUNT(*) FROM baselines WHERE operating_point_id = 1"
+        ),
+        6
+    );
+    let v3_limits: Vec<(String, String, f64)> = store
+        .conn()
+        .prepare(
+            "SELECT channel, indicator, limit_value FROM limits
+             WHERE operating_point_id = 1 AND scale = 'linear' ORDER BY channel, indicator",
+        )
+        .unwrap()
+        .query_map([], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)))
+        .unwrap()
+        .map(|r| r.unwrap())
+        .collect();
+    assert_eq!(v3_limits, v2_limits);
+    // The alarm keeps its row and text and gets its channel as an item.
+    let (detail, ch, ind): (String, String, String) = store
+        .conn()
+        .query_row(
+            "SELECT a.detail, i.channel, i.indicator FROM alarms a
+             JOIN alarm_items i ON i.alarm_id = a.id",
+            [],
+            |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)),
+        )
+        .unwrap();
+    assert!(detail.starts_with("acc_ring mesh_1x = "), "{detail}");
+    assert_eq!((ch.as_str(), ind.as_str()), ("acc_ring", "mesh_1x"));
+    // The same run, synthesized again: the 7 stored files are known by their content, and the
+    // 8th is judged against the migrated baseline (no new operating point, no new baseline).
+    let dir = tmp.path().join("rec");
+    let root = crate::common::root();
+    axlediag::bench::endurance::EnduranceSpec {
+        axles: 1,
+        recordings: 8,
+        duration_s: 0.3,
+        ..Default::default()
+    }
+    .generate(
+        &crate::common::paper_model(),
+        &Housing::load(&root.join("models/housing-9x43.toml"))?,
+        &WearModel::load(&root.join("models/wear.toml"))?,
+        &dir,
+    )?;
+    let (s, alarms) = run_collecting(&dir, &mut store, &*processor())?;
+    assert_eq!((s.already_stored, s.ok), (7, 1), "{s:?}");
+    assert_eq!(count(&db, "SELECT COUNT(*) FROM operating_points"), 1);
+    assert_eq!(count(&db, "SELECT COUNT(*) FROM baselines"), 6);
+    assert_eq!(
+        count(
+            &db,
+            "SELECT operating_point_id FROM recordings WHERE path LIKE '%AX-1001_007.wav'"
+        ),
+        1
+    );
+    assert!(
+        alarms
+            .iter()
+            .all(|(_, a)| a.operating_point == Some(1) || a.kind == AlarmKind::ClassWorsened),
+        "{alarms:#?}"
+    );
+    // The trend reads the migrated history.
+    write_trend(&store, None, &tmp.path().join("trend"))?;
+    Ok(())
+}
+
+/// The SpectraQuest recordings copied into `dir` in the order given, their modification times
+/// one minute apart (the monitor orders files without a sidecar by it).
+fn copy_in_order(src: &Path, dir: &Path, names: &[String]) {
+    std::fs::create_dir_all(dir).unwrap();
+    for (i, n) in names.iter().enumerate() {
+        let to = dir.join(n);
+        std::fs::copy(src.join(n), &to).unwrap();
+        let t = std::time::UNIX_EPOCH + Duration::from_secs(1_767_592_800 + 60 * i as u64);
+        std::fs::File::options()
+            .write(true)
+            .open(&to)
+            .unwrap()
+            .set_modified(t)
+            .unwrap();
+    }
+}
+
+#[test]
+fn spectraquest_held_out_healthy_recordings_raise_no_alarm_against_neighbouring_loads() -> Result<()>
+{
+    // Reference: the healthy recordings at 0, 20, 40, 60, 80 % load (the baseline: 5); held
+    // out: the healthy ones at 10, 30, 50, 70, 90 %. 4 accelerometers, no tacho, no torque; the
+    // speed is found at the mesh line (Z1 = 32) near the stated 1790 rpm.
+    let Some(src) =
+        crate::common::realdata("spectraquest-gfd").filter(|p| p.join("h30hz0.csv.gz").is_file())
+    else {
+        println!("skipped: the spectraquest-gfd recordings were not found (set AXLEDIAG_REALDATA)");
+        return Ok(());
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("rec");
+    let names: Vec<String> = [0, 20, 40, 60, 80, 10, 30, 50, 70, 90]
+        .iter()
+        .map(|l| format!("h30hz{l}.csv.gz"))
+        .collect();
+    copy_in_order(&src, &dir, &names);
+    let map = tmp.path().join("gfd.toml");
+    let text: String = ["a1", "a2", "a3", "a4"]
+        .iter()
+        .map(|n| {
+            format!("[[channel]]\nname = \"{n}\"\nkind = \"acceleration\"\nunit = \"arb\"\n\n")
+        })
+        .collect();
+    std::fs::write(&map, text).unwrap();
+    let plan = monitor::ReadPlan {
+        channel_map: Some(map),
+        rate_hz: Some(12_800.0),
+        stated: axlediag::diagnose::Stated::from_flags(Some(1790.0), None, None)?,
+    };
+    let p = analysis_processor(
+        FeatureOptions::new(Kinematics {
+            z_pinion: 32,
+            z_gear: Some(80),
+            pulses_per_rev: None,
+        }),
+        BlockOptions::default(),
+        plan,
+    );
+    let db = tmp.path().join("h.sqlite");
+    let mut store = Store::open(&db)?;
+    let stop = AtomicBool::new(false);
+    let mut o = opts(2);
+    o.alarms.baseline_n = 5;
+    let mut alarms: Vec<(PathBuf, String)> = Vec::new();
+    let s = monitor::run_batch(&dir, &mut store, &*p, &o, &stop, &mut |e| {
+        if let Event::Stored {
+            path, alarms: a, ..
+        } = e
+        {
+            alarms.extend(a.iter().map(|al| (path.clone(), al.detail.clone())));
+        }
+    })?;
+    assert_eq!((s.ok, s.failed), (10, 0), "{s:?}");
+    assert_eq!(count(&db, "SELECT COUNT(*) FROM operating_points"), 1);
+    let judged = count(
+        &db,
+        "SELECT COUNT(*) FROM recordings WHERE id NOT IN (SELECT recording_id FROM baselines)",
+    );
+    assert_eq!(judged, 5);
+    println!(
+        "spectraquest held-out healthy: {} alarm(s): {alarms:#?}",
+        alarms.len()
+    );
+    // Measured: 0 of 5 (docs/monitor.md); ≤ 5 % of 5 is none.
+    assert!(alarms.is_empty(), "{alarms:#?}");
+    Ok(())
+}

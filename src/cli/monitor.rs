@@ -21,9 +21,10 @@ use axlediag::monitor::{
 /// Where alarm limits are learned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum LimitsFlag {
-    /// From each axle's own first good recordings (endurance bench).
+    /// From each axle's own first good recordings at each operating point (endurance bench).
     Axle,
-    /// From the line's first good recordings, for every axle (production test line).
+    /// From the line's first good recordings at each operating point, for every axle
+    /// (production test line).
     Line,
 }
 
@@ -53,13 +54,15 @@ pub struct MonitorArgs {
     /// Axle serial from the file name when the sidecar has none, e.g. `{serial}_*.wav`.
     #[arg(long)]
     pub serial_pattern: Option<String>,
-    /// Good recordings a limit is learned from.
+    /// Good recordings a limit is learned from, at each operating point (speed ±10 %, same
+    /// regime, torque ±10 % or ±5 N·m); nothing alarms at a point before its baseline is full.
     #[arg(long, default_value_t = 6)]
     pub baseline: usize,
-    /// Limit = median + k · 1.4826 · MAD of the baseline.
+    /// Limit = median + k · √(1 + π/(2n)) · s of the n baseline recordings, s the
+    /// bias-corrected scaled MAD of the indicator's logarithm (docs/monitor.md).
     #[arg(long, default_value_t = 3.5)]
     pub k: f64,
-    /// Learn limits per axle or per line.
+    /// Learn limits per axle or per line (at each operating point).
     #[arg(long, value_enum, default_value_t = LimitsFlag::Axle)]
     pub limits: LimitsFlag,
     /// Gear model for the teeth counts (default: models/hypoid-9x43.toml or the built-in copy).

@@ -147,6 +147,111 @@ pub const MIGRATIONS: &[&str] = &[
     );
     ALTER TABLE diagnoses ADD COLUMN against TEXT
         CHECK (against IS NULL OR against IN ('population', 'axle_model'));",
+    // 2 → 3: baselines, limits and alarm state per operating point; each recording's operating
+    // point; the channels and order lines of each alarm; whether a limit was learned on the
+    // logarithm. Each baseline of schema 2 becomes one operating point, at the values of its
+    // first recording, and keeps its recordings, limits and alarm state; every alarm keeps its
+    // row and gets its channel (and order) as an item.
+    "CREATE TABLE operating_points (
+        id INTEGER PRIMARY KEY,
+        scope TEXT NOT NULL,
+        scope_key INTEGER NOT NULL,
+        speed_rpm REAL NOT NULL,
+        regime TEXT,
+        torque_nm REAL,
+        drive_fraction REAL,
+        coast_fraction REAL,
+        float_fraction REAL,
+        opened_by_recording_id INTEGER NOT NULL REFERENCES recordings(id)
+    );
+    CREATE INDEX operating_points_scope ON operating_points(scope, scope_key);
+    INSERT INTO operating_points (scope, scope_key, speed_rpm, regime, torque_nm, drive_fraction,
+        coast_fraction, float_fraction, opened_by_recording_id)
+    SELECT b.scope, b.scope_key, COALESCE(r.speed_rpm_mean, 0), r.regime, r.torque_nm_mean,
+        r.drive_fraction, r.coast_fraction, r.float_fraction, r.id
+    FROM (SELECT scope, scope_key, MIN(recording_id) AS first FROM baselines
+          GROUP BY scope, scope_key) b
+    JOIN recordings r ON r.id = b.first
+    ORDER BY b.scope, b.scope_key;
+    CREATE TABLE baselines_v3 (
+        operating_point_id INTEGER NOT NULL REFERENCES operating_points(id),
+        scope TEXT NOT NULL,
+        scope_key INTEGER NOT NULL,
+        recording_id INTEGER NOT NULL REFERENCES recordings(id),
+        PRIMARY KEY (operating_point_id, recording_id)
+    );
+    INSERT INTO baselines_v3 (operating_point_id, scope, scope_key, recording_id)
+    SELECT o.id, b.scope, b.scope_key, b.recording_id FROM baselines b
+    JOIN operating_points o ON o.scope = b.scope AND o.scope_key = b.scope_key;
+    DROP TABLE baselines;
+    ALTER TABLE baselines_v3 RENAME TO baselines;
+    CREATE TABLE limits_v3 (
+        operating_point_id INTEGER NOT NULL REFERENCES operating_points(id),
+        scope TEXT NOT NULL,
+        scope_key INTEGER NOT NULL,
+        channel TEXT NOT NULL,
+        indicator TEXT NOT NULL,
+        median REAL NOT NULL,
+        mad REAL NOT NULL,
+        k REAL NOT NULL,
+        limit_value REAL NOT NULL,
+        n INTEGER NOT NULL,
+        learned_at_recording_id INTEGER NOT NULL REFERENCES recordings(id),
+        scale TEXT NOT NULL DEFAULT 'linear' CHECK (scale IN ('linear', 'log')),
+        PRIMARY KEY (operating_point_id, channel, indicator)
+    );
+    INSERT INTO limits_v3 (operating_point_id, scope, scope_key, channel, indicator, median, mad,
+        k, limit_value, n, learned_at_recording_id, scale)
+    SELECT o.id, l.scope, l.scope_key, l.channel, l.indicator, l.median, l.mad, l.k,
+        l.limit_value, l.n, l.learned_at_recording_id, 'linear'
+    FROM limits l JOIN operating_points o ON o.scope = l.scope AND o.scope_key = l.scope_key;
+    DROP TABLE limits;
+    ALTER TABLE limits_v3 RENAME TO limits;
+    CREATE TABLE alarm_state_v3 (
+        operating_point_id INTEGER NOT NULL REFERENCES operating_points(id),
+        axle_id INTEGER NOT NULL REFERENCES axles(id),
+        channel TEXT NOT NULL,
+        indicator TEXT NOT NULL,
+        active INTEGER NOT NULL,
+        PRIMARY KEY (operating_point_id, axle_id, channel, indicator)
+    );
+    INSERT INTO alarm_state_v3 (operating_point_id, axle_id, channel, indicator, active)
+    SELECT o.id, s.axle_id, s.channel, s.indicator, s.active
+    FROM alarm_state s JOIN operating_points o ON o.scope = s.scope AND o.scope_key = s.scope_key;
+    DROP TABLE alarm_state;
+    ALTER TABLE alarm_state_v3 RENAME TO alarm_state;
+    ALTER TABLE recordings ADD COLUMN operating_point_id INTEGER REFERENCES operating_points(id);
+    UPDATE recordings SET operating_point_id =
+        (SELECT b.operating_point_id FROM baselines b WHERE b.recording_id = recordings.id
+         ORDER BY b.operating_point_id LIMIT 1);
+    ALTER TABLE alarms ADD COLUMN operating_point_id INTEGER REFERENCES operating_points(id);
+    CREATE TABLE alarm_items (
+        alarm_id INTEGER NOT NULL REFERENCES alarms(id),
+        channel TEXT NOT NULL,
+        indicator TEXT NOT NULL,
+        order_re_pinion REAL,
+        family TEXT NOT NULL,
+        value REAL NOT NULL,
+        limit_value REAL
+    );
+    CREATE INDEX alarm_items_alarm ON alarm_items(alarm_id);
+    INSERT INTO alarm_items (alarm_id, channel, indicator, order_re_pinion, family, value,
+        limit_value)
+    SELECT id, channel, indicator,
+        CASE kind WHEN 'new_order_line' THEN CAST(substr(indicator, 7) AS REAL) END,
+        CASE WHEN kind = 'new_order_line' THEN 'stored before operating points'
+            WHEN indicator = 'rms' THEN 'vibration level'
+            WHEN indicator = 'spl_db' THEN 'noise level'
+            WHEN indicator IN ('kurtosis', 'crest_factor') THEN 'impulsiveness'
+            WHEN indicator IN ('mesh_1x', 'mesh_2x') THEN 'mesh amplitude'
+            WHEN indicator = 'envelope_pinion_1x' THEN 'envelope at pinion 1×'
+            WHEN indicator = 'fm4' THEN 'FM4'
+            ELSE indicator END,
+        value, limit_value
+    FROM alarms
+    WHERE kind IN ('limit', 'new_order_line') AND channel IS NOT NULL AND indicator IS NOT NULL
+        AND value IS NOT NULL
+    ORDER BY id;",
 ];
 
 /// The schema version this build writes.
@@ -383,7 +488,16 @@ impl Store {
         ));
         let result = match outcome {
             Ok(out) => {
-                let id = insert_ok(&tx, cand, content_hash, axle_id, out, &now).map_err(e)?;
+                let id = insert_ok(
+                    &tx,
+                    cand,
+                    content_hash,
+                    axle_id,
+                    out,
+                    &now,
+                    &opts.order_lines,
+                )
+                .map_err(e)?;
                 let total: Option<f64> = tx
                     .query_row(
                         "SELECT meshing_cycles_total FROM recordings WHERE id = ?1",
@@ -470,6 +584,7 @@ fn insert_ok(
     axle_id: i64,
     out: &FileOutcome,
     now: &str,
+    line_opts: &alarms::OrderLineOptions,
 ) -> rusqlite::Result<i64> {
     let f = &out.analysis.features;
     let op = &f.operating_point;
@@ -488,18 +603,7 @@ fn insert_ok(
          WHERE axle_id = ?2 AND status = 'ok' AND recorded_at_unix_s > ?3",
         params![cycles, axle_id, cand.recorded_at_unix_s],
     )?;
-    let regime = torque.map(|t| {
-        let share = t
-            .regime_fractions
-            .drive
-            .max(t.regime_fractions.coast)
-            .max(t.regime_fractions.float);
-        if share < 0.8 {
-            "mixed".to_string()
-        } else {
-            t.regime.as_str().to_string()
-        }
-    });
+    let regime = torque.map(alarms::regime_label);
     tx.execute(
         "INSERT INTO recordings (axle_id, path, content_hash, size_bytes, recorded_at,
             recorded_at_unix_s, time_source, serial_source, status, error, layout, duration_s,
@@ -545,7 +649,7 @@ fn insert_ok(
         "INSERT INTO order_lines (channel_id, order_re_pinion, amplitude, prominence)
          VALUES (?1, ?2, ?3, ?4)",
     )?;
-    let lines = order_lines_of(&out.analysis, &alarms::OrderLineOptions::default());
+    let lines = order_lines_of(&out.analysis, &line_opts.for_storage());
     for c in &f.channels {
         ch.execute(params![id, c.channel, c.kind.as_str(), c.unit])?;
         let cid = tx.last_insert_rowid();

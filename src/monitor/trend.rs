@@ -43,6 +43,9 @@ pub struct RecordingRow {
     pub meshing_cycles: Option<f64>,
     /// Meshing cycles of the axle up to the end of this recording.
     pub meshing_cycles_total: Option<f64>,
+    /// The operating point it was judged at or learned for (`operating_points.id`); `None`
+    /// for a speed sweep, a failed recording or one stored before operating points were.
+    pub operating_point_id: Option<i64>,
 }
 
 /// One stored diagnosis.
@@ -79,6 +82,8 @@ pub struct AlarmRow {
     pub limit: Option<f64>,
     /// Text.
     pub detail: String,
+    /// (channel, indicator) of each of its crossings or new lines.
+    pub items: Vec<(String, String)>,
 }
 
 /// One learned limit.
@@ -86,6 +91,12 @@ pub struct AlarmRow {
 pub struct LimitRow {
     /// `axle` or `line`.
     pub scope: String,
+    /// The operating point it belongs to (`operating_points.id`).
+    pub operating_point_id: i64,
+    /// That point, for people (`2304 rpm, mixed cycle (…), mean 30.6 N·m`).
+    pub operating_point: String,
+    /// `log` when learned on the indicator's logarithm, else `linear`.
+    pub scale: String,
     /// Channel.
     pub channel: String,
     /// Indicator.
@@ -117,7 +128,7 @@ pub struct AxleHistory {
     pub diagnoses: Vec<DiagnosisPoint>,
     /// Alarms in time order.
     pub alarms: Vec<AlarmRow>,
-    /// Limits that apply (the axle's own, or the line's).
+    /// Limits that apply (the axle's own, or the line's), at every operating point.
     pub limits: Vec<LimitRow>,
     /// Recordings in the axle's baseline so far.
     pub baseline_count: i64,
@@ -171,7 +182,7 @@ fn read_axle(store: &Store, axle_id: i64, serial: &str) -> Result<AxleHistory> {
     let mut st = c
         .prepare(
             "SELECT id, path, recorded_at, status, error, duration_s, speed_rpm_mean,
-                torque_nm_mean, regime, meshing_cycles, meshing_cycles_total
+                torque_nm_mean, regime, meshing_cycles, meshing_cycles_total, operating_point_id
              FROM recordings WHERE axle_id = ?1 ORDER BY recorded_at_unix_s, path",
         )
         .map_err(&e)?;
@@ -189,6 +200,7 @@ fn read_axle(store: &Store, axle_id: i64, serial: &str) -> Result<AxleHistory> {
                 regime: r.get(8)?,
                 meshing_cycles: r.get(9)?,
                 meshing_cycles_total: r.get(10)?,
+                operating_point_id: r.get(11)?,
             })
         })
         .map_err(&e)?
@@ -247,37 +259,80 @@ fn read_axle(store: &Store, axle_id: i64, serial: &str) -> Result<AxleHistory> {
         .map_err(&e)?;
     let mut st = c
         .prepare(
-            "SELECT a.recording_id, a.kind, a.channel, a.indicator, a.value, a.limit_value, a.detail
+            "SELECT a.recording_id, a.kind, a.channel, a.indicator, a.value, a.limit_value, a.detail,
+                a.id
              FROM alarms a JOIN recordings r ON r.id = a.recording_id
              WHERE a.axle_id = ?1 ORDER BY r.recorded_at_unix_s, r.path, a.id",
         )
         .map_err(&e)?;
-    let alarms = st
+    let mut alarms: Vec<(i64, AlarmRow)> = st
         .query_map([axle_id], |r| {
-            Ok(AlarmRow {
-                recording_id: r.get(0)?,
-                kind: r.get(1)?,
-                channel: r.get(2)?,
-                indicator: r.get(3)?,
-                value: r.get(4)?,
-                limit: r.get(5)?,
-                detail: r.get(6)?,
-            })
+            Ok((
+                r.get(7)?,
+                AlarmRow {
+                    recording_id: r.get(0)?,
+                    kind: r.get(1)?,
+                    channel: r.get(2)?,
+                    indicator: r.get(3)?,
+                    value: r.get(4)?,
+                    limit: r.get(5)?,
+                    detail: r.get(6)?,
+                    items: Vec::new(),
+                },
+            ))
         })
         .map_err(&e)?
         .collect::<std::result::Result<_, _>>()
         .map_err(&e)?;
     let mut st = c
         .prepare(
-            "SELECT scope, channel, indicator, median, mad, k, limit_value, n FROM limits
-             WHERE (scope = 'axle' AND scope_key = ?1) OR (scope = 'line' AND scope_key = 0)
-             ORDER BY scope, channel, indicator",
+            "SELECT i.alarm_id, i.channel, i.indicator
+             FROM alarm_items i JOIN alarms a ON a.id = i.alarm_id
+             WHERE a.axle_id = ?1 ORDER BY i.alarm_id, i.rowid",
+        )
+        .map_err(&e)?;
+    let items: Vec<(i64, String, String)> = st
+        .query_map([axle_id], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)))
+        .map_err(&e)?
+        .collect::<std::result::Result<_, _>>()
+        .map_err(&e)?;
+    let mut by_id: std::collections::HashMap<i64, usize> = Default::default();
+    for (i, (id, _)) in alarms.iter().enumerate() {
+        by_id.insert(*id, i);
+    }
+    for (id, ch, ind) in items {
+        if let Some(&i) = by_id.get(&id) {
+            alarms[i].1.items.push((ch, ind));
+        }
+    }
+    let alarms: Vec<AlarmRow> = alarms.into_iter().map(|(_, a)| a).collect();
+    let mut st = c
+        .prepare(
+            "SELECT l.scope, l.channel, l.indicator, l.median, l.mad, l.k, l.limit_value, l.n,
+                l.operating_point_id, l.scale, o.speed_rpm, o.regime, o.torque_nm,
+                o.drive_fraction, o.coast_fraction, o.float_fraction
+             FROM limits l JOIN operating_points o ON o.id = l.operating_point_id
+             WHERE (l.scope = 'axle' AND l.scope_key = ?1) OR (l.scope = 'line' AND l.scope_key = 0)
+             ORDER BY l.operating_point_id, l.scope, l.channel, l.indicator",
         )
         .map_err(&e)?;
     let limits = st
         .query_map([axle_id], |r| {
+            let fr: [Option<f64>; 3] = [r.get(13)?, r.get(14)?, r.get(15)?];
+            let point = crate::monitor::alarms::OperatingPoint {
+                speed_rpm: r.get(10)?,
+                regime: r.get(11)?,
+                torque_nm: r.get(12)?,
+                fractions: match fr {
+                    [Some(d), Some(c), Some(f)] => Some([d, c, f]),
+                    _ => None,
+                },
+            };
             Ok(LimitRow {
                 scope: r.get(0)?,
+                operating_point_id: r.get(8)?,
+                operating_point: point.label(),
+                scale: r.get(9)?,
                 channel: r.get(1)?,
                 indicator: r.get(2)?,
                 median: r.get(3)?,
@@ -363,6 +418,29 @@ impl AxleHistory {
         self.limits
             .iter()
             .find(|l| l.channel == channel && l.indicator == indicator)
+    }
+
+    /// The limit of `indicator` on `channel` in force at each ok recording with one (that of
+    /// its operating point), as (meshing cycles so far, limit).
+    pub fn limit_trend(&self, channel: &str, indicator: &str) -> Vec<(f64, f64)> {
+        self.ok()
+            .filter_map(|r| {
+                let x = r.meshing_cycles_total?;
+                let op = r.operating_point_id?;
+                let l = self.limits.iter().find(|l| {
+                    l.operating_point_id == op && l.channel == channel && l.indicator == indicator
+                })?;
+                Some((x, l.limit))
+            })
+            .collect()
+    }
+
+    /// Operating points with learned limits.
+    pub fn operating_points_with_limits(&self) -> usize {
+        let mut ids: Vec<i64> = self.limits.iter().map(|l| l.operating_point_id).collect();
+        ids.sort_unstable();
+        ids.dedup();
+        ids.len()
     }
 }
 
@@ -453,7 +531,7 @@ pub fn write_trend(store: &Store, serial: Option<&str>, out: &Path) -> Result<Tr
     let mut page = HtmlPage::new("axlediag — axle trends");
     page.note(&format!(
         "History {}: {} axle(s). x axis: meshing cycles of the axle so far (pinion revolutions × Z1, summed over its recordings, paper Fig. 17). \
-         Limits: median + k·1.4826·MAD of the first good recordings; alarms are raised when a recording crosses a limit.",
+         Limits: learned per operating point from its first good recordings (docs/monitor.md, alarm rules); alarms are raised when a recording crosses a limit.",
         store.path().display(),
         histories.len()
     ));
@@ -534,26 +612,35 @@ fn axle_figures(h: &AxleHistory, dir: &Path) -> Result<Vec<(PathBuf, String)>> {
                 });
             }
             for (ch, _) in group {
-                if let (Some(l), Some((lo, hi))) = (h.limit(ch, indicator), x_range) {
+                // The limit of each recording's operating point; a history whose recordings
+                // name none (stored before operating points) draws its one limit flat.
+                let points = h.limit_trend(ch, indicator);
+                let points = match (h.limit(ch, indicator), x_range) {
+                    (Some(l), Some((lo, hi))) if points.is_empty() => {
+                        vec![(lo, l.limit), (hi, l.limit)]
+                    }
+                    _ => points,
+                };
+                if !points.is_empty() {
                     series.push(Series {
                         name: format!("limit {ch}"),
-                        points: vec![(lo, l.limit), (hi, l.limit)],
+                        points,
                     });
                 }
             }
             // One marker per alarmed recording, its alarmed channels in one label.
             let mut alarmed: Vec<(f64, Vec<&str>)> = Vec::new();
-            for a in h.alarms.iter().filter(|a| {
-                a.kind == "limit"
-                    && a.indicator.as_deref() == Some(indicator)
-                    && group
-                        .iter()
-                        .any(|(ch, _)| a.channel.as_deref() == Some(ch.as_str()))
-            }) {
-                if let Some(x) = h.x_of(a.recording_id) {
-                    let ch = a.channel.as_deref().unwrap_or("");
+            for a in h.alarms.iter().filter(|a| a.kind == "limit") {
+                let Some(x) = h.x_of(a.recording_id) else {
+                    continue;
+                };
+                for (ch, ind) in &a.items {
+                    if ind != indicator || !group.iter().any(|(g, _)| g == ch) {
+                        continue;
+                    }
                     match alarmed.iter_mut().find(|(ax, _)| *ax == x) {
-                        Some((_, chs)) => chs.push(ch),
+                        Some((_, chs)) if !chs.contains(&ch.as_str()) => chs.push(ch),
+                        Some(_) => {}
                         None => alarmed.push((x, vec![ch])),
                     }
                 }
@@ -686,8 +773,9 @@ fn section(page: &mut HtmlPage, h: &AxleHistory, figs: &[(PathBuf, String)]) -> 
     let limit_scope = h.limits.first().map(|l| l.scope.clone());
     lines.push(match &limit_scope {
         Some(s) => format!(
-            "{} limits learned ({s} baseline of {} recordings)",
+            "{} limits learned at {} operating point(s) ({s} baselines of {} recordings)",
             h.limits.len(),
+            h.operating_points_with_limits(),
             h.limits.first().map_or(0, |l| l.n)
         ),
         None => format!(
@@ -808,6 +896,7 @@ fn write_csv(histories: &[AxleHistory], path: &Path) -> Result<PathBuf> {
         "speed_rpm_mean",
         "torque_nm_mean",
         "regime",
+        "operating_point_id",
         "meshing_cycles",
         "meshing_cycles_total",
     ]
@@ -844,6 +933,8 @@ fn write_csv(histories: &[AxleHistory], path: &Path) -> Result<PathBuf> {
                 num(r.speed_rpm_mean),
                 num(r.torque_nm_mean),
                 r.regime.clone().unwrap_or_default(),
+                r.operating_point_id
+                    .map_or(String::new(), |i| i.to_string()),
                 num(r.meshing_cycles),
                 num(r.meshing_cycles_total),
             ];
@@ -917,6 +1008,9 @@ fn write_limits_csv(histories: &[AxleHistory], path: &Path) -> Result<PathBuf> {
         &[
             "serial",
             "scope",
+            "operating_point_id",
+            "operating_point",
+            "scale",
             "channel",
             "indicator",
             "median",
@@ -931,6 +1025,9 @@ fn write_limits_csv(histories: &[AxleHistory], path: &Path) -> Result<PathBuf> {
             t.row(&[
                 h.serial.clone(),
                 l.scope.clone(),
+                l.operating_point_id.to_string(),
+                l.operating_point.clone(),
+                l.scale.clone(),
                 l.channel.clone(),
                 l.indicator.clone(),
                 num(Some(l.median)),
