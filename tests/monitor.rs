@@ -1329,6 +1329,13 @@ fn a_schema_2_history_migrates_keeping_its_baseline_limits_and_alarms() -> Resul
     assert_eq!(
         count(
             &db,
+            "SELECT COUNT(*) FROM recordings WHERE operating_point_id = 1"
+        ),
+        7
+    );
+    assert_eq!(
+        count(
+            &db,
             "SELECT COUNT(*) FROM baselines WHERE operating_point_id = 1"
         ),
         6

@@ -150,8 +150,10 @@ pub const MIGRATIONS: &[&str] = &[
     // 2 → 3: baselines, limits and alarm state per operating point; each recording's operating
     // point; the channels and order lines of each alarm; whether a limit was learned on the
     // logarithm. Each baseline of schema 2 becomes one operating point, at the values of its
-    // first recording, and keeps its recordings, limits and alarm state; every alarm keeps its
-    // row and gets its channel (and order) as an item.
+    // first recording, and keeps its recordings, limits and alarm state; every ok recording of
+    // schema 2 that was not a speed sweep was judged against its axle's (else the line's)
+    // baseline and is marked as at that point; every alarm keeps its row and gets its channel
+    // (and order) as an item. (0.03: `features::RUNUP_SPEED_VARIATION`, the sweep threshold.)
     "CREATE TABLE operating_points (
         id INTEGER PRIMARY KEY,
         scope TEXT NOT NULL,
@@ -221,9 +223,15 @@ pub const MIGRATIONS: &[&str] = &[
     DROP TABLE alarm_state;
     ALTER TABLE alarm_state_v3 RENAME TO alarm_state;
     ALTER TABLE recordings ADD COLUMN operating_point_id INTEGER REFERENCES operating_points(id);
-    UPDATE recordings SET operating_point_id =
+    UPDATE recordings SET operating_point_id = COALESCE(
         (SELECT b.operating_point_id FROM baselines b WHERE b.recording_id = recordings.id
-         ORDER BY b.operating_point_id LIMIT 1);
+         ORDER BY b.operating_point_id LIMIT 1),
+        CASE WHEN status = 'ok' AND speed_rpm_mean > 0
+            AND (speed_rpm_max - speed_rpm_min) / speed_rpm_mean <= 0.03 THEN COALESCE(
+            (SELECT o.id FROM operating_points o
+             WHERE o.scope = 'axle' AND o.scope_key = recordings.axle_id),
+            (SELECT o.id FROM operating_points o WHERE o.scope = 'line' AND o.scope_key = 0))
+        END);
     ALTER TABLE alarms ADD COLUMN operating_point_id INTEGER REFERENCES operating_points(id);
     CREATE TABLE alarm_items (
         alarm_id INTEGER NOT NULL REFERENCES alarms(id),
