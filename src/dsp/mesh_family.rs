@@ -6,9 +6,8 @@
 //! a whole family of lines at the right spacing does not. Two candidates that score alike are an
 //! error listing both, never a silent pick.
 
-use crate::dsp::order::{NYQUIST_FRACTION, check_positive, hann_periodic, real_fft};
-use crate::dsp::tacho::SpeedEstimate;
-use crate::dsp::validate;
+use crate::dsp::order::{NYQUIST_FRACTION, hann_periodic, real_fft};
+use crate::dsp::tacho::{SpeedEstimate, check_speed_search};
 use crate::error::{DspError, Error, Result};
 
 /// Mesh harmonics scored (those below 0.45·fs).
@@ -121,24 +120,7 @@ pub fn speed_from_mesh_family(
     expected_rpm: f64,
     search_frac: f64,
 ) -> Result<(SpeedEstimate, Vec<FamilyCandidate>)> {
-    check_positive("fs_hz", fs_hz)?;
-    check_positive("mesh_order", mesh_order)?;
-    check_positive("expected_rpm", expected_rpm)?;
-    if !(search_frac > 0.0 && search_frac < 1.0) {
-        return Err(Error::InvalidArgument {
-            name: "search_frac".into(),
-            value: search_frac.to_string(),
-            allowed: "0 < search_frac < 1".into(),
-        });
-    }
-    if x.len() < 16 {
-        return Err(Error::TooShort {
-            what: "vibration samples".into(),
-            needed: 16,
-            got: x.len(),
-        });
-    }
-    validate::finite(x, "vibration samples")?;
+    check_speed_search(x, fs_hz, mesh_order, expected_rpm, search_frac)?;
     let (lo_rpm, hi_rpm) = (
         expected_rpm * (1.0 - search_frac),
         expected_rpm * (1.0 + search_frac),

@@ -436,22 +436,15 @@ pub struct SpeedEstimate {
     pub peak_amplitude: f64,
 }
 
-/// Pinion speed from the vibration peak of order `mesh_order` (e.g. Z1 = 9): the largest spectral
-/// peak within `expected_rpm` × (1 ± `search_frac`) × order / 60 Hz, located by a Hann-windowed
-/// FFT zero-padded to ≥ 8× the record length and parabolic interpolation of the log-magnitude,
-/// divided by the order. The fallback when there is no tacho; flagged `estimated`.
-///
-/// # Errors
-/// [`DspError::SpeedTooHigh`] when the search band reaches above 0.45·fs,
-/// [`DspError::NoSpectralPeak`] when the band maximum sits on its edge or the band is silent,
-/// [`Error::InvalidArgument`], [`Error::TooShort`] (< 16 samples), [`DspError::NonFinite`].
-pub fn estimate_speed_from_vibration(
+/// The arguments of a speed search in vibration: positive rate, order and speed, a search
+/// fraction in (0, 1), ≥ 16 finite samples.
+pub(crate) fn check_speed_search(
     x: &[f64],
     fs_hz: f64,
     mesh_order: f64,
     expected_rpm: f64,
     search_frac: f64,
-) -> Result<SpeedEstimate> {
+) -> Result<()> {
     check_positive("fs_hz", fs_hz)?;
     check_positive("mesh_order", mesh_order)?;
     check_positive("expected_rpm", expected_rpm)?;
@@ -470,6 +463,26 @@ pub fn estimate_speed_from_vibration(
         });
     }
     validate::finite(x, "vibration samples")?;
+    Ok(())
+}
+
+/// Pinion speed from the vibration peak of order `mesh_order` (e.g. Z1 = 9): the largest spectral
+/// peak within `expected_rpm` × (1 ± `search_frac`) × order / 60 Hz, located by a Hann-windowed
+/// FFT zero-padded to ≥ 8× the record length and parabolic interpolation of the log-magnitude,
+/// divided by the order. The fallback when there is no tacho; flagged `estimated`.
+///
+/// # Errors
+/// [`DspError::SpeedTooHigh`] when the search band reaches above 0.45·fs,
+/// [`DspError::NoSpectralPeak`] when the band maximum sits on its edge or the band is silent,
+/// [`Error::InvalidArgument`], [`Error::TooShort`] (< 16 samples), [`DspError::NonFinite`].
+pub fn estimate_speed_from_vibration(
+    x: &[f64],
+    fs_hz: f64,
+    mesh_order: f64,
+    expected_rpm: f64,
+    search_frac: f64,
+) -> Result<SpeedEstimate> {
+    check_speed_search(x, fs_hz, mesh_order, expected_rpm, search_frac)?;
     let f_c = mesh_order * expected_rpm / 60.0;
     let (lo_hz, hi_hz) = (f_c * (1.0 - search_frac), f_c * (1.0 + search_frac));
     let limit = crate::dsp::order::NYQUIST_FRACTION * fs_hz;
