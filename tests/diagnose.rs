@@ -667,7 +667,7 @@ fn with_edited_map(name: &str, edit: &[(&str, &str)]) -> axlediag::Result<axledi
 #[test]
 fn channels_are_compared_by_role_whatever_the_bench_calls_them() {
     // The same recording with every compared channel renamed as a bench might name it, each with
-    // its role in the map: the same diagnosis, to the bit.
+    // its role in the map: the same diagnosis, to round-off.
     let name = "light_2304rpm_76nm_dcf.wav";
     let ctx = context(bundled_config());
     let opts = DiagnoseOptions {
@@ -706,11 +706,21 @@ fn channels_are_compared_by_role_whatever_the_bench_calls_them() {
     assert_eq!(renamed.channels[0].spec.name, "AI0 Z");
     let by_role = diagnose(&renamed);
     assert!(by_role.channels_ignored.is_empty());
-    assert_eq!(by_role.posterior, own.posterior);
-    assert_eq!(
-        by_role.verdict.class_probability,
-        own.verdict.class_probability
+    // The same numbers up to the order of a few sums (channels sorted by another name).
+    let close = |a: &[f64], b: &[f64]| {
+        a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-12)
+    };
+    assert!(
+        close(&by_role.posterior, &own.posterior),
+        "{:?} against {:?}",
+        by_role.posterior,
+        own.posterior
     );
+    assert!(close(
+        &by_role.verdict.class_probability.unwrap(),
+        &own.verdict.class_probability.unwrap()
+    ));
+    assert_eq!(by_role.verdict.class, own.verdict.class);
     // An accelerometer with a name the model does not know and no role is left out and listed.
     let unknown = with_edited_map(name, &[("name = \"acc_diff\"", "name = \"acc_z\"")]).unwrap();
     let d = diagnose(&unknown);
