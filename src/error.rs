@@ -946,6 +946,22 @@ pub enum MonitorError {
         detail: String,
     },
 
+    /// The history could not be written for a reason outside the recording (disk full, an I/O
+    /// error, a read-only or locked file): nothing of this recording was stored, and what was
+    /// committed before it stays. Not a property of the recording: a rerun stores it.
+    #[error(
+        "{}: {what}: {detail} (nothing of this recording was stored; the recordings committed before it stay, and a rerun once the cause is fixed stores the rest)",
+        path.display()
+    )]
+    Storage {
+        /// The database file.
+        path: PathBuf,
+        /// What was being done (e.g. `storing run_003.wav`).
+        what: String,
+        /// SQLite's message.
+        detail: String,
+    },
+
     /// The history database has a schema this build does not know.
     #[error(
         "{}: history schema version {got}: expected at most {expected} (written by a newer axlediag; upgrade it)",

@@ -26,7 +26,7 @@ use axlediag::monitor::{
 const T0_UNIX_S: f64 = 1_767_592_800.0; // 2026-01-05T06:00:00Z
 
 /// A synthesized moderate-wear drive-coast-float recording of `duration_s` at 2304 rpm.
-fn base_recording(duration_s: f64) -> Recording {
+pub(crate) fn base_recording(duration_s: f64) -> Recording {
     let root = crate::common::root();
     let model = crate::common::paper_model();
     let housing = Housing::load(&root.join("models/housing-9x43.toml")).unwrap();
@@ -45,7 +45,7 @@ fn base_recording(duration_s: f64) -> Recording {
 
 /// Writes recording `i` of a batch: `rec` with one sample nudged by i + 1 LSB (distinct
 /// content), sidecar with `start_time` = T0 + 60 i s and `serial`.
-fn write_one(dir: &Path, rec: &Recording, i: usize, serial: &str) -> PathBuf {
+pub(crate) fn write_one(dir: &Path, rec: &Recording, i: usize, serial: &str) -> PathBuf {
     let mut r = rec.clone();
     let c = &mut r.channels[0];
     let lsb = c.spec.full_scale / (c.spec.sensitivity * 32767.0);
@@ -61,13 +61,13 @@ fn write_one(dir: &Path, rec: &Recording, i: usize, serial: &str) -> PathBuf {
     path
 }
 
-fn write_batch(dir: &Path, rec: &Recording, n: usize, serials: &[&str]) -> Vec<PathBuf> {
+pub(crate) fn write_batch(dir: &Path, rec: &Recording, n: usize, serials: &[&str]) -> Vec<PathBuf> {
     (0..n)
         .map(|i| write_one(dir, rec, i, serials[i % serials.len()]))
         .collect()
 }
 
-fn processor() -> Box<Processor> {
+pub(crate) fn processor() -> Box<Processor> {
     analysis_processor(
         FeatureOptions::new(Kinematics::paper()),
         BlockOptions::default(),
@@ -75,7 +75,7 @@ fn processor() -> Box<Processor> {
     )
 }
 
-fn opts(jobs: usize) -> MonitorOptions {
+pub(crate) fn opts(jobs: usize) -> MonitorOptions {
     MonitorOptions {
         jobs,
         settle: SettleOptions {
@@ -86,13 +86,13 @@ fn opts(jobs: usize) -> MonitorOptions {
     }
 }
 
-fn count(db: &Path, sql: &str) -> i64 {
+pub(crate) fn count(db: &Path, sql: &str) -> i64 {
     let c = rusqlite::Connection::open(db).unwrap();
     c.busy_timeout(Duration::from_secs(30)).unwrap();
     c.query_row(sql, [], |r| r.get(0)).unwrap()
 }
 
-fn spawn_monitor(dir: &Path, db: &Path, extra: &[&str]) -> Child {
+pub(crate) fn spawn_monitor(dir: &Path, db: &Path, extra: &[&str]) -> Child {
     Command::new(env!("CARGO_BIN_EXE_axlediag"))
         .arg("monitor")
         .arg(dir)
@@ -108,7 +108,7 @@ fn spawn_monitor(dir: &Path, db: &Path, extra: &[&str]) -> Child {
 }
 
 /// Waits (bounded) until `cond` holds; panics with `what` after 60 s.
-fn wait_for(what: &str, mut cond: impl FnMut() -> bool) {
+pub(crate) fn wait_for(what: &str, mut cond: impl FnMut() -> bool) {
     let start = Instant::now();
     while !cond() {
         assert!(
@@ -119,7 +119,7 @@ fn wait_for(what: &str, mut cond: impl FnMut() -> bool) {
     }
 }
 
-fn stored(db: &Path) -> i64 {
+pub(crate) fn stored(db: &Path) -> i64 {
     if !db.exists() {
         return 0;
     }

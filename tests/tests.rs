@@ -9,6 +9,7 @@ mod features;
 mod fit;
 mod formats;
 mod fuzz_replay;
+mod history;
 mod hostile_files;
 mod identify;
 mod ingest;

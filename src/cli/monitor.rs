@@ -48,7 +48,8 @@ pub struct MonitorArgs {
     /// A file is read once it (and its sidecar) has been unchanged this long, s.
     #[arg(long, default_value_t = 2.0)]
     pub settle_s: f64,
-    /// Watching: an incomplete WAV is read anyway (and reported) once unchanged this long, s.
+    /// Watching: a file still unfinished (a WAV short of its header's size, a CSV without a final
+    /// line break, a WAV or CSV without its sidecar) is read anyway once unchanged this long, s.
     #[arg(long, default_value_t = 60.0)]
     pub stale_s: f64,
     /// Watching: time between looks at the folder, s.
@@ -199,6 +200,7 @@ pub fn run(a: &MonitorArgs) -> anyhow::Result<ExitCode> {
             settle: seconds("--settle-s", a.settle_s, 0.0)?,
             stale: seconds("--stale-s", a.stale_s, 0.0)?,
             watching: a.watch,
+            sidecar_expected: a.channels.is_none(),
         },
         serial_pattern: a
             .serial_pattern
@@ -278,6 +280,14 @@ pub fn run(a: &MonitorArgs) -> anyhow::Result<ExitCode> {
             ));
         }
         Event::Waiting { path, reason } => say(format!("waiting: {}: {reason}", path.display())),
+        Event::Unreadable { path, reason } => say(format!(
+            "UNREADABLE {}: {reason} (not stored)",
+            path.display()
+        )),
+        Event::Changed { path, reason } => say(format!(
+            "changed  {}: {reason}; not stored, read again once it is back and settled",
+            path.display()
+        )),
         Event::Duplicate { path, of } => say(format!(
             "duplicate: {} has the same content as {} (stored once)",
             path.display(),
@@ -338,7 +348,7 @@ pub fn run(a: &MonitorArgs) -> anyhow::Result<ExitCode> {
         b.finish_and_clear();
     }
     println!(
-        "monitor: {} recording(s) seen, {} already stored, {} stored ok, {} failed, {} duplicate(s){}, {} alarm(s){}; history {}",
+        "monitor: {} recording(s) seen, {} already stored, {} stored ok, {} failed, {} duplicate(s){}{}{}, {} alarm(s){}; history {}",
         summary.found,
         summary.already_stored,
         summary.ok,
@@ -346,6 +356,19 @@ pub fn run(a: &MonitorArgs) -> anyhow::Result<ExitCode> {
         summary.duplicates,
         if summary.not_ready > 0 {
             format!(", {} still being written (not read)", summary.not_ready)
+        } else {
+            String::new()
+        },
+        if summary.unreadable > 0 {
+            format!(", {} unreadable (not stored)", summary.unreadable)
+        } else {
+            String::new()
+        },
+        if summary.changed > 0 {
+            format!(
+                ", {} vanished or changed while read (not stored)",
+                summary.changed
+            )
         } else {
             String::new()
         },
@@ -357,6 +380,7 @@ pub fn run(a: &MonitorArgs) -> anyhow::Result<ExitCode> {
         },
         a.db.display()
     );
-    let code = u8::from(summary.failed > 0) | (u8::from(summary.alarms > 0) << 2);
+    let code =
+        u8::from(summary.failed + summary.unreadable > 0) | (u8::from(summary.alarms > 0) << 2);
     Ok(ExitCode::from(code))
 }

@@ -110,6 +110,12 @@ pub fn states_own_metadata(path: &Path) -> bool {
     matches!(format_of(path), Ok(Format::Tdms | Format::Mdf4))
 }
 
+/// Whether the format of `path` names no channel kinds or units itself (WAV, CSV), so that its
+/// layout comes from a sidecar map (or is assumed when there is none).
+pub fn layout_needs_sidecar(path: &Path) -> bool {
+    matches!(format_of(path), Ok(Format::Wav | Format::Csv { .. }))
+}
+
 fn format_of_name(file_name: &str) -> Option<Format> {
     let name = file_name.to_ascii_lowercase();
     FORMATS

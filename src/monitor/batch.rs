@@ -87,6 +87,22 @@ pub enum Event {
         /// Why.
         reason: String,
     },
+    /// A file cannot be read (no permission, an I/O error): not stored, counted, told once; it is
+    /// looked at again while watching.
+    Unreadable {
+        /// The file (the recording, or the sidecar that cannot be read).
+        path: PathBuf,
+        /// The operating system's reason.
+        reason: String,
+    },
+    /// A file (or its sidecar) vanished or changed while it was read: nothing is stored for it,
+    /// and it is read again once it is back and settled.
+    Changed {
+        /// The recording.
+        path: PathBuf,
+        /// What happened.
+        reason: String,
+    },
     /// A file has the same content as another one of this batch (stored once).
     Duplicate {
         /// The file skipped.
@@ -126,6 +142,10 @@ pub struct BatchSummary {
     pub duplicates: usize,
     /// Still being written when the batch ended (not stored).
     pub not_ready: usize,
+    /// Cannot be read (not stored; the command's exit code says so).
+    pub unreadable: usize,
+    /// Vanished or changed while being read (not stored, read again when back).
+    pub changed: usize,
     /// Alarms raised.
     pub alarms: usize,
 }
@@ -136,7 +156,9 @@ pub struct BatchSummary {
 ///
 /// # Errors
 /// [`Error::Io`] when the folder cannot be listed, [`Error::InvalidArgument`] for `jobs` = 0,
-/// [`MonitorError::Database`] when the history cannot be written (what was committed stays).
+/// [`MonitorError::Storage`] when the history cannot be written (a full disk, an I/O error): the
+/// batch stops, what was committed stays, and the recording being stored is not marked failed (a
+/// rerun stores it); [`MonitorError::Database`] for other history errors.
 pub fn run_batch(
     dir: &Path,
     store: &mut Store,
@@ -233,6 +255,8 @@ struct WatchState {
     done: HashSet<FileKey>,
     settler: scan::Settler,
     waiting_told: HashMap<PathBuf, String>,
+    /// Files that cannot be read now, with the reason told.
+    unreadable: HashMap<PathBuf, String>,
     counted: HashSet<PathBuf>,
     /// Worker pool (`jobs` threads), built on the first look.
     pool: Option<rayon::ThreadPool>,
@@ -250,12 +274,14 @@ impl WatchState {
             done: HashSet::new(),
             settler: scan::Settler::new(),
             waiting_told: HashMap::new(),
+            unreadable: HashMap::new(),
             counted: HashSet::new(),
             pool: None,
         })
     }
 
-    /// One look at the folder: processes what is new and complete; returns how many files wait.
+    /// One look at the folder: processes what is new and complete; returns how many files wait
+    /// (still being written, or changed while they were read).
     #[allow(clippy::too_many_arguments)]
     fn look(
         &mut self,
@@ -302,7 +328,8 @@ impl WatchState {
                     self.waiting_told.insert(p, reason);
                 }
                 // Vanished between listing and looking: it is not there to read.
-                Err(_) => continue,
+                Err(e) if scan::is_vanished(&e) => continue,
+                Err(e) => tell_unreadable(&mut self.unreadable, &p, &e, on_event),
             }
         }
         // Identity and order: describe and hash in parallel.
@@ -343,7 +370,16 @@ impl WatchState {
         let mut batch_hashes: HashMap<String, PathBuf> = HashMap::new();
         let mut stored_before = 0usize;
         for (key, r) in described {
-            let Ok((c, h)) = r else { continue };
+            let (c, h) = match r {
+                Ok(ch) => ch,
+                Err(e) => {
+                    if !scan::is_vanished(&e) {
+                        tell_unreadable(&mut self.unreadable, &key.0, &e, on_event);
+                    }
+                    continue;
+                }
+            };
+            self.unreadable.remove(&c.path);
             self.settler.forget(&c.path);
             self.waiting_told.remove(&c.path);
             self.done.insert(key);
@@ -376,8 +412,9 @@ impl WatchState {
                 waiting,
             });
         }
+        let mut changed = HashSet::new();
         if !todo.is_empty() {
-            process_in_order(
+            changed = process_in_order(
                 &todo,
                 store,
                 processor,
@@ -388,8 +425,49 @@ impl WatchState {
                 summary,
                 &mut self.hashes,
             )?;
+            // Looked at again: read once it is back and settled.
+            self.done.retain(|(p, _, _)| !changed.contains(p));
         }
-        Ok(waiting)
+        summary.unreadable = self.unreadable.len();
+        // A file that changed while it was read is waited for like one being written.
+        Ok(waiting + changed.len())
+    }
+}
+
+/// Counts a file that cannot be read and tells it once per reason (the recording's path, the
+/// message naming the file that failed: it or its sidecar).
+fn tell_unreadable(
+    told: &mut HashMap<PathBuf, String>,
+    path: &Path,
+    e: &Error,
+    on_event: &mut dyn FnMut(&Event),
+) {
+    let reason = e.to_string();
+    if told.get(path) != Some(&reason) {
+        on_event(&Event::Unreadable {
+            path: path.to_path_buf(),
+            reason: reason.clone(),
+        });
+    }
+    told.insert(path.to_path_buf(), reason);
+}
+
+/// What a worker made of one file.
+enum Work {
+    /// Read from bytes that stayed as hashed: analysed, or failed with the reason.
+    Read(std::result::Result<Box<FileOutcome>, String>),
+    /// The file or its sidecar vanished or changed while it was read: nothing to store.
+    Changed(String),
+}
+
+/// The bytes read were the bytes hashed: the file and its sidecar hash the same after the read
+/// as before it (else the reason).
+fn unchanged_since_hashed(path: &Path, hash: &str) -> std::result::Result<(), String> {
+    match scan::content_hash_now(path) {
+        Ok(h) if h == hash => Ok(()),
+        Ok(_) => Err("the file or its sidecar changed while it was read".into()),
+        Err(e) if scan::is_vanished(&e) => Err(format!("vanished while it was read: {e}")),
+        Err(e) => Err(format!("could not be read again after the analysis: {e}")),
     }
 }
 
@@ -402,7 +480,8 @@ fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
 }
 
 /// Processes `todo` on `opts.jobs` workers; this thread is the one writer and commits the
-/// results in `todo`'s order, one transaction each.
+/// results in `todo`'s order, one transaction each. Returns the files that vanished or changed
+/// while they were read (not stored).
 #[allow(clippy::too_many_arguments)]
 fn process_in_order(
     todo: &[(Candidate, String)],
@@ -414,7 +493,7 @@ fn process_in_order(
     on_event: &mut dyn FnMut(&Event),
     summary: &mut BatchSummary,
     hashes: &mut HashSet<String>,
-) -> Result<()> {
+) -> Result<HashSet<PathBuf>> {
     let next = AtomicUsize::new(0);
     let committed = AtomicUsize::new(0);
     let board = super::axles::AxleBoard::new(
@@ -425,8 +504,8 @@ fn process_in_order(
     // Workers run at most this far ahead of the writer (bounds the results held in memory).
     let window = 4 * opts.jobs + 4;
     let abort = AtomicBool::new(false);
-    std::thread::scope(|s| -> Result<()> {
-        let (tx, rx) = mpsc::channel::<(usize, std::result::Result<FileOutcome, String>)>();
+    std::thread::scope(|s| -> Result<HashSet<PathBuf>> {
+        let (tx, rx) = mpsc::channel::<(usize, Work)>();
         for _ in 0..opts.jobs {
             let tx = tx.clone();
             let (next, committed, abort) = (&next, &committed, &abort);
@@ -449,13 +528,16 @@ fn process_in_order(
                     let r =
                         std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| processor(&job)));
                     board.finish(i);
-                    let r = match r {
-                        Ok(Ok(out)) => Ok(out),
-                        Ok(Err(e)) => Err(e.to_string()),
-                        Err(p) => Err(format!(
-                            "internal error while processing: {}",
-                            panic_text(&*p)
-                        )),
+                    let r = match unchanged_since_hashed(&cand.path, &todo[i].1) {
+                        Err(why) => Work::Changed(why),
+                        Ok(()) => Work::Read(match r {
+                            Ok(Ok(out)) => Ok(Box::new(out)),
+                            Ok(Err(e)) => Err(e.to_string()),
+                            Err(p) => Err(format!(
+                                "internal error while processing: {}",
+                                panic_text(&*p)
+                            )),
+                        }),
                     };
                     if tx.send((i, r)).is_err() {
                         break;
@@ -464,34 +546,47 @@ fn process_in_order(
             });
         }
         drop(tx);
-        let mut pending: BTreeMap<usize, std::result::Result<FileOutcome, String>> =
-            BTreeMap::new();
+        let mut pending: BTreeMap<usize, Work> = BTreeMap::new();
         let mut want = 0usize;
         let mut result = Ok(());
-        for (i, r) in rx {
-            pending.insert(i, r);
-            // Commit every result that is next in line; a gap left by a stop is skipped at the end.
-            while let Some(r) = pending.remove(&want) {
-                if result.is_ok()
-                    && let Err(e) =
-                        commit_one(&todo[want], r, store, opts, on_event, summary, hashes)
-                {
-                    abort.store(true, Ordering::Relaxed);
-                    result = Err(e);
+        let mut changed = HashSet::new();
+        let mut commit = |i: usize, w: Work, result: &mut Result<()>| {
+            if result.is_err() {
+                return;
+            }
+            match w {
+                Work::Read(r) => {
+                    let r = r.map(|b| *b);
+                    if let Err(e) = commit_one(&todo[i], r, store, opts, on_event, summary, hashes)
+                    {
+                        abort.store(true, Ordering::Relaxed);
+                        *result = Err(e);
+                    }
                 }
+                Work::Changed(reason) => {
+                    summary.changed += 1;
+                    changed.insert(todo[i].0.path.clone());
+                    on_event(&Event::Changed {
+                        path: todo[i].0.path.clone(),
+                        reason,
+                    });
+                }
+            }
+        };
+        for (i, w) in rx {
+            pending.insert(i, w);
+            // Commit every result that is next in line; a gap left by a stop is skipped at the end.
+            while let Some(w) = pending.remove(&want) {
+                commit(want, w, &mut result);
                 want += 1;
                 committed.store(want, Ordering::SeqCst);
             }
         }
         // After a stop, results beyond a gap are still whole: commit them too (in order).
-        for (i, r) in std::mem::take(&mut pending) {
-            if result.is_ok()
-                && let Err(e) = commit_one(&todo[i], r, store, opts, on_event, summary, hashes)
-            {
-                result = Err(e);
-            }
+        for (i, w) in std::mem::take(&mut pending) {
+            commit(i, w, &mut result);
         }
-        result
+        result.map(|()| changed)
     })
 }
 
@@ -509,7 +604,9 @@ fn commit_one(
         Ok(out) => match store.store_recording(cand, hash, Ok(out), &opts.alarms) {
             Ok(s) => (s, FileStatus::Ok),
             // The outcome itself could not be stored (e.g. a diagnosis field out of range): the
-            // file is stored as failed with that reason, and the batch goes on.
+            // file is stored as failed with that reason, and the batch goes on. A failure of the
+            // store (`MonitorError::Storage`: disk full, I/O) says nothing of the file: it stops
+            // the batch and nothing is stored for the file, so a rerun stores it.
             Err(e @ Error::Monitor(MonitorError::Database { .. })) => {
                 let msg = format!("could not store the result: {e}");
                 let s = store.store_recording(cand, hash, Err(&msg), &opts.alarms)?;

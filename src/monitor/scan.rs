@@ -6,7 +6,7 @@
 
 use crate::error::MonitorError;
 use std::collections::HashMap;
-use std::io::Read;
+use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
@@ -311,6 +311,22 @@ pub fn content_hash(path: &Path, sidecar: Option<&Path>) -> Result<String> {
     Ok(digest.iter().map(|b| format!("{b:02x}")).collect())
 }
 
+/// [`content_hash`] of `path` and the sidecar beside it now, if there is one: after a read, the
+/// same value as before it says the reader saw the bytes that were hashed (a file or sidecar that
+/// vanished, appeared or changed in between gives another value or an error).
+///
+/// # Errors
+/// [`Error::Io`] when a file cannot be read (a vanished file: `NotFound`).
+pub fn content_hash_now(path: &Path) -> Result<String> {
+    let side = ChannelMap::sidecar_path_for(path);
+    content_hash(path, side.is_file().then_some(side.as_path()))
+}
+
+/// Whether an error says a file is not there (any more): it vanished, it is not unreadable.
+pub fn is_vanished(e: &Error) -> bool {
+    matches!(e, Error::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound)
+}
+
 /// Whether a WAV file holds all the bytes its header announces.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum WavCompleteness {
@@ -380,6 +396,30 @@ pub fn wav_completeness(path: &Path) -> Result<WavCompleteness> {
     Ok(incomplete(riff_total))
 }
 
+/// Whether a plain CSV file ends in a line break (a writer between two writes usually leaves a
+/// line cut short). `None` for other files (a `.csv.gz` included: its end is inside the stream).
+///
+/// # Errors
+/// [`Error::Io`] when the file cannot be read.
+pub fn csv_ends_in_newline(path: &Path) -> Result<Option<bool>> {
+    let is_csv = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("csv"));
+    if !is_csv {
+        return Ok(None);
+    }
+    let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let len = f.metadata().map_err(|e| Error::io(path, e))?.len();
+    if len == 0 {
+        return Ok(Some(false));
+    }
+    f.seek(SeekFrom::Start(len - 1))
+        .map_err(|e| Error::io(path, e))?;
+    let mut last = [0u8; 1];
+    f.read_exact(&mut last).map_err(|e| Error::io(path, e))?;
+    Ok(Some(last[0] == b'\n'))
+}
+
 /// What the readiness check saw of a file (and its sidecar).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct Observation {
@@ -387,6 +427,8 @@ struct Observation {
     mtime: Option<SystemTime>,
     sidecar: Option<(u64, Option<SystemTime>)>,
     wav: WavCompleteness,
+    /// Plain CSV: whether its last line is finished.
+    csv_newline: Option<bool>,
 }
 
 fn observe(path: &Path) -> Result<Observation> {
@@ -394,12 +436,14 @@ fn observe(path: &Path) -> Result<Observation> {
     let side = ChannelMap::sidecar_path_for(path);
     let sidecar = std::fs::metadata(&side)
         .ok()
+        .filter(std::fs::Metadata::is_file)
         .map(|m| (m.len(), m.modified().ok()));
     Ok(Observation {
         size: meta.len(),
         mtime: meta.modified().ok(),
         sidecar,
         wav: wav_completeness(path)?,
+        csv_newline: csv_ends_in_newline(path)?,
     })
 }
 
@@ -412,21 +456,25 @@ pub enum Readiness {
     Wait(String),
 }
 
-/// How long a file must stay unchanged, and what to do with incomplete WAV files.
+/// When a file counts as complete: how long it must stay unchanged, and, watching, what its format
+/// must show.
 ///
 /// | field | default | purpose |
 /// |---|---|---|
 /// | `settle` | 2 s | a file (and its sidecar) is read only once its size and modification time have stayed the same this long |
-/// | `stale` | 60 s | watching: a WAV whose header announces more (or fewer) bytes than it holds waits until it is complete, or unchanged this long (then it is read and reported as truncated) |
-/// | `watching` | false | one batch over a closed folder reads an incomplete WAV once it has settled (and reports it) |
+/// | `stale` | 60 s | watching: a file its format shows unfinished (a WAV whose header announces more or fewer bytes than it holds, a CSV whose last line has no line break) or a WAV or CSV still without its sidecar waits until it is complete, or unchanged this long (then it is read as it is: a truncated file is reported, a file without sidecar gets the assumed layout) |
+/// | `watching` | false | one batch over a closed folder reads every file once it has settled |
+/// | `sidecar_expected` | true | watching: a WAV or CSV waits for its sidecar (false when every file's layout comes from elsewhere, `--channels`) |
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SettleOptions {
     /// Time a file must stay unchanged before it is read.
     pub settle: Duration,
-    /// Watching: time an incomplete WAV must stay unchanged before it is read anyway.
+    /// Watching: time an unfinished file must stay unchanged before it is read anyway.
     pub stale: Duration,
     /// Whether the folder is being watched (files may still be arriving).
     pub watching: bool,
+    /// Watching: whether a WAV or CSV without a sidecar waits for one.
+    pub sidecar_expected: bool,
 }
 
 impl Default for SettleOptions {
@@ -435,6 +483,7 @@ impl Default for SettleOptions {
             settle: Duration::from_secs(2),
             stale: Duration::from_secs(60),
             watching: false,
+            sidecar_expected: true,
         }
     }
 }
@@ -473,17 +522,34 @@ impl Settler {
                 opts.settle.as_secs_f64()
             )));
         }
+        if !opts.watching || unchanged_for >= opts.stale {
+            return Ok(Readiness::Ready);
+        }
+        let stale_s = opts.stale.as_secs_f64();
         if let WavCompleteness::Incomplete {
             declared_bytes,
             file_bytes,
         } = obs.wav
-            && opts.watching
-            && unchanged_for < opts.stale
         {
             return Ok(Readiness::Wait(format!(
                 "incomplete WAV: the header announces {declared_bytes} bytes, the file has {file_bytes}; \
-                 read when complete or unchanged for {:.0} s",
-                opts.stale.as_secs_f64()
+                 read when complete or unchanged for {stale_s:.0} s"
+            )));
+        }
+        if obs.csv_newline == Some(false) {
+            return Ok(Readiness::Wait(format!(
+                "incomplete CSV: the last line has no line break; read when it has or unchanged for {stale_s:.0} s"
+            )));
+        }
+        if opts.sidecar_expected
+            && obs.sidecar.is_none()
+            && crate::ingest::layout_needs_sidecar(path)
+        {
+            return Ok(Readiness::Wait(format!(
+                "no sidecar {} yet; read when it arrives, or unchanged for {stale_s:.0} s with the assumed layout",
+                ChannelMap::sidecar_path_for(path)
+                    .file_name()
+                    .map_or(String::new(), |n| n.to_string_lossy().into_owned())
             )));
         }
         Ok(Readiness::Ready)

@@ -330,12 +330,15 @@ impl Store {
     fn configure(&mut self) -> Result<()> {
         let path = self.path.clone();
         self.conn
-            .busy_timeout(Duration::from_secs(30))
+            .busy_timeout(LOCK_WAIT)
             .map_err(|e| db_err(&path, "setting the busy timeout", e))?;
-        let mode: String = self
-            .conn
-            .query_row("PRAGMA journal_mode = WAL", [], |r| r.get(0))
-            .map_err(|e| db_err(&path, "switching to WAL", e))?;
+        // A second process creating the same new history can hold the lock the switch needs in
+        // a way SQLite reports at once as busy, without waiting: retry for as long as the timeout.
+        let mode: String = retry_busy(|| {
+            self.conn
+                .query_row("PRAGMA journal_mode = WAL", [], |r| r.get(0))
+        })
+        .map_err(|e| db_err(&path, "switching to WAL", e))?;
         if !mode.eq_ignore_ascii_case("wal") {
             return Err(Error::Monitor(MonitorError::Database {
                 path,
@@ -354,10 +357,10 @@ impl Store {
         if self.user_version()? == schema_version() {
             return Ok(());
         }
-        let tx = self
-            .conn
-            .transaction_with_behavior(TransactionBehavior::Immediate)
-            .map_err(|e| db_err(&path, "starting the schema migration", e))?;
+        let conn = &self.conn;
+        let tx =
+            retry_busy(move || Transaction::new_unchecked(conn, TransactionBehavior::Immediate))
+                .map_err(|e| db_err(&path, "starting the schema migration", e))?;
         let v: i64 = tx
             .query_row("PRAGMA user_version", [], |r| r.get(0))
             .map_err(|e| db_err(&path, "reading the schema version", e))?;
@@ -568,11 +571,62 @@ fn layout_text(l: &crate::ingest::LayoutSource) -> &'static str {
 }
 
 fn db_err(path: &Path, what: &str, e: rusqlite::Error) -> Error {
-    Error::Monitor(MonitorError::Database {
-        path: path.to_path_buf(),
-        what: what.to_string(),
-        detail: e.to_string(),
-    })
+    let (path, what, detail) = (path.to_path_buf(), what.to_string(), e.to_string());
+    if is_storage_failure(&e) {
+        Error::Monitor(MonitorError::Storage { path, what, detail })
+    } else {
+        Error::Monitor(MonitorError::Database { path, what, detail })
+    }
+}
+
+/// How long a history waits for another process's lock (busy timeout and schema-setup retries).
+const LOCK_WAIT: Duration = Duration::from_secs(30);
+
+/// Runs `f` again while SQLite says the database is busy or locked, up to [`LOCK_WAIT`].
+fn retry_busy<T>(mut f: impl FnMut() -> rusqlite::Result<T>) -> rusqlite::Result<T> {
+    let start = std::time::Instant::now();
+    let mut pause = Duration::from_millis(5);
+    loop {
+        match f() {
+            Err(rusqlite::Error::SqliteFailure(e, m))
+                if matches!(
+                    e.code,
+                    rusqlite::ErrorCode::DatabaseBusy | rusqlite::ErrorCode::DatabaseLocked
+                ) =>
+            {
+                if start.elapsed() >= LOCK_WAIT {
+                    return Err(rusqlite::Error::SqliteFailure(e, m));
+                }
+                std::thread::sleep(pause);
+                pause = (pause * 2).min(Duration::from_millis(200));
+            }
+            r => return r,
+        }
+    }
+}
+
+/// Whether SQLite failed for a reason of the store, not of the values written: a full disk, an
+/// I/O error, a locked, busy or read-only file. Such a failure says nothing about the recording,
+/// so it must never be stored as the recording's failure.
+fn is_storage_failure(e: &rusqlite::Error) -> bool {
+    use rusqlite::ErrorCode as C;
+    matches!(
+        e,
+        rusqlite::Error::SqliteFailure(f, _) if matches!(
+            f.code,
+            C::DiskFull
+                | C::SystemIoFailure
+                | C::DatabaseBusy
+                | C::DatabaseLocked
+                | C::ReadOnly
+                | C::CannotOpen
+                | C::PermissionDenied
+                | C::OutOfMemory
+                | C::FileLockingProtocolFailed
+                | C::NoLargeFileSupport
+                | C::OperationInterrupted
+        )
+    )
 }
 
 /// The axle's row id, inserting the axle on first sight.
