@@ -301,6 +301,121 @@ fn n_block_recording_gives_n_rows_and_meshing_cycles_accumulate() -> Result<()> 
     Ok(())
 }
 
+/// `bench_recording` with `acc_pinion` replaced by `f(t)`.
+fn with_acc_pinion(mut rec: Recording, f: impl Fn(f64, &mut Rng) -> f64) -> Recording {
+    let mut rng = Rng(99);
+    let fs = rec.sample_rate_hz;
+    let c = rec
+        .channels
+        .iter_mut()
+        .find(|c| c.spec.name == "acc_pinion")
+        .expect("acc_pinion");
+    for (i, x) in c.samples.iter_mut().enumerate() {
+        *x = f(i as f64 / fs, &mut rng);
+    }
+    rec
+}
+
+#[test]
+fn na4_does_not_depend_on_a_short_tail_block() -> Result<()> {
+    // Gaussian noise: 20 s in two 10 s blocks, and the same 20 s followed by a 5 s tail.
+    let opts = FeatureOptions::new(Kinematics::paper());
+    let noise = |_: f64, r: &mut Rng| r.normal();
+    let whole = analyze_recording(
+        &with_acc_pinion(bench_recording(1500.0, 20.0), noise),
+        &opts,
+        &BlockOptions::default(),
+    )?;
+    let tailed = analyze_recording(
+        &with_acc_pinion(bench_recording(1500.0, 25.0), noise),
+        &opts,
+        &BlockOptions::default(),
+    )?;
+    assert_eq!(tailed.blocks.len(), 3);
+    // The tail's time-synchronous average is over half the revolutions: its residual variance is
+    // twice the others' from noise alone, so it gets no NA4 ...
+    assert_eq!(tailed.blocks[2].features.channels[0].gear.na4, None);
+    // ... and the recording's NA4 is the trend's value at the last full block.
+    let na4 = |a: &axlediag::Analysis| {
+        a.features
+            .channel("acc_pinion")
+            .and_then(|c| c.gear.na4)
+            .expect("NA4")
+    };
+    assert!(
+        (na4(&whole) - na4(&tailed)).abs() < 1e-12,
+        "{} vs {}",
+        na4(&whole),
+        na4(&tailed)
+    );
+    // Gaussian residuals: NA4 near the normal kurtosis 3 (a half-length tail gave 5.6).
+    assert!((2.0..4.5).contains(&na4(&tailed)), "{}", na4(&tailed));
+    Ok(())
+}
+
+#[test]
+fn means_over_blocks_weight_a_short_tail_by_its_duration() -> Result<()> {
+    // The mesh line at amplitude 1 for 20 s, then 3 for a 5 s tail: the recording's mesh_1x is the
+    // time-weighted mean 1.4 (an equal weight per block would give 1.67).
+    let rpm = 1500.0;
+    let f_mesh = 9.0 * rpm / 60.0;
+    let rec = with_acc_pinion(bench_recording(rpm, 25.0), |t, r| {
+        let a = if t < 20.0 { 1.0 } else { 3.0 };
+        a * (2.0 * PI * f_mesh * t).sin() + 0.01 * r.normal()
+    });
+    let an = analyze_recording(
+        &rec,
+        &FeatureOptions::new(Kinematics::paper()),
+        &BlockOptions::default(),
+    )?;
+    let acc = an.features.channel("acc_pinion").expect("acc_pinion");
+    let got = acc
+        .order("mesh_1x")
+        .and_then(|o| amp(&o.value))
+        .expect("mesh_1x");
+    assert!((got - 1.4).abs() < 0.02, "mesh_1x {got}");
+    // The mean spectrum weights the blocks the same way: its peak near the mesh frequency.
+    let sp = &an
+        .spectra
+        .iter()
+        .find(|s| s.channel == "acc_pinion")
+        .expect("spectrum");
+    let k = an
+        .spectrum_freq_hz
+        .iter()
+        .position(|&f| f >= f_mesh)
+        .expect("mesh bin");
+    let peak = sp.amplitude[k.saturating_sub(2)..k + 3]
+        .iter()
+        .fold(0.0f64, |m, &v| m.max(v));
+    let ratio = peak / sp.amplitude[..].iter().fold(0.0f64, |m, &v| m.max(v));
+    assert!(
+        (ratio - 1.0).abs() < 1e-12,
+        "the mesh line is the spectrum's peak"
+    );
+    // Equal weights would put the peak at (1 + 1 + 3)/3 of the 20 s level; time weights at 1.4.
+    let head = analyze_recording(
+        &with_acc_pinion(bench_recording(rpm, 20.0), |t, r| {
+            (2.0 * PI * f_mesh * t).sin() + 0.01 * r.normal()
+        }),
+        &FeatureOptions::new(Kinematics::paper()),
+        &BlockOptions::default(),
+    )?;
+    let sp0 = head
+        .spectra
+        .iter()
+        .find(|s| s.channel == "acc_pinion")
+        .expect("spectrum");
+    let peak0 = sp0.amplitude[k.saturating_sub(2)..k + 3]
+        .iter()
+        .fold(0.0f64, |m, &v| m.max(v));
+    assert!(
+        (peak / peak0 - 1.4).abs() < 0.03,
+        "spectrum peak {peak} vs {peak0} at 20 s"
+    );
+    Ok(())
+}
+
 #[test]
 fn short_recording_is_one_block() -> Result<()> {
     let rec = bench_recording(2000.0, 3.0);

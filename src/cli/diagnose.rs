@@ -221,6 +221,9 @@ fn diagnose_one(
     })
 }
 
+/// Width of the folder table's class column: its longest cell, `unresolved (light/moderate/severe)`.
+const CLASS_W: usize = 34;
+
 fn class_cell(d: &Diagnosis) -> String {
     if !d.verdict.fit.explained {
         return "NOT EXPLAINED".to_string();
@@ -441,8 +444,17 @@ fn run_folder(
     if let Some(b) = baseline {
         println!("calibrated by the baseline {}", b.source.display());
     }
+    // Columns as wide as their longest cell: every file name, and the longest class cell
+    // ("unresolved (light/moderate/severe)").
+    let name_w = files
+        .iter()
+        .filter_map(|f| f.file_name())
+        .map(|n| n.to_string_lossy().chars().count())
+        .max()
+        .unwrap_or(0)
+        .max(40);
     println!(
-        "{:<40} {:<26} {:>5} {:>5} {:>5}  {:<24} {:>6}  segments",
+        "{:<name_w$} {:<CLASS_W$} {:>5} {:>5} {:>5}  {:<24} {:>6}  segments",
         "recording", "class", "P(l)", "P(m)", "P(s)", "backlash mm [interval]", "rpm"
     );
     let mut code = 0u8;
@@ -483,7 +495,7 @@ fn run_folder(
                         m.save(&path)?;
                         let n_id = m.parameters.iter().filter(|p| p.identified).count();
                         println!(
-                            "{name:<40} calibration of axle {serial}: {n_id} of {} parameters identified {} → {}",
+                            "{name:<name_w$} calibration of axle {serial}: {n_id} of {} parameters identified {} → {}",
                             m.parameters.len(),
                             if cached {
                                 "(cached)".to_string()
@@ -502,7 +514,7 @@ fn run_folder(
                     }
                     Err(e) => {
                         let msg = crate::cli::error_text(&e.into());
-                        println!("{name:<40} calibration FAILED: {msg}");
+                        println!("{name:<name_w$} calibration FAILED: {msg}");
                         code |= EXIT_FAILED;
                         failed += 1;
                         status_row(&mut table, &name, "failed", &msg)?;
@@ -552,7 +564,7 @@ fn run_folder(
                         .map_or("—".to_string(), |p| format!("{:.2}", p[i]))
                 };
                 println!(
-                    "{:<40} {:<26} {:>5} {:>5} {:>5}  {:<24} {:>6.0}  {}",
+                    "{:<name_w$} {:<CLASS_W$} {:>5} {:>5} {:>5}  {:<24} {:>6.0}  {}",
                     name,
                     class_cell(d),
                     p(0),
@@ -600,7 +612,7 @@ fn run_folder(
             }
             Err(e) => {
                 let msg = crate::cli::error_text(&e);
-                println!("{name:<40} FAILED: {msg}");
+                println!("{name:<name_w$} FAILED: {msg}");
                 code |= EXIT_FAILED;
                 failed += 1;
                 status_row(&mut table, &name, "failed", &msg)?;

@@ -307,7 +307,8 @@ pub fn run(a: &MonitorArgs) -> anyhow::Result<ExitCode> {
                         say(format!(
                             "ok      {serial:<10} {}  meshing cycles {}{}{}",
                             path.display(),
-                            meshing_cycles_total.map_or("-".into(), |x| format!("{x:.4e}")),
+                            meshing_cycles_total
+                                .map_or("-".into(), axlediag::monitor::trend::cycles_text),
                             diagnosis
                                 .as_ref()
                                 .map_or(String::new(), |d| format!("  {}", d.label())),

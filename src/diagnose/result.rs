@@ -106,9 +106,12 @@ pub struct Verdict {
     pub most_likely_class: Option<WearClass>,
     /// Posterior mass of each class: light, moderate, severe; `None` when not explained.
     pub class_probability: Option<[f64; 3]>,
-    /// Posterior mass of the verdict's class (or of the still-possible classes when
-    /// unresolved); `None` when not explained.
+    /// Posterior mass of the verdict's class; `None` when no class is named (unresolved or not
+    /// explained).
     pub confidence: Option<f64>,
+    /// Posterior mass of the classes still possible (the verdict's class alone when one is
+    /// named); `None` when not explained.
+    pub possible_classes_probability: Option<f64>,
     /// Backlash estimate (posterior median), mm; `None` when not resolvable.
     pub backlash_mm: Option<f64>,
     /// Central posterior interval of the backlash, mm; `None` when not resolvable.

@@ -24,20 +24,30 @@ pub(super) struct Reducer {
     blocks: Vec<(Features, Option<(String, Moments)>)>,
     residual_hist: Vec<Vec<Vec<f64>>>,
     gear_shaft_residual_hist: Vec<Vec<Vec<f64>>>,
+    /// Duration-weighted sums of the blocks' spectra, and their weights (s).
     spec_sum: Vec<Vec<f64>>,
     spec_cnt: Vec<f64>,
     ord_sum: Vec<OrderSum>,
+    /// Longest block so far, s: a shorter tail block gets no NA4.
+    longest_block_s: f64,
     speed: Vec<(f64, f64)>,
     runup: RunUpReducer,
 }
 
-/// Running sum of one channel's order spectra on the first block's order grid.
+/// Duration-weighted running sum of one channel's order spectra on the first block's order grid.
 struct OrderSum {
     /// Revolutions of the first block (its bins per order).
     revs: usize,
     order: Vec<f64>,
     sum: Vec<f64>,
+    /// Sum of the weights (block durations, s).
+    weight_s: f64,
 }
+
+/// A block this much shorter than the longest before it (the tail of a recording) gets no NA4:
+/// its time-synchronous average is over fewer revolutions, so its residual's variance is larger
+/// by noise alone, and NA4 divides by the variance of the blocks before it.
+const NA4_SHORT_BLOCK_FRACTION: f64 = 0.9;
 
 impl Reducer {
     /// An empty reducer keeping `products`.
@@ -48,10 +58,14 @@ impl Reducer {
         }
     }
 
-    /// Folds one block in (its NA4 on each shaft over the blocks so far is set here).
+    /// Folds one block in (its NA4 on each shaft over the blocks so far is set here). Means over
+    /// blocks weight each by its duration, so a short tail block counts for its share of time.
     pub(super) fn add(&mut self, out: BlockOut) -> Result<()> {
         let mut f = out.features;
         let n_ch = f.channels.len();
+        let w = f.duration_s;
+        let short_tail = w < NA4_SHORT_BLOCK_FRACTION * self.longest_block_s;
+        self.longest_block_s = self.longest_block_s.max(w);
         if self.blocks.is_empty() {
             self.residual_hist = vec![Vec::new(); n_ch];
             self.gear_shaft_residual_hist = vec![Vec::new(); n_ch];
@@ -64,6 +78,9 @@ impl Reducer {
         }
         for (c, cf) in f.channels.iter_mut().enumerate() {
             let trend = |hist: &mut Vec<Vec<f64>>, r: &Vec<f64>| -> Result<Option<f64>> {
+                if short_tail {
+                    return Ok(None);
+                }
                 if hist.last().is_some_and(|p| p.len() != r.len()) {
                     hist.clear();
                 }
@@ -95,9 +112,9 @@ impl Reducer {
                 && !sum.is_empty()
             {
                 for (a, v) in sum.iter_mut().zip(sp) {
-                    *a += v;
+                    *a += w * v;
                 }
-                self.spec_cnt[c] += 1.0;
+                self.spec_cnt[c] += w;
             }
         }
         if matches!(self.products, Products::All | Products::NoWelch) {
@@ -109,20 +126,22 @@ impl Reducer {
                     .map(|o| OrderSum {
                         revs: o.revs,
                         order: o.order,
-                        sum: o.amplitude,
+                        sum: o.amplitude.into_iter().map(|a| w * a).collect(),
+                        weight_s: w,
                     })
                     .collect();
             } else {
                 for (os, acc) in out.order_spectra.iter().zip(&mut self.ord_sum) {
                     if os.revs == acc.revs && os.amplitude.len() == acc.sum.len() {
                         for (a, v) in acc.sum.iter_mut().zip(&os.amplitude) {
-                            *a += v;
+                            *a += w * v;
                         }
                     } else {
                         for (a, &ord) in acc.sum.iter_mut().zip(&acc.order) {
-                            *a += interp_order(os, ord);
+                            *a += w * interp_order(os, ord);
                         }
                     }
+                    acc.weight_s += w;
                 }
             }
         }
@@ -183,7 +202,9 @@ pub(super) fn finish(
             features: f,
         });
     }
-    let nb = blocks.len() as f64;
+    // Means over blocks weight each block by its duration (a short tail block counts for its
+    // share of time).
+    let weights_s: Vec<f64> = blocks.iter().map(|b| b.features.duration_s).collect();
     let last = &blocks[blocks.len() - 1].features;
     let first_f = &blocks[0].features;
     // Aggregate operating point.
@@ -241,9 +262,14 @@ pub(super) fn finish(
     let non_tacho: Vec<usize> = (0..specs.len())
         .filter(|&i| specs[i].kind != ChannelKind::Tacho)
         .collect();
+    // Duration-weighted mean of the blocks that have a value (one value per block, in order).
     let mean_opt = |vals: Vec<Option<f64>>| -> Option<f64> {
-        let v: Vec<f64> = vals.into_iter().flatten().collect();
-        (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+        let (sum, w) = vals
+            .into_iter()
+            .zip(&weights_s)
+            .filter_map(|(v, &w)| v.map(|v| (v * w, w)))
+            .fold((0.0, 0.0), |(s, t), (v, w)| (s + v, t + w));
+        (w > 0.0).then(|| sum / w)
     };
     let mut channels = Vec::with_capacity(n_ch);
     for (c, &si) in non_tacho.iter().enumerate() {
@@ -254,25 +280,22 @@ pub(super) fn finish(
             .iter()
             .enumerate()
             .map(|(oi, o0)| {
-                let vals: Vec<OrderValue> = per
+                let vals: Vec<(OrderValue, f64)> = per
                     .iter()
-                    .filter_map(|p| p.orders.get(oi))
-                    .map(|o| o.value)
+                    .zip(&weights_s)
+                    .filter_map(|(p, &w)| p.orders.get(oi).map(|o| (o.value, w)))
                     .collect();
                 let above = vals
                     .iter()
-                    .find(|v| matches!(v, OrderValue::AboveNyquist { .. }));
+                    .find(|(v, _)| matches!(v, OrderValue::AboveNyquist { .. }));
                 let value = match above {
-                    Some(v) => *v,
+                    Some((v, _)) => *v,
                     None => {
-                        let s: f64 = vals
-                            .iter()
-                            .map(|v| match v {
-                                OrderValue::Amplitude(a) => *a,
-                                OrderValue::AboveNyquist { .. } => 0.0,
-                            })
-                            .sum();
-                        OrderValue::Amplitude(s / vals.len().max(1) as f64)
+                        let (s, t) = vals.iter().fold((0.0, 0.0), |(s, t), (v, w)| match v {
+                            OrderValue::Amplitude(a) => (s + a * w, t + w),
+                            OrderValue::AboveNyquist { .. } => (s, t + w),
+                        });
+                        OrderValue::Amplitude(if t > 0.0 { s / t } else { 0.0 })
                     }
                 };
                 let amplitude_over_rms = match value {
@@ -296,33 +319,46 @@ pub(super) fn finish(
             m8a: mean_opt(per.iter().map(|p| p.gear.m8a).collect()),
             er: mean_opt(per.iter().map(|p| p.gear.er).collect()),
             slf: mean_opt(per.iter().map(|p| p.gear.slf).collect()),
-            na4: per[per.len() - 1].gear.na4,
+            // The trend's value at the last block that has one (a short tail block has none).
+            na4: per.iter().rev().find_map(|p| p.gear.na4),
         };
-        let with_gs: Vec<&GearFeatures> =
-            per.iter().filter_map(|p| p.gear_shaft.as_ref()).collect();
-        let gear_shaft = (!with_gs.is_empty()).then(|| GearFeatures {
-            fm0: mean_opt(with_gs.iter().map(|g| g.fm0).collect()),
-            fm4: mean_opt(with_gs.iter().map(|g| g.fm4).collect()),
-            m6a: mean_opt(with_gs.iter().map(|g| g.m6a).collect()),
-            m8a: mean_opt(with_gs.iter().map(|g| g.m8a).collect()),
-            er: mean_opt(with_gs.iter().map(|g| g.er).collect()),
-            slf: mean_opt(with_gs.iter().map(|g| g.slf).collect()),
-            na4: per[per.len() - 1].gear_shaft.and_then(|g| g.na4),
-        });
-        let wb: Vec<&Vec<WaveletBand>> = per
+        let gs = |f: fn(&GearFeatures) -> Option<f64>| -> Option<f64> {
+            mean_opt(
+                per.iter()
+                    .map(|p| p.gear_shaft.as_ref().and_then(f))
+                    .collect(),
+            )
+        };
+        let gear_shaft = per
             .iter()
-            .filter_map(|p| p.wavelet_bands.as_ref())
-            .collect();
-        let wavelet_bands = wb.first().map(|w0| {
+            .any(|p| p.gear_shaft.is_some())
+            .then(|| GearFeatures {
+                fm0: gs(|g| g.fm0),
+                fm4: gs(|g| g.fm4),
+                m6a: gs(|g| g.m6a),
+                m8a: gs(|g| g.m8a),
+                er: gs(|g| g.er),
+                slf: gs(|g| g.slf),
+                na4: per
+                    .iter()
+                    .rev()
+                    .find_map(|p| p.gear_shaft.as_ref().and_then(|g| g.na4)),
+            });
+        let wavelet_bands = per.iter().find_map(|p| p.wavelet_bands.as_ref()).map(|w0| {
             w0.iter()
                 .enumerate()
                 .map(|(i, b0)| WaveletBand {
-                    fraction: wb
-                        .iter()
-                        .filter_map(|w| w.get(i))
-                        .map(|b| b.fraction)
-                        .sum::<f64>()
-                        / wb.len() as f64,
+                    fraction: mean_opt(
+                        per.iter()
+                            .map(|p| {
+                                p.wavelet_bands
+                                    .as_ref()
+                                    .and_then(|w| w.get(i))
+                                    .map(|b| b.fraction)
+                            })
+                            .collect(),
+                    )
+                    .unwrap_or(0.0),
                     ..*b0
                 })
                 .collect()
@@ -361,6 +397,7 @@ pub(super) fn finish(
         OrderSum {
             order: grid,
             sum: osum,
+            weight_s: ord_w,
             ..
         },
     ) in non_tacho
@@ -383,7 +420,10 @@ pub(super) fn finish(
         order_spectra.push(ChannelOrderSpectrum {
             channel: specs[si].name.clone(),
             order: grid,
-            amplitude: osum.into_iter().map(|a| a / nb).collect(),
+            amplitude: osum
+                .into_iter()
+                .map(|a| if ord_w > 0.0 { a / ord_w } else { 0.0 })
+                .collect(),
         });
     }
     // What the caller did not ask for is left out, not filled with zeros.

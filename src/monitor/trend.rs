@@ -473,6 +473,11 @@ const ACC_INDICATORS: [FeatureId; 8] = [
     FeatureId::Gear(GearMetric::Na4),
 ];
 
+/// A count of meshing cycles as a whole number (`16589`, not `1.6589e4`).
+pub fn cycles_text(x: f64) -> String {
+    format!("{:.0}", x.round())
+}
+
 fn num(v: Option<f64>) -> String {
     v.map_or(String::new(), |x| format!("{x:.6e}"))
 }
@@ -768,7 +773,7 @@ fn section(page: &mut HtmlPage, h: &AxleHistory, figs: &[(PathBuf, String)]) -> 
     let mut lines = vec![format!(
         "{} recording(s): {n_ok} analysed, {n_failed} failed; {} meshing cycles so far",
         h.recordings.len(),
-        last_total.map_or("no".into(), |x| format!("{x:.4e}"))
+        last_total.map_or("no".into(), cycles_text)
     )];
     let limit_scope = h.limits.first().map(|l| l.scope.clone());
     lines.push(match &limit_scope {
@@ -803,6 +808,10 @@ fn section(page: &mut HtmlPage, h: &AxleHistory, figs: &[(PathBuf, String)]) -> 
         (Tone::Good, "no alarms".into())
     };
     page.verdict(tone, &headline, &lines);
+    // The figures first: the alarms and class changes they mark follow as tables.
+    for (stem, caption) in figs {
+        page.figure(&stem.with_extension("svg"), caption)?;
+    }
     if !h.alarms.is_empty() {
         let rows: Vec<Vec<String>> = h
             .alarms
@@ -812,8 +821,7 @@ fn section(page: &mut HtmlPage, h: &AxleHistory, figs: &[(PathBuf, String)]) -> 
                 vec![
                     r.map_or(String::new(), |r| r.recorded_at.clone()),
                     r.map_or(String::new(), |r| file_name(&r.path)),
-                    h.x_of(a.recording_id)
-                        .map_or(String::new(), |x| format!("{x:.4e}")),
+                    h.x_of(a.recording_id).map_or(String::new(), cycles_text),
                     a.kind.clone(),
                     a.detail.clone(),
                 ]
@@ -829,16 +837,13 @@ fn section(page: &mut HtmlPage, h: &AxleHistory, figs: &[(PathBuf, String)]) -> 
             .iter()
             .map(|(x, f, t)| {
                 vec![
-                    format!("{x:.4e}"),
+                    cycles_text(*x),
                     f.clone().unwrap_or_else(|| "—".into()),
                     t.clone(),
                 ]
             })
             .collect();
         page.table(&["meshing cycles", "from", "to"], &rows);
-    }
-    for (stem, caption) in figs {
-        page.figure(&stem.with_extension("svg"), caption)?;
     }
     if h.diagnoses.is_empty() {
         page.note("Backlash trend: not shown — no diagnosis is stored for this axle, and no number is made up in its place.");

@@ -277,7 +277,7 @@ struct FeaturesFile<'a> {
     features: &'a Features,
 }
 
-const CONVENTIONS: &str = "speed: pinion rpm; orders re pinion (mesh = Z1); order amplitudes and spectra one-sided peak amplitude, Hann, in the channel unit; above_nyquist = order above 0.45 fs at the top speed; kurtosis Pearson (normal 3); TSA gear metrics: gear = pinion shaft (mesh order Z1), gear_shaft = gear shaft (mesh order Z2, null without Z2 or under 2 gear revs); wavelet db4 level 3 periodization frequency order, fractions of the total; see docs/analyze.md";
+const CONVENTIONS: &str = "speed: pinion rpm; orders re pinion (mesh = Z1); order amplitudes and spectra one-sided peak amplitude, Hann, in the channel unit; above_nyquist = order above 0.45 fs at the top speed; kurtosis Pearson (normal 3); TSA gear metrics: gear = pinion shaft (mesh order Z1), gear_shaft = gear shaft (mesh order Z2, null without Z2 or under 2 gear revs); wavelet db4 level 3 periodization frequency order, fractions of the total; see docs/conventions.md";
 
 /// How the channel layout was found, in words.
 pub fn layout_text(l: &LayoutSource) -> String {
