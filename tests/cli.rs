@@ -414,3 +414,25 @@ fn huge_and_tiny_values_are_printed_compactly() {
     );
     assert!(t.len() < 400, "{t}");
 }
+
+#[test]
+fn compare_refuses_a_wear_class_and_a_backlash_of_another_class() {
+    let wav = crate::common::root().join("data/moderate_2304rpm_76nm_dcf.wav");
+    refused(
+        &[
+            "compare",
+            wav.to_str().unwrap(),
+            "--wear",
+            "severe",
+            "--backlash-mm",
+            "0.1",
+            "--out",
+            "o",
+        ],
+        &[
+            "--backlash-mm = 0.1",
+            "moderate wear",
+            "0.3 < b ≤ 1 mm for --wear severe",
+        ],
+    );
+}

@@ -78,15 +78,6 @@ pub struct AnalyzeArgs {
     pub out: PathBuf,
 }
 
-fn bad_flag(name: &str, value: impl ToString, allowed: &str) -> anyhow::Error {
-    Error::InvalidArgument {
-        name: name.into(),
-        value: value.to_string(),
-        allowed: allowed.into(),
-    }
-    .into()
-}
-
 fn kinematics(a: &AnalyzeArgs) -> anyhow::Result<Kinematics> {
     let (lo, hi) = TEETH_RANGE;
     for (flag, z) in [
@@ -96,11 +87,19 @@ fn kinematics(a: &AnalyzeArgs) -> anyhow::Result<Kinematics> {
         if let Some(z) = z
             && !(lo..=hi).contains(&z)
         {
-            return Err(bad_flag(flag, z, &format!("{lo} ≤ teeth ≤ {hi}")));
+            return Err(crate::cli::bad_flag(
+                flag,
+                z,
+                &format!("{lo} ≤ teeth ≤ {hi}"),
+            ));
         }
     }
     if a.pulses_per_rev == Some(0) {
-        return Err(bad_flag("--pulses-per-rev", 0, ">= 1 pulse per revolution"));
+        return Err(crate::cli::bad_flag(
+            "--pulses-per-rev",
+            0,
+            ">= 1 pulse per revolution",
+        ));
     }
     let (zp, zg) = match (&a.model, a.pinion_teeth) {
         (Some(p), _) => {
@@ -129,7 +128,7 @@ pub fn run(a: &AnalyzeArgs) -> anyhow::Result<ExitCode> {
     if let Some(s) = a.speed_rpm {
         let (lo, hi) = SPEED_RANGE_RPM;
         if !(s.is_finite() && (lo..=hi).contains(&s)) {
-            return Err(bad_flag(
+            return Err(crate::cli::bad_flag(
                 "--speed-rpm",
                 fmt_num(s),
                 &format!("{lo} ≤ --speed-rpm ≤ {hi} rpm"),
@@ -137,7 +136,7 @@ pub fn run(a: &AnalyzeArgs) -> anyhow::Result<ExitCode> {
         }
     }
     if !(a.block_s.is_finite() && a.block_s > 0.0 && a.block_s <= MAX_BLOCK_S) {
-        return Err(bad_flag(
+        return Err(crate::cli::bad_flag(
             "--block-s",
             fmt_num(a.block_s),
             &format!("0 < --block-s ≤ {MAX_BLOCK_S} s"),
@@ -146,7 +145,7 @@ pub fn run(a: &AnalyzeArgs) -> anyhow::Result<ExitCode> {
     let hop_s = a.hop_s.unwrap_or(a.block_s);
     let min_hop = MIN_HOP_FRACTION * a.block_s;
     if !(hop_s.is_finite() && hop_s >= min_hop * (1.0 - 1e-12) && hop_s <= a.block_s) {
-        return Err(bad_flag(
+        return Err(crate::cli::bad_flag(
             "--hop-s",
             fmt_num(hop_s),
             &format!(
@@ -309,7 +308,7 @@ pub(crate) fn stem_of(p: &Path) -> String {
 fn run_folder(a: &AnalyzeArgs, kin: &Kinematics, hop_s: f64) -> anyhow::Result<ExitCode> {
     let files = recordings_in(&a.input)?;
     if files.is_empty() {
-        return Err(bad_flag(
+        return Err(crate::cli::bad_flag(
             "input",
             a.input.display(),
             "a recording (.wav, .csv, .csv.gz, .tdms, .uff, .mf4) or a folder holding some",

@@ -53,6 +53,23 @@ pub struct CompareArgs {
 pub fn run(a: &CompareArgs) -> anyhow::Result<ExitCode> {
     let ctx = a.library.context()?;
     let level = ctx.wear.level(a.wear.map(WearFlag::class), a.backlash_mm)?;
+    // Both flags must name the same wear: `--wear severe --backlash-mm 0.1` would compare a model
+    // labelled with one class against another's backlash.
+    if let (Some(asked), Some(b)) = (level.requested_class, a.backlash_mm)
+        && level.class != asked
+    {
+        let (lo, hi) = ctx.wear.class_range_mm(asked);
+        return Err(crate::cli::bad_flag(
+            "--backlash-mm",
+            format!(
+                "{b} (with --wear {asked}: that backlash is {} wear)",
+                level.class
+            ),
+            &format!(
+                "{lo} < b ≤ {hi} mm for --wear {asked}, or only one of --wear and --backlash-mm"
+            ),
+        ));
+    }
     let stated = a.stated.stated()?;
     let rec = crate::cli::read_stated(
         &a.input,

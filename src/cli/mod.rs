@@ -379,3 +379,13 @@ pub fn progress_bar(template: &'static str) -> axlediag::progress::Progress {
         }
     })
 }
+
+/// A flag's value refused: the flag, the value given and what is allowed (exit code 2).
+pub(crate) fn bad_flag(name: &str, value: impl ToString, allowed: &str) -> anyhow::Error {
+    axlediag::Error::InvalidArgument {
+        name: name.into(),
+        value: value.to_string(),
+        allowed: allowed.into(),
+    }
+    .into()
+}

@@ -10,7 +10,6 @@ use std::time::Duration;
 
 use clap::{Args, ValueEnum};
 
-use axlediag::error::Error;
 use axlediag::features::{BlockOptions, FeatureOptions, Kinematics};
 use axlediag::model::GearModel;
 use axlediag::monitor::{
@@ -117,18 +116,9 @@ fn install_stop_handler() {
     }
 }
 
-fn bad(name: &str, value: impl ToString, allowed: &str) -> anyhow::Error {
-    Error::InvalidArgument {
-        name: name.into(),
-        value: value.to_string(),
-        allowed: allowed.into(),
-    }
-    .into()
-}
-
 fn seconds(name: &str, v: f64, min: f64) -> anyhow::Result<Duration> {
     if !(v.is_finite() && v >= min && v <= 86_400.0) {
-        return Err(bad(name, v, &format!("{min} ..= 86400 s")));
+        return Err(crate::cli::bad_flag(name, v, &format!("{min} ..= 86400 s")));
     }
     Ok(Duration::from_secs_f64(v))
 }
@@ -157,7 +147,7 @@ fn read_plan(a: &MonitorArgs) -> anyhow::Result<ReadPlan> {
         .flatten()
         .next()
         {
-            return Err(bad(
+            return Err(crate::cli::bad_flag(
                 "--channels",
                 format!("{} (states {key})", path.display()),
                 "a map of the channels only: each file's serial and start time are its own (sidecar, file metadata or --serial-pattern)",
@@ -177,22 +167,34 @@ fn read_plan(a: &MonitorArgs) -> anyhow::Result<ReadPlan> {
 /// Bad flags, an unreadable folder or an unusable history database.
 pub fn run(a: &MonitorArgs) -> anyhow::Result<ExitCode> {
     if !a.dir.is_dir() {
-        return Err(bad("dir", a.dir.display(), "a folder holding recordings"));
+        return Err(crate::cli::bad_flag(
+            "dir",
+            a.dir.display(),
+            "a folder holding recordings",
+        ));
     }
     let jobs = a
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     if jobs == 0 || jobs > 256 {
-        return Err(bad("--jobs", jobs, "1 ..= 256 workers"));
+        return Err(crate::cli::bad_flag("--jobs", jobs, "1 ..= 256 workers"));
     }
     if a.baseline == 0 || a.baseline > 10_000 {
-        return Err(bad("--baseline", a.baseline, "1 ..= 10000 recordings"));
+        return Err(crate::cli::bad_flag(
+            "--baseline",
+            a.baseline,
+            "1 ..= 10000 recordings",
+        ));
     }
     if !(a.k.is_finite() && a.k > 0.0) {
-        return Err(bad("--k", a.k, "a finite multiplier > 0"));
+        return Err(crate::cli::bad_flag("--k", a.k, "a finite multiplier > 0"));
     }
     if !(a.block_s.is_finite() && a.block_s > 0.0) {
-        return Err(bad("--block-s", a.block_s, "a finite length > 0 s"));
+        return Err(crate::cli::bad_flag(
+            "--block-s",
+            a.block_s,
+            "a finite length > 0 s",
+        ));
     }
     let opts = MonitorOptions {
         jobs,

@@ -158,6 +158,29 @@ fn window_channel_features() -> Vec<FeatureId> {
     v
 }
 
+/// A comparator feature name (`acc_ring.wp3_band3`, `acc_diff.level/acc_pinion.level`) for
+/// people, at sample rate `sample_rate_hz`: `acc_ring: wavelet band 3 (750–1000 Hz)`,
+/// `acc_diff: level over acc_pinion's`. The name itself when it is not one of the comparator's.
+pub fn readable_feature_name(name: &str, sample_rate_hz: f64) -> String {
+    if let Some((ch, rest)) = name.split_once(".level") {
+        return match rest
+            .strip_prefix('/')
+            .and_then(|r| r.strip_suffix(".level"))
+        {
+            Some(over) => format!("{ch}: level over {over}'s"),
+            None if rest.is_empty() => format!("{ch}: level (ln RMS)"),
+            None => name.to_string(),
+        };
+    }
+    let Some((ch, key)) = name.rsplit_once('.') else {
+        return name.to_string();
+    };
+    match FeatureId::from_vector_key(key, &vector_schema()) {
+        Some(id) => format!("{ch}: {}", id.label_at(sample_rate_hz)),
+        None => name.to_string(),
+    }
+}
+
 /// Every feature of the feature vector, per acceleration channel, in the order they are computed:
 /// the window's channel features ([`feature_vector`]), its level profile and bursts (from the
 /// window's samples), and the level ratios to the first segment (every later segment). The

@@ -88,8 +88,8 @@ pub use fit::{
 };
 pub use key::{CODE_VERSION, CodeVersion, LibraryKey, SegmentPlan, TRANSITION_S, phase_kind};
 pub use measure::{
-    FeatureVector, Measured, MeasuredSegment, feature_vector, measure, measure_with, slice,
-    vector_schema,
+    FeatureVector, Measured, MeasuredSegment, feature_vector, measure, measure_with,
+    readable_feature_name, slice, vector_schema,
 };
 pub use mesh_order::{MeshOrderCheck, mesh_order_check};
 pub use result::{

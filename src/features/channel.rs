@@ -19,7 +19,7 @@ use crate::dsp::wavelet::{Mode, Order, band_edges_hz, packet_energy_fractions_fi
 use crate::dsp::window::Window;
 use crate::error::DspError;
 use crate::error::{Error, Result};
-use crate::ingest::ChannelSpec;
+use crate::ingest::{ChannelKind, ChannelSpec};
 
 /// Everything one channel of a block yields.
 pub(super) struct ChannelOut {
@@ -112,6 +112,22 @@ pub(super) fn analyze_channel(
     // derived from the same mergeable moments as the recording's.
     let moments = Moments::of(x);
     let (stats, rms_ac) = moments.stats();
+    // The TSA gear metrics describe the vibration of a gear mesh. A torque channel carries the
+    // load (its drive/coast/float steps dominate any residual), so it gets none.
+    if spec.kind == ChannelKind::Torque {
+        return analyze_channel_spectra(
+            x,
+            spec,
+            fs,
+            speed,
+            full,
+            spr,
+            set,
+            frame_len,
+            (moments, stats, rms_ac),
+            (GearFeatures::default(), None, None, None),
+        );
+    }
     let tsa = tsa_from_angle(&full)?;
     let gopts = GearMetricsOptions::default();
     let gm = gear_metrics(&tsa, set.z_pinion, &gopts)?;
@@ -148,6 +164,42 @@ pub(super) fn analyze_channel(
         },
         None => (None, None),
     };
+    let has_residual = signals.residual.iter().any(|v| *v != 0.0);
+    let residual = has_residual.then_some(signals.residual);
+    analyze_channel_spectra(
+        x,
+        spec,
+        fs,
+        speed,
+        full,
+        spr,
+        set,
+        frame_len,
+        (moments, stats, rms_ac),
+        (gear, gear_shaft, residual, gear_shaft_residual),
+    )
+}
+
+/// The spectral part of [`analyze_channel`] (order spectrum and amplitudes, envelope, wavelet
+/// packets, Welch spectrum), given the moments and the gear metrics already computed.
+#[allow(clippy::too_many_arguments)]
+fn analyze_channel_spectra(
+    x: &[f64],
+    spec: &ChannelSpec,
+    fs: f64,
+    speed: &BlockSpeed,
+    full: AngleSignal,
+    spr: usize,
+    set: &OrderSet,
+    frame_len: Option<usize>,
+    (moments, stats, rms_ac): (Moments, crate::dsp::Stats, f64),
+    (gear, gear_shaft, residual, gear_shaft_residual): (
+        GearFeatures,
+        Option<GearFeatures>,
+        Option<Vec<f64>>,
+        Option<Vec<f64>>,
+    ),
+) -> Result<ChannelOut> {
     // Spectral work on the first 5-smooth number of revolutions (≥ 86 % of them; ≥ 90 % from 100
     // revolutions, ≥ 93 % from 1000): FFT lengths of
     // 2^a·3^b·5^c × spr are fast, while a prime revolution count would force Bluestein FFTs.
@@ -244,7 +296,6 @@ pub(super) fn analyze_channel(
     } else {
         None
     };
-    let has_residual = signals.residual.iter().any(|v| *v != 0.0);
     Ok(ChannelOut {
         features: ChannelFeatures {
             channel: spec.name.clone(),
@@ -259,7 +310,7 @@ pub(super) fn analyze_channel(
             gear_shaft,
             wavelet_bands,
         },
-        residual: has_residual.then_some(signals.residual),
+        residual,
         gear_shaft_residual,
         spectrum,
         order_spectrum: ospec,

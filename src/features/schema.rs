@@ -253,6 +253,12 @@ impl FeatureId {
         format!("{channel}.{}", self.vector_key())
     }
 
+    /// The feature a comparator vector key names (`wp3_band3` → `WaveletBand(3)`), among
+    /// `candidates`; `None` for a key none of them has.
+    pub fn from_vector_key(key: &str, candidates: &[FeatureId]) -> Option<FeatureId> {
+        candidates.iter().copied().find(|id| id.vector_key() == key)
+    }
+
     /// For people: `crest factor`, `mesh 1× amplitude`, `gear-shaft FM4`, `wavelet band 3 of 8`, ….
     pub fn label(&self) -> String {
         match *self {

@@ -83,7 +83,7 @@ pub fn write(dir: &Path, d: &Diagnosis, rec: &Recording, ev: &ReportEvidence) ->
         }
     }
     page.verdict(tone(d), &headline, &lines);
-    fit_section(&mut page, &v.fit);
+    fit_section(&mut page, &v.fit, rec.sample_rate_hz);
     page.note(&format!(
         "Recording {} · pinion {:.0} rpm · signature library of {} wear levels × {} nuisance draws ({}; built in {:.1} s) · axlediag {}",
         d.source.display(),
@@ -247,12 +247,13 @@ pub fn write(dir: &Path, d: &Diagnosis, rec: &Recording, ev: &ReportEvidence) ->
     // ---- feature table
     page.heading("Features and their share of the distance");
     page.note("Each compared segment's features that weigh most for the best wear level against the most likely level of the runner-up class. Values are natural logs of transfer-invariant quantities (ratios to the channel RMS, energy fractions, kurtosis, crest factor, TSA metrics); the spread is over the library's nuisance draws; a share is the feature's part of the squared Mahalanobis distance.");
+    let fs = rec.sample_rate_hz;
     let mut frows = Vec::new();
     for s in &d.segments {
         for e in &s.evidence {
             frows.push(vec![
                 format!("{} {}", s.index, s.regime.as_str()),
-                e.feature.clone(),
+                feature_cell(&e.feature, fs),
                 f3(e.measured),
                 f3(e.best_mean),
                 f3(e.spread),
@@ -400,7 +401,7 @@ pub fn write(dir: &Path, d: &Diagnosis, rec: &Recording, ev: &ReportEvidence) ->
 }
 
 /// The fit check, shown before anything that depends on it.
-fn fit_section(page: &mut HtmlPage, fit: &FitCheck) {
+fn fit_section(page: &mut HtmlPage, fit: &FitCheck, fs: f64) {
     page.heading("Fit check: can the model produce this recording?");
     page.paragraph(&format!(
         "{}: distance to the nearest wear level {:.1}, p = {:.2e} against the library's own \
@@ -428,7 +429,7 @@ fn fit_section(page: &mut HtmlPage, fit: &FitCheck) {
         .map(|d| {
             vec![
                 d.segment.to_string(),
-                d.feature.clone(),
+                feature_cell(&d.feature, fs),
                 format!("{:.3}", d.measured),
                 format!("{:.3} … {:.3}", d.library_low, d.library_high),
                 format!("{:+.2}", d.deviation),
@@ -447,5 +448,16 @@ fn fit_section(page: &mut HtmlPage, fit: &FitCheck) {
     );
     if !fit.likely_causes.is_empty() {
         page.paragraph(&format!("Likely causes: {}.", fit.likely_causes.join("; ")));
+    }
+}
+
+/// A feature for people, with the comparator's key beside it (what `diagnosis.json` holds):
+/// `acc_ring: wavelet band 3 (750–1000 Hz) [acc_ring.wp3_band3]`.
+fn feature_cell(key: &str, sample_rate_hz: f64) -> String {
+    let readable = crate::diagnose::readable_feature_name(key, sample_rate_hz);
+    if readable == key {
+        key.to_string()
+    } else {
+        format!("{readable} [{key}]")
     }
 }
