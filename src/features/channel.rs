@@ -125,7 +125,7 @@ pub(super) fn analyze_channel(
             set,
             frame_len,
             (moments, stats, rms_ac),
-            (GearFeatures::default(), None, None, None),
+            GearOut::default(),
         );
     }
     let tsa = tsa_from_angle(&full)?;
@@ -176,8 +176,22 @@ pub(super) fn analyze_channel(
         set,
         frame_len,
         (moments, stats, rms_ac),
-        (gear, gear_shaft, residual, gear_shaft_residual),
+        GearOut {
+            gear,
+            gear_shaft,
+            residual,
+            gear_shaft_residual,
+        },
     )
+}
+
+/// The TSA gear metrics of a channel on both shafts, and the residuals NA4 is folded from.
+#[derive(Default)]
+struct GearOut {
+    gear: GearFeatures,
+    gear_shaft: Option<GearFeatures>,
+    residual: Option<Vec<f64>>,
+    gear_shaft_residual: Option<Vec<f64>>,
 }
 
 /// The spectral part of [`analyze_channel`] (order spectrum and amplitudes, envelope, wavelet
@@ -193,12 +207,12 @@ fn analyze_channel_spectra(
     set: &OrderSet,
     frame_len: Option<usize>,
     (moments, stats, rms_ac): (Moments, crate::dsp::Stats, f64),
-    (gear, gear_shaft, residual, gear_shaft_residual): (
-        GearFeatures,
-        Option<GearFeatures>,
-        Option<Vec<f64>>,
-        Option<Vec<f64>>,
-    ),
+    GearOut {
+        gear,
+        gear_shaft,
+        residual,
+        gear_shaft_residual,
+    }: GearOut,
 ) -> Result<ChannelOut> {
     // Spectral work on the first 5-smooth number of revolutions (≥ 86 % of them; ≥ 90 % from 100
     // revolutions, ≥ 93 % from 1000): FFT lengths of
