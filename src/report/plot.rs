@@ -237,6 +237,29 @@ pub(super) fn fmt_tick(v: f64) -> String {
     }
 }
 
+/// A tick label of an axis spanning `span` (its units): as [`fmt_tick`], with as many more
+/// decimals as neighbouring ticks (about a tenth of the span apart) need to differ, so that a
+/// narrow axis far from zero reads `218.6012, 218.6014` instead of `218.6, 218.6`.
+pub(super) fn fmt_tick_in(v: f64, span: f64) -> String {
+    let a = v.abs();
+    if a < 1e-12 || !(span.is_finite() && span > 0.0) || !(1e-3..1e5).contains(&a) {
+        return fmt_tick(v);
+    }
+    let step = span / 10.0;
+    // Decimals for the step's first significant digit, and one more for the 2 and 5 steps.
+    let need = (1 - step.log10().floor() as i32).clamp(0, 9) as usize;
+    let have = if a >= 1000.0 {
+        0
+    } else {
+        (3 - a.log10().floor() as i32).max(0) as usize
+    };
+    if need <= have {
+        return fmt_tick(v);
+    }
+    let t = format!("{v:.need$}");
+    t.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
 /// Title font size that fits the figure width (DejaVu Sans averages ~0.55 em per character).
 pub(super) fn title_size(title: &str) -> u32 {
     let chars = title.chars().count().max(1) as f64;
@@ -248,11 +271,12 @@ fn tx(v: f64, log: bool) -> f64 {
     if log { v.log10() } else { v }
 }
 
-fn tick(v: f64, log: bool) -> String {
+/// A tick label on an axis of (transformed) span `span`.
+fn tick(v: f64, log: bool, span: f64) -> String {
     if log {
         fmt_tick(10f64.powf(v))
     } else {
-        fmt_tick(v)
+        fmt_tick_in(v, span)
     }
 }
 
@@ -280,8 +304,8 @@ fn draw_line<DB: DrawingBackend>(
         .y_desc(p.y_label.as_str())
         .label_style((FAMILY, 15))
         .axis_desc_style((FAMILY, 17))
-        .x_label_formatter(&|v| tick(*v, lx))
-        .y_label_formatter(&|v| tick(*v, ly))
+        .x_label_formatter(&|v| tick(*v, lx, tx(x1, lx) - tx(x0, lx)))
+        .y_label_formatter(&|v| tick(*v, ly, tx(y1, ly) - tx(y0, ly)))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
         .map_err(|e| plot_err(path, e))?;
@@ -373,8 +397,8 @@ fn draw_scatter<DB: DrawingBackend>(
         .y_desc(p.y_label.as_str())
         .label_style((FAMILY, 15))
         .axis_desc_style((FAMILY, 17))
-        .x_label_formatter(&|v| tick(*v, lx))
-        .y_label_formatter(&|v| fmt_tick(*v))
+        .x_label_formatter(&|v| tick(*v, lx, tx(xr.1, lx) - tx(xr.0, lx)))
+        .y_label_formatter(&|v| fmt_tick_in(*v, yr.1 - yr.0))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
         .map_err(|e| plot_err(path, e))?;
@@ -439,9 +463,9 @@ fn draw_3d<DB: DrawingBackend>(
     chart
         .configure_axes()
         .label_style((FAMILY, 13))
-        .x_formatter(&|v| fmt_tick(xa.0 + v * (xa.1 - xa.0)))
-        .y_formatter(&|v| fmt_tick(ya.0 + v * (ya.1 - ya.0)))
-        .z_formatter(&|v| fmt_tick(za.0 + v * (za.1 - za.0)))
+        .x_formatter(&|v| fmt_tick_in(xa.0 + v * (xa.1 - xa.0), xa.1 - xa.0))
+        .y_formatter(&|v| fmt_tick_in(ya.0 + v * (ya.1 - ya.0), ya.1 - ya.0))
+        .z_formatter(&|v| fmt_tick_in(za.0 + v * (za.1 - za.0), za.1 - za.0))
         .light_grid_style(RGBColor(230, 230, 230))
         .max_light_lines(3)
         .draw()
@@ -674,6 +698,22 @@ mod tests {
                 .collect(),
             ..LinePlot::default()
         }
+    }
+
+    #[test]
+    fn ticks_of_a_narrow_axis_far_from_zero_stay_distinct() {
+        // A Poincaré section at 218.601 µm spanning 1 nm, a speed profile 2302 … 2305 rpm.
+        for (lo, span) in [(218.601, 0.001), (2302.0, 3.0), (0.5, 2e-6), (-40.0, 0.05)] {
+            let labels: Vec<String> = (0..=10)
+                .map(|k| fmt_tick_in(lo + span * f64::from(k) / 10.0, span))
+                .collect();
+            let distinct: std::collections::BTreeSet<&String> = labels.iter().collect();
+            assert_eq!(distinct.len(), labels.len(), "{labels:?}");
+        }
+        // A wide axis keeps the short labels.
+        assert_eq!(fmt_tick_in(50.0, 100.0), "50");
+        assert_eq!(fmt_tick_in(1.25, 10.0), "1.25");
+        assert_eq!(fmt_tick_in(2304.0, 1000.0), "2304");
     }
 
     #[test]
