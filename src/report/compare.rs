@@ -11,7 +11,7 @@ use crate::features::Analysis;
 use crate::ingest::ChannelKind;
 use crate::model::schedule::TorqueSchedule;
 use crate::report::html::{HtmlPage, Tone};
-use crate::report::plot::{LinePlot, Marker, Series};
+use crate::report::plot::{LinePlot, Marker, Series, with_ext};
 use crate::report::write::{self, CsvTable};
 
 #[derive(Debug, Serialize)]
@@ -203,7 +203,7 @@ fn report(
         let stem = out.join(names.claim("spectrum_", &c.channel));
         plot.write(&stem)?;
         page.figure(
-            &stem.with_extension("svg"),
+            &with_ext(&stem, "svg"),
             &format!("{}: mean amplitude spectra.", c.channel),
         )?;
     }

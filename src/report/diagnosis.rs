@@ -11,7 +11,7 @@ use crate::error::Result;
 use crate::ingest::{ChannelKind, Recording};
 use crate::model::wear::WearClass;
 use crate::report::html::{HtmlPage, Tone};
-use crate::report::plot::{LinePlot, Marker, Series, Trajectory3d};
+use crate::report::plot::{LinePlot, Marker, Series, Trajectory3d, with_ext};
 
 fn tone(d: &Diagnosis) -> Tone {
     if !d.verdict.fit.explained {
@@ -239,7 +239,7 @@ pub fn write(dir: &Path, d: &Diagnosis, rec: &Recording, ev: &ReportEvidence) ->
         let stem = dir.join("spectrum_vs_signature");
         plot.write(&stem)?;
         page.figure(
-            &stem.with_extension("svg"),
+            &with_ext(&stem, "svg"),
             "Mean amplitude spectra of the whole recording and of the nearest signature (the signature is the model at this recording's speed and torque sequence, synthesized through the housing and analysed by the same code). The signature's absolute level depends on the transfer path, which the comparison does not use.",
         )?;
     }
@@ -312,7 +312,7 @@ pub fn write(dir: &Path, d: &Diagnosis, rec: &Recording, ev: &ReportEvidence) ->
     let stem = dir.join("distance_vs_wear");
     dplot.write(&stem)?;
     page.figure(
-        &stem.with_extension("svg"),
+        &with_ext(&stem, "svg"),
         "Lower is closer. A flat curve means the segment cannot tell the wear levels apart.",
     )?;
     let pplot = LinePlot {
@@ -339,7 +339,7 @@ pub fn write(dir: &Path, d: &Diagnosis, rec: &Recording, ev: &ReportEvidence) ->
          probabilities (best log score).",
         d.likelihood_scale
     );
-    page.figure(&stem.with_extension("svg"), &caption)?;
+    page.figure(&with_ext(&stem, "svg"), &caption)?;
 
     // ---- phase plane and 3-D trajectory of the nearest signature
     page.heading("Nearest simulated signature: phase plane and 3-D trajectory");
@@ -375,7 +375,7 @@ pub fn write(dir: &Path, d: &Diagnosis, rec: &Recording, ev: &ReportEvidence) ->
         let stem = dir.join("signature_phase_plane");
         phase.write(&stem)?;
         page.figure(
-            &stem.with_extension("svg"),
+            &with_ext(&stem, "svg"),
             "The nearest signature's model state right after the segment starts; the markers are the flank positions ±b/2 (the teeth are apart between them).",
         )?;
         let t3 = Trajectory3d {
@@ -388,10 +388,7 @@ pub fn write(dir: &Path, d: &Diagnosis, rec: &Recording, ev: &ReportEvidence) ->
         };
         let stem = dir.join("signature_trajectory_3d");
         t3.write(&stem)?;
-        page.figure(
-            &stem.with_extension("svg"),
-            "The same stretch against time.",
-        )?;
+        page.figure(&with_ext(&stem, "svg"), "The same stretch against time.")?;
     }
     page.note("Method: docs/diagnose.md. Every number on this page was computed from this recording and the signature library; none is a placeholder.");
     let path = dir.join("report.html");

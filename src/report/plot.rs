@@ -27,6 +27,15 @@ fn ensure_font() {
     });
 }
 
+/// `<stem>.<ext>`: the extension appended to the whole stem, never replacing a part of it after
+/// a dot (`s1-light-b0.01_phase_plane` → `s1-light-b0.01_phase_plane.svg`).
+pub fn with_ext(stem: &Path, ext: &str) -> PathBuf {
+    let mut s = stem.as_os_str().to_owned();
+    s.push(".");
+    s.push(ext);
+    PathBuf::from(s)
+}
+
 /// Figure size in pixels (PNG) and user units (SVG).
 pub const SIZE: (u32, u32) = (1000, 620);
 /// Margin around every chart, px.
@@ -199,8 +208,8 @@ pub(super) fn write_both_sized(
             std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
         }
     }
-    let svg = stem.with_extension("svg");
-    let png = stem.with_extension("png");
+    let svg = with_ext(stem, "svg");
+    let png = with_ext(stem, "png");
     {
         let root = SVGBackend::new(&svg, size).into_drawing_area();
         draw(root)?;
@@ -553,7 +562,7 @@ impl BarPlot {
     /// # Errors
     /// As [`LinePlot::write`].
     pub fn write(&self, stem: &Path) -> Result<Vec<PathBuf>> {
-        let (svg, png) = (stem.with_extension("svg"), stem.with_extension("png"));
+        let (svg, png) = (with_ext(stem, "svg"), with_ext(stem, "png"));
         write_both(stem, &|root| draw_bars(root, self, &svg), &|root| {
             draw_bars(root, self, &png)
         })
@@ -622,7 +631,7 @@ impl LinePlot {
     /// # Errors
     /// [`Error::Io`] when the folder cannot be made, [`Error::Plot`] when drawing fails.
     pub fn write(&self, stem: &Path) -> Result<Vec<PathBuf>> {
-        let (svg, png) = (stem.with_extension("svg"), stem.with_extension("png"));
+        let (svg, png) = (with_ext(stem, "svg"), with_ext(stem, "png"));
         write_both(stem, &|root| draw_line(root, self, &svg), &|root| {
             draw_line(root, self, &png)
         })
@@ -635,7 +644,7 @@ impl ScatterPlot {
     /// # Errors
     /// As [`LinePlot::write`].
     pub fn write(&self, stem: &Path) -> Result<Vec<PathBuf>> {
-        let (svg, png) = (stem.with_extension("svg"), stem.with_extension("png"));
+        let (svg, png) = (with_ext(stem, "svg"), with_ext(stem, "png"));
         write_both(stem, &|root| draw_scatter(root, self, &svg), &|root| {
             draw_scatter(root, self, &png)
         })
@@ -648,7 +657,7 @@ impl Trajectory3d {
     /// # Errors
     /// As [`LinePlot::write`].
     pub fn write(&self, stem: &Path) -> Result<Vec<PathBuf>> {
-        let (svg, png) = (stem.with_extension("svg"), stem.with_extension("png"));
+        let (svg, png) = (with_ext(stem, "svg"), with_ext(stem, "png"));
         write_both(stem, &|root| draw_3d(root, self, &svg), &|root| {
             draw_3d(root, self, &png)
         })
@@ -674,6 +683,16 @@ mod tests {
                 .collect(),
             ..LinePlot::default()
         }
+    }
+
+    #[test]
+    fn extension_is_appended_after_a_dot_in_the_stem() {
+        let stem = Path::new("out/s1-light-b0.01_phase_plane");
+        assert_eq!(
+            with_ext(stem, "svg"),
+            PathBuf::from("out/s1-light-b0.01_phase_plane.svg")
+        );
+        assert_eq!(with_ext(Path::new("a"), "png"), PathBuf::from("a.png"));
     }
 
     #[test]

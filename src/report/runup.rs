@@ -8,7 +8,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::plot::{
-    FAMILY, PALETTE, finite_range, fmt_tick, plot_err, title_size, write_both_sized,
+    FAMILY, PALETTE, finite_range, fmt_tick, plot_err, title_size, with_ext, write_both_sized,
 };
 use crate::dsp::campbell::CampbellMap;
 use crate::dsp::order_cut::OrderCut;
@@ -87,7 +87,7 @@ impl CampbellPlot<'_> {
     /// # Errors
     /// [`crate::Error::Io`] when the folder cannot be made, [`crate::Error::Plot`] when drawing fails.
     pub fn write(&self, stem: &Path) -> Result<Vec<PathBuf>> {
-        let (svg, png) = (stem.with_extension("svg"), stem.with_extension("png"));
+        let (svg, png) = (with_ext(stem, "svg"), with_ext(stem, "png"));
         write_both_sized(
             stem,
             CAMPBELL_SIZE,
@@ -300,7 +300,7 @@ impl OrderCutPlot<'_> {
     /// # Errors
     /// [`crate::Error::Io`] when the folder cannot be made, [`crate::Error::Plot`] when drawing fails.
     pub fn write(&self, stem: &Path) -> Result<Vec<PathBuf>> {
-        let (svg, png) = (stem.with_extension("svg"), stem.with_extension("png"));
+        let (svg, png) = (with_ext(stem, "svg"), with_ext(stem, "png"));
         let size = (1100, 50 + PANEL_PX * self.panels.len().max(1) as u32);
         write_both_sized(stem, size, &|root| draw_cuts(root, self, &svg), &|root| {
             draw_cuts(root, self, &png)
