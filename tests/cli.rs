@@ -35,6 +35,22 @@ fn simulate_writes_timeseries_summary_and_plots() {
     );
     // 0.2 s at the default 20 kHz: 4001 rows + header.
     assert_eq!(csv.lines().count(), 4002);
+    // x sits on a ~100 µm static deflection: its vibration needs more than 10 significant
+    // digits. Round-trip formatting writes up to 17; most rows need 15 or more.
+    let digits = |f: &str| {
+        let mantissa = f.split('e').next().unwrap_or("");
+        mantissa.chars().filter(char::is_ascii_digit).count()
+    };
+    let rows: Vec<&str> = csv.lines().skip(1).collect();
+    let long = rows
+        .iter()
+        .filter(|r| digits(r.split(',').nth(5).unwrap_or("")) >= 15)
+        .count();
+    assert!(
+        long * 10 >= rows.len() * 9,
+        "{long} of {} x_m fields with ≥ 15 digits",
+        rows.len()
+    );
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["descriptors"]["regime"]["kind"], "periodic");

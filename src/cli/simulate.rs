@@ -168,6 +168,10 @@ fn trim(v: f64) -> String {
 
 /// Writes the time-history CSV with unit-carrying column names.
 ///
+/// Numbers are written in the shortest form that reads back to the same `f64` (up to 17
+/// significant digits): x sits on a ~100 µm static deflection, and fewer digits would hide
+/// differences of a nanometre in its vibration.
+///
 /// # Errors
 /// [`axlediag::Error::Io`] naming the file.
 pub fn write_timeseries(
@@ -192,17 +196,17 @@ pub fn write_timeseries(
     )?;
     for i in 0..traj.len() {
         t.row(&[
-            format!("{:.9e}", traj.t_s[i]),
-            format!("{:.12e}", traj.theta_p_rad[i]),
-            format!("{:.9e}", traj.thetadot_p_rad_s[i]),
-            format!("{:.12e}", traj.theta_g_rad[i]),
-            format!("{:.9e}", traj.thetadot_g_rad_s[i]),
-            format!("{:.9e}", traj.x_m[i]),
-            format!("{:.9e}", traj.xdot_m_s[i]),
-            format!("{:.9e}", traj.xddot_m_s2[i]),
-            format!("{:.9e}", traj.force_n[i]),
+            format!("{:e}", traj.t_s[i]),
+            format!("{:e}", traj.theta_p_rad[i]),
+            format!("{:e}", traj.thetadot_p_rad_s[i]),
+            format!("{:e}", traj.theta_g_rad[i]),
+            format!("{:e}", traj.thetadot_g_rad_s[i]),
+            format!("{:e}", traj.x_m[i]),
+            format!("{:e}", traj.xdot_m_s[i]),
+            format!("{:e}", traj.xddot_m_s2[i]),
+            format!("{:e}", traj.force_n[i]),
             traj.contact[i].code().to_string(),
-            format!("{:.6e}", traj.torque_in_nm[i]),
+            format!("{:e}", traj.torque_in_nm[i]),
         ])?;
     }
     t.finish()
