@@ -128,11 +128,12 @@ pub fn run_case(
     lyapunov: bool,
 ) -> axlediag::Result<CaseRun> {
     let traj = simulate::simulate(model, op, duration_s, 1)?;
-    let mut desc = chaos::descriptors_of(&traj, model, op, transient_s);
-    if lyapunov {
-        let l = chaos::largest_lyapunov_per_s(model, op, transient_s, duration_s)?;
-        desc = chaos::with_lyapunov(desc, l);
-    }
+    let lyapunov = if lyapunov {
+        chaos::Lyapunov::Compute
+    } else {
+        chaos::Lyapunov::Skip
+    };
+    let desc = chaos::case_descriptors(&traj, model, op, transient_s, lyapunov)?;
     let case = Case {
         title: case_title(model, op),
         mesh_hz: f64::from(model.z_pinion()) * op.pinion_hz(),
@@ -245,6 +246,9 @@ pub fn run(a: &SimulateArgs) -> anyhow::Result<ExitCode> {
     write::json(&a.out.join("summary.json"), &summary, "run summary")?;
     let files = figures::run_figures(&run.traj, &run.desc, &run.case, &a.out, "")?;
     print_descriptors(&run.case.title, &run.desc);
+    if let Some(w) = run.desc.warning() {
+        eprintln!("warning: {w}");
+    }
     println!(
         "wrote {} ({} rows at {:.0} Hz), summary.json and {} plot files to {}",
         csv.display(),

@@ -1,7 +1,18 @@
 //! Nonlinear-dynamics descriptors of a run: Poincaré section strobed at the forcing period,
-//! periodicity (period-n up to 64, else aperiodic), time fractions separated and on the back
-//! flank, the largest Lyapunov exponent, and RMS/peak levels; plus parameter sweeps
-//! (bifurcation diagrams) run in parallel.
+//! periodicity (period-n up to 64, tolerating slow drift, else aperiodic), time fractions
+//! separated and on the back flank, the largest Lyapunov exponent, and RMS/peak levels; plus
+//! parameter sweeps (bifurcation diagrams) run in parallel.
+//!
+//! One classifier names every run's regime, whichever command asks ([`case_descriptors`] for a
+//! recorded run, [`analyse`] for a sweep point):
+//!
+//! | label | when |
+//! |---|---|
+//! | `period-n` | every section point within [`POINT_TOLERANCE`] of its class mod n, or the classes drift slowly by at most [`DRIFT_TOLERANCE`] ([`Descriptors::period_drift`]) |
+//! | `aperiodic` | no period ≤ 64 and λ1 not computed |
+//! | `quasi-periodic` / `chaotic` / `long-period/unsettled` | no period, λ1 ≈ 0 / > +threshold / < −threshold |
+//! | `non-stationary` | the torque or speed changes inside the analysed window: no steady state to name |
+//! | `too short to tell` | fewer than [`MIN_SECTION_POINTS`] section points |
 
 use crate::error::ModelError;
 use nalgebra::{Vector2, Vector4};
@@ -24,6 +35,21 @@ pub const MAX_PERIOD: usize = 64;
 /// (measured at 3135 rpm / 76.5 N·m, b = 1 mm: 1.1e-4 m/s of 0.57 m/s, falling ~3.5× per step
 /// halving). The tolerance sits 5× above that.
 pub const POINT_TOLERANCE: f64 = 1e-3;
+/// Largest spread of a residue class mod n (relative to the attractor's extent) that still counts
+/// as period n when the class moves slowly ([`SLOW_DRIFT`]): a period-4 orbit at 3686 rpm /
+/// 96 N·m, b = 0.6 mm with contact-only damping wobbles by ~0.2 % of the extent over 48 periods,
+/// which the exact test reads as period-48. 2 % keeps the four points of that orbit (7 % apart)
+/// distinct classes.
+pub const DRIFT_TOLERANCE: f64 = 0.02;
+/// A class drifts slowly when its mean step between consecutive members is at most this fraction
+/// of its spread (a linear drift over m members steps 1/m of it, a 12-period wobble ~0.26); a
+/// period-2n orbit read at period n alternates and steps its full spread every time.
+pub const SLOW_DRIFT: f64 = 0.5;
+/// Fewer section points than this: `too short to tell` (periods up to 4 need 9).
+pub const MIN_SECTION_POINTS: usize = 9;
+/// Fewer section points than this leave periods above 16 untested: the descriptors carry a
+/// warning ([`Descriptors::warning`]).
+pub const WARN_BELOW_POINTS: usize = 33;
 
 /// Steady-state regime of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -34,7 +60,13 @@ pub enum Regime {
         /// Period, in forcing periods.
         n: usize,
     },
-    /// No period ≤ the longest testable one, largest Lyapunov exponent ≈ 0 or not computed.
+    /// No period ≤ the longest testable one and no largest Lyapunov exponent to tell
+    /// quasi-periodic from chaotic.
+    Aperiodic {
+        /// Longest period tested.
+        tested_up_to: usize,
+    },
+    /// No period ≤ the longest testable one, largest Lyapunov exponent ≈ 0.
     QuasiPeriodic {
         /// Longest period tested.
         tested_up_to: usize,
@@ -56,17 +88,23 @@ pub enum Regime {
         /// Poincaré points available.
         points: usize,
     },
+    /// The torque or the speed changes inside the analysed window (a drive → coast reversal, a
+    /// run-up): a strobe across it mixes regimes, there is no steady state to name.
+    NonStationary,
 }
 
 impl Regime {
-    /// Short label for tables: `period-1`, `quasi-periodic`, `chaotic`, `undetermined`.
+    /// Short label for tables: `period-1`, `aperiodic`, `quasi-periodic`, `chaotic`,
+    /// `long-period/unsettled`, `non-stationary`, `too short to tell`.
     pub fn label(&self) -> String {
         match self {
             Regime::Periodic { n } => format!("period-{n}"),
+            Regime::Aperiodic { .. } => "aperiodic".into(),
             Regime::QuasiPeriodic { .. } => "quasi-periodic".into(),
             Regime::Chaotic { .. } => "chaotic".into(),
             Regime::LongPeriodOrUnsettled { .. } => "long-period/unsettled".into(),
-            Regime::Undetermined { .. } => "undetermined".into(),
+            Regime::Undetermined { .. } => "too short to tell".into(),
+            Regime::NonStationary => "non-stationary".into(),
         }
     }
 }
@@ -78,6 +116,12 @@ pub struct Descriptors {
     pub regime: Regime,
     /// Distinct Poincaré points (capped at MAX_PERIOD + 1).
     pub distinct_points: usize,
+    /// For a periodic regime: the largest distance of a section point from the last point of its
+    /// class mod n, relative to the attractor's extent (below [`POINT_TOLERANCE`]: exact; up to
+    /// [`DRIFT_TOLERANCE`]: a slowly drifting orbit). 0 otherwise.
+    pub period_drift: f64,
+    /// Longest period the section was long enough to test.
+    pub tested_up_to: usize,
     /// Forcing period the section is strobed at, s.
     pub forcing_period_s: f64,
     /// Time analysed after the transient, s.
@@ -221,18 +265,21 @@ impl Accumulator {
         self.prev_t = Some(t);
     }
 
-    fn finish(self, lyapunov_per_s: Option<f64>) -> Descriptors {
+    fn finish(self, steady: Steadiness, lyapunov_per_s: Option<f64>) -> Descriptors {
         let n = self.n.max(1) as f64;
         let mean = self.sum_x / n;
         let var = (self.sum_x2 / n - mean * mean).max(0.0);
-        let (regime_p, distinct) = classify(&self.points, self.x_max - self.x_min, self.v_peak);
-        let regime = match lyapunov_per_s {
-            Some(l) => refine(regime_p, l, self.period_s),
-            None => regime_p,
+        let c = classify(&self.points, self.x_max - self.x_min, self.v_peak);
+        let regime = match (steady, lyapunov_per_s) {
+            (Steadiness::Changing, _) => Regime::NonStationary,
+            (Steadiness::Steady, Some(l)) => refine(c.regime, c.drift, l, self.period_s),
+            (Steadiness::Steady, None) => c.regime,
         };
         Descriptors {
             regime,
-            distinct_points: distinct,
+            distinct_points: c.distinct_points,
+            period_drift: c.drift,
+            tested_up_to: c.tested_up_to,
             forcing_period_s: self.period_s,
             analysed_s: if self.n > 0 {
                 self.t_last - self.t_first
@@ -270,22 +317,128 @@ pub fn chaos_threshold_per_s(forcing_period_s: f64) -> f64 {
 /// when the exponent is above [`chaos_threshold_per_s`].
 pub fn with_lyapunov(mut d: Descriptors, lyapunov_per_s: f64) -> Descriptors {
     d.lyapunov_per_s = Some(lyapunov_per_s);
-    d.regime = refine(d.regime, lyapunov_per_s, d.forcing_period_s);
+    d.regime = refine(d.regime, d.period_drift, lyapunov_per_s, d.forcing_period_s);
     d
 }
 
 /// An aperiodic section read with the largest Lyapunov exponent: above +threshold chaotic,
-/// below −threshold a long-period or unsettled orbit, in between quasi-periodic.
-fn refine(r: Regime, lyapunov_per_s: f64, forcing_period_s: f64) -> Regime {
+/// below −threshold a long-period or unsettled orbit, in between quasi-periodic. A drifting
+/// (not exact) period with a positive exponent is chaotic too.
+fn refine(r: Regime, drift: f64, lyapunov_per_s: f64, forcing_period_s: f64) -> Regime {
     let th = chaos_threshold_per_s(forcing_period_s);
     match r {
-        Regime::QuasiPeriodic { tested_up_to } if lyapunov_per_s > th => {
+        Regime::Aperiodic { tested_up_to } if lyapunov_per_s > th => {
             Regime::Chaotic { tested_up_to }
         }
-        Regime::QuasiPeriodic { tested_up_to } if lyapunov_per_s < -th => {
+        Regime::Aperiodic { tested_up_to } if lyapunov_per_s < -th => {
             Regime::LongPeriodOrUnsettled { tested_up_to }
         }
+        Regime::Aperiodic { tested_up_to } => Regime::QuasiPeriodic { tested_up_to },
+        Regime::Periodic { .. } if drift >= POINT_TOLERANCE && lyapunov_per_s > th => {
+            Regime::Chaotic {
+                tested_up_to: MAX_PERIOD,
+            }
+        }
         r => r,
+    }
+}
+
+/// Whether the torque and the speed stay put over the analysed window.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Steadiness {
+    /// Constant torque and speed from the end of the transient to the end of the run.
+    Steady,
+    /// The torque or the speed changes inside the window.
+    Changing,
+}
+
+/// Whether `op`'s torque and speed stay constant over [t0_s, t1_s] (sampled at a quarter of the
+/// schedule's transition time or finer, so no torque change is stepped over).
+pub fn steadiness(op: &OperatingPoint, t0_s: f64, t1_s: f64) -> Steadiness {
+    let span = (t1_s - t0_s).max(0.0);
+    let fine = match &op.torque {
+        TorqueSchedule::Cycle { transition_s, .. } if *transition_s > 0.0 => 0.25 * transition_s,
+        _ => span,
+    };
+    let step = fine.min(span / 1000.0);
+    let n = if step > 0.0 {
+        ((span / step).ceil() as usize).min(1_000_000)
+    } else {
+        1
+    };
+    let at = |k: usize| t0_s + span * k as f64 / n.max(1) as f64;
+    let tq0 = op.torque.torque_nm(t0_s);
+    let rpm = |t: f64| {
+        op.speed_profile
+            .as_ref()
+            .map_or(op.speed_rpm, |p| p.rpm_at(t))
+    };
+    let rpm0 = rpm(t0_s);
+    let moved = (0..=n).any(|k| {
+        let t = at(k);
+        (op.torque.torque_nm(t) - tq0).abs() > 1e-9 * tq0.abs().max(1.0)
+            || (rpm(t) - rpm0).abs() > 1e-9 * rpm0.abs().max(1.0)
+    });
+    if moved {
+        Steadiness::Changing
+    } else {
+        Steadiness::Steady
+    }
+}
+
+/// Whether [`case_descriptors`] computes the largest Lyapunov exponent (it doubles the cost).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Lyapunov {
+    /// Compute it (only over a steady window: across a torque change it means nothing).
+    Compute,
+    /// Skip it: an aperiodic section is then labelled `aperiodic`.
+    Skip,
+}
+
+/// The descriptors of a recorded full-rate run, the one way `simulate` and `paper` name a
+/// regime: [`descriptors_of`], then the largest Lyapunov exponent when asked and the window is
+/// steady.
+///
+/// # Errors
+/// As [`largest_lyapunov_per_s`].
+pub fn case_descriptors(
+    traj: &simulate::Trajectory,
+    model: &GearModel,
+    op: &OperatingPoint,
+    transient_s: f64,
+    lyapunov: Lyapunov,
+) -> Result<Descriptors> {
+    let d = descriptors_of(traj, model, op, transient_s);
+    let duration_s = traj.t_s.last().copied().unwrap_or(0.0);
+    let skip = matches!(
+        d.regime,
+        Regime::NonStationary | Regime::Undetermined { .. }
+    );
+    if lyapunov == Lyapunov::Compute && !skip {
+        let l = largest_lyapunov_per_s(model, op, transient_s, duration_s)?;
+        return Ok(with_lyapunov(d, l));
+    }
+    Ok(d)
+}
+
+impl Descriptors {
+    /// A warning for people when the section is too short to test every period, else None.
+    pub fn warning(&self) -> Option<String> {
+        let points = self.poincare.len();
+        match self.regime {
+            Regime::NonStationary => None,
+            Regime::Undetermined { .. } => Some(format!(
+                "too short to tell: {points} Poincaré points after the transient, at least {MIN_SECTION_POINTS} needed ({:.3} s more of steady run)",
+                (MIN_SECTION_POINTS - points.min(MIN_SECTION_POINTS)) as f64
+                    * self.forcing_period_s
+            )),
+            _ if points < WARN_BELOW_POINTS => Some(format!(
+                "only {points} Poincaré points after the transient: periods tested up to {} of {MAX_PERIOD}; a run {:.3} s longer tests up to 16",
+                self.tested_up_to,
+                (WARN_BELOW_POINTS - points) as f64 * self.forcing_period_s
+            )),
+            _ => None,
+        }
     }
 }
 
@@ -293,12 +446,27 @@ fn refine(r: Regime, lyapunov_per_s: f64, forcing_period_s: f64) -> Regime {
 /// of the longest period tested.
 pub const CLASSIFY_WINDOW: usize = 2 * MAX_PERIOD + 1;
 
-/// Regime from Poincaré points (before the Lyapunov refinement) and the distinct-point count.
+/// What [`classify`] reads from a Poincaré section.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Classification {
+    /// Regime before the Lyapunov refinement (`aperiodic` when no period is found).
+    pub regime: Regime,
+    /// Distinct points at [`POINT_TOLERANCE`] (at most n for period n).
+    pub distinct_points: usize,
+    /// For period n: largest distance of a point from the last of its class, relative; else 0.
+    pub drift: f64,
+    /// Longest period tested.
+    pub tested_up_to: usize,
+}
+
+/// Regime from Poincaré points (before the Lyapunov refinement).
 ///
-/// Only the last [`CLASSIFY_WINDOW`] points are read. Period n means every point lies within
-/// [`POINT_TOLERANCE`] of the last point of its residue class mod n — a test that a slowly
-/// drifting (unsettled) orbit cannot pass by small consecutive steps.
-pub fn classify(points: &[[f64; 2]], x_extent_m: f64, v_extent_m_s: f64) -> (Regime, usize) {
+/// Only the last [`CLASSIFY_WINDOW`] points are read, each coordinate relative to the
+/// attractor's extent. Period n, for the smallest n, when every point lies within
+/// [`POINT_TOLERANCE`] of the last point of its residue class mod n, or when every class stays
+/// within [`DRIFT_TOLERANCE`] and moves slowly ([`SLOW_DRIFT`]): a period-n orbit whose points
+/// wander by a fraction of a percent is period n with that drift, not a period-12n one.
+pub fn classify(points: &[[f64; 2]], x_extent_m: f64, v_extent_m_s: f64) -> Classification {
     let sx = if x_extent_m > 0.0 { x_extent_m } else { 1.0 };
     let sv = if v_extent_m_s > 0.0 {
         v_extent_m_s
@@ -320,24 +488,41 @@ pub fn classify(points: &[[f64; 2]], x_extent_m: f64, v_extent_m_s: f64) -> (Reg
         }
     }
     let distinct = reps.len();
-    if w.len() < 4 {
-        return (Regime::Undetermined { points: w.len() }, distinct);
+    let tested_up_to = MAX_PERIOD.min(w.len().saturating_sub(1) / 2);
+    if w.len() < MIN_SECTION_POINTS {
+        return Classification {
+            regime: Regime::Undetermined { points: w.len() },
+            distinct_points: distinct,
+            drift: 0.0,
+            tested_up_to,
+        };
     }
-    let tested_up_to = MAX_PERIOD.min((w.len() - 1) / 2);
     let last = w.len() - 1;
     for n in 1..=tested_up_to {
         // Last index of each residue class mod n is in (last − n, last].
-        if (0..w.len()).all(|k| {
-            let anchor = last - ((last - k) % n);
-            dist(&w[k], &w[anchor]) < POINT_TOLERANCE
-        }) {
-            return (Regime::Periodic { n }, distinct.min(n));
+        let spread = (0..w.len())
+            .map(|k| dist(&w[k], &w[last - ((last - k) % n)]))
+            .fold(0.0, f64::max);
+        let periodic = spread < POINT_TOLERANCE || {
+            let steps = w.len() - n;
+            let step = (0..steps).map(|k| dist(&w[k], &w[k + n])).sum::<f64>() / steps as f64;
+            spread <= DRIFT_TOLERANCE && step <= SLOW_DRIFT * spread
+        };
+        if periodic {
+            return Classification {
+                regime: Regime::Periodic { n },
+                distinct_points: distinct.min(n),
+                drift: spread,
+                tested_up_to,
+            };
         }
     }
-    if tested_up_to < 4 {
-        return (Regime::Undetermined { points: w.len() }, distinct);
+    Classification {
+        regime: Regime::Aperiodic { tested_up_to },
+        distinct_points: distinct,
+        drift: 0.0,
+        tested_up_to,
     }
-    (Regime::QuasiPeriodic { tested_up_to }, distinct)
 }
 
 /// Largest Lyapunov exponent of the reduced model (Benettin two-trajectory renormalization), 1/s.
@@ -493,7 +678,8 @@ pub fn analyse(
         acc.push(t, x, xd, force, &mut strobe);
         prev = Some((t, *y));
     })?;
-    let lyap = if opts.lyapunov {
+    let steady = steadiness(op, opts.transient_s, duration_s);
+    let lyap = if opts.lyapunov && steady == Steadiness::Steady {
         Some(largest_lyapunov_per_s(
             model,
             op,
@@ -503,7 +689,7 @@ pub fn analyse(
     } else {
         None
     };
-    Ok(acc.finish(lyap))
+    Ok(acc.finish(steady, lyap))
 }
 
 /// (x, ẋ) at time ts, one partial integration step from `prev` = (t0, state); falls back to
@@ -536,7 +722,8 @@ fn exact_point(
 }
 
 /// Descriptors of an already recorded full-rate trajectory of `model` at `op` (no Lyapunov
-/// exponent). The trajectory must hold every integration step (decimate afterwards).
+/// exponent: see [`case_descriptors`]). The trajectory must hold every integration step
+/// (decimate afterwards).
 pub fn descriptors_of(
     traj: &simulate::Trajectory,
     model: &GearModel,
@@ -567,7 +754,8 @@ pub fn descriptors_of(
             ),
         ));
     }
-    acc.finish(None)
+    let end_s = traj.t_s.last().copied().unwrap_or(0.0);
+    acc.finish(steadiness(op, transient_s, end_s), None)
 }
 
 /// Mean mesh force used for F/Fm ratios at this operating point, N.
