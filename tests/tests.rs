@@ -18,6 +18,7 @@ mod model;
 mod model_init;
 mod monitor;
 mod order;
+mod paper;
 mod peer_fixtures;
 mod runup;
 mod synth;

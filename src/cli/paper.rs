@@ -20,6 +20,9 @@ pub struct PaperArgs {
     /// Transient skipped per case, s (default: half the run).
     #[arg(long)]
     pub transient_s: Option<f64>,
+    /// Speeds per sweep (1300 → 3900 rpm) for the bifurcation, speed and two-loop claims.
+    #[arg(long, default_value_t = 27)]
+    pub sweep_steps: usize,
     /// Skip the figures (table and claims only).
     #[arg(long)]
     pub no_plots: bool,
@@ -40,7 +43,9 @@ pub fn run(a: &PaperArgs) -> anyhow::Result<ExitCode> {
         duration_s: a.duration_s,
         transient_s,
         figures: !a.no_plots,
+        sweep_steps: a.sweep_steps,
     };
+    crate::cli::arg_range("sweep-steps", a.sweep_steps as f64, 2.0, 1000.0, "")?;
     let run = paper::run(&model, &opts, &a.out)?;
     println!(
         "{:<22} {:>6} {:>6} {:>5} {:<13} {:<16} {:>9} {:>9} {:>10}",
@@ -61,14 +66,19 @@ pub fn run(a: &PaperArgs) -> anyhow::Result<ExitCode> {
             d.lyapunov_per_s.map_or("–".into(), |l| format!("{l:.1}"))
         );
     }
+    for r in &run.results {
+        if let Some(w) = r.descriptors.warning() {
+            eprintln!("warning: {}: {w}", r.case.id);
+        }
+    }
     println!();
     for c in &run.claims {
-        println!("[{:?}] {}", c.verdict, c.claim);
+        println!("[{:?}] {}\n    {}", c.verdict, c.claim, c.evidence);
     }
     println!(
         "\nwrote {}/paper.md, cases.csv, paper.json and {} plot files",
         a.out.display(),
-        run.results.iter().map(|r| r.files.len()).sum::<usize>()
+        run.plot_files().len()
     );
     Ok(ExitCode::SUCCESS)
 }

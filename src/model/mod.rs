@@ -9,14 +9,18 @@
 //! - `integrate.rs`: fixed-step RK4 and Runge–Kutta–Gill.
 //! - `simulate.rs`: Eq. 4 in state space, its initial state, and runs.
 //! - `chaos.rs`: nonlinear-dynamics descriptors of a run and parameter sweeps.
+//! - `shape.rs`: the phase-plane shape of a steady orbit (ẋ power per forcing harmonic).
+//! - `impacts.rs`: back-flank strikes of a run, counted with their energy.
 //! - `wear.rs`: wear classes and what a wear level does to the model.
 
 pub mod chaos;
+pub mod impacts;
 pub mod init;
 pub mod integrate;
 pub mod mesh;
 pub mod params;
 pub mod schedule;
+pub mod shape;
 pub mod simulate;
 pub mod wear;
 

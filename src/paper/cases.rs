@@ -8,12 +8,14 @@ use serde::Serialize;
 
 use super::claims::PaperRun;
 use super::claims::claims;
+use super::evidence;
 use super::page::markdown;
 use super::page::write_table;
 use crate::error::{Error, Result};
-use crate::model::chaos::{self, Descriptors, Regime};
-use crate::model::params::{DampingMode, GearModel};
+use crate::model::chaos::{self, Descriptors};
+use crate::model::params::{DampingMode, GearModel, StiffnessForm};
 use crate::model::schedule::{CycleKind, OperatingPoint, TorqueSchedule};
+use crate::model::shape;
 use crate::model::simulate::{self, Trajectory};
 use crate::report::figures::{self, Case};
 use crate::report::write::{self};
@@ -35,6 +37,8 @@ pub struct PaperCase {
     pub damping: DampingMode,
     /// Torque schedule kind.
     pub cycle: CycleKind,
+    /// Mesh stiffness form, when not the model file's.
+    pub stiffness: Option<StiffnessForm>,
 }
 
 /// The paper's six cases, then the supplementary ones.
@@ -53,9 +57,14 @@ pub fn cases() -> Vec<PaperCase> {
         backlash_mm: b,
         damping,
         cycle,
+        stiffness: None,
     };
     use CycleKind::{Constant, DriveCoast};
     use DampingMode::{Always, ContactOnly};
+    let sine = |pc: PaperCase| PaperCase {
+        stiffness: Some(StiffnessForm::Sine),
+        ..pc
+    };
     vec![
         c(
             "fig04-05",
@@ -158,6 +167,15 @@ pub fn cases() -> Vec<PaperCase> {
             Always,
             DriveCoast,
         ),
+        sine(c(
+            "s8-sine-b0.01",
+            "",
+            1311.0,
+            284.0,
+            0.01,
+            Always,
+            Constant,
+        )),
     ]
 }
 
@@ -170,6 +188,8 @@ pub struct PaperOptions {
     pub transient_s: f64,
     /// Write the figures (SVG + PNG).
     pub figures: bool,
+    /// Speeds per sweep, from 1300 to 3900 rpm.
+    pub sweep_steps: usize,
 }
 
 impl Default for PaperOptions {
@@ -178,6 +198,7 @@ impl Default for PaperOptions {
             duration_s: 1.0,
             transient_s: 0.5,
             figures: true,
+            sweep_steps: 27,
         }
     }
 }
@@ -194,6 +215,9 @@ pub struct CaseResult {
     pub dominant_hz: f64,
     /// Mesh frequency, Hz.
     pub mesh_hz: f64,
+    /// Fraction of ẋ's AC power at harmonics 1..=10 of the forcing frequency, after the
+    /// transient (element 0: the fundamental; 1.0 for an ellipse).
+    pub xdot_harmonic_fractions: Vec<f64>,
     /// Figure files written.
     pub files: Vec<PathBuf>,
 }
@@ -210,6 +234,9 @@ fn dominant_hz(traj: &Trajectory, transient_s: f64) -> Result<f64> {
         .0)
 }
 
+/// Harmonics of the forcing frequency whose share of ẋ's power a case reports.
+pub const HARMONICS: usize = 10;
+
 /// Runs one case.
 ///
 /// # Errors
@@ -220,9 +247,12 @@ pub fn run_case(
     opts: &PaperOptions,
     out: &Path,
 ) -> Result<CaseResult> {
-    let model = base
+    let mut model = base
         .with_backlash_m(pc.backlash_mm * 1e-3)?
         .with_damping_mode(pc.damping);
+    if let Some(form) = pc.stiffness {
+        model = model.with_stiffness_form(form)?;
+    }
     let op = OperatingPoint::new(
         pc.speed_rpm,
         TorqueSchedule::named(pc.cycle, pc.torque_nm, opts.duration_s),
@@ -233,24 +263,14 @@ pub fn run_case(
         0.1 * opts.duration_s
     };
     let traj = simulate::simulate(&model, &op, opts.duration_s, 1)?;
-    let mut desc = chaos::descriptors_of(&traj, &model, &op, transient_s);
-    if pc.cycle == CycleKind::Constant {
-        desc = chaos::with_lyapunov(
-            desc,
-            chaos::largest_lyapunov_per_s(&model, &op, transient_s, opts.duration_s)?,
-        );
-    } else {
-        // A strobe across a torque reversal mixes two regimes: there is no steady state to name.
-        desc.regime = Regime::Undetermined {
-            points: desc.poincare.len(),
-        };
-    }
+    let desc = chaos::case_descriptors(&traj, &model, &op, transient_s, chaos::Lyapunov::Compute)?;
     let mesh_hz = f64::from(model.z_pinion()) * op.pinion_hz();
     let mut files = Vec::new();
     if opts.figures {
-        let damping = match pc.damping {
-            DampingMode::Always => "",
-            DampingMode::ContactOnly => ", contact-only damping",
+        let damping = match (pc.damping, pc.stiffness) {
+            (DampingMode::ContactOnly, _) => ", contact-only damping",
+            (_, Some(StiffnessForm::Sine)) => ", sine stiffness",
+            _ => "",
         };
         let cycle = match pc.cycle {
             CycleKind::Constant => String::new(),
@@ -266,8 +286,12 @@ pub fn run_case(
         };
         files = figures::run_figures(&traj, &desc, &case, out, &format!("{}_", pc.id))?;
     }
+    let xdot_harmonic_fractions =
+        shape::xdot_harmonic_fractions(&traj, transient_s, 1.0 / desc.forcing_period_s, HARMONICS)
+            .unwrap_or_default();
     Ok(CaseResult {
         case: pc.clone(),
+        xdot_harmonic_fractions,
         dominant_hz: dominant_hz(&traj, transient_s)?,
         mesh_hz,
         descriptors: desc,
@@ -285,14 +309,19 @@ pub fn run(base: &GearModel, opts: &PaperOptions, out: &Path) -> Result<PaperRun
         .par_iter()
         .map(|c| run_case(base, c, opts, out))
         .collect::<Result<_>>()?;
-    let claims = claims(&results)?;
+    let evidence = evidence::run(base, opts, out)?;
+    let claims = claims(&results, &evidence)?;
     write_table(&out.join("cases.csv"), &results)?;
     std::fs::write(
         out.join("paper.md"),
-        markdown(base, opts, &results, &claims),
+        markdown(base, opts, &results, &evidence, &claims),
     )
     .map_err(|e| Error::io(out.join("paper.md"), e))?;
-    let run = PaperRun { results, claims };
+    let run = PaperRun {
+        results,
+        evidence,
+        claims,
+    };
     write::json(&out.join("paper.json"), &run, "paper run")?;
     Ok(run)
 }

@@ -4,16 +4,31 @@
 use serde::Serialize;
 
 use super::cases::CaseResult;
+use super::evidence::{Evidence, REVERSAL_SPEED_RPM, REVERSAL_TORQUE_NM, SpeedSweep};
 use crate::error::{Error, Result};
 use crate::model::chaos::{self, Descriptors, Regime};
+use crate::model::shape::ELLIPSE_FUNDAMENTAL_FRACTION;
 
 /// The whole paper run: every case in parallel, then the table and the claims page.
 #[derive(Debug, Clone, Serialize)]
 pub struct PaperRun {
     /// Per-case results, in [`cases`] order.
     pub results: Vec<CaseResult>,
+    /// The speed sweeps and the reversal series.
+    pub evidence: Evidence,
     /// The claims, each with its verdict.
     pub claims: Vec<Claim>,
+}
+
+impl PaperRun {
+    /// Every plot file the run wrote (cases, sweeps, RMS plot).
+    pub fn plot_files(&self) -> Vec<&std::path::PathBuf> {
+        self.results
+            .iter()
+            .flat_map(|r| r.files.iter())
+            .chain(self.evidence.all_files())
+            .collect()
+    }
 }
 
 /// Verdict on one claim.
@@ -74,7 +89,7 @@ pub const SAME_RESPONSE: f64 = 1e-6;
 ///
 /// # Errors
 /// When a case the claims need is missing.
-pub fn claims(rs: &[CaseResult]) -> Result<Vec<Claim>> {
+pub fn claims(rs: &[CaseResult], ev: &Evidence) -> Result<Vec<Claim>> {
     let mut out = Vec::new();
     let f4 = get(rs, "fig04-05")?;
     let f6 = get(rs, "fig06-07")?;
@@ -87,16 +102,48 @@ pub fn claims(rs: &[CaseResult]) -> Result<Vec<Claim>> {
     let s3 = get(rs, "s3-contact-only-b0.1")?;
     let s4 = get(rs, "s4-contact-only-b1.0")?;
     let s5 = get(rs, "s5-contact-only-3686")?;
-    let s6 = get(rs, "s6-reversal-b0.01")?;
-    let s7 = get(rs, "s7-reversal-b1.0")?;
 
-    // 1. Small wear: ellipse / cylinder = a period-1 orbit that never separates.
-    let ok = matches!(f4.regime, Regime::Periodic { n: 1 }) && f4.separated_fraction == 0.0;
+    // 1. Small wear: an ellipse is a period-1 orbit whose ẋ is one sinusoid at the forcing
+    // frequency; judged by the share of ẋ's power at that fundamental.
+    let frac = |id: &str| -> Result<(f64, usize, f64)> {
+        let r = result(rs, id)?;
+        let f = &r.xdot_harmonic_fractions;
+        let (h, top) = f
+            .iter()
+            .enumerate()
+            .fold((0, 0.0), |b, (i, &v)| if v > b.1 { (i + 1, v) } else { b });
+        Ok((f.first().copied().unwrap_or(0.0), h, top))
+    };
+    let (f4_fund, f4_h, f4_top) = frac("fig04-05")?;
+    let s8 = get(rs, "s8-sine-b0.01")?;
+    let (s8_fund, s8_h, s8_top) = frac("s8-sine-b0.01")?;
+    let ellipse = |d: &Descriptors, fund: f64| {
+        matches!(d.regime, Regime::Periodic { n: 1 }) && fund >= ELLIPSE_FUNDAMENTAL_FRACTION
+    };
     out.push(Claim {
         source: "§5, Fig. 4".into(),
         claim: "Small wear (b = 0.01 mm, 1311 rpm, 284 N·m): the phase trace is close to an ellipse, the 3-D trajectory a cylinder.".into(),
-        verdict: if ok { Verdict::Holds } else { Verdict::DoesNotHold },
-        evidence: format!("regime {}, {} distinct Poincaré point(s), separated {:.1} % of the time: one closed orbit per mesh period (with the rectangular stiffness the closed curve carries small loops — the mesh mode ringing after each 2 ↔ 3 pair switch; the sine form gives a near-ellipse)", f4.regime.label(), f4.distinct_points, 100.0 * f4.separated_fraction),
+        verdict: if ellipse(f4, f4_fund) {
+            Verdict::Holds
+        } else if ellipse(s8, s8_fund) {
+            Verdict::HoldsOnlyWhen
+        } else {
+            Verdict::DoesNotHold
+        },
+        evidence: format!(
+            "criterion: a period-1 orbit with ≥ {:.0} % of ẋ's AC power at the forcing (mesh) frequency (an ellipse has 100 %). \
+             Model stiffness (rectangular): {}, fundamental {:.1} % of ẋ power, the largest share {:.1} % at {}× mesh — a period-1 orbit with small loops, the mesh mode ringing after each 2 ↔ 3 pair switch. \
+             Sine stiffness at the same point: {}, fundamental {:.1} % (largest {:.1} % at {}×).",
+            100.0 * ELLIPSE_FUNDAMENTAL_FRACTION,
+            f4.regime.label(),
+            100.0 * f4_fund,
+            100.0 * f4_top,
+            f4_h,
+            s8.regime.label(),
+            100.0 * s8_fund,
+            100.0 * s8_top,
+            s8_h
+        ),
     });
 
     // 2. Moderate wear at the same point: the response changes a lot.
@@ -131,37 +178,62 @@ pub fn claims(rs: &[CaseResult]) -> Result<Vec<Claim>> {
         ),
     });
 
-    // 3. Severe wear: bifurcation (a response that repeats only over several forcing periods,
-    // or not at all) and chaos (positive largest Lyapunov exponent).
-    let period1 = |d: &Descriptors| matches!(d.regime, Regime::Periodic { n: 1 });
-    let chaotic = |d: &Descriptors| matches!(d.regime, Regime::Chaotic { .. });
+    // 3. Severe wear: bifurcation, judged on the bifurcation diagram (speed sweeps at fixed load
+    // and backlash): windows of period ≥ 2 at severe wear that small wear does not show.
+    let sw = |t: f64, b: f64| {
+        ev.sweep(t, b).ok_or_else(|| Error::InvalidArgument {
+            name: "paper sweep".into(),
+            value: format!("{t} N·m, {b} mm"),
+            allowed: "a sweep of paper::SPEED_SWEEPS".into(),
+        })
+    };
+    let (light_small, light_mod, light_severe, rated_severe) = (
+        sw(76.5, 0.01)?,
+        sw(76.5, 0.1)?,
+        sw(76.5, 1.0)?,
+        sw(284.0, 1.0)?,
+    );
+    let severe_windows = windows(light_severe);
+    let small_windows = windows(light_small);
     out.push(Claim {
         source: "§5, Fig. 8–11, conclusion 2".into(),
         claim: "Severe wear (b = 1.0 mm) brings bifurcation: the phase trace oscillates among multiple horn-type curves.".into(),
         verdict: if !period1(f8) {
             Verdict::Holds
-        } else if [f10, f14, s3, s4, s5].iter().any(|d| !period1(d)) {
+        } else if !severe_windows.is_empty() && small_windows.is_empty() {
             Verdict::HoldsOnlyWhen
         } else {
             Verdict::DoesNotHold
         },
         evidence: format!(
-            "1311 rpm / 284 N·m b = 1.0 → {} (the teeth never separate); light load at higher speed: 2304 rpm / 76.5 N·m b = 1.0 → {} (separated {:.1} %), 3686 rpm / 96 N·m b = 0.6 → {} (separated {:.1} %); with contact-only damping 2304 rpm b = 0.1 / 1.0 → {} / {}, 3686 rpm b = 0.6 → {} ({} distinct Poincaré points)",
+            "at the paper's point (1311 rpm / 284 N·m, b = 1.0 mm) {} (the teeth never separate). Speed sweeps {:.0}–{:.0} rpm, paper damping: 76.5 N·m b = 1.0 mm → {}; b = 0.1 mm → {}; b = 0.01 mm → {}; 284 N·m b = 1.0 mm → {}. \
+             So at light load the larger backlash brings period doubling in speed windows that the small backlash lacks; at the rated torque it does not. Contact-only damping, 3686 rpm / 96 N·m b = 0.6 mm → {} (drift {:.2} % of the extent).",
             f8.regime.label(),
-            f10.regime.label(),
-            100.0 * f10.separated_fraction,
-            f14.regime.label(),
-            100.0 * f14.separated_fraction,
-            s3.regime.label(),
-            s4.regime.label(),
+            first_speed(light_severe),
+            last_speed(light_severe),
+            describe(&severe_windows),
+            describe(&windows(light_mod)),
+            describe(&small_windows),
+            describe(&windows(rated_severe)),
             s5.regime.label(),
-            s5.distinct_points
+            100.0 * s5.period_drift
         ),
     });
+    let chaotic_points: usize = ev
+        .sweeps
+        .iter()
+        .map(|s| s.ok().iter().filter(|(_, d)| chaotic(d)).count())
+        .sum();
+    let sweep_points: usize = ev.sweeps.iter().map(|s| s.ok().len()).sum();
+    let max_l = ev
+        .sweeps
+        .iter()
+        .flat_map(|s| s.ok().into_iter().filter_map(|(_, d)| d.lyapunov_per_s))
+        .fold(f64::NEG_INFINITY, f64::max);
     out.push(Claim {
         source: "§5, conclusion 2".into(),
         claim: "Severe wear makes the vibration chaotic.".into(),
-        verdict: if [f8, f10, f14].iter().any(|d| chaotic(d)) {
+        verdict: if [f8, f10, f14].iter().any(|d| chaotic(d)) || chaotic_points > 0 {
             Verdict::Holds
         } else if [s3, s4, s5].iter().any(|d| chaotic(d)) {
             Verdict::HoldsOnlyWhen
@@ -170,7 +242,7 @@ pub fn claims(rs: &[CaseResult]) -> Result<Vec<Claim>> {
         },
         evidence: format!(
             "largest Lyapunov exponents, paper damping: 1311 rpm b = 1.0 → {}, 2304 rpm / 76.5 N·m b = 1.0 → {}, 3686 rpm b = 0.6 → {}; contact-only damping: 2304 rpm b = 0.1 → {} ({}), b = 1.0 → {} ({}), 3686 rpm b = 0.6 → {} ({}). \
-             Chaos needs λ1 > {:.0}/s here (2 % of the forcing frequency).",
+             Speed sweeps: {chaotic_points} of {sweep_points} points chaotic, largest λ1 {:.0}/s. Chaos needs λ1 > {:.0}/s at 2304 rpm (2 % of the forcing frequency).",
             lyap(f8),
             lyap(f10),
             lyap(f14),
@@ -180,49 +252,111 @@ pub fn claims(rs: &[CaseResult]) -> Result<Vec<Claim>> {
             s4.regime.label(),
             lyap(s5),
             s5.regime.label(),
+            max_l,
             chaos::chaos_threshold_per_s(f10.forcing_period_s)
         ),
     });
 
-    // 4. Backlash only matters where the mesh force reverses.
-    let d_rev = rel_diff(s6.xdot_peak_m_s, s7.xdot_peak_m_s)
-        .max(rel_diff(s6.force_ratio_peak, s7.force_ratio_peak));
-    let d_10_s2 = rel_diff(f10.xdot_rms_m_s, s2.xdot_rms_m_s);
+    // 5. Impacts: back-flank strikes across a drive → coast reversal at fixed speed and load,
+    // for several backlash values; "raised" = the reversal's strike carries more energy as b rises.
+    let rev = &ev.reversal;
+    let e_rev: Vec<f64> = rev
+        .iter()
+        .map(|r| r.impacts.at_reversal.map_or(0.0, |i| i.energy_j))
+        .collect();
+    // Longest tail of backlash values over which the reversal energy rises at every step.
+    let mut tail = e_rev.len().saturating_sub(1);
+    while tail > 0 && e_rev[tail - 1] < e_rev[tail] {
+        tail -= 1;
+    }
+    let rising_all = tail == 0 && e_rev.len() > 1;
+    let rising_tail = e_rev.len() >= 3 && tail + 3 <= e_rev.len();
     out.push(Claim {
         source: "§5 and §6 (\"the backlash … increase and the meshing impacts naturally are raised\")".into(),
         claim: "Larger backlash raises the meshing impacts.".into(),
-        // "Raised": the larger backlash must give larger peaks, not merely different ones.
-        verdict: if d_rev > 0.01 && (s7.xdot_peak_m_s > 1.01 * s6.xdot_peak_m_s || s7.force_ratio_peak > 1.01 * s6.force_ratio_peak) { Verdict::HoldsOnlyWhen } else { Verdict::DoesNotHold },
-        evidence: format!(
-            "with torque reversal (2304 rpm, 76.5 N·m drive → coast) b = 0.01 → 1.0 mm changes the peak ẋ {:.3} → {:.3} m/s and the peak F/Fm {:.2} → {:.2}; \
-             under steady drive at 2304 rpm / 76.5 N·m, b = 0.1 and 1.0 mm give the same response (ẋ RMS relative difference {:.1e}) because the teeth separate but never reach the back flank (back flank {:.1} %).",
-            s6.xdot_peak_m_s,
-            s7.xdot_peak_m_s,
-            s6.force_ratio_peak,
-            s7.force_ratio_peak,
-            d_10_s2,
-            100.0 * f10.back_flank_fraction
-        ),
-    });
-
-    // 5. Speed: higher speeds → larger vibration velocity.
-    let speeds = [(1311.0, f8), (2304.0, f10), (3686.0, f14)];
-    let rising = speeds
-        .windows(2)
-        .all(|w| w[1].1.xdot_rms_m_s > w[0].1.xdot_rms_m_s);
-    out.push(Claim {
-        source: "conclusion 3".into(),
-        claim: "The higher the working speed, the larger the vibration velocity.".into(),
-        verdict: if rising {
+        verdict: if rising_all {
             Verdict::Holds
+        } else if rising_tail {
+            Verdict::HoldsOnlyWhen
         } else {
             Verdict::DoesNotHold
         },
-        evidence: speeds
-            .iter()
-            .map(|(n, d)| format!("{n} rpm: ẋ RMS {:.4} m/s", d.xdot_rms_m_s))
-            .collect::<Vec<_>>()
-            .join("; "),
+        evidence: format!(
+            "impacts = back-flank strikes (x passes beyond the dead zone on the back side), energy ½·me·ẋ² at the strike. Drive → coast at {} rpm / {} N·m (coast −0.4 of it), paper damping: {}. {}\
+             Under steady drive the back flank is reached only at light load with the smallest b (2304 rpm / 76.5 N·m: b = 0.01 mm back flank {:.1} %, b = 0.1 and 1.0 mm {:.1} %, same response to {:.1e}).",
+            REVERSAL_SPEED_RPM,
+            REVERSAL_TORQUE_NM,
+            rev.iter()
+                .map(|r| format!(
+                    "b = {} mm → reversal strike {}, {} strikes after the first tenth carrying {:.2} J",
+                    r.backlash_mm,
+                    r.impacts.at_reversal.map_or("none".into(), |i| format!(
+                        "{:.3} J (ẋ {:.3} m/s at {:.3} s)",
+                        i.energy_j, i.xdot_m_s, i.t_s
+                    )),
+                    r.impacts.count,
+                    r.impacts.energy_j
+                ))
+                .collect::<Vec<_>>()
+                .join("; "),
+            if rising_all {
+                "The reversal strike's energy rises with every backlash step. ".to_string()
+            } else if rising_tail {
+                format!(
+                    "The reversal strike's energy rises with backlash only from b = {} mm up. ",
+                    rev[tail].backlash_mm
+                )
+            } else {
+                "The reversal strike's energy does not rise steadily with backlash. ".to_string()
+            },
+            100.0 * s1.back_flank_fraction,
+            100.0 * f10.back_flank_fraction,
+            rel_diff(f10.xdot_rms_m_s, s2.xdot_rms_m_s)
+        ),
+    });
+
+    // 6. Speed at fixed load and backlash: the speed sweeps at b = 1.0 mm.
+    let mut speed_ev = Vec::new();
+    let mut verdicts = Vec::new();
+    for sweep in [light_severe, rated_severe] {
+        let pts = sweep.ok();
+        let rms: Vec<f64> = pts.iter().map(|(_, d)| d.xdot_rms_m_s).collect();
+        let speeds: Vec<f64> = pts.iter().map(|(v, _)| *v).collect();
+        let steps = rms.len().saturating_sub(1);
+        let falls = rms.windows(2).filter(|w| w[1] < w[0]).count();
+        let rho = spearman(&speeds, &rms);
+        verdicts.push(if falls * 10 <= steps && rho >= 0.9 {
+            Verdict::Holds
+        } else if rho > 0.5 {
+            Verdict::HoldsOnlyWhen
+        } else {
+            Verdict::DoesNotHold
+        });
+        speed_ev.push(format!(
+            "{} N·m, b = {} mm: ẋ RMS {:.3} m/s at {:.0} rpm → {:.3} m/s at {:.0} rpm, falls in {falls} of {steps} steps, rank correlation with speed {rho:.2}",
+            sweep.torque_nm,
+            sweep.backlash_mm,
+            rms.first().copied().unwrap_or(0.0),
+            first_speed(sweep),
+            rms.last().copied().unwrap_or(0.0),
+            last_speed(sweep),
+        ));
+    }
+    let verdict = if verdicts.iter().all(|v| *v == Verdict::Holds) {
+        Verdict::Holds
+    } else if verdicts.iter().all(|v| *v != Verdict::DoesNotHold) {
+        Verdict::HoldsOnlyWhen
+    } else {
+        Verdict::DoesNotHold
+    };
+    out.push(Claim {
+        source: "conclusion 3".into(),
+        claim: "The higher the working speed, the larger the vibration velocity.".into(),
+        verdict,
+        evidence: format!(
+            "speed sweeps at fixed load and backlash, paper damping: {}. Criterion: holds when ẋ RMS falls in at most 1 step in 10 and the rank correlation is ≥ 0.9; holds only as a trend over the whole range (not step by step) when the correlation is above 0.5.",
+            speed_ev.join("; ")
+        ),
     });
 
     // 6. Load: small influence on frequencies and velocity amplitude.
@@ -250,27 +384,130 @@ pub fn claims(rs: &[CaseResult]) -> Result<Vec<Claim>> {
         ),
     });
 
-    // 7. Two parabolas in the 3-D trajectory from moderate wear up: read as "more than one loop"
-    // (a period ≥ 2 orbit), the only quantitative reading the figure allows.
-    let loops = |d: &Descriptors| d.distinct_points >= 2;
-    let paper_two = [f6, f8].iter().all(|d| loops(d));
-    let elsewhere_two = [f10, f14, s3, s4, s5].iter().any(|d| loops(d));
+    // 8. Two parabolas in the 3-D trajectory from moderate wear up: read as "more than one loop"
+    // (a period ≥ 2 orbit), judged on the sweeps at moderate and severe wear.
+    let paper_two = [f6, f8].iter().all(|d| d.distinct_points >= 2);
+    let mod_w = windows(light_mod);
     out.push(Claim {
         source: "§5, conclusion 5".into(),
-        claim: "From moderate wear up the 3-D trajectory forms two parabolas, one large, one small (read here as: more than one distinct Poincaré point).".into(),
+        claim: "From moderate wear up the 3-D trajectory forms two parabolas, one large, one small (read here as: a period ≥ 2 orbit, more than one distinct Poincaré point).".into(),
         verdict: if paper_two {
             Verdict::Holds
-        } else if elsewhere_two {
+        } else if !mod_w.is_empty() && !severe_windows.is_empty() {
             Verdict::HoldsOnlyWhen
         } else {
             Verdict::DoesNotHold
         },
         evidence: format!(
-            "distinct Poincaré points: 1311 rpm b = 0.1 → {}, b = 1.0 → {}; 2304 rpm / 76.5 N·m b = 1.0 → {}; 3686 rpm b = 0.6 → {}; contact-only 2304 rpm b = 0.1 → {}, contact-only 3686 rpm b = 0.6 → {}",
-            f6.distinct_points, f8.distinct_points, f10.distinct_points, f14.distinct_points, s3.distinct_points, s5.distinct_points
+            "at the paper's points (1311 rpm / 284 N·m) b = 0.1 → {}, b = 1.0 → {}. Speed sweeps at 76.5 N·m: b = 0.1 mm → {}; b = 1.0 mm → {}; b = 0.01 mm → {}; 284 N·m b = 1.0 mm → {}.",
+            f6.regime.label(),
+            f8.regime.label(),
+            describe(&mod_w),
+            describe(&severe_windows),
+            describe(&small_windows),
+            describe(&windows(rated_severe)),
         ),
     });
     Ok(out)
+}
+
+fn period1(d: &Descriptors) -> bool {
+    matches!(d.regime, Regime::Periodic { n: 1 })
+}
+
+fn chaotic(d: &Descriptors) -> bool {
+    matches!(d.regime, Regime::Chaotic { .. })
+}
+
+fn result<'a>(rs: &'a [CaseResult], id: &str) -> Result<&'a CaseResult> {
+    rs.iter()
+        .find(|r| r.case.id == id)
+        .ok_or_else(|| Error::InvalidArgument {
+            name: "paper case".into(),
+            value: id.into(),
+            allowed: "a case of paper::cases()".into(),
+        })
+}
+
+fn first_speed(s: &SpeedSweep) -> f64 {
+    s.points.first().map_or(0.0, |p| p.value)
+}
+
+fn last_speed(s: &SpeedSweep) -> f64 {
+    s.points.last().map_or(0.0, |p| p.value)
+}
+
+/// Runs of consecutive sweep points with the same regime other than period-1:
+/// (first rpm, last rpm, label).
+fn windows(s: &SpeedSweep) -> Vec<(f64, f64, String)> {
+    let mut out: Vec<(f64, f64, String)> = Vec::new();
+    let mut prev_in = false;
+    for (v, d) in s.ok() {
+        if period1(d) {
+            prev_in = false;
+            continue;
+        }
+        let label = d.regime.label();
+        match out.last_mut() {
+            Some(w) if prev_in && w.2 == label => w.1 = v,
+            _ => out.push((v, v, label)),
+        }
+        prev_in = true;
+    }
+    out
+}
+
+fn describe(w: &[(f64, f64, String)]) -> String {
+    if w.is_empty() {
+        return "period-1 at every speed".into();
+    }
+    w.iter()
+        .map(|(a, b, l)| {
+            if a == b {
+                format!("{l} at {a:.0} rpm")
+            } else {
+                format!("{l} at {a:.0}–{b:.0} rpm")
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+        + " (period-1 elsewhere)"
+}
+
+/// Spearman rank correlation of two equally long samples (ties get their mean rank); 0 for
+/// fewer than two values or a constant sample.
+pub fn spearman(a: &[f64], b: &[f64]) -> f64 {
+    let rank = |v: &[f64]| -> Vec<f64> {
+        let mut idx: Vec<usize> = (0..v.len()).collect();
+        idx.sort_by(|&i, &j| v[i].total_cmp(&v[j]));
+        let mut r = vec![0.0; v.len()];
+        let mut i = 0;
+        while i < idx.len() {
+            let mut j = i;
+            while j + 1 < idx.len() && v[idx[j + 1]] == v[idx[i]] {
+                j += 1;
+            }
+            for &k in &idx[i..=j] {
+                r[k] = 0.5 * (i + j) as f64;
+            }
+            i = j + 1;
+        }
+        r
+    };
+    let n = a.len().min(b.len());
+    if n < 2 {
+        return 0.0;
+    }
+    let (ra, rb) = (rank(&a[..n]), rank(&b[..n]));
+    let m = 0.5 * (n - 1) as f64;
+    let cov: f64 = ra.iter().zip(&rb).map(|(x, y)| (x - m) * (y - m)).sum();
+    let va: f64 = ra.iter().map(|x| (x - m).powi(2)).sum();
+    let vb: f64 = rb.iter().map(|y| (y - m).powi(2)).sum();
+    if va == 0.0 || vb == 0.0 {
+        0.0
+    } else {
+        cov / (va * vb).sqrt()
+    }
 }
 
 pub(super) fn lyap(d: &Descriptors) -> String {

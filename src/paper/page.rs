@@ -7,6 +7,7 @@ use super::cases::CaseResult;
 use super::cases::PaperOptions;
 use super::claims::Claim;
 use super::claims::lyap;
+use super::evidence::{Evidence, REVERSAL_SPEED_RPM, REVERSAL_TORQUE_NM};
 use crate::error::Result;
 use crate::model::params::GearModel;
 use crate::report::write::CsvTable;
@@ -66,6 +67,7 @@ pub(super) fn markdown(
     model: &GearModel,
     opts: &PaperOptions,
     rs: &[CaseResult],
+    ev: &Evidence,
     claims: &[Claim],
 ) -> String {
     let mut s = String::new();
@@ -97,17 +99,17 @@ pub(super) fn markdown(
     let _ = writeln!(s, "## Cases\n");
     let _ = writeln!(
         s,
-        "| case | paper | n (rpm) | Tp (N·m) | b (mm) | damping | cycle | regime | distinct pts | separated | back flank | λ1 (1/s) | ẋ RMS (m/s) | ẋ peak (m/s) | F/Fm peak | plots |"
+        "| case | paper | n (rpm) | Tp (N·m) | b (mm) | damping | cycle | regime | section drift | distinct pts | separated | back flank | λ1 (1/s) | ẋ RMS (m/s) | ẋ peak (m/s) | ẋ power at fm | F/Fm peak | plots |"
     );
     let _ = writeln!(
         s,
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
     );
     for r in rs {
         let d = &r.descriptors;
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {:?} | {:?} | {} | {} | {:.1} % | {:.1} % | {} | {:.4} | {:.4} | {:.2} | [phase plane]({id}_phase_plane.svg), [3-D]({id}_trajectory_3d.svg), [ẋ(t)]({id}_xdot_time.svg), [spectrum]({id}_xdot_spectrum.svg) |",
+            "| {} | {} | {} | {} | {} | {:?}{} | {:?} | {}{} | {:.2} % | {} | {:.1} % | {:.1} % | {} | {:.4} | {:.4} | {:.1} % | {:.2} | [phase plane]({id}_phase_plane.svg), [3-D]({id}_trajectory_3d.svg), [ẋ(t)]({id}_xdot_time.svg), [spectrum]({id}_xdot_spectrum.svg) |",
             r.case.id,
             if r.case.figures.is_empty() {
                 "—"
@@ -118,17 +120,94 @@ pub(super) fn markdown(
             r.case.torque_nm,
             r.case.backlash_mm,
             r.case.damping,
+            if r.case.stiffness.is_some() {
+                ", sine stiffness"
+            } else {
+                ""
+            },
             r.case.cycle,
             d.regime.label(),
+            d.warning()
+                .map_or(String::new(), |_| " (short section)".into()),
+            100.0 * d.period_drift,
             d.distinct_points,
             100.0 * d.separated_fraction,
             100.0 * d.back_flank_fraction,
             lyap(d),
             d.xdot_rms_m_s,
             d.xdot_peak_m_s,
+            100.0 * r.xdot_harmonic_fractions.first().copied().unwrap_or(0.0),
             d.force_ratio_peak,
             id = r.case.id
         );
+    }
+    let _ = writeln!(
+        s,
+        "\n## Speed sweeps at fixed load and backlash (paper damping)\n\n{} speeds from 1300 to 3900 rpm per sweep, {} s each, descriptors after {} s, with λ1. \
+         ẋ RMS of every sweep against speed: [plot](sweep_xdot_rms.svg).\n",
+        ev.sweeps.first().map_or(0, |w| w.points.len()),
+        opts.duration_s,
+        opts.transient_s
+    );
+    let _ = writeln!(s, "| Tp (N·m) | b (mm) | regimes | bifurcation diagram |");
+    let _ = writeln!(s, "|---|---|---|---|");
+    for w in &ev.sweeps {
+        let mut counts = std::collections::BTreeMap::<String, usize>::new();
+        for (_, d) in w.ok() {
+            *counts.entry(d.regime.label()).or_default() += 1;
+        }
+        let failed = w.points.len() - w.ok().len();
+        let mut c: Vec<String> = counts.iter().map(|(k, v)| format!("{k}: {v}")).collect();
+        if failed > 0 {
+            c.push(format!("failed: {failed}"));
+        }
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | [diagram]({}_bifurcation.svg) |",
+            w.torque_nm,
+            w.backlash_mm,
+            c.join(", "),
+            w.stem()
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\n## Back-flank strikes across a drive → coast reversal\n\n{REVERSAL_SPEED_RPM} rpm, {REVERSAL_TORQUE_NM} N·m drive then −0.4 of it, {} s; a strike is x passing beyond the dead zone on the back side, its energy ½·me·ẋ² at that instant.\n",
+        opts.duration_s
+    );
+    let _ = writeln!(
+        s,
+        "| b (mm) | reversal strike (J) | ẋ at it (m/s) | strikes after {} s | their energy (J) |",
+        0.1 * opts.duration_s
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|");
+    for r in &ev.reversal {
+        let i = &r.impacts;
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {:.3} |",
+            r.backlash_mm,
+            i.at_reversal
+                .map_or("—".into(), |x| format!("{:.4}", x.energy_j)),
+            i.at_reversal
+                .map_or("—".into(), |x| format!("{:.3}", x.xdot_m_s)),
+            i.count,
+            i.energy_j
+        );
+    }
+    let warned: Vec<String> = rs
+        .iter()
+        .filter_map(|r| {
+            r.descriptors
+                .warning()
+                .map(|w| format!("{}: {w}", r.case.id))
+        })
+        .collect();
+    if !warned.is_empty() {
+        let _ = writeln!(s, "\nShort sections:\n");
+        for w in warned {
+            let _ = writeln!(s, "- {w}");
+        }
     }
     let _ = writeln!(s, "\n## The paper's claims against the model\n");
     for c in claims {
