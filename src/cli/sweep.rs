@@ -56,7 +56,7 @@ pub struct SweepArgs {
     /// Transient skipped per point, s (default: half the run).
     #[arg(long)]
     pub transient_s: Option<f64>,
-    /// Skip the Lyapunov exponent (halves the time; chaos then shows as quasi-periodic).
+    /// Skip the Lyapunov exponent (halves the time; a point without a period is then `aperiodic`).
     #[arg(long)]
     pub no_lyapunov: bool,
     /// Output folder.
