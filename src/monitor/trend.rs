@@ -550,8 +550,8 @@ pub fn write_trend(store: &Store, serial: Option<&str>, out: &Path) -> Result<Tr
         section(&mut page, h, &figs)?;
         axles.push((h.serial.clone(), n_ok, n_failed, h.alarms.len(), figs.len()));
         for (stem, _) in &figs {
-            files.push(stem.with_extension("svg"));
-            files.push(stem.with_extension("png"));
+            files.push(crate::report::plot::with_ext(stem, "svg"));
+            files.push(crate::report::plot::with_ext(stem, "png"));
         }
     }
     let html = out.join("trend.html");
@@ -810,7 +810,7 @@ fn section(page: &mut HtmlPage, h: &AxleHistory, figs: &[(PathBuf, String)]) -> 
     page.verdict(tone, &headline, &lines);
     // The figures first: the alarms and class changes they mark follow as tables.
     for (stem, caption) in figs {
-        page.figure(&stem.with_extension("svg"), caption)?;
+        page.figure(&crate::report::plot::with_ext(stem, "svg"), caption)?;
     }
     if !h.alarms.is_empty() {
         let rows: Vec<Vec<String>> = h
