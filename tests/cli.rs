@@ -452,3 +452,44 @@ fn compare_refuses_a_wear_class_and_a_backlash_of_another_class() {
         ],
     );
 }
+
+#[test]
+fn spectrum_plot_options_are_checked_and_the_default_range_follows_the_mesh() {
+    use axlediag::report::analysis::SpectrumView;
+    let wav = crate::common::root().join("data/light_2304rpm_76nm_dcf.wav");
+    refused(
+        &[
+            "analyze",
+            wav.to_str().unwrap(),
+            "--spectrum-max-hz=-5",
+            "--out",
+            "o",
+        ],
+        &["--spectrum-max-hz = -5", "a frequency > 0 Hz"],
+    );
+    // 48 kHz, mesh 345.6 Hz: the axis ends at 10 × the mesh, not at 24 kHz; at 4 kHz at Nyquist.
+    let v = SpectrumView::default();
+    assert!((v.top_hz(345.6, 48_000.0) - 3456.0).abs() < 1e-9);
+    assert_eq!(v.top_hz(345.6, 4000.0), 2000.0);
+    let asked = SpectrumView {
+        max_hz: Some(30_000.0),
+        ..SpectrumView::default()
+    };
+    assert_eq!(asked.top_hz(345.6, 48_000.0), 24_000.0);
+    // dB and a log frequency axis draw.
+    let dir = tempfile::tempdir().unwrap();
+    let o = axlediag(
+        &[
+            "analyze",
+            wav.to_str().unwrap(),
+            "--spectrum-db",
+            "--spectrum-log-freq",
+            "--out",
+            "o",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    let svg = std::fs::read_to_string(dir.path().join("o/spectrum_acc_pinion.svg")).unwrap();
+    assert!(svg.contains("dB re 1 m/s^2"), "the dB axis is labelled");
+}

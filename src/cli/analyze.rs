@@ -66,6 +66,16 @@ pub struct AnalyzeArgs {
     /// Skip the plots.
     #[arg(long)]
     pub no_plots: bool,
+    /// Top of the spectrum plots' frequency axis, Hz (default: 10 × the mesh frequency, at most
+    /// half the sample rate; spectrum.csv holds every bin).
+    #[arg(long)]
+    pub spectrum_max_hz: Option<f64>,
+    /// Spectrum plots with a logarithmic frequency axis.
+    #[arg(long)]
+    pub spectrum_log_freq: bool,
+    /// Spectrum plots in dB re 1 unit of the channel (20 log10 A) on a linear axis.
+    #[arg(long)]
+    pub spectrum_db: bool,
     /// Extra output formats: `uff58` writes the spectra (spectrum.csv's content) as universal-file
     /// datasets 58, function type 12, to spectrum.uff, and for a run-up the order cuts
     /// (order_cuts.csv's content) as datasets 58 of function type 27 against rpm to order_cuts.uff;
@@ -124,6 +134,15 @@ fn kinematics(a: &AnalyzeArgs) -> anyhow::Result<Kinematics> {
 /// # Errors
 /// Bad flags, unreadable recordings, analysis failures and output errors, each naming the file.
 pub fn run(a: &AnalyzeArgs) -> anyhow::Result<ExitCode> {
+    if let Some(m) = a.spectrum_max_hz
+        && !(m.is_finite() && m > 0.0)
+    {
+        return Err(crate::cli::bad_flag(
+            "--spectrum-max-hz",
+            axlediag::error::fmt_num(m),
+            "a frequency > 0 Hz",
+        ));
+    }
     use axlediag::error::fmt_num;
     if let Some(s) = a.speed_rpm {
         let (lo, hi) = SPEED_RANGE_RPM;
@@ -232,14 +251,18 @@ fn analyze_one(
     std::fs::create_dir_all(out)
         .map_err(|e| Error::io(out, e))
         .with_context(|| "creating the output folder")?;
+    let view = axlediag::report::analysis::SpectrumView {
+        max_hz: a.spectrum_max_hz,
+        log_freq: a.spectrum_log_freq,
+        db: a.spectrum_db,
+    };
     let renamed = axlediag::report::analysis::write_analysis(
         out,
         input,
         &layout,
         &analysis,
-        a.block_s,
-        hop_s,
-        !a.no_plots,
+        (a.block_s, hop_s),
+        (!a.no_plots).then_some(&view),
     )?;
     if a.export.contains(&Export::Uff58) {
         axlediag::report::uff58::write_spectra_uff58(&out.join("spectrum.uff"), input, &analysis)?;

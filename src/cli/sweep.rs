@@ -182,7 +182,12 @@ pub fn run(a: &SweepArgs) -> anyhow::Result<ExitCode> {
     let files = ScatterPlot {
         title: format!(
             "Bifurcation diagram — Poincaré x − b/2 vs {} ({fixed})",
-            param.name()
+            // The axis name without its unit: `pinion speed`, not the flag's `speed-rpm`.
+            param
+                .axis_label()
+                .split(" (")
+                .next()
+                .unwrap_or(param.name())
         ),
         x_label: param.axis_label().into(),
         y_label: "Poincaré section x − b/2 (µm; < 0: separated)".into(),
@@ -191,7 +196,7 @@ pub fn run(a: &SweepArgs) -> anyhow::Result<ExitCode> {
             points: scatter,
         }],
         log_x: a.log,
-        radius: 1,
+        radius: 2,
     }
     .write(&a.out.join("bifurcation"))?;
     let summary: Vec<String> = counts.iter().map(|(k, v)| format!("{k}: {v}")).collect();

@@ -182,7 +182,7 @@ fn bifurcation_plot(s: &SpeedSweep, stem: &Path) -> Result<Vec<PathBuf>> {
                 .collect(),
         }],
         log_x: false,
-        radius: 1,
+        radius: 2,
     }
     .write(stem)
 }

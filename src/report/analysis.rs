@@ -97,11 +97,10 @@ pub fn write_analysis(
     input: &Path,
     layout: &LayoutSource,
     analysis: &Analysis,
-    block_s: f64,
-    hop_s: f64,
-    plots: bool,
+    (block_s, hop_s): (f64, f64),
+    plots: Option<&SpectrumView>,
 ) -> Result<Vec<RenamedFile>> {
-    let files = PlotFiles::new(analysis, plots);
+    let files = PlotFiles::new(analysis, plots.is_some());
     let file = FeaturesFile {
         axlediag_version: env!("CARGO_PKG_VERSION"),
         recording: input.display().to_string(),
@@ -118,12 +117,12 @@ pub fn write_analysis(
     write_orders(&out.join("orders.csv"), &analysis.features)?;
     write_spectrum(&out.join("spectrum.csv"), analysis)?;
     write_blocks(&out.join("blocks.csv"), analysis)?;
-    if plots {
-        write_plots(out, analysis, &files.spectra)?;
+    if let Some(view) = plots {
+        write_plots(out, analysis, &files.spectra, view)?;
     }
     if let Some(r) = &analysis.run_up {
         write_order_cuts(&out.join("order_cuts.csv"), r)?;
-        if plots {
+        if plots.is_some() {
             write_runup_plots(out, analysis, r, &files.campbell)?;
         }
     }
@@ -440,17 +439,53 @@ fn write_blocks(path: &Path, a: &Analysis) -> Result<()> {
     t.finish()
 }
 
-fn write_plots(out: &Path, a: &Analysis, spectra: &[(usize, String, String)]) -> Result<()> {
+/// How the spectrum plots show the spectrum (`analyze --spectrum-max-hz`, `--spectrum-log-freq`,
+/// `--spectrum-db`); `spectrum.csv` always holds every bin.
+///
+/// | field | default | purpose |
+/// |---|---|---|
+/// | `max_hz` | 10 × the mesh frequency, at most fs/2 | top of the frequency axis (at 48 kHz a 0–24 kHz axis would squeeze every order marker into its left tenth) |
+/// | `log_freq` | false | logarithmic frequency axis (from the first bin) |
+/// | `db` | false | amplitude in dB re 1 unit of the channel (20 log10 A) on a linear axis, instead of A on a log axis |
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct SpectrumView {
+    /// Top of the frequency axis, Hz; `None`: 10 × the mesh frequency, at most fs/2.
+    pub max_hz: Option<f64>,
+    /// Logarithmic frequency axis.
+    pub log_freq: bool,
+    /// Amplitude in dB re 1 channel unit.
+    pub db: bool,
+}
+
+impl SpectrumView {
+    /// The top of the frequency axis for mesh frequency `mesh_hz` at sample rate `fs`.
+    pub fn top_hz(&self, mesh_hz: f64, fs: f64) -> f64 {
+        let nyquist = fs / 2.0;
+        match self.max_hz {
+            Some(m) => m.min(nyquist),
+            None if mesh_hz.is_finite() && mesh_hz > 0.0 => (10.0 * mesh_hz).min(nyquist),
+            None => nyquist,
+        }
+    }
+}
+
+fn write_plots(
+    out: &Path,
+    a: &Analysis,
+    spectra: &[(usize, String, String)],
+    view: &SpectrumView,
+) -> Result<()> {
     let f = &a.features;
     let z = f64::from(f.kinematics.z_pinion);
     let shaft_hz = f.operating_point.speed_rpm_mean / 60.0;
     let fs = f.sample_rate_hz;
+    let top_hz = view.top_hz(z * shaft_hz, fs);
     let shown: Vec<usize> = spectra.iter().map(|(i, _, _)| *i).collect();
     // Spectrum with mesh harmonics and shaft orders marked (paper Fig. 18-19).
     let mut markers = Vec::new();
     for h in 1..=8 {
         let x = f64::from(h) * z * shaft_hz;
-        if x < fs / 2.0 {
+        if x < top_hz {
             markers.push(Marker {
                 x,
                 label: format!("{h}fm"),
@@ -481,8 +516,20 @@ fn write_plots(out: &Path, a: &Analysis, spectra: &[(usize, String, String)]) ->
                 f.operating_point.speed_rpm_mean,
                 z * shaft_hz
             ),
-            x_label: "frequency, Hz".into(),
-            y_label: format!("amplitude (one-sided, Hann), {}", s.unit),
+            x_label: if top_hz < fs / 2.0 {
+                format!(
+                    "frequency, Hz (0–{} of {} Hz; --spectrum-max-hz)",
+                    crate::error::fmt_num(top_hz.round()),
+                    crate::error::fmt_num(fs / 2.0)
+                )
+            } else {
+                "frequency, Hz".into()
+            },
+            y_label: if view.db {
+                format!("amplitude (one-sided, Hann), dB re 1 {}", s.unit)
+            } else {
+                format!("amplitude (one-sided, Hann), {}", s.unit)
+            },
             series: vec![Series {
                 name: String::new(),
                 points: a
@@ -491,11 +538,20 @@ fn write_plots(out: &Path, a: &Analysis, spectra: &[(usize, String, String)]) ->
                     .copied()
                     .zip(s.amplitude.iter().copied())
                     .skip(1)
+                    .take_while(|(f, _)| *f <= top_hz)
+                    .filter_map(|(f, v)| {
+                        if view.db {
+                            // Exact zeros (a silent bin) have no level; they are left out.
+                            (v > 0.0).then(|| (f, 20.0 * v.log10()))
+                        } else {
+                            Some((f, v))
+                        }
+                    })
                     .collect(),
             }],
             markers: markers.clone(),
-            log_y: true,
-            log_x: false,
+            log_y: !view.db,
+            log_x: view.log_freq,
         }
         .write(&out.join(spectrum_stem))?;
         let os = &a.order_spectra[i];
