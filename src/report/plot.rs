@@ -51,6 +51,9 @@ const PLOT_PX: (f64, f64) = (
     (SIZE.0 - 2 * MARGIN_PX - Y_LABEL_AREA_PX) as f64,
     (SIZE.1 - 2 * MARGIN_PX - X_LABEL_AREA_PX - CAPTION_PX) as f64,
 );
+/// A line series of at most this many points also gets a dot at each point.
+const FEW_POINTS: usize = 40;
+
 /// Font size of marker labels, px.
 const MARKER_FONT_PX: f64 = 13.0;
 /// Height of one row of marker labels, px.
@@ -355,6 +358,13 @@ fn draw_line<DB: DrawingBackend>(
             .collect();
         // Wide strokes are rasterized as polygons (slow for dense curves): dense lines stay 1 px.
         let width = if pts.len() > 1500 { 1 } else { 2 };
+        // A series of few points (a trend over a handful of blocks, one block's single value)
+        // gets a dot at each: a lone point is no line, and the dots show where the values are.
+        if pts.len() <= FEW_POINTS {
+            chart
+                .draw_series(pts.iter().map(|&q| Circle::new(q, 3, color.filled())))
+                .map_err(|e| plot_err(path, e))?;
+        }
         let series = chart
             .draw_series(LineSeries::new(pts, color.stroke_width(width)))
             .map_err(|e| plot_err(path, e))?;
