@@ -493,3 +493,9 @@ fn spectrum_plot_options_are_checked_and_the_default_range_follows_the_mesh() {
     let svg = std::fs::read_to_string(dir.path().join("o/spectrum_acc_pinion.svg")).unwrap();
     assert!(svg.contains("dB re 1 m/s^2"), "the dB axis is labelled");
 }
+
+#[test]
+fn a_missing_file_is_named_once_in_its_message() {
+    let t = refused(&["analyze", "nope.wav", "--out", "o"], &["nope.wav"]);
+    assert_eq!(t.matches("nope.wav").count(), 1, "{t}");
+}

@@ -139,9 +139,16 @@ pub fn arg_range(flag: &str, value: f64, lo: f64, hi: f64, unit: &str) -> axledi
 pub fn error_text(e: &anyhow::Error) -> String {
     let mut out = String::new();
     for cause in e.chain() {
-        let s = cause_text(cause);
+        let mut s = cause_text(cause);
         if out.ends_with(&s) {
             continue;
+        }
+        // `opening run.wav` then `run.wav: No such file…`: the path once.
+        if let Some((head, rest)) = s.split_once(": ")
+            && !head.is_empty()
+            && out.ends_with(head)
+        {
+            s = rest.to_string();
         }
         if !out.is_empty() {
             out.push_str(": ");
