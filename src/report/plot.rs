@@ -346,8 +346,29 @@ fn draw_line<DB: DrawingBackend>(
             )))
             .map_err(|e| plot_err(path, e))?;
     }
-    for (i, s) in p.series.iter().enumerate() {
-        let color = PALETTE[i % PALETTE.len()];
+    // A `limit <name>` series is drawn dashed in the colour of the series `<name>`, the colour
+    // of the channel it limits; the other series take the palette in order.
+    let mut plain = 0usize;
+    let colours: Vec<(RGBColor, bool)> = p
+        .series
+        .iter()
+        .map(|s| {
+            let of = s.name.strip_prefix("limit ").and_then(|n| {
+                p.series
+                    .iter()
+                    .filter(|t| !t.name.starts_with("limit "))
+                    .position(|t| t.name == n)
+            });
+            match of {
+                Some(k) => (PALETTE[k % PALETTE.len()], true),
+                None => {
+                    plain += 1;
+                    (PALETTE[(plain - 1) % PALETTE.len()], false)
+                }
+            }
+        })
+        .collect();
+    for (s, &(color, limit)) in p.series.iter().zip(&colours) {
         let pts: Vec<(f64, f64)> = s
             .points
             .iter()
@@ -360,17 +381,24 @@ fn draw_line<DB: DrawingBackend>(
         let width = if pts.len() > 1500 { 1 } else { 2 };
         // A series of few points (a trend over a handful of blocks, one block's single value)
         // gets a dot at each: a lone point is no line, and the dots show where the values are.
-        if pts.len() <= FEW_POINTS {
+        if pts.len() <= FEW_POINTS && !limit {
             chart
                 .draw_series(pts.iter().map(|&q| Circle::new(q, 3, color.filled())))
                 .map_err(|e| plot_err(path, e))?;
         }
-        let series = chart
-            .draw_series(LineSeries::new(pts, color.stroke_width(width)))
-            .map_err(|e| plot_err(path, e))?;
+        let series = if limit {
+            chart
+                .draw_series(DashedLineSeries::new(pts, 8, 5, color.stroke_width(2)))
+                .map_err(|e| plot_err(path, e))?
+        } else {
+            chart
+                .draw_series(LineSeries::new(pts, color.stroke_width(width)))
+                .map_err(|e| plot_err(path, e))?
+        };
         if !s.name.is_empty() {
             series.label(s.name.clone()).legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
+                let w = if limit { 1 } else { 3 };
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(w))
             });
         }
     }
@@ -380,7 +408,7 @@ fn draw_line<DB: DrawingBackend>(
             .label_font((FAMILY, 15))
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
+            .position(p.legend_corner(((tx0, tx1), (ty0, ty1))))
             .draw()
             .map_err(|e| plot_err(path, e))?;
     }
@@ -604,6 +632,41 @@ impl BarPlot {
 }
 
 impl LinePlot {
+    /// The corner of the plot area where the legend covers the fewest data points (of the axes'
+    /// transformed range `((x0, x1), (y0, y1))`): the upper right unless the data crowd it.
+    fn legend_corner(&self, ((x0, x1), (y0, y1)): ((f64, f64), (f64, f64))) -> SeriesLabelPosition {
+        use SeriesLabelPosition as P;
+        // The legend's share of the plot area, a line of text per series.
+        let n = self.series.iter().filter(|s| !s.name.is_empty()).count() as f64;
+        let (w, h) = (0.25, (0.045 * n + 0.03).min(0.6));
+        let (sx, sy) = (x1 - x0, y1 - y0);
+        let inside = |right: bool, upper: bool| -> usize {
+            self.series
+                .iter()
+                .flat_map(|s| s.points.iter())
+                .map(|&(x, y)| (tx(x, self.log_x), tx(y, self.log_y)))
+                .filter(|(x, y)| x.is_finite() && y.is_finite())
+                .filter(|&(x, y)| {
+                    let fx = (x - x0) / sx;
+                    let fy = (y - y0) / sy;
+                    let in_x = if right { fx >= 1.0 - w } else { fx <= w };
+                    let in_y = if upper { fy >= 1.0 - h } else { fy <= h };
+                    in_x && in_y
+                })
+                .count()
+        };
+        let corners = [
+            (P::UpperRight, true, true),
+            (P::UpperLeft, false, true),
+            (P::LowerRight, true, false),
+            (P::LowerLeft, false, false),
+        ];
+        corners
+            .into_iter()
+            .min_by_key(|&(_, r, u)| inside(r, u))
+            .map_or(P::UpperRight, |c| c.0)
+    }
+
     fn ranges(&self) -> ((f64, f64), (f64, f64)) {
         let xs = self
             .series
