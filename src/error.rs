@@ -282,6 +282,22 @@ pub enum IngestError {
         value: f64,
     },
 
+    /// A `.csv.gz` inflates to more than [`crate::ingest::csv::gzip_limit_bytes`] of its size.
+    #[error(
+        "{}: decompressed data passes the limit of {limit_bytes} bytes ({} MiB + {}× the compressed size): refused after {read_bytes} bytes read",
+        path.display(),
+        crate::ingest::csv::GZIP_ALLOWANCE_BYTES >> 20,
+        crate::ingest::csv::GZIP_MAX_RATIO
+    )]
+    DecompressedTooLarge {
+        /// The compressed file.
+        path: PathBuf,
+        /// What it may inflate to, bytes.
+        limit_bytes: u64,
+        /// What was inflated when it was refused, bytes.
+        read_bytes: u64,
+    },
+
     /// The CSV reader failed on a line (bad UTF-8, quoting, empty file, …).
     #[error("{}: line {line}: {detail}", path.display())]
     CsvFormat {

@@ -824,3 +824,95 @@ fn synth_accepts_the_documented_maximum_of_3600_s() {
         panic!("synth --duration-s 3600 ended: {}", text(&o));
     }
 }
+
+/// Writes `<dir>/bomb.csv.gz`: a one-channel CSV (no time column) of `rows` rows of 1 KiB each
+/// (a zero padded with blanks, which the reader trims), deflated at the best level: ~1000:1.
+fn gzip_bomb(dir: &Path, rows: usize) -> PathBuf {
+    use std::io::Write;
+    let path = dir.join("bomb.csv.gz");
+    let file = std::fs::File::create(&path).expect("create the bomb");
+    let mut gz = flate2::write::GzEncoder::new(file, flate2::Compression::best());
+    gz.write_all(b"acc_pinion\n").expect("header");
+    let row = format!("0{}\n", " ".repeat(1022));
+    for _ in 0..rows {
+        gz.write_all(row.as_bytes()).expect("row");
+    }
+    gz.finish().expect("finish the bomb");
+    path
+}
+
+#[test]
+fn csv_gz_inflating_past_the_limit_is_refused_naming_file_limit_and_bytes_read() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    // 100 MiB of text in ~100 kB: past the 64 MiB allowance plus 100× the compressed size.
+    let path = gzip_bomb(dir.path(), 100 << 10);
+    let compressed = std::fs::metadata(&path).expect("size").len();
+    let limit = axlediag::ingest::csv::gzip_limit_bytes(compressed);
+    assert!(
+        limit < 100 << 20,
+        "the bomb must inflate past {limit} bytes"
+    );
+    let opts = ReadOptions {
+        rate_hz: Some(4000.0),
+        ..ReadOptions::default()
+    };
+    let e = read_recording(&path, &opts).expect_err("a gzip bomb is refused");
+    match &e {
+        Error::Ingest(IngestError::DecompressedTooLarge {
+            path: p,
+            limit_bytes,
+            read_bytes,
+        }) => {
+            assert_eq!(p, &path);
+            assert_eq!(*limit_bytes, limit);
+            assert!(
+                *read_bytes > limit && *read_bytes < limit + (1 << 20),
+                "{read_bytes}"
+            );
+        }
+        other => panic!("expected DecompressedTooLarge, got {other}"),
+    }
+    let msg = e.to_string();
+    assert!(
+        msg.contains("bomb.csv.gz") && msg.contains(&limit.to_string()),
+        "{msg}"
+    );
+    assert!(msg.contains("bytes read"), "{msg}");
+    // The binary: `diagnose` streams the file like `analyze` and stops at the same limit.
+    let o = axlediag(
+        &[
+            "diagnose",
+            path.to_str().expect("utf-8 path"),
+            "--rate-hz",
+            "4000",
+            "--speed-rpm",
+            "2304",
+            "--torque-nm",
+            "153",
+            "--no-report",
+            "--no-cache",
+            "--out",
+            dir.path().join("out").to_str().expect("utf-8 path"),
+        ],
+        dir.path(),
+    );
+    let t = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{t}");
+    assert!(
+        t.contains("bomb.csv.gz") && t.contains(&limit.to_string()),
+        "{t}"
+    );
+}
+
+#[test]
+fn csv_gz_within_the_allowance_reads_whole() -> axlediag::Result<()> {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = gzip_bomb(dir.path(), 1000);
+    let opts = ReadOptions {
+        rate_hz: Some(4000.0),
+        ..ReadOptions::default()
+    };
+    let rec = read_recording(&path, &opts)?;
+    assert_eq!(rec.frames(), 1000);
+    Ok(())
+}

@@ -7,6 +7,11 @@
 //! step must agree with that median within 1e-6 relative plus the print resolution of the two
 //! time cells. Without `time_s`, the rate comes from `--rate` or the map's `sample_rate_hz`.
 //! Stored values are raw units: `physical = raw / sensitivity` (`full_scale` does not apply).
+//!
+//! A `.csv.gz` is inflated as it is read, never whole. What it may inflate to is bounded
+//! ([`gzip_limit_bytes`]): [`GZIP_ALLOWANCE_BYTES`] plus [`GZIP_MAX_RATIO`] × the compressed
+//! size. Numeric CSV deflates by 2–10×; a file that inflates past the bound (a "gzip bomb", e.g.
+//! 4 MB expanding to 1.5 GB of text) is refused with [`IngestError::DecompressedTooLarge`].
 
 use super::{ChannelSpec, Recording};
 use crate::error::IngestError;
@@ -52,11 +57,79 @@ const RATE_PROBE_STEPS: usize = 1024;
 /// Relative tolerance of each time step against the median step.
 const DT_REL_TOL: f64 = 1e-6;
 
-fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
-    move |source| Error::Io {
+/// Decompressed bytes every `.csv.gz` may inflate to regardless of its size (64 MiB).
+pub const GZIP_ALLOWANCE_BYTES: u64 = 64 << 20;
+/// Decompressed bytes a `.csv.gz` may inflate to per compressed byte, beyond the allowance.
+pub const GZIP_MAX_RATIO: u64 = 100;
+
+/// The most a `.csv.gz` of `compressed_bytes` may inflate to:
+/// [`GZIP_ALLOWANCE_BYTES`] + [`GZIP_MAX_RATIO`] × `compressed_bytes`.
+pub fn gzip_limit_bytes(compressed_bytes: u64) -> u64 {
+    GZIP_ALLOWANCE_BYTES.saturating_add(GZIP_MAX_RATIO.saturating_mul(compressed_bytes))
+}
+
+/// The error a [`LimitedRead`] returns once its limit is passed (carried inside an
+/// `io::Error`, turned back into [`IngestError::DecompressedTooLarge`] by [`csv_err`]).
+#[derive(Debug)]
+struct InflateLimit {
+    limit_bytes: u64,
+    read_bytes: u64,
+}
+
+impl std::fmt::Display for InflateLimit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "inflated past {} bytes ({} read)",
+            self.limit_bytes, self.read_bytes
+        )
+    }
+}
+
+impl std::error::Error for InflateLimit {}
+
+/// A reader that fails once more than `limit_bytes` came through it.
+struct LimitedRead<R> {
+    inner: R,
+    limit_bytes: u64,
+    read_bytes: u64,
+}
+
+impl<R: Read> Read for LimitedRead<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.read_bytes += n as u64;
+        if self.read_bytes > self.limit_bytes {
+            return Err(std::io::Error::other(InflateLimit {
+                limit_bytes: self.limit_bytes,
+                read_bytes: self.read_bytes,
+            }));
+        }
+        Ok(n)
+    }
+}
+
+/// The file error of an I/O failure, or [`IngestError::DecompressedTooLarge`] when it is a
+/// [`LimitedRead`]'s.
+fn io_error(path: &Path, source: std::io::Error) -> Error {
+    if let Some(l) = source
+        .get_ref()
+        .and_then(|e| e.downcast_ref::<InflateLimit>())
+    {
+        return Error::Ingest(IngestError::DecompressedTooLarge {
+            path: path.to_path_buf(),
+            limit_bytes: l.limit_bytes,
+            read_bytes: l.read_bytes,
+        });
+    }
+    Error::Io {
         path: path.to_path_buf(),
         source,
     }
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
+    move |source| io_error(path, source)
 }
 
 /// Resolution (one unit in the last printed digit) of a decimal number's text.
@@ -102,14 +175,24 @@ impl CsvSource {
     /// Opens the file, detects the delimiter and reads the header.
     pub(crate) fn open(path: &Path, gz: bool) -> Result<Self> {
         let file = File::open(path).map_err(io_err(path))?;
-        Self::from_reader(Box::new(file), path, gz)
+        let bytes = file.metadata().map_err(io_err(path))?.len();
+        Self::from_reader(Box::new(file), bytes, path, gz)
     }
 
-    /// As [`Self::open`], over any byte source (gzip-compressed when `gz`); `path` names it in
-    /// messages.
-    pub(crate) fn from_reader(source: Box<dyn Read>, path: &Path, gz: bool) -> Result<Self> {
+    /// As [`Self::open`], over any byte source of `bytes` bytes (gzip-compressed when `gz`: then
+    /// inflated to at most [`gzip_limit_bytes`]`(bytes)`); `path` names it in messages.
+    pub(crate) fn from_reader(
+        source: Box<dyn Read>,
+        bytes: u64,
+        path: &Path,
+        gz: bool,
+    ) -> Result<Self> {
         let raw: Box<dyn Read> = if gz {
-            Box::new(flate2::read::MultiGzDecoder::new(BufReader::new(source)))
+            Box::new(LimitedRead {
+                inner: flate2::read::MultiGzDecoder::new(BufReader::new(source)),
+                limit_bytes: gzip_limit_bytes(bytes),
+                read_bytes: 0,
+            })
         } else {
             source
         };
@@ -426,10 +509,7 @@ fn csv_err(path: &Path, e: ::csv::Error) -> Error {
     let line = e.position().map_or(0, |p| p.line());
     if e.is_io_error() {
         if let ::csv::ErrorKind::Io(source) = e.into_kind() {
-            return Error::Io {
-                path: path.to_path_buf(),
-                source,
-            };
+            return io_error(path, source);
         }
         return Error::Ingest(IngestError::CsvFormat {
             path: path.to_path_buf(),

@@ -264,7 +264,7 @@ impl RecordingReader {
                 Self::from_wav(wav, name, opts)
             }
             Format::Csv { gz } => Self::from_csv(
-                CsvSource::from_reader(Box::new(source), name, gz)?,
+                CsvSource::from_reader(Box::new(source), file_bytes, name, gz)?,
                 name,
                 opts,
             ),
