@@ -157,6 +157,23 @@ pub enum ModelError {
         natural_hz: f64,
     },
 
+    /// A recorded run would take more integration steps than [`crate::model::stream::MAX_RECORDED_STEPS`].
+    #[error(
+        "a run of {} s at a {} µs step takes {steps} steps: expected at most {max_steps} \
+         (shorten the duration or lengthen the step)",
+        fmt_num(*duration_s), fmt_num(*step_us)
+    )]
+    TooManySteps {
+        /// Requested duration, s.
+        duration_s: f64,
+        /// Integration step, µs.
+        step_us: f64,
+        /// Steps the run would take (duration / step).
+        steps: u64,
+        /// The limit.
+        max_steps: u64,
+    },
+
     /// The integration produced a non-finite or runaway state.
     #[error("integration diverged at t = {t_s:.6} s: {detail}")]
     Diverged {

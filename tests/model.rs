@@ -684,3 +684,86 @@ mod validation {
         }
     }
 }
+
+#[test]
+fn a_streamed_run_hands_on_the_rows_of_the_run_in_memory_bit_for_bit() -> axlediag::Result<()> {
+    use axlediag::model::chaos::descriptors_of;
+    use axlediag::model::stream::simulate_streamed;
+    let model = common::paper_model();
+    let op = OperatingPoint::constant(1311.0, 284.0)?;
+    let (duration_s, transient_s) = (0.05, 0.02);
+    let full = simulate::simulate(&model, &op, duration_s, 1)?;
+    for factor in [1usize, 10] {
+        let mut rows = Vec::new();
+        let run = simulate_streamed(&model, &op, (duration_s, transient_s), factor, |s| {
+            rows.push(*s);
+            Ok(())
+        })?;
+        let dec = full.decimated(factor);
+        assert_eq!(rows.len(), dec.len(), "factor {factor}");
+        assert_eq!(run.rows, dec.len());
+        for (i, r) in rows.iter().enumerate() {
+            let want = [
+                dec.t_s[i],
+                dec.theta_p_rad[i],
+                dec.thetadot_p_rad_s[i],
+                dec.theta_g_rad[i],
+                dec.thetadot_g_rad_s[i],
+                dec.x_m[i],
+                dec.xdot_m_s[i],
+                dec.xddot_m_s2[i],
+                dec.force_n[i],
+                dec.torque_in_nm[i],
+            ];
+            let got = [
+                r.t_s,
+                r.theta_p_rad,
+                r.thetadot_p_rad_s,
+                r.theta_g_rad,
+                r.thetadot_g_rad_s,
+                r.x_m,
+                r.xdot_m_s,
+                r.xddot_m_s2,
+                r.force_n,
+                r.torque_in_nm,
+            ];
+            assert_eq!(got, want, "factor {factor}, row {i}");
+            assert_eq!(r.contact, dec.contact[i]);
+        }
+        // Shorter than the kept tail: the tail is the whole run, the descriptors the same.
+        assert_eq!(run.tail.x_m, full.x_m);
+        let d = descriptors_of(&full, &model, &op, transient_s);
+        assert_eq!(format!("{:?}", run.descriptors), format!("{d:?}"));
+    }
+    Ok(())
+}
+
+#[test]
+fn a_run_of_more_than_max_recorded_steps_is_refused_naming_the_limit() {
+    use axlediag::model::stream::{MAX_RECORDED_STEPS, check_recorded_steps};
+    // 1 s at 0.001 µs is 10⁹ steps.
+    let e = check_recorded_steps(1.0, 1e-9).expect_err("too many steps");
+    let msg = e.to_string();
+    assert!(
+        msg.contains("1000000000 steps") && msg.contains(&MAX_RECORDED_STEPS.to_string()),
+        "{msg}"
+    );
+    assert_eq!(check_recorded_steps(500.0, 5e-6).ok(), Some(100_000_000));
+    let dir = tempfile::tempdir().expect("tempdir");
+    let o = common::axlediag(
+        &[
+            "simulate",
+            "--step-us",
+            "0.001",
+            "--duration-s",
+            "1",
+            "--out",
+            dir.path().join("run").to_str().expect("utf-8 path"),
+        ],
+        dir.path(),
+    );
+    let t = common::text(&o);
+    assert_eq!(o.status.code(), Some(2), "{t}");
+    assert!(t.contains(&MAX_RECORDED_STEPS.to_string()), "{t}");
+    assert!(!dir.path().join("run").exists(), "refused before writing anything");
+}

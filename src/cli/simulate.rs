@@ -106,7 +106,7 @@ pub struct RunSummary<'a> {
     pub descriptors: &'a Descriptors,
 }
 
-/// A model run with its figures, shared by `simulate` and `paper`.
+/// A model run with its figures.
 pub struct CaseRun {
     /// Full-rate trajectory.
     pub traj: simulate::Trajectory,
@@ -114,31 +114,6 @@ pub struct CaseRun {
     pub desc: Descriptors,
     /// Titles and kinematics for plots.
     pub case: Case,
-}
-
-/// Runs one case: trajectory, descriptors (+ Lyapunov), in the library.
-///
-/// # Errors
-/// Any model error.
-pub fn run_case(
-    model: &GearModel,
-    op: &OperatingPoint,
-    duration_s: f64,
-    transient_s: f64,
-    lyapunov: bool,
-) -> axlediag::Result<CaseRun> {
-    let traj = simulate::simulate(model, op, duration_s, 1)?;
-    let mut desc = chaos::descriptors_of(&traj, model, op, transient_s);
-    if lyapunov {
-        let l = chaos::largest_lyapunov_per_s(model, op, transient_s, duration_s)?;
-        desc = chaos::with_lyapunov(desc, l);
-    }
-    let case = Case {
-        title: case_title(model, op),
-        mesh_hz: f64::from(model.z_pinion()) * op.pinion_hz(),
-        transient_s,
-    };
-    Ok(CaseRun { traj, desc, case })
 }
 
 /// `n = 1311 rpm, Tp = 284 N·m, b = 0.1 mm`.
@@ -166,46 +141,36 @@ fn trim(v: f64) -> String {
     s.trim_end_matches('0').trim_end_matches('.').to_string()
 }
 
-/// Writes the time-history CSV with unit-carrying column names.
-///
-/// # Errors
-/// [`axlediag::Error::Io`] naming the file.
-pub fn write_timeseries(
-    path: &std::path::Path,
-    traj: &simulate::Trajectory,
-) -> axlediag::Result<()> {
-    let mut t = CsvTable::create(
-        path,
-        &[
-            "t_s",
-            "theta_p_rad",
-            "thetadot_p_rad_s",
-            "theta_g_rad",
-            "thetadot_g_rad_s",
-            "x_m",
-            "xdot_m_s",
-            "xddot_m_s2",
-            "force_n",
-            "contact",
-            "torque_in_nm",
-        ],
-    )?;
-    for i in 0..traj.len() {
-        t.row(&[
-            format!("{:.9e}", traj.t_s[i]),
-            format!("{:.12e}", traj.theta_p_rad[i]),
-            format!("{:.9e}", traj.thetadot_p_rad_s[i]),
-            format!("{:.12e}", traj.theta_g_rad[i]),
-            format!("{:.9e}", traj.thetadot_g_rad_s[i]),
-            format!("{:.9e}", traj.x_m[i]),
-            format!("{:.9e}", traj.xdot_m_s[i]),
-            format!("{:.9e}", traj.xddot_m_s2[i]),
-            format!("{:.9e}", traj.force_n[i]),
-            traj.contact[i].code().to_string(),
-            format!("{:.6e}", traj.torque_in_nm[i]),
-        ])?;
-    }
-    t.finish()
+/// The time-history CSV's columns, with their units.
+const TIMESERIES_COLUMNS: [&str; 11] = [
+    "t_s",
+    "theta_p_rad",
+    "thetadot_p_rad_s",
+    "theta_g_rad",
+    "thetadot_g_rad_s",
+    "x_m",
+    "xdot_m_s",
+    "xddot_m_s2",
+    "force_n",
+    "contact",
+    "torque_in_nm",
+];
+
+/// One time-history CSV row.
+fn timeseries_row(s: &simulate::Sample) -> [String; 11] {
+    [
+        format!("{:.9e}", s.t_s),
+        format!("{:.12e}", s.theta_p_rad),
+        format!("{:.9e}", s.thetadot_p_rad_s),
+        format!("{:.12e}", s.theta_g_rad),
+        format!("{:.9e}", s.thetadot_g_rad_s),
+        format!("{:.9e}", s.x_m),
+        format!("{:.9e}", s.xdot_m_s),
+        format!("{:.9e}", s.xddot_m_s2),
+        format!("{:.9e}", s.force_n),
+        s.contact.code().to_string(),
+        format!("{:.6e}", s.torque_in_nm),
+    ]
 }
 
 /// Runs `simulate`.
@@ -222,10 +187,35 @@ pub fn run(a: &SimulateArgs) -> anyhow::Result<ExitCode> {
     .with_speed_profile(a.cycle.kind().speed_profile(a.speed_rpm, a.duration_s));
     let transient_s = crate::cli::transient_s(a.transient_s, a.duration_s)?;
     let factor = decimation_factor(a.sample_rate_hz, model.step_s())?;
-    let run = run_case(&model, &op, a.duration_s, transient_s, !a.no_lyapunov)?;
+    // Refused before anything is written or run.
+    axlediag::model::stream::check_recorded_steps(a.duration_s, model.step_s())?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let csv = a.out.join("timeseries.csv");
-    write_timeseries(&csv, &run.traj.decimated(factor))?;
+    // The time history goes to disk as it is integrated; the figures see the run's last
+    // `TAIL_STEPS` steps.
+    let mut table = CsvTable::create(&csv, &TIMESERIES_COLUMNS)?;
+    let streamed = axlediag::model::stream::simulate_streamed(
+        &model,
+        &op,
+        (a.duration_s, transient_s),
+        factor,
+        |s| table.row(&timeseries_row(s)),
+    )?;
+    table.finish()?;
+    let mut desc = streamed.descriptors;
+    if !a.no_lyapunov {
+        let l = chaos::largest_lyapunov_per_s(&model, &op, transient_s, a.duration_s)?;
+        desc = chaos::with_lyapunov(desc, l);
+    }
+    let run = CaseRun {
+        traj: streamed.tail,
+        desc,
+        case: Case {
+            title: case_title(&model, &op),
+            mesh_hz: f64::from(model.z_pinion()) * op.pinion_hz(),
+            transient_s,
+        },
+    };
     let summary = RunSummary {
         axlediag_version: env!("CARGO_PKG_VERSION"),
         model: &model,
@@ -244,7 +234,7 @@ pub fn run(a: &SimulateArgs) -> anyhow::Result<ExitCode> {
     println!(
         "wrote {} ({} rows at {:.0} Hz), summary.json and {} plot files to {}",
         csv.display(),
-        run.traj.len().div_ceil(factor),
+        streamed.rows,
         1.0 / model.step_s() / factor as f64,
         files.len(),
         a.out.display()

@@ -112,6 +112,19 @@ impl AntiAliasFir {
         out
     }
 
+    /// A decimation fed one sample at a time: the outputs of [`Self::decimate`] on everything
+    /// pushed, bit for bit, holding only the filter's span.
+    pub fn stream(&self) -> DecimateStream<'_> {
+        DecimateStream {
+            fir: self,
+            buf: Vec::new(),
+            base: 0,
+            first: None,
+            pushed: 0,
+            next_out: 0,
+        }
+    }
+
     /// Filter gain at frequency `f_rel` (fraction of the input rate), linear.
     pub fn gain_at(&self, f_rel: f64) -> f64 {
         let m = (self.taps.len() - 1) as f64 / 2.0;
@@ -122,6 +135,71 @@ impl AntiAliasFir {
             im += t * ph.sin();
         }
         (re * re + im * im).sqrt()
+    }
+}
+
+/// [`AntiAliasFir::decimate`] one sample at a time ([`AntiAliasFir::stream`]).
+#[derive(Debug, Clone)]
+pub struct DecimateStream<'a> {
+    fir: &'a AntiAliasFir,
+    /// Inputs from absolute index `base` on.
+    buf: Vec<f64>,
+    base: usize,
+    /// The first input (the start edge is extended with it).
+    first: Option<f64>,
+    pushed: usize,
+    next_out: usize,
+}
+
+impl DecimateStream<'_> {
+    /// Output k of `n` inputs (indices past the end read the last one).
+    fn output(&self, k: usize, n: usize) -> f64 {
+        let half = (self.fir.taps.len() - 1) / 2;
+        let c = k * self.fir.factor;
+        let first = self.first.unwrap_or(0.0);
+        let mut acc = 0.0;
+        for (j, t) in self.fir.taps.iter().enumerate() {
+            let idx = (c + j).saturating_sub(half).min(n - 1);
+            let v = if idx < self.base {
+                first
+            } else {
+                self.buf[idx - self.base]
+            };
+            acc += t * v;
+        }
+        acc
+    }
+
+    /// Adds one input; returns the output it completes, if any.
+    pub fn push(&mut self, x: f64) -> Option<f64> {
+        self.first.get_or_insert(x);
+        self.buf.push(x);
+        self.pushed += 1;
+        let half = (self.fir.taps.len() - 1) / 2;
+        let c = self.next_out * self.fir.factor;
+        if c + half >= self.pushed {
+            return None;
+        }
+        let y = self.output(self.next_out, usize::MAX);
+        self.next_out += 1;
+        // Keep from the next output's first input on (index 0 stays in `first`).
+        let keep_from = (self.next_out * self.fir.factor).saturating_sub(half);
+        if keep_from > self.base + self.buf.len() / 2 && keep_from > self.base {
+            self.buf.drain(..keep_from - self.base);
+            self.base = keep_from;
+        }
+        Some(y)
+    }
+
+    /// The outputs left once every input was pushed (their ends read the last input).
+    pub fn finish(self) -> Vec<f64> {
+        let n = self.pushed;
+        if n == 0 {
+            return Vec::new();
+        }
+        (self.next_out..n.div_ceil(self.fir.factor))
+            .map(|k| self.output(k, n))
+            .collect()
     }
 }
 
@@ -296,5 +374,22 @@ mod tests {
             single.taps.len()
         );
         assert!(TwoStageFir::for_factor(7).is_none());
+    }
+
+    #[test]
+    fn streamed_decimation_equals_the_whole_signal_one_bit_for_bit() {
+        for factor in [2usize, 10, 25] {
+            let fir = AntiAliasFir::for_factor(factor);
+            // Shorter than the filter, about its length, and many times it.
+            for n in [1usize, 7, fir.taps.len(), 3 * fir.taps.len() + 5, 5000] {
+                let x: Vec<f64> = (0..n)
+                    .map(|i| (0.37 * i as f64).sin() + 0.01 * (i % 13) as f64 + 2.0)
+                    .collect();
+                let mut s = fir.stream();
+                let mut y: Vec<f64> = x.iter().filter_map(|&v| s.push(v)).collect();
+                y.extend(s.finish());
+                assert_eq!(y, fir.decimate(&x), "factor {factor}, n {n}");
+            }
+        }
     }
 }

@@ -543,31 +543,63 @@ pub fn descriptors_of(
     op: &OperatingPoint,
     transient_s: f64,
 ) -> Descriptors {
-    let sys = PairSystem::new(model, op);
-    let fm = reference_mesh_force(model, &sys.mesh, op);
-    let mut acc = Accumulator::new(
-        transient_s,
-        sys.mesh.forcing_period_s(),
-        sys.mesh.strobe_offset_s(),
-        sys.mesh.half_backlash_m,
-        fm,
-    );
-    let mut prev: Option<(f64, Vector4<f64>)> = None;
+    let mut stream = DescriptorStream::new(model, op, transient_s);
     for i in 0..traj.len() {
-        let (x, xd) = (traj.x_m[i], traj.xdot_m_s[i]);
-        let mut strobe = |ts: f64| exact_point(&sys, model.integrator(), prev, ts, (x, xd));
-        acc.push(traj.t_s[i], x, xd, traj.force_n[i], &mut strobe);
-        prev = Some((
+        stream.push(
             traj.t_s[i],
+            (traj.x_m[i], traj.xdot_m_s[i], traj.force_n[i]),
             Vector4::new(
                 traj.theta_p_rad[i],
                 traj.thetadot_p_rad_s[i],
                 traj.theta_g_rad[i],
                 traj.thetadot_g_rad_s[i],
             ),
-        ));
+        );
     }
-    acc.finish(None)
+    stream.finish(None)
+}
+
+/// The descriptors of a run fed one integration step at a time, holding no trajectory (what
+/// [`descriptors_of`] computes from a recorded one, bit for bit).
+pub struct DescriptorStream<'a> {
+    model: &'a GearModel,
+    sys: PairSystem,
+    acc: Accumulator,
+    prev: Option<(f64, Vector4<f64>)>,
+}
+
+impl<'a> DescriptorStream<'a> {
+    /// Descriptors of `model` at `op`, of the steady state after `transient_s`.
+    pub fn new(model: &'a GearModel, op: &OperatingPoint, transient_s: f64) -> Self {
+        let sys = PairSystem::new(model, op);
+        let fm = reference_mesh_force(model, &sys.mesh, op);
+        let acc = Accumulator::new(
+            transient_s,
+            sys.mesh.forcing_period_s(),
+            sys.mesh.strobe_offset_s(),
+            sys.mesh.half_backlash_m,
+            fm,
+        );
+        DescriptorStream {
+            model,
+            sys,
+            acc,
+            prev: None,
+        }
+    }
+
+    /// The step at `t_s`: (x in m, ẋ in m/s, mesh force in N) and the state (θp, θ̇p, θg, θ̇g).
+    pub fn push(&mut self, t_s: f64, (x, xd, force_n): (f64, f64, f64), state: Vector4<f64>) {
+        let (sys, prev, method) = (&self.sys, self.prev, self.model.integrator());
+        let mut strobe = |ts: f64| exact_point(sys, method, prev, ts, (x, xd));
+        self.acc.push(t_s, x, xd, force_n, &mut strobe);
+        self.prev = Some((t_s, state));
+    }
+
+    /// The descriptors, with the largest Lyapunov exponent when one was computed, 1/s.
+    pub fn finish(self, lyapunov_per_s: Option<f64>) -> Descriptors {
+        self.acc.finish(lyapunov_per_s)
+    }
 }
 
 /// Mean mesh force used for F/Fm ratios at this operating point, N.

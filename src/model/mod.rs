@@ -18,6 +18,7 @@ pub mod mesh;
 pub mod params;
 pub mod schedule;
 pub mod simulate;
+pub mod stream;
 pub mod wear;
 
 pub use chaos::{AnalysisOptions, Descriptors, Regime, SweepParam};

@@ -347,7 +347,7 @@ pub struct Trajectory {
 }
 
 impl Trajectory {
-    fn push(&mut self, s: &Sample) {
+    pub(crate) fn push(&mut self, s: &Sample) {
         self.t_s.push(s.t_s);
         self.theta_p_rad.push(s.theta_p_rad);
         self.thetadot_p_rad_s.push(s.thetadot_p_rad_s);
@@ -359,6 +359,25 @@ impl Trajectory {
         self.force_n.push(s.force_n);
         self.contact.push(s.contact);
         self.torque_in_nm.push(s.torque_in_nm);
+    }
+
+    /// Drops the first `n` rows.
+    pub(crate) fn drop_front(&mut self, n: usize) {
+        for v in [
+            &mut self.t_s,
+            &mut self.theta_p_rad,
+            &mut self.thetadot_p_rad_s,
+            &mut self.theta_g_rad,
+            &mut self.thetadot_g_rad_s,
+            &mut self.x_m,
+            &mut self.xdot_m_s,
+            &mut self.xddot_m_s2,
+            &mut self.force_n,
+            &mut self.torque_in_nm,
+        ] {
+            v.drain(..n.min(v.len()));
+        }
+        self.contact.drain(..n.min(self.contact.len()));
     }
 
     /// Number of rows.
@@ -411,7 +430,7 @@ pub fn simulate(
         sample_rate_hz: 1.0 / model.step_s(),
         ..Trajectory::default()
     };
-    let n = steps_for(duration_s, model.step_s()) + 1;
+    let n = crate::model::stream::check_recorded_steps(duration_s, model.step_s())? + 1;
     for v in [
         &mut traj.t_s,
         &mut traj.theta_p_rad,
