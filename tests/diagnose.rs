@@ -944,3 +944,71 @@ fn a_real_four_accelerometer_rig_without_tacho_or_torque_gets_a_verdict_or_not_e
         );
     }
 }
+
+#[test]
+fn a_file_measured_block_by_block_equals_the_recording_in_memory() -> axlediag::Result<()> {
+    // `diagnose` and `monitor` read a file forward, never whole: the same segments, windows,
+    // torques and features, bit for bit, as a measurement of the whole recording.
+    let ctx = context(bundled_config());
+    let path = data("moderate_2304rpm_153nm_dcf.wav");
+    let rec = read_recording(&path, &ReadOptions::default())?;
+    let whole = measure(&rec, &ctx.feature_options(), &ctx.config)?;
+    let open = || axlediag::RecordingReader::open(&path, &ReadOptions::default());
+    let streamed = axlediag::diagnose::measure_file(&open, &ctx.feature_options(), &ctx.config)?;
+    assert!(!whole.segments.is_empty());
+    assert_eq!(streamed, whole);
+    Ok(())
+}
+
+#[test]
+fn a_stated_torque_read_block_by_block_equals_the_one_added_to_the_whole_recording()
+-> axlediag::Result<()> {
+    // The stated torque as a computed channel of the reader holds the samples `apply` adds.
+    let stated =
+        axlediag::diagnose::Stated::from_flags(None, None, Some("0:76.5,2.6667:-30.6,5.3333:0"))?;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut rec = read_recording(&data("light_2304rpm_76nm_dcf.wav"), &ReadOptions::default())?;
+    rec.channels.retain(|c| c.spec.kind != ChannelKind::Torque);
+    let csv = dir.path().join("bare.csv");
+    axlediag::ingest::write_csv(&csv, &rec, true)?;
+    rec.channel_map().write_sidecar(&csv)?;
+    let mut whole = read_recording(&csv, &ReadOptions::default())?;
+    stated.apply(&mut whole)?;
+    let mut reader = axlediag::RecordingReader::open(&csv, &ReadOptions::default())?;
+    stated.apply_to_reader(&mut reader)?;
+    let streamed = reader.into_recording()?;
+    assert_eq!(streamed.channels, whole.channels);
+    Ok(())
+}
+
+#[test]
+fn at_most_max_compared_segments_are_compared_and_the_rest_counted() {
+    use axlediag::diagnose::{MAX_COMPARED_SEGMENTS, compared_segments};
+    use axlediag::features::{Regime, RegimeSegment};
+    // A 1-hour drive-coast-float recording has 1080 segments: the library simulates only the
+    // first MAX_COMPARED_SEGMENTS, so its (and the report's) model time does not grow with it.
+    let all: Vec<RegimeSegment> = (0..1080)
+        .map(|i| RegimeSegment {
+            regime: [Regime::Drive, Regime::Coast, Regime::Float][i % 3],
+            t_start_s: i as f64 * 10.0 / 3.0,
+            t_end_s: (i + 1) as f64 * 10.0 / 3.0,
+        })
+        .collect();
+    let (kept, left_out) = compared_segments(all.clone());
+    assert_eq!(kept.len(), MAX_COMPARED_SEGMENTS);
+    assert_eq!(left_out, 1080 - MAX_COMPARED_SEGMENTS);
+    assert_eq!(kept[..], all[..MAX_COMPARED_SEGMENTS]);
+    let (few, none_left) = compared_segments(all[..3].to_vec());
+    assert_eq!((few.len(), none_left), (3, 0));
+}
+
+#[test]
+fn the_reports_trajectory_window_is_at_most_trajectory_s_long() {
+    use axlediag::diagnose::{TRAJECTORY_S, trajectory_window};
+    for w in [(0.5, 1.5), (3000.0, 3001.0), (2.0, 2.004), (10.0, 10.0)] {
+        let (t0, t1) = trajectory_window(w);
+        assert_eq!(t0, w.0);
+        assert!(t1 > t0 && t1 - t0 <= TRAJECTORY_S + 1e-12, "{w:?} → {t0}–{t1}");
+    }
+    assert_eq!(trajectory_window((0.5, 1.5)), (0.5, 0.5 + TRAJECTORY_S));
+}

@@ -11,9 +11,10 @@ use clap::Args;
 use axlediag::diagnose::{
     Baseline, DiagnoseOptions, Diagnosis, diagnose_calibrated, diagnose_measured,
 };
-use axlediag::diagnose::{LibraryContext, SignatureConfig, default_cache_dir, measure};
+use axlediag::diagnose::{LibraryContext, SignatureConfig, default_cache_dir, measure_file};
 use axlediag::error::Error;
-use axlediag::ingest::{ReadOptions, Recording};
+use axlediag::features::{BlockOptions, analyze_blocks};
+use axlediag::ingest::{ReadOptions, Recording, RecordingReader};
 use axlediag::model::wear::WearClass;
 use axlediag::report::write::{self, CsvTable};
 
@@ -173,11 +174,44 @@ fn status_row(table: &mut CsvTable, name: &str, status: &str, summary: &str) -> 
 }
 
 fn read(a: &DiagnoseArgs, path: &Path) -> anyhow::Result<Recording> {
-    let ropts = ReadOptions {
+    crate::cli::read_stated(path, &read_options(a), &a.stated.stated()?)
+}
+
+fn read_options(a: &DiagnoseArgs) -> ReadOptions {
+    ReadOptions {
         channel_map: a.channels.clone(),
         rate_hz: a.rate_hz,
-    };
-    crate::cli::read_stated(path, &ropts, &a.stated.stated()?)
+    }
+}
+
+/// Opens `path` block by block, with the stated torque as a computed channel when it has none;
+/// says what was stated (once: `noted`).
+fn open_stated(
+    a: &DiagnoseArgs,
+    path: &Path,
+    noted: &std::cell::Cell<bool>,
+) -> axlediag::Result<RecordingReader> {
+    let mut reader = RecordingReader::open(path, &read_options(a))?;
+    let note = a.stated.stated()?.apply_to_reader(&mut reader)?;
+    if !noted.replace(true) {
+        crate::cli::warn_about_recording(path, reader.info());
+        if let Some(note) = note {
+            eprintln!("note: {}: {note}", path.display());
+        }
+    }
+    Ok(reader)
+}
+
+/// Measures `path` block by block (never loaded whole): the whole-recording features, then
+/// the compared windows.
+fn measure_path(
+    a: &DiagnoseArgs,
+    path: &Path,
+    fopts: &axlediag::features::FeatureOptions,
+    cfg: &SignatureConfig,
+) -> anyhow::Result<axlediag::diagnose::Measured> {
+    let noted = std::cell::Cell::new(false);
+    Ok(measure_file(&|| open_stated(a, path, &noted), fopts, cfg)?)
 }
 
 fn diagnose_one(
@@ -188,9 +222,8 @@ fn diagnose_one(
     out: &Path,
     report: bool,
 ) -> anyhow::Result<Done> {
-    let rec = read(a, path)?;
     let fopts = a.stated.stated()?.feature_options(ctx.feature_options());
-    let measured = measure(&rec, &fopts, &ctx.config)
+    let measured = measure_path(a, path, &fopts, &ctx.config)
         .with_context(|| format!("analyzing {}", path.display()))?;
     let (d, lib) = match baseline {
         Some(b) => diagnose_calibrated(path, &measured, b, ctx, opts),
@@ -207,9 +240,13 @@ fn diagnose_one(
         "diagnosis",
     )?;
     let report = if report {
+        // The recording's spectra for the report: the block-wise analysis `analyze` runs.
+        let noted = std::cell::Cell::new(true);
         Some(
-            axlediag::diagnose::report_evidence(&d, &rec, &lib, ctx, &fopts)
-                .and_then(|ev| axlediag::report::diagnosis::write(out, &d, &rec, &ev))
+            open_stated(a, path, &noted)
+                .and_then(|mut r| analyze_blocks(&mut r, &fopts, &BlockOptions::default()))
+                .and_then(|an| axlediag::diagnose::report_evidence(&d, an, &lib, ctx, &fopts))
+                .and_then(|ev| axlediag::report::diagnosis::write(out, &d, &ev))
                 .with_context(|| format!("writing the report of {}", path.display()))?,
         )
     } else {
@@ -254,13 +291,11 @@ pub fn run(a: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
     let ctx = a.library.context()?;
     let opts = a.library.options();
     let baseline = match &a.baseline {
-        Some(p) => {
-            let rec = read(a, p)?;
-            Some(
-                Baseline::of(&rec, &ctx)
-                    .with_context(|| format!("analyzing the baseline {}", p.display()))?,
-            )
-        }
+        Some(p) => Some(Baseline {
+            source: p.clone(),
+            measured: measure_path(a, p, &ctx.feature_options(), &ctx.config)
+                .with_context(|| format!("analyzing the baseline {}", p.display()))?,
+        }),
         None => None,
     };
     if a.input.is_dir() {
@@ -308,6 +343,13 @@ pub fn run(a: &DiagnoseArgs) -> anyhow::Result<ExitCode> {
                 .as_ref()
                 .map(|r| format!(" (skipped: {r})"))
                 .unwrap_or_default()
+        );
+    }
+    if d.segments_left_out > 0 {
+        println!(
+            "  {} later segment(s) not compared (at most {} are; they enter the whole-recording features only)",
+            d.segments_left_out,
+            axlediag::diagnose::MAX_COMPARED_SEGMENTS
         );
     }
     if !d.channels_ignored.is_empty() {

@@ -234,6 +234,7 @@ pub fn compare(
         verdict,
         baseline: None,
         channels_ignored: measured.channels_ignored.clone(),
+        segments_left_out: measured.segments_left_out,
     })
 }
 

@@ -5,12 +5,19 @@
 use crate::diagnose::{Diagnosis, Library, LibraryContext, SegmentResult};
 use crate::error::Result;
 use crate::features::{Analysis, BlockOptions, FeatureOptions, Regime, analyze_recording};
-use crate::ingest::Recording;
 use crate::model::OperatingPoint;
 use crate::model::simulate;
 
 /// Longest stretch of trajectory kept for the phase plane and 3-D plots, s.
-const TRAJECTORY_S: f64 = 0.05;
+pub const TRAJECTORY_S: f64 = 0.05;
+
+/// The stretch of model trajectory a report shows for a compared window `window_s` = (start,
+/// end), s: from the window's start, [`TRAJECTORY_S`] long (at least 10 ms, never past the
+/// window's end unless it is shorter than that).
+pub fn trajectory_window(window_s: (f64, f64)) -> (f64, f64) {
+    let t0 = window_s.0;
+    (t0, (t0 + TRAJECTORY_S).min(window_s.1.max(t0 + 0.01)))
+}
 
 /// A stretch of the nearest signature's model trajectory.
 #[derive(Debug, Clone)]
@@ -44,6 +51,15 @@ pub struct ReportEvidence {
     pub moderate_max_backlash_mm: f64,
     /// The recording's whole-file analysis.
     pub measured: Analysis,
+    /// What the nearest signature was re-synthesized over: its simulated length, s (the
+    /// compared segments' schedule, at most
+    /// [`crate::diagnose::MAX_COMPARED_SEGMENTS`] segments; the library's own signatures are as
+    /// long).
+    pub signature_s: f64,
+    /// The recording's span the compared segments cover, s: (first start, last end).
+    pub compared_span_s: (f64, f64),
+    /// Regime segments after the compared ones, not compared.
+    pub segments_left_out: usize,
     /// The nearest signature's whole-file analysis.
     pub signature: Analysis,
     /// Its model trajectory right after the most telling segment starts (none when no segment
@@ -51,16 +67,17 @@ pub struct ReportEvidence {
     pub trajectory: Option<TrajectoryStretch>,
 }
 
-/// Re-synthesizes the nearest signature of `d`, analyses it and `rec` by the same code (with
-/// `opts`, those `rec` was measured with), and
-/// simulates its model over the first [`TRAJECTORY_S`] of the segment that tells the wear levels
-/// apart most.
+/// Re-synthesizes the nearest signature of `d` (over the compared segments' schedule, as the
+/// library built it: bounded by [`crate::diagnose::MAX_COMPARED_SEGMENTS`], whatever the
+/// recording's length), analyses it by the same code as the recording (`measured`, analysed
+/// with `opts`), and simulates its model up to [`trajectory_window`] of the segment that tells
+/// the wear levels apart most, keeping only that stretch.
 ///
 /// # Errors
 /// The synthesis's, the analysis's and the model's errors.
 pub fn report_evidence(
     d: &Diagnosis,
-    rec: &Recording,
+    measured: Analysis,
     lib: &Library,
     ctx: &LibraryContext,
     opts: &FeatureOptions,
@@ -69,8 +86,8 @@ pub fn report_evidence(
     let b = lib.grid_backlash_mm[g];
     let draw = &lib.draws[r];
     let (sig_rec, _) = ctx.synthesize(&lib.key, b, draw, 0.0)?;
+    let signature_s = sig_rec.duration_s();
     let sig_model = draw.model(&ctx.model, &ctx.wear, b, ctx.config.step_s)?;
-    let measured = analyze_recording(rec, opts, &BlockOptions::default())?;
     let signature = analyze_recording(&sig_rec, opts, &BlockOptions::default())?;
     let spread = |s: &SegmentResult| {
         let lo = s
@@ -94,17 +111,15 @@ pub fn report_evidence(
         Some(seg) => {
             // Simulate the same schedule up to the end of this segment's window.
             let op = OperatingPoint::new(lib.key.speed_rpm, lib.key.schedule())?;
-            let t0 = seg.window_s.0;
-            let t1 = (t0 + TRAJECTORY_S).min(seg.window_s.1.max(t0 + 0.01));
-            let traj = simulate::simulate(&sig_model, &op, t1 + 0.001, 1)?;
-            let points: Vec<(f64, f64, f64)> = traj
-                .t_s
-                .iter()
-                .zip(&traj.x_m)
-                .zip(&traj.xdot_m_s)
-                .filter(|((t, _), _)| **t >= t0 && **t <= t1)
-                .map(|((t, x), v)| (x * 1e3, *v, *t))
-                .collect();
+            let (t0, t1) = trajectory_window(seg.window_s);
+            // Only the stretch is kept: the run before it is integrated, not stored.
+            let mut points: Vec<(f64, f64, f64)> = Vec::new();
+            simulate::run_with(&sig_model, &op, t1 + 0.001, |sys, t, y, exc| {
+                if t >= t0 && t <= t1 {
+                    let (x, v) = sys.relative(y, exc);
+                    points.push((x * 1e3, v, t));
+                }
+            })?;
             Some(TrajectoryStretch {
                 segment: seg.index,
                 regime: seg.regime,
@@ -123,6 +138,12 @@ pub fn report_evidence(
         light_max_backlash_mm: ctx.wear.light_max_backlash_mm,
         moderate_max_backlash_mm: ctx.wear.moderate_max_backlash_mm,
         measured,
+        signature_s,
+        compared_span_s: (
+            d.segments.first().map_or(0.0, |s| s.t_start_s),
+            d.segments.last().map_or(0.0, |s| s.t_end_s),
+        ),
+        segments_left_out: d.segments_left_out,
         signature,
         trajectory,
     })

@@ -6,14 +6,14 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
-use super::mesh_order::{MeshOrderCheck, mesh_order_check};
+use super::mesh_order::{MeshOrderCheck, mesh_order_check_samples};
 use super::settings::SignatureConfig;
 use crate::error::{Error, Result};
 use crate::features::{
-    ChannelFeatures, FeatureId, FeatureOptions, Features, GearMetric, Regime, RegimeSegment,
-    features_of,
+    BlockOptions, ChannelFeatures, FeatureId, FeatureOptions, Features, GearMetric, Products,
+    Regime, RegimeSegment, analyze_blocks_for, features_of,
 };
-use crate::ingest::{Channel, ChannelKind, Recording};
+use crate::ingest::{Channel, ChannelKind, ChannelSpec, Recording, RecordingReader};
 
 /// Shortest window compared, s.
 const MIN_WINDOW_S: f64 = 0.25;
@@ -60,8 +60,11 @@ pub struct MeasuredSegment {
 pub struct Measured {
     /// Features of the whole recording (operating point, spectra-level indicators).
     pub features: Features,
-    /// The segments, in time order.
+    /// The segments compared, in time order (at most [`MAX_COMPARED_SEGMENTS`]).
     pub segments: Vec<MeasuredSegment>,
+    /// Regime segments after the compared ones, not compared.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub segments_left_out: usize,
     /// The strongest integer-order line against the model's mesh order (`None` without an
     /// accelerometer or a speed).
     #[serde(default)]
@@ -70,6 +73,10 @@ pub struct Measured {
     /// nor a map `role`): not compared.
     #[serde(default)]
     pub channels_ignored: Vec<String>,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 /// The part `[t0_s, t1_s)` of a recording (all channels).
@@ -190,6 +197,7 @@ pub(super) fn constants_text() -> String {
         ("BURST_OCCUPIED", BURST_OCCUPIED),
         ("BURST_RATE_OFFSET", BURST_RATE_OFFSET),
         ("BURST_OCCUPANCY_OFFSET", BURST_OCCUPANCY_OFFSET),
+        ("MAX_COMPARED_SEGMENTS", MAX_COMPARED_SEGMENTS as f64),
     ]
     .iter()
     .map(|(name, v)| format!("{name}={v:?}\n"))
@@ -236,16 +244,105 @@ fn regime_segments(f: &Features) -> Vec<RegimeSegment> {
     }
 }
 
-fn mean_torque(rec: &Recording, t0: f64, t1: f64) -> Option<f64> {
-    let ch = rec.input_torque()?;
-    let fs = rec.sample_rate_hz;
-    let n = ch.samples.len();
-    let a = ((t0 * fs).round().max(0.0) as usize).min(n);
-    let b = ((t1 * fs).round().max(0.0) as usize).clamp(a, n);
+/// Frame `round(t_s · fs)`, at least 0.
+fn frame_at(t_s: f64, fs: f64) -> usize {
+    (t_s * fs).round().max(0.0) as usize
+}
+
+/// The mean of `x` (frames from `first` on) over frames `[round(t0·fs), round(t1·fs))`, cut at
+/// `x`'s end (as the recording's own end cuts it).
+fn mean_over(x: &[f64], first: usize, fs: f64, (t0, t1): (f64, f64)) -> Option<f64> {
+    let n = first + x.len();
+    let a = frame_at(t0, fs).min(n);
+    let b = frame_at(t1, fs).clamp(a, n);
     if b <= a {
         return None;
     }
-    Some(ch.samples[a..b].iter().sum::<f64>() / (b - a) as f64)
+    Some(x[a - first..b - first].iter().sum::<f64>() / (b - a) as f64)
+}
+
+/// Most regime segments compared (from the recording's start). The signature library simulates
+/// every compared segment, so this bounds the library's (and the report's) model time: 12
+/// segments are four drive-coast-float cycles, ≈ 15 s of simulated bench per signature. Later
+/// segments enter the whole-recording features only.
+pub const MAX_COMPARED_SEGMENTS: usize = 12;
+
+/// The segments compared: the first [`MAX_COMPARED_SEGMENTS`]; and how many were left out.
+pub fn compared_segments(mut all: Vec<RegimeSegment>) -> (Vec<RegimeSegment>, usize) {
+    let left_out = all.len().saturating_sub(MAX_COMPARED_SEGMENTS);
+    all.truncate(MAX_COMPARED_SEGMENTS);
+    (all, left_out)
+}
+
+/// Frames of a recording for the compared windows, asked for in time order (each request
+/// starts no earlier than the one before): a recording in memory, or a file read forward.
+trait WindowFrames {
+    /// Frames `[a, b)` of every channel, cut at the recording's end.
+    fn frames(&mut self, a: usize, b: usize) -> Result<Vec<Vec<f64>>>;
+}
+
+/// A recording in memory.
+struct InMemory<'a>(&'a Recording);
+
+impl WindowFrames for InMemory<'_> {
+    fn frames(&mut self, a: usize, b: usize) -> Result<Vec<Vec<f64>>> {
+        let n = self.0.frames();
+        let a = a.min(n);
+        let b = b.clamp(a, n);
+        Ok(self
+            .0
+            .channels
+            .iter()
+            .map(|c| c.samples[a..b].to_vec())
+            .collect())
+    }
+}
+
+/// Frames read per call when a file is read forward.
+const READ_CHUNK_FRAMES: usize = 1 << 16;
+
+/// A file read forward: frames before the latest request's start are dropped.
+struct Forward {
+    reader: RecordingReader,
+    buf: Vec<Vec<f64>>,
+    /// Absolute index of `buf[_][0]`.
+    first: usize,
+    eof: bool,
+}
+
+impl WindowFrames for Forward {
+    fn frames(&mut self, a: usize, b: usize) -> Result<Vec<Vec<f64>>> {
+        let a = a.max(self.first);
+        let drop = (a - self.first).min(self.buf[0].len());
+        for c in &mut self.buf {
+            c.drain(..drop);
+        }
+        self.first += drop;
+        // Skip to `a` without keeping what lies before it.
+        while !self.eof && self.first < a {
+            let want = (a - self.first).min(READ_CHUNK_FRAMES);
+            let n = self.reader.next_block_into(&mut self.buf, want)?;
+            if n == 0 {
+                self.eof = true;
+            }
+            self.first += n;
+            self.buf.iter_mut().for_each(Vec::clear);
+        }
+        while !self.eof && self.first + self.buf[0].len() < b {
+            let want = (b - self.first - self.buf[0].len()).min(READ_CHUNK_FRAMES);
+            if self.reader.next_block_into(&mut self.buf, want)? == 0 {
+                self.eof = true;
+            }
+        }
+        let end = self.first + self.buf[0].len();
+        let a = a.min(end);
+        let b = b.clamp(a, end);
+        Ok(self
+            .buf
+            .iter()
+            .map(|c| c[a - self.first..b - self.first].to_vec())
+            .collect())
+    }
 }
 
 /// Cuts a recording into regime segments and computes each segment's window features
@@ -256,9 +353,73 @@ fn mean_torque(rec: &Recording, t0: f64, t1: f64) -> Option<f64> {
 /// A window whose own analysis fails is kept with its `failure` set.
 pub fn measure(rec: &Recording, opts: &FeatureOptions, cfg: &SignatureConfig) -> Result<Measured> {
     // Checked before the whole analysis, so a recording without torque fails fast.
-    check_torque(rec)?;
+    let specs = specs_of(rec);
+    check_torque(&rec.source, &specs)?;
     let features = features_of(rec, opts)?;
-    segments_of(rec, features, opts, cfg)
+    segments_of(
+        &header_of(rec),
+        &specs,
+        features,
+        opts,
+        cfg,
+        &mut InMemory(rec),
+    )
+}
+
+/// As [`measure`], for a file read block by block and never held whole: `open` is called twice,
+/// once for the whole-recording features (the block-wise analysis `analyze` runs, 10 s
+/// blocks) and once to read the compared windows (each at most `cfg.window_s`) and the first
+/// 16 s the mesh-order check transforms. Memory is a block and a window, whatever the length.
+///
+/// # Errors
+/// `open`'s; else as [`measure`].
+pub fn measure_file(
+    open: &dyn Fn() -> Result<RecordingReader>,
+    opts: &FeatureOptions,
+    cfg: &SignatureConfig,
+) -> Result<Measured> {
+    let mut reader = open()?;
+    let info = reader.info().clone();
+    check_torque(&info.source, &info.channels)?;
+    let features = analyze_blocks_for(
+        &mut reader,
+        opts,
+        &BlockOptions::default(),
+        Products::FeaturesOnly,
+    )?
+    .features;
+    measure_file_with(open, features, opts, cfg)
+}
+
+/// As [`measure_file`], with the whole recording's features already computed (e.g. by a
+/// block-wise analysis, as `monitor` runs): `open` is called once, for the windows.
+///
+/// # Errors
+/// As [`measure_file`].
+pub fn measure_file_with(
+    open: &dyn Fn() -> Result<RecordingReader>,
+    features: Features,
+    opts: &FeatureOptions,
+    cfg: &SignatureConfig,
+) -> Result<Measured> {
+    let reader = open()?;
+    let info = reader.info().clone();
+    check_torque(&info.source, &info.channels)?;
+    let header = Recording {
+        source: info.source.clone(),
+        sample_rate_hz: info.sample_rate_hz,
+        start_time: info.start_time.clone(),
+        axle_serial: info.axle_serial.clone(),
+        layout: info.layout.clone(),
+        channels: Vec::new(),
+    };
+    let mut src = Forward {
+        buf: vec![Vec::new(); info.channels.len()],
+        reader,
+        first: 0,
+        eof: false,
+    };
+    segments_of(&header, &info.channels, features, opts, cfg, &mut src)
 }
 
 /// The options of the compared windows: where the speed was estimated from the vibration (no
@@ -278,10 +439,26 @@ fn window_options(opts: &FeatureOptions, features: &Features) -> FeatureOptions 
     }
 }
 
-fn check_torque(rec: &Recording) -> Result<()> {
-    if rec.first_of_kind(ChannelKind::Torque).is_none() {
+fn specs_of(rec: &Recording) -> Vec<ChannelSpec> {
+    rec.channels.iter().map(|c| c.spec.clone()).collect()
+}
+
+/// `rec` without its channels (what a window copies besides the samples).
+fn header_of(rec: &Recording) -> Recording {
+    Recording {
+        source: rec.source.clone(),
+        sample_rate_hz: rec.sample_rate_hz,
+        start_time: rec.start_time.clone(),
+        axle_serial: rec.axle_serial.clone(),
+        layout: rec.layout.clone(),
+        channels: Vec::new(),
+    }
+}
+
+fn check_torque(source: &std::path::Path, specs: &[ChannelSpec]) -> Result<()> {
+    if !specs.iter().any(|c| c.kind == ChannelKind::Torque) {
         return Err(Error::Diagnose(DiagnoseError::NotDiagnosable {
-            path: rec.source.clone(),
+            path: source.to_path_buf(),
             what: "torque channel".into(),
             expected: "a channel of kind `torque` (the input torque splits the run into drive/coast/float)".into(),
             got: "none in the channel map (state it with --torque-nm or --torque-schedule)".into(),
@@ -301,28 +478,38 @@ pub fn measure_with(
     opts: &FeatureOptions,
     cfg: &SignatureConfig,
 ) -> Result<Measured> {
-    check_torque(rec)?;
-    segments_of(rec, features, opts, cfg)
+    let specs = specs_of(rec);
+    check_torque(&rec.source, &specs)?;
+    segments_of(
+        &header_of(rec),
+        &specs,
+        features,
+        opts,
+        cfg,
+        &mut InMemory(rec),
+    )
 }
 
-/// The segments and window features of a recording whose torque channel was checked.
+/// The segments and window features of a recording whose torque channel was checked: `header`
+/// is the recording without its channels, `specs` its channels, `src` serves the frames.
 fn segments_of(
-    rec: &Recording,
+    header: &Recording,
+    specs: &[ChannelSpec],
     features: Features,
     opts: &FeatureOptions,
     cfg: &SignatureConfig,
+    src: &mut dyn WindowFrames,
 ) -> Result<Measured> {
     let opts = &window_options(opts, &features);
-    let (known, channels_ignored): (Vec<&Channel>, Vec<&Channel>) = rec
-        .channels_of_kind(ChannelKind::Acceleration)
-        .partition(|c| c.spec.role().is_some());
-    let channels_ignored: Vec<String> = channels_ignored
+    let fs = header.sample_rate_hz;
+    let (known, channels_ignored): (Vec<&ChannelSpec>, Vec<&ChannelSpec>) = specs
         .iter()
-        .map(|c| c.spec.name.clone())
-        .collect();
+        .filter(|c| c.kind == ChannelKind::Acceleration)
+        .partition(|c| c.role().is_some());
+    let channels_ignored: Vec<String> = channels_ignored.iter().map(|c| c.name.clone()).collect();
     if known.is_empty() {
         return Err(Error::Diagnose(DiagnoseError::NotDiagnosable {
-            path: rec.source.clone(),
+            path: header.source.clone(),
             what: "accelerometer channels".into(),
             expected: "at least one accelerometer the model knows: named acc_pinion, acc_ring or acc_diff, or given `role = \"pinion_bearing\"`, `\"ring_gear_bearing\"` or `\"differential\"` in the channel map".into(),
             got: if channels_ignored.is_empty() {
@@ -332,8 +519,26 @@ fn segments_of(
             },
         }));
     }
+    // The mesh-order check reads the recording's start: asked for first (requests go forward).
+    let mesh_order = match specs
+        .iter()
+        .position(|c| c.kind == ChannelKind::Acceleration)
+    {
+        Some(acc) => {
+            let head = src.frames(0, super::mesh_order::MAX_SAMPLES)?;
+            mesh_order_check_samples(
+                &head[acc],
+                fs,
+                features.operating_point.speed_rpm_mean,
+                opts.kinematics.z_pinion,
+            )
+        }
+        None => None,
+    };
+    let torque_idx = crate::ingest::input_torque_index(specs);
+    let (compared, segments_left_out) = compared_segments(regime_segments(&features));
     let mut segments = Vec::new();
-    for (i, s) in regime_segments(&features).into_iter().enumerate() {
+    for (i, s) in compared.into_iter().enumerate() {
         // The first segment's window starts after the recording's start-up (DAQ filters, or a
         // model started from static equilibrium); later windows start at their reversal.
         let w0 = if i == 0 {
@@ -343,9 +548,28 @@ fn segments_of(
         };
         let w1 = s.t_end_s.min(w0 + cfg.window_s).max(w0);
         let torque_from = (w0 + TORQUE_SETTLE_S).min(w1);
-        let torque_nm =
-            mean_torque(rec, torque_from, w1.max(torque_from + 0.05)).unwrap_or(f64::NAN);
-        let window = compared_channels(slice(rec, w0, w1));
+        let torque_to = w1.max(torque_from + 0.05);
+        // The window and the torque's averaging span, read once.
+        let a = frame_at(w0, fs);
+        let frames = src.frames(a, frame_at(w1, fs).max(frame_at(torque_to, fs)))?;
+        let torque_nm = torque_idx
+            .and_then(|t| mean_over(&frames[t], a, fs, (torque_from, torque_to)))
+            .unwrap_or(f64::NAN);
+        let got = frames.first().map_or(0, Vec::len);
+        let b = frame_at(w1, fs).clamp(a, a + got);
+        let mut window = header.clone();
+        window.channels = specs
+            .iter()
+            .zip(frames)
+            .map(|(spec, mut samples)| {
+                samples.truncate(b - a);
+                Channel {
+                    spec: spec.clone(),
+                    samples,
+                }
+            })
+            .collect();
+        let window = compared_channels(window);
         let analysed = if w1 - w0 < MIN_WINDOW_S {
             Err(Error::TooShort {
                 what: format!("ms of the {} segment's window", s.regime.as_str()),
@@ -391,14 +615,10 @@ fn segments_of(
         });
     }
     add_level_ratios(&mut segments);
-    let mesh_order = mesh_order_check(
-        rec,
-        features.operating_point.speed_rpm_mean,
-        opts.kinematics.z_pinion,
-    );
     Ok(Measured {
         features,
         segments,
+        segments_left_out,
         mesh_order,
         channels_ignored,
     })

@@ -8,7 +8,7 @@ use crate::dsp::spectrum::{SpectrumOptions, amplitude_spectrum};
 use crate::ingest::{ChannelKind, Recording};
 
 /// Longest stretch transformed, samples (2^16: 16 s at 4 kHz, bins of 0.06 Hz).
-const MAX_SAMPLES: usize = 1 << 16;
+pub(super) const MAX_SAMPLES: usize = 1 << 16;
 /// Lowest integer order searched: orders 1 and 2 are the shaft's own (run-out, misalignment).
 const MIN_ORDER: u32 = 3;
 /// Highest integer order searched.
@@ -38,13 +38,23 @@ pub struct MeshOrderCheck {
 /// `None` when there is no accelerometer, no usable speed, or no mesh harmonic below Nyquist.
 pub fn mesh_order_check(rec: &Recording, speed_rpm: f64, z_pinion: u32) -> Option<MeshOrderCheck> {
     let ch = rec.first_of_kind(ChannelKind::Acceleration)?;
-    let fs = rec.sample_rate_hz;
+    mesh_order_check_samples(&ch.samples, rec.sample_rate_hz, speed_rpm, z_pinion)
+}
+
+/// As [`mesh_order_check`], on the first accelerometer's samples `x` at `fs` Hz (only the
+/// first 2¹⁶ are transformed).
+pub fn mesh_order_check_samples(
+    x: &[f64],
+    fs: f64,
+    speed_rpm: f64,
+    z_pinion: u32,
+) -> Option<MeshOrderCheck> {
     let f_shaft = speed_rpm / 60.0;
     if !(f_shaft.is_finite() && f_shaft > 0.0 && z_pinion > 0) {
         return None;
     }
-    let n = ch.samples.len().min(MAX_SAMPLES);
-    let spec = amplitude_spectrum(&ch.samples[..n], fs, SpectrumOptions::default()).ok()?;
+    let n = x.len().min(MAX_SAMPLES);
+    let spec = amplitude_spectrum(&x[..n], fs, SpectrumOptions::default()).ok()?;
     let df = spec.resolution_hz();
     if df <= 0.0 {
         return None;

@@ -82,16 +82,18 @@ pub use build::{LibraryContext, Signature, SignatureSegment, build};
 pub use cache::{CACHE_FORMAT, CacheStatus, Library, default_cache_dir, library};
 pub use compare::compare;
 pub use draws::Draw;
-pub use evidence::{ReportEvidence, TrajectoryStretch, report_evidence};
+pub use evidence::{
+    ReportEvidence, TRAJECTORY_S, TrajectoryStretch, report_evidence, trajectory_window,
+};
 pub use fit::{
     ChannelSwap, Deviation, FIT_P_MIN, FitCheck, LEVEL_MARGIN, RANGE_MARGIN_SPREADS, SegmentFit,
 };
 pub use key::{CODE_VERSION, CodeVersion, LibraryKey, SegmentPlan, TRANSITION_S, phase_kind};
 pub use measure::{
-    FeatureVector, Measured, MeasuredSegment, feature_vector, measure, measure_with, slice,
-    vector_schema,
+    FeatureVector, MAX_COMPARED_SEGMENTS, Measured, MeasuredSegment, compared_segments,
+    feature_vector, measure, measure_file, measure_file_with, measure_with, slice, vector_schema,
 };
-pub use mesh_order::{MeshOrderCheck, mesh_order_check};
+pub use mesh_order::{MeshOrderCheck, mesh_order_check, mesh_order_check_samples};
 pub use result::{
     BaselineUse, DiagnoseOptions, Diagnosis, FeatureEvidence, PairObservability, SegmentResult,
     Verdict,

@@ -159,6 +159,14 @@ pub struct Diagnosis {
     pub baseline: Option<BaselineUse>,
     /// Accelerometers not compared: no role the model knows (see the channel map's `role`).
     pub channels_ignored: Vec<String>,
+    /// Regime segments after the first [`crate::diagnose::MAX_COMPARED_SEGMENTS`], not compared
+    /// (they enter the whole-recording features only).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub segments_left_out: usize,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 /// How a baseline recording calibrated a diagnosis.

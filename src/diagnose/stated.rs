@@ -9,7 +9,7 @@
 
 use crate::error::{Error, Result};
 use crate::features::{FeatureOptions, SPEED_RANGE_RPM};
-use crate::ingest::{Channel, ChannelKind, ChannelSpec, Recording, SensorRole};
+use crate::ingest::{Channel, ChannelKind, ChannelSpec, Recording, RecordingReader, SensorRole};
 use crate::model::schedule::{CYCLE_TRANSITION_S, PhaseKind, TorquePhase, TorqueSchedule};
 
 /// Largest stated torque, N·m (as the model's operating point).
@@ -146,36 +146,70 @@ impl Stated {
     /// [`Error::InvalidArgument`] when the recording has a torque channel of its own (the
     /// measured torque is what the run did; a stated one would hide it).
     pub fn apply(&self, rec: &mut Recording) -> Result<Option<String>> {
+        let specs: Vec<ChannelSpec> = rec.channels.iter().map(|c| c.spec.clone()).collect();
+        let (said, torque) = self.plan(&rec.source, &specs)?;
+        if let Some((spec, schedule)) = torque {
+            let fs = rec.sample_rate_hz;
+            let samples: Vec<f64> = (0..rec.frames())
+                .map(|i| schedule.torque_nm(i as f64 / fs))
+                .collect();
+            rec.channels.push(Channel { spec, samples });
+        }
+        Ok(said)
+    }
+
+    /// As [`Self::apply`], for a recording read block by block: the stated torque becomes a
+    /// computed channel of the reader (the same samples [`Self::apply`] adds).
+    ///
+    /// # Errors
+    /// As [`Self::apply`].
+    pub fn apply_to_reader(&self, reader: &mut RecordingReader) -> Result<Option<String>> {
+        let info = reader.info();
+        let (said, torque) = self.plan(&info.source, &info.channels)?;
+        if let Some((spec, schedule)) = torque {
+            reader.add_computed_channel(spec, Box::new(move |t| schedule.torque_nm(t)));
+        }
+        Ok(said)
+    }
+
+    /// What is stated for a recording of `channels` (for the terminal), and the torque channel to
+    /// add.
+    fn plan(
+        &self,
+        source: &std::path::Path,
+        channels: &[ChannelSpec],
+    ) -> Result<(Option<String>, StatedTorque)> {
         let mut said = Vec::new();
+        let has_kind = |k: ChannelKind| channels.iter().any(|c| c.kind == k);
         if let Some(n) = self.speed_rpm {
-            said.push(if rec.first_of_kind(ChannelKind::Tacho).is_some() {
+            said.push(if has_kind(ChannelKind::Tacho) {
                 format!("speed {n} rpm stated, the tacho measured it")
             } else {
                 format!("speed stated {n} rpm (refined from the mesh family)")
             });
         }
+        let mut torque = None;
         if let Some(schedule) = &self.torque {
-            if let Some(t) = rec.first_of_kind(ChannelKind::Torque) {
+            if let Some(t) = channels.iter().find(|c| c.kind == ChannelKind::Torque) {
                 return Err(bad(
                     "--torque-nm/--torque-schedule",
-                    format!("given for {}", rec.source.display()),
+                    format!("given for {}", source.display()),
                     format!(
                         "a recording without a torque channel (this one has `{}`)",
-                        t.spec.name
+                        t.name
                     ),
                 ));
             }
-            if rec.channel(SensorRole::InputTorque.model_name()).is_some() {
+            if channels
+                .iter()
+                .any(|c| c.name == SensorRole::InputTorque.model_name())
+            {
                 return Err(bad(
                     "--torque-nm/--torque-schedule",
-                    format!("given for {}", rec.source.display()),
+                    format!("given for {}", source.display()),
                     "a recording with no channel named torque_in",
                 ));
             }
-            let fs = rec.sample_rate_hz;
-            let samples: Vec<f64> = (0..rec.frames())
-                .map(|i| schedule.torque_nm(i as f64 / fs))
-                .collect();
             let mut spec = ChannelSpec::new(
                 SensorRole::InputTorque.model_name(),
                 ChannelKind::Torque,
@@ -183,7 +217,6 @@ impl Stated {
             );
             spec.role = Some(SensorRole::InputTorque);
             spec.position = Some("stated (no torque channel recorded)".into());
-            rec.channels.push(Channel { spec, samples });
             said.push(match schedule {
                 TorqueSchedule::Constant(t) => format!("input torque stated {t} N·m"),
                 TorqueSchedule::Cycle { phases, .. } => format!(
@@ -199,10 +232,14 @@ impl Stated {
                         .join(", ")
                 ),
             });
+            torque = Some((spec, schedule.clone()));
         }
-        Ok((!said.is_empty()).then(|| said.join("; ")))
+        Ok(((!said.is_empty()).then(|| said.join("; ")), torque))
     }
 }
+
+/// A torque channel to add: its description and the schedule its samples follow.
+type StatedTorque = Option<(ChannelSpec, TorqueSchedule)>;
 
 #[cfg(test)]
 mod tests {

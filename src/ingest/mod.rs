@@ -19,8 +19,8 @@ pub mod wav;
 
 pub use self::csv::write_csv;
 pub use recording::{
-    ReadOptions, RecordingInfo, RecordingReader, SAMPLE_RATE_RANGE_HZ, is_recording_file_name,
-    read_recording, read_recording_from, states_own_metadata,
+    ChannelFn, ReadOptions, RecordingInfo, RecordingReader, SAMPLE_RATE_RANGE_HZ,
+    is_recording_file_name, read_recording, read_recording_from, states_own_metadata,
 };
 pub use wav::{ReadSeek, WavSampleFormat, write_wav};
 

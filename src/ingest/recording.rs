@@ -69,6 +69,15 @@ pub struct RecordingReader {
     info: RecordingInfo,
     source: Source,
     frames_read: u64,
+    /// Channels computed from the time rather than read (after the file's own, in `info`).
+    computed: Vec<ComputedChannel>,
+}
+
+/// A channel's samples as a function of the time from the start, s.
+pub type ChannelFn = Box<dyn Fn(f64) -> f64 + Send>;
+
+struct ComputedChannel {
+    f: ChannelFn,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -337,6 +346,7 @@ impl RecordingReader {
             },
             source: Source::Uff(uff),
             frames_read: 0,
+            computed: Vec::new(),
         })
     }
 
@@ -371,6 +381,7 @@ impl RecordingReader {
             },
             source: Source::Tdms(tdms),
             frames_read: 0,
+            computed: Vec::new(),
         })
     }
 
@@ -406,6 +417,7 @@ impl RecordingReader {
             },
             source: Source::Mdf4(mdf),
             frames_read: 0,
+            computed: Vec::new(),
         })
     }
 
@@ -439,6 +451,7 @@ impl RecordingReader {
             },
             source: Source::Wav(wav),
             frames_read: 0,
+            computed: Vec::new(),
         })
     }
 
@@ -485,6 +498,7 @@ impl RecordingReader {
             },
             source: Source::Csv(csv),
             frames_read: 0,
+            computed: Vec::new(),
         })
     }
 
@@ -538,15 +552,29 @@ impl RecordingReader {
                 allowed: format!("{} buffers, one per channel", self.info.channels.len()),
             });
         }
+        let (own, extra) = out.split_at_mut(out.len() - self.computed.len());
         let n = match &mut self.source {
-            Source::Wav(w) => w.read_into(out, max_frames)?,
-            Source::Csv(c) => c.read_into(out, max_frames)?,
-            Source::Tdms(t) => t.read_into(out, max_frames)?,
-            Source::Uff(u) => u.read_into(out, max_frames)?,
-            Source::Mdf4(m) => m.read_into(out, max_frames)?,
+            Source::Wav(w) => w.read_into(own, max_frames)?,
+            Source::Csv(c) => c.read_into(own, max_frames)?,
+            Source::Tdms(t) => t.read_into(own, max_frames)?,
+            Source::Uff(u) => u.read_into(own, max_frames)?,
+            Source::Mdf4(m) => m.read_into(own, max_frames)?,
         };
+        let fs = self.info.sample_rate_hz;
+        for (c, v) in self.computed.iter().zip(extra) {
+            let i0 = self.frames_read;
+            v.extend((0..n as u64).map(|i| (c.f)((i0 + i) as f64 / fs)));
+        }
         self.frames_read += n as u64;
         Ok(n)
+    }
+
+    /// Adds a channel computed from the time from the start (s), after the file's own channels:
+    /// e.g. a stated torque schedule for a recording without a torque channel. Its samples are
+    /// those a whole-file read with the channel pushed afterwards would hold, `f(i / fs)`.
+    pub fn add_computed_channel(&mut self, spec: ChannelSpec, f: ChannelFn) {
+        self.info.channels.push(spec);
+        self.computed.push(ComputedChannel { f });
     }
 }
 

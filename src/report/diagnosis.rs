@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use crate::diagnose::{Diagnosis, FitCheck, ReportEvidence};
 use crate::error::Result;
-use crate::ingest::{ChannelKind, Recording};
+use crate::ingest::ChannelKind;
 use crate::model::wear::WearClass;
 use crate::report::html::{HtmlPage, Tone};
 use crate::report::plot::{LinePlot, Marker, Series, Trajectory3d};
@@ -33,9 +33,32 @@ fn f3(x: f64) -> String {
     }
 }
 
-fn first_acc(rec: &Recording) -> Option<String> {
-    rec.first_of_kind(ChannelKind::Acceleration)
-        .map(|c| c.spec.name.clone())
+/// The recording's first accelerometer, from its analysis (channels in file order).
+fn first_acc(an: &crate::features::Analysis) -> Option<String> {
+    an.features
+        .channels
+        .iter()
+        .find(|c| c.kind == ChannelKind::Acceleration)
+        .map(|c| c.channel.clone())
+}
+
+/// What the comparison and the re-synthesized signature cover, in one sentence.
+fn compared_text(ev: &ReportEvidence) -> String {
+    let (t0, t1) = ev.compared_span_s;
+    let left_out = if ev.segments_left_out > 0 {
+        format!(
+            "; the {} later segments are not compared (at most {} are; they enter the whole-recording features only)",
+            ev.segments_left_out,
+            crate::diagnose::MAX_COMPARED_SEGMENTS
+        )
+    } else {
+        String::new()
+    };
+    format!(
+        "Compared: the segments from {t0:.2} s to {t1:.2} s of the recording{left_out}. The nearest signature shown was re-synthesized over their schedule ({:.2} s of simulated bench), and its trajectory over {:.0} ms of the most telling segment.",
+        ev.signature_s,
+        1e3 * crate::diagnose::TRAJECTORY_S
+    )
 }
 
 /// Writes `report.html` and its figures into `dir`; returns the page's path. `ev` is the nearest
@@ -43,7 +66,7 @@ fn first_acc(rec: &Recording) -> Option<String> {
 ///
 /// # Errors
 /// Plot and I/O errors, naming the file.
-pub fn write(dir: &Path, d: &Diagnosis, rec: &Recording, ev: &ReportEvidence) -> Result<PathBuf> {
+pub fn write(dir: &Path, d: &Diagnosis, ev: &ReportEvidence) -> Result<PathBuf> {
     std::fs::create_dir_all(dir).map_err(|e| crate::Error::io(dir, e))?;
     let name = d
         .source
@@ -117,6 +140,7 @@ pub fn write(dir: &Path, d: &Diagnosis, rec: &Recording, ev: &ReportEvidence) ->
 
     // ---- operating point and segments
     page.heading("Operating point and segments");
+    page.paragraph(&compared_text(ev));
     let rows: Vec<Vec<String>> = d
         .segments
         .iter()
@@ -195,7 +219,7 @@ pub fn write(dir: &Path, d: &Diagnosis, rec: &Recording, ev: &ReportEvidence) ->
     // ---- spectra: measured vs nearest signature
     let (meas_an, sig_an, r) = (&ev.measured, &ev.signature, d.nearest.1);
     page.heading("Measured and nearest-signature spectra");
-    if let Some(ch) = first_acc(rec) {
+    if let Some(ch) = first_acc(meas_an) {
         let series = |an: &crate::features::Analysis, label: &str| {
             an.spectra.iter().find(|s| s.channel == ch).map(|s| Series {
                 name: label.to_string(),
@@ -208,7 +232,7 @@ pub fn write(dir: &Path, d: &Diagnosis, rec: &Recording, ev: &ReportEvidence) ->
             })
         };
         let mesh_hz = f64::from(ev.z_pinion) * d.speed_rpm / 60.0;
-        let nyq = 0.5 * rec.sample_rate_hz;
+        let nyq = 0.5 * meas_an.features.sample_rate_hz;
         let markers = (1..=4)
             .map(|h| h as f64 * mesh_hz)
             .filter(|f| *f < nyq)
