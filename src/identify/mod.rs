@@ -22,7 +22,7 @@ use crate::diagnose::LibraryContext;
 use crate::dsp::order_cut::{OrderTrack, track_orders};
 use crate::dsp::tacho::{TachoOptions, TachoResult, analyze_tacho};
 use crate::error::{DiagnoseError, Error, Result};
-use crate::ingest::{Channel, ChannelKind, Recording};
+use crate::ingest::{Channel, ChannelKind, Recording, RecordingReader};
 use crate::model::schedule::SpeedProfile;
 use crate::progress::Progress;
 
@@ -306,6 +306,90 @@ fn smoothed_speeds(t: &TachoResult) -> Vec<(f64, f64)> {
             (sp[i].0, m)
         })
         .collect()
+}
+
+/// Tacho read per screening chunk by [`is_calibration_file`], s.
+const SCREEN_CHUNK_S: f64 = 60.0;
+
+/// [`is_calibration`] of a file read block by block (`open` may be called twice), holding its
+/// tacho channel whole only when a screen allows a run-up: the per-revolution speeds of each
+/// minute of tacho, analysed alone, must span at least half [`MIN_RUNUP_RISE`] over the
+/// recording (the smoothed speeds [`is_calibration`] compares are means of per-revolution
+/// speeds, so they span no more). A chunk whose tacho cannot be analysed alone sends the
+/// recording to the exact test.
+///
+/// # Errors
+/// The reader's errors.
+pub fn is_calibration_file(open: &dyn Fn() -> Result<RecordingReader>) -> Result<bool> {
+    let mut reader = open()?;
+    let info = reader.info().clone();
+    let Some(k) = info
+        .channels
+        .iter()
+        .position(|c| c.kind == ChannelKind::Tacho)
+    else {
+        return Ok(false);
+    };
+    let fs = info.sample_rate_hz;
+    let chunk = ((SCREEN_CHUNK_S * fs).round() as usize).max(1);
+    let mut buf = vec![Vec::new(); info.channels.len()];
+    let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+    let mut screened = true;
+    loop {
+        buf.iter_mut().for_each(Vec::clear);
+        let mut n = 0;
+        while n < chunk {
+            let got = reader.next_block_into(&mut buf, chunk - n)?;
+            if got == 0 {
+                break;
+            }
+            n += got;
+        }
+        if n == 0 {
+            break;
+        }
+        let tacho = Channel {
+            spec: info.channels[k].clone(),
+            samples: std::mem::take(&mut buf[k]),
+        };
+        match tacho_speed(&tacho, fs) {
+            Ok(t) => {
+                for &(_, v) in &t.speed_rpm_per_rev {
+                    lo = lo.min(v);
+                    hi = hi.max(v);
+                }
+            }
+            Err(_) => screened = false,
+        }
+        buf[k] = tacho.samples;
+    }
+    if screened && lo > 0.0 && hi.is_finite() && hi / lo - 1.0 < 0.5 * MIN_RUNUP_RISE {
+        return Ok(false);
+    }
+    // The exact test, on the whole tacho channel.
+    let mut reader = open()?;
+    let mut tacho = Vec::with_capacity(
+        info.total_frames
+            .and_then(|t| usize::try_from(t).ok())
+            .unwrap_or(0),
+    );
+    buf.iter_mut().for_each(Vec::clear);
+    while reader.next_block_into(&mut buf, 1 << 16)? > 0 {
+        tacho.extend_from_slice(&buf[k]);
+        buf.iter_mut().for_each(Vec::clear);
+    }
+    let rec = Recording {
+        source: info.source,
+        sample_rate_hz: fs,
+        start_time: info.start_time,
+        axle_serial: info.axle_serial,
+        layout: info.layout,
+        channels: vec![Channel {
+            spec: info.channels[k].clone(),
+            samples: tacho,
+        }],
+    };
+    Ok(is_calibration(&rec))
 }
 
 /// Whether `rec` holds a run-up (a tacho whose smoothed speed rises by at least

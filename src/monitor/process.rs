@@ -56,6 +56,24 @@ impl ReadPlan {
         Ok(rec)
     }
 
+    /// Opens `path` block by block, with the stated torque as a computed channel when it has
+    /// no torque channel (the samples [`Self::read`] adds).
+    ///
+    /// # Errors
+    /// The reader's errors.
+    pub fn open(&self, path: &std::path::Path) -> Result<RecordingReader> {
+        let mut reader = RecordingReader::open(path, &self.options_for(path))?;
+        if !reader
+            .info()
+            .channels
+            .iter()
+            .any(|c| c.kind == ChannelKind::Torque)
+        {
+            self.stated.apply_to_reader(&mut reader)?;
+        }
+        Ok(reader)
+    }
+
     /// `base` with the stated speed as the hint (a tacho, where there is one, measures it).
     pub fn feature_options(&self, base: FeatureOptions) -> FeatureOptions {
         self.stated.feature_options(base)
@@ -182,20 +200,35 @@ pub fn diagnosis_processor(
     plan: ReadPlan,
 ) -> Box<Processor> {
     Box::new(move |job: &Job| {
-        let rec = plan.read(job.path)?;
         // Said before the analysis, so later files of this axle wait as little as possible.
-        let role = job.axle_role(crate::identify::is_calibration(&rec));
-        let layout = rec.layout.clone();
+        let role = job.axle_role(crate::identify::is_calibration_file(&|| {
+            plan.open(job.path)
+        })?);
+        // Only a recording to identify is held whole; the others are read block by block.
+        let whole = match &role {
+            AxleRole::Identify => Some(plan.read(job.path)?),
+            AxleRole::DiagnoseAgainst(_) => None,
+        };
         // The heavy part in the batch's pool; the board was asked above, on this thread.
-        let (analysis, row, identified_axle) = job.install(|| -> Result<_> {
+        let (analysis, layout, row, identified_axle) = job.install(|| -> Result<_> {
             let fopts = plan.feature_options(ctx.feature_options());
-            let analysis =
-                crate::features::analyze_recording_for(&rec, &fopts, &blocks, Products::NoWelch)?;
-            let (row, identified_axle) = match role {
-                AxleRole::Identify => {
+            let (analysis, layout) = match &whole {
+                Some(rec) => (
+                    crate::features::analyze_recording_for(rec, &fopts, &blocks, Products::NoWelch)?,
+                    rec.layout.clone(),
+                ),
+                None => {
+                    let mut reader = plan.open(job.path)?;
+                    let layout = reader.info().layout.clone();
+                    let an = analyze_blocks_for(&mut reader, &fopts, &blocks, Products::NoWelch)?;
+                    (an, layout)
+                }
+            };
+            let (row, identified_axle) = match (role, &whole) {
+                (AxleRole::Identify, Some(rec)) => {
                     let identified =
                         crate::identify::identify_cached(
-                            &rec,
+                            rec,
                             &ctx,
                             &Default::default(),
                             dopts.cache_dir.as_deref(),
@@ -215,7 +248,11 @@ pub fn diagnosis_processor(
                         ),
                     }
                 }
-                AxleRole::DiagnoseAgainst(model) => {
+                (AxleRole::Identify, None) => (
+                    not_diagnosed("not diagnosed: the calibration recording was not read".into()),
+                    None,
+                ),
+                (AxleRole::DiagnoseAgainst(model), _) => {
                     let own;
                     let (c, against) = match &model {
                         Some(m) => {
@@ -226,8 +263,8 @@ pub fn diagnosis_processor(
                         }
                         None => (&*ctx, DiagnosedAgainst::Population),
                     };
-                    let diagnosis = crate::diagnose::measure_with(
-                        &rec,
+                    let diagnosis = crate::diagnose::measure_file_with(
+                        &|| plan.open(job.path),
                         analysis.features.clone(),
                         &fopts,
                         &c.config,
@@ -240,7 +277,7 @@ pub fn diagnosis_processor(
                     (row, None)
                 }
             };
-            Ok((analysis, row, identified_axle))
+            Ok((analysis, layout, row, identified_axle))
         })?;
         Ok(FileOutcome {
             analysis,
