@@ -254,7 +254,7 @@ fn torque_means_match_the_commanded_torque_per_cycle_phase() -> Result<()> {
 }
 
 fn write_once(dir: &Path, name: &str, seed: u64) -> Result<PathBuf> {
-    let s = synth(
+    let mut s = synth(
         WearClass::Moderate,
         &cfg(CycleKind::DriveCoastFloat, 0.6, seed),
     )?;
@@ -285,7 +285,7 @@ fn same_seed_reproduces_the_file_bit_for_bit_and_another_seed_does_not() -> Resu
 #[test]
 fn written_files_read_back_through_ingest() -> Result<()> {
     let d = tmp();
-    let s = synth(WearClass::Light, &cfg(CycleKind::DriveCoast, 0.5, 21))?;
+    let mut s = synth(WearClass::Light, &cfg(CycleKind::DriveCoast, 0.5, 21))?;
     // PCM16 with its sidecar: within half a code of full scale.
     let wav = d.path().join("run.wav");
     let files = s.write(&wav, SynthFormat::Pcm16, Sidecar::Write)?;
@@ -307,8 +307,11 @@ fn written_files_read_back_through_ingest() -> Result<()> {
     }
     // Float32 without a sidecar: the assumed paper layout, physical units to f32 precision.
     let f32p = d.path().join("bare.wav");
+    let before = s.recording.clone();
     let files = s.write(&f32p, SynthFormat::Float32, Sidecar::Omit)?;
     assert_eq!(files.sidecar, None);
+    // Written in place, never copied: the synthesis is as it was (scaling and source restored).
+    assert_eq!(s.recording, before);
     let back = read_recording(&f32p, &ReadOptions::default())?;
     assert_eq!(back.layout, LayoutSource::AssumedPaperBench);
     for (c0, c1) in s.recording.channels.iter().zip(&back.channels) {

@@ -56,7 +56,7 @@ fn synth(speed_rpm: f64, cycle: CycleKind, duration_s: f64) -> Result<Synthesis>
 /// Writes `s` as PCM16 WAV + sidecar and analyses the file as `axlediag analyze` does
 /// (paper kinematics from the model, tacho pulses from the sidecar, default 10 s blocks).
 fn write_and_analyze(
-    s: &Synthesis,
+    s: &mut Synthesis,
     dir: &TempDir,
     name: &str,
 ) -> Result<(Analysis, std::path::PathBuf)> {
@@ -89,8 +89,8 @@ fn regime_of(k: PhaseKind) -> Regime {
 #[test]
 fn synthesized_drive_coast_float_run_analyzes_back_to_its_ground_truth() -> Result<()> {
     let dir = tempfile::tempdir().expect("tempdir");
-    let s = synth(2304.0, CycleKind::DriveCoastFloat, 6.0)?;
-    let (an, path) = write_and_analyze(&s, &dir, "dcf.wav")?;
+    let mut s = synth(2304.0, CycleKind::DriveCoastFloat, 6.0)?;
+    let (an, path) = write_and_analyze(&mut s, &dir, "dcf.wav")?;
     let truth = &s.truth;
     let f = &an.features;
     let op = &f.operating_point;
@@ -207,8 +207,8 @@ fn synthesized_drive_coast_float_run_analyzes_back_to_its_ground_truth() -> Resu
 fn mesh_4x_at_3686_rpm_is_above_nyquist() -> Result<()> {
     // 4 × 9 × 3686 / 60 = 2211.6 Hz > 0.45 × 4000 Hz = 1800 Hz; 3× = 1658.7 Hz is still measurable.
     let dir = tempfile::tempdir().expect("tempdir");
-    let s = synth(3686.0, CycleKind::Constant, 1.0)?;
-    let (an, _) = write_and_analyze(&s, &dir, "fast.wav")?;
+    let mut s = synth(3686.0, CycleKind::Constant, 1.0)?;
+    let (an, _) = write_and_analyze(&mut s, &dir, "fast.wav")?;
     let mut accs = 0;
     for c in an
         .features

@@ -47,18 +47,20 @@ impl Synthesis {
     /// Writes the recording to `path` in `format`, its sidecar `<stem>.toml` (unless
     /// [`Sidecar::Omit`]) and the ground truth `<stem>.truth.json`.
     ///
+    /// Borrows the synthesis mutably so that the samples are written where they are, never
+    /// copied (an hour of 11 channels is 1.3 GB): the recording's source and, without a sidecar,
+    /// its channels' scaling are set for the file and restored afterwards.
+    ///
     /// # Errors
     /// [`Error::Io`] and the writers' errors; [`Error::InvalidArgument`] for [`Sidecar::Omit`] with
     /// PCM16 (no sidecar means no scaling, so the samples would clip at ±1) or with a tacho that is
     /// not 1 pulse/rev (the assumed layout says 1).
     pub fn write(
-        &self,
+        &mut self,
         path: &Path,
         format: SynthFormat,
         sidecar: Sidecar,
     ) -> Result<WrittenFiles> {
-        let mut rec = self.recording.clone();
-        rec.source = path.to_path_buf();
         if sidecar == Sidecar::Omit {
             if format == SynthFormat::Pcm16 {
                 return Err(Error::InvalidArgument {
@@ -74,15 +76,41 @@ impl Synthesis {
                     allowed: "1 (the assumed paper bench layout)".into(),
                 });
             }
-            for c in &mut rec.channels {
+        }
+        let saved_source = std::mem::replace(&mut self.recording.source, path.to_path_buf());
+        let saved_scaling: Vec<(f64, f64)> = self
+            .recording
+            .channels
+            .iter()
+            .map(|c| (c.spec.sensitivity, c.spec.full_scale))
+            .collect();
+        if sidecar == Sidecar::Omit {
+            for c in &mut self.recording.channels {
                 c.spec.sensitivity = 1.0;
                 c.spec.full_scale = 1.0;
             }
         }
+        let written = self.write_files(path, format, sidecar);
+        self.recording.source = saved_source;
+        for (c, (s, f)) in self.recording.channels.iter_mut().zip(saved_scaling) {
+            c.spec.sensitivity = s;
+            c.spec.full_scale = f;
+        }
+        written
+    }
+
+    /// The files of [`Self::write`], from `self.recording` as it is.
+    fn write_files(
+        &self,
+        path: &Path,
+        format: SynthFormat,
+        sidecar: Sidecar,
+    ) -> Result<WrittenFiles> {
+        let rec = &self.recording;
         match format {
-            SynthFormat::Pcm16 => write_wav(path, &rec, WavSampleFormat::Pcm16)?,
-            SynthFormat::Float32 => write_wav(path, &rec, WavSampleFormat::Float32)?,
-            SynthFormat::Csv => write_csv(path, &rec, true)?,
+            SynthFormat::Pcm16 => write_wav(path, rec, WavSampleFormat::Pcm16)?,
+            SynthFormat::Float32 => write_wav(path, rec, WavSampleFormat::Float32)?,
+            SynthFormat::Csv => write_csv(path, rec, true)?,
         }
         let sidecar_path = match sidecar {
             Sidecar::Write => Some(rec.channel_map().write_sidecar(path)?),

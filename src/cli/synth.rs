@@ -197,7 +197,7 @@ pub fn run(a: &SynthArgs) -> anyhow::Result<ExitCode> {
         sample_rate_hz: a.rate_hz,
         ..SynthConfig::default()
     };
-    let synth = synthesize(&model, &housing, Some(&level), &cfg)?;
+    let mut synth = synthesize(&model, &housing, Some(&level), &cfg)?;
     let is_csv = a
         .out
         .file_name()
