@@ -1008,7 +1008,10 @@ fn the_reports_trajectory_window_is_at_most_trajectory_s_long() {
     for w in [(0.5, 1.5), (3000.0, 3001.0), (2.0, 2.004), (10.0, 10.0)] {
         let (t0, t1) = trajectory_window(w);
         assert_eq!(t0, w.0);
-        assert!(t1 > t0 && t1 - t0 <= TRAJECTORY_S + 1e-12, "{w:?} → {t0}–{t1}");
+        assert!(
+            t1 > t0 && t1 - t0 <= TRAJECTORY_S + 1e-12,
+            "{w:?} → {t0}–{t1}"
+        );
     }
     assert_eq!(trajectory_window((0.5, 1.5)), (0.5, 0.5 + TRAJECTORY_S));
 }

@@ -765,5 +765,8 @@ fn a_run_of_more_than_max_recorded_steps_is_refused_naming_the_limit() {
     let t = common::text(&o);
     assert_eq!(o.status.code(), Some(2), "{t}");
     assert!(t.contains(&MAX_RECORDED_STEPS.to_string()), "{t}");
-    assert!(!dir.path().join("run").exists(), "refused before writing anything");
+    assert!(
+        !dir.path().join("run").exists(),
+        "refused before writing anything"
+    );
 }
