@@ -502,9 +502,18 @@ fn run_folder(
     folders.reserve("axles");
     if ctx.axle.is_none() {
         for f in &files {
-            let Ok(rec) = read(a, f) else { continue };
-            serials.insert(f.clone(), rec.axle_serial.clone());
-            if axlediag::identify::is_calibration(&rec) {
+            // The serial from the header; a file is read whole only to identify its axle.
+            let quiet = std::cell::Cell::new(true);
+            let Ok(reader) = open_stated(a, f, &quiet) else {
+                continue;
+            };
+            serials.insert(f.clone(), reader.info().axle_serial.clone());
+            drop(reader);
+            let calibration =
+                axlediag::identify::is_calibration_file(&|| open_stated(a, f, &quiet))
+                    .unwrap_or(false);
+            if calibration {
+                let Ok(rec) = read(a, f) else { continue };
                 calibrations.push(f.clone());
                 let name = f
                     .file_name()
