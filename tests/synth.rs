@@ -733,3 +733,65 @@ fn run_up_tacho_follows_the_commanded_speed_ramp() -> Result<()> {
     );
     Ok(())
 }
+
+#[test]
+fn a_wav_synthesized_to_disk_is_the_one_written_from_memory_byte_for_byte() -> Result<()> {
+    // `synth` streams a WAV to disk through a spool (memory independent of the duration): the
+    // same file, sidecar and ground truth (but the time it took) as the synthesis in memory.
+    let d = tmp();
+    let wear = wear_model();
+    let level = wear.level(Some(WearClass::Moderate), None)?;
+    let model = level.apply(&paper_model(), &wear.base_error_profile)?;
+    let mut c = cfg(CycleKind::DriveCoastFloat, 1.3, 17);
+    c.drift = SpeedDrift {
+        amplitude_percent: 1.0,
+        period_s: 0.7,
+    };
+    for (format, wav_format) in [
+        (SynthFormat::Pcm16, axlediag::ingest::WavSampleFormat::Pcm16),
+        (
+            SynthFormat::Float32,
+            axlediag::ingest::WavSampleFormat::Float32,
+        ),
+    ] {
+        let mem_path = d.path().join("memory.wav");
+        let mut mem = synthesize(&model, &housing(), Some(&level), &c)?;
+        mem.write(&mem_path, format, Sidecar::Write)?;
+        let disk_path = d.path().join("disk.wav");
+        let disk = axlediag::bench::synthesize_wav(
+            &model,
+            &housing(),
+            Some(&level),
+            &c,
+            &disk_path,
+            wav_format,
+        )?;
+        disk.write_beside(&disk_path, Sidecar::Write)?;
+        let bytes = |p: &Path| std::fs::read(p).expect("written");
+        assert!(
+            bytes(&disk_path) == bytes(&mem_path),
+            "{format:?}: the WAV files differ"
+        );
+        assert_eq!(
+            bytes(&d.path().join("disk.toml")),
+            bytes(&d.path().join("memory.toml"))
+        );
+        let mut truth = disk.truth.clone();
+        truth.elapsed_s = mem.truth.elapsed_s;
+        assert_eq!(
+            serde_json::to_string(&truth).expect("json"),
+            serde_json::to_string(&mem.truth).expect("json")
+        );
+        assert!(
+            !d.path().join("disk.wav.spool").exists(),
+            "the spool is removed"
+        );
+        assert!(
+            disk.recording
+                .channels
+                .iter()
+                .all(|ch| ch.samples.is_empty())
+        );
+    }
+    Ok(())
+}

@@ -16,6 +16,7 @@ mod chain;
 pub mod dataset;
 pub mod endurance;
 pub mod housing;
+mod spool;
 pub mod synth;
 mod tacho;
 pub mod write;
@@ -26,6 +27,6 @@ pub use housing::{
 };
 pub use synth::{
     BENCH_RATE_HZ, ChannelTruth, GroundTruth, PhaseTruth, Rendered, SpeedDrift, SynthConfig,
-    Synthesis, real_time_factor, synthesize, synthesize_schedule,
+    Synthesis, real_time_factor, synthesize, synthesize_schedule, synthesize_wav,
 };
 pub use write::{Sidecar, SynthFormat, WrittenFiles, truth_path_for};

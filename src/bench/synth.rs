@@ -43,6 +43,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::bench::chain::{CH_ACC, CH_MIC, CH_TACHO, CH_TORQUE, Chain, N_CH, Quantities};
 use crate::bench::housing::{Housing, SPEED_OF_SOUND_M_S};
+use crate::bench::spool::Spool;
 use crate::bench::tacho::TachoRenderer;
 use crate::dsp::filter::{
     CascadeDecimator, Decimator, DelayLine, StreamDecimator, butterworth_lowpass, mode_filter,
@@ -50,7 +51,9 @@ use crate::dsp::filter::{
 use crate::dsp::resample::{AntiAliasFir, TwoStageFir};
 use crate::error::Result;
 use crate::error::check_range;
-use crate::ingest::{Channel, ChannelKind, ChannelMap, LayoutSource, Recording, Shaft};
+use crate::ingest::{
+    Channel, ChannelKind, ChannelMap, ChannelSpec, LayoutSource, Recording, Shaft,
+};
 use crate::model::params::{GearModel, ShaftTerms};
 use crate::model::schedule::{
     CALIBRATION_FIXED_S, CycleKind, OperatingPoint, PhaseKind, RUNUP_HOLD_S, RUNUP_MIN_RAMP_S,
@@ -320,6 +323,46 @@ pub fn synthesize_schedule(
     schedule: &TorqueSchedule,
     rendered: Rendered,
 ) -> Result<Synthesis> {
+    synthesize_into(model, housing, wear, cfg, (schedule, rendered), None)
+}
+
+/// As [`synthesize`], written to the WAV file `path` in `format` as it is synthesized: memory
+/// does not grow with the duration (the channels go through a raw spool `<path>.spool` beside
+/// it, removed afterwards). The file is the one [`crate::ingest::write_wav`] writes of
+/// [`synthesize`]'s recording, bit for bit; the returned recording has the channels' specs and
+/// no samples.
+///
+/// # Errors
+/// As [`synthesize`]; the writer's and the spool's I/O errors, naming the file.
+pub fn synthesize_wav(
+    model: &GearModel,
+    housing: &Housing,
+    wear: Option<&WearLevel>,
+    cfg: &SynthConfig,
+    path: &std::path::Path,
+    format: crate::ingest::WavSampleFormat,
+) -> Result<Synthesis> {
+    let schedule = TorqueSchedule::named(cfg.cycle, cfg.torque_nm, cfg.duration_s);
+    synthesize_into(
+        model,
+        housing,
+        wear,
+        cfg,
+        (&schedule, Rendered::All),
+        Some((path, format)),
+    )
+}
+
+/// The synthesis, in memory (`wav` = `None`) or streamed to a WAV file.
+#[allow(clippy::too_many_lines)]
+fn synthesize_into(
+    model: &GearModel,
+    housing: &Housing,
+    wear: Option<&WearLevel>,
+    cfg: &SynthConfig,
+    (schedule, rendered): (&TorqueSchedule, Rendered),
+    wav: Option<(&std::path::Path, crate::ingest::WavSampleFormat)>,
+) -> Result<Synthesis> {
     let started = std::time::Instant::now();
     check_range("duration_s", cfg.duration_s, 0.05, 3600.0, "s")?;
     check_range("noise_scale", cfg.noise_scale, 0.0, 100.0, "")?;
@@ -391,6 +434,35 @@ pub fn synthesize_schedule(
     let ti = &housing.torque_input;
     let to = &housing.torque_output;
     let t = &housing.tacho;
+    // Sensor noise at the output rate.
+    let mut noise_rms = [0.0; N_CH];
+    for (i, a) in housing.accelerometers.iter().enumerate() {
+        noise_rms[CH_ACC + i] = a.noise_rms;
+    }
+    noise_rms[CH_TORQUE] = ti.noise_rms;
+    noise_rms[CH_TORQUE + 1] = to.noise_rms;
+    noise_rms[CH_TORQUE + 2] = to.noise_rms;
+    for (i, m) in housing.microphones.iter().enumerate() {
+        noise_rms[CH_MIC + i] = m.noise_rms;
+    }
+    noise_rms[CH_TACHO] = t.noise_rms_v;
+    let bench = ChannelMap::paper_bench();
+    // Streamed: the channels' outputs are spooled as they come (the decimators keep a chunk).
+    let mut spool = match wav {
+        Some((path, _)) => Some(Spool::create(
+            &spool_path(path),
+            bench.channels.iter().map(|c| c.name.clone()).collect(),
+            n_out_frames,
+            &noise_rms.map(|r| r * cfg.noise_scale),
+            rng_noise.clone(),
+        )?),
+        None => None,
+    };
+    let dec_capacity = if spool.is_some() {
+        SPOOL_CHUNK_STEPS
+    } else {
+        n_out_frames + 1
+    };
     let mut chain = Chain {
         housing,
         h,
@@ -417,10 +489,10 @@ pub fn synthesize_schedule(
                 // The tacho stays on the single stage in both modes (its edges are read to
                 // sub-sample precision, and it must not depend on the channel set).
                 Some(c) if ch != CH_TACHO => {
-                    Decimator::Cascade(Box::new(CascadeDecimator::new(c, n_out_frames + 1)))
+                    Decimator::Cascade(Box::new(CascadeDecimator::new(c, dec_capacity)))
                 }
                 _ => {
-                    let mut d = StreamDecimator::new(taps.clone(), fir.factor, 0, n_out_frames + 1);
+                    let mut d = StreamDecimator::new(taps.clone(), fir.factor, 0, dec_capacity);
                     if ch == CH_TACHO {
                         // The low half of the pulse train is exactly 0 V: skip its zero chunks.
                         d.nonzero = Some(VecDeque::new());
@@ -451,6 +523,8 @@ pub fn synthesize_schedule(
     let omega_p = op.pinion_rad_s();
     let wp2 = 2.0 * omega_p;
     let mut rigid: Option<(f64, f64)> = None;
+    let mut steps = 0usize;
+    let mut spool_failure: Option<crate::error::Error> = None;
     // `cfg.duration_s` is checked above (≤ 3600 s); the model runs a few steps past it.
     run_unchecked(&model, &op, tau_end, |sys, tk, y, exc| {
         let (x, xd) = sys.relative(y, exc);
@@ -478,49 +552,68 @@ pub fn synthesize_schedule(
             contact: f64::from(sys.mesh.contact(x).code()),
         };
         chain.on_model(tk, q);
+        steps += 1;
+        if steps % SPOOL_CHUNK_STEPS == 0
+            && spool_failure.is_none()
+            && let Some(sp) = &mut spool
+        {
+            for (d, p) in chain.dec.iter_mut().zip(&mut sp.pending) {
+                d.drain_out(p);
+            }
+            if let Err(e) = sp.flush(false) {
+                spool_failure = Some(e);
+            }
+        }
     })?;
+    if let Some(e) = spool_failure {
+        return Err(e);
+    }
     // Flush the tacho's last rendered samples.
     while chain.tacho.rendered() < chain.next_j {
         let v = chain.tacho.render_next();
         chain.dec[CH_TACHO].push(v);
     }
     let contacts = chain.contacts.clone();
-    let mut data: Vec<Vec<f64>> = chain
-        .dec
-        .into_iter()
-        .map(|d| {
-            let mut v = d.finish();
-            // A channel not rendered (lean) finishes empty: it reads as zero.
-            v.resize(n_out_frames, 0.0);
-            v
-        })
-        .collect();
-
-    // Sensor noise at the output rate.
-    let mut noise_rms = [0.0; N_CH];
-    for (i, a) in housing.accelerometers.iter().enumerate() {
-        noise_rms[CH_ACC + i] = a.noise_rms;
-    }
-    noise_rms[CH_TORQUE] = ti.noise_rms;
-    noise_rms[CH_TORQUE + 1] = to.noise_rms;
-    noise_rms[CH_TORQUE + 2] = to.noise_rms;
-    for (i, m) in housing.microphones.iter().enumerate() {
-        noise_rms[CH_MIC + i] = m.noise_rms;
-    }
-    noise_rms[CH_TACHO] = t.noise_rms_v;
-    for (ch, v) in data.iter_mut().enumerate() {
-        let s = noise_rms[ch] * cfg.noise_scale;
-        if s > 0.0 {
-            for x in v.iter_mut() {
-                let z: f64 = rng_noise.sample(StandardNormal);
-                *x += s * z;
+    let mut data: Vec<Vec<f64>>;
+    let peaks: Vec<f64>;
+    match &mut spool {
+        Some(sp) => {
+            for (d, p) in chain.dec.into_iter().zip(&mut sp.pending) {
+                p.extend(d.finish());
             }
+            sp.flush(true)?;
+            peaks = sp.peaks().to_vec();
+            data = vec![Vec::new(); N_CH];
+        }
+        None => {
+            data = chain
+                .dec
+                .into_iter()
+                .map(|d| {
+                    let mut v = d.finish();
+                    // A channel not rendered (lean) finishes empty: it reads as zero.
+                    v.resize(n_out_frames, 0.0);
+                    v
+                })
+                .collect();
+            for (ch, v) in data.iter_mut().enumerate() {
+                let s = noise_rms[ch] * cfg.noise_scale;
+                if s > 0.0 {
+                    for x in v.iter_mut() {
+                        let z: f64 = rng_noise.sample(StandardNormal);
+                        *x += s * z;
+                    }
+                }
+            }
+            peaks = data
+                .iter()
+                .map(|v| v.iter().fold(0.0f64, |m, x| m.max(x.abs())))
+                .collect();
         }
     }
 
     // Channel specs: paper bench names and kinds, the housing's positions and sensitivities,
     // full scale from the peak with headroom.
-    let bench = ChannelMap::paper_bench();
     let mut sens = [1.0; N_CH];
     let mut positions: Vec<String> = vec![String::new(); N_CH];
     for (i, a) in housing.accelerometers.iter().enumerate() {
@@ -538,22 +631,43 @@ pub fn synthesize_schedule(
         positions[CH_MIC + i] = m.position.clone();
     }
     positions[CH_TACHO] = t.position.clone();
+    let specs: Vec<ChannelSpec> = bench
+        .channels
+        .iter()
+        .enumerate()
+        .map(|(ch, spec0)| {
+            let mut spec = spec0.clone();
+            spec.sensitivity = sens[ch];
+            spec.full_scale = nice_ceil(peaks[ch] * housing.headroom * sens[ch]);
+            spec.position = Some(positions[ch].clone());
+            if spec.kind == ChannelKind::Tacho {
+                spec.pulses_per_rev = Some(t.pulses_per_rev);
+                spec.shaft = Some(Shaft::Pinion);
+            }
+            spec
+        })
+        .collect();
+    let rms: Vec<f64> = match (spool, wav) {
+        (Some(sp), Some((path, format))) => {
+            sp.write_wav(path, cfg.sample_rate_hz, &specs, format)?
+        }
+        _ => data
+            .iter()
+            .map(|samples| {
+                let mean = samples.iter().sum::<f64>() / samples.len().max(1) as f64;
+                (samples.iter().map(|x| (x - mean).powi(2)).sum::<f64>()
+                    / samples.len().max(1) as f64)
+                    .sqrt()
+            })
+            .collect(),
+    };
     let mut channels = Vec::with_capacity(N_CH);
     let mut channel_truth = Vec::with_capacity(N_CH);
-    for (ch, (spec0, samples)) in bench.channels.iter().zip(data).enumerate() {
-        let peak = samples.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        let mean = samples.iter().sum::<f64>() / samples.len().max(1) as f64;
-        let rms = (samples.iter().map(|x| (x - mean).powi(2)).sum::<f64>()
-            / samples.len().max(1) as f64)
-            .sqrt();
-        let mut spec = spec0.clone();
-        spec.sensitivity = sens[ch];
-        spec.full_scale = nice_ceil(peak * housing.headroom * sens[ch]);
-        spec.position = Some(positions[ch].clone());
-        if spec.kind == ChannelKind::Tacho {
-            spec.pulses_per_rev = Some(t.pulses_per_rev);
-            spec.shaft = Some(Shaft::Pinion);
-        }
+    for ((spec, samples), (peak, rms)) in specs
+        .into_iter()
+        .zip(data.drain(..))
+        .zip(peaks.into_iter().zip(rms))
+    {
         channel_truth.push(ChannelTruth {
             name: spec.name.clone(),
             unit: spec.unit.clone(),
@@ -614,6 +728,17 @@ pub fn synthesize_schedule(
         elapsed_s: started.elapsed().as_secs_f64(),
     };
     Ok(Synthesis { recording, truth })
+}
+
+/// Model steps between two spoolings of a streamed synthesis (0.16 s of output at 5 µs and
+/// 4 kHz: 11 channels × 650 samples in memory).
+const SPOOL_CHUNK_STEPS: usize = 1 << 15;
+
+/// The raw spool of a streamed synthesis beside its WAV: `<path>.spool`.
+fn spool_path(path: &std::path::Path) -> PathBuf {
+    let mut p = path.as_os_str().to_owned();
+    p.push(".spool");
+    PathBuf::from(p)
 }
 
 /// Real-time factor of a synthesis: recorded seconds per wall-clock second.

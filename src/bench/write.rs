@@ -112,6 +112,17 @@ impl Synthesis {
             SynthFormat::Float32 => write_wav(path, rec, WavSampleFormat::Float32)?,
             SynthFormat::Csv => write_csv(path, rec, true)?,
         }
+        self.write_beside(path, sidecar)
+    }
+
+    /// Writes what goes beside a recording already at `path`: its sidecar `<stem>.toml` (unless
+    /// [`Sidecar::Omit`]) and the ground truth `<stem>.truth.json` (for a recording streamed to
+    /// disk by [`crate::bench::synthesize_wav`]).
+    ///
+    /// # Errors
+    /// [`Error::Io`] and [`Error::Serialize`] naming the file.
+    pub fn write_beside(&self, path: &Path, sidecar: Sidecar) -> Result<WrittenFiles> {
+        let rec = &self.recording;
         let sidecar_path = match sidecar {
             Sidecar::Write => Some(rec.channel_map().write_sidecar(path)?),
             Sidecar::Omit => None,

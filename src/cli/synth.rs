@@ -197,7 +197,6 @@ pub fn run(a: &SynthArgs) -> anyhow::Result<ExitCode> {
         sample_rate_hz: a.rate_hz,
         ..SynthConfig::default()
     };
-    let mut synth = synthesize(&model, &housing, Some(&level), &cfg)?;
     let is_csv = a
         .out
         .file_name()
@@ -219,9 +218,32 @@ pub fn run(a: &SynthArgs) -> anyhow::Result<ExitCode> {
     {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    let files = synth
-        .write(&a.out, format, sidecar)
-        .with_context(|| format!("writing {}", a.out.display()))?;
+    // A WAV with its sidecar is written as it is synthesized (memory does not grow with the
+    // duration); CSV and a WAV without a sidecar are written from the recording in memory.
+    let wav_format = match (format, sidecar) {
+        (SynthFormat::Pcm16, Sidecar::Write) => Some(axlediag::ingest::WavSampleFormat::Pcm16),
+        (SynthFormat::Float32, Sidecar::Write) => Some(axlediag::ingest::WavSampleFormat::Float32),
+        _ => None,
+    };
+    let (synth, files) = match wav_format {
+        Some(f) => {
+            let mut s =
+                axlediag::bench::synthesize_wav(&model, &housing, Some(&level), &cfg, &a.out, f)
+                    .with_context(|| format!("writing {}", a.out.display()))?;
+            s.recording.source = a.out.clone();
+            let files = s
+                .write_beside(&a.out, sidecar)
+                .with_context(|| format!("writing {}", a.out.display()))?;
+            (s, files)
+        }
+        None => {
+            let mut s = synthesize(&model, &housing, Some(&level), &cfg)?;
+            let files = s
+                .write(&a.out, format, sidecar)
+                .with_context(|| format!("writing {}", a.out.display()))?;
+            (s, files)
+        }
+    };
     let t = &synth.truth;
     println!(
         "synth: {} — wear {} (b = {:.3} mm), {:.0} rpm, {:.1} N·m, {:?}, {:.2} s, seed {}",

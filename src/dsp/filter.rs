@@ -118,6 +118,8 @@ pub(crate) struct StreamDecimator {
     last: f64,
     /// Outputs emitted so far (`out` may have been drained by a consumer).
     emitted: usize,
+    /// Outputs taken out of `out` by [`Self::drain_out`].
+    drained: usize,
     out: Vec<f64>,
     /// For a mostly-zero input (the tacho's low level): the padded-signal index ranges
     /// [start, end) of its non-zero samples still in a window, so zero chunks are skipped.
@@ -147,6 +149,7 @@ impl StreamDecimator {
             pushed: 0,
             last: 0.0,
             emitted: 0,
+            drained: 0,
             out: Vec::with_capacity(capacity),
             nonzero: None,
         }
@@ -265,8 +268,15 @@ impl StreamDecimator {
         while self.emitted < want {
             self.emit_one_padded();
         }
-        self.out.truncate(want);
+        self.out.truncate(want.saturating_sub(self.drained));
         self.out
+    }
+
+    /// Moves the outputs emitted so far onto `dst` ([`Self::finish`] then returns the rest).
+    pub(crate) fn drain_out(&mut self, dst: &mut Vec<f64>) {
+        self.drained += self.out.len();
+        dst.extend_from_slice(&self.out);
+        self.out.clear();
     }
 }
 
@@ -329,7 +339,9 @@ impl CascadeDecimator {
             }
             self.first.out.clear();
         }
-        self.second.out.truncate(want);
+        self.second
+            .out
+            .truncate(want.saturating_sub(self.second.drained));
         self.second.out
     }
 }
@@ -354,6 +366,14 @@ impl Decimator {
         match self {
             Decimator::Single(d) => d.finish(),
             Decimator::Cascade(d) => d.finish(),
+        }
+    }
+
+    /// Moves the outputs ready so far onto `dst`; [`Self::finish`] then returns the rest.
+    pub(crate) fn drain_out(&mut self, dst: &mut Vec<f64>) {
+        match self {
+            Decimator::Single(d) => d.drain_out(dst),
+            Decimator::Cascade(d) => d.second.drain_out(dst),
         }
     }
 }

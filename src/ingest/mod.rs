@@ -22,7 +22,7 @@ pub use recording::{
     ChannelFn, ReadOptions, RecordingInfo, RecordingReader, SAMPLE_RATE_RANGE_HZ,
     is_recording_file_name, read_recording, read_recording_from, states_own_metadata,
 };
-pub use wav::{ReadSeek, WavSampleFormat, write_wav};
+pub use wav::{ReadSeek, WavFrameWriter, WavSampleFormat, write_wav};
 
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;

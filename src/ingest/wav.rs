@@ -508,29 +508,6 @@ fn decode_frames(
 /// past 4 GiB; [`Error::Io`] / [`IngestError::WavFormat`] from writing.
 pub fn write_wav(path: &Path, rec: &Recording, format: WavSampleFormat) -> Result<()> {
     rec.check_writable(path)?;
-    let rate = rec.sample_rate_hz;
-    if rate.fract() != 0.0 || rate > f64::from(u32::MAX) {
-        return Err(Error::InvalidArgument {
-            name: "sample_rate_hz (WAV)".to_string(),
-            value: rate.to_string(),
-            allowed: "an integer number of Hz from 1 to 4294967295".to_string(),
-        });
-    }
-    let channels = u16::try_from(rec.channels.len()).map_err(|_| Error::InvalidArgument {
-        name: "channel count (WAV)".to_string(),
-        value: rec.channels.len().to_string(),
-        allowed: "1 to 65535".to_string(),
-    })?;
-    let bits = format.bits();
-    let frames = rec.frames() as u64;
-    let bytes = frames * u64::from(channels) * u64::from(bits / 8) + 80;
-    if bytes > WAV_LIMIT_BYTES - 1 {
-        return Err(Error::Ingest(IngestError::FileTooLarge {
-            path: path.to_path_buf(),
-            bytes,
-            limit_bytes: WAV_LIMIT_BYTES,
-        }));
-    }
     for c in &rec.channels {
         if let Some((i, &x)) = c.samples.iter().enumerate().find(|(_, x)| !x.is_finite()) {
             return Err(Error::Ingest(IngestError::NonFiniteSample {
@@ -541,38 +518,120 @@ pub fn write_wav(path: &Path, rec: &Recording, format: WavSampleFormat) -> Resul
             }));
         }
     }
-    let spec = hound::WavSpec {
-        channels,
-        sample_rate: rate as u32,
-        bits_per_sample: bits,
-        sample_format: match format {
-            WavSampleFormat::Float32 => hound::SampleFormat::Float,
-            _ => hound::SampleFormat::Int,
-        },
-    };
-    let mut w = hound::WavWriter::create(path, spec).map_err(|e| hound_err(path, e))?;
-    let scale = |s: &ChannelSpec| s.sensitivity / s.full_scale;
-    match format {
-        WavSampleFormat::Float32 => {
-            let gains: Vec<f64> = rec.channels.iter().map(|c| scale(&c.spec)).collect();
-            for f in 0..rec.frames() {
-                for (c, g) in rec.channels.iter().zip(&gains) {
-                    w.write_sample((c.samples[f] * g) as f32)
-                        .map_err(|e| hound_err(path, e))?;
-                }
-            }
+    let specs: Vec<ChannelSpec> = rec.channels.iter().map(|c| c.spec.clone()).collect();
+    let mut w = WavFrameWriter::create(path, rec.sample_rate_hz, &specs, rec.frames(), format)?;
+    let mut frame = vec![0.0; specs.len()];
+    for f in 0..rec.frames() {
+        for (x, c) in frame.iter_mut().zip(&rec.channels) {
+            *x = c.samples[f];
         }
-        _ => {
-            let full = f64::from(1u32 << (bits - 1));
-            let (lo, hi) = (-full, full - 1.0);
-            let gains: Vec<f64> = rec.channels.iter().map(|c| scale(&c.spec) * full).collect();
-            for f in 0..rec.frames() {
-                for (c, g) in rec.channels.iter().zip(&gains) {
-                    let code = (c.samples[f] * g).round().clamp(lo, hi) as i32;
-                    w.write_sample(code).map_err(|e| hound_err(path, e))?;
-                }
-            }
-        }
+        w.write_frame(&frame)?;
     }
-    w.finalize().map_err(|e| hound_err(path, e))
+    w.finish()
+}
+
+/// A WAV file written one frame at a time: the samples [`write_wav`] writes, scaled by each
+/// channel's sensitivity / full scale (and to integer codes for PCM), for a recording that is
+/// not held in memory. The frame count is stated up front (it bounds the file size).
+pub struct WavFrameWriter {
+    path: std::path::PathBuf,
+    w: hound::WavWriter<std::io::BufWriter<std::fs::File>>,
+    gains: Vec<f64>,
+    /// Integer code range for PCM, `None` for float.
+    codes: Option<(f64, f64)>,
+}
+
+impl WavFrameWriter {
+    /// Creates `path` for `frames` frames of `specs` at `rate_hz` in `format`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidArgument`] for a rate that is not a whole number of Hz or more than 65535
+    /// channels; [`IngestError::FileTooLarge`] past the 4 GiB WAV limit; I/O errors.
+    pub fn create(
+        path: &Path,
+        rate_hz: f64,
+        specs: &[ChannelSpec],
+        frames: usize,
+        format: WavSampleFormat,
+    ) -> Result<Self> {
+        if specs.is_empty() {
+            return Err(Error::Ingest(IngestError::ZeroChannels {
+                path: path.to_path_buf(),
+            }));
+        }
+        let rate = rate_hz;
+        if rate.fract() != 0.0 || rate > f64::from(u32::MAX) {
+            return Err(Error::InvalidArgument {
+                name: "sample_rate_hz (WAV)".to_string(),
+                value: rate.to_string(),
+                allowed: "an integer number of Hz from 1 to 4294967295".to_string(),
+            });
+        }
+        let channels = u16::try_from(specs.len()).map_err(|_| Error::InvalidArgument {
+            name: "channel count (WAV)".to_string(),
+            value: specs.len().to_string(),
+            allowed: "1 to 65535".to_string(),
+        })?;
+        let bits = format.bits();
+        let bytes = frames as u64 * u64::from(channels) * u64::from(bits / 8) + 80;
+        if bytes > WAV_LIMIT_BYTES - 1 {
+            return Err(Error::Ingest(IngestError::FileTooLarge {
+                path: path.to_path_buf(),
+                bytes,
+                limit_bytes: WAV_LIMIT_BYTES,
+            }));
+        }
+        let spec = hound::WavSpec {
+            channels,
+            sample_rate: rate as u32,
+            bits_per_sample: bits,
+            sample_format: match format {
+                WavSampleFormat::Float32 => hound::SampleFormat::Float,
+                _ => hound::SampleFormat::Int,
+            },
+        };
+        let w = hound::WavWriter::create(path, spec).map_err(|e| hound_err(path, e))?;
+        let scale = |s: &ChannelSpec| s.sensitivity / s.full_scale;
+        let (gains, codes) = match format {
+            WavSampleFormat::Float32 => (specs.iter().map(scale).collect(), None),
+            _ => {
+                let full = f64::from(1u32 << (bits - 1));
+                (
+                    specs.iter().map(|s| scale(s) * full).collect(),
+                    Some((-full, full - 1.0)),
+                )
+            }
+        };
+        Ok(WavFrameWriter {
+            path: path.to_path_buf(),
+            w,
+            gains,
+            codes,
+        })
+    }
+
+    /// Writes one frame, a sample per channel in physical units.
+    ///
+    /// # Errors
+    /// I/O errors naming the file.
+    pub fn write_frame(&mut self, frame: &[f64]) -> Result<()> {
+        let path = &self.path;
+        for (x, g) in frame.iter().zip(&self.gains) {
+            match self.codes {
+                None => self.w.write_sample((x * g) as f32),
+                Some((lo, hi)) => self.w.write_sample((x * g).round().clamp(lo, hi) as i32),
+            }
+            .map_err(|e| hound_err(path, e))?;
+        }
+        Ok(())
+    }
+
+    /// Completes the header.
+    ///
+    /// # Errors
+    /// I/O errors naming the file.
+    pub fn finish(self) -> Result<()> {
+        let path = self.path;
+        self.w.finalize().map_err(|e| hound_err(&path, e))
+    }
 }
