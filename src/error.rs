@@ -157,6 +157,23 @@ pub enum ModelError {
         natural_hz: f64,
     },
 
+    /// A recorded run would take more integration steps than [`crate::model::stream::MAX_RECORDED_STEPS`].
+    #[error(
+        "a run of {} s at a {} µs step takes {steps} steps: expected at most {max_steps} \
+         (shorten the duration or lengthen the step)",
+        fmt_num(*duration_s), fmt_num(*step_us)
+    )]
+    TooManySteps {
+        /// Requested duration, s.
+        duration_s: f64,
+        /// Integration step, µs.
+        step_us: f64,
+        /// Steps the run would take (duration / step).
+        steps: u64,
+        /// The limit.
+        max_steps: u64,
+    },
+
     /// The integration produced a non-finite or runaway state.
     #[error("integration diverged at t = {t_s:.6} s: {detail}")]
     Diverged {
@@ -280,6 +297,22 @@ pub enum IngestError {
         index: u64,
         /// The offending value.
         value: f64,
+    },
+
+    /// A `.csv.gz` inflates to more than [`crate::ingest::csv::gzip_limit_bytes`] of its size.
+    #[error(
+        "{}: decompressed data passes the limit of {limit_bytes} bytes ({} MiB + {}× the compressed size): refused after {read_bytes} bytes read",
+        path.display(),
+        crate::ingest::csv::GZIP_ALLOWANCE_BYTES >> 20,
+        crate::ingest::csv::GZIP_MAX_RATIO
+    )]
+    DecompressedTooLarge {
+        /// The compressed file.
+        path: PathBuf,
+        /// What it may inflate to, bytes.
+        limit_bytes: u64,
+        /// What was inflated when it was refused, bytes.
+        read_bytes: u64,
     },
 
     /// The CSV reader failed on a line (bad UTF-8, quoting, empty file, …).

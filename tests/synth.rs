@@ -254,7 +254,7 @@ fn torque_means_match_the_commanded_torque_per_cycle_phase() -> Result<()> {
 }
 
 fn write_once(dir: &Path, name: &str, seed: u64) -> Result<PathBuf> {
-    let s = synth(
+    let mut s = synth(
         WearClass::Moderate,
         &cfg(CycleKind::DriveCoastFloat, 0.6, seed),
     )?;
@@ -285,7 +285,7 @@ fn same_seed_reproduces_the_file_bit_for_bit_and_another_seed_does_not() -> Resu
 #[test]
 fn written_files_read_back_through_ingest() -> Result<()> {
     let d = tmp();
-    let s = synth(WearClass::Light, &cfg(CycleKind::DriveCoast, 0.5, 21))?;
+    let mut s = synth(WearClass::Light, &cfg(CycleKind::DriveCoast, 0.5, 21))?;
     // PCM16 with its sidecar: within half a code of full scale.
     let wav = d.path().join("run.wav");
     let files = s.write(&wav, SynthFormat::Pcm16, Sidecar::Write)?;
@@ -307,8 +307,11 @@ fn written_files_read_back_through_ingest() -> Result<()> {
     }
     // Float32 without a sidecar: the assumed paper layout, physical units to f32 precision.
     let f32p = d.path().join("bare.wav");
+    let before = s.recording.clone();
     let files = s.write(&f32p, SynthFormat::Float32, Sidecar::Omit)?;
     assert_eq!(files.sidecar, None);
+    // Written in place, never copied: the synthesis is as it was (scaling and source restored).
+    assert_eq!(s.recording, before);
     let back = read_recording(&f32p, &ReadOptions::default())?;
     assert_eq!(back.layout, LayoutSource::AssumedPaperBench);
     for (c0, c1) in s.recording.channels.iter().zip(&back.channels) {
@@ -728,5 +731,67 @@ fn run_up_tacho_follows_the_commanded_speed_ramp() -> Result<()> {
         (f_peak - f_mesh).abs() < 2.0,
         "mesh peak at {f_peak} Hz, want {f_mesh}"
     );
+    Ok(())
+}
+
+#[test]
+fn a_wav_synthesized_to_disk_is_the_one_written_from_memory_byte_for_byte() -> Result<()> {
+    // `synth` streams a WAV to disk through a spool (memory independent of the duration): the
+    // same file, sidecar and ground truth (but the time it took) as the synthesis in memory.
+    let d = tmp();
+    let wear = wear_model();
+    let level = wear.level(Some(WearClass::Moderate), None)?;
+    let model = level.apply(&paper_model(), &wear.base_error_profile)?;
+    let mut c = cfg(CycleKind::DriveCoastFloat, 1.3, 17);
+    c.drift = SpeedDrift {
+        amplitude_percent: 1.0,
+        period_s: 0.7,
+    };
+    for (format, wav_format) in [
+        (SynthFormat::Pcm16, axlediag::ingest::WavSampleFormat::Pcm16),
+        (
+            SynthFormat::Float32,
+            axlediag::ingest::WavSampleFormat::Float32,
+        ),
+    ] {
+        let mem_path = d.path().join("memory.wav");
+        let mut mem = synthesize(&model, &housing(), Some(&level), &c)?;
+        mem.write(&mem_path, format, Sidecar::Write)?;
+        let disk_path = d.path().join("disk.wav");
+        let disk = axlediag::bench::synthesize_wav(
+            &model,
+            &housing(),
+            Some(&level),
+            &c,
+            &disk_path,
+            wav_format,
+        )?;
+        disk.write_beside(&disk_path, Sidecar::Write)?;
+        let bytes = |p: &Path| std::fs::read(p).expect("written");
+        assert!(
+            bytes(&disk_path) == bytes(&mem_path),
+            "{format:?}: the WAV files differ"
+        );
+        assert_eq!(
+            bytes(&d.path().join("disk.toml")),
+            bytes(&d.path().join("memory.toml"))
+        );
+        let mut truth = disk.truth.clone();
+        truth.elapsed_s = mem.truth.elapsed_s;
+        assert_eq!(
+            serde_json::to_string(&truth).expect("json"),
+            serde_json::to_string(&mem.truth).expect("json")
+        );
+        assert!(
+            !d.path().join("disk.wav.spool").exists(),
+            "the spool is removed"
+        );
+        assert!(
+            disk.recording
+                .channels
+                .iter()
+                .all(|ch| ch.samples.is_empty())
+        );
+    }
     Ok(())
 }

@@ -106,7 +106,7 @@ pub struct RunSummary<'a> {
     pub descriptors: &'a Descriptors,
 }
 
-/// A model run with its figures, shared by `simulate` and `paper`.
+/// A model run with its figures.
 pub struct CaseRun {
     /// Full-rate trajectory.
     pub traj: simulate::Trajectory,
@@ -114,32 +114,6 @@ pub struct CaseRun {
     pub desc: Descriptors,
     /// Titles and kinematics for plots.
     pub case: Case,
-}
-
-/// Runs one case: trajectory, descriptors (+ Lyapunov), in the library.
-///
-/// # Errors
-/// Any model error.
-pub fn run_case(
-    model: &GearModel,
-    op: &OperatingPoint,
-    duration_s: f64,
-    transient_s: f64,
-    lyapunov: bool,
-) -> axlediag::Result<CaseRun> {
-    let traj = simulate::simulate(model, op, duration_s, 1)?;
-    let lyapunov = if lyapunov {
-        chaos::Lyapunov::Compute
-    } else {
-        chaos::Lyapunov::Skip
-    };
-    let desc = chaos::case_descriptors(&traj, model, op, transient_s, lyapunov)?;
-    let case = Case {
-        title: case_title(model, op),
-        mesh_hz: f64::from(model.z_pinion()) * op.pinion_hz(),
-        transient_s,
-    };
-    Ok(CaseRun { traj, desc, case })
 }
 
 /// `n = 1311 rpm, Tp = 284 N·m, b = 0.1 mm`.
@@ -167,50 +141,40 @@ fn trim(v: f64) -> String {
     s.trim_end_matches('0').trim_end_matches('.').to_string()
 }
 
-/// Writes the time-history CSV with unit-carrying column names.
+/// The time-history CSV's columns, with their units.
+const TIMESERIES_COLUMNS: [&str; 11] = [
+    "t_s",
+    "theta_p_rad",
+    "thetadot_p_rad_s",
+    "theta_g_rad",
+    "thetadot_g_rad_s",
+    "x_m",
+    "xdot_m_s",
+    "xddot_m_s2",
+    "force_n",
+    "contact",
+    "torque_in_nm",
+];
+
+/// One time-history CSV row.
 ///
 /// Numbers are written in the shortest form that reads back to the same `f64` (up to 17
 /// significant digits): x sits on a ~100 µm static deflection, and fewer digits would hide
 /// differences of a nanometre in its vibration.
-///
-/// # Errors
-/// [`axlediag::Error::Io`] naming the file.
-pub fn write_timeseries(
-    path: &std::path::Path,
-    traj: &simulate::Trajectory,
-) -> axlediag::Result<()> {
-    let mut t = CsvTable::create(
-        path,
-        &[
-            "t_s",
-            "theta_p_rad",
-            "thetadot_p_rad_s",
-            "theta_g_rad",
-            "thetadot_g_rad_s",
-            "x_m",
-            "xdot_m_s",
-            "xddot_m_s2",
-            "force_n",
-            "contact",
-            "torque_in_nm",
-        ],
-    )?;
-    for i in 0..traj.len() {
-        t.row(&[
-            format!("{:e}", traj.t_s[i]),
-            format!("{:e}", traj.theta_p_rad[i]),
-            format!("{:e}", traj.thetadot_p_rad_s[i]),
-            format!("{:e}", traj.theta_g_rad[i]),
-            format!("{:e}", traj.thetadot_g_rad_s[i]),
-            format!("{:e}", traj.x_m[i]),
-            format!("{:e}", traj.xdot_m_s[i]),
-            format!("{:e}", traj.xddot_m_s2[i]),
-            format!("{:e}", traj.force_n[i]),
-            traj.contact[i].code().to_string(),
-            format!("{:e}", traj.torque_in_nm[i]),
-        ])?;
-    }
-    t.finish()
+fn timeseries_row(s: &simulate::Sample) -> [String; 11] {
+    [
+        format!("{:e}", s.t_s),
+        format!("{:e}", s.theta_p_rad),
+        format!("{:e}", s.thetadot_p_rad_s),
+        format!("{:e}", s.theta_g_rad),
+        format!("{:e}", s.thetadot_g_rad_s),
+        format!("{:e}", s.x_m),
+        format!("{:e}", s.xdot_m_s),
+        format!("{:e}", s.xddot_m_s2),
+        format!("{:e}", s.force_n),
+        s.contact.code().to_string(),
+        format!("{:e}", s.torque_in_nm),
+    ]
 }
 
 /// Runs `simulate`.
@@ -227,10 +191,42 @@ pub fn run(a: &SimulateArgs) -> anyhow::Result<ExitCode> {
     .with_speed_profile(a.cycle.kind().speed_profile(a.speed_rpm, a.duration_s));
     let transient_s = crate::cli::transient_s(a.transient_s, a.duration_s)?;
     let factor = decimation_factor(a.sample_rate_hz, model.step_s())?;
-    let run = run_case(&model, &op, a.duration_s, transient_s, !a.no_lyapunov)?;
+    // Refused before anything is written or run.
+    axlediag::model::stream::check_recorded_steps(a.duration_s, model.step_s())?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let csv = a.out.join("timeseries.csv");
-    write_timeseries(&csv, &run.traj.decimated(factor))?;
+    // The time history goes to disk as it is integrated; the figures see the run's last
+    // `TAIL_STEPS` steps.
+    let mut table = CsvTable::create(&csv, &TIMESERIES_COLUMNS)?;
+    let streamed = axlediag::model::stream::simulate_streamed(
+        &model,
+        &op,
+        (a.duration_s, transient_s),
+        factor,
+        |s| table.row(&timeseries_row(s)),
+    )?;
+    table.finish()?;
+    // The one way every command names a regime (λ1 only where the window is steady).
+    let desc = chaos::finish_case(
+        streamed.descriptors,
+        &model,
+        &op,
+        (transient_s, a.duration_s),
+        if a.no_lyapunov {
+            chaos::Lyapunov::Skip
+        } else {
+            chaos::Lyapunov::Compute
+        },
+    )?;
+    let run = CaseRun {
+        traj: streamed.tail,
+        desc,
+        case: Case {
+            title: case_title(&model, &op),
+            mesh_hz: f64::from(model.z_pinion()) * op.pinion_hz(),
+            transient_s,
+        },
+    };
     let summary = RunSummary {
         axlediag_version: env!("CARGO_PKG_VERSION"),
         model: &model,
@@ -252,7 +248,7 @@ pub fn run(a: &SimulateArgs) -> anyhow::Result<ExitCode> {
     println!(
         "wrote {} ({} rows at {:.0} Hz), summary.json and {} plot files to {}",
         csv.display(),
-        run.traj.len().div_ceil(factor),
+        streamed.rows,
         1.0 / model.step_s() / factor as f64,
         files.len(),
         a.out.display()

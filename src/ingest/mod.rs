@@ -19,10 +19,11 @@ pub mod wav;
 
 pub use self::csv::write_csv;
 pub use recording::{
-    ReadOptions, RecordingInfo, RecordingReader, SAMPLE_RATE_RANGE_HZ, is_recording_file_name,
-    layout_needs_sidecar, read_recording, read_recording_from, states_own_metadata,
+    ChannelFn, ReadOptions, RecordingInfo, RecordingReader, SAMPLE_RATE_RANGE_HZ,
+    is_recording_file_name, layout_needs_sidecar, read_recording, read_recording_from,
+    states_own_metadata,
 };
-pub use wav::{ReadSeek, WavSampleFormat, write_wav};
+pub use wav::{ReadSeek, WavFrameWriter, WavSampleFormat, write_wav};
 
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;

@@ -22,6 +22,7 @@ pub mod params;
 pub mod schedule;
 pub mod shape;
 pub mod simulate;
+pub mod stream;
 pub mod wear;
 
 pub use chaos::{AnalysisOptions, Descriptors, Regime, SweepParam};
