@@ -499,3 +499,42 @@ fn a_missing_file_is_named_once_in_its_message() {
     let t = refused(&["analyze", "nope.wav", "--out", "o"], &["nope.wav"]);
     assert_eq!(t.matches("nope.wav").count(), 1, "{t}");
 }
+
+#[test]
+fn simulate_picks_a_csv_rate_its_step_allows_and_names_the_allowed_ones() {
+    // A 100 µs step integrates at 10 kHz: without --sample-rate-hz every step is written.
+    let dir = tempfile::tempdir().unwrap();
+    let o = axlediag(
+        &[
+            "simulate",
+            "--step-us",
+            "100",
+            "--duration-s",
+            "0.1",
+            "--no-lyapunov",
+            "--out",
+            "s",
+        ],
+        dir.path(),
+    );
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(t.contains("rows at 10000 Hz"), "{t}");
+    // A rate that does not divide the integration rate is refused with rates that do.
+    refused(
+        &[
+            "simulate",
+            "--sample-rate-hz",
+            "30000",
+            "--duration-s",
+            "0.1",
+            "--out",
+            "s",
+        ],
+        &[
+            "--sample-rate-hz = 30000",
+            "200000 Hz divided by an integer",
+            "100000",
+        ],
+    );
+}

@@ -70,9 +70,10 @@ pub struct SimulateArgs {
     #[arg(long)]
     pub transient_s: Option<f64>,
     /// Rate of the time-history CSV, Hz, reached by anti-aliased decimation of the integration
-    /// rate; 0 writes every integration step.
-    #[arg(long, default_value_t = 20_000.0)]
-    pub sample_rate_hz: f64,
+    /// rate (1 / step, divided by an integer); 0 writes every integration step. Default: the
+    /// highest such rate up to 20 000 Hz (20 000 Hz at the 5 µs step).
+    #[arg(long)]
+    pub sample_rate_hz: Option<f64>,
     /// Skip the largest Lyapunov exponent (halves the run time).
     #[arg(long)]
     pub no_lyapunov: bool,
@@ -190,7 +191,10 @@ pub fn run(a: &SimulateArgs) -> anyhow::Result<ExitCode> {
     )?
     .with_speed_profile(a.cycle.kind().speed_profile(a.speed_rpm, a.duration_s));
     let transient_s = crate::cli::transient_s(a.transient_s, a.duration_s)?;
-    let factor = decimation_factor(a.sample_rate_hz, model.step_s())?;
+    let factor = match a.sample_rate_hz {
+        Some(r) => decimation_factor(r, model.step_s())?,
+        None => default_decimation(model.step_s()),
+    };
     // Refused before anything is written or run.
     axlediag::model::stream::check_recorded_steps(a.duration_s, model.step_s())?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
@@ -256,6 +260,18 @@ pub fn run(a: &SimulateArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// The time-history CSV's rate when none is asked for: at most this, Hz.
+const DEFAULT_CSV_RATE_HZ: f64 = 20_000.0;
+
+/// The smallest decimation factor that brings the integration rate to at most
+/// [`DEFAULT_CSV_RATE_HZ`] (1 when the integration rate is already at or below it).
+fn default_decimation(step_s: f64) -> usize {
+    let full = 1.0 / step_s;
+    ((full / DEFAULT_CSV_RATE_HZ) * (1.0 - 1e-9))
+        .ceil()
+        .max(1.0) as usize
+}
+
 /// Decimation factor that reaches `rate_hz` from the integration rate (0 → 1).
 ///
 /// # Errors
@@ -272,10 +288,14 @@ pub fn decimation_factor(rate_hz: f64, step_s: f64) -> axlediag::Result<usize> {
         && (full / f - rate_hz).abs() <= 1e-6 * rate_hz)
     {
         return Err(axlediag::Error::InvalidArgument {
-            name: "sample-rate-hz".into(),
+            name: "--sample-rate-hz".into(),
             value: axlediag::error::fmt_num(rate_hz),
             allowed: format!(
-                "0 (every step) or {full} Hz divided by an integer (e.g. 20000, 40000)"
+                "0 (every step) or the integration rate {} Hz divided by an integer (e.g. {}, {}, {})",
+                axlediag::error::fmt_num(full),
+                axlediag::error::fmt_num(full),
+                axlediag::error::fmt_num(full / 2.0),
+                axlediag::error::fmt_num(full / 4.0)
             ),
         });
     }
