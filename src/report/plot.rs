@@ -510,7 +510,14 @@ fn draw_3d<DB: DrawingBackend>(
     chart
         .configure_axes()
         .label_style((FAMILY, 13))
-        .x_formatter(&|v| fmt_tick_in(xa.0 + v * (xa.1 - xa.0), xa.1 - xa.0))
+        // The x axis ends where the z axis begins: its last label would print over z's first.
+        .x_formatter(&|v| {
+            if *v > 0.999 {
+                String::new()
+            } else {
+                fmt_tick_in(xa.0 + v * (xa.1 - xa.0), xa.1 - xa.0)
+            }
+        })
         .y_formatter(&|v| fmt_tick_in(ya.0 + v * (ya.1 - ya.0), ya.1 - ya.0))
         .z_formatter(&|v| fmt_tick_in(za.0 + v * (za.1 - za.0), za.1 - za.0))
         .light_grid_style(RGBColor(230, 230, 230))
