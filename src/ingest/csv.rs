@@ -386,6 +386,7 @@ impl CsvSource {
         } else {
             rate_span
         };
+        let rate = snap_rate(rate, 2.0 * span_tol);
         self.dt_ref = Some(1.0 / rate);
         Ok(Some((rate, 2.0 * span_tol)))
     }
@@ -593,4 +594,33 @@ fn write_rows<W: Write>(path: &Path, sink: W, rec: &Recording, with_time: bool) 
     }
     w.into_inner()
         .map_err(|e| io_err(path)(std::io::Error::other(e.to_string())))
+}
+
+/// The rate with the fewest significant digits within what the time column can tell (its
+/// relative uncertainty `rel_unc`, and never more than 1e-9 of it): `1 / 0.00025` computed as
+/// 3999.9999999999964 Hz is 4000 Hz, and a rate the column states more finely than that stays.
+fn snap_rate(rate_hz: f64, rel_unc: f64) -> f64 {
+    let tol = rate_hz * rel_unc.min(1e-9).max(4.0 * f64::EPSILON);
+    (1..=15)
+        .map(|digits| {
+            let scale = 10f64.powi(digits - 1 - rate_hz.abs().log10().floor() as i32);
+            (rate_hz * scale).round() / scale
+        })
+        .find(|r| (r - rate_hz).abs() <= tol)
+        .unwrap_or(rate_hz)
+}
+
+#[cfg(test)]
+mod rate_tests {
+    use super::snap_rate;
+
+    #[test]
+    fn a_rate_off_by_round_off_snaps_to_its_short_value_and_a_fine_rate_stays() {
+        assert_eq!(snap_rate(1.0 / 0.00025, 1e-6), 4000.0);
+        assert_eq!(snap_rate(3999.9999999999964, 1e-12), 4000.0);
+        assert_eq!(snap_rate(12_799.999_999_9, 1e-6), 12_800.0);
+        // A rate the column knows to 1e-12 and that is not round stays as it is.
+        assert_eq!(snap_rate(4000.000_123_4, 1e-12), 4000.000_123_4);
+        assert_eq!(snap_rate(25_600.0, 1e-3), 25_600.0);
+    }
 }
