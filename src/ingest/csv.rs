@@ -620,7 +620,7 @@ mod rate_tests {
         assert_eq!(snap_rate(3999.9999999999964, 1e-12), 4000.0);
         assert_eq!(snap_rate(12_799.999_999_9, 1e-6), 12_800.0);
         // A rate the column knows to 1e-12 and that is not round stays as it is.
-        assert_eq!(snap_rate(4000.000_123_4, 1e-12), 4000.000_123_4);
+        assert_eq!(snap_rate(4_000.000_123_4, 1e-12), 4_000.000_123_4);
         assert_eq!(snap_rate(25_600.0, 1e-3), 25_600.0);
     }
 }
