@@ -600,7 +600,7 @@ fn write_rows<W: Write>(path: &Path, sink: W, rec: &Recording, with_time: bool) 
 /// relative uncertainty `rel_unc`, and never more than 1e-9 of it): `1 / 0.00025` computed as
 /// 3999.9999999999964 Hz is 4000 Hz, and a rate the column states more finely than that stays.
 fn snap_rate(rate_hz: f64, rel_unc: f64) -> f64 {
-    let tol = rate_hz * rel_unc.min(1e-9).max(4.0 * f64::EPSILON);
+    let tol = rate_hz * rel_unc.clamp(4.0 * f64::EPSILON, 1e-9);
     (1..=15)
         .map(|digits| {
             let scale = 10f64.powi(digits - 1 - rate_hz.abs().log10().floor() as i32);
