@@ -402,3 +402,27 @@ fn four_monitors_creating_one_new_history_at_once_all_start_and_store_each_file_
         assert_eq!(count(&db, "SELECT COUNT(*) FROM recordings"), n as i64);
     }
 }
+
+#[test]
+fn monitor_logs_what_the_reader_noticed_about_a_file() {
+    // A sidecar whose accelerometer states no sensitivity: read as recorded, and said so.
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("rec");
+    std::fs::create_dir_all(&dir).unwrap();
+    let files = write_batch(&dir, &base_recording(0.5), 1, &["AX-1"]);
+    let side = files[0].with_extension("toml");
+    let text = std::fs::read_to_string(&side).unwrap();
+    let first = text.find("sensitivity = ").expect("a sensitivity line");
+    let end = first + text[first..].find('\n').unwrap() + 1;
+    std::fs::write(&side, format!("{}{}", &text[..first], &text[end..])).unwrap();
+    let db = tmp.path().join("h.sqlite");
+    let out = spawn_monitor(&dir, &db, &["--settle-s", "0", "--analysis-only"])
+        .wait_with_output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    assert!(
+        err.contains("warning:") && err.contains("AX-1_0000.wav") && err.contains("no sensitivity"),
+        "{err}"
+    );
+}

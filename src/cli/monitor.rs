@@ -302,7 +302,11 @@ pub fn run(a: &MonitorArgs) -> anyhow::Result<ExitCode> {
             alarms,
             meshing_cycles_total,
             diagnosis,
+            warnings,
         } => {
+            for w in warnings {
+                say(format!("warning: {}: {w}", path.display()));
+            }
             match status {
                 FileStatus::Ok => {
                     if bar.is_none() {

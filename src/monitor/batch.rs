@@ -124,6 +124,8 @@ pub enum Event {
         meshing_cycles_total: Option<f64>,
         /// Its diagnosis, when one is plugged in and the file was read.
         diagnosis: Option<DiagnosisRow>,
+        /// What the reader noticed and read past.
+        warnings: Vec<String>,
     },
 }
 
@@ -639,6 +641,7 @@ fn commit_one(
                 alarms,
                 meshing_cycles_total,
                 diagnosis: r.as_ref().ok().and_then(|o| o.diagnosis.clone()),
+                warnings: r.as_ref().map_or(Vec::new(), |o| o.warnings.clone()),
             });
         }
     }

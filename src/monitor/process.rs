@@ -156,6 +156,9 @@ pub struct FileOutcome {
     pub diagnosis: Option<DiagnosisRow>,
     /// The axle's model, when this was its first calibration recording and it was identified.
     pub identified_axle: Option<AxleModel>,
+    /// What the reader noticed and read past (a serial that differs between sidecar and file,
+    /// a channel without sensitivity), for the log.
+    pub warnings: Vec<String>,
 }
 
 /// Turns one recording (a [`Job`]: its path, serial and place in the batch) into a
@@ -171,17 +174,19 @@ pub fn analysis_processor(
 ) -> Box<Processor> {
     let opts = plan.feature_options(opts);
     Box::new(move |job: &Job| {
-        let (analysis, layout) = job.install(|| -> Result<_> {
+        let (analysis, layout, warnings) = job.install(|| -> Result<_> {
             let mut reader = RecordingReader::open(job.path, &plan.options_for(job.path))?;
             let layout = reader.info().layout.clone();
+            let warnings = reader.info().warnings.clone();
             let analysis = analyze_blocks_for(&mut reader, &opts, &blocks, Products::NoWelch)?;
-            Ok((analysis, layout))
+            Ok((analysis, layout, warnings))
         })?;
         Ok(FileOutcome {
             analysis,
             layout,
             diagnosis: None,
             identified_axle: None,
+            warnings,
         })
     })
 }
@@ -204,6 +209,8 @@ pub fn diagnosis_processor(
         let role = job.axle_role(crate::identify::is_calibration_file(&|| {
             plan.open(job.path)
         })?);
+        // The reader's warnings from its header (the reads below are whole or block-wise).
+        let warnings = plan.open(job.path)?.info().warnings.clone();
         // Only a recording to identify is held whole; the others are read block by block.
         let whole = match &role {
             AxleRole::Identify => Some(plan.read(job.path)?),
@@ -284,6 +291,7 @@ pub fn diagnosis_processor(
             layout,
             diagnosis: Some(row),
             identified_axle,
+            warnings,
         })
     })
 }
