@@ -67,6 +67,9 @@ pub enum FileStatus {
 
 /// What the monitor reports as it goes (for log lines or a progress bar).
 #[derive(Debug, Clone, PartialEq)]
+// A few events per recording: their size does not matter, and boxing the stored row would only
+// make every handler dereference it.
+#[allow(clippy::large_enum_variant)]
 pub enum Event {
     /// A look at the folder found `found` recordings: `stored_before` already in the history,
     /// `to_process` new and complete, `waiting` still being written.
