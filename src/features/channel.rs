@@ -114,21 +114,28 @@ pub(super) fn analyze_channel(
     let (stats, rms_ac) = moments.stats();
     // The TSA gear metrics describe the vibration of a gear mesh. A torque channel carries the
     // load (its drive/coast/float steps dominate any residual), so it gets none.
-    if spec.kind == ChannelKind::Torque {
-        return analyze_channel_spectra(
-            x,
-            spec,
-            fs,
-            speed,
-            full,
-            spr,
-            set,
-            frame_len,
-            (moments, stats, rms_ac),
-            GearOut::default(),
-        );
-    }
-    let tsa = tsa_from_angle(&full)?;
+    let gears = if spec.kind == ChannelKind::Torque {
+        GearOut::default()
+    } else {
+        gear_out(&full, set)?
+    };
+    analyze_channel_spectra(
+        x,
+        spec,
+        fs,
+        speed,
+        full,
+        spr,
+        set,
+        frame_len,
+        (moments, stats, rms_ac),
+        gears,
+    )
+}
+
+/// The TSA gear metrics of one channel's angle signal on both shafts, with the residuals.
+fn gear_out(full: &AngleSignal, set: &OrderSet) -> Result<GearOut> {
+    let tsa = tsa_from_angle(full)?;
     let gopts = GearMetricsOptions::default();
     let gm = gear_metrics(&tsa, set.z_pinion, &gopts)?;
     let signals = gear_signals(&tsa, set.z_pinion, &gopts)?;
@@ -147,7 +154,7 @@ pub(super) fn analyze_channel(
     // resampling from the time signal); too few gear revolutions is `None`, not a failure.
     let (gear_shaft, gear_shaft_residual) = match set.z_gear {
         Some(zg) => match tsa_gear_shaft(
-            &full,
+            full,
             GearTeeth {
                 pinion: set.z_pinion,
                 gear: zg,
@@ -166,23 +173,12 @@ pub(super) fn analyze_channel(
     };
     let has_residual = signals.residual.iter().any(|v| *v != 0.0);
     let residual = has_residual.then_some(signals.residual);
-    analyze_channel_spectra(
-        x,
-        spec,
-        fs,
-        speed,
-        full,
-        spr,
-        set,
-        frame_len,
-        (moments, stats, rms_ac),
-        GearOut {
-            gear,
-            gear_shaft,
-            residual,
-            gear_shaft_residual,
-        },
-    )
+    Ok(GearOut {
+        gear,
+        gear_shaft,
+        residual,
+        gear_shaft_residual,
+    })
 }
 
 /// The TSA gear metrics of a channel on both shafts, and the residuals NA4 is folded from.
