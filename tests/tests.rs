@@ -15,6 +15,7 @@ mod identify;
 mod ingest;
 mod mdf4;
 mod model;
+mod model_batch;
 mod model_init;
 mod monitor;
 mod order;

@@ -7,12 +7,14 @@
 //! - `schedule.rs`: the operating point, torque schedules and test cycles.
 //! - `mesh.rs`: the mesh terms Eq. 4 evaluates per instant (stiffness, error, backlash, torques).
 //! - `integrate.rs`: fixed-step RK4 and Runge–Kutta–Gill.
+//! - `batch.rs`: RK4 over several draws of the model at once, four SIMD lanes per group.
 //! - `simulate.rs`: Eq. 4 in state space, its initial state, and runs.
 //! - `chaos.rs`: nonlinear-dynamics descriptors of a run and parameter sweeps.
 //! - `shape.rs`: the phase-plane shape of a steady orbit (ẋ power per forcing harmonic).
 //! - `impacts.rs`: back-flank strikes of a run, counted with their energy.
 //! - `wear.rs`: wear classes and what a wear level does to the model.
 
+pub mod batch;
 pub mod chaos;
 pub mod impacts;
 pub mod init;
@@ -25,6 +27,7 @@ pub mod simulate;
 pub mod stream;
 pub mod wear;
 
+pub use batch::{run_batch_with, simulate_batch};
 pub use chaos::{AnalysisOptions, Descriptors, Regime, SweepParam};
 pub use init::{Existing, InitValues, ModelInit, Origin, Sourced};
 pub use mesh::{Contact, Excitation, Mesh};

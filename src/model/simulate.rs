@@ -201,7 +201,7 @@ pub fn equilibrium_reduced(model: &GearModel, sys: &ReducedSystem) -> Vector2<f6
 
 /// Bound on |x| beyond which a run is declared diverged: a hundred times every length the model
 /// knows (backlash, static deflection, error amplitudes), m.
-fn divergence_limit_m(model: &GearModel, op: &OperatingPoint) -> f64 {
+pub(crate) fn divergence_limit_m(model: &GearModel, op: &OperatingPoint) -> f64 {
     let fm = op.torque.peak_abs_nm() / model.lambda_p_m();
     let k_min = model.stiffness().k0_n_per_m * 0.1;
     let e: f64 = model.error().amplitudes_m.iter().sum::<f64>()
@@ -347,6 +347,30 @@ pub struct Trajectory {
 }
 
 impl Trajectory {
+    /// An empty trajectory at `sample_rate_hz` with room for `rows` rows.
+    pub(crate) fn with_capacity(sample_rate_hz: f64, rows: usize) -> Trajectory {
+        let mut traj = Trajectory {
+            sample_rate_hz,
+            ..Trajectory::default()
+        };
+        for v in [
+            &mut traj.t_s,
+            &mut traj.theta_p_rad,
+            &mut traj.thetadot_p_rad_s,
+            &mut traj.theta_g_rad,
+            &mut traj.thetadot_g_rad_s,
+            &mut traj.x_m,
+            &mut traj.xdot_m_s,
+            &mut traj.xddot_m_s2,
+            &mut traj.force_n,
+            &mut traj.torque_in_nm,
+        ] {
+            v.reserve_exact(rows);
+        }
+        traj.contact.reserve_exact(rows);
+        traj
+    }
+
     pub(crate) fn push(&mut self, s: &Sample) {
         self.t_s.push(s.t_s);
         self.theta_p_rad.push(s.theta_p_rad);
@@ -426,26 +450,8 @@ pub fn simulate(
     duration_s: f64,
     decimate: usize,
 ) -> Result<Trajectory> {
-    let mut traj = Trajectory {
-        sample_rate_hz: 1.0 / model.step_s(),
-        ..Trajectory::default()
-    };
     let n = crate::model::stream::check_recorded_steps(duration_s, model.step_s())? + 1;
-    for v in [
-        &mut traj.t_s,
-        &mut traj.theta_p_rad,
-        &mut traj.thetadot_p_rad_s,
-        &mut traj.theta_g_rad,
-        &mut traj.thetadot_g_rad_s,
-        &mut traj.x_m,
-        &mut traj.xdot_m_s,
-        &mut traj.xddot_m_s2,
-        &mut traj.force_n,
-        &mut traj.torque_in_nm,
-    ] {
-        v.reserve_exact(n);
-    }
-    traj.contact.reserve_exact(n);
+    let mut traj = Trajectory::with_capacity(1.0 / model.step_s(), n);
     run_with(model, op, duration_s, |sys, t, y, exc| {
         traj.push(&sys.sample(t, y, exc))
     })?;
