@@ -17,7 +17,7 @@ use nalgebra::Vector4;
 
 use crate::error::{Error, ModelError, Result};
 use crate::model::integrate::CHUNK_STEPS;
-use crate::model::mesh::Excitation;
+use crate::model::mesh::{Excitation, Mesh};
 use crate::model::params::{DampingMode, GearModel, Integrator};
 use crate::model::schedule::OperatingPoint;
 use crate::model::simulate::{
@@ -37,17 +37,17 @@ fn splat(a: f64) -> V {
 
 #[inline(always)]
 fn add(a: V, b: V) -> V {
-    std::array::from_fn(|i| a[i] + b[i])
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3]]
 }
 
 #[inline(always)]
 fn sub(a: V, b: V) -> V {
-    std::array::from_fn(|i| a[i] - b[i])
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2], a[3] - b[3]]
 }
 
 #[inline(always)]
 fn mul(a: V, b: V) -> V {
-    std::array::from_fn(|i| a[i] * b[i])
+    [a[0] * b[0], a[1] * b[1], a[2] * b[2], a[3] * b[3]]
 }
 
 /// The group's forcing at one instant, one lane per draw (ë is not needed by the right-hand side).
@@ -116,20 +116,22 @@ impl<'a> Lanes<'a> {
         // Mesh::dead_zone with selects: x − b/2 above b/2, x + b/2 below −b/2, else 0.
         let above = sub(x, self.half_b);
         let below = add(x, self.half_b);
-        let dz: V = std::array::from_fn(|i| {
-            if x[i] > self.half_b[i] {
+        let mut dz: V = [0.0; LANES];
+        for i in 0..LANES {
+            dz[i] = if x[i] > self.half_b[i] {
                 above[i]
             } else if x[i] < self.neg_half_b[i] {
                 below[i]
             } else {
                 0.0
+            };
+        }
+        let mut c = self.c;
+        if self.any_contact_only {
+            for (ci, (s, &xi)) in c.iter_mut().zip(self.sys.iter().zip(&x)) {
+                *ci = s.mesh.damping_at(xi);
             }
-        });
-        let c = if self.any_contact_only {
-            std::array::from_fn(|i| self.sys[i].mesh.damping_at(x[i]))
-        } else {
-            self.c
-        };
+        }
         let f = add(mul(exc.k, dz), mul(c, xd));
         [
             y[1],
@@ -143,7 +145,13 @@ impl<'a> Lanes<'a> {
     #[inline(always)]
     fn rk4_step(&self, y: &[V; 4], h: f64, exc: [&ExcLanes; 3]) -> [V; 4] {
         let axpy = |y: &[V; 4], k: &[V; 4], s: f64| -> [V; 4] {
-            std::array::from_fn(|r| add(y[r], mul(k[r], splat(s))))
+            let s = splat(s);
+            [
+                add(y[0], mul(k[0], s)),
+                add(y[1], mul(k[1], s)),
+                add(y[2], mul(k[2], s)),
+                add(y[3], mul(k[3], s)),
+            ]
         };
         let k1 = self.rhs(y, exc[0]);
         let k2 = self.rhs(&axpy(y, &k1, 0.5 * h), exc[1]);
@@ -151,12 +159,13 @@ impl<'a> Lanes<'a> {
         let k4 = self.rhs(&axpy(y, &k3, h), exc[2]);
         let two = splat(2.0);
         let w = splat(h / 6.0);
-        std::array::from_fn(|r| {
+        let row = |r: usize| {
             add(
                 y[r],
                 mul(add(add(k1[r], mul(add(k2[r], k3[r]), two)), k4[r]), w),
             )
-        })
+        };
+        [row(0), row(1), row(2), row(3)]
     }
 }
 
@@ -181,31 +190,38 @@ fn integrate_group_impl(
     if !observe(0, 0.0, &y, std::array::from_fn(|l| &e0[l])) {
         return;
     }
+    let mut grid = [[Excitation::default(); LANES]; G];
     let mut lane_grid = [[Excitation::default(); G]; LANES];
     let mut soa = [ExcLanes::default(); G];
+    let meshes = lanes.sys.map(|s| &s.mesh);
     let mut i = 0;
     while i < n_steps {
         let m = CHUNK_STEPS.min(n_steps - i);
         let t_chunk = i as f64 * h;
-        for (l, g) in lane_grid.iter_mut().enumerate() {
-            lanes.sys[l]
-                .mesh
-                .excitation_grid(t_chunk, 0.5 * h, &mut g[..2 * m + 1]);
+        let g = &mut grid[..2 * m + 1];
+        if !Mesh::excitation_grid_lanes(meshes, t_chunk, 0.5 * h, g) {
+            // A swept speed: each lane's own grid, instant by instant.
+            for (l, lg) in lane_grid.iter_mut().enumerate() {
+                meshes[l].excitation_grid(t_chunk, 0.5 * h, &mut lg[..2 * m + 1]);
+            }
+            for (k, gk) in g.iter_mut().enumerate() {
+                *gk = std::array::from_fn(|l| lane_grid[l][k]);
+            }
         }
-        for (k, o) in soa[..2 * m + 1].iter_mut().enumerate() {
-            *o = ExcLanes {
-                e: std::array::from_fn(|l| lane_grid[l][k].e_m),
-                ed: std::array::from_fn(|l| lane_grid[l][k].edot_m_s),
-                k: std::array::from_fn(|l| lane_grid[l][k].k_n_per_m),
-                tp: std::array::from_fn(|l| lane_grid[l][k].tp_nm),
-                tg: std::array::from_fn(|l| lane_grid[l][k].tg_nm),
-            };
+        for (o, gk) in soa.iter_mut().zip(g.iter()) {
+            for (l, x) in gk.iter().enumerate() {
+                o.e[l] = x.e_m;
+                o.ed[l] = x.edot_m_s;
+                o.k[l] = x.k_n_per_m;
+                o.tp[l] = x.tp_nm;
+                o.tg[l] = x.tg_nm;
+            }
         }
         for j in 0..m {
             y = lanes.rk4_step(&y, h, [&soa[2 * j], &soa[2 * j + 1], &soa[2 * j + 2]]);
             let t1 = (i + j + 1) as f64 * h;
-            let exc = std::array::from_fn(|l| &lane_grid[l][2 * j + 2]);
-            if !observe(i + j + 1, t1, &y, exc) {
+            let g = &grid[2 * j + 2];
+            if !observe(i + j + 1, t1, &y, [&g[0], &g[1], &g[2], &g[3]]) {
                 return;
             }
         }

@@ -345,6 +345,14 @@ impl Mesh {
     /// rotated by exp(iω·dt) from one exact evaluation at t0 (≤ 2·CHUNK_STEPS rotations, so the
     /// phase error stays ~1e-14 rad), and each harmonic loop runs over all instants at once.
     pub fn excitation_grid(&self, t0_s: f64, dt_s: f64, out: &mut [Excitation]) {
+        self.excitation_grid_inline(t0_s, dt_s, out);
+    }
+
+    /// [`Mesh::excitation_grid`], inlined into its caller: a caller compiled for wider vectors
+    /// (the batched integrator's AVX2 copy) gets the harmonic loops in those vectors, with the
+    /// same operations in the same order.
+    #[inline(always)]
+    pub(crate) fn excitation_grid_inline(&self, t0_s: f64, dt_s: f64, out: &mut [Excitation]) {
         const MAX: usize = 2 * crate::model::integrate::CHUNK_STEPS + 1;
         // A swept speed has no constant phasor step: each instant is evaluated on its own.
         if let Some(p) = &self.profile {
@@ -432,6 +440,130 @@ impl Mesh {
                 o.tp_nm *= 1.0 + self.beta * s2;
             }
         }
+    }
+
+    /// [`Mesh::excitation_grid`] of several meshes at once, `out[k][l]` for mesh l at
+    /// t0 + k·dt: the meshes of draws at one operating point share their mesh and shaft phasors
+    /// (one rotation sequence, not one per mesh) and their input torque, and each mesh's own
+    /// terms are the scalar path's operations in its order, so every `out[k][l]` equals mesh l's
+    /// own grid value. Returns `false`, filling nothing, unless every mesh runs at one constant
+    /// speed under one schedule and `out` holds at most 2·CHUNK_STEPS + 1 instants.
+    #[inline(always)]
+    pub(crate) fn excitation_grid_lanes<const L: usize>(
+        meshes: [&Mesh; L],
+        t0_s: f64,
+        dt_s: f64,
+        out: &mut [[Excitation; L]],
+    ) -> bool {
+        const MAX: usize = 2 * crate::model::integrate::CHUNK_STEPS + 1;
+        let m0 = meshes[0];
+        let n = out.len();
+        if n > MAX
+            || meshes.iter().any(|m| {
+                m.profile.is_some()
+                    || m.omega_mesh_rad_s.to_bits() != m0.omega_mesh_rad_s.to_bits()
+                    || m.omega_pinion_rad_s.to_bits() != m0.omega_pinion_rad_s.to_bits()
+                    || m.schedule != m0.schedule
+            })
+        {
+            return false;
+        }
+        let wm = m0.omega_mesh_rad_s;
+        let mut c1 = [0.0; MAX];
+        let mut s1 = [0.0; MAX];
+        rotate_fill(wm, t0_s, dt_s, &mut c1[..n], &mut s1[..n]);
+        // Per harmonic: each mesh's coefficients, and which meshes have it (a mesh with fewer
+        // harmonics skips the rest rather than adding zeros).
+        let n_harm = meshes.iter().map(|m| m.harm_cos.len()).max().unwrap_or(0);
+        type Harmonic<const L: usize> = ([f64; L], [f64; L], [bool; L], f64);
+        let coef: Vec<Harmonic<L>> = (0..n_harm)
+            .map(|h| {
+                (
+                    std::array::from_fn(|l| meshes[l].harm_cos.get(h).copied().unwrap_or(0.0)),
+                    std::array::from_fn(|l| meshes[l].harm_sin.get(h).copied().unwrap_or(0.0)),
+                    std::array::from_fn(|l| h < meshes[l].harm_cos.len()),
+                    (h as f64 + 1.0) * wm,
+                )
+            })
+            .collect();
+        let all_on = coef.iter().all(|c| c.2.iter().all(|&o| o));
+        let fm = wm / (2.0 * PI);
+        let mut u = (t0_s * fm).rem_euclid(1.0);
+        let du = (dt_s * fm).rem_euclid(1.0);
+        for (k, o) in out.iter_mut().enumerate() {
+            // The harmonics of one instant in every mesh, rotated up from the mesh phasor.
+            let (c1k, s1k) = (c1[k], s1[k]);
+            let (mut c, mut s) = (c1k, s1k);
+            let (mut e, mut ed, mut edd) = ([0.0; L], [0.0; L], [0.0; L]);
+            for (a, b, on, nw) in &coef {
+                let nw2 = nw * nw;
+                let (mut v, mut q) = ([0.0; L], [0.0; L]);
+                for l in 0..L {
+                    v[l] = a[l] * c - b[l] * s;
+                    q[l] = a[l] * s + b[l] * c;
+                }
+                if all_on {
+                    for l in 0..L {
+                        e[l] += v[l];
+                        ed[l] -= nw * q[l];
+                        edd[l] -= nw2 * v[l];
+                    }
+                } else {
+                    for l in (0..L).filter(|&l| on[l]) {
+                        e[l] += v[l];
+                        ed[l] -= nw * q[l];
+                        edd[l] -= nw2 * v[l];
+                    }
+                }
+                let c_next = c * c1k - s * s1k;
+                s = s * c1k + c * s1k;
+                c = c_next;
+            }
+            let t = t0_s + k as f64 * dt_s;
+            let base = m0.schedule.torque_nm(t);
+            for (l, (ol, ms)) in o.iter_mut().zip(meshes).enumerate() {
+                let k_m = match ms.form {
+                    StiffnessForm::Rectangular => ms.k_pair * (ms.pairs_low + ms.pulse(u)),
+                    StiffnessForm::Sine => ms.k0_n_per_m * (1.0 + ms.sine_alpha * c1k),
+                };
+                *ol = Excitation {
+                    e_m: e[l],
+                    edot_m_s: ed[l],
+                    eddot_m_s2: edd[l],
+                    k_n_per_m: k_m,
+                    tp_nm: base,
+                    tg_nm: ms.gear_torque_nm(base),
+                };
+            }
+            u += du;
+            if u >= 1.0 {
+                u -= 1.0;
+            }
+        }
+        if meshes.iter().any(|m| m.shaft_on) {
+            let wp = m0.omega_pinion_rad_s;
+            let mut cp = [0.0; MAX];
+            let mut sp = [0.0; MAX];
+            rotate_fill(wp, t0_s, dt_s, &mut cp[..n], &mut sp[..n]);
+            for (k, o) in out.iter_mut().enumerate() {
+                let (c, s) = (cp[k], sp[k]);
+                let (s2, c2) = (2.0 * s * c, c * c - s * s);
+                for (o, ms) in o.iter_mut().zip(meshes).filter(|(_, m)| m.shaft_on) {
+                    for (hh, (cc, ss), (a, b)) in
+                        [(1.0, (c, s), ms.runout[0]), (2.0, (c2, s2), ms.runout[1])]
+                    {
+                        let hw = hh * wp;
+                        let v = a * cc - b * ss;
+                        o.e_m += v;
+                        o.edot_m_s -= hw * (a * ss + b * cc);
+                        o.eddot_m_s2 -= hw * hw * v;
+                    }
+                    o.k_n_per_m *= 1.0 + ms.gamma * c;
+                    o.tp_nm *= 1.0 + ms.beta * s2;
+                }
+            }
+        }
+        true
     }
 
     /// Backlash dead zone f(x): x − b/2 above b/2, 0 inside, x + b/2 below −b/2, m.
