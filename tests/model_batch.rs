@@ -2,8 +2,8 @@
 //! `simulate` run to round-off, across the backlash and through a drive → coast reversal.
 
 use axlediag::model::batch::{self, LANES};
-use axlediag::model::params::{DampingMode, Integrator};
-use axlediag::model::schedule::{PhaseKind, TorquePhase};
+use axlediag::model::params::{DampingMode, Integrator, ShaftTerms};
+use axlediag::model::schedule::{PhaseKind, SpeedProfile, TorquePhase};
 use axlediag::model::simulate;
 use axlediag::model::{Contact, GearModel, OperatingPoint, TorqueSchedule, Trajectory};
 use axlediag::{Error, Result};
@@ -183,5 +183,37 @@ fn draws_with_different_steps_or_integrators_are_refused() -> Result<()> {
             other => panic!("expected InvalidArgument, got {other:?}"),
         }
     }
+    Ok(())
+}
+
+#[test]
+fn lanes_with_shaft_order_terms_equal_the_scalar_runs() -> Result<()> {
+    // Run-out, once-per-rev stiffness and torque ripple on two of the four draws only.
+    let models = draws(LANES)?
+        .into_iter()
+        .enumerate()
+        .map(|(d, m)| {
+            if d % 2 == 0 {
+                return Ok(m);
+            }
+            let st = ShaftTerms {
+                runout_m: [3e-6, 1e-6],
+                stiffness_mod_gamma: 0.05,
+                torque_ripple_beta: 0.1,
+                ..*m.shaft_terms()
+            };
+            m.with_shaft_terms(st)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let op = OperatingPoint::constant(2304.0, 76.5)?;
+    compare(&models, &op, 0.01)?;
+    Ok(())
+}
+
+#[test]
+fn lanes_under_a_swept_speed_equal_the_scalar_runs() -> Result<()> {
+    let op = OperatingPoint::constant(1300.0, 100.0)?
+        .with_speed_profile(Some(SpeedProfile::new(&[(0.0, 1300.0), (0.05, 3900.0)])?));
+    compare(&draws(5)?, &op, 0.01)?;
     Ok(())
 }

@@ -17,7 +17,7 @@ use nalgebra::Vector4;
 
 use crate::error::{Error, ModelError, Result};
 use crate::model::integrate::CHUNK_STEPS;
-use crate::model::mesh::{Excitation, Mesh};
+use crate::model::mesh::{Excitation, LaneGrid, Mesh};
 use crate::model::params::{DampingMode, GearModel, Integrator};
 use crate::model::schedule::OperatingPoint;
 use crate::model::simulate::{
@@ -173,9 +173,61 @@ impl<'a> Lanes<'a> {
 /// every lane (rows θp, θ̇p, θg, θ̇g) and each lane's forcing.
 type GroupObserver<'o> = dyn FnMut(usize, f64, &[V; 4], [&Excitation; LANES]) -> bool + 'o;
 
+/// The group's forcing over one chunk: per instant, each lane's [`Excitation`] (for the
+/// observer) and the same values as lanes (for the right-hand side).
+struct ChunkGrid {
+    lanes: Vec<[Excitation; LANES]>,
+    soa: Vec<ExcLanes>,
+}
+
+impl ChunkGrid {
+    fn new() -> ChunkGrid {
+        ChunkGrid {
+            lanes: vec![[Excitation::default(); LANES]; 2 * CHUNK_STEPS + 1],
+            soa: vec![ExcLanes::default(); 2 * CHUNK_STEPS + 1],
+        }
+    }
+
+    #[inline(always)]
+    fn fill_from(&mut self, k: usize, grid: &mut LaneGrid<LANES>) {
+        let g = &mut self.lanes[k];
+        grid.next(g);
+        let o = &mut self.soa[k];
+        for (l, x) in g.iter().enumerate() {
+            o.e[l] = x.e_m;
+            o.ed[l] = x.edot_m_s;
+            o.k[l] = x.k_n_per_m;
+            o.tp[l] = x.tp_nm;
+            o.tg[l] = x.tg_nm;
+        }
+    }
+
+    /// Every instant of a chunk from each lane's own [`Mesh::excitation_grid`].
+    fn fill_per_lane(&mut self, meshes: [&Mesh; LANES], t0_s: f64, dt_s: f64, n: usize) {
+        let mut lane = vec![Excitation::default(); n];
+        for (l, mesh) in meshes.iter().enumerate() {
+            mesh.excitation_grid(t0_s, dt_s, &mut lane);
+            for (g, x) in self.lanes.iter_mut().zip(&lane) {
+                g[l] = *x;
+            }
+        }
+        for (o, g) in self.soa.iter_mut().zip(&self.lanes[..n]) {
+            for (l, x) in g.iter().enumerate() {
+                o.e[l] = x.e_m;
+                o.ed[l] = x.edot_m_s;
+                o.k[l] = x.k_n_per_m;
+                o.tp[l] = x.tp_nm;
+                o.tg[l] = x.tg_nm;
+            }
+        }
+    }
+}
+
 /// Integrates one group from t = 0 over `n_steps` steps of size h, as
-/// [`crate::model::integrate::integrate`] does each lane, calling `observe` at every step
-/// boundary and stopping when it returns `false`.
+/// [`crate::model::integrate::integrate`] does each lane (the forcing of each chunk of
+/// [`CHUNK_STEPS`] steps on its own grid of half steps), calling `observe` at every step
+/// boundary and stopping when it returns `false`. At one constant speed the next chunk's
+/// forcing is produced two instants per step of the current one.
 #[inline(always)]
 fn integrate_group_impl(
     lanes: &Lanes,
@@ -184,48 +236,72 @@ fn integrate_group_impl(
     n_steps: usize,
     observe: &mut GroupObserver,
 ) {
-    const G: usize = 2 * CHUNK_STEPS + 1;
     let mut y: [V; 4] = std::array::from_fn(|r| std::array::from_fn(|l| y0[l][r]));
-    let e0: [Excitation; LANES] = lanes.sys.map(|s| s.mesh.excitation(0.0));
-    if !observe(0, 0.0, &y, std::array::from_fn(|l| &e0[l])) {
+    let meshes = lanes.sys.map(|s| &s.mesh);
+    let e0: [Excitation; LANES] = meshes.map(|m| m.excitation(0.0));
+    if !observe(0, 0.0, &y, [&e0[0], &e0[1], &e0[2], &e0[3]]) {
         return;
     }
-    let mut grid = [[Excitation::default(); LANES]; G];
-    let mut lane_grid = [[Excitation::default(); G]; LANES];
-    let mut soa = [ExcLanes::default(); G];
-    let meshes = lanes.sys.map(|s| &s.mesh);
+    let mut shared = LaneGrid::new(meshes);
+    let mut bufs = [ChunkGrid::new(), ChunkGrid::new()];
+    let chunk_len = |i: usize| CHUNK_STEPS.min(n_steps - i);
+    if n_steps > 0 {
+        let n0 = 2 * chunk_len(0) + 1;
+        match &mut shared {
+            Some(grid) => {
+                grid.start(0.0, 0.5 * h);
+                for k in 0..n0 {
+                    bufs[0].fill_from(k, grid);
+                }
+            }
+            None => bufs[0].fill_per_lane(meshes, 0.0, 0.5 * h, n0),
+        }
+    }
     let mut i = 0;
+    let mut cur = 0;
     while i < n_steps {
-        let m = CHUNK_STEPS.min(n_steps - i);
-        let t_chunk = i as f64 * h;
-        let g = &mut grid[..2 * m + 1];
-        if !Mesh::excitation_grid_lanes(meshes, t_chunk, 0.5 * h, g) {
-            // A swept speed: each lane's own grid, instant by instant.
-            for (l, lg) in lane_grid.iter_mut().enumerate() {
-                meshes[l].excitation_grid(t_chunk, 0.5 * h, &mut lg[..2 * m + 1]);
-            }
-            for (k, gk) in g.iter_mut().enumerate() {
-                *gk = std::array::from_fn(|l| lane_grid[l][k]);
-            }
-        }
-        for (o, gk) in soa.iter_mut().zip(g.iter()) {
-            for (l, x) in gk.iter().enumerate() {
-                o.e[l] = x.e_m;
-                o.ed[l] = x.edot_m_s;
-                o.k[l] = x.k_n_per_m;
-                o.tp[l] = x.tp_nm;
-                o.tg[l] = x.tg_nm;
+        let m = chunk_len(i);
+        let i_next = i + m;
+        let n_next = if i_next < n_steps {
+            2 * chunk_len(i_next) + 1
+        } else {
+            0
+        };
+        let [b0, b1] = &mut bufs;
+        let (now, next) = if cur == 0 { (b0, b1) } else { (b1, b0) };
+        let mut k_next = 0;
+        if n_next > 0 {
+            match &mut shared {
+                Some(grid) => grid.start(i_next as f64 * h, 0.5 * h),
+                None => next.fill_per_lane(meshes, i_next as f64 * h, 0.5 * h, n_next),
             }
         }
+        let mut pipelined = shared.as_mut().filter(|_| n_next > 0);
         for j in 0..m {
-            y = lanes.rk4_step(&y, h, [&soa[2 * j], &soa[2 * j + 1], &soa[2 * j + 2]]);
+            if let Some(grid) = pipelined.as_deref_mut() {
+                for _ in 0..2 {
+                    if k_next < n_next {
+                        next.fill_from(k_next, grid);
+                        k_next += 1;
+                    }
+                }
+            }
+            let s = &now.soa;
+            y = lanes.rk4_step(&y, h, [&s[2 * j], &s[2 * j + 1], &s[2 * j + 2]]);
             let t1 = (i + j + 1) as f64 * h;
-            let g = &grid[2 * j + 2];
+            let g = &now.lanes[2 * j + 2];
             if !observe(i + j + 1, t1, &y, [&g[0], &g[1], &g[2], &g[3]]) {
                 return;
             }
         }
-        i += m;
+        if let Some(grid) = pipelined {
+            while k_next < n_next {
+                next.fill_from(k_next, grid);
+                k_next += 1;
+            }
+        }
+        i = i_next;
+        cur = 1 - cur;
     }
 }
 

@@ -345,14 +345,6 @@ impl Mesh {
     /// rotated by exp(iω·dt) from one exact evaluation at t0 (≤ 2·CHUNK_STEPS rotations, so the
     /// phase error stays ~1e-14 rad), and each harmonic loop runs over all instants at once.
     pub fn excitation_grid(&self, t0_s: f64, dt_s: f64, out: &mut [Excitation]) {
-        self.excitation_grid_inline(t0_s, dt_s, out);
-    }
-
-    /// [`Mesh::excitation_grid`], inlined into its caller: a caller compiled for wider vectors
-    /// (the batched integrator's AVX2 copy) gets the harmonic loops in those vectors, with the
-    /// same operations in the same order.
-    #[inline(always)]
-    pub(crate) fn excitation_grid_inline(&self, t0_s: f64, dt_s: f64, out: &mut [Excitation]) {
         const MAX: usize = 2 * crate::model::integrate::CHUNK_STEPS + 1;
         // A swept speed has no constant phasor step: each instant is evaluated on its own.
         if let Some(p) = &self.profile {
@@ -442,130 +434,6 @@ impl Mesh {
         }
     }
 
-    /// [`Mesh::excitation_grid`] of several meshes at once, `out[k][l]` for mesh l at
-    /// t0 + k·dt: the meshes of draws at one operating point share their mesh and shaft phasors
-    /// (one rotation sequence, not one per mesh) and their input torque, and each mesh's own
-    /// terms are the scalar path's operations in its order, so every `out[k][l]` equals mesh l's
-    /// own grid value. Returns `false`, filling nothing, unless every mesh runs at one constant
-    /// speed under one schedule and `out` holds at most 2·CHUNK_STEPS + 1 instants.
-    #[inline(always)]
-    pub(crate) fn excitation_grid_lanes<const L: usize>(
-        meshes: [&Mesh; L],
-        t0_s: f64,
-        dt_s: f64,
-        out: &mut [[Excitation; L]],
-    ) -> bool {
-        const MAX: usize = 2 * crate::model::integrate::CHUNK_STEPS + 1;
-        let m0 = meshes[0];
-        let n = out.len();
-        if n > MAX
-            || meshes.iter().any(|m| {
-                m.profile.is_some()
-                    || m.omega_mesh_rad_s.to_bits() != m0.omega_mesh_rad_s.to_bits()
-                    || m.omega_pinion_rad_s.to_bits() != m0.omega_pinion_rad_s.to_bits()
-                    || m.schedule != m0.schedule
-            })
-        {
-            return false;
-        }
-        let wm = m0.omega_mesh_rad_s;
-        let mut c1 = [0.0; MAX];
-        let mut s1 = [0.0; MAX];
-        rotate_fill(wm, t0_s, dt_s, &mut c1[..n], &mut s1[..n]);
-        // Per harmonic: each mesh's coefficients, and which meshes have it (a mesh with fewer
-        // harmonics skips the rest rather than adding zeros).
-        let n_harm = meshes.iter().map(|m| m.harm_cos.len()).max().unwrap_or(0);
-        type Harmonic<const L: usize> = ([f64; L], [f64; L], [bool; L], f64);
-        let coef: Vec<Harmonic<L>> = (0..n_harm)
-            .map(|h| {
-                (
-                    std::array::from_fn(|l| meshes[l].harm_cos.get(h).copied().unwrap_or(0.0)),
-                    std::array::from_fn(|l| meshes[l].harm_sin.get(h).copied().unwrap_or(0.0)),
-                    std::array::from_fn(|l| h < meshes[l].harm_cos.len()),
-                    (h as f64 + 1.0) * wm,
-                )
-            })
-            .collect();
-        let all_on = coef.iter().all(|c| c.2.iter().all(|&o| o));
-        let fm = wm / (2.0 * PI);
-        let mut u = (t0_s * fm).rem_euclid(1.0);
-        let du = (dt_s * fm).rem_euclid(1.0);
-        for (k, o) in out.iter_mut().enumerate() {
-            // The harmonics of one instant in every mesh, rotated up from the mesh phasor.
-            let (c1k, s1k) = (c1[k], s1[k]);
-            let (mut c, mut s) = (c1k, s1k);
-            let (mut e, mut ed, mut edd) = ([0.0; L], [0.0; L], [0.0; L]);
-            for (a, b, on, nw) in &coef {
-                let nw2 = nw * nw;
-                let (mut v, mut q) = ([0.0; L], [0.0; L]);
-                for l in 0..L {
-                    v[l] = a[l] * c - b[l] * s;
-                    q[l] = a[l] * s + b[l] * c;
-                }
-                if all_on {
-                    for l in 0..L {
-                        e[l] += v[l];
-                        ed[l] -= nw * q[l];
-                        edd[l] -= nw2 * v[l];
-                    }
-                } else {
-                    for l in (0..L).filter(|&l| on[l]) {
-                        e[l] += v[l];
-                        ed[l] -= nw * q[l];
-                        edd[l] -= nw2 * v[l];
-                    }
-                }
-                let c_next = c * c1k - s * s1k;
-                s = s * c1k + c * s1k;
-                c = c_next;
-            }
-            let t = t0_s + k as f64 * dt_s;
-            let base = m0.schedule.torque_nm(t);
-            for (l, (ol, ms)) in o.iter_mut().zip(meshes).enumerate() {
-                let k_m = match ms.form {
-                    StiffnessForm::Rectangular => ms.k_pair * (ms.pairs_low + ms.pulse(u)),
-                    StiffnessForm::Sine => ms.k0_n_per_m * (1.0 + ms.sine_alpha * c1k),
-                };
-                *ol = Excitation {
-                    e_m: e[l],
-                    edot_m_s: ed[l],
-                    eddot_m_s2: edd[l],
-                    k_n_per_m: k_m,
-                    tp_nm: base,
-                    tg_nm: ms.gear_torque_nm(base),
-                };
-            }
-            u += du;
-            if u >= 1.0 {
-                u -= 1.0;
-            }
-        }
-        if meshes.iter().any(|m| m.shaft_on) {
-            let wp = m0.omega_pinion_rad_s;
-            let mut cp = [0.0; MAX];
-            let mut sp = [0.0; MAX];
-            rotate_fill(wp, t0_s, dt_s, &mut cp[..n], &mut sp[..n]);
-            for (k, o) in out.iter_mut().enumerate() {
-                let (c, s) = (cp[k], sp[k]);
-                let (s2, c2) = (2.0 * s * c, c * c - s * s);
-                for (o, ms) in o.iter_mut().zip(meshes).filter(|(_, m)| m.shaft_on) {
-                    for (hh, (cc, ss), (a, b)) in
-                        [(1.0, (c, s), ms.runout[0]), (2.0, (c2, s2), ms.runout[1])]
-                    {
-                        let hw = hh * wp;
-                        let v = a * cc - b * ss;
-                        o.e_m += v;
-                        o.edot_m_s -= hw * (a * ss + b * cc);
-                        o.eddot_m_s2 -= hw * hw * v;
-                    }
-                    o.k_n_per_m *= 1.0 + ms.gamma * c;
-                    o.tp_nm *= 1.0 + ms.beta * s2;
-                }
-            }
-        }
-        true
-    }
-
     /// Backlash dead zone f(x): x − b/2 above b/2, 0 inside, x + b/2 below −b/2, m.
     #[inline]
     pub fn dead_zone(&self, x_m: f64) -> f64 {
@@ -607,6 +475,191 @@ impl Mesh {
             Contact::Back
         } else {
             Contact::Separated
+        }
+    }
+}
+
+/// The forcing of several meshes of one operating point, one instant at a time on the grid
+/// t0 + k·dt: what [`Mesh::excitation_grid`] gives each mesh over that grid, value for value.
+/// The meshes share the mesh and shaft phasors (one rotation sequence from one exact
+/// evaluation at t0, not one per mesh) and the input torque; each mesh's own terms are the
+/// scalar grid's operations in its order. Producing the next chunk's instants between the
+/// steps of the current one lets them fill the integrator's latency.
+pub(crate) struct LaneGrid<'a, const L: usize> {
+    meshes: [&'a Mesh; L],
+    /// Per harmonic: each mesh's A and B, which meshes have it, and nωm.
+    harmonics: Vec<LaneHarmonic<L>>,
+    /// Whether every mesh has every harmonic.
+    all_on: bool,
+    any_shaft: bool,
+    t0_s: f64,
+    dt_s: f64,
+    k: usize,
+    mesh_phasor: Rotation,
+    shaft_phasor: Rotation,
+    u: f64,
+    du: f64,
+}
+
+/// One error harmonic across the meshes.
+struct LaneHarmonic<const L: usize> {
+    a: [f64; L],
+    b: [f64; L],
+    on: [bool; L],
+    nw: f64,
+}
+
+/// A phasor advanced by a fixed rotation, as [`rotate_fill`] advances it.
+#[derive(Default, Clone, Copy)]
+struct Rotation {
+    c: f64,
+    s: f64,
+    cr: f64,
+    sr: f64,
+}
+
+impl Rotation {
+    fn start(omega: f64, t0_s: f64, dt_s: f64) -> Rotation {
+        let (s0, c0) = (omega * t0_s).sin_cos();
+        let (sr, cr) = (omega * dt_s).sin_cos();
+        Rotation {
+            c: c0,
+            s: s0,
+            cr,
+            sr,
+        }
+    }
+
+    /// The current (cos, sin); then one rotation on.
+    #[inline(always)]
+    fn next(&mut self) -> (f64, f64) {
+        let out = (self.c, self.s);
+        let c_next = self.c * self.cr - self.s * self.sr;
+        self.s = self.s * self.cr + self.c * self.sr;
+        self.c = c_next;
+        out
+    }
+}
+
+impl<'a, const L: usize> LaneGrid<'a, L> {
+    /// The shared grid of `meshes`, or None unless they all run at one constant speed under one
+    /// torque schedule.
+    pub(crate) fn new(meshes: [&'a Mesh; L]) -> Option<LaneGrid<'a, L>> {
+        let m0 = meshes[0];
+        if meshes.iter().any(|m| {
+            m.profile.is_some()
+                || m.omega_mesh_rad_s.to_bits() != m0.omega_mesh_rad_s.to_bits()
+                || m.omega_pinion_rad_s.to_bits() != m0.omega_pinion_rad_s.to_bits()
+                || m.schedule != m0.schedule
+        }) {
+            return None;
+        }
+        let wm = m0.omega_mesh_rad_s;
+        let n_harm = meshes.iter().map(|m| m.harm_cos.len()).max().unwrap_or(0);
+        let harmonics: Vec<LaneHarmonic<L>> = (0..n_harm)
+            .map(|h| LaneHarmonic {
+                a: meshes.map(|m| m.harm_cos.get(h).copied().unwrap_or(0.0)),
+                b: meshes.map(|m| m.harm_sin.get(h).copied().unwrap_or(0.0)),
+                on: meshes.map(|m| h < m.harm_cos.len()),
+                nw: (h as f64 + 1.0) * wm,
+            })
+            .collect();
+        Some(LaneGrid {
+            meshes,
+            all_on: harmonics.iter().all(|h| h.on.iter().all(|&o| o)),
+            harmonics,
+            any_shaft: meshes.iter().any(|m| m.shaft_on),
+            t0_s: 0.0,
+            dt_s: 0.0,
+            k: 0,
+            mesh_phasor: Rotation::default(),
+            shaft_phasor: Rotation::default(),
+            u: 0.0,
+            du: 0.0,
+        })
+    }
+
+    /// Starts a grid at t0 with spacing dt (as one [`Mesh::excitation_grid`] call does).
+    pub(crate) fn start(&mut self, t0_s: f64, dt_s: f64) {
+        let m0 = self.meshes[0];
+        let fm = m0.omega_mesh_rad_s / (2.0 * PI);
+        self.t0_s = t0_s;
+        self.dt_s = dt_s;
+        self.k = 0;
+        self.mesh_phasor = Rotation::start(m0.omega_mesh_rad_s, t0_s, dt_s);
+        if self.any_shaft {
+            self.shaft_phasor = Rotation::start(m0.omega_pinion_rad_s, t0_s, dt_s);
+        }
+        self.u = (t0_s * fm).rem_euclid(1.0);
+        self.du = (dt_s * fm).rem_euclid(1.0);
+    }
+
+    /// The forcing of every mesh at the grid's next instant.
+    #[inline(always)]
+    pub(crate) fn next(&mut self, out: &mut [Excitation; L]) {
+        let (c1, s1) = self.mesh_phasor.next();
+        // The harmonics rotated up from the mesh phasor.
+        let (mut c, mut s) = (c1, s1);
+        let (mut e, mut ed, mut edd) = ([0.0; L], [0.0; L], [0.0; L]);
+        // Each harmonic of every mesh: v = A cos nθ − B sin nθ into e, ė and ë, as in the
+        // scalar grid; a mesh with fewer harmonics keeps its sums past its last one (a select,
+        // not an added zero).
+        let all_on = self.all_on;
+        for hm in &self.harmonics {
+            let (nw, nw2) = (hm.nw, hm.nw * hm.nw);
+            for l in 0..L {
+                let v = hm.a[l] * c - hm.b[l] * s;
+                let q = hm.a[l] * s + hm.b[l] * c;
+                let (e1, ed1, edd1) = (e[l] + v, ed[l] - nw * q, edd[l] - nw2 * v);
+                let on = all_on || hm.on[l];
+                e[l] = if on { e1 } else { e[l] };
+                ed[l] = if on { ed1 } else { ed[l] };
+                edd[l] = if on { edd1 } else { edd[l] };
+            }
+            let c_next = c * c1 - s * s1;
+            s = s * c1 + c * s1;
+            c = c_next;
+        }
+        let t = self.t0_s + self.k as f64 * self.dt_s;
+        let base = self.meshes[0].schedule.torque_nm(t);
+        let u = self.u;
+        for (l, (o, ms)) in out.iter_mut().zip(self.meshes).enumerate() {
+            let k_m = match ms.form {
+                StiffnessForm::Rectangular => ms.k_pair * (ms.pairs_low + ms.pulse(u)),
+                StiffnessForm::Sine => ms.k0_n_per_m * (1.0 + ms.sine_alpha * c1),
+            };
+            *o = Excitation {
+                e_m: e[l],
+                edot_m_s: ed[l],
+                eddot_m_s2: edd[l],
+                k_n_per_m: k_m,
+                tp_nm: base,
+                tg_nm: ms.gear_torque_nm(base),
+            };
+        }
+        self.u += self.du;
+        if self.u >= 1.0 {
+            self.u -= 1.0;
+        }
+        self.k += 1;
+        if self.any_shaft {
+            let (cp, sp) = self.shaft_phasor.next();
+            let wp = self.meshes[0].omega_pinion_rad_s;
+            let (sp2, cp2) = (2.0 * sp * cp, cp * cp - sp * sp);
+            for (o, ms) in out.iter_mut().zip(self.meshes).filter(|(_, m)| m.shaft_on) {
+                for (hh, (cc, ss), (a, b)) in [
+                    (1.0, (cp, sp), ms.runout[0]),
+                    (2.0, (cp2, sp2), ms.runout[1]),
+                ] {
+                    let hw = hh * wp;
+                    let v = a * cc - b * ss;
+                    o.e_m += v;
+                    o.edot_m_s -= hw * (a * ss + b * cc);
+                    o.eddot_m_s2 -= hw * hw * v;
+                }
+                o.k_n_per_m *= 1.0 + ms.gamma * cp;
+                o.tp_nm *= 1.0 + ms.beta * sp2;
+            }
         }
     }
 }
