@@ -84,9 +84,8 @@ fn rk4_steps(c: &mut Criterion) {
     g.finish();
 }
 
-/// Four draws of the bundled pair as a signature library draws them: backlash, k0 and ζ apart.
-fn four_draws() -> [GearModel; batch::LANES] {
-    let base = model();
+/// Four draws of `base` as a signature library draws them: backlash, k0 and ζ apart.
+fn four_draws(base: GearModel) -> [GearModel; batch::LANES] {
     std::array::from_fn(|d| {
         let m = base
             .with_backlash_m([0.01, 0.05, 0.1, 0.3][d] * 1e-3)
@@ -102,7 +101,7 @@ fn four_draws() -> [GearModel; batch::LANES] {
 
 fn rk4_batch(c: &mut Criterion) {
     let op = OperatingPoint::constant(2304.0, 76.5).expect("op");
-    let models = four_draws();
+    let models = four_draws(model());
     let mut g = c.benchmark_group("rk4-batch");
     // Steps summed over the four draws.
     g.throughput(Throughput::Elements((batch::LANES * STEPS) as u64));
@@ -130,6 +129,11 @@ fn rk4_batch(c: &mut Criterion) {
     g.bench_function("batched, 4 draws in 4 lanes", |b| {
         b.iter(|| batch::integrate_lanes(black_box(&models), &op, STEPS).expect("batch"))
     });
+    let peer_like = four_draws(reference_like());
+    g.bench_function(
+        "batched, 4 draws in 4 lanes, sine k, 4 harmonics (peer config)",
+        |b| b.iter(|| batch::integrate_lanes(black_box(&peer_like), &op, STEPS).expect("batch")),
+    );
     g.finish();
 }
 
