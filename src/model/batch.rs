@@ -3,15 +3,18 @@
 //! group, the state held as struct-of-arrays.
 //!
 //! Each lane does what [`crate::model::simulate::run_with`] does for its draw, operation for
-//! operation: the forcing of every half step comes from the lane's own
-//! [`Mesh::excitation_grid`](crate::model::mesh::Mesh::excitation_grid) over the same chunks, and
+//! operation: the forcing of every half step is what the lane's own
+//! [`Mesh::excitation_grid`](crate::model::mesh::Mesh::excitation_grid) gives over the same chunks
+//! (at one constant speed the draws share the phasor rotations, and the next chunk's forcing is
+//! produced between the steps of the current one; under a swept speed each lane's own grid), and
 //! the right-hand side and the RK4 update keep the scalar path's order of floating-point
 //! operations; where the scalar path branches (the backlash dead zone), a lane selects. No
 //! multiply-add is fused (Rust never contracts `a * b + c`), so a lane's trajectory equals the
 //! scalar one bit for bit on the same machine, and the tests hold it to round-off.
 //!
 //! The group's arithmetic is on `[f64; LANES]` arrays the compiler vectorizes; on x86-64 a copy
-//! compiled for AVX2 is chosen at run time when the CPU has it.
+//! compiled for AVX2 is chosen at run time when the CPU has it. In that copy the lane arithmetic
+//! compiles to packed instructions on 256-bit registers; no SIMD crate is needed.
 
 use nalgebra::Vector4;
 
@@ -488,4 +491,42 @@ pub fn integrate_lanes(
     Ok(std::array::from_fn(|l| {
         Vector4::new(last[0][l], last[1][l], last[2][l], last[3][l])
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use super::*;
+
+    #[test]
+    fn a_diverging_draw_gets_the_scalar_runs_error_at_the_same_time() {
+        // 400 µs is twice RK4's stability limit here (as in simulate's own divergence test); a
+        // larger backlash only shifts when each draw leaves its bound.
+        let m = GearModel::load(Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/models/hypoid-9x43.toml"
+        )))
+        .expect("bundled model loads");
+        let models: Vec<GearModel> = [0.1e-3, 0.3e-3]
+            .iter()
+            .map(|&b| {
+                m.with_backlash_m(b)
+                    .expect("backlash in range")
+                    .with_step_unchecked(400e-6)
+            })
+            .collect();
+        let op = OperatingPoint::constant(1311.0, 284.0).expect("paper operating point");
+        let batched = run_batch_with(&models, &op, 1.0, |_, _, _, _, _| {}).expect("valid batch");
+        for (m, r) in models.iter().zip(&batched) {
+            let scalar = simulate::run_with(m, &op, 1.0, |_, _, _, _| {});
+            match (r, &scalar) {
+                (
+                    Err(Error::Model(ModelError::Diverged { t_s, .. })),
+                    Err(Error::Model(ModelError::Diverged { t_s: t_scalar, .. })),
+                ) => assert_eq!(t_s, t_scalar),
+                other => panic!("expected two divergences, got {other:?}"),
+            }
+        }
+    }
 }
