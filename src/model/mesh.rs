@@ -479,6 +479,191 @@ impl Mesh {
     }
 }
 
+/// The forcing of several meshes of one operating point, one instant at a time on the grid
+/// t0 + k·dt: what [`Mesh::excitation_grid`] gives each mesh over that grid, value for value.
+/// The meshes share the mesh and shaft phasors (one rotation sequence from one exact
+/// evaluation at t0, not one per mesh) and the input torque; each mesh's own terms are the
+/// scalar grid's operations in its order. Producing the next chunk's instants between the
+/// steps of the current one lets them fill the integrator's latency.
+pub(crate) struct LaneGrid<'a, const L: usize> {
+    meshes: [&'a Mesh; L],
+    /// Per harmonic: each mesh's A and B, which meshes have it, and nωm.
+    harmonics: Vec<LaneHarmonic<L>>,
+    /// Whether every mesh has every harmonic.
+    all_on: bool,
+    any_shaft: bool,
+    t0_s: f64,
+    dt_s: f64,
+    k: usize,
+    mesh_phasor: Rotation,
+    shaft_phasor: Rotation,
+    u: f64,
+    du: f64,
+}
+
+/// One error harmonic across the meshes.
+struct LaneHarmonic<const L: usize> {
+    a: [f64; L],
+    b: [f64; L],
+    on: [bool; L],
+    nw: f64,
+}
+
+/// A phasor advanced by a fixed rotation, as [`rotate_fill`] advances it.
+#[derive(Default, Clone, Copy)]
+struct Rotation {
+    c: f64,
+    s: f64,
+    cr: f64,
+    sr: f64,
+}
+
+impl Rotation {
+    fn start(omega: f64, t0_s: f64, dt_s: f64) -> Rotation {
+        let (s0, c0) = (omega * t0_s).sin_cos();
+        let (sr, cr) = (omega * dt_s).sin_cos();
+        Rotation {
+            c: c0,
+            s: s0,
+            cr,
+            sr,
+        }
+    }
+
+    /// The current (cos, sin); then one rotation on.
+    #[inline(always)]
+    fn next(&mut self) -> (f64, f64) {
+        let out = (self.c, self.s);
+        let c_next = self.c * self.cr - self.s * self.sr;
+        self.s = self.s * self.cr + self.c * self.sr;
+        self.c = c_next;
+        out
+    }
+}
+
+impl<'a, const L: usize> LaneGrid<'a, L> {
+    /// The shared grid of `meshes`, or None unless they all run at one constant speed under one
+    /// torque schedule.
+    pub(crate) fn new(meshes: [&'a Mesh; L]) -> Option<LaneGrid<'a, L>> {
+        let m0 = meshes[0];
+        if meshes.iter().any(|m| {
+            m.profile.is_some()
+                || m.omega_mesh_rad_s.to_bits() != m0.omega_mesh_rad_s.to_bits()
+                || m.omega_pinion_rad_s.to_bits() != m0.omega_pinion_rad_s.to_bits()
+                || m.schedule != m0.schedule
+        }) {
+            return None;
+        }
+        let wm = m0.omega_mesh_rad_s;
+        let n_harm = meshes.iter().map(|m| m.harm_cos.len()).max().unwrap_or(0);
+        let harmonics: Vec<LaneHarmonic<L>> = (0..n_harm)
+            .map(|h| LaneHarmonic {
+                a: meshes.map(|m| m.harm_cos.get(h).copied().unwrap_or(0.0)),
+                b: meshes.map(|m| m.harm_sin.get(h).copied().unwrap_or(0.0)),
+                on: meshes.map(|m| h < m.harm_cos.len()),
+                nw: (h as f64 + 1.0) * wm,
+            })
+            .collect();
+        Some(LaneGrid {
+            meshes,
+            all_on: harmonics.iter().all(|h| h.on.iter().all(|&o| o)),
+            harmonics,
+            any_shaft: meshes.iter().any(|m| m.shaft_on),
+            t0_s: 0.0,
+            dt_s: 0.0,
+            k: 0,
+            mesh_phasor: Rotation::default(),
+            shaft_phasor: Rotation::default(),
+            u: 0.0,
+            du: 0.0,
+        })
+    }
+
+    /// Starts a grid at t0 with spacing dt (as one [`Mesh::excitation_grid`] call does).
+    pub(crate) fn start(&mut self, t0_s: f64, dt_s: f64) {
+        let m0 = self.meshes[0];
+        let fm = m0.omega_mesh_rad_s / (2.0 * PI);
+        self.t0_s = t0_s;
+        self.dt_s = dt_s;
+        self.k = 0;
+        self.mesh_phasor = Rotation::start(m0.omega_mesh_rad_s, t0_s, dt_s);
+        if self.any_shaft {
+            self.shaft_phasor = Rotation::start(m0.omega_pinion_rad_s, t0_s, dt_s);
+        }
+        self.u = (t0_s * fm).rem_euclid(1.0);
+        self.du = (dt_s * fm).rem_euclid(1.0);
+    }
+
+    /// The forcing of every mesh at the grid's next instant.
+    #[inline(always)]
+    pub(crate) fn next(&mut self, out: &mut [Excitation; L]) {
+        let (c1, s1) = self.mesh_phasor.next();
+        // The harmonics rotated up from the mesh phasor.
+        let (mut c, mut s) = (c1, s1);
+        let (mut e, mut ed, mut edd) = ([0.0; L], [0.0; L], [0.0; L]);
+        // Each harmonic of every mesh: v = A cos nθ − B sin nθ into e, ė and ë, as in the
+        // scalar grid; a mesh with fewer harmonics keeps its sums past its last one (a select,
+        // not an added zero).
+        let all_on = self.all_on;
+        for hm in &self.harmonics {
+            let (nw, nw2) = (hm.nw, hm.nw * hm.nw);
+            for l in 0..L {
+                let v = hm.a[l] * c - hm.b[l] * s;
+                let q = hm.a[l] * s + hm.b[l] * c;
+                let (e1, ed1, edd1) = (e[l] + v, ed[l] - nw * q, edd[l] - nw2 * v);
+                let on = all_on || hm.on[l];
+                e[l] = if on { e1 } else { e[l] };
+                ed[l] = if on { ed1 } else { ed[l] };
+                edd[l] = if on { edd1 } else { edd[l] };
+            }
+            let c_next = c * c1 - s * s1;
+            s = s * c1 + c * s1;
+            c = c_next;
+        }
+        let t = self.t0_s + self.k as f64 * self.dt_s;
+        let base = self.meshes[0].schedule.torque_nm(t);
+        let u = self.u;
+        for (l, (o, ms)) in out.iter_mut().zip(self.meshes).enumerate() {
+            let k_m = match ms.form {
+                StiffnessForm::Rectangular => ms.k_pair * (ms.pairs_low + ms.pulse(u)),
+                StiffnessForm::Sine => ms.k0_n_per_m * (1.0 + ms.sine_alpha * c1),
+            };
+            *o = Excitation {
+                e_m: e[l],
+                edot_m_s: ed[l],
+                eddot_m_s2: edd[l],
+                k_n_per_m: k_m,
+                tp_nm: base,
+                tg_nm: ms.gear_torque_nm(base),
+            };
+        }
+        self.u += self.du;
+        if self.u >= 1.0 {
+            self.u -= 1.0;
+        }
+        self.k += 1;
+        if self.any_shaft {
+            let (cp, sp) = self.shaft_phasor.next();
+            let wp = self.meshes[0].omega_pinion_rad_s;
+            let (sp2, cp2) = (2.0 * sp * cp, cp * cp - sp * sp);
+            for (o, ms) in out.iter_mut().zip(self.meshes).filter(|(_, m)| m.shaft_on) {
+                for (hh, (cc, ss), (a, b)) in [
+                    (1.0, (cp, sp), ms.runout[0]),
+                    (2.0, (cp2, sp2), ms.runout[1]),
+                ] {
+                    let hw = hh * wp;
+                    let v = a * cc - b * ss;
+                    o.e_m += v;
+                    o.edot_m_s -= hw * (a * ss + b * cc);
+                    o.eddot_m_s2 -= hw * hw * v;
+                }
+                o.k_n_per_m *= 1.0 + ms.gamma * cp;
+                o.tp_nm *= 1.0 + ms.beta * sp2;
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
