@@ -283,6 +283,20 @@ fn an_unreadable_recording_or_sidecar_is_reported_counted_and_the_exit_code_says
     assert_eq!(count(&db, "SELECT COUNT(*) FROM recordings"), 1);
 }
 
+/// Lets a watching monitor look once more, stops it with Ctrl-C and returns its stderr; it must
+/// end cleanly.
+fn stop_watch(child: std::process::Child) -> String {
+    std::thread::sleep(Duration::from_millis(500));
+    // SAFETY: sending SIGINT to our own child process.
+    unsafe {
+        libc::kill(child.id() as libc::pid_t, libc::SIGINT);
+    }
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    err
+}
+
 #[test]
 fn watching_a_csv_whose_writer_pauses_is_stored_once_when_its_last_line_is_done() {
     let tmp = tempfile::tempdir().unwrap();
@@ -318,14 +332,7 @@ fn watching_a_csv_whose_writer_pauses_is_stored_once_when_its_last_line_is_done(
     assert_eq!(stored(&db), 0, "a CSV cut mid-line is not read");
     std::fs::write(&target, &bytes).unwrap();
     wait_for("the finished CSV", || stored(&db) == 1);
-    std::thread::sleep(Duration::from_millis(500));
-    // SAFETY: sending SIGINT to our own child process.
-    unsafe {
-        libc::kill(child.id() as libc::pid_t, libc::SIGINT);
-    }
-    let out = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert_eq!(out.status.code(), Some(0), "{err}");
+    let err = stop_watch(child);
     assert!(err.contains("incomplete CSV"), "{err}");
     assert_eq!(
         count(&db, "SELECT COUNT(*) FROM recordings WHERE status = 'ok'"),
@@ -363,14 +370,7 @@ fn watching_a_wav_whose_sidecar_comes_late_is_stored_once_with_the_sidecars_layo
     assert_eq!(stored(&db), 0, "a WAV without its sidecar waits for it");
     std::fs::copy(files[0].with_extension("toml"), wav.with_extension("toml")).unwrap();
     wait_for("the WAV with its sidecar", || stored(&db) == 1);
-    std::thread::sleep(Duration::from_millis(500));
-    // SAFETY: sending SIGINT to our own child process.
-    unsafe {
-        libc::kill(child.id() as libc::pid_t, libc::SIGINT);
-    }
-    let out = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert_eq!(out.status.code(), Some(0), "{err}");
+    let err = stop_watch(child);
     assert!(err.contains("no sidecar AX-1_0000.toml yet"), "{err}");
     assert_eq!(count(&db, "SELECT COUNT(*) FROM recordings"), 1);
     assert_eq!(

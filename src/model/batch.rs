@@ -63,6 +63,19 @@ struct ExcLanes {
     tg: V,
 }
 
+impl ExcLanes {
+    /// The lanes from one instant's forcing of each draw.
+    fn set(&mut self, g: &[Excitation; LANES]) {
+        for (l, x) in g.iter().enumerate() {
+            self.e[l] = x.e_m;
+            self.ed[l] = x.edot_m_s;
+            self.k[l] = x.k_n_per_m;
+            self.tp[l] = x.tp_nm;
+            self.tg[l] = x.tg_nm;
+        }
+    }
+}
+
 /// The per-lane constants of the right-hand side, as [`PairSystem::rhs`] uses them.
 struct Lanes<'a> {
     sys: [&'a PairSystem; LANES],
@@ -195,14 +208,7 @@ impl ChunkGrid {
     fn fill_from(&mut self, k: usize, grid: &mut LaneGrid<LANES>) {
         let g = &mut self.lanes[k];
         grid.next(g);
-        let o = &mut self.soa[k];
-        for (l, x) in g.iter().enumerate() {
-            o.e[l] = x.e_m;
-            o.ed[l] = x.edot_m_s;
-            o.k[l] = x.k_n_per_m;
-            o.tp[l] = x.tp_nm;
-            o.tg[l] = x.tg_nm;
-        }
+        self.soa[k].set(g);
     }
 
     /// Every instant of a chunk from each lane's own [`Mesh::excitation_grid`].
@@ -215,13 +221,7 @@ impl ChunkGrid {
             }
         }
         for (o, g) in self.soa.iter_mut().zip(&self.lanes[..n]) {
-            for (l, x) in g.iter().enumerate() {
-                o.e[l] = x.e_m;
-                o.ed[l] = x.edot_m_s;
-                o.k[l] = x.k_n_per_m;
-                o.tp[l] = x.tp_nm;
-                o.tg[l] = x.tg_nm;
-            }
+            o.set(g);
         }
     }
 }

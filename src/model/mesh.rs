@@ -112,6 +112,25 @@ pub struct Mesh {
 }
 
 impl Mesh {
+    /// Adds the shaft orders (run-out at 1× and 2× the pinion, the once-per-revolution stiffness
+    /// and torque modulation) to `o`, at pinion phasor `(cos, sin)` of rate `wp` rad/s: the one
+    /// formula of the grids, scalar and batched.
+    pub(crate) fn add_shaft_orders(&self, o: &mut Excitation, (c, s): (f64, f64), wp: f64) {
+        let (s2, c2) = (2.0 * s * c, c * c - s * s);
+        for (hh, (cc, ss), (a, b)) in [
+            (1.0, (c, s), self.runout[0]),
+            (2.0, (c2, s2), self.runout[1]),
+        ] {
+            let hw = hh * wp;
+            let v = a * cc - b * ss;
+            o.e_m += v;
+            o.edot_m_s -= hw * (a * ss + b * cc);
+            o.eddot_m_s2 -= hw * hw * v;
+        }
+        o.k_n_per_m *= 1.0 + self.gamma * c;
+        o.tp_nm *= 1.0 + self.beta * s2;
+    }
+
     /// Precomputes the mesh terms of `model` at `op`.
     pub fn new(model: &GearModel, op: &OperatingPoint) -> Mesh {
         let wp = op.pinion_rad_s();
@@ -416,20 +435,7 @@ impl Mesh {
             let mut sp = [0.0; MAX];
             rotate_fill(wp, t0_s, dt_s, &mut cp[..n], &mut sp[..n]);
             for (k, o) in out.iter_mut().enumerate() {
-                let (c, s) = (cp[k], sp[k]);
-                let (s2, c2) = (2.0 * s * c, c * c - s * s);
-                for (hh, (cc, ss), (a, b)) in [
-                    (1.0, (c, s), self.runout[0]),
-                    (2.0, (c2, s2), self.runout[1]),
-                ] {
-                    let hw = hh * wp;
-                    let v = a * cc - b * ss;
-                    o.e_m += v;
-                    o.edot_m_s -= hw * (a * ss + b * cc);
-                    o.eddot_m_s2 -= hw * hw * v;
-                }
-                o.k_n_per_m *= 1.0 + self.gamma * c;
-                o.tp_nm *= 1.0 + self.beta * s2;
+                self.add_shaft_orders(o, (cp[k], sp[k]), wp);
             }
         }
     }
@@ -645,20 +651,8 @@ impl<'a, const L: usize> LaneGrid<'a, L> {
         if self.any_shaft {
             let (cp, sp) = self.shaft_phasor.next();
             let wp = self.meshes[0].omega_pinion_rad_s;
-            let (sp2, cp2) = (2.0 * sp * cp, cp * cp - sp * sp);
             for (o, ms) in out.iter_mut().zip(self.meshes).filter(|(_, m)| m.shaft_on) {
-                for (hh, (cc, ss), (a, b)) in [
-                    (1.0, (cp, sp), ms.runout[0]),
-                    (2.0, (cp2, sp2), ms.runout[1]),
-                ] {
-                    let hw = hh * wp;
-                    let v = a * cc - b * ss;
-                    o.e_m += v;
-                    o.edot_m_s -= hw * (a * ss + b * cc);
-                    o.eddot_m_s2 -= hw * hw * v;
-                }
-                o.k_n_per_m *= 1.0 + ms.gamma * cp;
-                o.tp_nm *= 1.0 + ms.beta * sp2;
+                ms.add_shaft_orders(o, (cp, sp), wp);
             }
         }
     }
