@@ -948,7 +948,8 @@ fn a_real_four_accelerometer_rig_without_tacho_or_torque_gets_a_verdict_or_not_e
 #[test]
 fn a_file_measured_block_by_block_equals_the_recording_in_memory() -> axlediag::Result<()> {
     // `diagnose` and `monitor` read a file forward, never whole: the same segments, windows,
-    // torques and features, bit for bit, as a measurement of the whole recording.
+    // torques and features as a measurement of the whole recording, to round-off (the parallel
+    // passes over the channels may sum in another order from run to run).
     let ctx = context(bundled_config());
     let path = data("moderate_2304rpm_153nm_dcf.wav");
     let rec = read_recording(&path, &ReadOptions::default())?;
@@ -956,8 +957,47 @@ fn a_file_measured_block_by_block_equals_the_recording_in_memory() -> axlediag::
     let open = || axlediag::RecordingReader::open(&path, &ReadOptions::default());
     let streamed = axlediag::diagnose::measure_file(&open, &ctx.feature_options(), &ctx.config)?;
     assert!(!whole.segments.is_empty());
-    assert_eq!(streamed, whole);
+    let (a, b) = (
+        serde_json::to_value(&streamed).expect("serializes"),
+        serde_json::to_value(&whole).expect("serializes"),
+    );
+    assert_same_to_round_off(&a, &b, "measured");
     Ok(())
+}
+
+/// `a` and `b` have the same structure, strings and flags, and numbers within 1e-12 (relative,
+/// absolute near zero).
+fn assert_same_to_round_off(a: &serde_json::Value, b: &serde_json::Value, at: &str) {
+    use serde_json::Value as V;
+    match (a, b) {
+        (V::Number(x), V::Number(y)) => {
+            let (x, y) = (
+                x.as_f64().unwrap_or(f64::NAN),
+                y.as_f64().unwrap_or(f64::NAN),
+            );
+            assert!(
+                (x - y).abs() <= 1e-12 * x.abs().max(y.abs()).max(1.0),
+                "{at}: {x} vs {y}"
+            );
+        }
+        (V::Array(x), V::Array(y)) => {
+            assert_eq!(x.len(), y.len(), "{at}: lengths");
+            for (i, (p, q)) in x.iter().zip(y).enumerate() {
+                assert_same_to_round_off(p, q, &format!("{at}[{i}]"));
+            }
+        }
+        (V::Object(x), V::Object(y)) => {
+            assert_eq!(
+                x.keys().collect::<Vec<_>>(),
+                y.keys().collect::<Vec<_>>(),
+                "{at}: keys"
+            );
+            for (k, p) in x {
+                assert_same_to_round_off(p, &y[k], &format!("{at}.{k}"));
+            }
+        }
+        _ => assert_eq!(a, b, "{at}"),
+    }
 }
 
 #[test]
