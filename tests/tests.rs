@@ -24,3 +24,4 @@ mod peer_fixtures;
 mod runup;
 mod synth;
 mod synth_analyze;
+mod synth_batch;

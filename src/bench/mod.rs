@@ -27,6 +27,6 @@ pub use housing::{
 };
 pub use synth::{
     BENCH_RATE_HZ, ChannelTruth, GroundTruth, PhaseTruth, Rendered, SpeedDrift, SynthConfig,
-    Synthesis, real_time_factor, synthesize, synthesize_schedule, synthesize_wav,
+    Synthesis, real_time_factor, synthesize, synthesize_batch, synthesize_schedule, synthesize_wav,
 };
 pub use write::{Sidecar, SynthFormat, WrittenFiles, truth_path_for};

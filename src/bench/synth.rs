@@ -54,13 +54,17 @@ use crate::error::check_range;
 use crate::ingest::{
     Channel, ChannelKind, ChannelMap, ChannelSpec, LayoutSource, Recording, Shaft,
 };
+use crate::model::batch;
+use crate::model::mesh::Excitation;
+use crate::model::params::Integrator;
 use crate::model::params::{GearModel, ShaftTerms};
 use crate::model::schedule::{
     CALIBRATION_FIXED_S, CycleKind, OperatingPoint, PhaseKind, RUNUP_HOLD_S, RUNUP_MIN_RAMP_S,
     SpeedProfile, TorqueSchedule,
 };
-use crate::model::simulate::{mean_mesh_force_n, run_unchecked};
+use crate::model::simulate::{PairSystem, mean_mesh_force_n, run_unchecked};
 use crate::model::wear::WearLevel;
+use nalgebra::Vector4;
 
 /// Output sample rate of the paper's bench, Hz (paper §7: 4 kHz sampling).
 pub const BENCH_RATE_HZ: f64 = 4000.0;
@@ -354,7 +358,6 @@ pub fn synthesize_wav(
 }
 
 /// The synthesis, in memory (`wav` = `None`) or streamed to a WAV file.
-#[allow(clippy::too_many_lines)]
 fn synthesize_into(
     model: &GearModel,
     housing: &Housing,
@@ -364,177 +367,341 @@ fn synthesize_into(
     wav: Option<(&std::path::Path, crate::ingest::WavSampleFormat)>,
 ) -> Result<Synthesis> {
     let started = std::time::Instant::now();
-    check_range("duration_s", cfg.duration_s, 0.05, 3600.0, "s")?;
-    check_range("noise_scale", cfg.noise_scale, 0.0, 100.0, "")?;
-    check_range(
-        "drift.amplitude_percent",
-        cfg.drift.amplitude_percent,
-        0.0,
-        10.0,
-        "%",
-    )?;
-    check_range("drift.period_s", cfg.drift.period_s, 0.1, 1e4, "s")?;
-    check_range("sample_rate_hz", cfg.sample_rate_hz, 100.0, 1e5, "Hz")?;
-    let beta = cfg.torque_ripple_beta.unwrap_or(housing.torque_ripple_beta);
-    check_range("torque_ripple_beta", beta, 0.0, 0.5, "")?;
-    let (factor, h) = output_factor(model.step_s(), cfg.sample_rate_hz);
-    // The ripple is measured, not fed into Eq. 4: the model has no drive-motor inertia, so a 2×
-    // torque ripple would swing its free rigid-body rotation by ~7 % of the speed per 1 % of
-    // ripple (effective inertia ≈ 1e-3 kg·m² at the pinion), which a speed-controlled bench
-    // (motor inertia 0.1–1 kg·m²) does not do.
-    let model = model.with_dynamics(
-        *model.stiffness(),
-        *model.damping(),
-        ShaftTerms {
-            torque_ripple_beta: 0.0,
-            ..*model.shaft_terms()
-        },
-        h,
-    )?;
-    if cfg.cycle.varies_speed() && cfg.speed_profile.is_none() {
-        let min = match cfg.cycle {
-            CycleKind::Calibration => CALIBRATION_FIXED_S,
-            _ => 2.0 * RUNUP_HOLD_S,
-        } + RUNUP_MIN_RAMP_S;
-        check_range("duration_s", cfg.duration_s, min, 3600.0, "s")?;
-    }
-    let op = OperatingPoint::new(cfg.speed_rpm, schedule.clone())?
-        .with_speed_profile(cfg.effective_speed_profile());
-    let swept = op.speed_profile.is_some();
+    let plan = Plan::new(housing, cfg, schedule, rendered)?;
+    let mut render = Render::new(&plan, model, wav)?;
+    let (model, op) = (render.model.clone(), plan.op.clone());
+    run_unchecked(&model, &op, render.tau_end, |sys, tk, y, exc| {
+        render.observe(sys, tk, y, exc);
+    })?;
+    render.finish(wear, started)
+}
 
-    let n_out_frames = (cfg.duration_s * cfg.sample_rate_hz).round() as usize;
-    let n_bench = n_out_frames * factor;
-    let fir = AntiAliasFir::for_factor(factor);
-    let taps: Rc<[f64]> = fir.taps.as_slice().into();
-    // Lean renders go through the two-stage filter; `All` stays on the single stage bit for bit.
-    let cascade = match rendered {
-        Rendered::Lean => TwoStageFir::for_factor(factor),
-        Rendered::All => None,
-    };
-    let mut rng_drift = ChaCha8Rng::seed_from_u64(cfg.seed);
-    rng_drift.set_stream(1);
-    let mut rng_tacho = ChaCha8Rng::seed_from_u64(cfg.seed);
-    rng_tacho.set_stream(2);
-    let mut rng_noise = ChaCha8Rng::seed_from_u64(cfg.seed);
-    rng_noise.set_stream(3);
-    let drift_phi = rng_drift.random::<f64>() * 2.0 * PI;
-    let tacho_phase0 = rng_drift.random::<f64>();
-    let phases = phase_list(schedule, cfg.duration_s);
-
-    let tp0 = schedule.torque_nm(0.0);
-    let tg_ratio = match model.load_mode() {
-        crate::model::params::LoadMode::Balanced => model.lambda_g_m() / model.lambda_p_m(),
-        crate::model::params::LoadMode::Fixed => f64::NAN,
-    };
-    let tg0 = if tg_ratio.is_finite() {
-        tp0 * tg_ratio
-    } else {
-        model.load_torque_nm()
-    };
-    let ti = &housing.torque_input;
-    let to = &housing.torque_output;
-    let t = &housing.tacho;
-    // Sensor noise at the output rate.
-    let mut noise_rms = [0.0; N_CH];
-    for (i, a) in housing.accelerometers.iter().enumerate() {
-        noise_rms[CH_ACC + i] = a.noise_rms;
-    }
-    noise_rms[CH_TORQUE] = ti.noise_rms;
-    noise_rms[CH_TORQUE + 1] = to.noise_rms;
-    noise_rms[CH_TORQUE + 2] = to.noise_rms;
-    for (i, m) in housing.microphones.iter().enumerate() {
-        noise_rms[CH_MIC + i] = m.noise_rms;
-    }
-    noise_rms[CH_TACHO] = t.noise_rms_v;
-    let bench = ChannelMap::paper_bench();
-    // Streamed: the channels' outputs are spooled as they come (the decimators keep a chunk).
-    let mut spool = match wav {
-        Some((path, _)) => Some(Spool::create(
-            &spool_path(path),
-            bench.channels.iter().map(|c| c.name.clone()).collect(),
-            n_out_frames,
-            &noise_rms.map(|r| r * cfg.noise_scale),
-            rng_noise.clone(),
-        )?),
-        None => None,
-    };
-    let dec_capacity = if spool.is_some() {
-        SPOOL_CHUNK_STEPS
-    } else {
-        n_out_frames + 1
-    };
-    let mut chain = Chain {
-        housing,
-        h,
-        lambda_p: model.lambda_p_m(),
-        lambda_g: model.lambda_g_m(),
-        modes: housing
-            .modes
+/// As [`synthesize_schedule`] for several models at once (e.g. the wear levels of one nuisance
+/// draw of a signature library: one housing, one request, one schedule), in memory: the models
+/// are integrated in lock-step, [`batch::LANES`] at a time ([`batch::run_batch_with`]), each
+/// through its own sensor chain. Each entry is what [`synthesize_schedule`] returns for that model,
+/// bit for bit (the batched integrator keeps the scalar one's operations): a model that diverges
+/// gets its own error and the others go on. Models not on RK4 are synthesized one by one.
+///
+/// # Errors
+/// [`Error::InvalidArgument`](crate::error::Error::InvalidArgument) for a request out of range
+/// (the outer `Result`, as [`synthesize`]); a model's own failure is its entry.
+pub fn synthesize_batch(
+    models: &[GearModel],
+    housing: &Housing,
+    cfg: &SynthConfig,
+    schedule: &TorqueSchedule,
+    rendered: Rendered,
+) -> Result<Vec<Result<Synthesis>>> {
+    let started = std::time::Instant::now();
+    let plan = Plan::new(housing, cfg, schedule, rendered)?;
+    let mut renders: Vec<Result<Render>> =
+        models.iter().map(|m| Render::new(&plan, m, None)).collect();
+    let lanes: Vec<usize> = (0..models.len())
+        .filter(|&i| {
+            renders[i]
+                .as_ref()
+                .is_ok_and(|r| r.model.integrator() == Integrator::Rk4)
+        })
+        .collect();
+    let mut done: Vec<Option<Result<()>>> = (0..models.len()).map(|_| None).collect();
+    if let Some(&first) = lanes.first() {
+        let tau_end = renders[first].as_ref().map_or(0.0, |r| r.tau_end);
+        let batch_models: Vec<GearModel> = lanes
             .iter()
-            .map(|m| mode_filter(m.frequency_hz, m.damping_ratio, m.modal_mass_kg, h))
-            .collect(),
-        torque_lp: [
-            butterworth_lowpass(ti.bandwidth_hz, h, tp0),
-            butterworth_lowpass(to.bandwidth_hz, h, 0.5 * tg0),
-            butterworth_lowpass(to.bandwidth_hz, h, 0.5 * tg0),
-        ],
-        mic_delay: housing
-            .microphones
-            .iter()
-            .map(|m| DelayLine::new(m.distance_m / SPEED_OF_SOUND_M_S / h))
-            .collect(),
-        tacho: TachoRenderer::new(t, h, tacho_phase0, rng_tacho),
-        dec: (0..N_CH)
-            .map(|ch| match &cascade {
-                // The tacho stays on the single stage in both modes (its edges are read to
-                // sub-sample precision, and it must not depend on the channel set).
-                Some(c) if ch != CH_TACHO => {
-                    Decimator::Cascade(Box::new(CascadeDecimator::new(c, dec_capacity)))
+            .filter_map(|&i| renders[i].as_ref().ok().map(|r| r.model.clone()))
+            .collect();
+        let mut lane_renders: Vec<&mut Render> = renders
+            .iter_mut()
+            .enumerate()
+            .filter(|(i, _)| lanes.contains(i))
+            .filter_map(|(_, r)| r.as_mut().ok())
+            .collect();
+        let results =
+            batch::run_batch_unchecked(&batch_models, &plan.op, tau_end, |d, sys, t, y, exc| {
+                lane_renders[d].observe(sys, t, y, exc);
+            })?;
+        for (&i, r) in lanes.iter().zip(results) {
+            done[i] = Some(r);
+        }
+    }
+    Ok(renders
+        .into_iter()
+        .zip(done)
+        .map(|(render, ran)| {
+            let mut render = render?;
+            match ran {
+                Some(r) => r?,
+                None => {
+                    let (model, op) = (render.model.clone(), plan.op.clone());
+                    run_unchecked(&model, &op, render.tau_end, |sys, tk, y, exc| {
+                        render.observe(sys, tk, y, exc);
+                    })?;
                 }
-                _ => {
-                    let mut d = StreamDecimator::new(taps.clone(), fir.factor, 0, dec_capacity);
-                    if ch == CH_TACHO {
-                        // The low half of the pulse train is exactly 0 V: skip its zero chunks.
-                        d.nonzero = Some(VecDeque::new());
+            }
+            render.finish(None, started)
+        })
+        .collect())
+}
+
+/// What every run of one synthesis request shares: the checked request, the operating point
+/// and the cycle's phases.
+struct Plan<'a> {
+    housing: &'a Housing,
+    cfg: &'a SynthConfig,
+    rendered: Rendered,
+    /// Input torque ripple β seen by the torque sensor.
+    beta: f64,
+    op: OperatingPoint,
+    schedule: &'a TorqueSchedule,
+    phases: Vec<(PhaseKind, f64, f64, f64)>,
+    n_out_frames: usize,
+}
+
+impl<'a> Plan<'a> {
+    fn new(
+        housing: &'a Housing,
+        cfg: &'a SynthConfig,
+        schedule: &'a TorqueSchedule,
+        rendered: Rendered,
+    ) -> Result<Plan<'a>> {
+        check_range("duration_s", cfg.duration_s, 0.05, 3600.0, "s")?;
+        check_range("noise_scale", cfg.noise_scale, 0.0, 100.0, "")?;
+        check_range(
+            "drift.amplitude_percent",
+            cfg.drift.amplitude_percent,
+            0.0,
+            10.0,
+            "%",
+        )?;
+        check_range("drift.period_s", cfg.drift.period_s, 0.1, 1e4, "s")?;
+        check_range("sample_rate_hz", cfg.sample_rate_hz, 100.0, 1e5, "Hz")?;
+        let beta = cfg.torque_ripple_beta.unwrap_or(housing.torque_ripple_beta);
+        check_range("torque_ripple_beta", beta, 0.0, 0.5, "")?;
+        if cfg.cycle.varies_speed() && cfg.speed_profile.is_none() {
+            let min = match cfg.cycle {
+                CycleKind::Calibration => CALIBRATION_FIXED_S,
+                _ => 2.0 * RUNUP_HOLD_S,
+            } + RUNUP_MIN_RAMP_S;
+            check_range("duration_s", cfg.duration_s, min, 3600.0, "s")?;
+        }
+        let op = OperatingPoint::new(cfg.speed_rpm, schedule.clone())?
+            .with_speed_profile(cfg.effective_speed_profile());
+        Ok(Plan {
+            housing,
+            cfg,
+            rendered,
+            beta,
+            op,
+            schedule,
+            phases: phase_list(schedule, cfg.duration_s),
+            n_out_frames: (cfg.duration_s * cfg.sample_rate_hz).round() as usize,
+        })
+    }
+}
+
+/// One model's run through the virtual bench: its model at the output-dividing step, its
+/// sensor chain and generators, fed every model step by [`Render::observe`].
+struct Render<'a> {
+    plan: &'a Plan<'a>,
+    /// The model as run (step dividing the output period, no ripple in the dynamics).
+    model: GearModel,
+    /// Model time the run must reach, s.
+    tau_end: f64,
+    chain: Chain<'a>,
+    spool: Option<Spool>,
+    rng_noise: ChaCha8Rng,
+    noise_rms: [f64; N_CH],
+    drift_phi: f64,
+    tg_ratio: f64,
+    /// Rigid-body start angle and mean speed of the model's free rotation (first step).
+    rigid: Option<(f64, f64)>,
+    steps: usize,
+    spool_failure: Option<crate::error::Error>,
+    /// The WAV file a streamed run writes, and its sample format.
+    wav: Option<(&'a std::path::Path, crate::ingest::WavSampleFormat)>,
+    /// Nominal pinion speed Ωp, rad/s.
+    omega_p: f64,
+    /// Whether the speed follows a profile.
+    swept: bool,
+    /// Steps observed and not yet through the chain: (model time, what the sensors read).
+    pending: Vec<(f64, Quantities)>,
+}
+
+impl<'a> Render<'a> {
+    fn new(
+        plan: &'a Plan<'a>,
+        model: &GearModel,
+        wav: Option<(&'a std::path::Path, crate::ingest::WavSampleFormat)>,
+    ) -> Result<Render<'a>> {
+        let (housing, cfg, schedule) = (plan.housing, plan.cfg, plan.schedule);
+        let (factor, h) = output_factor(model.step_s(), cfg.sample_rate_hz);
+        // The ripple is measured, not fed into Eq. 4: the model has no drive-motor inertia, so a 2×
+        // torque ripple would swing its free rigid-body rotation by ~7 % of the speed per 1 % of
+        // ripple (effective inertia ≈ 1e-3 kg·m² at the pinion), which a speed-controlled bench
+        // (motor inertia 0.1–1 kg·m²) does not do.
+        let model = model.with_dynamics(
+            *model.stiffness(),
+            *model.damping(),
+            ShaftTerms {
+                torque_ripple_beta: 0.0,
+                ..*model.shaft_terms()
+            },
+            h,
+        )?;
+        let n_out_frames = plan.n_out_frames;
+        let n_bench = n_out_frames * factor;
+        let fir = AntiAliasFir::for_factor(factor);
+        let taps: Rc<[f64]> = fir.taps.as_slice().into();
+        // Lean renders go through the two-stage filter; `All` stays on the single stage bit for bit.
+        let cascade = match plan.rendered {
+            Rendered::Lean => TwoStageFir::for_factor(factor),
+            Rendered::All => None,
+        };
+        let mut rng_drift = ChaCha8Rng::seed_from_u64(cfg.seed);
+        rng_drift.set_stream(1);
+        let mut rng_tacho = ChaCha8Rng::seed_from_u64(cfg.seed);
+        rng_tacho.set_stream(2);
+        let mut rng_noise = ChaCha8Rng::seed_from_u64(cfg.seed);
+        rng_noise.set_stream(3);
+        let drift_phi = rng_drift.random::<f64>() * 2.0 * PI;
+        let tacho_phase0 = rng_drift.random::<f64>();
+
+        let tp0 = schedule.torque_nm(0.0);
+        let tg_ratio = match model.load_mode() {
+            crate::model::params::LoadMode::Balanced => model.lambda_g_m() / model.lambda_p_m(),
+            crate::model::params::LoadMode::Fixed => f64::NAN,
+        };
+        let tg0 = if tg_ratio.is_finite() {
+            tp0 * tg_ratio
+        } else {
+            model.load_torque_nm()
+        };
+        let ti = &housing.torque_input;
+        let to = &housing.torque_output;
+        let t = &housing.tacho;
+        // Sensor noise at the output rate.
+        let mut noise_rms = [0.0; N_CH];
+        for (i, a) in housing.accelerometers.iter().enumerate() {
+            noise_rms[CH_ACC + i] = a.noise_rms;
+        }
+        noise_rms[CH_TORQUE] = ti.noise_rms;
+        noise_rms[CH_TORQUE + 1] = to.noise_rms;
+        noise_rms[CH_TORQUE + 2] = to.noise_rms;
+        for (i, m) in housing.microphones.iter().enumerate() {
+            noise_rms[CH_MIC + i] = m.noise_rms;
+        }
+        noise_rms[CH_TACHO] = t.noise_rms_v;
+        let bench = ChannelMap::paper_bench();
+        // Streamed: the channels' outputs are spooled as they come (the decimators keep a chunk).
+        let spool = match wav {
+            Some((path, _)) => Some(Spool::create(
+                &spool_path(path),
+                bench.channels.iter().map(|c| c.name.clone()).collect(),
+                n_out_frames,
+                &noise_rms.map(|r| r * cfg.noise_scale),
+                rng_noise.clone(),
+            )?),
+            None => None,
+        };
+        let dec_capacity = if spool.is_some() {
+            SPOOL_CHUNK_STEPS
+        } else {
+            n_out_frames + 1
+        };
+        let chain = Chain {
+            housing,
+            h,
+            lambda_p: model.lambda_p_m(),
+            lambda_g: model.lambda_g_m(),
+            modes: housing
+                .modes
+                .iter()
+                .map(|m| mode_filter(m.frequency_hz, m.damping_ratio, m.modal_mass_kg, h))
+                .collect(),
+            torque_lp: [
+                butterworth_lowpass(ti.bandwidth_hz, h, tp0),
+                butterworth_lowpass(to.bandwidth_hz, h, 0.5 * tg0),
+                butterworth_lowpass(to.bandwidth_hz, h, 0.5 * tg0),
+            ],
+            mic_delay: housing
+                .microphones
+                .iter()
+                .map(|m| DelayLine::new(m.distance_m / SPEED_OF_SOUND_M_S / h))
+                .collect(),
+            tacho: TachoRenderer::new(t, h, tacho_phase0, rng_tacho),
+            dec: (0..N_CH)
+                .map(|ch| match &cascade {
+                    // The tacho stays on the single stage in both modes (its edges are read to
+                    // sub-sample precision, and it must not depend on the channel set).
+                    Some(c) if ch != CH_TACHO => {
+                        Decimator::Cascade(Box::new(CascadeDecimator::new(c, dec_capacity)))
                     }
-                    Decimator::Single(d)
-                }
-            })
-            .collect(),
-        phase_bounds: phases.iter().map(|p| (p.1, p.2)).collect(),
-        contacts: vec![(0, 0, 0); phases.len()],
-        n_out: n_bench,
-        next_j: 0,
-        drift_a: cfg.drift.amplitude_percent / 100.0,
-        drift_w: 2.0 * PI / cfg.drift.period_s,
-        drift_phi,
-        prev: None,
-        acc_r: vec![0.0; housing.modes.len()],
-        vel_r: vec![0.0; housing.modes.len()],
-        lean: rendered == Rendered::Lean,
-    };
-    let tau_end = chain.tau(n_bench.saturating_sub(1) as f64 * h) + 3.0 * h;
-    // The bench motor holds the pinion speed; the model's free rigid-body rotation keeps the
-    // mean speed its initial state gives (Jp θ̇p/λp + Jg θ̇g/λg is conserved under a balanced load),
-    // which differs from Ωp by ~Jg ė(0)/λg² / (Jp/λp + Jg λp/λg²). The tacho reads the nominal
-    // rotation Ωp τ plus the pinion's vibration about the rigid-body rotation.
-    let (lp, lg) = (model.lambda_p_m(), model.lambda_g_m());
-    let (jp, jg) = (model.j_p_kg_m2(), model.j_g_kg_m2());
-    let omega_p = op.pinion_rad_s();
-    let wp2 = 2.0 * omega_p;
-    let mut rigid: Option<(f64, f64)> = None;
-    let mut steps = 0usize;
-    let mut spool_failure: Option<crate::error::Error> = None;
-    // `cfg.duration_s` is checked above (≤ 3600 s); the model runs a few steps past it.
-    run_unchecked(&model, &op, tau_end, |sys, tk, y, exc| {
+                    _ => {
+                        let mut d = StreamDecimator::new(taps.clone(), fir.factor, 0, dec_capacity);
+                        if ch == CH_TACHO {
+                            // The low half of the pulse train is exactly 0 V: skip its zero chunks.
+                            d.nonzero = Some(VecDeque::new());
+                        }
+                        Decimator::Single(d)
+                    }
+                })
+                .collect(),
+            phase_bounds: plan.phases.iter().map(|p| (p.1, p.2)).collect(),
+            contacts: vec![(0, 0, 0); plan.phases.len()],
+            n_out: n_bench,
+            next_j: 0,
+            drift_a: cfg.drift.amplitude_percent / 100.0,
+            drift_w: 2.0 * PI / cfg.drift.period_s,
+            drift_phi,
+            prev: None,
+            acc_r: vec![0.0; housing.modes.len()],
+            vel_r: vec![0.0; housing.modes.len()],
+            lean: plan.rendered == Rendered::Lean,
+        };
+        // `cfg.duration_s` is checked (≤ 3600 s); the model runs a few steps past it.
+        let tau_end = chain.tau(n_bench.saturating_sub(1) as f64 * h) + 3.0 * h;
+        Ok(Render {
+            plan,
+            model,
+            tau_end,
+            chain,
+            spool,
+            rng_noise,
+            noise_rms,
+            drift_phi,
+            tg_ratio,
+            rigid: None,
+            steps: 0,
+            spool_failure: None,
+            wav,
+            omega_p: plan.op.pinion_rad_s(),
+            swept: plan.op.speed_profile.is_some(),
+            pending: Vec::with_capacity(RENDER_CHUNK_STEPS),
+        })
+    }
+
+    /// One model step: what the sensors read of it, into the chain (and the spool).
+    #[inline]
+    fn observe(&mut self, sys: &PairSystem, tk: f64, y: &Vector4<f64>, exc: &Excitation) {
+        let model = &self.model;
+        // The bench motor holds the pinion speed; the model's free rigid-body rotation keeps the
+        // mean speed its initial state gives (Jp θ̇p/λp + Jg θ̇g/λg is conserved under a balanced
+        // load), which differs from Ωp by ~Jg ė(0)/λg² / (Jp/λp + Jg λp/λg²). The tacho reads the
+        // nominal rotation Ωp τ plus the pinion's vibration about the rigid-body rotation.
+        let (lp, lg) = (model.lambda_p_m(), model.lambda_g_m());
+        let (jp, jg) = (model.j_p_kg_m2(), model.j_g_kg_m2());
+        let (omega_p, wp2) = (self.omega_p, 2.0 * self.omega_p);
+        let swept = self.swept;
+        let beta = self.plan.beta;
         let (x, xd) = sys.relative(y, exc);
         let f = sys.mesh.force_n(x, xd, exc);
-        let (th0, w_mean) = *rigid.get_or_insert_with(|| {
+        let (th0, w_mean) = *self.rigid.get_or_insert_with(|| {
             let c = jp * y[1] / lp + jg * y[3] / lg;
             (y[0], c / (jp / lp + jg * lp / (lg * lg)))
         });
         let q = Quantities {
-            f_dyn_n: f - mean_mesh_force_n(&model, exc),
+            f_dyn_n: f - mean_mesh_force_n(model, exc),
             tp_nm: exc.tp_nm
                 * (1.0
                     + beta
@@ -551,184 +718,222 @@ fn synthesize_into(
             },
             contact: f64::from(sys.mesh.contact(x).code()),
         };
-        chain.on_model(tk, q);
-        steps += 1;
-        if steps % SPOOL_CHUNK_STEPS == 0
-            && spool_failure.is_none()
-            && let Some(sp) = &mut spool
-        {
-            for (d, p) in chain.dec.iter_mut().zip(&mut sp.pending) {
-                d.drain_out(p);
-            }
-            if let Err(e) = sp.flush(false) {
-                spool_failure = Some(e);
-            }
-        }
-    })?;
-    if let Some(e) = spool_failure {
-        return Err(e);
-    }
-    // Flush the tacho's last rendered samples.
-    while chain.tacho.rendered() < chain.next_j {
-        let v = chain.tacho.render_next();
-        chain.dec[CH_TACHO].push(v);
-    }
-    let contacts = chain.contacts.clone();
-    let mut data: Vec<Vec<f64>>;
-    let peaks: Vec<f64>;
-    match &mut spool {
-        Some(sp) => {
-            for (d, p) in chain.dec.into_iter().zip(&mut sp.pending) {
-                p.extend(d.finish());
-            }
-            sp.flush(true)?;
-            peaks = sp.peaks().to_vec();
-            data = vec![Vec::new(); N_CH];
-        }
-        None => {
-            data = chain
-                .dec
-                .into_iter()
-                .map(|d| {
-                    let mut v = d.finish();
-                    // A channel not rendered (lean) finishes empty: it reads as zero.
-                    v.resize(n_out_frames, 0.0);
-                    v
-                })
-                .collect();
-            for (ch, v) in data.iter_mut().enumerate() {
-                let s = noise_rms[ch] * cfg.noise_scale;
-                if s > 0.0 {
-                    for x in v.iter_mut() {
-                        let z: f64 = rng_noise.sample(StandardNormal);
-                        *x += s * z;
-                    }
-                }
-            }
-            peaks = data
-                .iter()
-                .map(|v| v.iter().fold(0.0f64, |m, x| m.max(x.abs())))
-                .collect();
+        self.pending.push((tk, q));
+        if self.pending.len() == RENDER_CHUNK_STEPS {
+            self.render_pending();
         }
     }
 
-    // Channel specs: paper bench names and kinds, the housing's positions and sensitivities,
-    // full scale from the peak with headroom.
-    let mut sens = [1.0; N_CH];
-    let mut positions: Vec<String> = vec![String::new(); N_CH];
-    for (i, a) in housing.accelerometers.iter().enumerate() {
-        sens[CH_ACC + i] = a.sensitivity;
-        positions[CH_ACC + i] = a.position.clone();
-    }
-    sens[CH_TORQUE] = ti.sensitivity;
-    positions[CH_TORQUE] = ti.position.clone();
-    for k in 0..2 {
-        sens[CH_TORQUE + 1 + k] = to.sensitivity;
-        positions[CH_TORQUE + 1 + k] = to.positions[k].clone();
-    }
-    for (i, m) in housing.microphones.iter().enumerate() {
-        sens[CH_MIC + i] = m.sensitivity;
-        positions[CH_MIC + i] = m.position.clone();
-    }
-    positions[CH_TACHO] = t.position.clone();
-    let specs: Vec<ChannelSpec> = bench
-        .channels
-        .iter()
-        .enumerate()
-        .map(|(ch, spec0)| {
-            let mut spec = spec0.clone();
-            spec.sensitivity = sens[ch];
-            spec.full_scale = nice_ceil(peaks[ch] * housing.headroom * sens[ch]);
-            spec.position = Some(positions[ch].clone());
-            if spec.kind == ChannelKind::Tacho {
-                spec.pulses_per_rev = Some(t.pulses_per_rev);
-                spec.shaft = Some(Shaft::Pinion);
+    /// The steps observed since the last call, through the sensor chain (and the spool). A
+    /// chunk at a time, so that one chain's filters and buffers stay in cache while several
+    /// runs are observed step by step in lock-step.
+    fn render_pending(&mut self) {
+        for &(tk, q) in &self.pending {
+            self.chain.on_model(tk, q);
+            self.steps += 1;
+            if self.steps % SPOOL_CHUNK_STEPS == 0
+                && self.spool_failure.is_none()
+                && let Some(sp) = &mut self.spool
+            {
+                for (d, p) in self.chain.dec.iter_mut().zip(&mut sp.pending) {
+                    d.drain_out(p);
+                }
+                if let Err(e) = sp.flush(false) {
+                    self.spool_failure = Some(e);
+                }
             }
-            spec
-        })
-        .collect();
-    let rms: Vec<f64> = match (spool, wav) {
-        (Some(sp), Some((path, format))) => {
-            sp.write_wav(path, cfg.sample_rate_hz, &specs, format)?
         }
-        _ => data
-            .iter()
-            .map(|samples| {
-                let mean = samples.iter().sum::<f64>() / samples.len().max(1) as f64;
-                (samples.iter().map(|x| (x - mean).powi(2)).sum::<f64>()
-                    / samples.len().max(1) as f64)
-                    .sqrt()
-            })
-            .collect(),
-    };
-    let mut channels = Vec::with_capacity(N_CH);
-    let mut channel_truth = Vec::with_capacity(N_CH);
-    for ((spec, samples), (peak, rms)) in specs
-        .into_iter()
-        .zip(data.drain(..))
-        .zip(peaks.into_iter().zip(rms))
-    {
-        channel_truth.push(ChannelTruth {
-            name: spec.name.clone(),
-            unit: spec.unit.clone(),
-            sensitivity: spec.sensitivity,
-            full_scale: spec.full_scale,
-            peak,
-            rms,
-        });
-        channels.push(Channel { spec, samples });
+        self.pending.clear();
     }
-    let recording = Recording {
-        source: PathBuf::new(),
-        sample_rate_hz: cfg.sample_rate_hz,
-        start_time: None,
-        axle_serial: None,
-        layout: LayoutSource::Explicit(PathBuf::from("<synth>")),
-        channels,
-    };
-    let load_ratio = if tg_ratio.is_finite() {
-        tg_ratio
-    } else {
-        f64::NAN
-    };
-    let phases = phases
-        .iter()
-        .zip(&contacts)
-        .map(|(&(kind, start_s, end_s, tq), &(n, sep, back))| {
-            let nf = n.max(1) as f64;
-            PhaseTruth {
-                kind,
-                start_s,
-                end_s,
-                torque_in_nm: tq,
-                torque_out_each_nm: if load_ratio.is_finite() {
-                    0.5 * tq * load_ratio
-                } else {
-                    0.5 * model.load_torque_nm()
-                },
-                separated_fraction: sep as f64 / nf,
-                back_flank_fraction: back as f64 / nf,
+
+    /// The run's recording and ground truth (`format`: the WAV written from the spool).
+    #[allow(clippy::too_many_lines)]
+    fn finish(
+        mut self,
+        wear: Option<&WearLevel>,
+        started: std::time::Instant,
+    ) -> Result<Synthesis> {
+        self.render_pending();
+        if let Some(e) = self.spool_failure.take() {
+            return Err(e);
+        }
+        let (housing, cfg) = (self.plan.housing, self.plan.cfg);
+        let n_out_frames = self.plan.n_out_frames;
+        let mut chain = self.chain;
+        // Flush the tacho's last rendered samples.
+        while chain.tacho.rendered() < chain.next_j {
+            let v = chain.tacho.render_next();
+            chain.dec[CH_TACHO].push(v);
+        }
+        let contacts = chain.contacts.clone();
+        let mut data: Vec<Vec<f64>>;
+        let peaks: Vec<f64>;
+        match &mut self.spool {
+            Some(sp) => {
+                for (d, p) in chain.dec.into_iter().zip(&mut sp.pending) {
+                    p.extend(d.finish());
+                }
+                sp.flush(true)?;
+                peaks = sp.peaks().to_vec();
+                data = vec![Vec::new(); N_CH];
             }
-        })
-        .collect();
-    let truth = GroundTruth {
-        axlediag_version: env!("CARGO_PKG_VERSION").to_string(),
-        config: cfg.clone(),
-        wear: wear.copied(),
-        wear_class: wear.map(|w| w.class.as_str().to_string()),
-        backlash_mm: model.backlash_m() * 1e3,
-        torque_ripple_beta: beta,
-        drift_phase_rad: drift_phi,
-        mesh_hz: f64::from(model.z_pinion()) * cfg.speed_rpm / 60.0,
-        load_ratio,
-        phases,
-        channels: channel_truth,
-        model,
-        housing: housing.clone(),
-        elapsed_s: started.elapsed().as_secs_f64(),
-    };
-    Ok(Synthesis { recording, truth })
+            None => {
+                data = chain
+                    .dec
+                    .into_iter()
+                    .map(|d| {
+                        let mut v = d.finish();
+                        // A channel not rendered (lean) finishes empty: it reads as zero.
+                        v.resize(n_out_frames, 0.0);
+                        v
+                    })
+                    .collect();
+                for (ch, v) in data.iter_mut().enumerate() {
+                    let s = self.noise_rms[ch] * cfg.noise_scale;
+                    if s > 0.0 {
+                        for x in v.iter_mut() {
+                            let z: f64 = self.rng_noise.sample(StandardNormal);
+                            *x += s * z;
+                        }
+                    }
+                }
+                peaks = data
+                    .iter()
+                    .map(|v| v.iter().fold(0.0f64, |m, x| m.max(x.abs())))
+                    .collect();
+            }
+        }
+
+        // Channel specs: paper bench names and kinds, the housing's positions and sensitivities,
+        // full scale from the peak with headroom.
+        let (ti, to, t) = (
+            &housing.torque_input,
+            &housing.torque_output,
+            &housing.tacho,
+        );
+        let bench = ChannelMap::paper_bench();
+        let mut sens = [1.0; N_CH];
+        let mut positions: Vec<String> = vec![String::new(); N_CH];
+        for (i, a) in housing.accelerometers.iter().enumerate() {
+            sens[CH_ACC + i] = a.sensitivity;
+            positions[CH_ACC + i] = a.position.clone();
+        }
+        sens[CH_TORQUE] = ti.sensitivity;
+        positions[CH_TORQUE] = ti.position.clone();
+        for k in 0..2 {
+            sens[CH_TORQUE + 1 + k] = to.sensitivity;
+            positions[CH_TORQUE + 1 + k] = to.positions[k].clone();
+        }
+        for (i, m) in housing.microphones.iter().enumerate() {
+            sens[CH_MIC + i] = m.sensitivity;
+            positions[CH_MIC + i] = m.position.clone();
+        }
+        positions[CH_TACHO] = t.position.clone();
+        let specs: Vec<ChannelSpec> = bench
+            .channels
+            .iter()
+            .enumerate()
+            .map(|(ch, spec0)| {
+                let mut spec = spec0.clone();
+                spec.sensitivity = sens[ch];
+                spec.full_scale = nice_ceil(peaks[ch] * housing.headroom * sens[ch]);
+                spec.position = Some(positions[ch].clone());
+                if spec.kind == ChannelKind::Tacho {
+                    spec.pulses_per_rev = Some(t.pulses_per_rev);
+                    spec.shaft = Some(Shaft::Pinion);
+                }
+                spec
+            })
+            .collect();
+        let rms: Vec<f64> = match (self.spool, self.wav) {
+            (Some(sp), Some((path, format))) => {
+                sp.write_wav(path, cfg.sample_rate_hz, &specs, format)?
+            }
+            _ => data
+                .iter()
+                .map(|samples| {
+                    let mean = samples.iter().sum::<f64>() / samples.len().max(1) as f64;
+                    (samples.iter().map(|x| (x - mean).powi(2)).sum::<f64>()
+                        / samples.len().max(1) as f64)
+                        .sqrt()
+                })
+                .collect(),
+        };
+        let mut channels = Vec::with_capacity(N_CH);
+        let mut channel_truth = Vec::with_capacity(N_CH);
+        for ((spec, samples), (peak, rms)) in specs
+            .into_iter()
+            .zip(data.drain(..))
+            .zip(peaks.into_iter().zip(rms))
+        {
+            channel_truth.push(ChannelTruth {
+                name: spec.name.clone(),
+                unit: spec.unit.clone(),
+                sensitivity: spec.sensitivity,
+                full_scale: spec.full_scale,
+                peak,
+                rms,
+            });
+            channels.push(Channel { spec, samples });
+        }
+        let recording = Recording {
+            source: PathBuf::new(),
+            sample_rate_hz: cfg.sample_rate_hz,
+            start_time: None,
+            axle_serial: None,
+            layout: LayoutSource::Explicit(PathBuf::from("<synth>")),
+            channels,
+        };
+        let model = self.model;
+        let load_ratio = if self.tg_ratio.is_finite() {
+            self.tg_ratio
+        } else {
+            f64::NAN
+        };
+        let phases = self
+            .plan
+            .phases
+            .iter()
+            .zip(&contacts)
+            .map(|(&(kind, start_s, end_s, tq), &(n, sep, back))| {
+                let nf = n.max(1) as f64;
+                PhaseTruth {
+                    kind,
+                    start_s,
+                    end_s,
+                    torque_in_nm: tq,
+                    torque_out_each_nm: if load_ratio.is_finite() {
+                        0.5 * tq * load_ratio
+                    } else {
+                        0.5 * model.load_torque_nm()
+                    },
+                    separated_fraction: sep as f64 / nf,
+                    back_flank_fraction: back as f64 / nf,
+                }
+            })
+            .collect();
+        let truth = GroundTruth {
+            axlediag_version: env!("CARGO_PKG_VERSION").to_string(),
+            config: cfg.clone(),
+            wear: wear.copied(),
+            wear_class: wear.map(|w| w.class.as_str().to_string()),
+            backlash_mm: model.backlash_m() * 1e3,
+            torque_ripple_beta: self.plan.beta,
+            drift_phase_rad: self.drift_phi,
+            mesh_hz: f64::from(model.z_pinion()) * cfg.speed_rpm / 60.0,
+            load_ratio,
+            phases,
+            channels: channel_truth,
+            model,
+            housing: housing.clone(),
+            elapsed_s: started.elapsed().as_secs_f64(),
+        };
+        Ok(Synthesis { recording, truth })
+    }
 }
+
+/// Model steps observed before they go through the sensor chain together.
+const RENDER_CHUNK_STEPS: usize = 1024;
 
 /// Model steps between two spoolings of a streamed synthesis (0.16 s of output at 5 µs and
 /// 4 kHz: 11 channels × 650 samples in memory).

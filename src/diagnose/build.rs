@@ -14,11 +14,12 @@ use super::key::LibraryKey;
 use super::measure::FeatureVector;
 use super::measure::measure;
 use super::settings::SignatureConfig;
-use crate::bench::{Housing, Rendered, SynthConfig, synthesize_schedule};
+use crate::bench::{Housing, Rendered, SynthConfig, synthesize_batch, synthesize_schedule};
 use crate::error::{Error, Result};
 use crate::features::{FeatureOptions, Kinematics, Regime};
 use crate::identify::AxleModel;
 use crate::ingest::Recording;
+use crate::model::batch::LANES;
 use crate::model::params::GearModel;
 use crate::model::schedule::TorqueSchedule;
 use crate::model::wear::{WearClass, WearModel};
@@ -78,7 +79,59 @@ impl LibraryContext {
         extra_s: f64,
     ) -> Result<(Recording, crate::bench::GroundTruth)> {
         let model = draw.model(&self.model, &self.wear, backlash_mm, self.config.step_s)?;
+        let (cfg, schedule) = self.signature_run(key, draw, extra_s);
         let housing = draw.housing(&self.housing);
+        let s = synthesize_schedule(&model, &housing, None, &cfg, &schedule, Rendered::Lean)?;
+        Ok((s.recording, s.truth))
+    }
+
+    /// As [`LibraryContext::synthesize`] for several wear levels of one draw at once: they share
+    /// the draw's housing, noise and phase timing, so they are integrated in lock-step
+    /// ([`synthesize_batch`]); each entry equals what [`LibraryContext::synthesize`] gives.
+    ///
+    /// # Errors
+    /// The synthesis's errors for the whole request (the outer `Result`); each level's model and
+    /// run errors in its entry.
+    pub fn synthesize_levels(
+        &self,
+        key: &LibraryKey,
+        levels_mm: &[f64],
+        draw: &Draw,
+    ) -> Result<Vec<Result<(Recording, crate::bench::GroundTruth)>>> {
+        let (cfg, schedule) = self.signature_run(key, draw, 0.0);
+        let housing = draw.housing(&self.housing);
+        let models: Vec<Result<GearModel>> = levels_mm
+            .iter()
+            .map(|&b| draw.model(&self.model, &self.wear, b, self.config.step_s))
+            .collect();
+        let ok: Vec<GearModel> = models
+            .iter()
+            .filter_map(|m| m.as_ref().ok().cloned())
+            .collect();
+        let mut runs =
+            synthesize_batch(&ok, &housing, &cfg, &schedule, Rendered::Lean)?.into_iter();
+        Ok(models
+            .into_iter()
+            .map(|m| {
+                m?;
+                let s = runs.next().ok_or_else(|| Error::InvalidArgument {
+                    name: "levels_mm".into(),
+                    value: format!("{levels_mm:?}"),
+                    allowed: "one synthesis per model".into(),
+                })??;
+                Ok((s.recording, s.truth))
+            })
+            .collect())
+    }
+
+    /// The synthesis request and torque schedule of draw `draw`'s signature for `key`, `extra_s`
+    /// longer in its last phase.
+    fn signature_run(
+        &self,
+        key: &LibraryKey,
+        draw: &Draw,
+        extra_s: f64,
+    ) -> (SynthConfig, TorqueSchedule) {
         let mut schedule = key.schedule();
         let mut duration_s = 0.0;
         if let TorqueSchedule::Cycle { phases, .. } = &mut schedule {
@@ -103,8 +156,7 @@ impl LibraryContext {
             noise_scale: draw.noise_factor,
             ..SynthConfig::default()
         };
-        let s = synthesize_schedule(&model, &housing, None, &cfg, &schedule, Rendered::Lean)?;
-        Ok((s.recording, s.truth))
+        (cfg, schedule)
     }
 }
 
@@ -140,12 +192,14 @@ pub struct Signature {
     pub segments: Vec<SignatureSegment>,
 }
 
+/// The signature of wear level `b` (grid index `grid_index`) and draw `draw` from its synthesized
+/// run: the run measured by the bench recording's code.
 fn make_signature(
     ctx: &LibraryContext,
     key: &LibraryKey,
-    grid_index: usize,
-    b: f64,
+    (grid_index, b): (usize, f64),
     draw: &Draw,
+    run: Result<(Recording, crate::bench::GroundTruth)>,
 ) -> Result<Signature> {
     let wrap = |e: Error| {
         Error::Diagnose(DiagnoseError::Signature {
@@ -154,7 +208,7 @@ fn make_signature(
             source: Box::new(e),
         })
     };
-    let (rec, truth) = ctx.synthesize(key, b, draw, 0.0).map_err(wrap)?;
+    let (rec, truth) = run.map_err(wrap)?;
     let measured = measure(&rec, &ctx.feature_options(), &ctx.config).map_err(wrap)?;
     let matched = measured.segments.len() == key.segments.len()
         && measured
@@ -220,21 +274,38 @@ pub fn build(ctx: &LibraryContext, key: &LibraryKey, progress: &Progress) -> Res
         })
         .collect();
     let levels = key.levels_mm(cfg);
-    let jobs: Vec<(usize, usize)> = (0..levels.len())
-        .flat_map(|g| (0..draws.len()).map(move |r| (g, r)))
+    // A job is up to LANES wear levels of one draw, integrated in lock-step (they share the
+    // draw's housing, noise and phase timing); the jobs run in parallel.
+    let n_levels = levels.len();
+    let jobs: Vec<(usize, std::ops::Range<usize>)> = (0..draws.len())
+        .flat_map(|r| {
+            (0..n_levels)
+                .step_by(LANES)
+                .map(move |g| (r, g..(g + LANES).min(n_levels)))
+        })
         .collect();
     progress.emit(ProgressEvent::Start {
         what: "signatures",
-        total: jobs.len() as u64,
+        total: (levels.len() * draws.len()) as u64,
     });
-    let signatures = jobs
+    let groups = jobs
         .par_iter()
-        .map(|&(g, r)| {
-            let s = make_signature(ctx, key, g, levels[g], &draws[r]);
-            progress.emit(ProgressEvent::Advance);
-            s
+        .map(|(r, gs)| {
+            let draw = &draws[*r];
+            let runs = ctx.synthesize_levels(key, &levels[gs.clone()], draw)?;
+            gs.clone()
+                .zip(runs)
+                .map(|(g, run)| {
+                    let s = make_signature(ctx, key, (g, levels[g]), draw, run);
+                    progress.emit(ProgressEvent::Advance);
+                    s
+                })
+                .collect::<Result<Vec<_>>>()
         })
         .collect::<Result<Vec<_>>>()?;
+    // In the order of the grid, draw by draw within each level (as the library always lists them).
+    let mut signatures: Vec<Signature> = groups.into_iter().flatten().collect();
+    signatures.sort_by_key(|s| (s.grid_index, s.realization));
     progress.emit(ProgressEvent::Finish);
     Ok(Library {
         key: key.clone(),

@@ -385,9 +385,24 @@ pub fn run_batch_with(
     models: &[GearModel],
     op: &OperatingPoint,
     duration_s: f64,
-    mut observe: impl FnMut(usize, &PairSystem, f64, &Vector4<f64>, &Excitation),
+    observe: impl FnMut(usize, &PairSystem, f64, &Vector4<f64>, &Excitation),
 ) -> Result<Vec<Result<()>>> {
     crate::error::check_range("duration_s", duration_s, 1e-6, MAX_RUN_S, "s")?;
+    run_batch_unchecked(models, op, duration_s, observe)
+}
+
+/// As [`run_batch_with`], for a caller that checked its own duration (the virtual bench runs
+/// the model a few steps past the recording it was asked for, as
+/// [`simulate::run_unchecked`] does).
+///
+/// # Errors
+/// As [`run_batch_with`], but for the duration.
+pub(crate) fn run_batch_unchecked(
+    models: &[GearModel],
+    op: &OperatingPoint,
+    duration_s: f64,
+    mut observe: impl FnMut(usize, &PairSystem, f64, &Vector4<f64>, &Excitation),
+) -> Result<Vec<Result<()>>> {
     let h = check_batch(models)?;
     let n_steps = simulate::steps_for(duration_s, h);
     let systems: Vec<PairSystem> = models.iter().map(|m| PairSystem::new(m, op)).collect();
