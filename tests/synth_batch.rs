@@ -136,3 +136,46 @@ fn models_the_batch_cannot_take_are_synthesized_one_by_one() -> Result<()> {
     }
     Ok(())
 }
+
+#[test]
+fn runs_under_one_speed_profile_in_lock_step_equal_their_one_by_one_synthesis() -> Result<()> {
+    // A calibration-like run-up (the identification's model runs): five draws of the gear
+    // parameters with the bundled run-out, under one speed profile and one torque.
+    let ctx = context()?;
+    let models = (0..5)
+        .map(|r| {
+            let draw = Draw::new(&ctx.config, &ctx.housing, r);
+            draw.model(
+                &ctx.model,
+                &ctx.wear,
+                0.02 + 0.05 * r as f64,
+                ctx.config.step_s,
+            )
+        })
+        .collect::<Result<Vec<_>>>()?;
+    assert!(
+        models.iter().any(|m| m.shaft_terms().any()),
+        "shaft orders on"
+    );
+    let profile = axlediag::model::schedule::SpeedProfile::new(&[
+        (0.0, 1311.0),
+        (0.1, 1311.0),
+        (0.35, 3900.0),
+    ])?;
+    let cfg = SynthConfig {
+        speed_rpm: 1311.0,
+        torque_nm: 153.0,
+        cycle: axlediag::model::CycleKind::Constant,
+        duration_s: 0.35,
+        speed_profile: Some(profile),
+        ..SynthConfig::default()
+    };
+    let schedule = TorqueSchedule::Constant(153.0);
+    let batched = synthesize_batch(&models, &ctx.housing, &cfg, &schedule, Rendered::Lean)?;
+    for (i, (m, run)) in models.iter().zip(batched).enumerate() {
+        let run = run?;
+        let one = synthesize_schedule(m, &ctx.housing, None, &cfg, &schedule, Rendered::Lean)?;
+        assert_same_run(i, &(run.recording, run.truth), &(one.recording, one.truth));
+    }
+    Ok(())
+}

@@ -31,6 +31,7 @@
 //! the nominal speed (a ±1 % drift moves the mesh resonance relative to the orders by ±1 %, which the
 //! warp also does, while the housing modes stay fixed in bench time as they should).
 
+use std::cell::Cell;
 use std::collections::VecDeque;
 use std::f64::consts::PI;
 use std::path::PathBuf;
@@ -456,6 +457,8 @@ struct Plan<'a> {
     schedule: &'a TorqueSchedule,
     phases: Vec<(PhaseKind, f64, f64, f64)>,
     n_out_frames: usize,
+    /// The last instant's time-only terms (model time bits, θp of the profile, sin 2θp).
+    instant: Cell<(u64, f64, f64)>,
 }
 
 impl<'a> Plan<'a> {
@@ -496,7 +499,22 @@ impl<'a> Plan<'a> {
             schedule,
             phases: phase_list(schedule, cfg.duration_s),
             n_out_frames: (cfg.duration_s * cfg.sample_rate_hz).round() as usize,
+            instant: Cell::new((f64::NAN.to_bits(), 0.0, 0.0)),
         })
+    }
+
+    /// The time-only terms at model time `tk`: remembered from the last call at the same
+    /// instant, else computed by `terms`. Every run of the plan shares the time axis and the
+    /// speed profile, so the value does not depend on which run asks.
+    #[inline]
+    fn at_instant(&self, tk: f64, terms: impl FnOnce() -> (f64, f64)) -> (f64, f64) {
+        let (bits, a, b) = self.instant.get();
+        if bits == tk.to_bits() {
+            return (a, b);
+        }
+        let (a, b) = terms();
+        self.instant.set((tk.to_bits(), a, b));
+        (a, b)
     }
 }
 
@@ -700,19 +718,22 @@ impl<'a> Render<'a> {
             let c = jp * y[1] / lp + jg * y[3] / lg;
             (y[0], c / (jp / lp + jg * lp / (lg * lg)))
         });
+        // The profile's angle and the ripple's phase term depend on the time only: once per
+        // instant for every run of the plan (runs in lock-step observe one instant in turn).
+        let (theta_p, ripple_sin) = self.plan.at_instant(tk, || {
+            if swept {
+                let theta_p = sys.mesh.pinion_angle_rad(tk);
+                (theta_p, (2.0 * theta_p).sin())
+            } else {
+                (0.0, (wp2 * tk).sin())
+            }
+        });
         let q = Quantities {
             f_dyn_n: f - mean_mesh_force_n(model, exc),
-            tp_nm: exc.tp_nm
-                * (1.0
-                    + beta
-                        * if swept {
-                            (2.0 * sys.mesh.pinion_angle_rad(tk)).sin()
-                        } else {
-                            (wp2 * tk).sin()
-                        }),
+            tp_nm: exc.tp_nm * (1.0 + beta * ripple_sin),
             tg_nm: exc.tg_nm,
             theta_rel_rad: if swept {
-                y[0] - th0 - w_mean * tk + sys.mesh.pinion_angle_rad(tk)
+                y[0] - th0 - w_mean * tk + theta_p
             } else {
                 y[0] - th0 - (w_mean - omega_p) * tk
             },

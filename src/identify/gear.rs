@@ -10,13 +10,16 @@ use std::collections::BTreeMap;
 use super::frf::Prior;
 use super::lm::{self, LmFit, LmOptions};
 use super::{HARMONICS, IdentifyOptions, RunUp, WINDOW_REVS};
-use crate::bench::{Rendered, SynthConfig, synthesize_schedule};
+use crate::bench::{Rendered, SynthConfig, Synthesis, synthesize_batch};
 use crate::diagnose::Draw;
 use crate::diagnose::LibraryContext;
 use crate::dsp::order_cut::{OrderTrack, track_orders};
 use crate::error::{DiagnoseError, Error, Result};
 use crate::ingest::{ChannelKind, Recording};
+use crate::model::GearModel;
+use crate::model::batch::LANES;
 use crate::model::schedule::{CycleKind, TorqueSchedule};
+use rayon::prelude::*;
 use rustfft::num_complex::Complex64;
 
 /// Width of the rpm bins of the torque order cuts, rpm.
@@ -140,17 +143,20 @@ fn draw_of(ctx: &LibraryContext, p: &[f64]) -> Draw {
     }
 }
 
-/// The input torque's cut levels of the model run at gear parameters p over the run-up.
+/// Cut levels of one model run: rpm bin per (harmonic, bin) → (amplitude, standard error).
+type CutLevels = BTreeMap<(usize, i64), (f64, f64)>;
+
+/// The input torque's cut levels of the model runs at gear parameters `ps` over the run-up, one
+/// entry per point (None where the model cannot be run or tracked). The runs share the run-up's
+/// speed profile and torque, so they are integrated [`LANES`] at a time in lock-step
+/// ([`synthesize_batch`]), the groups and the order tracking in parallel.
 fn model_levels(
     ctx: &LibraryContext,
     run: &RunUp,
     fs_hz: f64,
     backlash_mm: f64,
-    p: &[f64],
-) -> Option<BTreeMap<(usize, i64), (f64, f64)>> {
-    let model = draw_of(ctx, p)
-        .model(&ctx.model, &ctx.wear, backlash_mm, ctx.config.step_s)
-        .ok()?;
+    ps: &[Vec<f64>],
+) -> Vec<Option<CutLevels>> {
     let duration_s = run.end_s - run.profile_start_s;
     let cfg = SynthConfig {
         speed_rpm: run.profile.rpm_at(0.0),
@@ -163,16 +169,52 @@ fn model_levels(
         speed_profile: Some(run.profile.clone()),
         ..SynthConfig::default()
     };
-    let s = synthesize_schedule(
-        &model,
-        &ctx.housing,
-        None,
-        &cfg,
-        &TorqueSchedule::Constant(run.torque_nm),
-        Rendered::Lean,
-    )
-    .ok()?;
-    let rec = &s.recording;
+    let schedule = TorqueSchedule::Constant(run.torque_nm);
+    // As few groups as the lanes allow, but one per worker thread where there are points
+    // enough: a 6-point Jacobian on 2 threads runs as 3 + 3, not 4 + 2.
+    let n_groups = ps
+        .len()
+        .div_ceil(LANES)
+        .max(rayon::current_num_threads().min(ps.len()))
+        .max(1);
+    let groups: Vec<Vec<Option<CutLevels>>> = ps
+        .par_chunks(ps.len().div_ceil(n_groups).max(1))
+        .map(|group| {
+            let models: Vec<Option<GearModel>> = group
+                .iter()
+                .map(|p| {
+                    draw_of(ctx, p)
+                        .model(&ctx.model, &ctx.wear, backlash_mm, ctx.config.step_s)
+                        .ok()
+                })
+                .collect();
+            let ok: Vec<GearModel> = models.iter().flatten().cloned().collect();
+            let mut runs =
+                match synthesize_batch(&ok, &ctx.housing, &cfg, &schedule, Rendered::Lean) {
+                    Ok(runs) => runs.into_iter(),
+                    Err(_) => return vec![None; group.len()],
+                };
+            let syntheses: Vec<Option<Synthesis>> = models
+                .iter()
+                .map(|m| m.as_ref().and_then(|_| runs.next()?.ok()))
+                .collect();
+            syntheses
+                .par_iter()
+                .map(|s| levels_of_run(ctx, run, fs_hz, &s.as_ref()?.recording))
+                .collect()
+        })
+        .collect();
+    groups.into_iter().flatten().collect()
+}
+
+/// The input torque's cut levels of one model run over the run-up: its tacho's revolutions in
+/// the sweep, the recording's orders tracked in the model's accelerometers and torque.
+fn levels_of_run(
+    ctx: &LibraryContext,
+    run: &RunUp,
+    fs_hz: f64,
+    rec: &Recording,
+) -> Option<CutLevels> {
     let tacho = rec.first_of_kind(ChannelKind::Tacho)?;
     let t = super::tacho_speed(tacho, fs_hz).ok()?;
     let sweep_start = run.start_s - run.profile_start_s;
@@ -232,12 +274,15 @@ pub fn fit_gear(
         HARMONICS,
     ));
     let start: Vec<f64> = priors.iter().map(|p| p.mean).collect();
-    let first = model_levels(ctx, run, fs, backlash_mm, &start).ok_or_else(|| {
-        fail(
-            "model run",
-            "the model run at the start point failed".into(),
-        )
-    })?;
+    let first = model_levels(ctx, run, fs, backlash_mm, std::slice::from_ref(&start))
+        .pop()
+        .flatten()
+        .ok_or_else(|| {
+            fail(
+                "model run",
+                "the model run at the start point failed".into(),
+            )
+        })?;
     let keys: Vec<(usize, i64)> = measured
         .keys()
         .filter(|k| first.contains_key(k))
@@ -253,19 +298,25 @@ pub fn fit_gear(
         ));
     }
     let evaluations = std::sync::atomic::AtomicUsize::new(0);
-    let resid = |p: &[f64]| -> Option<Vec<f64>> {
-        evaluations.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        let lv = model_levels(ctx, run, fs, backlash_mm, p)?;
-        let mut r: Vec<f64> = keys
-            .iter()
-            .map(|k| {
-                let (m, se) = measured[k];
-                let (s, _) = *lv.get(k)?;
-                Some((s.max(1e-300).ln() - m.ln()) / se)
+    let resid = |ps: &[Vec<f64>]| -> Vec<Option<Vec<f64>>> {
+        evaluations.fetch_add(ps.len(), std::sync::atomic::Ordering::Relaxed);
+        model_levels(ctx, run, fs, backlash_mm, ps)
+            .into_iter()
+            .zip(ps)
+            .map(|(lv, p)| {
+                let lv = lv?;
+                let mut r: Vec<f64> = keys
+                    .iter()
+                    .map(|k| {
+                        let (m, se) = measured[k];
+                        let (s, _) = *lv.get(k)?;
+                        Some((s.max(1e-300).ln() - m.ln()) / se)
+                    })
+                    .collect::<Option<_>>()?;
+                r.extend(p.iter().zip(&priors).map(|(x, pr)| (x - pr.mean) / pr.sd));
+                Some(r)
             })
-            .collect::<Option<_>>()?;
-        r.extend(p.iter().zip(&priors).map(|(x, pr)| (x - pr.mean) / pr.sd));
-        Some(r)
+            .collect()
     };
     let mut bounds = vec![(0.7f64.ln(), 1.4f64.ln()), (0.01, 0.2)];
     bounds.extend(std::iter::repeat_n((0.1f64.ln(), 10f64.ln()), HARMONICS));
@@ -278,7 +329,7 @@ pub fn fit_gear(
         tolerance: 1e-2,
         central: false,
     };
-    let fit: LmFit = lm::fit(resid, &start, &lm_opts)
+    let fit: LmFit = lm::fit_batched(resid, &start, &lm_opts)
         .ok_or_else(|| fail("gear fit", "the least-squares fit failed".into()))?;
     let params = fit
         .params

@@ -54,44 +54,92 @@ fn ss(r: &[f64]) -> f64 {
     r.iter().map(|x| x * x).sum()
 }
 
+/// Evaluates `f` at every point of a batch, in parallel: the one-point model of [`jacobian`]
+/// and [`fit`] as a batch model of [`jacobian_batched`] and [`fit_batched`].
+fn batch_of<F>(f: &F) -> impl Fn(&[Vec<f64>]) -> Vec<Option<Vec<f64>>> + Sync + '_
+where
+    F: Fn(&[f64]) -> Option<Vec<f64>> + Sync,
+{
+    move |ps: &[Vec<f64>]| ps.par_iter().map(|p| f(p)).collect()
+}
+
 /// Finite-difference Jacobian of `f` at `p` (residuals `r0` there; one-sided at a bound),
 /// columns in parallel.
 pub fn jacobian<F>(f: &F, p: &[f64], r0: &[f64], opts: &LmOptions) -> Option<DMatrix<f64>>
 where
     F: Fn(&[f64]) -> Option<Vec<f64>> + Sync,
 {
+    jacobian_batched(&batch_of(f), p, r0, opts)
+}
+
+/// As [`jacobian`], with a model `fb` that evaluates a batch of points at once (e.g. model runs
+/// integrated in lock-step): the points of every column in one batch, then the fallbacks of the
+/// columns whose first point could not be evaluated.
+pub fn jacobian_batched<F>(fb: &F, p: &[f64], r0: &[f64], opts: &LmOptions) -> Option<DMatrix<f64>>
+where
+    F: Fn(&[Vec<f64>]) -> Vec<Option<Vec<f64>>>,
+{
     let m = r0.len();
-    let cols: Vec<Option<Vec<f64>>> = (0..p.len())
-        .into_par_iter()
-        .map(|j| {
-            let (lo, hi) = opts.bounds[j];
-            let h = opts.step[j];
-            if !opts.central {
-                // Forward where the bound allows, else backward; and backward where the model
-                // cannot be evaluated forward (e.g. a run that loses a speed bin the fit uses).
-                let (b, a) = ((p[j] + h).min(hi), (p[j] - h).max(lo));
-                let (x, rq) = [b, a].into_iter().filter(|&x| x != p[j]).find_map(|x| {
-                    let mut q = p.to_vec();
-                    q[j] = x;
-                    f(&q).map(|rq| (x, rq))
-                })?;
-                let d = x - p[j];
-                return Some(r0.iter().zip(&rq).map(|(u, v)| (v - u) / d).collect());
+    let n = p.len();
+    let at = |j: usize, x: f64| {
+        let mut q = p.to_vec();
+        q[j] = x;
+        q
+    };
+    let mut cols: Vec<Option<Vec<f64>>> = vec![None; n];
+    if opts.central {
+        let spans: Vec<(f64, f64)> = (0..n)
+            .map(|j| {
+                let (lo, hi) = opts.bounds[j];
+                ((p[j] - opts.step[j]).max(lo), (p[j] + opts.step[j]).min(hi))
+            })
+            .collect();
+        let live: Vec<usize> = (0..n).filter(|&j| spans[j].1 > spans[j].0).collect();
+        let points: Vec<Vec<f64>> = live
+            .iter()
+            .flat_map(|&j| [at(j, spans[j].0), at(j, spans[j].1)])
+            .collect();
+        let rs = fb(&points);
+        for (k, &j) in live.iter().enumerate() {
+            let (a, b) = spans[j];
+            let (ra, rb) = (rs.get(2 * k)?.as_ref()?, rs.get(2 * k + 1)?.as_ref()?);
+            cols[j] = Some(ra.iter().zip(rb).map(|(u, v)| (v - u) / (b - a)).collect());
+        }
+        for (j, c) in cols.iter_mut().enumerate() {
+            if !live.contains(&j) {
+                *c = Some(vec![0.0; m]);
             }
-            let (a, b) = ((p[j] - h).max(lo), (p[j] + h).min(hi));
-            if b <= a {
-                return Some(vec![0.0; m]);
+        }
+    } else {
+        // Forward where the bound allows, else backward; and backward where the model cannot be
+        // evaluated forward (e.g. a run that loses a speed bin the fit uses).
+        let candidates: Vec<Vec<f64>> = (0..n)
+            .map(|j| {
+                let (lo, hi) = opts.bounds[j];
+                let h = opts.step[j];
+                [(p[j] + h).min(hi), (p[j] - h).max(lo)]
+                    .into_iter()
+                    .filter(|&x| x != p[j])
+                    .collect()
+            })
+            .collect();
+        for round in 0..2 {
+            let todo: Vec<usize> = (0..n)
+                .filter(|&j| cols[j].is_none() && candidates[j].len() > round)
+                .collect();
+            if todo.is_empty() {
+                break;
             }
-            let at = |x: f64| {
-                let mut q = p.to_vec();
-                q[j] = x;
-                f(&q)
-            };
-            let (ra, rb) = (at(a)?, at(b)?);
-            Some(ra.iter().zip(&rb).map(|(u, v)| (v - u) / (b - a)).collect())
-        })
-        .collect();
-    let mut jac = DMatrix::zeros(m, p.len());
+            let points: Vec<Vec<f64>> = todo.iter().map(|&j| at(j, candidates[j][round])).collect();
+            for (&j, rq) in todo.iter().zip(fb(&points)) {
+                if let Some(rq) = rq {
+                    let d = candidates[j][round] - p[j];
+                    cols[j] = Some(r0.iter().zip(&rq).map(|(u, v)| (v - u) / d).collect());
+                }
+            }
+        }
+    }
+    let mut jac = DMatrix::zeros(m, n);
     for (j, c) in cols.into_iter().enumerate() {
         let c = c?;
         if c.len() != m {
@@ -108,9 +156,19 @@ pub fn fit<F>(f: F, p0: &[f64], opts: &LmOptions) -> Option<LmFit>
 where
     F: Fn(&[f64]) -> Option<Vec<f64>> + Sync,
 {
+    fit_batched(batch_of(&f), p0, opts)
+}
+
+/// As [`fit`], with a model `fb` that evaluates a batch of points at once (the Jacobian's
+/// columns go to it together, [`jacobian_batched`]).
+pub fn fit_batched<F>(fb: F, p0: &[f64], opts: &LmOptions) -> Option<LmFit>
+where
+    F: Fn(&[Vec<f64>]) -> Vec<Option<Vec<f64>>>,
+{
+    let one = |q: &[f64]| fb(&[q.to_vec()]).into_iter().next().flatten();
     let mut p = p0.to_vec();
     clamp(&mut p, &opts.bounds);
-    let mut r = f(&p)?;
+    let mut r = one(&p)?;
     let m = r.len();
     let n = p.len();
     let mut cost = ss(&r);
@@ -119,7 +177,7 @@ where
     let mut jac = None;
     while iterations < opts.max_iterations {
         iterations += 1;
-        let j = jacobian(&f, &p, &r, opts)?;
+        let j = jacobian_batched(&fb, &p, &r, opts)?;
         let jtj = j.transpose() * &j;
         let g = j.transpose() * DVector::from_column_slice(&r);
         let mut improved = false;
@@ -135,7 +193,7 @@ where
             };
             let mut q: Vec<f64> = p.iter().zip(delta.iter()).map(|(x, d)| x + d).collect();
             clamp(&mut q, &opts.bounds);
-            match f(&q) {
+            match one(&q) {
                 Some(rq) if ss(&rq) < cost => {
                     let new_cost = ss(&rq);
                     let fall = (cost - new_cost) / cost.max(1e-300);
@@ -158,7 +216,7 @@ where
         }
     }
     // The covariance at the minimum (the last Jacobian is within one step of it).
-    let j = match jacobian(&f, &p, &r, opts) {
+    let j = match jacobian_batched(&fb, &p, &r, opts) {
         Some(j) => j,
         None => jac?,
     };

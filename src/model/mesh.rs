@@ -505,6 +505,8 @@ pub(crate) struct LaneGrid<'a, const L: usize> {
     shaft_phasor: Rotation,
     u: f64,
     du: f64,
+    /// The speed profile's knot at the last instant (swept grids).
+    hint: usize,
 }
 
 /// One error harmonic across the meshes.
@@ -548,12 +550,13 @@ impl Rotation {
 }
 
 impl<'a, const L: usize> LaneGrid<'a, L> {
-    /// The shared grid of `meshes`, or None unless they all run at one constant speed under one
-    /// torque schedule.
+    /// The shared grid of `meshes`, or None unless they all run at one speed (constant, or one
+    /// speed profile with one tooth count) under one torque schedule.
     pub(crate) fn new(meshes: [&'a Mesh; L]) -> Option<LaneGrid<'a, L>> {
         let m0 = meshes[0];
         if meshes.iter().any(|m| {
-            m.profile.is_some()
+            m.profile != m0.profile
+                || m.z_pinion.to_bits() != m0.z_pinion.to_bits()
                 || m.omega_mesh_rad_s.to_bits() != m0.omega_mesh_rad_s.to_bits()
                 || m.omega_pinion_rad_s.to_bits() != m0.omega_pinion_rad_s.to_bits()
                 || m.schedule != m0.schedule
@@ -582,6 +585,7 @@ impl<'a, const L: usize> LaneGrid<'a, L> {
             shaft_phasor: Rotation::default(),
             u: 0.0,
             du: 0.0,
+            hint: 0,
         })
     }
 
@@ -603,6 +607,10 @@ impl<'a, const L: usize> LaneGrid<'a, L> {
     /// The forcing of every mesh at the grid's next instant.
     #[inline(always)]
     pub(crate) fn next(&mut self, out: &mut [Excitation; L]) {
+        if let Some(p) = &self.meshes[0].profile {
+            self.next_swept(p, out);
+            return;
+        }
         let (c1, s1) = self.mesh_phasor.next();
         // The harmonics rotated up from the mesh phasor.
         let (mut c, mut s) = (c1, s1);
@@ -654,6 +662,93 @@ impl<'a, const L: usize> LaneGrid<'a, L> {
             for (o, ms) in out.iter_mut().zip(self.meshes).filter(|(_, m)| m.shaft_on) {
                 ms.add_shaft_orders(o, (cp, sp), wp);
             }
+        }
+    }
+
+    /// The forcing of every mesh at the grid's next instant under their shared speed profile:
+    /// the profile's state, the shaft and mesh phasors, the stiffness phase and the torque once
+    /// for all meshes; each mesh's harmonics as [`Mesh::excitation_swept`] sums them.
+    #[inline(always)]
+    fn next_swept(&mut self, p: &SpeedProfile, out: &mut [Excitation; L]) {
+        let m0 = self.meshes[0];
+        let t = self.t0_s + self.k as f64 * self.dt_s;
+        self.k += 1;
+        let (theta_p, wp, ap) = p.state_hinted(t, &mut self.hint);
+        let z = m0.z_pinion;
+        let (theta_m, wm, am) = (z * theta_p, z * wp, z * ap);
+        let (sp, cp) = theta_p.sin_cos();
+        let (c1, s1) = phasor_power(cp, sp, z as u32);
+        let (mut e, mut ed, mut edd) = ([0.0; L], [0.0; L], [0.0; L]);
+        // One harmonic h of angle θ at rate ω, acceleration ω̇, as excitation_swept's `add`.
+        let add = |l: usize,
+                   (e, ed, edd): (&mut [f64; L], &mut [f64; L], &mut [f64; L]),
+                   h: f64,
+                   (c, s): (f64, f64),
+                   (a, b): (f64, f64),
+                   w: f64,
+                   acc: f64| {
+            let v = a * c - b * s;
+            let q = a * s + b * c;
+            e[l] += v;
+            ed[l] -= h * w * q;
+            edd[l] -= h * h * w * w * v + h * acc * q;
+        };
+        let (mut cn, mut sn) = (c1, s1);
+        for (n, hm) in self.harmonics.iter().enumerate() {
+            for l in 0..L {
+                if hm.on[l] {
+                    let ab = (hm.a[l], hm.b[l]);
+                    add(
+                        l,
+                        (&mut e, &mut ed, &mut edd),
+                        n as f64 + 1.0,
+                        (cn, sn),
+                        ab,
+                        wm,
+                        am,
+                    );
+                }
+            }
+            let c_next = cn * c1 - sn * s1;
+            sn = sn * c1 + cn * s1;
+            cn = c_next;
+        }
+        let u = (theta_m / (2.0 * PI)).rem_euclid(1.0);
+        let base = m0.schedule.torque_nm(t);
+        let (sp2, cp2) = (2.0 * sp * cp, cp * cp - sp * sp);
+        for (l, (o, ms)) in out.iter_mut().zip(self.meshes).enumerate() {
+            let mut k = ms.stiffness_at(u, c1);
+            let mut tp = base;
+            if ms.shaft_on {
+                add(
+                    l,
+                    (&mut e, &mut ed, &mut edd),
+                    1.0,
+                    (cp, sp),
+                    ms.runout[0],
+                    wp,
+                    ap,
+                );
+                add(
+                    l,
+                    (&mut e, &mut ed, &mut edd),
+                    2.0,
+                    (cp2, sp2),
+                    ms.runout[1],
+                    wp,
+                    ap,
+                );
+                k *= 1.0 + ms.gamma * cp;
+                tp *= 1.0 + ms.beta * sp2;
+            }
+            *o = Excitation {
+                e_m: e[l],
+                edot_m_s: ed[l],
+                eddot_m_s2: edd[l],
+                k_n_per_m: k,
+                tp_nm: tp,
+                tg_nm: ms.gear_torque_nm(base),
+            };
         }
     }
 }
