@@ -1,0 +1,46 @@
+#!/usr/bin/env python3
+"""What calling `analyze` from Python costs over the library call itself.
+
+A 60 s, 11-channel, 4 kHz recording (the paper bench's layout, made by the virtual bench at
+2000 rpm and 200 N·m, the operating point of benches/features.rs) is analysed with
+`analyze`'s defaults (10 s blocks) in turns: `axlediag.analyze` from Python (the library call,
+the result turned into dicts and arrays, the `Features` wrapper) and `_analyze_rust_seconds`,
+the same library call timed inside Rust. Both in one process, interleaved, so they see the
+same machine load; the medians and the overhead are printed.
+
+Build the extension in release first (`cd python && maturin develop --release`):
+
+    python3 tools/python_overhead.py [rounds]
+"""
+
+import os
+import statistics
+import sys
+import time
+
+import axlediag
+
+rounds = int(sys.argv[1]) if len(sys.argv) > 1 else 15
+rec, _ = axlediag.synth(speed_rpm=2000.0, torque_nm=200.0, cycle="constant", duration_s=60.0)
+print(f"{rec}; load average {os.getloadavg()[0]:.2f} (2 cores: {os.cpu_count()})")
+
+# Warm-up: thread pool, FFT plans, allocator pages.
+axlediag.analyze(rec)
+axlediag._axlediag._analyze_rust_seconds(rec, 1)
+
+py_s, rust_s = [], []
+for _ in range(rounds):
+    t0 = time.perf_counter()
+    feats = axlediag.analyze(rec)
+    py_s.append(time.perf_counter() - t0)
+    del feats
+    rust_s.append(axlediag._axlediag._analyze_rust_seconds(rec, 1)[0])
+
+py_med, rust_med = statistics.median(py_s), statistics.median(rust_s)
+print(f"rounds {rounds}; load average {os.getloadavg()[0]:.2f}")
+print(f"Rust call:   median {1e3 * rust_med:7.1f} ms, min {1e3 * min(rust_s):7.1f} ms")
+print(f"from Python: median {1e3 * py_med:7.1f} ms, min {1e3 * min(py_s):7.1f} ms")
+print(
+    f"overhead: median {100 * (py_med / rust_med - 1):+.1f} %, "
+    f"min {100 * (min(py_s) / min(rust_s) - 1):+.1f} %"
+)
