@@ -102,19 +102,7 @@ class Recording:
 def read_recording(
     path: _Path, channels: Optional[_Path] = None, rate_hz: Optional[float] = None
 ) -> Recording:
-    """Reads a whole recording (``.wav``, ``.csv``, ``.csv.gz``, ``.tdms``,
-    ``.uff``/``.unv``/``.uf``, ``.mf4``/``.mdf``) into physical units.
-
-    Args:
-        path: the recording.
-        channels: channel map (TOML) instead of the sidecar ``<stem>.toml``.
-        rate_hz: sample rate, Hz, for a CSV without a ``time_s`` column (checked otherwise).
-
-    Raises:
-        OSError: the file cannot be opened or read.
-        ValueError: its contents or its channel map are invalid (the message names the file,
-            the channel and the values).
-    """
+    """The extension's `read_recording`; documented at ``axlediag.read_recording``."""
 
 def analyze(
     rec: Recording,
@@ -144,35 +132,7 @@ def simulate(
     lyapunov: bool = True,
     error_profile: Optional[str] = None,
 ) -> dict[str, Any]:
-    """Runs the nonlinear hypoid-gear model, as ``axlediag simulate`` does.
-
-    Args:
-        model: gear model file (TOML); ``None``: the bundled ``hypoid-9x43.toml``.
-        speed_rpm: pinion speed, rpm.
-        torque_nm: input (pinion) torque, N·m; the drive level of a cycle.
-        backlash_mm: total backlash b, mm (overrides the model file).
-        duration_s: simulated time, s.
-        cycle: ``constant``, ``drive-coast-float``, ``drive-float``, ``drive-coast``,
-            ``run-up`` or ``calibration``.
-        transient_s: time skipped before the descriptors, s (default: half the run).
-        decimate: keep every ``decimate``-th step, anti-alias filtered (1: every step, 5 µs).
-        lyapunov: compute the largest Lyapunov exponent (doubles the cost).
-        error_profile: a composite error profile of the model file (e.g. ``worn``).
-
-    Returns:
-        timeseries.csv's columns as arrays — ``t_s`` s, ``theta_p_rad``, ``thetadot_p_rad_s``,
-        ``theta_g_rad``, ``thetadot_g_rad_s``, ``x_m`` (dynamic transmission error, m),
-        ``xdot_m_s``, ``xddot_m_s2``, ``force_n`` N, ``contact`` (int8: 1 drive, 0 separated,
-        −1 back flank), ``torque_in_nm`` N·m — with ``sample_rate_hz``, and summary.json's keys:
-        ``model``, ``operating_point``, ``duration_s``, ``transient_s``, ``mesh_hz``,
-        ``equivalent_mass_kg``, ``mesh_natural_hz``, ``max_stable_step_us``, ``descriptors``
-        (``regime``, ``regime_label``, ``poincare`` as an (n, 2) array of x m, ẋ m/s,
-        ``lyapunov_per_s`` 1/s or None, ``separated_fraction``, ``back_flank_fraction``, …).
-
-    Raises:
-        ValueError: bad arguments, a model file out of range, a diverging integration.
-        OSError: the model file cannot be read.
-    """
+    """The extension's `simulate`; documented at ``axlediag.simulate``."""
 
 def synth(
     speed_rpm: float = 2304.0,
@@ -191,29 +151,7 @@ def synth(
     housing: Optional[_Path] = None,
     wear_model: Optional[_Path] = None,
 ) -> tuple[Recording, dict[str, Any]]:
-    """The virtual bench: an 11-channel bench recording from the gear model, as
-    ``axlediag synth`` makes one (float samples, not quantized to a 16-bit file).
-
-    Args:
-        speed_rpm: nominal pinion speed, rpm.
-        torque_nm: drive input torque, N·m (coast −0.4×, float 0).
-        cycle: test cycle (see :func:`simulate`).
-        duration_s: length, s (default 10; run-up 22; calibration 36).
-        wear: wear class ``light`` | ``moderate`` | ``severe`` (its representative level;
-            with ``backlash_mm``, that backlash); neither: moderate.
-        backlash_mm: total backlash, mm.
-        seed: seed of every random draw.
-        rate_hz: output sample rate, Hz.
-        drift_percent: slow speed drift amplitude, % of the nominal speed.
-        drift_period_s: speed drift period, s.
-        noise_scale: factor on every sensor noise level.
-        torque_ripple_beta: input torque ripple β at 2× shaft speed (default: the housing's).
-        model, housing, wear_model: model files (default: the bundled ones).
-
-    Returns:
-        ``(recording, truth)``: the recording, and truth.json's content (config, wear level,
-        backlash_mm, phases with contact statistics, channel scaling, model, housing).
-    """
+    """The extension's `synth`; documented at ``axlediag.synth``."""
 
 def diagnose(
     rec: Recording,
@@ -225,23 +163,7 @@ def diagnose(
     cache_dir: Optional[_Path] = None,
     cache: bool = True,
 ) -> dict[str, Any]:
-    """Diagnoses a recording against signature libraries of the model at its own operating
-    point and sample rate, as ``axlediag diagnose`` does.
-
-    Args:
-        rec: the recording (with a torque channel; a tacho or a mesh family for the speed).
-        axle: the axle's identified model (:func:`identify` writes it); ``None``: the
-            population's libraries.
-        model, housing, wear_model, signatures: model files (default: the bundled ones).
-        cache_dir: signature-library cache (default: ``$AXLEDIAG_CACHE``, else the user's cache
-            folder, shared with the command line).
-        cache: ``False`` builds every library anew and stores nothing.
-
-    Returns:
-        diagnosis.json's ``diagnosis`` object: ``class`` (or None when unresolved),
-        ``class_probabilities``, ``backlash_mm``, ``backlash_interval_mm``, ``bound``,
-        ``segments``, ``fit``, evidence, … (docs/diagnose.md).
-    """
+    """The extension's `diagnose`; documented at ``axlediag.diagnose``."""
 
 def identify(
     rec: Recording,
@@ -252,17 +174,4 @@ def identify(
     wear_model: Optional[_Path] = None,
     signatures: Optional[_Path] = None,
 ) -> dict[str, Any]:
-    """Identifies an axle's own model from its calibration recording (run-up, reversals,
-    float), as ``axlediag identify`` does.
-
-    Args:
-        rec: the calibration recording (``synth(cycle="calibration")`` makes one).
-        backlash_mm: total backlash measured at assembly, mm (default: the light class's
-            middle level).
-        out: axle model file (TOML) to write, for ``diagnose(axle=out)``.
-        model, housing, wear_model, signatures: model files (default: the bundled ones).
-
-    Returns:
-        The axle model: serial, run-up range, identified parameters with σ and library draw
-        ranges, fit residuals.
-    """
+    """The extension's `identify`; documented at ``axlediag.identify``."""

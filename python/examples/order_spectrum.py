@@ -27,7 +27,10 @@ rec = axlediag.read_recording(REPO / "data" / "light_2304rpm_153nm_dcf.wav")
 feats = axlediag.analyze(rec)
 op = feats["operating_point"]
 speed_rpm = op["speed_rpm_mean"]
-drive_nm = op["torque"]["torque_nm_max"]
+# The drive torque: the torque channel's mean over the first drive segment of the cycle.
+seg = next(s for s in op["torque"]["segments"] if s["regime"] == "drive")
+i0, i1 = (round(t * rec.sample_rate_hz) for t in (seg["t_start_s"], seg["t_end_s"]))
+drive_nm = float(np.mean(rec[op["torque"]["channel"]][i0:i1]))
 bench = feats.order_spectra["acc_pinion"]
 print(f"{rec}: {speed_rpm:.1f} rpm, drive torque {drive_nm:.1f} N·m")
 
@@ -53,30 +56,30 @@ model = axlediag.analyze(model_rec, speed_rpm=speed_rpm).order_spectra["mesh_acc
 verdict = axlediag.diagnose(rec)["verdict"]
 print(f"diagnosis: {verdict['summary']}")
 
-# 4. Both order spectra in dB re their own mesh-order line: bench and model differ by the
-# housing's transfer path, not in which orders carry the energy.
+# 4. Both order spectra in dB re their own largest line: bench and model differ by the
+# housing's transfer path and the bench's noise, not in which orders carry the energy.
 mesh = feats["kinematics"]["z_pinion"]
 
 
-def db_re_mesh(s):
+def db_re_peak(s):
     order, amp = np.asarray(s["order"]), np.asarray(s["amplitude"])
-    ref = amp[np.argmin(np.abs(order - mesh))]
-    return order, 20 * np.log10(np.maximum(amp, 1e-12 * ref) / ref)
+    keep = order <= 5.5 * mesh
+    order, amp = order[keep], amp[keep]
+    return order, 20 * np.log10(np.maximum(amp / amp.max(), 1e-6))
 
 
 fig, ax = plt.subplots(figsize=(9, 4.8), dpi=110)
 for s, label, style in (
-    (bench, "bench: acc_pinion", dict(color="tab:blue", lw=1.0)),
-    (model, "model: mesh acceleration ẍ", dict(color="tab:red", lw=1.0, alpha=0.8)),
+    (bench, "bench: acc_pinion", dict(color="tab:blue", lw=0.7, alpha=0.8)),
+    (model, "model: mesh acceleration ẍ", dict(color="tab:red", lw=1.4)),
 ):
-    o, db = db_re_mesh(s)
-    keep = o <= 5.5 * mesh
-    ax.plot(o[keep], db[keep], label=label, **style)
+    ax.plot(*db_re_peak(s), label=label, **style)
 for k in range(1, 6):
     ax.axvline(k * mesh, color="grey", lw=0.6, ls=":")
 ax.set_xlabel("order (re pinion)")
-ax.set_ylabel("amplitude, dB re mesh order")
-ax.set_ylim(-90, 15)
+ax.set_ylabel("amplitude, dB re largest line")
+ax.set_xlim(0, 5.5 * mesh)
+ax.set_ylim(-100, 5)
 ax.set_title(
     f"{Path(rec.source).name}: "
     f"{speed_rpm:.0f} rpm, {drive_nm:.0f} N·m — model {d['regime_label']}\n"

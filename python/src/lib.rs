@@ -19,9 +19,9 @@
 //! Heavy calls run with the GIL released (`Python::detach`); their inputs are borrowed from
 //! frozen (immutable) objects, so another Python thread cannot change them meanwhile.
 
-// The binary's allocator (src/main.rs), so a call costs from Python what it costs from the CLI.
-#[global_allocator]
-static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+// The system allocator, not the binary's mimalloc: mimalloc's initial-exec thread-local
+// storage cannot be loaded into a running interpreter by dlopen ("cannot allocate memory in
+// static TLS block"), and its dynamic-TLS build would change the binary's allocator too.
 
 mod analyze;
 mod convert;

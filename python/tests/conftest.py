@@ -82,6 +82,8 @@ def assert_same(got, want, path="$", skip=()):
         assert got == want, f"{path}: {got!r}, expected {want!r}"
     elif isinstance(want, (int, float)):
         assert isinstance(got, (int, float)) and not isinstance(got, bool), f"{path}: {got!r}"
+        if got == want:  # also ±inf, which TOML files hold
+            return
         assert abs(got - want) <= ABS_TOL + REL_TOL * abs(want), f"{path}: {got!r}, expected {want!r}"
     else:
         raise AssertionError(f"{path}: unexpected JSON value {want!r}")

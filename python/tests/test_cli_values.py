@@ -24,12 +24,13 @@ def test_analyze_equals_features_json(cli, tmp_path, name):
     with open(tmp_path / "spectrum.csv", newline="") as f:
         rows = list(csv.reader(f))
     header, body = rows[0], np.array(rows[1:], dtype=float)
-    np.testing.assert_allclose(feats.spectrum_freq_hz, body[:, 0], rtol=1e-9)
+    # spectrum.csv's numbers are rounded: frequencies to 1e-6 Hz, amplitudes to 7 digits.
+    np.testing.assert_allclose(feats.spectrum_freq_hz, body[:, 0], rtol=0, atol=5.1e-7)
     for j, col in enumerate(header[1:], start=1):
         channel = col.split(" ")[0].split("[")[0]
         if channel in feats.spectra:
             np.testing.assert_allclose(
-                feats.spectra[channel], body[:, j], rtol=1e-6, atol=1e-12 * body[:, j].max()
+                feats.spectra[channel], body[:, j], rtol=5.1e-7, atol=1e-300
             )
 
 
@@ -44,7 +45,8 @@ def test_simulate_equals_summary_and_timeseries(cli, tmp_path):
     )
     want = load_json(tmp_path / "summary.json")
     got = {k: run[k] for k in want}
-    assert_same(got, want)
+    # `regime_label` is the bindings' addition (the label the CLI prints).
+    assert_same(got, want, skip=("regime_label",))
     assert run["descriptors"]["lyapunov_per_s"] is not None
     table = np.loadtxt(tmp_path / "timeseries.csv", delimiter=",", skiprows=1)
     with open(tmp_path / "timeseries.csv") as f:
@@ -68,10 +70,13 @@ def test_synth_equals_truth_and_the_float_wav(cli, tmp_path):
     assert_same(truth, load_json(tmp_path / "run.truth.json"))
     written = axlediag.read_recording(out)
     assert rec.names == written.names and rec.frames == written.frames
-    for name in rec:
-        # The file holds float32 samples of the normalized signal.
-        x = rec[name]
-        np.testing.assert_allclose(written[name], x, rtol=0, atol=1e-6 * np.abs(x).max(), err_msg=name)
+    for spec in written.specs:
+        # The file holds float32 samples of the signal over its full scale: 2^-24 of it.
+        full_scale = spec["full_scale"] / spec["sensitivity"]
+        name = spec["name"]
+        np.testing.assert_allclose(
+            written[name], rec[name], rtol=0, atol=2.0**-24 * full_scale, err_msg=name
+        )
 
 
 @pytest.fixture(scope="session")
@@ -92,15 +97,27 @@ def test_diagnose_equals_diagnosis_json(cli_diagnosis, cache_dir):
     assert got["verdict"] == cli_diagnosis["verdict"]
 
 
-def test_identify_equals_the_axle_model_file(cli, tmp_path):
+def test_identify_equals_the_axle_model_file(tmp_path, cache_dir):
+    import os
+    import subprocess
     import tomllib
 
+    from conftest import cli_binary
+
     path = DATA / "calibration_AX-0001.wav"
-    cli("identify", path, "--out", tmp_path / "cli.toml")
+    # The CLI's run beside the Python call (which releases the GIL): the slowest check here.
+    proc = subprocess.Popen(
+        [str(cli_binary()), "identify", str(path), "--out", str(tmp_path / "cli.toml")],
+        cwd=REPO, env=dict(os.environ, AXLEDIAG_CACHE=str(cache_dir)),
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    )
     got = axlediag.identify(axlediag.read_recording(path), out=tmp_path / "py.toml")
+    _, err = proc.communicate()
+    assert proc.returncode == 0, err
     with open(tmp_path / "cli.toml", "rb") as f:
         want = tomllib.load(f)
     with open(tmp_path / "py.toml", "rb") as f:
         written = tomllib.load(f)
-    assert_same(written, want, skip=("elapsed_s",))
+    # When and how long: the only fields that differ between two identical runs.
+    assert_same(written, want, skip=("elapsed_s", "identified_at"))
     assert got["serial"] == want.get("serial") == "AX-0001"

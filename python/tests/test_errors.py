@@ -14,8 +14,10 @@ def test_missing_file_is_an_os_error_naming_it(tmp_path):
 
 
 def test_directory_is_an_os_error(tmp_path):
-    with pytest.raises(OSError, match="expected a regular file"):
-        axlediag.read_recording(tmp_path)
+    folder = tmp_path / "run.wav"
+    folder.mkdir()
+    with pytest.raises(OSError, match="run.wav: the recording is a directory, expected a regular file"):
+        axlediag.read_recording(folder)
 
 
 def test_corrupt_wav_is_a_value_error_naming_the_file(tmp_path):

@@ -22,7 +22,7 @@ def test_worked_example_writes_its_figure(tmp_path, cache_dir):
     img = mpimg.imread(out)
     assert img.shape[0] > 300 and img.shape[1] > 600
     rgb = img[..., :3].reshape(-1, 3)
-    blue = np.sum((rgb[:, 2] > 0.6) & (rgb[:, 0] < 0.3))
+    blue = np.sum((rgb[:, 2] > 0.6) & (rgb[:, 0] < 0.45))
     red = np.sum((rgb[:, 0] > 0.7) & (rgb[:, 2] < 0.3))
     assert blue > 500 and red > 500, f"{blue} blue, {red} red pixels"
 

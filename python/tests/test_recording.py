@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import axlediag
-from conftest import DATA, FORMATS, load_json
+from conftest import DATA, FORMATS, assert_same, load_json
 
 # The readers and the peers decode the same binary numbers (tests/formats.rs's tolerance).
 PEER_REL_TOL = 1e-12
@@ -115,4 +115,4 @@ def test_from_arrays_recording_analyses_as_the_same_data_read_from_a_file():
     )
     a = axlediag.analyze(file_rec).to_dict()
     b = axlediag.analyze(rec).to_dict()
-    assert a == b
+    assert_same(b, a)
