@@ -26,9 +26,9 @@ class Recording:
     def from_arrays(
         arrays: Mapping[str, npt.ArrayLike],
         rate_hz: float,
-        kinds: Optional[Mapping[str, str]] = None,
-        units: Optional[Mapping[str, str]] = None,
-        pulses_per_rev: Optional[Mapping[str, int]] = None,
+        kinds: Optional[dict[str, str]] = None,
+        units: Optional[dict[str, str]] = None,
+        pulses_per_rev: Optional[dict[str, int]] = None,
         axle_serial: Optional[str] = None,
         start_time: Optional[str] = None,
     ) -> Recording:
