@@ -6,7 +6,9 @@ A 60 s, 11-channel, 4 kHz recording (the paper bench's layout, made by the virtu
 `analyze`'s defaults (10 s blocks) in turns: `axlediag.analyze` from Python (the library call,
 the result turned into dicts and arrays, the `Features` wrapper) and `_analyze_rust_seconds`,
 the same library call timed inside Rust. Both in one process, interleaved, so they see the
-same machine load; the medians and the overhead are printed.
+same machine load. Printed: wall-clock medians and minima, the median of the round-by-round
+ratios, and the process CPU time of each call (all threads): on a machine busy with other
+work, CPU time is what the load does not inflate.
 
 Build the extension in release first (`cd python && maturin develop --release`):
 
@@ -28,19 +30,30 @@ print(f"{rec}; load average {os.getloadavg()[0]:.2f} (2 cores: {os.cpu_count()})
 axlediag.analyze(rec)
 axlediag._axlediag._analyze_rust_seconds(rec, 1)
 
-py_s, rust_s = [], []
+py_s, rust_s, py_cpu, rust_cpu = [], [], [], []
 for _ in range(rounds):
-    t0 = time.perf_counter()
+    c0, t0 = time.process_time(), time.perf_counter()
     feats = axlediag.analyze(rec)
     py_s.append(time.perf_counter() - t0)
     del feats
+    py_cpu.append(time.process_time() - c0)
+    c0 = time.process_time()
     rust_s.append(axlediag._axlediag._analyze_rust_seconds(rec, 1)[0])
+    rust_cpu.append(time.process_time() - c0)
 
-py_med, rust_med = statistics.median(py_s), statistics.median(rust_s)
+
+def pct(a, b):
+    return f"{100 * (a / b - 1):+.1f} %"
+
+
+med = statistics.median
 print(f"rounds {rounds}; load average {os.getloadavg()[0]:.2f}")
-print(f"Rust call:   median {1e3 * rust_med:7.1f} ms, min {1e3 * min(rust_s):7.1f} ms")
-print(f"from Python: median {1e3 * py_med:7.1f} ms, min {1e3 * min(py_s):7.1f} ms")
+print(f"Rust call:   wall median {1e3 * med(rust_s):6.1f} ms, min {1e3 * min(rust_s):6.1f} ms; "
+      f"CPU median {1e3 * med(rust_cpu):6.1f} ms")
+print(f"from Python: wall median {1e3 * med(py_s):6.1f} ms, min {1e3 * min(py_s):6.1f} ms; "
+      f"CPU median {1e3 * med(py_cpu):6.1f} ms")
 print(
-    f"overhead: median {100 * (py_med / rust_med - 1):+.1f} %, "
-    f"min {100 * (min(py_s) / min(rust_s) - 1):+.1f} %"
+    f"overhead: wall median {pct(med(py_s), med(rust_s))}, min {pct(min(py_s), min(rust_s))}, "
+    f"median of paired ratios {pct(med(p / r for p, r in zip(py_s, rust_s)), 1.0)}; "
+    f"CPU median {pct(med(py_cpu), med(rust_cpu))}"
 )
