@@ -68,7 +68,7 @@ class Recording:
         """Physical units of the channels, in file order."""
     @property
     def source(self) -> str:
-        """File read (``<arrays>`` or ``<synth>`` for recordings built in memory)."""
+        """File read (``<arrays>`` for ``from_arrays``, empty for ``synth``'s recordings)."""
     @property
     def start_time(self) -> Optional[str]:
         """Start time, RFC 3339, if known."""

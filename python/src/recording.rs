@@ -215,7 +215,7 @@ impl PyRecording {
             .collect()
     }
 
-    /// File the recording was read from (`<arrays>`, `<synth>` when built in memory).
+    /// File the recording was read from (`<arrays>` for `from_arrays`, empty for `synth`'s).
     #[getter]
     fn source(&self) -> String {
         self.rec.source.display().to_string()
