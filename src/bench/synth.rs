@@ -63,7 +63,7 @@ use crate::model::schedule::{
     CALIBRATION_FIXED_S, CycleKind, OperatingPoint, PhaseKind, RUNUP_HOLD_S, RUNUP_MIN_RAMP_S,
     SpeedProfile, TorqueSchedule,
 };
-use crate::model::simulate::{PairSystem, mean_mesh_force_n, run_unchecked};
+use crate::model::simulate::{PairSystem, run_unchecked};
 use crate::model::wear::WearLevel;
 use nalgebra::Vector4;
 
@@ -542,6 +542,8 @@ struct Render<'a> {
     omega_p: f64,
     /// Whether the speed follows a profile.
     swept: bool,
+    /// The model's equivalent mass mₑ, kg.
+    me_kg: f64,
     /// Steps observed and not yet through the chain: (model time, what the sensors read).
     pending: Vec<(f64, Quantities)>,
 }
@@ -677,6 +679,7 @@ impl<'a> Render<'a> {
             vel_r: vec![0.0; housing.modes.len()],
             lean: plan.rendered == Rendered::Lean,
         };
+        let me_kg = model.equivalent_mass_kg();
         // `cfg.duration_s` is checked (≤ 3600 s); the model runs a few steps past it.
         let tau_end = chain.tau(n_bench.saturating_sub(1) as f64 * h) + 3.0 * h;
         Ok(Render {
@@ -695,6 +698,7 @@ impl<'a> Render<'a> {
             wav,
             omega_p: plan.op.pinion_rad_s(),
             swept: plan.op.speed_profile.is_some(),
+            me_kg,
             pending: Vec::with_capacity(RENDER_CHUNK_STEPS),
         })
     }
@@ -729,7 +733,8 @@ impl<'a> Render<'a> {
             }
         });
         let q = Quantities {
-            f_dyn_n: f - mean_mesh_force_n(model, exc),
+            // mean_mesh_force_n with the equivalent mass computed once per run (same value).
+            f_dyn_n: f - self.me_kg * (lp * exc.tp_nm / jp + lg * exc.tg_nm / jg),
             tp_nm: exc.tp_nm * (1.0 + beta * ripple_sin),
             tg_nm: exc.tg_nm,
             theta_rel_rad: if swept {
