@@ -163,7 +163,8 @@ fn assert_history_whole(db: &Path, files: usize) {
     let s = Store::open(db).unwrap();
     assert_eq!(s.integrity_check().unwrap(), "ok");
     let fk: i64 = s
-        .conn()
+        .sqlite_conn()
+            .unwrap()
         .query_row("SELECT COUNT(*) FROM pragma_foreign_key_check", [], |r| {
             r.get(0)
         })
@@ -215,7 +216,8 @@ fn each_file_is_stored_once_a_rerun_skips_it_and_a_changed_file_is_new() -> Resu
     // Meshing cycles accumulate per axle, in time order.
     let totals: Vec<f64> = {
         let mut st = store
-            .conn()
+            .sqlite_conn()
+            .unwrap()
             .prepare(
                 "SELECT meshing_cycles_total FROM recordings r JOIN axles a ON a.id = r.axle_id
                  WHERE a.serial = 'AX-2' ORDER BY recorded_at_unix_s",
@@ -521,7 +523,8 @@ fn a_step_in_one_indicator_raises_exactly_one_alarm_at_the_step() -> Result<()> 
     assert_eq!(s.alarms, 1);
     // Limits were learned from the first 6 recordings (the default baseline).
     let n: i64 = store
-        .conn()
+        .sqlite_conn()
+            .unwrap()
         .query_row("SELECT DISTINCT n FROM limits", [], |r| r.get(0))
         .unwrap();
     assert_eq!(n, 6);
@@ -609,7 +612,8 @@ fn a_worsening_class_raises_one_alarm_per_step_and_the_backlash_trend_is_drawn()
     );
     assert_eq!(labels[std::ffi::OsStr::new("AX-1_0003.wav")], "unresolved");
     let mut st = store
-        .conn()
+        .sqlite_conn()
+            .unwrap()
         .prepare(
             "SELECT r.path, a.detail FROM alarms a JOIN recordings r ON r.id = a.recording_id
              WHERE a.kind = 'class_worsened' ORDER BY r.recorded_at_unix_s",
@@ -771,7 +775,8 @@ fn each_axle_is_identified_from_its_first_calibration_and_diagnosed_against_it()
     assert!(later.ends_with("(own axle model)"), "{later}");
     // The model is in the history, tied to its calibration recording, and reads back.
     let (text, from, n_id): (String, String, i64) = store
-        .conn()
+        .sqlite_conn()
+            .unwrap()
         .query_row(
             "SELECT m.model_toml, r.path, m.parameters_identified FROM axle_models m
              JOIN recordings r ON r.id = m.recording_id",
@@ -841,7 +846,8 @@ fn tdms_and_mdf4_files_without_a_sidecar_serial_are_stored_under_the_serial_they
     assert_eq!((s.found, s.ok, s.failed), (3, 2, 1), "{s:?}");
     let row = |file: &str| -> (String, String, String, String, String) {
         store
-            .conn()
+            .sqlite_conn()
+            .unwrap()
             .query_row(
                 "SELECT a.serial, r.serial_source, r.recorded_at, r.time_source, r.status
                  FROM recordings r JOIN axles a ON a.id = r.axle_id WHERE r.path LIKE ?1",
@@ -946,7 +952,8 @@ fn a_bench_without_tacho_or_torque_is_monitored_from_one_map_and_the_stated_oper
     assert_eq!(full_row.against, Some(DiagnosedAgainst::Population));
     // The speed the history holds is the mesh line's, not the stated 1250 rpm.
     let speed: f64 = store
-        .conn()
+        .sqlite_conn()
+            .unwrap()
         .query_row(
             "SELECT speed_rpm_mean FROM recordings WHERE path LIKE '%AX-7_bare.csv'",
             [],
@@ -1287,7 +1294,8 @@ fn a_new_operating_point_learns_its_own_baseline_and_raises_no_alarm() -> Result
         2
     );
     let (speed, regime): (f64, Option<String>) = store
-        .conn()
+        .sqlite_conn()
+            .unwrap()
         .query_row(
             "SELECT speed_rpm, regime FROM operating_points ORDER BY id DESC LIMIT 1",
             [],
@@ -1298,7 +1306,8 @@ fn a_new_operating_point_learns_its_own_baseline_and_raises_no_alarm() -> Result
     assert_eq!(regime.as_deref(), Some("drive"));
     // 6 is judged at the first point, 13 and 14 at the second, 15 and 16 at the first again.
     let judged: Vec<(String, i64)> = store
-        .conn()
+        .sqlite_conn()
+            .unwrap()
         .prepare(
             "SELECT path, operating_point_id FROM recordings
              WHERE id NOT IN (SELECT recording_id FROM baselines) ORDER BY recorded_at_unix_s",
@@ -1345,7 +1354,8 @@ fn a_schema_2_history_migrates_keeping_its_baseline_limits_and_alarms() -> Resul
     assert_eq!(store.user_version()?, schema_version());
     assert_eq!(store.integrity_check()?, "ok");
     let fk: i64 = store
-        .conn()
+        .sqlite_conn()
+            .unwrap()
         .query_row("SELECT COUNT(*) FROM pragma_foreign_key_check", [], |r| {
             r.get(0)
         })
@@ -1353,7 +1363,8 @@ fn a_schema_2_history_migrates_keeping_its_baseline_limits_and_alarms() -> Resul
     assert_eq!(fk, 0);
     // The baseline became one operating point, at its first recording's speed and regime.
     let (speed, regime): (f64, String) = store
-        .conn()
+        .sqlite_conn()
+            .unwrap()
         .query_row("SELECT speed_rpm, regime FROM operating_points", [], |r| {
             Ok((r.get(0)?, r.get(1)?))
         })
@@ -1376,7 +1387,8 @@ fn a_schema_2_history_migrates_keeping_its_baseline_limits_and_alarms() -> Resul
         6
     );
     let v3_limits: Vec<(String, String, f64)> = store
-        .conn()
+        .sqlite_conn()
+            .unwrap()
         .prepare(
             "SELECT channel, indicator, limit_value FROM limits
              WHERE operating_point_id = 1 AND scale = 'linear' ORDER BY channel, indicator",
@@ -1389,7 +1401,8 @@ fn a_schema_2_history_migrates_keeping_its_baseline_limits_and_alarms() -> Resul
     assert_eq!(v3_limits, v2_limits);
     // The alarm keeps its row and text and gets its channel as an item.
     let (detail, ch, ind): (String, String, String) = store
-        .conn()
+        .sqlite_conn()
+            .unwrap()
         .query_row(
             "SELECT a.detail, i.channel, i.indicator FROM alarms a
              JOIN alarm_items i ON i.alarm_id = a.id",

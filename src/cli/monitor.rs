@@ -1,5 +1,5 @@
 //! `axlediag monitor`: every recording of a folder (and, with `--watch`, every one that arrives)
-//! analysed once and stored in the SQLite history, with alarms. Exit code: 0 all stored and no
+//! analysed once and stored in the history (an SQLite file, or a plant's PostgreSQL database), with alarms. Exit code: 0 all stored and no
 //! alarm, 1 some file failed, 4 some alarm was raised, 5 both, 2 the command itself failed.
 
 use std::io::IsTerminal;
@@ -16,6 +16,7 @@ use axlediag::monitor::{
     self, AlarmOptions, BatchSummary, Event, FileStatus, LimitScope, MonitorOptions, ReadPlan,
     SerialPattern, SettleOptions, Store,
 };
+use axlediag::monitor::store::HistoryDb;
 
 /// Where alarm limits are learned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -32,9 +33,10 @@ pub enum LimitsFlag {
 pub struct MonitorArgs {
     /// Folder of recordings (.wav, .csv, .csv.gz with their sidecars).
     pub dir: PathBuf,
-    /// The history database (SQLite; created if missing).
-    #[arg(long, default_value = "history.sqlite")]
-    pub db: PathBuf,
+    /// The history: an SQLite file (one bench; created if missing) or a PostgreSQL database
+    /// shared by a plant's benches, `postgres://user[:password]@host[:port]/database`.
+    #[arg(long, default_value = "history.sqlite", value_parser = parse_db)]
+    pub db: HistoryDb,
     /// Keep watching the folder for new recordings until Ctrl-C.
     #[arg(long)]
     pub watch: bool,
@@ -91,6 +93,11 @@ pub struct MonitorArgs {
     /// Housing, wear, signature settings and cache of the diagnosis.
     #[command(flatten)]
     pub signatures: crate::cli::diagnose::SignatureFlags,
+}
+
+/// `--db`: a PostgreSQL URL or a file.
+pub fn parse_db(s: &str) -> Result<HistoryDb, String> {
+    Ok(HistoryDb::parse(s))
 }
 
 static STOP: AtomicBool = AtomicBool::new(false);
@@ -243,7 +250,7 @@ pub fn run(a: &MonitorArgs) -> anyhow::Result<ExitCode> {
         dopts.progress = axlediag::progress::Progress::none();
         monitor::diagnosis_processor(std::sync::Arc::new(lib.context()?), dopts, blocks, plan)
     };
-    let mut store = Store::open(&a.db)?;
+    let mut store = Store::connect(&a.db)?;
     install_stop_handler();
     let tty = std::io::stderr().is_terminal();
     let bar = if tty {
@@ -385,7 +392,7 @@ pub fn run(a: &MonitorArgs) -> anyhow::Result<ExitCode> {
         } else {
             ""
         },
-        a.db.display()
+        a.db
     );
     let code =
         u8::from(summary.failed + summary.unreadable > 0) | (u8::from(summary.alarms > 0) << 2);

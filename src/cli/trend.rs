@@ -7,15 +7,15 @@ use std::process::ExitCode;
 
 use clap::Args;
 
-use axlediag::monitor::store::Store;
+use axlediag::monitor::store::{HistoryDb, Store};
 use axlediag::monitor::trend::write_trend;
 
 /// Flags of `trend`.
 #[derive(Debug, Args)]
 pub struct TrendArgs {
-    /// The history database written by `axlediag monitor`.
-    #[arg(long, default_value = "history.sqlite")]
-    pub db: PathBuf,
+    /// The history written by `axlediag monitor`: an SQLite file or a PostgreSQL URL.
+    #[arg(long, default_value = "history.sqlite", value_parser = crate::cli::monitor::parse_db)]
+    pub db: HistoryDb,
     /// Only this axle serial (default: every axle).
     #[arg(long)]
     pub serial: Option<String>,
@@ -29,7 +29,7 @@ pub struct TrendArgs {
 /// # Errors
 /// A missing or unreadable history, an unknown serial, output errors.
 pub fn run(a: &TrendArgs) -> anyhow::Result<ExitCode> {
-    let store = Store::open_existing(&a.db)?;
+    let store = Store::connect_existing(&a.db)?;
     let r = write_trend(&store, a.serial.as_deref(), &a.out)?;
     println!(
         "{:<12} {:>6} {:>7} {:>7} {:>8}",

@@ -8,12 +8,12 @@ use crate::error::MonitorError;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use rusqlite::params;
 
 use crate::dsp::order::OrderName;
 use crate::error::{Error, Result};
 use crate::features::{FeatureId, GearMetric, Unit};
 use crate::monitor::store::Store;
+use crate::monitor::store::sql::{DbResult, Sql, vals};
 use crate::report::html::{HtmlPage, Tone};
 use crate::report::plot::{LinePlot, Marker, Series};
 use crate::report::write::CsvTable;
@@ -134,32 +134,17 @@ pub struct AxleHistory {
     pub baseline_count: i64,
 }
 
-fn q(store: &Store, what: &str) -> impl Fn(rusqlite::Error) -> Error + use<> {
-    let path = store.path().to_path_buf();
-    let what = what.to_string();
-    move |e| {
-        Error::Monitor(MonitorError::Database {
-            path: path.clone(),
-            what: what.clone(),
-            detail: e.to_string(),
-        })
-    }
-}
-
 /// The serials in the history, with their row ids, by serial.
 ///
 /// # Errors
 /// [`MonitorError::Database`].
 pub fn serials(store: &Store) -> Result<Vec<(i64, String)>> {
-    let e = q(store, "listing axles");
-    let mut st = store
-        .conn()
-        .prepare("SELECT id, serial FROM axles ORDER BY serial")
-        .map_err(&e)?;
-    let rows = st
-        .query_map([], |r| Ok((r.get(0)?, r.get(1)?)))
-        .map_err(&e)?;
-    rows.collect::<std::result::Result<_, _>>().map_err(&e)
+    store.transaction(false, "listing axles", &mut |tx| {
+        tx.query("SELECT id, serial FROM axles ORDER BY serial", &[])?
+            .iter()
+            .map(|r| Ok((r.get(0)?, r.get(1)?)))
+            .collect()
+    })
 }
 
 /// Reads one axle's history.
@@ -168,26 +153,23 @@ pub fn serials(store: &Store) -> Result<Vec<(i64, String)>> {
 /// [`MonitorError::Database`].
 pub fn axle_history(store: &Store, axle_id: i64, serial: &str) -> Result<AxleHistory> {
     // One read transaction: every query sees the same commit, even while a monitor writes.
-    let e = q(store, &format!("reading the history of axle {serial}"));
-    let c = store.conn();
-    c.execute_batch("BEGIN DEFERRED").map_err(&e)?;
-    let r = read_axle(store, axle_id, serial);
-    c.execute_batch("COMMIT").map_err(&e)?;
-    r
+    store.transaction(
+        false,
+        &format!("reading the history of axle {serial}"),
+        &mut |tx| read_axle(tx, axle_id, serial),
+    )
 }
 
-fn read_axle(store: &Store, axle_id: i64, serial: &str) -> Result<AxleHistory> {
-    let e = q(store, &format!("reading the history of axle {serial}"));
-    let c = store.conn();
-    let mut st = c
-        .prepare(
+fn read_axle(tx: &mut dyn Sql, axle_id: i64, serial: &str) -> DbResult<AxleHistory> {
+    let recordings: Vec<RecordingRow> = tx
+        .query(
             "SELECT id, path, recorded_at, status, error, duration_s, speed_rpm_mean,
                 torque_nm_mean, regime, meshing_cycles, meshing_cycles_total, operating_point_id
              FROM recordings WHERE axle_id = ?1 ORDER BY recorded_at_unix_s, path",
-        )
-        .map_err(&e)?;
-    let recordings: Vec<RecordingRow> = st
-        .query_map([axle_id], |r| {
+            vals![axle_id],
+        )?
+        .iter()
+        .map(|r| {
             Ok(RecordingRow {
                 id: r.get(0)?,
                 path: r.get(1)?,
@@ -203,48 +185,40 @@ fn read_axle(store: &Store, axle_id: i64, serial: &str) -> Result<AxleHistory> {
                 operating_point_id: r.get(11)?,
             })
         })
-        .map_err(&e)?
-        .collect::<std::result::Result<_, _>>()
-        .map_err(&e)?;
-    let mut st = c
-        .prepare(
-            "SELECT c.recording_id, c.name, c.kind, c.unit, f.name, f.value
-             FROM channels c JOIN recordings r ON r.id = c.recording_id
-             JOIN features f ON f.channel_id = c.id
-             WHERE r.axle_id = ?1 ORDER BY c.id",
-        )
-        .map_err(&e)?;
+        .collect::<DbResult<_>>()?;
+    let rows = tx.query(
+        "SELECT c.recording_id, c.name, c.kind, c.unit, f.name, f.value
+         FROM channels c JOIN recordings r ON r.id = c.recording_id
+         JOIN features f ON f.channel_id = c.id
+         WHERE r.axle_id = ?1 ORDER BY c.id, f.name",
+        vals![axle_id],
+    )?;
     let mut features = BTreeMap::new();
     let mut channels: Vec<(String, String, String)> = Vec::new();
-    let rows = st
-        .query_map([axle_id], |r| {
-            Ok((
-                r.get::<_, i64>(0)?,
-                r.get::<_, String>(1)?,
-                r.get::<_, String>(2)?,
-                r.get::<_, String>(3)?,
-                r.get::<_, String>(4)?,
-                r.get::<_, f64>(5)?,
-            ))
-        })
-        .map_err(&e)?;
-    for row in rows {
-        let (rid, ch, kind, unit, name, v) = row.map_err(&e)?;
+    for r in rows {
+        let (rid, ch, kind, unit, name, v): (i64, String, String, String, String, f64) = (
+            r.get(0)?,
+            r.get(1)?,
+            r.get(2)?,
+            r.get(3)?,
+            r.get(4)?,
+            r.get(5)?,
+        );
         if !channels.iter().any(|c| c.0 == ch) {
             channels.push((ch.clone(), kind, unit));
         }
         features.insert((rid, ch, name), v);
     }
-    let mut st = c
-        .prepare(
+    let diagnoses = tx
+        .query(
             "SELECT d.recording_id, d.class, d.backlash_mm, d.backlash_low_mm, d.backlash_high_mm,
                 d.confidence, d.resolvable, d.summary
              FROM diagnoses d JOIN recordings r ON r.id = d.recording_id
              WHERE r.axle_id = ?1 ORDER BY r.recorded_at_unix_s, r.path",
-        )
-        .map_err(&e)?;
-    let diagnoses = st
-        .query_map([axle_id], |r| {
+            vals![axle_id],
+        )?
+        .iter()
+        .map(|r| {
             Ok(DiagnosisPoint {
                 recording_id: r.get(0)?,
                 class: r.get(1)?,
@@ -254,19 +228,17 @@ fn read_axle(store: &Store, axle_id: i64, serial: &str) -> Result<AxleHistory> {
                 summary: r.get(7)?,
             })
         })
-        .map_err(&e)?
-        .collect::<std::result::Result<_, _>>()
-        .map_err(&e)?;
-    let mut st = c
-        .prepare(
+        .collect::<DbResult<_>>()?;
+    let mut alarms: Vec<(i64, AlarmRow)> = tx
+        .query(
             "SELECT a.recording_id, a.kind, a.channel, a.indicator, a.value, a.limit_value, a.detail,
                 a.id
              FROM alarms a JOIN recordings r ON r.id = a.recording_id
              WHERE a.axle_id = ?1 ORDER BY r.recorded_at_unix_s, r.path, a.id",
-        )
-        .map_err(&e)?;
-    let mut alarms: Vec<(i64, AlarmRow)> = st
-        .query_map([axle_id], |r| {
+            vals![axle_id],
+        )?
+        .iter()
+        .map(|r| {
             Ok((
                 r.get(7)?,
                 AlarmRow {
@@ -281,21 +253,18 @@ fn read_axle(store: &Store, axle_id: i64, serial: &str) -> Result<AxleHistory> {
                 },
             ))
         })
-        .map_err(&e)?
-        .collect::<std::result::Result<_, _>>()
-        .map_err(&e)?;
-    let mut st = c
-        .prepare(
+        .collect::<DbResult<_>>()?;
+    // `rowid`: SQLite's implicit one, PostgreSQL's explicit identity (schema::postgres_dialect).
+    let items: Vec<(i64, String, String)> = tx
+        .query(
             "SELECT i.alarm_id, i.channel, i.indicator
              FROM alarm_items i JOIN alarms a ON a.id = i.alarm_id
              WHERE a.axle_id = ?1 ORDER BY i.alarm_id, i.rowid",
-        )
-        .map_err(&e)?;
-    let items: Vec<(i64, String, String)> = st
-        .query_map([axle_id], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)))
-        .map_err(&e)?
-        .collect::<std::result::Result<_, _>>()
-        .map_err(&e)?;
+            vals![axle_id],
+        )?
+        .iter()
+        .map(|r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)))
+        .collect::<DbResult<_>>()?;
     let mut by_id: std::collections::HashMap<i64, usize> = Default::default();
     for (i, (id, _)) in alarms.iter().enumerate() {
         by_id.insert(*id, i);
@@ -306,18 +275,18 @@ fn read_axle(store: &Store, axle_id: i64, serial: &str) -> Result<AxleHistory> {
         }
     }
     let alarms: Vec<AlarmRow> = alarms.into_iter().map(|(_, a)| a).collect();
-    let mut st = c
-        .prepare(
+    let limits = tx
+        .query(
             "SELECT l.scope, l.channel, l.indicator, l.median, l.mad, l.k, l.limit_value, l.n,
                 l.operating_point_id, l.scale, o.speed_rpm, o.regime, o.torque_nm,
                 o.drive_fraction, o.coast_fraction, o.float_fraction
              FROM limits l JOIN operating_points o ON o.id = l.operating_point_id
              WHERE (l.scope = 'axle' AND l.scope_key = ?1) OR (l.scope = 'line' AND l.scope_key = 0)
              ORDER BY l.operating_point_id, l.scope, l.channel, l.indicator",
-        )
-        .map_err(&e)?;
-    let limits = st
-        .query_map([axle_id], |r| {
+            vals![axle_id],
+        )?
+        .iter()
+        .map(|r| {
             let fr: [Option<f64>; 3] = [r.get(13)?, r.get(14)?, r.get(15)?];
             let point = crate::monitor::alarms::OperatingPoint {
                 speed_rpm: r.get(10)?,
@@ -342,16 +311,13 @@ fn read_axle(store: &Store, axle_id: i64, serial: &str) -> Result<AxleHistory> {
                 n: r.get(7)?,
             })
         })
-        .map_err(&e)?
-        .collect::<std::result::Result<_, _>>()
-        .map_err(&e)?;
-    let baseline_count: i64 = c
-        .query_row(
+        .collect::<DbResult<_>>()?;
+    let baseline_count: i64 = tx
+        .query_one(
             "SELECT COUNT(*) FROM baselines WHERE scope = 'axle' AND scope_key = ?1",
-            params![axle_id],
-            |r| r.get(0),
-        )
-        .map_err(&e)?;
+            vals![axle_id],
+        )?
+        .get(0)?;
     Ok(AxleHistory {
         serial: serial.to_string(),
         recordings,

@@ -30,12 +30,12 @@
 //!    once; any other line only once it has stood in [`PERSISTENT_LINE_RECORDINGS`] consecutive
 //!    recordings of the axle. All the new lines of one recording are one alarm.
 
-use rusqlite::{OptionalExtension, Transaction, params};
 
 use crate::dsp::order::OrderName;
 use crate::features::{FeatureId, GearMetric, Kinematics, OperatingPointFeatures, TorqueFeatures};
 use crate::ingest::ChannelKind;
 use crate::monitor::FileOutcome;
+use crate::monitor::store::sql::{DbResult, Sql, Value, vals};
 
 mod limits;
 mod lines;
@@ -324,14 +324,14 @@ struct Judged<'a> {
 /// and checks the class. Records the alarms, their items and the alarm state in `tx`.
 ///
 /// # Errors
-/// SQLite errors (the caller's transaction is then rolled back).
+/// [`crate::monitor::store::sql::DbError`] (the caller's transaction is then rolled back).
 pub fn evaluate(
-    tx: &Transaction,
+    tx: &mut dyn Sql,
     rec_id: i64,
     axle_id: i64,
     out: &FileOutcome,
     opts: &AlarmOptions,
-) -> rusqlite::Result<Vec<Alarm>> {
+) -> DbResult<Vec<Alarm>> {
     let scope = opts.scope.as_str();
     let key = match opts.scope {
         LimitScope::Axle => axle_id,
@@ -351,19 +351,20 @@ pub fn evaluate(
         operating_point_for(tx, scope, key, rec_id, &here, &opts.operating_points)?;
     tx.execute(
         "UPDATE recordings SET operating_point_id = ?1 WHERE id = ?2",
-        params![op_id, rec_id],
+        vals![op_id, rec_id],
     )?;
-    let in_baseline: i64 = tx.query_row(
-        "SELECT COUNT(*) FROM baselines WHERE operating_point_id = ?1",
-        [op_id],
-        |r| r.get(0),
-    )?;
+    let in_baseline: i64 = tx
+        .query_one(
+            "SELECT COUNT(*) FROM baselines WHERE operating_point_id = ?1",
+            vals![op_id],
+        )?
+        .get(0)?;
     let n = opts.baseline_n.max(1) as i64;
     if in_baseline < n {
         tx.execute(
             "INSERT INTO baselines (operating_point_id, scope, scope_key, recording_id)
              VALUES (?1, ?2, ?3, ?4)",
-            params![op_id, scope, key, rec_id],
+            vals![op_id, scope, key, rec_id],
         )?;
         if in_baseline + 1 == n {
             learn_limits(tx, op_id, scope, key, rec_id, opts)?;
@@ -384,45 +385,54 @@ pub fn evaluate(
 
 /// Records `alarms` of recording `rec_id` with their items, and hands them back.
 fn store_alarms(
-    tx: &Transaction,
+    tx: &mut dyn Sql,
     rec_id: i64,
     axle_id: i64,
     alarms: Vec<Alarm>,
-) -> rusqlite::Result<Vec<Alarm>> {
-    let mut ins = tx.prepare_cached(
-        "INSERT INTO alarms (recording_id, axle_id, kind, channel, indicator, value, limit_value,
-            detail, operating_point_id)
-         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)",
-    )?;
-    let mut item = tx.prepare_cached(
-        "INSERT INTO alarm_items (alarm_id, channel, indicator, order_re_pinion, family, value,
-            limit_value)
-         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)",
-    )?;
+) -> DbResult<Vec<Alarm>> {
     for a in &alarms {
-        ins.execute(params![
-            rec_id,
-            axle_id,
-            a.kind.as_str(),
-            a.channel,
-            a.indicator,
-            a.value,
-            a.limit,
-            a.detail,
-            a.operating_point,
-        ])?;
-        let id = tx.last_insert_rowid();
+        let id = tx.insert_id(
+            "INSERT INTO alarms (recording_id, axle_id, kind, channel, indicator, value,
+                limit_value, detail, operating_point_id)
+             VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)
+             RETURNING id",
+            vals![
+                rec_id,
+                axle_id,
+                a.kind.as_str(),
+                a.channel.as_deref(),
+                a.indicator.as_deref(),
+                a.value,
+                a.limit,
+                a.detail.as_str(),
+                a.operating_point,
+            ],
+        )?;
+        let mut items = Vec::with_capacity(7 * a.items.len());
         for i in &a.items {
-            item.execute(params![
-                id,
-                i.channel,
-                i.indicator,
-                i.order,
-                i.family,
-                i.value,
-                i.limit
-            ])?;
+            items.extend([
+                Value::Int(id),
+                Value::from(&i.channel),
+                Value::from(&i.indicator),
+                Value::from(i.order),
+                Value::from(&i.family),
+                Value::Real(i.value),
+                Value::from(i.limit),
+            ]);
         }
+        tx.insert_rows(
+            "alarm_items",
+            &[
+                "alarm_id",
+                "channel",
+                "indicator",
+                "order_re_pinion",
+                "family",
+                "value",
+                "limit_value",
+            ],
+            &items,
+        )?;
     }
     Ok(alarms)
 }
@@ -434,31 +444,27 @@ fn monitored(kind: &str, indicator: &str) -> bool {
 }
 
 fn learn_limits(
-    tx: &Transaction,
+    tx: &mut dyn Sql,
     op_id: i64,
     scope: &str,
     key: i64,
     rec_id: i64,
     opts: &AlarmOptions,
-) -> rusqlite::Result<()> {
-    let mut st = tx.prepare(
+) -> DbResult<()> {
+    // In baseline order within each group: the median does not depend on it, but the order
+    // of the values is the same in both backends.
+    let rows = tx.query(
         "SELECT c.name, c.kind, f.name, f.value FROM baselines b
          JOIN channels c ON c.recording_id = b.recording_id
          JOIN features f ON f.channel_id = c.id
          WHERE b.operating_point_id = ?1
-         ORDER BY c.name, f.name",
+         ORDER BY c.name, f.name, b.recording_id",
+        vals![op_id],
     )?;
-    let rows = st.query_map([op_id], |r| {
-        Ok((
-            r.get::<_, String>(0)?,
-            r.get::<_, String>(1)?,
-            r.get::<_, String>(2)?,
-            r.get::<_, f64>(3)?,
-        ))
-    })?;
     let mut groups: std::collections::BTreeMap<(String, String), Vec<f64>> = Default::default();
-    for row in rows {
-        let (ch, kind, name, v) = row?;
+    for r in rows {
+        let (ch, kind, name, v): (String, String, String, f64) =
+            (r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?);
         if monitored(&kind, &name) {
             groups.entry((ch, name)).or_default().push(v);
         }
@@ -474,11 +480,6 @@ fn learn_limits(
             e.1.extend(x.iter().map(|v| (v - m).abs()));
         }
     }
-    let mut ins = tx.prepare_cached(
-        "INSERT INTO limits (operating_point_id, scope, scope_key, channel, indicator, median,
-            mad, k, limit_value, n, learned_at_recording_id, scale)
-         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)",
-    )?;
     for ((ch, name), values) in &groups {
         let log = domain(values, judged_on_log(name)).1;
         let pool = pooled
@@ -492,20 +493,25 @@ fn learn_limits(
             opts.mad_floor_fraction,
             judged_on_log(name),
         ) {
-            ins.execute(params![
-                op_id,
-                scope,
-                key,
-                ch,
-                name,
-                l.median,
-                l.mad_scaled,
-                opts.k,
-                l.limit,
-                values.len() as i64,
-                rec_id,
-                if l.log { "log" } else { "linear" }
-            ])?;
+            tx.execute(
+                "INSERT INTO limits (operating_point_id, scope, scope_key, channel, indicator,
+                    median, mad, k, limit_value, n, learned_at_recording_id, scale)
+                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)",
+                vals![
+                    op_id,
+                    scope,
+                    key,
+                    ch,
+                    name,
+                    l.median,
+                    l.mad_scaled,
+                    opts.k,
+                    l.limit,
+                    values.len() as i64,
+                    rec_id,
+                    if l.log { "log" } else { "linear" }
+                ],
+            )?;
         }
     }
     Ok(())
@@ -521,14 +527,14 @@ fn num(v: f64) -> String {
 }
 
 fn check_limits(
-    tx: &Transaction,
+    tx: &mut dyn Sql,
     judged: &Judged,
     rec_id: i64,
     axle_id: i64,
     opts: &AlarmOptions,
     alarms: &mut Vec<Alarm>,
-) -> rusqlite::Result<()> {
-    let mut st = tx.prepare_cached(
+) -> DbResult<()> {
+    let rows = tx.query(
         "SELECT l.channel, l.indicator, l.limit_value, l.median, f.value, COALESCE(s.active, 0)
          FROM limits l
          JOIN channels c ON c.recording_id = ?2 AND c.name = l.channel
@@ -537,9 +543,11 @@ fn check_limits(
             AND s.axle_id = ?3 AND s.channel = l.channel AND s.indicator = l.indicator
          WHERE l.operating_point_id = ?1
          ORDER BY l.channel, l.indicator",
+        vals![judged.op_id, rec_id, axle_id],
     )?;
-    let rows: Vec<(String, String, f64, f64, f64, bool)> = st
-        .query_map(params![judged.op_id, rec_id, axle_id], |r| {
+    let rows: Vec<(String, String, f64, f64, f64, bool)> = rows
+        .iter()
+        .map(|r| {
             Ok((
                 r.get(0)?,
                 r.get(1)?,
@@ -548,13 +556,8 @@ fn check_limits(
                 r.get(4)?,
                 r.get(5)?,
             ))
-        })?
-        .collect::<rusqlite::Result<_>>()?;
-    let mut set = tx.prepare_cached(
-        "INSERT INTO alarm_state (operating_point_id, axle_id, channel, indicator, active)
-         VALUES (?1, ?2, ?3, ?4, ?5)
-         ON CONFLICT (operating_point_id, axle_id, channel, indicator) DO UPDATE SET active = ?5",
-    )?;
+        })
+        .collect::<DbResult<_>>()?;
     // New crossings, by indicator family in first-seen order: (item, baseline median).
     let mut families: Vec<(String, Vec<(AlarmItem, f64)>)> = Vec::new();
     for (ch, ind, limit, med, value, active) in rows {
@@ -578,7 +581,13 @@ fn check_limits(
         // so a value hovering at its limit alarms once.
         let still = above || (active && value > med);
         if still != active {
-            set.execute(params![judged.op_id, axle_id, ch, ind, still])?;
+            tx.execute(
+                "INSERT INTO alarm_state (operating_point_id, axle_id, channel, indicator, active)
+                 VALUES (?1, ?2, ?3, ?4, ?5)
+                 ON CONFLICT (operating_point_id, axle_id, channel, indicator)
+                 DO UPDATE SET active = ?5",
+                vals![judged.op_id, axle_id, ch.as_str(), ind.as_str(), still],
+            )?;
         }
     }
     for (fam, crossed) in families {
@@ -640,14 +649,14 @@ struct NewLine {
 
 #[allow(clippy::too_many_arguments)]
 fn check_order_lines(
-    tx: &Transaction,
+    tx: &mut dyn Sql,
     judged: &Judged,
     rec_id: i64,
     axle_id: i64,
     out: &FileOutcome,
     opts: &AlarmOptions,
     alarms: &mut Vec<Alarm>,
-) -> rusqlite::Result<()> {
+) -> DbResult<()> {
     let lo = &opts.order_lines;
     let bin = out
         .analysis
@@ -657,26 +666,18 @@ fn check_order_lines(
         .unwrap_or(0.0);
     let tol = lo.tolerance_orders.max(1.5 * bin);
     let kin = out.analysis.features.kinematics;
-    let mut cur = tx.prepare_cached(
-        "SELECT c.name, o.order_re_pinion, o.amplitude, o.prominence FROM order_lines o
-         JOIN channels c ON c.id = o.channel_id WHERE c.recording_id = ?1",
-    )?;
-    let lines: Vec<(String, f64, f64, f64)> = cur
-        .query_map([rec_id], |r| {
-            Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?))
-        })?
-        .collect::<rusqlite::Result<_>>()?;
-    let mut base = tx.prepare_cached(
-        "SELECT 1 FROM baselines b JOIN channels c ON c.recording_id = b.recording_id
-         JOIN order_lines o ON o.channel_id = c.id
-         WHERE b.operating_point_id = ?1 AND c.name = ?2
-           AND o.order_re_pinion BETWEEN ?3 AND ?4 LIMIT 1",
-    )?;
-    let mut seen = tx.prepare_cached(
-        "SELECT 1 FROM alarm_items i JOIN alarms a ON a.id = i.alarm_id
-         WHERE a.axle_id = ?1 AND a.kind = 'new_order_line'
-           AND i.order_re_pinion BETWEEN ?2 AND ?3 LIMIT 1",
-    )?;
+    // Channel by channel, each in the order its lines were stored: the grouping below keeps
+    // the first of equal orders, so both backends must hand the lines over alike.
+    let lines: Vec<(String, f64, f64, f64)> = tx
+        .query(
+            "SELECT c.name, o.order_re_pinion, o.amplitude, o.prominence FROM order_lines o
+             JOIN channels c ON c.id = o.channel_id WHERE c.recording_id = ?1
+             ORDER BY c.name, o.rowid",
+            vals![rec_id],
+        )?
+        .iter()
+        .map(|r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?)))
+        .collect::<DbResult<_>>()?;
     // Strongest line per channel: a new line must reach `relative_amplitude` of it.
     let mut strongest: std::collections::HashMap<String, f64> = Default::default();
     for (ch, _, amp, _) in &lines {
@@ -690,11 +691,14 @@ fn check_order_lines(
         {
             continue;
         }
-        let known = base
-            .query_row(params![judged.op_id, ch, order - tol, order + tol], |_| {
-                Ok(())
-            })
-            .optional()?
+        let known = tx
+            .query_opt(
+                "SELECT 1 FROM baselines b JOIN channels c ON c.recording_id = b.recording_id
+                 JOIN order_lines o ON o.channel_id = c.id
+                 WHERE b.operating_point_id = ?1 AND c.name = ?2
+                   AND o.order_re_pinion BETWEEN ?3 AND ?4 LIMIT 1",
+                vals![judged.op_id, ch.as_str(), order - tol, order + tol],
+            )?
             .is_some();
         if !known {
             new_lines.push(NewLine {
@@ -722,9 +726,13 @@ fn check_order_lines(
             continue;
         };
         let order = g[top].order;
-        let already = seen
-            .query_row(params![axle_id, order - tol, order + tol], |_| Ok(()))
-            .optional()?
+        let already = tx
+            .query_opt(
+                "SELECT 1 FROM alarm_items i JOIN alarms a ON a.id = i.alarm_id
+                 WHERE a.axle_id = ?1 AND a.kind = 'new_order_line'
+                   AND i.order_re_pinion BETWEEN ?2 AND ?3 LIMIT 1",
+                vals![axle_id, order - tol, order + tol],
+            )?
             .is_some();
         if already {
             continue;
@@ -809,46 +817,45 @@ fn check_order_lines(
 /// `rec_id` (in time order; speed sweeps left out) has a stored line within `tol` of `order` on
 /// one of `channels`.
 fn persists(
-    tx: &Transaction,
+    tx: &mut dyn Sql,
     rec_id: i64,
     axle_id: i64,
     channels: &[&str],
     order: f64,
     tol: f64,
-) -> rusqlite::Result<bool> {
+) -> DbResult<bool> {
     let want = PERSISTENT_LINE_RECORDINGS.saturating_sub(1);
-    let mut prev = tx.prepare_cached(
-        "SELECT r.id FROM recordings r
+    let ids: Vec<i64> = tx
+        .query(
+            "SELECT r.id FROM recordings r
          WHERE r.axle_id = ?1 AND r.id != ?2 AND r.status = 'ok' AND r.speed_rpm_mean > 0
            AND (r.speed_rpm_max - r.speed_rpm_min) / r.speed_rpm_mean <= ?3
            AND r.recorded_at_unix_s <= (SELECT recorded_at_unix_s FROM recordings WHERE id = ?2)
          ORDER BY r.recorded_at_unix_s DESC, r.id DESC LIMIT ?4",
-    )?;
-    let ids: Vec<i64> = prev
-        .query_map(
-            params![
+            vals![
                 axle_id,
                 rec_id,
                 crate::features::RUNUP_SPEED_VARIATION,
                 want as i64
             ],
-            |r| r.get(0),
         )?
-        .collect::<rusqlite::Result<_>>()?;
+        .iter()
+        .map(|r| r.get(0))
+        .collect::<DbResult<_>>()?;
     if ids.len() < want {
         return Ok(false);
     }
-    let mut has = tx.prepare_cached(
-        "SELECT 1 FROM order_lines o JOIN channels c ON c.id = o.channel_id
-         WHERE c.recording_id = ?1 AND c.name = ?2 AND o.order_re_pinion BETWEEN ?3 AND ?4
-         LIMIT 1",
-    )?;
     for id in ids {
         let mut found = false;
         for ch in channels {
-            if has
-                .query_row(params![id, ch, order - tol, order + tol], |_| Ok(()))
-                .optional()?
+            if tx
+                .query_opt(
+                    "SELECT 1 FROM order_lines o JOIN channels c ON c.id = o.channel_id
+                     WHERE c.recording_id = ?1 AND c.name = ?2
+                       AND o.order_re_pinion BETWEEN ?3 AND ?4
+                     LIMIT 1",
+                    vals![id, *ch, order - tol, order + tol],
+                )?
                 .is_some()
             {
                 found = true;
@@ -875,12 +882,12 @@ fn once_each<'a>(names: impl Iterator<Item = &'a str>) -> Vec<&'a str> {
 }
 
 fn check_class(
-    tx: &Transaction,
+    tx: &mut dyn Sql,
     rec_id: i64,
     axle_id: i64,
     out: &FileOutcome,
     alarms: &mut Vec<Alarm>,
-) -> rusqlite::Result<()> {
+) -> DbResult<()> {
     let Some(class) = out.diagnosis.as_ref().and_then(|d| d.class.as_deref()) else {
         return Ok(());
     };
@@ -888,15 +895,15 @@ fn check_class(
         return Ok(());
     };
     let worst: Option<(i64, String)> = tx
-        .query_row(
+        .query_opt(
             "SELECT CASE d.class WHEN 'light' THEN 0 WHEN 'moderate' THEN 1 ELSE 2 END AS r, d.class
              FROM diagnoses d JOIN recordings r ON r.id = d.recording_id
              WHERE r.axle_id = ?1 AND r.id != ?2 AND d.class IS NOT NULL
              ORDER BY r DESC LIMIT 1",
-            params![axle_id, rec_id],
-            |r| Ok((r.get(0)?, r.get(1)?)),
-        )
-        .optional()?;
+            vals![axle_id, rec_id],
+        )?
+        .map(|r| Ok::<_, crate::monitor::store::sql::DbError>((r.get(0)?, r.get(1)?)))
+        .transpose()?;
     if let Some((w, wname)) = worst
         && i64::from(rank) > w
     {

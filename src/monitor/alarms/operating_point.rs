@@ -102,19 +102,22 @@ impl OperatingPoint {
 /// The operating point of `scope`/`key` that `here` belongs to (the nearest that matches), or
 /// a new one opened by recording `rec_id`: its id and values.
 pub(super) fn operating_point_for(
-    tx: &Transaction,
+    tx: &mut dyn Sql,
     scope: &str,
     key: i64,
     rec_id: i64,
     here: &OperatingPoint,
     o: &OperatingPointOptions,
-) -> rusqlite::Result<(i64, OperatingPoint)> {
-    let mut st = tx.prepare_cached(
-        "SELECT id, speed_rpm, regime, torque_nm, drive_fraction, coast_fraction, float_fraction
-         FROM operating_points WHERE scope = ?1 AND scope_key = ?2 ORDER BY id",
-    )?;
-    let points: Vec<(i64, OperatingPoint)> = st
-        .query_map(params![scope, key], |r| {
+) -> DbResult<(i64, OperatingPoint)> {
+    let points: Vec<(i64, OperatingPoint)> = tx
+        .query(
+            "SELECT id, speed_rpm, regime, torque_nm, drive_fraction, coast_fraction,
+                float_fraction
+             FROM operating_points WHERE scope = ?1 AND scope_key = ?2 ORDER BY id",
+            vals![scope, key],
+        )?
+        .iter()
+        .map(|r| {
             let fr: (Option<f64>, Option<f64>, Option<f64>) = (r.get(4)?, r.get(5)?, r.get(6)?);
             Ok((
                 r.get(0)?,
@@ -128,8 +131,8 @@ pub(super) fn operating_point_for(
                     },
                 },
             ))
-        })?
-        .collect::<rusqlite::Result<_>>()?;
+        })
+        .collect::<DbResult<_>>()?;
     let mut best: Option<(f64, usize)> = None;
     for (i, (_, p)) in points.iter().enumerate() {
         if let Some(d) = here.distance(p, o)
@@ -142,15 +145,16 @@ pub(super) fn operating_point_for(
         return Ok(points[i].clone());
     }
     let fr = here.fractions;
-    tx.execute(
+    let id = tx.insert_id(
         "INSERT INTO operating_points (scope, scope_key, speed_rpm, regime, torque_nm,
             drive_fraction, coast_fraction, float_fraction, opened_by_recording_id)
-         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)",
-        params![
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)
+         RETURNING id",
+        vals![
             scope,
             key,
             here.speed_rpm,
-            here.regime,
+            here.regime.as_deref(),
             here.torque_nm,
             fr.map(|f| f[0]),
             fr.map(|f| f[1]),
@@ -158,5 +162,5 @@ pub(super) fn operating_point_for(
             rec_id
         ],
     )?;
-    Ok((tx.last_insert_rowid(), here.clone()))
+    Ok((id, here.clone()))
 }
