@@ -971,7 +971,7 @@ pub enum MonitorError {
     /// The history database could not be opened, read or written.
     #[error("{}: {what}: {detail}", path.display())]
     Database {
-        /// The database file.
+        /// The database file, or the PostgreSQL URL without its password.
         path: PathBuf,
         /// What was being done (e.g. `storing recording run_003.wav`).
         what: String,
@@ -1015,6 +1015,17 @@ pub enum MonitorError {
         /// The pattern given.
         pattern: String,
         /// What a pattern must look like.
+        expected: String,
+        /// What was wrong with it.
+        got: String,
+    },
+
+    /// An MQTT URL (`--mqtt`) is malformed.
+    #[error("invalid MQTT URL `{url}`: expected {expected}, got {got}")]
+    MqttUrl {
+        /// The URL given.
+        url: String,
+        /// What a URL must look like.
         expected: String,
         /// What was wrong with it.
         got: String,

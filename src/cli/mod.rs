@@ -19,6 +19,7 @@ mod simulate;
 mod sweep;
 pub(crate) mod synth;
 mod trend;
+mod import;
 
 /// The bundled model, used when `--model` is not given and models/hypoid-9x43.toml is not in the
 /// working directory (so the binary works from any folder).
@@ -54,8 +55,10 @@ pub enum Command {
     Identify(identify::IdentifyArgs),
     /// The model at a recording's own operating point beside the bench: spectra, orders, indicators.
     Compare(compare::CompareArgs),
-    /// Monitor a folder of recordings into an SQLite history: each analysed once, with alarms.
+    /// Monitor a folder of recordings into a history (SQLite, or a plant's PostgreSQL): each analysed once, with alarms.
     Monitor(monitor::MonitorArgs),
+    /// Copy a bench's history (SQLite) into another (the plant's PostgreSQL), without duplicates.
+    Import(import::ImportArgs),
     /// Trends of the history: levels and indicators versus meshing cycles, CSV, HTML.
     Trend(trend::TrendArgs),
     /// Gear-model files: `model init` writes one for any hypoid pair from its teeth and geometry.
@@ -78,6 +81,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Compare(a) => compare::run(&a),
         Command::Monitor(a) => monitor::run(&a),
         Command::Trend(a) => trend::run(&a),
+        Command::Import(a) => import::run(&a),
         Command::Model(a) => model::run(&a),
     }
 }

@@ -16,6 +16,7 @@ use axlediag::monitor::{
     self, AlarmOptions, BatchSummary, Event, FileStatus, LimitScope, MonitorOptions, ReadPlan,
     SerialPattern, SettleOptions, Store,
 };
+use axlediag::monitor::mqtt::{MqttTarget, Publisher};
 use axlediag::monitor::store::HistoryDb;
 
 /// Where alarm limits are learned.
@@ -37,6 +38,13 @@ pub struct MonitorArgs {
     /// shared by a plant's benches, `postgres://user[:password]@host[:port]/database`.
     #[arg(long, default_value = "history.sqlite", value_parser = parse_db)]
     pub db: HistoryDb,
+    /// Publish each stored recording and each alarm over MQTT (QoS 1), e.g.
+    /// `mqtt://broker:1883/plant/axles`; monitoring goes on while the broker is away.
+    #[arg(long)]
+    pub mqtt: Option<String>,
+    /// This bench's name in MQTT topics and messages (default: the host name).
+    #[arg(long)]
+    pub bench: Option<String>,
     /// Keep watching the folder for new recordings until Ctrl-C.
     #[arg(long)]
     pub watch: bool,
@@ -93,6 +101,19 @@ pub struct MonitorArgs {
     /// Housing, wear, signature settings and cache of the diagnosis.
     #[command(flatten)]
     pub signatures: crate::cli::diagnose::SignatureFlags,
+}
+
+/// How long a finished monitor waits for the MQTT broker to take what is still queued.
+const MQTT_FINISH_WAIT: Duration = Duration::from_secs(10);
+
+/// The machine's name (`/proc/sys/kernel/hostname`, else `$HOSTNAME`), else `bench`.
+fn host_name() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .ok()
+        .or_else(|| std::env::var("HOSTNAME").ok())
+        .map(|s| s.trim().to_string())
+        .filter(|s| !s.is_empty() && !s.contains(['/', '+', '#']))
+        .unwrap_or_else(|| "bench".into())
 }
 
 /// `--db`: a PostgreSQL URL or a file.
@@ -250,6 +271,15 @@ pub fn run(a: &MonitorArgs) -> anyhow::Result<ExitCode> {
         dopts.progress = axlediag::progress::Progress::none();
         monitor::diagnosis_processor(std::sync::Arc::new(lib.context()?), dopts, blocks, plan)
     };
+    let mqtt = a
+        .mqtt
+        .as_deref()
+        .map(MqttTarget::parse)
+        .transpose()?
+        .map(|t| {
+            let bench = a.bench.clone().unwrap_or_else(host_name);
+            Publisher::start(&t, &bench, Box::new(|line: &str| eprintln!("{line}")))
+        });
     let mut store = Store::connect(&a.db)?;
     install_stop_handler();
     let tty = std::io::stderr().is_terminal();
@@ -310,7 +340,19 @@ pub fn run(a: &MonitorArgs) -> anyhow::Result<ExitCode> {
             meshing_cycles_total,
             diagnosis,
             warnings,
+            operating_point,
         } => {
+            if let Some(p) = &mqtt {
+                p.recording(
+                    path,
+                    serial,
+                    status,
+                    operating_point.as_ref(),
+                    diagnosis.as_ref(),
+                    *meshing_cycles_total,
+                    alarms,
+                );
+            }
             for w in warnings {
                 say(format!("warning: {}: {w}", path.display()));
             }
@@ -360,6 +402,15 @@ pub fn run(a: &MonitorArgs) -> anyhow::Result<ExitCode> {
     };
     if let Some(b) = &bar {
         b.finish_and_clear();
+    }
+    if let Some(p) = mqtt {
+        let m = p.finish(MQTT_FINISH_WAIT);
+        if m.undelivered + m.dropped > 0 {
+            eprintln!(
+                "mqtt: {} message(s) delivered, {} not delivered (broker unreachable), {} dropped (outbox full); the history holds every result",
+                m.delivered, m.undelivered, m.dropped
+            );
+        }
     }
     println!(
         "monitor: {} recording(s) seen, {} already stored, {} stored ok, {} failed, {} duplicate(s){}{}{}, {} alarm(s){}; history {}",

@@ -4,6 +4,7 @@
 
 use super::{
     Alarm, AlarmOptions, Candidate, Readiness, SerialPattern, SettleOptions, Store, Stored, scan,
+    alarms::OperatingPoint,
 };
 use crate::error::MonitorError;
 use std::collections::{BTreeMap, HashMap, HashSet};
@@ -129,6 +130,8 @@ pub enum Event {
         diagnosis: Option<DiagnosisRow>,
         /// What the reader noticed and read past.
         warnings: Vec<String>,
+        /// Its operating point (speed, regime, torque), when the file was read.
+        operating_point: Option<OperatingPoint>,
     },
 }
 
@@ -645,6 +648,10 @@ fn commit_one(
                 meshing_cycles_total,
                 diagnosis: r.as_ref().ok().and_then(|o| o.diagnosis.clone()),
                 warnings: r.as_ref().map_or(Vec::new(), |o| o.warnings.clone()),
+                operating_point: r
+                    .as_ref()
+                    .ok()
+                    .map(|o| OperatingPoint::of(&o.analysis.features.operating_point)),
             });
         }
     }

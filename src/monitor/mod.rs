@@ -1,6 +1,7 @@
 //! Batch and online monitoring: every recording of a folder — and, watching, every
 //! one that arrives later — is processed once (identity = content hash), in time order, and
-//! stored with its features, diagnosis and alarms in an SQLite history ([`store`]); trends and
+//! stored with its features, diagnosis and alarms in a history ([`store`]: an SQLite file, or
+//! a plant's PostgreSQL database), and published over MQTT when asked ([`mqtt`]); trends and
 //! alarm limits come from that history ([`trend`], [`alarms`]).
 //!
 //! What processing one file means is pluggable: a [`Processor`] turns a path into a
@@ -16,13 +17,15 @@
 //! | `axles.rs` | each axle's own model: its first calibration identified, its later recordings diagnosed against it |
 //! | `batch.rs` | a batch or a watch: parallel workers, one writer in time order, events, the summary |
 //! | `scan.rs` | discovery, order, content hashes, when a file is complete |
-//! | `store.rs` | the SQLite history and its migrations |
+//! | `store/` | the history (SQLite or PostgreSQL) and its migrations |
+//! | `mqtt.rs` | results published over MQTT as they are stored |
 //! | `alarms.rs` | limits learned from good recordings, class and order-line alarms |
 //! | `trend.rs` | trends of the history: CSV, figures, HTML |
 
 pub mod alarms;
 pub mod axles;
 mod batch;
+pub mod mqtt;
 mod process;
 pub mod scan;
 pub mod store;
