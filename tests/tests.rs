@@ -21,6 +21,8 @@ mod monitor;
 mod order;
 mod paper;
 mod peer_fixtures;
+mod plant;
 mod runup;
+mod servers;
 mod synth;
 mod synth_analyze;

@@ -19,6 +19,7 @@
 //! | `scan.rs` | discovery, order, content hashes, when a file is complete |
 //! | `store/` | the history (SQLite or PostgreSQL) and its migrations |
 //! | `mqtt.rs` | results published over MQTT as they are stored |
+//! | `net.rs` | network writes without SIGPIPE |
 //! | `alarms.rs` | limits learned from good recordings, class and order-line alarms |
 //! | `trend.rs` | trends of the history: CSV, figures, HTML |
 
@@ -26,6 +27,7 @@ pub mod alarms;
 pub mod axles;
 mod batch;
 pub mod mqtt;
+mod net;
 mod process;
 pub mod scan;
 pub mod store;

@@ -102,8 +102,8 @@ struct Outbox {
     dropped: usize,
     /// Acknowledged by the broker.
     delivered: usize,
-    /// No more messages are coming: deliver what is left and end.
-    closing: bool,
+    /// No more messages are coming: deliver what is left and end, by this time at the latest.
+    closing: Option<Instant>,
 }
 
 /// What happened to the messages of a publisher, when it finished.
@@ -119,7 +119,6 @@ pub struct MqttSummary {
 
 /// A publisher of one bench's results.
 pub struct Publisher {
-    client: Client,
     outbox: Arc<(Mutex<Outbox>, Condvar)>,
     thread: Option<JoinHandle<()>>,
     topic: String,
@@ -150,12 +149,11 @@ impl Publisher {
         let (client, conn) = Client::new(o, 64);
         let outbox: Arc<(Mutex<Outbox>, Condvar)> = Arc::default();
         let thread = {
-            let (client, outbox) = (client.clone(), Arc::clone(&outbox));
+            let outbox = Arc::clone(&outbox);
             let broker = format!("{}:{}", target.host, target.port);
             std::thread::spawn(move || deliver(client, conn, &outbox, &broker, notice))
         };
         Publisher {
-            client,
             outbox,
             thread: Some(thread),
             topic: format!("{}/{}", target.prefix, bench),
@@ -234,22 +232,15 @@ impl Publisher {
     /// Delivers what is queued, waiting up to `wait` for the broker, then disconnects.
     pub fn finish(mut self, wait: Duration) -> MqttSummary {
         let (m, cv) = &*self.outbox;
-        let deadline = Instant::now() + wait;
         if let Ok(mut o) = m.lock() {
-            o.closing = true;
+            o.closing = Some(Instant::now() + wait);
             cv.notify_all();
-            while !o.queue.is_empty() && Instant::now() < deadline {
-                o = match cv.wait_timeout(o, Duration::from_millis(50)) {
-                    Ok((g, _)) => g,
-                    Err(_) => break,
-                };
-            }
         }
-        // Ends the delivery thread's connection loop (RequestsDone), sent or not.
-        if self.client.disconnect().is_err() {
-            // The loop has already ended: nothing more to stop.
+        if let Some(t) = self.thread.take() {
+            // The delivery thread ends by the deadline; a panic of it leaves only the counts.
+            t.join().ok();
         }
-        let summary = m.lock().map_or(
+        m.lock().map_or(
             MqttSummary {
                 delivered: 0,
                 undelivered: 0,
@@ -260,12 +251,7 @@ impl Publisher {
                 undelivered: o.queue.len(),
                 dropped: o.dropped,
             },
-        );
-        if let Some(t) = self.thread.take() {
-            // A panic of the delivery thread has no result to hand on beyond the counts above.
-            t.join().ok();
-        }
-        summary
+        )
     }
 }
 
@@ -297,11 +283,14 @@ fn deliver(
     broker: &str,
     notice: Notice,
 ) {
+    // The connection's writes happen on this thread (rumqttc's sync client).
+    let _no_sigpipe = crate::monitor::net::NoSigpipe::new();
     let (m, cv) = outbox;
     let mut connected = false;
     let mut in_flight = false;
     let mut said_down = false;
     let mut said_dropped = 0;
+    let mut disconnecting = false;
     loop {
         // Connecting gets the connect timeout; connected, the loop comes back soon to send.
         let wait = if connected {
@@ -328,7 +317,9 @@ fn deliver(
                 }
                 in_flight = false;
             }
+            Ok(Ok(Event::Outgoing(rumqttc::Outgoing::Disconnect))) => return,
             Ok(Ok(_)) | Err(RecvTimeoutError::Timeout) => {}
+            Ok(Err(_)) if disconnecting => return,
             Ok(Err(e)) => {
                 connected = false;
                 in_flight = false;
@@ -338,11 +329,11 @@ fn deliver(
                     ));
                     said_down = true;
                 }
-                if m.lock().is_ok_and(|o| o.closing) {
-                    // Finishing with the broker away: `finish` decides how long to wait.
-                    std::thread::sleep(Duration::from_millis(200));
-                } else {
-                    std::thread::sleep(Duration::from_millis(500));
+                let closing = m.lock().map_or(Some(Instant::now()), |o| o.closing);
+                match closing {
+                    Some(by) if Instant::now() >= by => return,
+                    Some(_) => std::thread::sleep(Duration::from_millis(200)),
+                    None => std::thread::sleep(Duration::from_millis(500)),
                 }
             }
             Err(RecvTimeoutError::Disconnected) => return,
@@ -355,18 +346,23 @@ fn deliver(
             ));
             said_dropped = o.dropped;
         }
-        if connected && !in_flight {
+        let done = o
+            .closing
+            .is_some_and(|by| o.queue.is_empty() || Instant::now() >= by);
+        if done && !disconnecting {
+            drop(o);
+            // Once: the loop ends when the disconnect has gone out (or the connection has).
+            disconnecting = true;
+            if !connected || client.try_disconnect().is_err() {
+                return;
+            }
+        } else if connected && !in_flight && !disconnecting {
             if let Some(msg) = o.queue.front() {
                 let (topic, payload) = (msg.topic.clone(), msg.payload.clone());
                 drop(o);
                 in_flight = client
                     .try_publish(topic, QoS::AtLeastOnce, false, payload)
                     .is_ok();
-            } else if o.closing {
-                drop(o);
-                if client.try_disconnect().is_err() {
-                    return;
-                }
             }
         }
     }

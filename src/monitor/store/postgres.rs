@@ -57,6 +57,15 @@ impl std::fmt::Debug for PgDb {
     }
 }
 
+impl Drop for PgDb {
+    fn drop(&mut self) {
+        // Closing writes a goodbye to a server that may be gone.
+        let _no_sigpipe = crate::monitor::net::NoSigpipe::new();
+        self.statements.clear();
+        self.client = None;
+    }
+}
+
 /// `url` with the password of its user part left out.
 pub fn without_password(url: &str) -> String {
     let Some((scheme, rest)) = url.split_once("://") else {
@@ -176,6 +185,7 @@ impl PgDb {
         write: bool,
         f: &mut dyn FnMut(&mut PgSql) -> DbResult<T>,
     ) -> DbResult<T> {
+        let _no_sigpipe = crate::monitor::net::NoSigpipe::new();
         let start = Instant::now();
         let mut pause = FIRST_PAUSE;
         loop {
