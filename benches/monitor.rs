@@ -2,7 +2,10 @@
 //! 11-channel, 4 kHz recordings (16-bit WAV + sidecar, a synthesized drive-coast-float cycle),
 //! each analysed and stored in a fresh SQLite history: `cargo bench --bench monitor`. Two cases:
 //! analysis only (`--analysis-only`), and analysis plus diagnosis against a warm signature cache
-//! (the library built once before timing), target ≥ 50 files/s.
+//! (the library built once before timing), target ≥ 50 files/s. A third case stores the
+//! analysis-only batch into a fresh database of a private PostgreSQL server (tests/servers.rs;
+//! fsync on, as a plant's server runs) beside the SQLite case, target ≥ 50 files/s; it is
+//! skipped, saying why, where no PostgreSQL server binary is installed.
 
 // The binary's allocator (src/main.rs), so the figures are what the command line gets.
 #[global_allocator]
@@ -18,7 +21,12 @@ use std::time::Duration;
 
 use axlediag::ingest::{WavSampleFormat, write_wav};
 
+use axlediag::monitor::store::HistoryDb;
 use axlediag::monitor::{self, MonitorOptions, SettleOptions, analysis_processor};
+
+#[path = "../tests/servers.rs"]
+#[allow(dead_code)]
+mod servers;
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 
 const FILES: usize = 40;
@@ -80,13 +88,25 @@ fn bench(c: &mut Criterion) {
     g.measurement_time(Duration::from_secs(15));
     g.throughput(Throughput::Elements(FILES as u64));
     // One batch into a fresh history per iteration.
-    let mut batch = |name: &str, processor: &monitor::Processor| {
+    let server = servers::PgServer::start_with(true);
+    let mut batch = |name: &str, processor: &monitor::Processor, postgres: bool| {
+        if postgres && server.is_none() {
+            return;
+        }
         g.bench_function(name, |b| {
             b.iter_batched(
                 || {
                     run += 1;
-                    let db: PathBuf = tmp.path().join(format!("h{run}.sqlite"));
-                    Store::open(&db).expect("db")
+                    match (&server, postgres) {
+                        (Some(s), true) => {
+                            let url = s.database(&format!("h{run}"));
+                            Store::connect(&HistoryDb::parse(&url)).expect("postgres db")
+                        }
+                        _ => {
+                            let db: PathBuf = tmp.path().join(format!("h{run}.sqlite"));
+                            Store::open(&db).expect("db")
+                        }
+                    }
                 },
                 |mut store| {
                     let s =
@@ -99,7 +119,8 @@ fn bench(c: &mut Criterion) {
             )
         });
     };
-    batch("40_files_10s_11ch_jobs2", &*processor);
+    batch("40_files_10s_11ch_jobs2", &*processor, false);
+    batch("40_files_10s_11ch_jobs2_postgres", &*processor, true);
     // The same batch diagnosed against a warm signature library (built once before timing).
     let ctx = std::sync::Arc::new(
         axlediag::diagnose::LibraryContext::load_dir(
@@ -115,7 +136,11 @@ fn bench(c: &mut Criterion) {
         monitor::diagnosis_processor(ctx, dopts, BlockOptions::default(), Default::default());
     // Warm the cache: one file through the processor.
     diagnosing(&monitor::Job::alone(&dir.join("run_000.wav"), "AX-1")).expect("warm-up diagnosis");
-    batch("40_files_10s_11ch_jobs2_diagnosed_warm_cache", &*diagnosing);
+    batch(
+        "40_files_10s_11ch_jobs2_diagnosed_warm_cache",
+        &*diagnosing,
+        false,
+    );
     g.finish();
 }
 

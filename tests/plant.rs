@@ -436,11 +436,23 @@ fn monitor_publishes_each_recording_and_alarm_and_catches_up_after_the_broker_wa
         return;
     };
     let port = broker.port();
-    // A subscriber's session, kept by the broker across its restart.
+    // A subscriber's session, kept by the broker across its restart: subscribed, then away.
     {
-        let rx = subscribe(port, "plant-quality", "plant/line1/#");
-        std::thread::sleep(Duration::from_millis(300));
-        drop(rx);
+        let mut o = rumqttc::MqttOptions::new("plant-quality", "127.0.0.1", port);
+        o.set_clean_session(false);
+        let (client, mut conn) = rumqttc::Client::new(o, 10);
+        client
+            .subscribe("plant/line1/#", rumqttc::QoS::AtLeastOnce)
+            .unwrap();
+        for e in conn.iter() {
+            match e.unwrap() {
+                rumqttc::Event::Incoming(rumqttc::Packet::SubAck(_)) => {
+                    client.disconnect().unwrap()
+                }
+                rumqttc::Event::Outgoing(rumqttc::Outgoing::Disconnect) => break,
+                _ => {}
+            }
+        }
     }
     broker.stop();
     let tmp = tempfile::tempdir().unwrap();

@@ -222,6 +222,11 @@ impl MqttBroker {
     pub fn start_on(port: u16) -> Option<MqttBroker> {
         let dir = tempfile::tempdir().expect("tempdir");
         let conf = dir.path().join("mosquitto.conf");
+        // Started as root, mosquitto drops to its own user, which must write the persistence
+        // file into this folder.
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(dir.path(), std::fs::Permissions::from_mode(0o777))
+            .expect("broker folder permissions");
         std::fs::write(
             &conf,
             // Persistence (saved at a clean stop): a subscriber's session and what is queued

@@ -88,6 +88,20 @@ pub(super) fn store_err(path: &Path, what: &str, e: DbError) -> Error {
     }
 }
 
+/// The connection, unless a thread panicked while using it.
+fn locked<'a>(
+    m: &'a Mutex<PgDb>,
+    path: &Path,
+    what: &str,
+) -> Result<std::sync::MutexGuard<'a, PgDb>> {
+    m.lock().map_err(|_| {
+        store_err(path, what, DbError {
+            kind: DbErrorKind::Storage,
+            detail: "a thread using this connection panicked".into(),
+        })
+    })
+}
+
 impl Store {
     /// Opens (or creates) the SQLite history at `path` and migrates it to the current schema.
     ///
@@ -174,13 +188,7 @@ impl Store {
         let r = match &self.backend {
             Backend::Sqlite(s) => s.transaction(write, f),
             Backend::Postgres(m) => {
-                let mut pg = m.lock().map_err(|_| {
-                    store_err(&self.path, what, DbError {
-                        kind: DbErrorKind::Storage,
-                        detail: "a thread using this connection panicked".into(),
-                    })
-                })?;
-                pg.transaction(write, &mut |tx| f(tx))
+                locked(m, &self.path, what)?.transaction(write, &mut |tx| f(tx))
             }
         };
         r.map_err(|e| store_err(&self.path, what, e))
@@ -194,14 +202,10 @@ impl Store {
         match &self.backend {
             Backend::Sqlite(s) => s.user_version(),
             Backend::Postgres(m) => {
-                let mut pg = m.lock().map_err(|_| {
-                    store_err(&self.path, "reading the schema version", DbError {
-                        kind: DbErrorKind::Storage,
-                        detail: "a thread using this connection panicked".into(),
-                    })
-                })?;
-                pg.user_version()
-                    .map_err(|e| store_err(&self.path, "reading the schema version", e))
+                let what = "reading the schema version";
+                locked(m, &self.path, what)?
+                    .user_version()
+                    .map_err(|e| store_err(&self.path, what, e))
             }
         }
     }
