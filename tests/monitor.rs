@@ -164,7 +164,7 @@ fn assert_history_whole(db: &Path, files: usize) {
     assert_eq!(s.integrity_check().unwrap(), "ok");
     let fk: i64 = s
         .sqlite_conn()
-            .unwrap()
+        .unwrap()
         .query_row("SELECT COUNT(*) FROM pragma_foreign_key_check", [], |r| {
             r.get(0)
         })
@@ -524,7 +524,7 @@ fn a_step_in_one_indicator_raises_exactly_one_alarm_at_the_step() -> Result<()> 
     // Limits were learned from the first 6 recordings (the default baseline).
     let n: i64 = store
         .sqlite_conn()
-            .unwrap()
+        .unwrap()
         .query_row("SELECT DISTINCT n FROM limits", [], |r| r.get(0))
         .unwrap();
     assert_eq!(n, 6);
@@ -613,7 +613,7 @@ fn a_worsening_class_raises_one_alarm_per_step_and_the_backlash_trend_is_drawn()
     assert_eq!(labels[std::ffi::OsStr::new("AX-1_0003.wav")], "unresolved");
     let mut st = store
         .sqlite_conn()
-            .unwrap()
+        .unwrap()
         .prepare(
             "SELECT r.path, a.detail FROM alarms a JOIN recordings r ON r.id = a.recording_id
              WHERE a.kind = 'class_worsened' ORDER BY r.recorded_at_unix_s",
@@ -776,7 +776,7 @@ fn each_axle_is_identified_from_its_first_calibration_and_diagnosed_against_it()
     // The model is in the history, tied to its calibration recording, and reads back.
     let (text, from, n_id): (String, String, i64) = store
         .sqlite_conn()
-            .unwrap()
+        .unwrap()
         .query_row(
             "SELECT m.model_toml, r.path, m.parameters_identified FROM axle_models m
              JOIN recordings r ON r.id = m.recording_id",
@@ -953,7 +953,7 @@ fn a_bench_without_tacho_or_torque_is_monitored_from_one_map_and_the_stated_oper
     // The speed the history holds is the mesh line's, not the stated 1250 rpm.
     let speed: f64 = store
         .sqlite_conn()
-            .unwrap()
+        .unwrap()
         .query_row(
             "SELECT speed_rpm_mean FROM recordings WHERE path LIKE '%AX-7_bare.csv'",
             [],
@@ -1295,7 +1295,7 @@ fn a_new_operating_point_learns_its_own_baseline_and_raises_no_alarm() -> Result
     );
     let (speed, regime): (f64, Option<String>) = store
         .sqlite_conn()
-            .unwrap()
+        .unwrap()
         .query_row(
             "SELECT speed_rpm, regime FROM operating_points ORDER BY id DESC LIMIT 1",
             [],
@@ -1307,7 +1307,7 @@ fn a_new_operating_point_learns_its_own_baseline_and_raises_no_alarm() -> Result
     // 6 is judged at the first point, 13 and 14 at the second, 15 and 16 at the first again.
     let judged: Vec<(String, i64)> = store
         .sqlite_conn()
-            .unwrap()
+        .unwrap()
         .prepare(
             "SELECT path, operating_point_id FROM recordings
              WHERE id NOT IN (SELECT recording_id FROM baselines) ORDER BY recorded_at_unix_s",
@@ -1355,7 +1355,7 @@ fn a_schema_2_history_migrates_keeping_its_baseline_limits_and_alarms() -> Resul
     assert_eq!(store.integrity_check()?, "ok");
     let fk: i64 = store
         .sqlite_conn()
-            .unwrap()
+        .unwrap()
         .query_row("SELECT COUNT(*) FROM pragma_foreign_key_check", [], |r| {
             r.get(0)
         })
@@ -1364,7 +1364,7 @@ fn a_schema_2_history_migrates_keeping_its_baseline_limits_and_alarms() -> Resul
     // The baseline became one operating point, at its first recording's speed and regime.
     let (speed, regime): (f64, String) = store
         .sqlite_conn()
-            .unwrap()
+        .unwrap()
         .query_row("SELECT speed_rpm, regime FROM operating_points", [], |r| {
             Ok((r.get(0)?, r.get(1)?))
         })
@@ -1388,7 +1388,7 @@ fn a_schema_2_history_migrates_keeping_its_baseline_limits_and_alarms() -> Resul
     );
     let v3_limits: Vec<(String, String, f64)> = store
         .sqlite_conn()
-            .unwrap()
+        .unwrap()
         .prepare(
             "SELECT channel, indicator, limit_value FROM limits
              WHERE operating_point_id = 1 AND scale = 'linear' ORDER BY channel, indicator",
@@ -1402,7 +1402,7 @@ fn a_schema_2_history_migrates_keeping_its_baseline_limits_and_alarms() -> Resul
     // The alarm keeps its row and text and gets its channel as an item.
     let (detail, ch, ind): (String, String, String) = store
         .sqlite_conn()
-            .unwrap()
+        .unwrap()
         .query_row(
             "SELECT a.detail, i.channel, i.indicator FROM alarms a
              JOIN alarm_items i ON i.alarm_id = a.id",

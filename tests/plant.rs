@@ -182,14 +182,15 @@ pub(crate) fn all_rows(store: &Store, tables: &[(String, Vec<String>)]) -> Vec<S
             .transaction(false, "dumping", &mut |tx| tx.query(&sql, &[]))
             .unwrap();
         for r in rows {
-            let vals: Vec<String> = r
-                .0
-                .iter()
-                .map(|v| match v {
-                    axlediag::monitor::store::sql::Value::Real(x) => format!("{:016x}", x.to_bits()),
-                    other => format!("{other:?}"),
-                })
-                .collect();
+            let vals: Vec<String> =
+                r.0.iter()
+                    .map(|v| match v {
+                        axlediag::monitor::store::sql::Value::Real(x) => {
+                            format!("{:016x}", x.to_bits())
+                        }
+                        other => format!("{other:?}"),
+                    })
+                    .collect();
             out.push(format!("{table}: {}", vals.join(" | ")));
         }
     }
@@ -233,7 +234,11 @@ fn the_same_batch_into_sqlite_and_postgres_gives_identical_rows() -> axlediag::R
     write_batch(&dir, &rec, 14, &["AX-1", "AX-2"]);
     // Louder accelerometers, same speed and torque (the same operating point).
     let mut loud = rec.clone();
-    for c in loud.channels.iter_mut().filter(|c| c.spec.name.starts_with("acc")) {
+    for c in loud
+        .channels
+        .iter_mut()
+        .filter(|c| c.spec.name.starts_with("acc"))
+    {
         for s in &mut c.samples {
             *s *= 3.0;
         }
@@ -253,7 +258,13 @@ fn the_same_batch_into_sqlite_and_postgres_gives_identical_rows() -> axlediag::R
     let tables = history_tables();
     let (x, y) = (all_rows(&lite, &tables), all_rows(&plant, &tables));
     assert!(x.len() > 1000, "{} rows", x.len());
-    for t in ["limits:", "alarms:", "alarm_items:", "alarm_state:", "order_lines:"] {
+    for t in [
+        "limits:",
+        "alarms:",
+        "alarm_items:",
+        "alarm_state:",
+        "order_lines:",
+    ] {
         assert!(x.iter().any(|r| r.starts_with(t)), "no {t} rows");
     }
     if let Some(i) = (0..x.len().min(y.len())).find(|&i| x[i] != y[i]) {
@@ -309,21 +320,34 @@ fn a_writer_killed_at_random_points_ten_times_then_a_rerun_loses_and_duplicates_
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("rec");
     std::fs::create_dir_all(&dir).unwrap();
-    let n = 24;
+    let n = 40;
     write_batch(&dir, &base_recording(0.25), n, &["AX-1", "AX-2"]);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(19);
+    let mut watcher: Option<postgres::Client> = None;
+    let mut count = |w: &mut Option<postgres::Client>| -> i64 {
+        // Until the first monitor has created the schema there is no table to count.
+        let c = w.get_or_insert_with(|| pg(&url));
+        c.query_one("SELECT COUNT(*) FROM recordings", &[])
+            .map_or(0, |r| r.get(0))
+    };
     let mut seen = Vec::new();
     for _ in 0..10 {
+        // A random point of the batch: once 1–3 more recordings are committed, and 0–15 ms
+        // later (mid-transaction, mid-analysis or between the two).
+        let target = count(&mut watcher) + rng.random_range(1..=3);
         let mut c = spawn_monitor(&dir, &url, &["--jobs", "2"]);
-        std::thread::sleep(Duration::from_millis(rng.random_range(100..900)));
+        let start = Instant::now();
+        while count(&mut watcher) < target && start.elapsed() < Duration::from_secs(60) {
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        std::thread::sleep(Duration::from_millis(rng.random_range(0..15)));
         c.kill().unwrap();
         c.wait().unwrap();
-        seen.push(pg_count(&url, "SELECT COUNT(*) FROM recordings"));
+        seen.push(count(&mut watcher));
     }
-    // The kills fell mid-batch (some recordings stored, not all, at least once), so the
-    // rerun had something to finish.
+    // Every kill fell mid-batch, so the rerun had something to finish.
     assert!(
-        seen.iter().any(|&s| s > 0 && s < n as i64),
+        seen.iter().all(|&s| s > 0 && s < n as i64),
         "stored after each kill: {seen:?}"
     );
     finish(spawn_monitor(&dir, &url, &[]), "the rerun");
@@ -347,7 +371,10 @@ fn writers_reconnect_and_finish_when_the_server_restarts_mid_batch() {
     let start = Instant::now();
     let mut before = 0;
     while before < 3 {
-        assert!(start.elapsed() < Duration::from_secs(60), "no recording stored");
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "no recording stored"
+        );
         std::thread::sleep(Duration::from_millis(20));
         // Until a monitor has created the schema there is no table to count.
         before = pg(&url)
@@ -386,13 +413,23 @@ fn a_bench_history_imported_twice_into_postgres_is_there_once_with_the_same_rows
             .args(["--db", &url])
             .output()
             .unwrap();
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         String::from_utf8_lossy(&out.stdout).into_owned()
     };
     let first = run();
-    assert!(first.contains("10 recording(s) copied, 0 already"), "{first}");
+    assert!(
+        first.contains("10 recording(s) copied, 0 already"),
+        "{first}"
+    );
     let second = run();
-    assert!(second.contains("0 recording(s) copied, 10 already"), "{second}");
+    assert!(
+        second.contains("0 recording(s) copied, 10 already"),
+        "{second}"
+    );
     // Into an empty database the copy is the bench's history row for row (ids included).
     let plant = Store::connect(&HistoryDb::parse(&url)).unwrap();
     let tables = history_tables();
@@ -461,7 +498,11 @@ fn monitor_publishes_each_recording_and_alarm_and_catches_up_after_the_broker_wa
     let rec = base_recording(0.25);
     write_batch(&dir, &rec, 7, &["AX-7"]);
     let mut loud = rec.clone();
-    for c in loud.channels.iter_mut().filter(|c| c.spec.name.starts_with("acc")) {
+    for c in loud
+        .channels
+        .iter_mut()
+        .filter(|c| c.spec.name.starts_with("acc"))
+    {
         for s in &mut c.samples {
             *s *= 3.0;
         }
@@ -520,10 +561,21 @@ fn monitor_publishes_each_recording_and_alarm_and_catches_up_after_the_broker_wa
     }
     // In the order stored: the loud one last, with its alarm inside and on its own.
     assert_eq!(recordings[7]["alarms"].as_array().unwrap().len(), 3);
-    assert!(recordings[..7].iter().all(|r| r["alarms"].as_array().unwrap().is_empty()));
+    assert!(
+        recordings[..7]
+            .iter()
+            .all(|r| r["alarms"].as_array().unwrap().is_empty())
+    );
     for a in &alarms {
-        assert_eq!((&a["kind"], &a["axle"], &a["bench"]), (&"limit".into(), &"AX-7".into(), &"bench-3".into()));
+        assert_eq!(
+            (&a["kind"], &a["axle"], &a["bench"]),
+            (&"limit".into(), &"AX-7".into(), &"bench-3".into())
+        );
     }
     // Results, never samples: each message is small.
-    assert!(got.iter().all(|(_, p)| p.len() < 8192), "a message of {} bytes", got.iter().map(|(_, p)| p.len()).max().unwrap_or(0));
+    assert!(
+        got.iter().all(|(_, p)| p.len() < 8192),
+        "a message of {} bytes",
+        got.iter().map(|(_, p)| p.len()).max().unwrap_or(0)
+    );
 }

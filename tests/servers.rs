@@ -58,7 +58,9 @@ impl PgServer {
     /// Starts a server; `fsync` on for a measurement of what a plant's server does.
     pub fn start_with(fsync: bool) -> Option<PgServer> {
         let Some(bin) = pg_bin_dir() else {
-            println!("skipped: no PostgreSQL server (initdb, pg_ctl) on PATH or in /usr/lib/postgresql");
+            println!(
+                "skipped: no PostgreSQL server (initdb, pg_ctl) on PATH or in /usr/lib/postgresql"
+            );
             return None;
         };
         let dir = tempfile::tempdir().expect("tempdir");
@@ -69,7 +71,9 @@ impl PgServer {
                 .arg(dir.path())
                 .status();
             if !st.is_ok_and(|s| s.success()) {
-                println!("skipped: cannot hand a data folder to nobody (chown) to run PostgreSQL as");
+                println!(
+                    "skipped: cannot hand a data folder to nobody (chown) to run PostgreSQL as"
+                );
                 return None;
             }
         }
@@ -84,7 +88,15 @@ impl PgServer {
             .command("initdb")
             .arg("-D")
             .arg(&s.data)
-            .args(["-U", "axlediag", "--auth=trust", "--locale=C", "-E", "UTF8", "--no-sync"])
+            .args([
+                "-U",
+                "axlediag",
+                "--auth=trust",
+                "--locale=C",
+                "-E",
+                "UTF8",
+                "--no-sync",
+            ])
             .output();
         match out {
             Ok(o) if o.status.success() => {}
@@ -112,7 +124,8 @@ impl PgServer {
         let exe = self.bin.join(name);
         if is_root() {
             let mut c = Command::new("setpriv");
-            c.args(["--reuid=65534", "--regid=65534", "--clear-groups"]).arg(exe);
+            c.args(["--reuid=65534", "--regid=65534", "--clear-groups"])
+                .arg(exe);
             c
         } else {
             Command::new(exe)

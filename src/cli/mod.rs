@@ -12,6 +12,7 @@ mod analyze;
 mod compare;
 pub mod diagnose;
 mod identify;
+mod import;
 mod model;
 mod monitor;
 mod paper;
@@ -19,7 +20,6 @@ mod simulate;
 mod sweep;
 pub(crate) mod synth;
 mod trend;
-mod import;
 
 /// The bundled model, used when `--model` is not given and models/hypoid-9x43.toml is not in the
 /// working directory (so the binary works from any folder).

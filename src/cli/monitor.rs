@@ -12,12 +12,12 @@ use clap::{Args, ValueEnum};
 
 use axlediag::features::{BlockOptions, FeatureOptions, Kinematics};
 use axlediag::model::GearModel;
+use axlediag::monitor::mqtt::{MqttTarget, Publisher};
+use axlediag::monitor::store::HistoryDb;
 use axlediag::monitor::{
     self, AlarmOptions, BatchSummary, Event, FileStatus, LimitScope, MonitorOptions, ReadPlan,
     SerialPattern, SettleOptions, Store,
 };
-use axlediag::monitor::mqtt::{MqttTarget, Publisher};
-use axlediag::monitor::store::HistoryDb;
 
 /// Where alarm limits are learned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]

@@ -3,8 +3,8 @@
 //! progress bar, and the summary.
 
 use super::{
-    Alarm, AlarmOptions, Candidate, Readiness, SerialPattern, SettleOptions, Store, Stored, scan,
-    alarms::OperatingPoint,
+    Alarm, AlarmOptions, Candidate, Readiness, SerialPattern, SettleOptions, Store, Stored,
+    alarms::OperatingPoint, scan,
 };
 use crate::error::MonitorError;
 use std::collections::{BTreeMap, HashMap, HashSet};

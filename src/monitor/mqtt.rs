@@ -52,9 +52,12 @@ impl MqttTarget {
                 got,
             })
         };
-        let rest = url
-            .strip_prefix("mqtt://")
-            .ok_or_else(|| bad(format!("scheme `{}`", url.split("://").next().unwrap_or(""))))?;
+        let rest = url.strip_prefix("mqtt://").ok_or_else(|| {
+            bad(format!(
+                "scheme `{}`",
+                url.split("://").next().unwrap_or("")
+            ))
+        })?;
         let (hostport, prefix) = rest.split_once('/').unwrap_or((rest, ""));
         let (host, port) = match hostport.rsplit_once(':') {
             Some((h, p)) => (

@@ -8,7 +8,6 @@ use crate::error::MonitorError;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-
 use crate::dsp::order::OrderName;
 use crate::error::{Error, Result};
 use crate::features::{FeatureId, GearMetric, Unit};

@@ -30,7 +30,6 @@
 //!    once; any other line only once it has stood in [`PERSISTENT_LINE_RECORDINGS`] consecutive
 //!    recordings of the axle. All the new lines of one recording are one alarm.
 
-
 use crate::dsp::order::OrderName;
 use crate::features::{FeatureId, GearMetric, Kinematics, OperatingPointFeatures, TorqueFeatures};
 use crate::ingest::ChannelKind;

@@ -7,13 +7,13 @@ use std::sync::Mutex;
 
 use crate::error::{Error, MonitorError, Result};
 use crate::identify::AxleModel;
+use crate::monitor::FileOutcome;
 use crate::monitor::alarms::{Alarm, AlarmOptions};
 use crate::monitor::scan::Candidate;
 use crate::monitor::store::postgres::PgDb;
 use crate::monitor::store::sql::{DbError, DbErrorKind, DbResult, Sql};
 use crate::monitor::store::sqlite::SqliteDb;
 use crate::monitor::store::write::write_recording;
-use crate::monitor::FileOutcome;
 
 /// Where a history lives: what `--db` names.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -95,10 +95,14 @@ fn locked<'a>(
     what: &str,
 ) -> Result<std::sync::MutexGuard<'a, PgDb>> {
     m.lock().map_err(|_| {
-        store_err(path, what, DbError {
-            kind: DbErrorKind::Storage,
-            detail: "a thread using this connection panicked".into(),
-        })
+        store_err(
+            path,
+            what,
+            DbError {
+                kind: DbErrorKind::Storage,
+                detail: "a thread using this connection panicked".into(),
+            },
+        )
     })
 }
 
@@ -229,15 +233,16 @@ impl Store {
     /// # Errors
     /// [`MonitorError::Database`].
     pub fn axle_models(&self) -> Result<HashMap<String, AxleModel>> {
-        let rows: Vec<(String, String)> = self.transaction(false, "reading axle models", &mut |tx| {
-            tx.query(
+        let rows: Vec<(String, String)> =
+            self.transaction(false, "reading axle models", &mut |tx| {
+                tx.query(
                 "SELECT a.serial, m.model_toml FROM axle_models m JOIN axles a ON a.id = m.axle_id",
                 &[],
             )?
             .iter()
             .map(|r| Ok((r.get(0)?, r.get(1)?)))
             .collect()
-        })?;
+            })?;
         let mut out = HashMap::new();
         for (serial, text) in rows {
             let origin = PathBuf::from(format!("{} (axle model of {serial})", self.path.display()));

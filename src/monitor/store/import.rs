@@ -76,7 +76,10 @@ struct Source {
 fn read_source(tx: &mut dyn Sql) -> DbResult<Source> {
     let rec_cols = RECORDING_COLUMNS.join(", ");
     Ok(Source {
-        axles: tx.query("SELECT id, serial, first_seen_at FROM axles ORDER BY id", &[])?,
+        axles: tx.query(
+            "SELECT id, serial, first_seen_at FROM axles ORDER BY id",
+            &[],
+        )?,
         recordings: tx.query(
             &format!(
                 "SELECT id, axle_id, operating_point_id, {rec_cols} FROM recordings ORDER BY id"
@@ -195,7 +198,10 @@ fn copy(tx: &mut dyn Sql, src: &Source) -> DbResult<ImportSummary> {
             .get(0)?;
         if n == 0 {
             let had: i64 = tx
-                .query_one("SELECT COUNT(*) FROM recordings WHERE axle_id = ?1", vals![dst])?
+                .query_one(
+                    "SELECT COUNT(*) FROM recordings WHERE axle_id = ?1",
+                    vals![dst],
+                )?
                 .get(0)?;
             if had > 0 {
                 axles_with_history.insert(dst);
@@ -219,9 +225,10 @@ fn copy(tx: &mut dyn Sql, src: &Source) -> DbResult<ImportSummary> {
     for r in &src.recordings {
         let (id, axle, op): (i64, i64, Option<i64>) = (r.get(0)?, r.get(1)?, r.get(2)?);
         let hash: String = r.get(4)?;
-        if let Some(have) =
-            tx.query_opt("SELECT id FROM recordings WHERE content_hash = ?1", vals![hash])?
-        {
+        if let Some(have) = tx.query_opt(
+            "SELECT id FROM recordings WHERE content_hash = ?1",
+            vals![hash],
+        )? {
             recs.insert(id, have.get(0)?);
             summary.already_stored += 1;
             continue;
@@ -269,7 +276,10 @@ fn copy(tx: &mut dyn Sql, src: &Source) -> DbResult<ImportSummary> {
         if let Some(op) = op {
             tx.execute(
                 "UPDATE recordings SET operating_point_id = ?1 WHERE id = ?2",
-                vals![mapped(&ops, *op, "operating point")?, mapped(&recs, *id, "recording")?],
+                vals![
+                    mapped(&ops, *op, "operating point")?,
+                    mapped(&recs, *id, "recording")?
+                ],
             )?;
         }
     }

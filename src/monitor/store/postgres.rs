@@ -88,9 +88,7 @@ impl PgDb {
             Error::Monitor(MonitorError::Database {
                 path: shown.clone().into(),
                 what: "reading the PostgreSQL URL".into(),
-                detail: format!(
-                    "{e}: expected postgres://user[:password]@host[:port]/database"
-                ),
+                detail: format!("{e}: expected postgres://user[:password]@host[:port]/database"),
             })
         })?;
         config.connect_timeout(Duration::from_secs(5));
@@ -131,10 +129,11 @@ impl PgDb {
                     return Ok(Err(v));
                 }
                 for (i, sql) in MIGRATIONS.iter().enumerate().skip(v as usize) {
-                    tx.execute_batch(&postgres_dialect(sql)).map_err(|e| DbError {
-                        detail: format!("migrating schema {i} → {}: {}", i + 1, e.detail),
-                        ..e
-                    })?;
+                    tx.execute_batch(&postgres_dialect(sql))
+                        .map_err(|e| DbError {
+                            detail: format!("migrating schema {i} → {}: {}", i + 1, e.detail),
+                            ..e
+                        })?;
                     tx.execute(
                         "UPDATE axlediag_schema SET version = ?1",
                         &[Value::Int(i as i64 + 1)],
