@@ -324,7 +324,7 @@ fn a_writer_killed_at_random_points_ten_times_then_a_rerun_loses_and_duplicates_
     write_batch(&dir, &base_recording(0.25), n, &["AX-1", "AX-2"]);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(19);
     let mut watcher: Option<postgres::Client> = None;
-    let mut count = |w: &mut Option<postgres::Client>| -> i64 {
+    let count = |w: &mut Option<postgres::Client>| -> i64 {
         // Until the first monitor has created the schema there is no table to count.
         let c = w.get_or_insert_with(|| pg(&url));
         c.query_one("SELECT COUNT(*) FROM recordings", &[])

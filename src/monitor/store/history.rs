@@ -56,8 +56,9 @@ pub struct Store {
 #[derive(Debug)]
 enum Backend {
     Sqlite(SqliteDb),
-    // A PostgreSQL client queries through `&mut`; the store's readers take `&self`.
-    Postgres(Mutex<PgDb>),
+    // A PostgreSQL client queries through `&mut`; the store's readers take `&self`. Boxed:
+    // the client is large beside an SQLite connection.
+    Postgres(Box<Mutex<PgDb>>),
 }
 
 /// How a recording ended up in the history.
@@ -145,7 +146,7 @@ impl Store {
                 let pg = PgDb::connect(url)?;
                 Ok(Store {
                     path: PathBuf::from(pg.shown()),
-                    backend: Backend::Postgres(Mutex::new(pg)),
+                    backend: Backend::Postgres(Box::new(Mutex::new(pg))),
                 })
             }
         }
