@@ -1,5 +1,5 @@
 //! `axlediag monitor`: every recording of a folder (and, with `--watch`, every one that arrives)
-//! analysed once and stored in the SQLite history, with alarms. Exit code: 0 all stored and no
+//! analysed once and stored in the history (an SQLite file, or a plant's PostgreSQL database), with alarms. Exit code: 0 all stored and no
 //! alarm, 1 some file failed, 4 some alarm was raised, 5 both, 2 the command itself failed.
 
 use std::io::IsTerminal;
@@ -12,6 +12,8 @@ use clap::{Args, ValueEnum};
 
 use axlediag::features::{BlockOptions, FeatureOptions, Kinematics};
 use axlediag::model::GearModel;
+use axlediag::monitor::mqtt::{MqttTarget, Publisher};
+use axlediag::monitor::store::HistoryDb;
 use axlediag::monitor::{
     self, AlarmOptions, BatchSummary, Event, FileStatus, LimitScope, MonitorOptions, ReadPlan,
     SerialPattern, SettleOptions, Store,
@@ -32,9 +34,17 @@ pub enum LimitsFlag {
 pub struct MonitorArgs {
     /// Folder of recordings (.wav, .csv, .csv.gz with their sidecars).
     pub dir: PathBuf,
-    /// The history database (SQLite; created if missing).
-    #[arg(long, default_value = "history.sqlite")]
-    pub db: PathBuf,
+    /// The history: an SQLite file (one bench; created if missing) or a PostgreSQL database
+    /// shared by a plant's benches, `postgres://user[:password]@host[:port]/database`.
+    #[arg(long, default_value = "history.sqlite", value_parser = parse_db)]
+    pub db: HistoryDb,
+    /// Publish each stored recording and each alarm over MQTT (QoS 1), e.g.
+    /// `mqtt://broker:1883/plant/axles`; monitoring goes on while the broker is away.
+    #[arg(long)]
+    pub mqtt: Option<String>,
+    /// This bench's name in MQTT topics and messages (default: the host name).
+    #[arg(long)]
+    pub bench: Option<String>,
     /// Keep watching the folder for new recordings until Ctrl-C.
     #[arg(long)]
     pub watch: bool,
@@ -91,6 +101,24 @@ pub struct MonitorArgs {
     /// Housing, wear, signature settings and cache of the diagnosis.
     #[command(flatten)]
     pub signatures: crate::cli::diagnose::SignatureFlags,
+}
+
+/// How long a finished monitor waits for the MQTT broker to take what is still queued.
+const MQTT_FINISH_WAIT: Duration = Duration::from_secs(10);
+
+/// The machine's name (`/proc/sys/kernel/hostname`, else `$HOSTNAME`), else `bench`.
+fn host_name() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .ok()
+        .or_else(|| std::env::var("HOSTNAME").ok())
+        .map(|s| s.trim().to_string())
+        .filter(|s| !s.is_empty() && !s.contains(['/', '+', '#']))
+        .unwrap_or_else(|| "bench".into())
+}
+
+/// `--db`: a PostgreSQL URL or a file.
+pub fn parse_db(s: &str) -> Result<HistoryDb, String> {
+    Ok(HistoryDb::parse(s))
 }
 
 static STOP: AtomicBool = AtomicBool::new(false);
@@ -243,7 +271,16 @@ pub fn run(a: &MonitorArgs) -> anyhow::Result<ExitCode> {
         dopts.progress = axlediag::progress::Progress::none();
         monitor::diagnosis_processor(std::sync::Arc::new(lib.context()?), dopts, blocks, plan)
     };
-    let mut store = Store::open(&a.db)?;
+    let mqtt = a
+        .mqtt
+        .as_deref()
+        .map(MqttTarget::parse)
+        .transpose()?
+        .map(|t| {
+            let bench = a.bench.clone().unwrap_or_else(host_name);
+            Publisher::start(&t, &bench, Box::new(|line: &str| eprintln!("{line}")))
+        });
+    let mut store = Store::connect(&a.db)?;
     install_stop_handler();
     let tty = std::io::stderr().is_terminal();
     let bar = if tty {
@@ -303,7 +340,19 @@ pub fn run(a: &MonitorArgs) -> anyhow::Result<ExitCode> {
             meshing_cycles_total,
             diagnosis,
             warnings,
+            operating_point,
         } => {
+            if let Some(p) = &mqtt {
+                p.recording(
+                    path,
+                    serial,
+                    status,
+                    operating_point.as_ref(),
+                    diagnosis.as_ref(),
+                    *meshing_cycles_total,
+                    alarms,
+                );
+            }
             for w in warnings {
                 say(format!("warning: {}: {w}", path.display()));
             }
@@ -354,6 +403,15 @@ pub fn run(a: &MonitorArgs) -> anyhow::Result<ExitCode> {
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
+    if let Some(p) = mqtt {
+        let m = p.finish(MQTT_FINISH_WAIT);
+        if m.undelivered + m.dropped > 0 {
+            eprintln!(
+                "mqtt: {} message(s) delivered, {} not delivered (broker unreachable), {} dropped (outbox full); the history holds every result",
+                m.delivered, m.undelivered, m.dropped
+            );
+        }
+    }
     println!(
         "monitor: {} recording(s) seen, {} already stored, {} stored ok, {} failed, {} duplicate(s){}{}{}, {} alarm(s){}; history {}",
         summary.found,
@@ -385,7 +443,7 @@ pub fn run(a: &MonitorArgs) -> anyhow::Result<ExitCode> {
         } else {
             ""
         },
-        a.db.display()
+        a.db
     );
     let code =
         u8::from(summary.failed + summary.unreadable > 0) | (u8::from(summary.alarms > 0) << 2);
