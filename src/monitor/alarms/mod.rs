@@ -44,6 +44,18 @@ pub use limits::*;
 pub use lines::*;
 pub use operating_point::*;
 
+/// The columns of an `alarm_items` row, in the order its writers (the alarm rules and the
+/// history import) give them.
+pub(crate) const ALARM_ITEM_COLUMNS: [&str; 7] = [
+    "alarm_id",
+    "channel",
+    "indicator",
+    "order_re_pinion",
+    "family",
+    "value",
+    "limit_value",
+];
+
 /// Consecutive recordings of an axle in which a line outside the named families must stand
 /// before it alarms. One recording's stray line (a bench resonance excited once, a noise peak,
 /// an electrical line at one speed) is not news; a line that stays over three recordings —
@@ -419,19 +431,7 @@ fn store_alarms(
                 Value::from(i.limit),
             ]);
         }
-        tx.insert_rows(
-            "alarm_items",
-            &[
-                "alarm_id",
-                "channel",
-                "indicator",
-                "order_re_pinion",
-                "family",
-                "value",
-                "limit_value",
-            ],
-            &items,
-        )?;
+        tx.insert_rows("alarm_items", &ALARM_ITEM_COLUMNS, &items)?;
     }
     Ok(alarms)
 }

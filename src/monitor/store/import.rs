@@ -13,6 +13,7 @@
 use std::collections::{BTreeSet, HashMap};
 
 use crate::error::Result;
+use crate::monitor::alarms::ALARM_ITEM_COLUMNS;
 use crate::monitor::store::Store;
 use crate::monitor::store::sql::{DbError, DbResult, Row, Sql, Value, vals};
 
@@ -136,8 +137,10 @@ fn read_source(tx: &mut dyn Sql) -> DbResult<Source> {
             &[],
         )?,
         alarm_items: tx.query(
-            "SELECT alarm_id, channel, indicator, order_re_pinion, family, value, limit_value
-             FROM alarm_items ORDER BY alarm_id, rowid",
+            &format!(
+                "SELECT {} FROM alarm_items ORDER BY alarm_id, rowid",
+                ALARM_ITEM_COLUMNS.join(", ")
+            ),
             &[],
         )?,
     })
@@ -433,19 +436,7 @@ fn copy(tx: &mut dyn Sql, src: &Source) -> DbResult<ImportSummary> {
             items.extend(r.0[1..].iter().cloned());
         }
     }
-    tx.insert_rows(
-        "alarm_items",
-        &[
-            "alarm_id",
-            "channel",
-            "indicator",
-            "order_re_pinion",
-            "family",
-            "value",
-            "limit_value",
-        ],
-        &items,
-    )?;
+    tx.insert_rows("alarm_items", &ALARM_ITEM_COLUMNS, &items)?;
     for axle in axles_with_history {
         resum_meshing_cycles(tx, axle)?;
     }
